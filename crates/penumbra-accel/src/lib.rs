@@ -1,0 +1,150 @@
+//! # penumbra-accel
+//!
+//! The one [`Accelerator`] trait every acceleration structure implements, the
+//! query types it answers ([`WedgeQuery`], [`ConvexVolume`]), per-query
+//! counters ([`QueryStats`]), a reusable [`Scratch`] buffer, and the reference
+//! implementation [`BruteForce`].
+//!
+//! Depends on `penumbra-geom` only, so a downstream user can take geom + accel +
+//! one structure crate and nothing else; it must not depend on scenes, events
+//! or propagation.
+//!
+//! # Contract
+//! A query returns **every** face that intersects the query region (at most
+//! once per query); it may return more. Exact tests downstream reject the
+//! extras, so an accelerator changes `faces_tested`, never `events`, `curves`
+//! or `faces_intersected`.
+//!
+//! ```
+//! use glam::DVec3;
+//! use penumbra_accel::{Accelerator, BruteForce, QueryStats, Scratch, WedgeQuery};
+//! use penumbra_geom::Plane;
+//! let tris = vec![[DVec3::ZERO, DVec3::X, DVec3::Y]];
+//! let bf = BruteForce::build(&tris);
+//! let q = WedgeQuery { plane: Plane::from_points(DVec3::ZERO, DVec3::X, DVec3::Z).unwrap(), regions: vec![] };
+//! let (mut out, mut scratch, mut stats) = (Vec::new(), Scratch::default(), QueryStats::default());
+//! bf.query_wedge(&q, &mut scratch, &mut out, &mut stats);
+//! assert_eq!(out, vec![0]);
+//! ```
+
+use glam::DVec3;
+use penumbra_geom::Plane;
+
+/// A planar wedge query: the wedge plane, and a union of convex regions of it,
+/// each given by planes it lies below (`n · x ≤ d`). An empty `regions` means the
+/// whole plane. A face can only matter when it touches the plane inside one of
+/// the regions.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WedgeQuery {
+    /// The plane of the wedge.
+    pub plane: Plane,
+    /// Convex regions (intersections of half-spaces) covering the wedge.
+    pub regions: Vec<Vec<Plane>>,
+}
+
+/// A convex volume: the intersection of the half-spaces below its planes
+/// (shafts and selection pyramids).
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct ConvexVolume {
+    /// Bounding planes, normals pointing outwards.
+    pub planes: Vec<Plane>,
+}
+
+/// Deterministic per-query counters.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct QueryStats {
+    /// Nodes (or cells) visited.
+    pub nodes_visited: u64,
+    /// Faces returned.
+    pub faces_returned: u64,
+}
+
+impl QueryStats {
+    /// Adds another query's counters.
+    pub fn add(&mut self, o: &QueryStats) {
+        self.nodes_visited += o.nodes_visited;
+        self.faces_returned += o.faces_returned;
+    }
+}
+
+/// Reusable per-thread buffers so that queries do not allocate in the hot loop.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    /// Traversal stack.
+    pub stack: Vec<u32>,
+    /// Per-face stamp for de-duplication.
+    pub mark: Vec<u32>,
+    /// Current stamp.
+    pub stamp: u32,
+}
+
+impl Scratch {
+    /// Starts a new query over `nfaces` faces; returns the stamp to mark with.
+    pub fn begin(&mut self, nfaces: usize) -> u32 {
+        if self.mark.len() < nfaces {
+            self.mark.resize(nfaces, 0);
+        }
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.mark.iter_mut().for_each(|m| *m = 0);
+            self.stamp = 1;
+        }
+        self.stack.clear();
+        self.stamp
+    }
+}
+
+/// An acceleration structure over a fixed list of triangles (face ids are
+/// indices into that list).
+pub trait Accelerator: Send + Sync {
+    /// Short name (`brute`, `voxel`, …).
+    fn name(&self) -> &'static str;
+    /// Parameters as `k=v,…` (empty when there are none).
+    fn params(&self) -> String;
+    /// Memory held by the structure, in bytes.
+    fn memory_bytes(&self) -> usize;
+    /// Appends to `out` every face that may intersect the wedge (see the crate docs).
+    fn query_wedge(&self, q: &WedgeQuery, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats);
+    /// Appends to `out` every face that may intersect the volume.
+    fn query_volume(&self, q: &ConvexVolume, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats);
+}
+
+/// The reference: every query returns every face.
+#[derive(Clone, Debug)]
+pub struct BruteForce {
+    n: u32,
+}
+
+impl BruteForce {
+    /// Builds over a triangle list.
+    pub fn build(tris: &[[DVec3; 3]]) -> BruteForce {
+        BruteForce { n: tris.len() as u32 }
+    }
+
+    /// Checks the structure's invariants (trivially true; kept for the uniform test API).
+    pub fn validate(&self) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+impl Accelerator for BruteForce {
+    fn name(&self) -> &'static str {
+        "brute"
+    }
+    fn params(&self) -> String {
+        String::new()
+    }
+    fn memory_bytes(&self) -> usize {
+        std::mem::size_of::<Self>()
+    }
+    fn query_wedge(&self, _q: &WedgeQuery, _s: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
+        out.extend(0..self.n);
+        stats.nodes_visited += 1;
+        stats.faces_returned += self.n as u64;
+    }
+    fn query_volume(&self, _q: &ConvexVolume, _s: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
+        out.extend(0..self.n);
+        stats.nodes_visited += 1;
+        stats.faces_returned += self.n as u64;
+    }
+}

@@ -1,0 +1,230 @@
+//! # penumbra-cli
+//!
+//! The library half of the `penumbra` binary: argument types, the run
+//! command, table and file output, and the mapping from errors to exit codes.
+//! Depends on every library crate; nothing depends on it.
+
+use clap::{Parser, Subcommand};
+use penumbra_accel::{Accelerator, BruteForce};
+use penumbra_geom::Mode;
+use penumbra_propagate::{Config, Curve, Progress, Report, RunResult};
+use penumbra_scene::{ClassSpec, Receivers, Scene, SceneError};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Discontinuity meshing: shadow-boundary curves of an area light.
+#[derive(Parser, Debug)]
+#[command(name = "penumbra", version, about)]
+pub struct Cli {
+    /// The command.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Compute the discontinuity curves of a scene and print statistics.
+    Run(RunArgs),
+}
+
+/// Arguments of `penumbra run`.
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    /// A scene manifest (.toml) or an OBJ file with an object or group named `light`.
+    pub scene: PathBuf,
+    /// Acceleration structure: `brute`.
+    #[arg(long, default_value = "brute")]
+    pub accel: String,
+    /// Event classes: `auto`, `all`, or a list such as `ve,ev` (default: the manifest's, else auto).
+    #[arg(long)]
+    pub classes: Option<String>,
+    /// Predicate mode: `fast` (filtered, exact fallback) or `exact`.
+    #[arg(long, default_value = "fast")]
+    pub predicates: String,
+    /// Receivers: `facing` or `all` (default: the manifest's, else facing).
+    #[arg(long)]
+    pub receivers: Option<String>,
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Write the statistics as JSON to this file.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write the curves as OBJ polylines (`l` elements) to this file.
+    #[arg(long)]
+    pub curves: Option<PathBuf>,
+}
+
+/// Everything that ends a CLI run unsuccessfully, with its exit code.
+#[derive(Debug)]
+pub enum CliError {
+    /// Bad flag value.
+    Usage(String),
+    /// Scene loading failed.
+    Scene(SceneError),
+    /// The run could not start.
+    Run(String),
+    /// An output file could not be written.
+    Output(PathBuf, std::io::Error),
+}
+
+impl CliError {
+    /// The process exit code: 2 usage, 3 unreadable file, 4 malformed OBJ or
+    /// manifest, 5 bad light, 6 bad geometry (empty, non-finite, out of range),
+    /// 7 run error, 8 output error.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            CliError::Usage(_) => 2,
+            CliError::Scene(e) => match e {
+                SceneError::Io { .. } | SceneError::UnsupportedFile { .. } => 3,
+                SceneError::ObjParse { .. } | SceneError::Manifest { .. } => 4,
+                SceneError::NoLight { .. } | SceneError::Light { .. } => 5,
+                SceneError::NonFinite { .. } | SceneError::OutOfRange { .. } | SceneError::EmptyScene { .. } => 6,
+            },
+            CliError::Run(_) => 7,
+            CliError::Output(..) => 8,
+        }
+    }
+}
+
+impl std::fmt::Display for CliError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CliError::Usage(m) => write!(f, "{m}"),
+            CliError::Scene(e) => write!(f, "{e}"),
+            CliError::Run(m) => write!(f, "{m}"),
+            CliError::Output(p, e) => write!(f, "{}: cannot write: {e}", p.display()),
+        }
+    }
+}
+
+/// Builds the accelerator named by `spec` over the scene's triangles.
+pub fn build_accel(spec: &str, scene: &Scene) -> Result<(Box<dyn Accelerator>, f64), CliError> {
+    let tris: Vec<_> = (0..scene.triangles.len() as u32).map(|f| scene.triangle(f)).collect();
+    let t0 = Instant::now();
+    let a: Box<dyn Accelerator> = match spec {
+        "brute" => Box::new(BruteForce::build(&tris)),
+        other => return Err(CliError::Usage(format!("unknown accelerator `{other}` (available: brute)"))),
+    };
+    Ok((a, t0.elapsed().as_secs_f64()))
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file beside it, then a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
+    let err = |e| CliError::Output(path.to_path_buf(), e);
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().ok_or_else(|| err(std::io::Error::other("not a file name")))?;
+    let tmp = dir.join(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id()));
+    let res = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if res.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    res.map_err(err)
+}
+
+/// The curves as an OBJ file of polylines, one group per class.
+pub fn curves_obj(scene: &Scene, curves: &[Curve]) -> String {
+    let mut s = format!("# penumbra discontinuity curves of {}\n# {} curves\n", scene.name, curves.len());
+    let mut last = None;
+    for (i, c) in curves.iter().enumerate() {
+        if last != Some(c.class) {
+            s.push_str(&format!("g {}\n", c.class.name()));
+            last = Some(c.class);
+        }
+        for p in c.points {
+            s.push_str(&format!("v {:.17e} {:.17e} {:.17e}\n", p.x, p.y, p.z));
+        }
+        s.push_str(&format!("l {} {}\n", 2 * i + 1, 2 * i + 2));
+    }
+    s
+}
+
+/// The statistics as a readable table.
+pub fn table(report: &Report) -> String {
+    let mut s = format!(
+        "scene {}: {} triangles ({} dropped), light with {} vertices, {} silhouette edges\naccel {}{} built in {:.3} s, {} bytes; predicates {}; {} threads; receivers {}; {} filter fallbacks\n\n",
+        report.scene.name,
+        report.scene.triangles,
+        report.scene.dropped_triangles,
+        report.scene.light_vertices,
+        report.scene.silhouette_edges,
+        report.accel.name,
+        if report.accel.params.is_empty() { String::new() } else { format!(" [{}]", report.accel.params) },
+        report.accel.build_seconds,
+        report.accel.memory_bytes,
+        report.predicates,
+        report.threads,
+        report.receivers,
+        report.fallbacks,
+    );
+    s.push_str(&format!(
+        "{:<6} {:>10} {:>10} {:>18} {:>14} {:>10} {:>10}\n",
+        "class", "events", "curves", "faces_intersected", "faces_tested", "tested/int", "seconds"
+    ));
+    for (name, c) in &report.classes.0 {
+        let ratio = if c.faces_intersected > 0 { c.faces_tested as f64 / c.faces_intersected as f64 } else { f64::NAN };
+        s.push_str(&format!(
+            "{:<6} {:>10} {:>10} {:>18} {:>14} {:>10.2} {:>10.3}\n",
+            name, c.events, c.curves, c.faces_intersected, c.faces_tested, ratio, c.seconds
+        ));
+    }
+    s.push_str("\nskipped:\n");
+    for (name, c) in &report.classes.0 {
+        let parts: Vec<String> = c.skipped.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        s.push_str(&format!("  {:<6} {}\n", name, if parts.is_empty() { "-".into() } else { parts.join(", ") }));
+    }
+    s
+}
+
+/// Runs `penumbra run`; returns the report and the run.
+pub fn run(args: &RunArgs, show_progress: bool) -> Result<(Report, RunResult, Scene), CliError> {
+    let mode: Mode = args.predicates.parse().map_err(CliError::Usage)?;
+    let scene = penumbra_scene::load(&args.scene).map_err(CliError::Scene)?;
+    let classes: ClassSpec = match &args.classes {
+        Some(c) => c.parse().map_err(|e| CliError::Usage(format!("--classes: {e}")))?,
+        None => scene.classes.clone(),
+    };
+    let receivers: Receivers = match &args.receivers {
+        Some(r) => r.parse().map_err(|e| CliError::Usage(format!("--receivers: {e}")))?,
+        None => scene.receivers,
+    };
+    if args.threads == Some(0) {
+        return Err(CliError::Usage("--threads must be at least 1".into()));
+    }
+    let (accel, build_seconds) = build_accel(&args.accel, &scene)?;
+    let cfg = Config { classes, mode, receivers, threads: args.threads };
+    let bar = indicatif::ProgressBar::with_draw_target(None, indicatif::ProgressDrawTarget::stderr());
+    if !show_progress {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{msg:>4} [{bar:40}] {pos}/{len} events ({eta})")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    let on_progress = |p: Progress| match p {
+        Progress::Start(c, n) => {
+            bar.set_message(c.name());
+            bar.set_length(n);
+            bar.set_position(0);
+        }
+        Progress::Tick => bar.inc(1),
+    };
+    let result = penumbra_propagate::run(&scene, accel.as_ref(), &cfg, Some(&on_progress)).map_err(|e| CliError::Run(e.to_string()))?;
+    bar.finish_and_clear();
+    let report = Report::new(&scene, accel.as_ref(), build_seconds, mode, receivers, &result);
+    if let Some(p) = &args.json {
+        write_atomic(p, report.to_json().as_bytes())?;
+    }
+    if let Some(p) = &args.curves {
+        write_atomic(p, curves_obj(&scene, &result.curves).as_bytes())?;
+    }
+    Ok((report, result, scene))
+}

@@ -1,0 +1,410 @@
+//! Exactly represented linear forms and points.
+//!
+//! Every decision of the planar-event pipeline is a sign of a polynomial in the
+//! *input* coordinates. To keep it so, constructed points are never rounded:
+//! a [`Pt`] is either an input point or the point where the line through two
+//! input points crosses a plane through input points, held symbolically as
+//! `(h(q)·p − h(p)·q) / (h(q) − h(p))`. A [`Lin`] is an affine function
+//! `h(x) = ((u₁ − u₀) × (w₁ − w₀)) · (x − p)` whose zero set is a plane through
+//! input points. Evaluating a `Lin` at a `Pt`, or the orientation of two `Pt`s
+//! about an input point, is then an exact polynomial of degree 6 or 9, which
+//! [`Predicates::decide`](crate::Predicates::decide) evaluates with the
+//! interval filter and the exact fallback.
+
+use crate::predicates::{Field, Predicates, Sign, V3, cross, diff, dot, orient3d_in};
+use glam::DVec3;
+use std::cmp::Ordering;
+
+/// The affine function `h(x) = ((u[1] − u[0]) × (w[1] − w[0])) · (x − p)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lin {
+    /// A point on the zero plane.
+    pub p: DVec3,
+    /// First spanning direction, as the difference `u[1] − u[0]`.
+    pub u: [DVec3; 2],
+    /// Second spanning direction, as the difference `w[1] − w[0]`.
+    pub w: [DVec3; 2],
+}
+
+impl Lin {
+    /// `h(x) = det[b − a, c − a, x − a]`, i.e. `orient3d(a, b, c, x)`: positive in
+    /// front of the counter-clockwise triangle `a, b, c`.
+    pub fn plane(a: DVec3, b: DVec3, c: DVec3) -> Lin {
+        Lin { p: a, u: [a, b], w: [a, c] }
+    }
+
+    /// The same plane with the opposite sign.
+    pub fn flipped(&self) -> Lin {
+        Lin { p: self.p, u: self.u, w: [self.w[1], self.w[0]] }
+    }
+
+    /// The normal `(u₁ − u₀) × (w₁ − w₀)` in the field `T`.
+    #[inline]
+    pub fn normal_in<T: Field>(&self) -> V3<T> {
+        cross(&diff::<T>(self.u[1], self.u[0]), &diff::<T>(self.w[1], self.w[0]))
+    }
+
+    /// `h(x)` given the normal from [`Lin::normal_in`].
+    #[inline]
+    pub fn eval_with<T: Field>(&self, n: &V3<T>, x: DVec3) -> T {
+        dot(n, &diff::<T>(x, self.p))
+    }
+
+    /// `h(x)` in the field `T`.
+    #[inline]
+    pub fn eval_in<T: Field>(&self, x: DVec3) -> T {
+        let n = self.normal_in::<T>();
+        self.eval_with(&n, x)
+    }
+
+    /// The exact sign of `h(x)`.
+    pub fn sign(&self, x: DVec3, pred: &Predicates) -> Sign {
+        pred.sign_of_expr(|| self.eval_in(x), || self.eval_in(x))
+    }
+
+    /// The exact sign of `h(x)` at an exact point.
+    pub fn sign_at(&self, x: &Pt, pred: &Predicates) -> Sign {
+        pred.sign_of_expr(|| lin_at(self, x), || lin_at(self, x))
+    }
+
+    /// `h(x)` in floating point (for geometry output, never for decisions).
+    pub fn approx(&self, x: DVec3) -> f64 {
+        let n = (self.u[1] - self.u[0]).cross(self.w[1] - self.w[0]);
+        n.dot(x - self.p)
+    }
+}
+
+/// An exactly represented point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Pt {
+    /// An input point.
+    At(DVec3),
+    /// The point of the line through `p` and `q` where `plane` vanishes:
+    /// `(h(q)·p − h(p)·q) / (h(q) − h(p))`, with the exact sign of the denominator.
+    Cross {
+        /// First point of the line (the lexicographically smaller one).
+        p: DVec3,
+        /// Second point of the line.
+        q: DVec3,
+        /// The plane.
+        plane: Lin,
+        /// `sign(h(q) − h(p))`, never zero.
+        den: Sign,
+    },
+}
+
+fn lex(a: DVec3, b: DVec3) -> Ordering {
+    a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)).then(a.z.total_cmp(&b.z))
+}
+
+impl Pt {
+    /// The crossing of line `(p, q)` with `plane`, given the exact signs of
+    /// `h(p)` and `h(q)`, which must not be equal and not both zero. The two
+    /// points are stored in a canonical order, so the same line and plane give
+    /// the same `Pt` (and bit-identical floating-point output) from any caller.
+    pub fn cross_known(p: DVec3, q: DVec3, plane: Lin, sp: Sign, sq: Sign) -> Pt {
+        if sp.is_zero() {
+            return Pt::At(p);
+        }
+        if sq.is_zero() {
+            return Pt::At(q);
+        }
+        debug_assert!(sp != sq, "cross_known needs a sign change");
+        // sign(h(q) − h(p)) = sign(h(q)) when the signs are opposite.
+        if lex(p, q) == Ordering::Greater {
+            Pt::Cross { p: q, q: p, plane, den: sp }
+        } else {
+            Pt::Cross { p, q, plane, den: sq }
+        }
+    }
+
+    /// The crossing of the line through `p` and `q` (not parallel to the plane)
+    /// with `plane`, wherever it lies on the line.
+    pub fn cross_line(p: DVec3, q: DVec3, plane: Lin, pred: &Predicates) -> Option<Pt> {
+        let (p, q) = if lex(p, q) == Ordering::Greater { (q, p) } else { (p, q) };
+        let den = pred.sign_of_expr(|| den_in(&plane, p, q), || den_in(&plane, p, q));
+        if den.is_zero() {
+            return None;
+        }
+        Some(Pt::Cross { p, q, plane, den })
+    }
+
+    /// The weights `(α, p), (β, q)` with `X · (α + β) = α p + β q`, and the exact
+    /// sign of `α + β`.
+    #[inline]
+    pub fn weights<T: Field>(&self) -> ([(T, DVec3); 2], Sign) {
+        match *self {
+            Pt::At(p) => ([(T::from_f64(1.0), p), (T::from_f64(0.0), p)], Sign::Positive),
+            Pt::Cross { p, q, plane, den } => {
+                let n = plane.normal_in::<T>();
+                let hp = plane.eval_with(&n, p);
+                let hq = plane.eval_with(&n, q);
+                ([(hq, p), (hp.neg(), q)], den)
+            }
+        }
+    }
+
+    /// The point in floating point (for output and sampling, never for decisions).
+    pub fn approx(&self) -> DVec3 {
+        match *self {
+            Pt::At(p) => p,
+            Pt::Cross { p, q, plane, .. } => {
+                let hp = plane.approx(p);
+                let hq = plane.approx(q);
+                let t = hp / (hp - hq);
+                if t.is_finite() { p + (q - p) * t } else { 0.5 * (p + q) }
+            }
+        }
+    }
+}
+
+fn den_in<T: Field>(plane: &Lin, p: DVec3, q: DVec3) -> T {
+    let n = plane.normal_in::<T>();
+    dot(&n, &diff::<T>(q, p))
+}
+
+/// `h(X) · |den(X)|`: the value of a linear form at an exact point, scaled by a
+/// positive factor that depends only on the point.
+#[inline]
+pub fn lin_at<T: Field>(h: &Lin, x: &Pt) -> T {
+    let n = h.normal_in::<T>();
+    lin_at_with(h, &n, x)
+}
+
+/// [`lin_at`] with the normal of `h` precomputed.
+#[inline]
+pub fn lin_at_with<T: Field>(h: &Lin, n: &V3<T>, x: &Pt) -> T {
+    match x {
+        Pt::At(p) => h.eval_with(n, *p),
+        Pt::Cross { .. } => {
+            let ([(a, p), (b, q)], den) = x.weights::<T>();
+            let v = a.mul(&h.eval_with(n, p)).add(&b.mul(&h.eval_with(n, q)));
+            if den == Sign::Negative { v.neg() } else { v }
+        }
+    }
+}
+
+/// `det[X − a, Y − a, z − a] · |den(X)| · |den(Y)|`: the orientation of two exact
+/// points about the input point `a`, seen against the reference point `z`.
+pub fn orient_pts<T: Field>(a: DVec3, x: &Pt, y: &Pt, z: DVec3) -> T {
+    let (wx, sx) = x.weights::<T>();
+    let (wy, sy) = y.weights::<T>();
+    let nx = if matches!(x, Pt::At(_)) { 1 } else { 2 };
+    let ny = if matches!(y, Pt::At(_)) { 1 } else { 2 };
+    let mut acc = T::from_f64(0.0);
+    for (ax, px) in wx.iter().take(nx) {
+        for (ay, py) in wy.iter().take(ny) {
+            let d: T = orient3d_in(a, *px, *py, z);
+            acc = acc.add(&ax.mul(ay).mul(&d));
+        }
+    }
+    if sx.times(sy) == Sign::Negative { acc.neg() } else { acc }
+}
+
+/// One linear constraint on a segment: `h(x) ≥ 0` (or `> 0` when `strict`),
+/// where `h` is `lin` (negated when `flip`). `line`, when given, names two input
+/// points whose line is where the constraint plane meets the plane the segment
+/// lies in, so that a clipped endpoint can be represented exactly.
+#[derive(Clone, Copy, Debug)]
+pub struct Constraint {
+    /// The linear form.
+    pub lin: Lin,
+    /// Whether the inside is `lin < 0` rather than `lin > 0`.
+    pub flip: bool,
+    /// Whether the boundary is excluded.
+    pub strict: bool,
+    /// Two input points spanning the boundary line inside the segment's plane.
+    pub line: Option<[DVec3; 2]>,
+}
+
+/// One end of a clipped parameter range along a segment `[e0, e1]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Bound {
+    /// The first endpoint (t = 0).
+    Start,
+    /// The second endpoint (t = 1).
+    End,
+    /// The crossing with the boundary of constraint `i`, strictly inside.
+    Cross(usize),
+}
+
+/// The part of a segment satisfying all constraints: `lo ≤ t ≤ hi` (open ends
+/// where flagged). Empty parts are never returned.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Clip {
+    /// Lower end.
+    pub lo: Bound,
+    /// Whether the lower end is excluded.
+    pub lo_open: bool,
+    /// Upper end.
+    pub hi: Bound,
+    /// Whether the upper end is excluded.
+    pub hi_open: bool,
+    /// Constraints whose boundary contains the whole clipped part (bit i).
+    pub on_boundary: u32,
+}
+
+/// Clips the segment `[e0, e1]` by the constraints, exactly. `None`: the number
+/// type could not decide a sign; `Some(None)`: the part is empty.
+pub fn clip_segment<T: Field>(e0: &Pt, e1: &Pt, cons: &[Constraint]) -> Option<Option<Clip>> {
+    debug_assert!(cons.len() <= 32);
+    let mut ab: Vec<(T, T, Sign)> = Vec::with_capacity(cons.len());
+    let mut lo = (Bound::Start, false);
+    let mut hi = (Bound::End, false);
+    let mut on_boundary = 0u32;
+    for (i, c) in cons.iter().enumerate() {
+        let n = c.lin.normal_in::<T>();
+        let mut a = lin_at_with(&c.lin, &n, e0);
+        let mut b = lin_at_with(&c.lin, &n, e1);
+        if c.flip {
+            a = a.neg();
+            b = b.neg();
+        }
+        let sa = a.sign()?;
+        let sb = b.sign()?;
+        use Sign::*;
+        let dsign = if sa != Zero { sa } else { sb.flip() };
+        ab.push((a, b, dsign));
+        match (sa, sb) {
+            (Positive, Positive) => {}
+            (Positive, Zero) => {
+                if c.strict {
+                    hi = min_bound(&ab, hi, (Bound::End, true))?;
+                }
+            }
+            (Zero, Positive) => {
+                if c.strict {
+                    lo = max_bound(&ab, lo, (Bound::Start, true))?;
+                }
+            }
+            (Zero, Zero) => {
+                if c.strict {
+                    return Some(None);
+                }
+                on_boundary |= 1 << i;
+            }
+            (Positive, Negative) => hi = min_bound(&ab, hi, (Bound::Cross(i), c.strict))?,
+            (Negative, Positive) => lo = max_bound(&ab, lo, (Bound::Cross(i), c.strict))?,
+            (Zero, Negative) => {
+                if c.strict {
+                    return Some(None);
+                }
+                hi = min_bound(&ab, hi, (Bound::Start, false))?;
+            }
+            (Negative, Zero) => {
+                if c.strict {
+                    return Some(None);
+                }
+                lo = max_bound(&ab, lo, (Bound::End, false))?;
+            }
+            (Negative, Negative) => return Some(None),
+        }
+    }
+    let ord = cmp_bound(&ab, lo.0, hi.0)?;
+    let nonempty = match ord {
+        Ordering::Less => true,
+        Ordering::Equal => !lo.1 && !hi.1,
+        Ordering::Greater => false,
+    };
+    Some(nonempty.then_some(Clip { lo: lo.0, lo_open: lo.1, hi: hi.0, hi_open: hi.1, on_boundary }))
+}
+
+fn cmp_bound<T: Field>(ab: &[(T, T, Sign)], x: Bound, y: Bound) -> Option<Ordering> {
+    use Bound::*;
+    Some(match (x, y) {
+        (Start, Start) | (End, End) => Ordering::Equal,
+        (Start, _) => Ordering::Less,
+        (End, _) => Ordering::Greater,
+        (Cross(_), Start) => Ordering::Greater,
+        (Cross(_), End) => Ordering::Less,
+        (Cross(i), Cross(j)) => {
+            if i == j {
+                return Some(Ordering::Equal);
+            }
+            // τ = A / (A − B); sign(τi − τj) = sign(Aj·Bi − Ai·Bj) · σi · σj.
+            let (ai, bi, si) = &ab[i];
+            let (aj, bj, sj) = &ab[j];
+            let v = aj.mul(bi).sub(&ai.mul(bj));
+            match v.sign()?.times(*si).times(*sj) {
+                Sign::Negative => Ordering::Less,
+                Sign::Zero => Ordering::Equal,
+                Sign::Positive => Ordering::Greater,
+            }
+        }
+    })
+}
+
+fn max_bound<T: Field>(ab: &[(T, T, Sign)], cur: (Bound, bool), new: (Bound, bool)) -> Option<(Bound, bool)> {
+    Some(match cmp_bound(ab, new.0, cur.0)? {
+        Ordering::Greater => new,
+        Ordering::Equal => (cur.0, cur.1 || new.1),
+        Ordering::Less => cur,
+    })
+}
+
+fn min_bound<T: Field>(ab: &[(T, T, Sign)], cur: (Bound, bool), new: (Bound, bool)) -> Option<(Bound, bool)> {
+    Some(match cmp_bound(ab, new.0, cur.0)? {
+        Ordering::Less => new,
+        Ordering::Equal => (cur.0, cur.1 || new.1),
+        Ordering::Greater => cur,
+    })
+}
+
+/// [`clip_segment`] decided through the predicate context.
+pub fn clip(e0: &Pt, e1: &Pt, cons: &[Constraint], pred: &Predicates) -> Option<Clip> {
+    pred.decide(
+        || clip_segment::<crate::Interval>(e0, e1, cons),
+        || clip_segment::<crate::Expansion>(e0, e1, cons),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::predicates::Mode;
+
+    fn v(x: f64, y: f64, z: f64) -> DVec3 {
+        DVec3::new(x, y, z)
+    }
+
+    #[test]
+    fn crossing_point_is_canonical_and_exact() {
+        let pred = Predicates::new(Mode::Exact);
+        let plane = Lin::plane(v(0.0, 0.0, 0.0), v(1.0, 0.0, 0.0), v(0.0, 1.0, 0.0));
+        let (p, q) = (v(0.3, 0.1, -1.0), v(0.1, 0.7, 3.0));
+        let a = Pt::cross_known(p, q, plane, Sign::Negative, Sign::Positive);
+        let b = Pt::cross_known(q, p, plane, Sign::Positive, Sign::Negative);
+        assert_eq!(a, b);
+        assert_eq!(plane.sign_at(&a, &pred), Sign::Zero);
+        let x = a.approx();
+        assert!((x.z).abs() < 1e-15);
+    }
+
+    #[test]
+    fn clip_open_and_closed_ends() {
+        let pred = Predicates::new(Mode::Fast);
+        // Segment along x from 0 to 4; constraints x ≥ 1 (closed) and x < 3 (open).
+        let e0 = Pt::At(v(0.0, 0.0, 0.0));
+        let e1 = Pt::At(v(4.0, 0.0, 0.0));
+        let ge1 = Lin { p: v(1.0, 0.0, 0.0), u: [v(0.0, 0.0, 0.0), v(0.0, 1.0, 0.0)], w: [v(0.0, 0.0, 0.0), v(0.0, 0.0, 1.0)] };
+        let lt3 = Lin { p: v(3.0, 0.0, 0.0), u: ge1.u, w: ge1.w };
+        let cons = [
+            Constraint { lin: ge1, flip: false, strict: false, line: None },
+            Constraint { lin: lt3, flip: true, strict: true, line: None },
+        ];
+        let c = clip(&e0, &e1, &cons, &pred).unwrap();
+        assert_eq!((c.lo, c.lo_open, c.hi, c.hi_open), (Bound::Cross(0), false, Bound::Cross(1), true));
+        // x ≥ 3 (closed) and x < 3 (open): empty.
+        let cons2 = [
+            Constraint { lin: lt3, flip: false, strict: false, line: None },
+            Constraint { lin: lt3, flip: true, strict: true, line: None },
+        ];
+        assert!(clip(&e0, &e1, &cons2, &pred).is_none());
+        // x ≥ 3 and x ≤ 3: the single point.
+        let cons3 = [
+            Constraint { lin: lt3, flip: false, strict: false, line: None },
+            Constraint { lin: lt3, flip: true, strict: false, line: None },
+        ];
+        assert!(clip(&e0, &e1, &cons3, &pred).is_some());
+    }
+}

@@ -1,0 +1,32 @@
+//! # penumbra-geom
+//!
+//! The f64 geometric primitives of penumbra and the exact predicates every
+//! decision goes through: planes and three-way classification ([`plane`]),
+//! orientation predicates in a fast filtered and an exact mode
+//! ([`predicates`]), exactly represented points and linear forms ([`exact`]),
+//! planar discontinuity wedges and their exact intersection with triangles
+//! ([`wedge_triangle`]), and 2D visibility inside a wedge ([`visibility`]).
+//!
+//! Depends on `glam` (vectors) and `robust` (adaptive exact `orient3d`) only;
+//! it must not depend on any other penumbra crate — everything else builds on it.
+//!
+//! # Conventions
+//! * One scalar: [`Real`] = `f64`; points are `glam::DVec3`.
+//! * `orient3d(a, b, c, d) > 0` when `d` is in front of the counter-clockwise
+//!   triangle `a, b, c` (on the side its normal `(b − a) × (c − a)` points to).
+//! * A [`Plane`] `{n, d}` is `n · x = d`; *below* is `n · x < d`.
+
+pub mod exact;
+pub mod plane;
+pub mod predicates;
+pub mod visibility;
+pub mod wedge_triangle;
+
+/// The one scalar type of the project.
+pub type Real = f64;
+
+pub use exact::{Constraint, Lin, Pt};
+pub use plane::{Plane, Side};
+pub use predicates::{Expansion, Field, Interval, Mode, Predicates, Sign};
+pub use visibility::{Piece, Span, Visibility};
+pub use wedge_triangle::{PlanarWedge, TriangleCut, WedgeError, WedgeKind};

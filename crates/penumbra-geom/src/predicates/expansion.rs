@@ -1,0 +1,205 @@
+//! Exact arithmetic on floating-point expansions (Shewchuk, "Adaptive Precision
+//! Floating-Point Arithmetic and Fast Robust Geometric Predicates", 1997).
+//!
+//! An [`Expansion`] is a sum of non-overlapping `f64` components stored in order
+//! of increasing magnitude, with no zero components; the empty expansion is 0.
+//! Sums, differences and products of expansions are exact as long as no
+//! intermediate overflows or underflows, which holds for the coordinate range
+//! the loaders accept (see `penumbra-scene`).
+
+use super::{Field, Sign};
+
+/// An exact real number represented as a sum of non-overlapping doubles.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Expansion(Vec<f64>);
+
+#[inline]
+pub(crate) fn two_sum(a: f64, b: f64) -> (f64, f64) {
+    let x = a + b;
+    let bv = x - a;
+    let av = x - bv;
+    let br = b - bv;
+    let ar = a - av;
+    (x, ar + br)
+}
+
+#[inline]
+fn fast_two_sum(a: f64, b: f64) -> (f64, f64) {
+    let x = a + b;
+    let bv = x - a;
+    (x, b - bv)
+}
+
+#[inline]
+pub(crate) fn two_product(a: f64, b: f64) -> (f64, f64) {
+    let x = a * b;
+    (x, a.mul_add(b, -x))
+}
+
+impl Expansion {
+    /// The expansion of a single double (exact).
+    pub fn from_f64(x: f64) -> Self {
+        if x == 0.0 {
+            Expansion(Vec::new())
+        } else {
+            Expansion(vec![x])
+        }
+    }
+
+    /// The components, smallest magnitude first.
+    pub fn components(&self) -> &[f64] {
+        &self.0
+    }
+
+    /// An approximation of the value (the sum of the components, largest last).
+    pub fn estimate(&self) -> f64 {
+        self.0.iter().sum()
+    }
+
+    /// Adds one double: Shewchuk's GROW-EXPANSION with zero elimination.
+    fn grow(&self, b: f64) -> Self {
+        let mut h = Vec::with_capacity(self.0.len() + 1);
+        let mut q = b;
+        for &e in &self.0 {
+            let (s, err) = two_sum(q, e);
+            if err != 0.0 {
+                h.push(err);
+            }
+            q = s;
+        }
+        if q != 0.0 {
+            h.push(q);
+        }
+        Expansion(h)
+    }
+
+    /// Multiplies by one double: SCALE-EXPANSION with zero elimination.
+    fn scale(&self, b: f64) -> Self {
+        if self.0.is_empty() || b == 0.0 {
+            return Expansion(Vec::new());
+        }
+        let mut h = Vec::with_capacity(2 * self.0.len());
+        let (mut q, hh) = two_product(self.0[0], b);
+        if hh != 0.0 {
+            h.push(hh);
+        }
+        for &e in &self.0[1..] {
+            let (p1, p0) = two_product(e, b);
+            let (sum, hh) = two_sum(q, p0);
+            if hh != 0.0 {
+                h.push(hh);
+            }
+            let (nq, hh) = fast_two_sum(p1, sum);
+            if hh != 0.0 {
+                h.push(hh);
+            }
+            q = nq;
+        }
+        if q != 0.0 {
+            h.push(q);
+        }
+        Expansion(h)
+    }
+
+    /// Shewchuk's COMPRESS: the same value with (usually far) fewer components.
+    fn compress(mut self) -> Self {
+        let e = &mut self.0;
+        if e.len() < 3 {
+            return self;
+        }
+        let n = e.len();
+        let mut h = vec![0.0; n];
+        let mut bottom = n - 1;
+        let mut q = e[n - 1];
+        for i in (0..n - 1).rev() {
+            let (qn, lo) = fast_two_sum(q, e[i]);
+            if lo != 0.0 {
+                h[bottom] = qn;
+                bottom -= 1;
+                q = lo;
+            } else {
+                q = qn;
+            }
+        }
+        let mut out = Vec::with_capacity(n - bottom);
+        for &hv in &h[bottom + 1..] {
+            let (qn, lo) = fast_two_sum(hv, q);
+            if lo != 0.0 {
+                out.push(lo);
+            }
+            q = qn;
+        }
+        if q != 0.0 {
+            out.push(q);
+        }
+        Expansion(out)
+    }
+}
+
+impl Field for Expansion {
+    fn from_f64(x: f64) -> Self {
+        Expansion::from_f64(x)
+    }
+    fn add(&self, o: &Self) -> Self {
+        let (big, small) = if self.0.len() >= o.0.len() { (self, o) } else { (o, self) };
+        let mut acc = big.clone();
+        for &c in &small.0 {
+            acc = acc.grow(c);
+        }
+        if acc.0.len() > 16 { acc.compress() } else { acc }
+    }
+    fn sub(&self, o: &Self) -> Self {
+        self.add(&o.neg())
+    }
+    fn mul(&self, o: &Self) -> Self {
+        let (big, small) = if self.0.len() >= o.0.len() { (self, o) } else { (o, self) };
+        let mut acc = Expansion(Vec::new());
+        for &c in &small.0 {
+            acc = acc.add(&big.scale(c));
+        }
+        acc.compress()
+    }
+    fn neg(&self) -> Self {
+        Expansion(self.0.iter().map(|x| -x).collect())
+    }
+    fn sign(&self) -> Option<Sign> {
+        Some(match self.0.last() {
+            None => Sign::Zero,
+            Some(&x) if x > 0.0 => Sign::Positive,
+            Some(_) => Sign::Negative,
+        })
+    }
+    fn approx(&self) -> f64 {
+        self.estimate()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn e(x: f64) -> Expansion {
+        Expansion::from_f64(x)
+    }
+
+    #[test]
+    fn cancellation_is_exact() {
+        // (1e16 + 1) - 1e16 = 1, which plain f64 gets wrong.
+        let a = e(1e16).add(&e(1.0));
+        let b = a.sub(&e(1e16));
+        assert_eq!(b.estimate(), 1.0);
+        assert_eq!(b.sign(), Some(Sign::Positive));
+        assert_eq!(a.sub(&a).sign(), Some(Sign::Zero));
+    }
+
+    #[test]
+    fn products_are_exact() {
+        // (1 + 2^-52)^2 - 1 - 2^-51 = 2^-104.
+        let x = e(1.0 + f64::EPSILON);
+        let sq = x.mul(&x);
+        let r = sq.sub(&e(1.0)).sub(&e(2.0 * f64::EPSILON));
+        assert_eq!(r.estimate(), f64::EPSILON * f64::EPSILON);
+        let z = sq.sub(&sq);
+        assert!(z.components().is_empty());
+    }
+}

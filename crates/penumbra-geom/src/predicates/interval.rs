@@ -1,0 +1,114 @@
+//! Interval arithmetic with outward rounding, used as the filter of the fast
+//! predicate mode: a sign is certain when the interval excludes zero (or is the
+//! exact point zero), and undecided otherwise, which sends the predicate to the
+//! exact [`Expansion`](super::Expansion) path.
+
+use super::expansion::{two_product, two_sum};
+use super::{Field, Sign};
+
+/// A closed interval `[lo, hi]` guaranteed to contain the exact value.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Interval {
+    /// Lower bound.
+    pub lo: f64,
+    /// Upper bound.
+    pub hi: f64,
+}
+
+impl Interval {
+    /// The degenerate interval of one double.
+    pub fn point(x: f64) -> Self {
+        Interval { lo: x, hi: x }
+    }
+
+    #[inline]
+    fn is_point(&self) -> bool {
+        self.lo == self.hi
+    }
+
+    /// An interval around a rounded result `s` whose exact error is `err`.
+    #[inline]
+    fn rounded(s: f64, err: f64) -> Self {
+        if err == 0.0 {
+            Interval::point(s)
+        } else if err > 0.0 {
+            Interval { lo: s, hi: s.next_up() }
+        } else {
+            Interval { lo: s.next_down(), hi: s }
+        }
+    }
+}
+
+impl Field for Interval {
+    fn from_f64(x: f64) -> Self {
+        Interval::point(x)
+    }
+    #[inline]
+    fn add(&self, o: &Self) -> Self {
+        if self.is_point() && o.is_point() {
+            let (s, e) = two_sum(self.lo, o.lo);
+            return Interval::rounded(s, e);
+        }
+        Interval { lo: (self.lo + o.lo).next_down(), hi: (self.hi + o.hi).next_up() }
+    }
+    #[inline]
+    fn sub(&self, o: &Self) -> Self {
+        self.add(&o.neg())
+    }
+    #[inline]
+    fn mul(&self, o: &Self) -> Self {
+        if self.is_point() && o.is_point() {
+            let (p, e) = two_product(self.lo, o.lo);
+            return Interval::rounded(p, e);
+        }
+        if (self.is_point() && self.lo == 0.0) || (o.is_point() && o.lo == 0.0) {
+            return Interval::point(0.0);
+        }
+        let a = self.lo * o.lo;
+        let b = self.lo * o.hi;
+        let c = self.hi * o.lo;
+        let d = self.hi * o.hi;
+        Interval { lo: a.min(b).min(c).min(d).next_down(), hi: a.max(b).max(c).max(d).next_up() }
+    }
+    #[inline]
+    fn neg(&self) -> Self {
+        Interval { lo: -self.hi, hi: -self.lo }
+    }
+    #[inline]
+    fn sign(&self) -> Option<Sign> {
+        if !(self.lo.is_finite() && self.hi.is_finite()) {
+            None
+        } else if self.lo > 0.0 {
+            Some(Sign::Positive)
+        } else if self.hi < 0.0 {
+            Some(Sign::Negative)
+        } else if self.lo == 0.0 && self.hi == 0.0 {
+            Some(Sign::Zero)
+        } else {
+            None
+        }
+    }
+    fn approx(&self) -> f64 {
+        0.5 * (self.lo + self.hi)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exact_points_stay_exact() {
+        let a = Interval::point(3.0).mul(&Interval::point(4.0)).sub(&Interval::point(12.0));
+        assert_eq!(a.sign(), Some(Sign::Zero));
+    }
+
+    #[test]
+    fn rounding_is_enclosed() {
+        let a = Interval::point(0.1).add(&Interval::point(0.2));
+        assert!(a.lo <= 0.30000000000000004 && 0.30000000000000004 <= a.hi);
+        let b = a.sub(&Interval::point(0.3));
+        // 0.1 + 0.2 - 0.3 is not zero in binary, and the filter must not claim a sign it cannot prove.
+        assert!(b.lo <= b.hi);
+    }
+}

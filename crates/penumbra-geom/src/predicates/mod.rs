@@ -1,0 +1,370 @@
+//! Orientation and side predicates in two modes, and the number types they are
+//! written against.
+//!
+//! Every geometric decision of the project goes through a [`Predicates`] value:
+//!
+//! * [`Mode::Fast`]: a floating-point filter first — Shewchuk's static error
+//!   bound for `orient3d`, outward-rounded [`Interval`] arithmetic for composite
+//!   predicates — and, only when the filter cannot prove the sign, the exact
+//!   [`Expansion`] evaluation. Each such fallback is counted.
+//! * [`Mode::Exact`]: every decision evaluated exactly, with `robust::orient3d`
+//!   (adaptive exact arithmetic) for plain orientations and [`Expansion`]
+//!   arithmetic for composite predicates.
+//!
+//! Both modes are exact, so they give the same answer on every input whose
+//! intermediate values neither overflow nor underflow; the fast mode is the one
+//! to run, the exact mode is the reference it is measured against.
+//!
+//! # Sign convention
+//! [`orient3d`](Predicates::orient3d)`(a, b, c, d)` is the sign of
+//! `det[b − a, c − a, d − a] = ((b − a) × (c − a)) · (d − a)`: **positive when `d`
+//! lies on the side that the normal of the counter-clockwise triangle `a, b, c`
+//! points to** ("in front of" it). This is the opposite sign of
+//! `robust::orient3d`, which is negated internally.
+
+mod expansion;
+mod interval;
+
+pub use expansion::Expansion;
+pub use interval::Interval;
+
+use crate::Real;
+use glam::DVec3;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// The sign of an exactly evaluated quantity.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Sign {
+    /// Strictly negative.
+    Negative,
+    /// Exactly zero.
+    Zero,
+    /// Strictly positive.
+    Positive,
+}
+
+impl Sign {
+    /// −1, 0 or +1.
+    #[inline]
+    pub fn as_i8(self) -> i8 {
+        match self {
+            Sign::Negative => -1,
+            Sign::Zero => 0,
+            Sign::Positive => 1,
+        }
+    }
+    /// The sign of an `i8`.
+    #[inline]
+    pub fn of_i8(x: i8) -> Sign {
+        match x.cmp(&0) {
+            std::cmp::Ordering::Less => Sign::Negative,
+            std::cmp::Ordering::Equal => Sign::Zero,
+            std::cmp::Ordering::Greater => Sign::Positive,
+        }
+    }
+    /// The opposite sign.
+    #[inline]
+    pub fn flip(self) -> Sign {
+        Sign::of_i8(-self.as_i8())
+    }
+    /// The sign of a product.
+    #[inline]
+    pub fn times(self, o: Sign) -> Sign {
+        Sign::of_i8(self.as_i8() * o.as_i8())
+    }
+    /// Whether this is [`Sign::Zero`].
+    #[inline]
+    pub fn is_zero(self) -> bool {
+        self == Sign::Zero
+    }
+}
+
+/// The ring operations a predicate needs, implemented by plain `f64` (the
+/// unfiltered baseline, kept for tests), [`Interval`] (the filter) and
+/// [`Expansion`] (exact).
+pub trait Field: Clone {
+    /// The exact value of a double.
+    fn from_f64(x: f64) -> Self;
+    /// Sum.
+    fn add(&self, o: &Self) -> Self;
+    /// Difference.
+    fn sub(&self, o: &Self) -> Self;
+    /// Product.
+    fn mul(&self, o: &Self) -> Self;
+    /// Negation.
+    fn neg(&self) -> Self;
+    /// The sign when this number type can prove it, `None` otherwise.
+    fn sign(&self) -> Option<Sign>;
+    /// A floating-point approximation of the value.
+    fn approx(&self) -> f64;
+}
+
+impl Field for f64 {
+    fn from_f64(x: f64) -> Self {
+        x
+    }
+    fn add(&self, o: &Self) -> Self {
+        self + o
+    }
+    fn sub(&self, o: &Self) -> Self {
+        self - o
+    }
+    fn mul(&self, o: &Self) -> Self {
+        self * o
+    }
+    fn neg(&self) -> Self {
+        -self
+    }
+    fn sign(&self) -> Option<Sign> {
+        if self.is_nan() {
+            None
+        } else if *self > 0.0 {
+            Some(Sign::Positive)
+        } else if *self < 0.0 {
+            Some(Sign::Negative)
+        } else {
+            Some(Sign::Zero)
+        }
+    }
+    fn approx(&self) -> f64 {
+        *self
+    }
+}
+
+/// A vector of three field elements.
+pub type V3<T> = [T; 3];
+
+/// `a − b` in the field `T` (exact for [`Expansion`]).
+#[inline]
+pub fn diff<T: Field>(a: DVec3, b: DVec3) -> V3<T> {
+    [
+        T::from_f64(a.x).sub(&T::from_f64(b.x)),
+        T::from_f64(a.y).sub(&T::from_f64(b.y)),
+        T::from_f64(a.z).sub(&T::from_f64(b.z)),
+    ]
+}
+
+/// Cross product in the field `T`.
+#[inline]
+pub fn cross<T: Field>(u: &V3<T>, w: &V3<T>) -> V3<T> {
+    [
+        u[1].mul(&w[2]).sub(&u[2].mul(&w[1])),
+        u[2].mul(&w[0]).sub(&u[0].mul(&w[2])),
+        u[0].mul(&w[1]).sub(&u[1].mul(&w[0])),
+    ]
+}
+
+/// Dot product in the field `T`.
+#[inline]
+pub fn dot<T: Field>(u: &V3<T>, w: &V3<T>) -> T {
+    u[0].mul(&w[0]).add(&u[1].mul(&w[1])).add(&u[2].mul(&w[2]))
+}
+
+/// `det[b − a, c − a, d − a]` in the field `T`.
+#[inline]
+pub fn orient3d_in<T: Field>(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> T {
+    let u = diff::<T>(b, a);
+    let w = diff::<T>(c, a);
+    let x = diff::<T>(d, a);
+    dot(&cross(&u, &w), &x)
+}
+
+/// Which arithmetic decides the signs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub enum Mode {
+    /// Floating-point filter, exact fallback when the filter is inconclusive.
+    #[default]
+    Fast,
+    /// Every decision evaluated exactly.
+    Exact,
+}
+
+impl Mode {
+    /// The name used on the command line and in reports: `fast` or `exact`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Fast => "fast",
+            Mode::Exact => "exact",
+        }
+    }
+}
+
+impl std::str::FromStr for Mode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "fast" => Ok(Mode::Fast),
+            "exact" => Ok(Mode::Exact),
+            other => Err(format!("unknown predicate mode `{other}` (expected `fast` or `exact`)")),
+        }
+    }
+}
+
+/// The predicate context: a [`Mode`] and the count of filter fallbacks.
+///
+/// Shared by reference between threads; the counter is atomic and only touched
+/// on a fallback, so it costs nothing on the common path.
+#[derive(Debug, Default)]
+pub struct Predicates {
+    mode: Mode,
+    fallbacks: AtomicU64,
+}
+
+/// Shewchuk's `o3derrboundA`: `(7 + 56ε)ε` with ε = 2⁻⁵³.
+const O3D_ERRBOUND_A: f64 = (7.0 + 56.0 * (f64::EPSILON / 2.0)) * (f64::EPSILON / 2.0);
+
+impl Predicates {
+    /// A context in the given mode.
+    pub fn new(mode: Mode) -> Self {
+        Predicates { mode, fallbacks: AtomicU64::new(0) }
+    }
+
+    /// The mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// How many decisions the fast filter could not settle and sent to exact
+    /// arithmetic (always 0 in [`Mode::Exact`]).
+    pub fn fallbacks(&self) -> u64 {
+        self.fallbacks.load(Ordering::Relaxed)
+    }
+
+    #[inline]
+    fn count_fallback(&self) {
+        self.fallbacks.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// The sign of `det[b − a, c − a, d − a]`; see the module docs for the
+    /// convention (positive: `d` in front of the counter-clockwise `a, b, c`).
+    #[inline]
+    pub fn orient3d(&self, a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> Sign {
+        match self.mode {
+            Mode::Fast => {
+                let (ad, bd, cd) = (a - d, b - d, c - d);
+                let (bdxcdy, cdxbdy) = (bd.x * cd.y, cd.x * bd.y);
+                let (cdxady, adxcdy) = (cd.x * ad.y, ad.x * cd.y);
+                let (adxbdy, bdxady) = (ad.x * bd.y, bd.x * ad.y);
+                let det = ad.z * (bdxcdy - cdxbdy) + bd.z * (cdxady - adxcdy) + cd.z * (adxbdy - bdxady);
+                let perm = (bdxcdy.abs() + cdxbdy.abs()) * ad.z.abs()
+                    + (cdxady.abs() + adxcdy.abs()) * bd.z.abs()
+                    + (adxbdy.abs() + bdxady.abs()) * cd.z.abs();
+                let bound = O3D_ERRBOUND_A * perm;
+                // det here is det[a−d, b−d, c−d] = −det[b−a, c−a, d−a].
+                if det > bound {
+                    Sign::Negative
+                } else if -det > bound {
+                    Sign::Positive
+                } else if det.is_finite() && perm == 0.0 {
+                    Sign::Zero
+                } else {
+                    self.count_fallback();
+                    robust_orient3d(a, b, c, d)
+                }
+            }
+            Mode::Exact => robust_orient3d(a, b, c, d),
+        }
+    }
+
+    /// The sign of the 2D orientation of `a, b, c`: positive when counter-clockwise.
+    #[inline]
+    pub fn orient2d(&self, a: [Real; 2], b: [Real; 2], c: [Real; 2]) -> Sign {
+        let v = robust::orient2d(
+            robust::Coord { x: a[0], y: a[1] },
+            robust::Coord { x: b[0], y: b[1] },
+            robust::Coord { x: c[0], y: c[1] },
+        );
+        sign_of(v)
+    }
+
+    /// Runs a composite predicate: in fast mode first with [`Interval`]
+    /// arithmetic and, when some sign it needed was undecided, again with
+    /// [`Expansion`] (counted as one fallback); in exact mode with [`Expansion`]
+    /// directly. `eval_interval` and `eval_exact` must be the same generic
+    /// function instantiated at the two types.
+    #[inline]
+    pub fn decide<R>(
+        &self,
+        eval_interval: impl FnOnce() -> Option<R>,
+        eval_exact: impl FnOnce() -> Option<R>,
+    ) -> R {
+        if self.mode == Mode::Fast {
+            if let Some(r) = eval_interval() {
+                return r;
+            }
+            self.count_fallback();
+        }
+        eval_exact().expect("exact expansion arithmetic always decides a sign")
+    }
+
+    /// The exact sign of a generic expression; see [`Predicates::decide`].
+    #[inline]
+    pub fn sign_of_expr(
+        &self,
+        eval_interval: impl FnOnce() -> Interval,
+        eval_exact: impl FnOnce() -> Expansion,
+    ) -> Sign {
+        self.decide(|| eval_interval().sign(), || eval_exact().sign())
+    }
+}
+
+#[inline]
+fn sign_of(v: f64) -> Sign {
+    if v > 0.0 {
+        Sign::Positive
+    } else if v < 0.0 {
+        Sign::Negative
+    } else {
+        Sign::Zero
+    }
+}
+
+#[inline]
+fn robust_orient3d(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> Sign {
+    let c3 = |p: DVec3| robust::Coord3D { x: p.x, y: p.y, z: p.z };
+    // robust is positive when d is below the counter-clockwise a, b, c: negate.
+    sign_of(robust::orient3d(c3(a), c3(b), c3(c), c3(d))).flip()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn orient3d_convention_and_modes_agree() {
+        let (a, b, c) = (DVec3::ZERO, DVec3::X, DVec3::Y);
+        for mode in [Mode::Fast, Mode::Exact] {
+            let p = Predicates::new(mode);
+            assert_eq!(p.orient3d(a, b, c, DVec3::Z), Sign::Positive);
+            assert_eq!(p.orient3d(a, b, c, -DVec3::Z), Sign::Negative);
+            assert_eq!(p.orient3d(a, b, c, DVec3::new(0.3, 0.7, 0.0)), Sign::Zero);
+        }
+    }
+
+    #[test]
+    fn fast_mode_falls_back_on_near_degenerate_input() {
+        let p = Predicates::new(Mode::Fast);
+        // Points on a line with coordinates that are not exactly representable
+        // sums: the filter cannot decide, the exact answer is 0.
+        let a = DVec3::new(0.1, 0.2, 0.3);
+        let b = DVec3::new(0.2, 0.4, 0.6);
+        let c = DVec3::new(0.4, 0.8, 1.2);
+        let d = DVec3::new(1.0, -1.0, 0.5);
+        let s = p.orient3d(a, b, c, d);
+        assert_eq!(s, Predicates::new(Mode::Exact).orient3d(a, b, c, d));
+        assert!(p.fallbacks() >= 1);
+    }
+
+    #[test]
+    fn generic_orient_matches_robust() {
+        let pts = [
+            DVec3::new(0.1, 0.2, 0.3),
+            DVec3::new(1.0, 0.0, 0.5),
+            DVec3::new(-0.5, 2.0, 0.25),
+            DVec3::new(0.3, 0.3, 0.3),
+        ];
+        let e: Expansion = orient3d_in(pts[0], pts[1], pts[2], pts[3]);
+        let p = Predicates::new(Mode::Exact);
+        assert_eq!(e.sign().unwrap(), p.orient3d(pts[0], pts[1], pts[2], pts[3]));
+    }
+}

@@ -1,0 +1,317 @@
+//! Exact 2D visibility inside a planar wedge (DESIGN §6).
+//!
+//! Input: the wedge and, for each face crossing its plane, the face's traces in
+//! the near region (candidate occluders) and the far region (candidate
+//! receivers). Output: the first-hit pieces beyond the generating feature over
+//! the unoccluded critical lines, and the occluded parameter ranges.
+//!
+//! The sweep is over the critical-line parameter. Its *events* — trace
+//! endpoints and the first and last critical line — are sorted by an exact
+//! angular comparison about the apex ([`orient_pts`]), so coincident endpoints
+//! (shared edges, T-junctions) are merged exactly and a trace that covers only
+//! one critical line is recognised exactly. Between consecutive events the set
+//! of traces crossing each critical line is constant; an interval is occluded
+//! when a near trace covers it, which is exact. Among the far traces the
+//! nearest one is found by sampling the middle of each interval in floating
+//! point, after splitting the interval where two far traces properly cross
+//! (the *existence* of a crossing is decided exactly, its *position* in
+//! floating point); traces on one common line are tied exactly, and all tied
+//! faces receive the piece.
+//!
+//! A set of parameters of measure zero never creates or splits a curve: a
+//! curve is a maximal run of parameter intervals with the same face first hit.
+
+use crate::exact::{Lin, Pt, orient_pts};
+use crate::predicates::{Predicates, Sign};
+use crate::wedge_triangle::PlanarWedge;
+use glam::{DVec2, DVec3};
+use std::cmp::Ordering;
+use std::collections::BTreeMap;
+
+/// One trace of a face in the wedge plane.
+#[derive(Clone, Copy, Debug)]
+pub struct Piece {
+    /// The face.
+    pub face: u32,
+    /// The face's plane (positive in front).
+    pub plane: Lin,
+    /// Near region (occluder) or far region (receiver).
+    pub near: bool,
+    /// The endpoints.
+    pub ends: [Pt; 2],
+}
+
+/// A maximal piece of one face's first-hit set: a discontinuity segment.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Span {
+    /// The face that receives it.
+    pub face: u32,
+    /// Generator parameters of its first and last critical line (floating point).
+    pub u: [f64; 2],
+    /// Its endpoints on the face (floating point).
+    pub points: [DVec3; 2],
+}
+
+/// The result of [`solve`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Visibility {
+    /// First-hit pieces beyond the generating feature, in parameter order.
+    pub spans: Vec<Span>,
+    /// Occluded ranges of the generator parameter, in order.
+    pub occluded: Vec<[f64; 2]>,
+}
+
+struct Entry {
+    pt: Pt,
+    rev: bool,
+}
+
+/// Solves visibility inside `wedge` for the given traces.
+pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibility {
+    let a = wedge.apex;
+    let z = wedge.reference;
+    let rev_near = wedge.near_reversed();
+    let rev_of = |p: &Piece| p.near && rev_near;
+    // The generator endpoints lie on the light side for EV (reversed direction).
+    let rev_ends = rev_near;
+    let orient = |x: &Pt, rx: bool, y: &Pt, ry: bool| -> Sign {
+        let s = pred.sign_of_expr(|| orient_pts(a, x, y, z), || orient_pts(a, x, y, z));
+        if rx != ry { s.flip() } else { s }
+    };
+    let reference = orient(&wedge.start, rev_ends, &wedge.end, rev_ends);
+    debug_assert!(!reference.is_zero());
+    let cmp = |x: &Entry, y: &Entry| -> Ordering {
+        if x.pt == y.pt && x.rev == y.rev {
+            return Ordering::Equal;
+        }
+        let s = orient(&x.pt, x.rev, &y.pt, y.rev);
+        if s.is_zero() {
+            Ordering::Equal
+        } else if s == reference {
+            Ordering::Less
+        } else {
+            Ordering::Greater
+        }
+    };
+
+    // Traces covering a single critical line are dropped (measure zero).
+    let live: Vec<usize> = (0..pieces.len())
+        .filter(|&i| {
+            let p = &pieces[i];
+            !orient(&p.ends[0], rev_of(p), &p.ends[1], rev_of(p)).is_zero()
+        })
+        .collect();
+
+    // Entries: 0 = start, 1 = end, then two per live piece.
+    let mut entries: Vec<Entry> = vec![Entry { pt: wedge.start, rev: rev_ends }, Entry { pt: wedge.end, rev: rev_ends }];
+    for &i in &live {
+        let p = &pieces[i];
+        entries.push(Entry { pt: p.ends[0], rev: rev_of(p) });
+        entries.push(Entry { pt: p.ends[1], rev: rev_of(p) });
+    }
+    let mut order: Vec<usize> = (0..entries.len()).collect();
+    order.sort_by(|&i, &j| cmp(&entries[i], &entries[j]));
+    let mut rank = vec![0usize; entries.len()];
+    let mut group_first: Vec<usize> = Vec::with_capacity(entries.len());
+    for (k, &e) in order.iter().enumerate() {
+        if k == 0 {
+            group_first.push(e);
+        } else if cmp(&entries[order[k - 1]], &entries[e]) != Ordering::Equal {
+            group_first.push(e);
+        }
+        rank[e] = group_first.len() - 1;
+    }
+    let (rs, re) = (rank[0], rank[1]);
+
+    // Floating-point frame of the wedge plane, for sampling and output only.
+    let to_dir = |e: &Entry| -> DVec3 {
+        let d = e.pt.approx() - a;
+        if e.rev { -d } else { d }
+    };
+    let [w0, w1, w2] = wedge.plane_points;
+    let nw = (w1 - w0).cross(w2 - w0).normalize_or_zero();
+    let e1 = to_dir(&entries[0]).normalize_or_zero();
+    let mut e2 = nw.cross(e1);
+    let end_dir = to_dir(&entries[1]);
+    if end_dir.dot(e2) < 0.0 {
+        e2 = -e2;
+    }
+    let to2 = |x: DVec3| DVec2::new((x - a).dot(e1), (x - a).dot(e2));
+    let theta_of = |d: DVec3| d.dot(e2).atan2(d.dot(e1));
+    let mut theta: Vec<f64> = group_first.iter().map(|&e| theta_of(to_dir(&entries[e]))).collect();
+    for k in 1..theta.len() {
+        if theta[k] < theta[k - 1] {
+            theta[k] = theta[k - 1];
+        }
+    }
+
+    // Coverage of each elementary interval k ∈ [rs, re).
+    let n_int = re.saturating_sub(rs);
+    let mut near_cover = vec![0i32; n_int + 1];
+    let mut far_at: Vec<Vec<usize>> = vec![Vec::new(); n_int];
+    for (li, &i) in live.iter().enumerate() {
+        let (r0, r1) = {
+            let (x, y) = (rank[2 + 2 * li], rank[3 + 2 * li]);
+            if x <= y { (x, y) } else { (y, x) }
+        };
+        let (lo, hi) = (r0.max(rs), r1.min(re));
+        if lo >= hi {
+            continue;
+        }
+        if pieces[i].near {
+            near_cover[lo - rs] += 1;
+            near_cover[hi - rs] -= 1;
+        } else {
+            for slot in &mut far_at[lo - rs..hi - rs] {
+                slot.push(i);
+            }
+        }
+    }
+
+    // 2D lines of far pieces.
+    let seg2 = |i: usize| -> (DVec2, DVec2) {
+        let p = &pieces[i];
+        (to2(p.ends[0].approx()), to2(p.ends[1].approx()))
+    };
+    let depth = |i: usize, m: DVec2| -> f64 {
+        let (p0, p1) = seg2(i);
+        let d = p1 - p0;
+        let den = m.perp_dot(d);
+        if den == 0.0 { f64::INFINITY } else { p0.perp_dot(d) / den }
+    };
+    // Exact pair relations, computed on demand.
+    #[derive(Clone, Copy)]
+    struct Rel {
+        collinear: bool,
+        crossing: bool,
+    }
+    let mut rel_cache: BTreeMap<(usize, usize), Rel> = BTreeMap::new();
+    let mut rel = |i: usize, j: usize| -> Rel {
+        let key = (i.min(j), i.max(j));
+        *rel_cache.entry(key).or_insert_with(|| {
+            let (pi, pj) = (&pieces[key.0], &pieces[key.1]);
+            let si = pi.ends.map(|e| pj.plane.sign_at(&e, pred));
+            if si[0].is_zero() && si[1].is_zero() {
+                return Rel { collinear: true, crossing: false };
+            }
+            let proper_i = si[0].as_i8() * si[1].as_i8() < 0;
+            let crossing = proper_i && {
+                let sj = pj.ends.map(|e| pi.plane.sign_at(&e, pred));
+                sj[0].as_i8() * sj[1].as_i8() < 0
+            };
+            Rel { collinear: false, crossing }
+        })
+    };
+
+    // Sub-intervals in order with their winners.
+    let mut subs: Vec<(f64, f64, Vec<u32>)> = Vec::new();
+    let mut occluded_k = vec![false; n_int];
+    let mut cover = 0i32;
+    for k in 0..n_int {
+        cover += near_cover[k];
+        let (t0, t1) = (theta[rs + k], theta[rs + k + 1]);
+        if cover > 0 {
+            occluded_k[k] = true;
+            subs.push((t0, t1, Vec::new()));
+            continue;
+        }
+        let act = &far_at[k];
+        if act.is_empty() {
+            subs.push((t0, t1, Vec::new()));
+            continue;
+        }
+        let mut cuts = vec![t0, t1];
+        for x in 0..act.len() {
+            for y in x + 1..act.len() {
+                if rel(act[x], act[y]).crossing {
+                    let (p0, p1) = seg2(act[x]);
+                    let (q0, q1) = seg2(act[y]);
+                    let (d, e) = (p1 - p0, q1 - q0);
+                    let den = d.perp_dot(e);
+                    if den != 0.0 {
+                        let t = (q0 - p0).perp_dot(e) / den;
+                        let c = p0 + d * t;
+                        let th = c.y.atan2(c.x);
+                        if t0 < th && th < t1 {
+                            cuts.push(th);
+                        }
+                    }
+                }
+            }
+        }
+        cuts.sort_by(f64::total_cmp);
+        for w in cuts.windows(2) {
+            let mid = 0.5 * (w[0] + w[1]);
+            let m = DVec2::new(mid.cos(), mid.sin());
+            let ds: Vec<f64> = act.iter().map(|&i| depth(i, m)).collect();
+            let mut best = 0;
+            for x in 1..act.len() {
+                if ds[x] < ds[best] {
+                    best = x;
+                }
+            }
+            let mut win: Vec<u32> = Vec::new();
+            for x in 0..act.len() {
+                if x == best || ds[x] == ds[best] || rel(act[x], act[best]).collinear {
+                    win.push(pieces[act[x]].face);
+                }
+            }
+            win.sort_unstable();
+            win.dedup();
+            subs.push((w[0], w[1], win));
+        }
+    }
+
+    // Runs of the same face over consecutive sub-intervals.
+    let face_piece: BTreeMap<u32, usize> =
+        pieces.iter().enumerate().filter(|(_, p)| !p.near).map(|(i, p)| (p.face, i)).collect();
+    let g0 = to2(wedge.generator[0]);
+    let g1 = to2(wedge.generator[1]);
+    let u_of = |th: f64| -> f64 {
+        let m = DVec2::new(th.cos(), th.sin());
+        let d = g1 - g0;
+        let den = d.perp_dot(m);
+        if den == 0.0 { f64::NAN } else { -g0.perp_dot(m) / den }
+    };
+    let point_on = |face: u32, th: f64| -> DVec3 {
+        let m = DVec2::new(th.cos(), th.sin());
+        let t = face_piece.get(&face).map(|&i| depth(i, m)).unwrap_or(f64::NAN);
+        a + (e1 * m.x + e2 * m.y) * t
+    };
+    let mut spans: Vec<(f64, u32, f64)> = Vec::new();
+    let mut open: BTreeMap<u32, f64> = BTreeMap::new();
+    for (lo, _hi, win) in &subs {
+        let closing: Vec<u32> = open.keys().copied().filter(|f| win.binary_search(f).is_err()).collect();
+        for f in closing {
+            let s = open.remove(&f).unwrap();
+            spans.push((s, f, *lo));
+        }
+        for f in win {
+            open.entry(*f).or_insert(*lo);
+        }
+    }
+    let t_end = theta[re];
+    for (f, s) in open {
+        spans.push((s, f, t_end));
+    }
+    spans.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+    let spans = spans
+        .into_iter()
+        .map(|(s, f, e)| Span { face: f, u: [u_of(s), u_of(e)], points: [point_on(f, s), point_on(f, e)] })
+        .collect();
+
+    let mut occluded = Vec::new();
+    let mut k = 0;
+    while k < n_int {
+        if occluded_k[k] {
+            let s = k;
+            while k < n_int && occluded_k[k] {
+                k += 1;
+            }
+            occluded.push([u_of(theta[rs + s]), u_of(theta[rs + k])]);
+        } else {
+            k += 1;
+        }
+    }
+    Visibility { spans, occluded }
+}

@@ -1,0 +1,283 @@
+//! # penumbra-propagate
+//!
+//! The driver: for each event of the requested classes, build its exact
+//! surface, query the [`Accelerator`] for candidate faces, run the exact
+//! surface-vs-triangle test on each candidate, solve visibility inside the
+//! surface, and emit the discontinuity curves and the statistics of DESIGN §9.
+//!
+//! Events are processed in parallel with rayon; results are collected in
+//! event order, so curves and every count are identical for any thread count.
+//!
+//! Depends on geom, scene, events and accel; must not depend on any concrete
+//! acceleration structure other than the trait (the caller picks one).
+
+pub mod report;
+
+pub use report::{AccelInfo, ClassStats, Report, SceneInfo};
+
+use glam::DVec3;
+use penumbra_accel::{Accelerator, QueryStats, Scratch, WedgeQuery};
+use penumbra_events::{EventClass, PlanarEvent, enumerate_ev, enumerate_ve};
+use penumbra_geom::visibility::{Piece, solve};
+use penumbra_geom::{Lin, Mode, Predicates, Sign};
+use penumbra_scene::{ClassSpec, LightKind, Receivers, Scene};
+use rayon::prelude::*;
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+/// Why a run could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum PropagateError {
+    /// A requested class is not implemented yet.
+    #[error("event class {0} is not implemented yet (implemented: VE, EV)")]
+    NotImplemented(EventClass),
+    /// The thread pool could not be built.
+    #[error("cannot start {threads} worker threads: {message}")]
+    Threads {
+        /// Requested count.
+        threads: usize,
+        /// The error.
+        message: String,
+    },
+    /// `threads = 0`.
+    #[error("--threads must be at least 1")]
+    ZeroThreads,
+}
+
+/// What to compute.
+#[derive(Clone, Debug, Default)]
+pub struct Config {
+    /// Classes to compute (`Auto`: what the light and scene call for, DESIGN §7).
+    pub classes: ClassSpec,
+    /// Predicate mode.
+    pub mode: Mode,
+    /// Which faces receive curves.
+    pub receivers: Receivers,
+    /// Worker threads (`None`: rayon's default, one per core).
+    pub threads: Option<usize>,
+}
+
+/// One discontinuity curve on one face.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Curve {
+    /// The event class that cast it.
+    pub class: EventClass,
+    /// Index of the event within its class (enumeration order).
+    pub event: u32,
+    /// The receiving face.
+    pub face: u32,
+    /// Generator parameters of its end critical lines.
+    pub u: [f64; 2],
+    /// Endpoints (segment curves of planar events).
+    pub points: [DVec3; 2],
+}
+
+/// Progress notifications for long runs.
+#[derive(Clone, Copy, Debug)]
+pub enum Progress {
+    /// A class starts with this many events.
+    Start(EventClass, u64),
+    /// One more event of the current class is done.
+    Tick,
+}
+
+/// The result of a run: statistics per class and the curves.
+#[derive(Clone, Debug)]
+pub struct RunResult {
+    /// Per class, in report order.
+    pub classes: Vec<(EventClass, ClassStats)>,
+    /// All curves, in class order, then event order, then parameter order.
+    pub curves: Vec<Curve>,
+    /// Fast-mode filter fallbacks during the run (0 in exact mode).
+    pub fallbacks: u64,
+    /// Worker threads used.
+    pub threads: usize,
+}
+
+/// The classes a run computes: the request narrowed to what the light can
+/// cast (a point light has only VE; DESIGN §7).
+pub fn resolve_classes(scene: &Scene, spec: &ClassSpec) -> Result<Vec<EventClass>, PropagateError> {
+    let castable: &[EventClass] = match scene.light.kind() {
+        LightKind::Point => &[EventClass::Ve],
+        LightKind::Segment => &[EventClass::Ve, EventClass::Ev, EventClass::Eee],
+        LightKind::Polygon => &EventClass::ALL,
+    };
+    let implemented = [EventClass::Ve, EventClass::Ev];
+    let want: Vec<EventClass> = match spec {
+        ClassSpec::Auto => castable.iter().copied().filter(|c| implemented.contains(c)).collect(),
+        ClassSpec::List(v) => {
+            for c in v {
+                if !implemented.contains(c) {
+                    return Err(PropagateError::NotImplemented(*c));
+                }
+            }
+            v.iter().copied().filter(|c| castable.contains(c)).collect()
+        }
+    };
+    Ok(want)
+}
+
+struct EventOut {
+    tested: u64,
+    intersected: u64,
+    faces_away: u64,
+    curves: Vec<Curve>,
+}
+
+/// Runs the propagation of `scene` through `accel`, which must have been built
+/// over `scene.triangle(0..)` in order.
+pub fn run(
+    scene: &Scene,
+    accel: &dyn Accelerator,
+    cfg: &Config,
+    progress: Option<&(dyn Fn(Progress) + Sync)>,
+) -> Result<RunResult, PropagateError> {
+    let classes = resolve_classes(scene, &cfg.classes)?;
+    let threads = match cfg.threads {
+        Some(0) => return Err(PropagateError::ZeroThreads),
+        Some(n) => n,
+        None => rayon::current_num_threads(),
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| PropagateError::Threads { threads, message: e.to_string() })?;
+    let pred = Predicates::new(cfg.mode);
+    let faces_away = faces_facing_away(scene, &pred);
+    let planes: Vec<Lin> = (0..scene.triangles.len() as u32)
+        .map(|f| {
+            let [a, b, c] = scene.triangle(f);
+            Lin::plane(a, b, c)
+        })
+        .collect();
+    let mut out_classes = Vec::new();
+    let mut curves = Vec::new();
+    pool.install(|| {
+        for class in classes {
+            let t0 = Instant::now();
+            let en = match class {
+                EventClass::Ve => enumerate_ve(scene, &pred),
+                EventClass::Ev => enumerate_ev(scene, &pred),
+                _ => unreachable!("resolve_classes only returns implemented classes"),
+            };
+            if let Some(p) = progress {
+                p(Progress::Start(class, en.events.len() as u64));
+            }
+            let results: Vec<EventOut> = en
+                .events
+                .par_iter()
+                .enumerate()
+                .map_init(
+                    || (Scratch::default(), Vec::<u32>::new(), Vec::<Piece>::new()),
+                    |(scratch, cands, pieces), (ei, ev)| {
+                        let r = propagate_one(scene, accel, &pred, &planes, &faces_away, cfg, class, ei as u32, ev, scratch, cands, pieces);
+                        if let Some(p) = progress {
+                            p(Progress::Tick);
+                        }
+                        r
+                    },
+                )
+                .collect();
+            let mut st = ClassStats { events: en.events.len() as u64, ..ClassStats::default() };
+            for (k, v) in &en.skipped {
+                st.skipped.insert(k.to_string(), *v);
+            }
+            let mut away = 0;
+            for r in results {
+                st.faces_tested += r.tested;
+                st.faces_intersected += r.intersected;
+                st.curves += r.curves.len() as u64;
+                away += r.faces_away;
+                curves.extend(r.curves);
+            }
+            if cfg.receivers == Receivers::Facing {
+                st.skipped.insert("receiver_faces_away".into(), away);
+            }
+            st.seconds = t0.elapsed().as_secs_f64();
+            out_classes.push((class, st));
+        }
+    });
+    Ok(RunResult { classes: out_classes, curves, fallbacks: pred.fallbacks(), threads })
+}
+
+/// Per face: whether its front faces away from every light point (every light
+/// vertex strictly behind or on its plane).
+pub fn faces_facing_away(scene: &Scene, pred: &Predicates) -> Vec<bool> {
+    (0..scene.triangles.len() as u32)
+        .map(|f| {
+            let [a, b, c] = scene.triangle(f);
+            scene.light.vertices().iter().all(|l| pred.orient3d(a, b, c, *l) != Sign::Positive)
+        })
+        .collect()
+}
+
+#[allow(clippy::too_many_arguments)]
+fn propagate_one(
+    scene: &Scene,
+    accel: &dyn Accelerator,
+    pred: &Predicates,
+    planes: &[Lin],
+    faces_away: &[bool],
+    cfg: &Config,
+    class: EventClass,
+    event_index: u32,
+    ev: &PlanarEvent,
+    scratch: &mut Scratch,
+    cands: &mut Vec<u32>,
+    pieces: &mut Vec<Piece>,
+) -> EventOut {
+    let mut out = EventOut { tested: 0, intersected: 0, faces_away: 0, curves: Vec::new() };
+    let wedge = match ev.wedge(scene, pred) {
+        Ok(w) => w,
+        Err(e) => unreachable!("enumerated events have valid wedges: {e:?}"),
+    };
+    let Some((plane, regions)) = wedge.bounding_regions() else {
+        unreachable!("a cast wedge has a plane")
+    };
+    let q = WedgeQuery { plane, regions };
+    cands.clear();
+    let mut qs = QueryStats::default();
+    accel.query_wedge(&q, scratch, cands, &mut qs);
+    cands.sort_unstable();
+    cands.dedup();
+    pieces.clear();
+    for &f in cands.iter() {
+        out.tested += 1;
+        let cut = wedge.cut_triangle(scene.triangle(f), pred);
+        if cut.intersects {
+            out.intersected += 1;
+        }
+        if let Some(ends) = cut.near {
+            pieces.push(Piece { face: f, plane: planes[f as usize], near: true, ends });
+        }
+        if let Some(ends) = cut.far {
+            pieces.push(Piece { face: f, plane: planes[f as usize], near: false, ends });
+        }
+    }
+    let vis = solve(&wedge, pieces, pred);
+    for s in vis.spans {
+        if cfg.receivers == Receivers::Facing && faces_away[s.face as usize] {
+            out.faces_away += 1;
+            continue;
+        }
+        out.curves.push(Curve { class, event: event_index, face: s.face, u: s.u, points: s.points });
+    }
+    out
+}
+
+/// Counts of a run that must not depend on accelerator, mode or thread count.
+pub fn invariant_counts(r: &RunResult) -> BTreeMap<String, (u64, u64, u64)> {
+    r.classes.iter().map(|(c, s)| (c.name().to_string(), (s.events, s.curves, s.faces_intersected))).collect()
+}
+
+/// Shared counter helper for progress reporting.
+#[derive(Debug, Default)]
+pub struct Counter(pub AtomicU64);
+
+impl Counter {
+    /// Adds one.
+    pub fn tick(&self) -> u64 {
+        self.0.fetch_add(1, Ordering::Relaxed) + 1
+    }
+}

@@ -1,0 +1,149 @@
+//! The JSON report (schema fixed by issue 2; later work adds, never renames).
+//!
+//! ```text
+//! { "scene": {"name", "triangles", "dropped_triangles", "light_vertices", "silhouette_edges"},
+//!   "accel": {"name", "params", "build_seconds", "memory_bytes"},
+//!   "predicates": "fast" | "exact", "threads": N, "receivers": "facing" | "all",
+//!   "fallbacks": N,
+//!   "classes": { "VE": {"events", "curves", "faces_intersected", "faces_tested",
+//!                       "pyramid_faces" (null without selection), "degenerate",
+//!                       "seconds", "skipped": {"<reason>": count}}, "EV": {…} } }
+//! ```
+
+use crate::RunResult;
+use penumbra_accel::Accelerator;
+use penumbra_geom::Mode;
+use penumbra_scene::{Receivers, Scene};
+use serde::Serialize;
+use serde::ser::SerializeMap;
+use std::collections::BTreeMap;
+
+/// Statistics of one event class (DESIGN §9).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct ClassStats {
+    /// Feature combinations cast.
+    pub events: u64,
+    /// Curves produced after visibility.
+    pub curves: u64,
+    /// (event, face) pairs whose exact surface meets the closed face.
+    pub faces_intersected: u64,
+    /// (event, face) pairs the exact test ran on.
+    pub faces_tested: u64,
+    /// Faces returned by selection queries (`None` for classes without selection).
+    pub pyramid_faces: Option<u64>,
+    /// Events cast under a degenerate rule (0 for VE and EV).
+    pub degenerate: u64,
+    /// Wall time of the class, seconds.
+    pub seconds: f64,
+    /// Skipped combinations (or curves, for `receiver_faces_away`) by reason.
+    pub skipped: BTreeMap<String, u64>,
+}
+
+/// The scene part of the report.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SceneInfo {
+    /// Name.
+    pub name: String,
+    /// Non-light triangles kept.
+    pub triangles: usize,
+    /// Zero-area triangles dropped at load.
+    pub dropped_triangles: usize,
+    /// Light vertices.
+    pub light_vertices: usize,
+    /// Silhouette edges.
+    pub silhouette_edges: usize,
+}
+
+/// The accelerator part of the report.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct AccelInfo {
+    /// Name.
+    pub name: String,
+    /// Parameters.
+    pub params: String,
+    /// Build time, seconds.
+    pub build_seconds: f64,
+    /// Memory, bytes.
+    pub memory_bytes: usize,
+}
+
+/// Classes in report order, serialised as a JSON object.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Classes(pub Vec<(String, ClassStats)>);
+
+impl Serialize for Classes {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut m = s.serialize_map(Some(self.0.len()))?;
+        for (k, v) in &self.0 {
+            m.serialize_entry(k, v)?;
+        }
+        m.end()
+    }
+}
+
+/// One run's report.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Report {
+    /// Scene facts.
+    pub scene: SceneInfo,
+    /// Accelerator facts.
+    pub accel: AccelInfo,
+    /// `fast` or `exact`.
+    pub predicates: String,
+    /// Worker threads.
+    pub threads: usize,
+    /// `facing` or `all`.
+    pub receivers: String,
+    /// Fast-mode filter fallbacks.
+    pub fallbacks: u64,
+    /// Per class statistics.
+    pub classes: Classes,
+}
+
+impl Report {
+    /// Assembles a report.
+    pub fn new(
+        scene: &Scene,
+        accel: &dyn Accelerator,
+        build_seconds: f64,
+        mode: Mode,
+        receivers: Receivers,
+        run: &RunResult,
+    ) -> Report {
+        Report {
+            scene: SceneInfo {
+                name: scene.name.clone(),
+                triangles: scene.triangles.len(),
+                dropped_triangles: scene.dropped_triangles,
+                light_vertices: scene.light.vertices().len(),
+                silhouette_edges: scene.silhouette_edges(),
+            },
+            accel: AccelInfo {
+                name: accel.name().to_string(),
+                params: accel.params(),
+                build_seconds,
+                memory_bytes: accel.memory_bytes(),
+            },
+            predicates: mode.name().to_string(),
+            threads: run.threads,
+            receivers: receivers.name().to_string(),
+            fallbacks: run.fallbacks,
+            classes: Classes(run.classes.iter().map(|(c, s)| (c.name().to_string(), s.clone())).collect()),
+        }
+    }
+
+    /// The report with every timing zeroed (for determinism checks).
+    pub fn without_timings(&self) -> Report {
+        let mut r = self.clone();
+        r.accel.build_seconds = 0.0;
+        for (_, s) in &mut r.classes.0 {
+            s.seconds = 0.0;
+        }
+        r
+    }
+
+    /// Pretty JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("reports serialise")
+    }
+}

@@ -1,0 +1,123 @@
+//! The loader's error type.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong when loading a scene. Every variant names the
+/// file, and where it can, the line and the offending value.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    /// The file could not be read.
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// A malformed line in an OBJ file.
+    #[error("{path}:{line}: {message}")]
+    ObjParse {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number (0 when tobj reported an error without one).
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// A coordinate that is NaN or infinite.
+    #[error("{path}:{line}: non-finite coordinate `{value}`")]
+    NonFinite {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number (0 for coordinates not from a file).
+        line: usize,
+        /// The value as written.
+        value: String,
+    },
+    /// A coordinate outside the range in which the predicates are exact.
+    #[error(
+        "{path}:{line}: coordinate `{value}` is outside the supported range (0 or 2^-33 <= |x| <= 2^64), where exact predicates cannot be guaranteed"
+    )]
+    OutOfRange {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number (0 for coordinates not from a file).
+        line: usize,
+        /// The value as written.
+        value: String,
+    },
+    /// A malformed scene manifest.
+    #[error("{path}: {message}")]
+    Manifest {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong (with line and column where the TOML parser gave them).
+        message: String,
+    },
+    /// No light was given or found.
+    #[error("{path}: no light: {message}")]
+    NoLight {
+        /// The file.
+        path: PathBuf,
+        /// Where the light was looked for.
+        message: String,
+    },
+    /// The light is unusable.
+    #[error("{path}: {source}")]
+    Light {
+        /// The file that defined the light.
+        path: PathBuf,
+        /// Why.
+        source: LightError,
+    },
+    /// No usable triangle is left.
+    #[error("{path}: empty scene: {message}")]
+    EmptyScene {
+        /// The file.
+        path: PathBuf,
+        /// Detail (for example, how many triangles were dropped).
+        message: String,
+    },
+    /// The file type is not supported.
+    #[error("{path}: unsupported scene file (expected a .toml manifest or an .obj file)")]
+    UnsupportedFile {
+        /// The file.
+        path: PathBuf,
+    },
+}
+
+/// Why a light polygon is rejected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LightError {
+    /// No vertices.
+    #[error("the light has no vertices")]
+    Empty,
+    /// A non-finite vertex.
+    #[error("light vertex {index} is not finite: {value}")]
+    NonFinite {
+        /// Index of the vertex as given.
+        index: usize,
+        /// Its coordinates.
+        value: String,
+    },
+    /// Zero length or zero area.
+    #[error("the light is degenerate: {reason}")]
+    Degenerate {
+        /// Why.
+        reason: String,
+    },
+    /// A vertex off the plane of the others.
+    #[error("the light is not planar: vertex {index} {value} is off the plane of the first three")]
+    NotPlanar {
+        /// Index of the vertex (after dropping collinear ones).
+        index: usize,
+        /// Its coordinates.
+        value: String,
+    },
+    /// A reflex or self-intersecting polygon.
+    #[error("the light is not strictly convex: {reason}")]
+    NotConvex {
+        /// Why.
+        reason: String,
+    },
+}

@@ -1,0 +1,376 @@
+//! # penumbra-scene
+//!
+//! Scenes for discontinuity meshing: OBJ files (read with `tobj`, after a
+//! pre-scan that reports malformed lines by number), TOML manifests, the area
+//! light (a strictly convex planar polygon, a segment or a point), the
+//! adjacency of the triangles (edges, wings, vertex neighbours) and the
+//! silhouette tags of DESIGN §3.
+//!
+//! Depends on `penumbra-geom` for the exact predicates; must not depend on the
+//! event, acceleration or propagation crates.
+//!
+//! ```
+//! use penumbra_scene::{Light, Scene};
+//! use glam::DVec3;
+//! let v = |x, y, z| DVec3::new(x, y, z);
+//! let light = Light::new(vec![v(0.0, 2.0, 0.0), v(1.0, 2.0, 0.0), v(1.0, 2.0, 1.0)]).unwrap();
+//! let floor = [[v(-5.0, 0.0, -5.0), v(-5.0, 0.0, 5.0), v(5.0, 0.0, 5.0)]];
+//! let scene = Scene::build("doc", std::path::Path::new("doc"), &floor, light, None).unwrap();
+//! assert_eq!(scene.triangles.len(), 1);
+//! ```
+
+pub mod adjacency;
+pub mod error;
+pub mod light;
+pub mod manifest;
+pub mod obj;
+pub mod silhouette;
+
+pub use adjacency::{Adjacency, Edge};
+pub use error::{LightError, SceneError};
+pub use light::{Light, LightKind};
+pub use manifest::{ClassSpec, EventClass, Receivers};
+
+use glam::DVec3;
+use penumbra_geom::{Mode, Predicates};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// A loaded scene: shared vertices, non-light triangles, the light, adjacency
+/// and silhouette tags, and the options of its manifest.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    /// Display name.
+    pub name: String,
+    /// The file it came from (for messages).
+    pub source: PathBuf,
+    /// Vertex positions, merged by exact position (and by the weld tolerance).
+    pub vertices: Vec<DVec3>,
+    /// Non-light triangles (counter-clockwise = front), indices into `vertices`.
+    pub triangles: Vec<[u32; 3]>,
+    /// The light.
+    pub light: Light,
+    /// Edges, wings, neighbours.
+    pub adjacency: Adjacency,
+    /// Per edge of `adjacency.edges`: whether it is a silhouette edge w.r.t. the light.
+    pub silhouette: Vec<bool>,
+    /// Triangles dropped at load (zero area after merging).
+    pub dropped_triangles: usize,
+    /// Human-readable load warnings (each dropped triangle is counted, not listed).
+    pub warnings: Vec<String>,
+    /// Event classes requested by the manifest.
+    pub classes: ClassSpec,
+    /// Receivers requested by the manifest.
+    pub receivers: Receivers,
+}
+
+fn key(p: DVec3) -> [u64; 3] {
+    // +0.0 and −0.0 are the same point.
+    let k = |x: f64| if x == 0.0 { 0u64 } else { x.to_bits() };
+    [k(p.x), k(p.y), k(p.z)]
+}
+
+impl Scene {
+    /// Builds a scene from triangles given by positions. Vertices are merged by
+    /// exact position and, with `weld = Some(w)`, by distance `w × diagonal`;
+    /// triangles that are then zero-area (exactly collinear) are dropped and
+    /// counted. Errors when no triangle is left or a coordinate is unusable.
+    pub fn build(
+        name: &str,
+        source: &Path,
+        tris: &[[DVec3; 3]],
+        light: Light,
+        weld: Option<f64>,
+    ) -> Result<Scene, SceneError> {
+        for t in tris {
+            for p in t {
+                for x in p.to_array() {
+                    if !x.is_finite() {
+                        return Err(SceneError::NonFinite { path: source.into(), line: 0, value: x.to_string() });
+                    }
+                    if !obj::coordinate_ok(x) {
+                        return Err(SceneError::OutOfRange { path: source.into(), line: 0, value: x.to_string() });
+                    }
+                }
+            }
+        }
+        for p in light.vertices() {
+            for x in p.to_array() {
+                if !obj::coordinate_ok(x) {
+                    return Err(SceneError::OutOfRange { path: source.into(), line: 0, value: x.to_string() });
+                }
+            }
+        }
+        let pred = Predicates::new(Mode::Fast);
+        let mut vertices: Vec<DVec3> = Vec::new();
+        let mut index: HashMap<[u64; 3], u32> = HashMap::new();
+        let mut raw: Vec<[u32; 3]> = Vec::with_capacity(tris.len());
+        for t in tris {
+            raw.push(t.map(|p| {
+                *index.entry(key(p)).or_insert_with(|| {
+                    vertices.push(p);
+                    (vertices.len() - 1) as u32
+                })
+            }));
+        }
+        let mut warnings = Vec::new();
+        if let Some(w) = weld
+            && w > 0.0
+            && !vertices.is_empty()
+        {
+            let (lo, hi) = bounds(&vertices);
+            let tol = w * (hi - lo).length();
+            let remap = weld_vertices(&vertices, tol);
+            let merged = remap.iter().enumerate().filter(|(i, r)| *i as u32 != **r).count();
+            if merged > 0 {
+                warnings.push(format!("weld merged {merged} vertices within {tol:e}"));
+            }
+            for t in &mut raw {
+                *t = t.map(|i| remap[i as usize]);
+            }
+        }
+        let mut triangles = Vec::with_capacity(raw.len());
+        let mut dropped = 0usize;
+        for t in raw {
+            let [a, b, c] = t.map(|i| vertices[i as usize]);
+            if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] || light::collinear(&pred, a, b, c) {
+                dropped += 1;
+            } else {
+                triangles.push(t);
+            }
+        }
+        if dropped > 0 {
+            warnings.push(format!("dropped {dropped} zero-area triangle(s)"));
+        }
+        if triangles.is_empty() {
+            return Err(SceneError::EmptyScene {
+                path: source.into(),
+                message: format!("no non-light triangle with non-zero area ({dropped} dropped)"),
+            });
+        }
+        let adjacency = Adjacency::build(vertices.len(), &triangles);
+        let silhouette = adjacency
+            .edges
+            .iter()
+            .map(|e| {
+                let wings: Vec<DVec3> = e.wings.iter().map(|&w| vertices[w as usize]).collect();
+                silhouette::edge_silhouette(&pred, &light, vertices[e.v[0] as usize], vertices[e.v[1] as usize], &wings)
+            })
+            .collect();
+        Ok(Scene {
+            name: name.to_string(),
+            source: source.to_path_buf(),
+            vertices,
+            triangles,
+            light,
+            adjacency,
+            silhouette,
+            dropped_triangles: dropped,
+            warnings,
+            classes: ClassSpec::Auto,
+            receivers: Receivers::Facing,
+        })
+    }
+
+    /// The positions of triangle `f`.
+    #[inline]
+    pub fn triangle(&self, f: u32) -> [DVec3; 3] {
+        self.triangles[f as usize].map(|i| self.vertices[i as usize])
+    }
+
+    /// The number of silhouette edges.
+    pub fn silhouette_edges(&self) -> usize {
+        self.silhouette.iter().filter(|s| **s).count()
+    }
+
+    /// Axis-aligned bounds of the scene's triangles and the light.
+    pub fn bounds(&self) -> (DVec3, DVec3) {
+        let mut all = self.vertices.clone();
+        all.extend_from_slice(self.light.vertices());
+        bounds(&all)
+    }
+
+    /// The scene with every position mapped by `f`. Set `mirror` when `f`
+    /// reverses orientation (a reflection): windings are then reversed so that
+    /// fronts stay fronts. Used by the invariance tests.
+    pub fn transformed(&self, f: impl Fn(DVec3) -> DVec3, mirror: bool) -> Result<Scene, SceneError> {
+        let tris: Vec<[DVec3; 3]> = self
+            .triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| f(self.vertices[i as usize]));
+                if mirror { [a, c, b] } else { [a, b, c] }
+            })
+            .collect();
+        let light = self.light.mapped(&f, mirror).map_err(|source| SceneError::Light { path: self.source.clone(), source })?;
+        let mut s = Scene::build(&self.name, &self.source, &tris, light, None)?;
+        s.classes = self.classes.clone();
+        s.receivers = self.receivers;
+        Ok(s)
+    }
+}
+
+fn bounds(pts: &[DVec3]) -> (DVec3, DVec3) {
+    pts.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)))
+}
+
+/// Maps each vertex to the smallest index within `tol` of it (transitively).
+fn weld_vertices(v: &[DVec3], tol: f64) -> Vec<u32> {
+    let mut parent: Vec<u32> = (0..v.len() as u32).collect();
+    fn find(p: &mut [u32], mut i: u32) -> u32 {
+        while p[i as usize] != i {
+            p[i as usize] = p[p[i as usize] as usize];
+            i = p[i as usize];
+        }
+        i
+    }
+    let cell = |p: DVec3| -> [i64; 3] { (p / tol).floor().as_i64vec3().to_array() };
+    let mut grid: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
+    for (i, p) in v.iter().enumerate() {
+        grid.entry(cell(*p)).or_default().push(i as u32);
+    }
+    for (i, p) in v.iter().enumerate() {
+        let c = cell(*p);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    if let Some(list) = grid.get(&[c[0] + dx, c[1] + dy, c[2] + dz]) {
+                        for &j in list {
+                            if (j as usize) != i && v[j as usize].distance(*p) <= tol {
+                                let (a, b) = (find(&mut parent, i as u32), find(&mut parent, j));
+                                if a != b {
+                                    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+                                    parent[hi as usize] = lo;
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    (0..v.len() as u32).map(|i| find(&mut parent, i)).collect()
+}
+
+/// Builds the light polygon from light triangles: vertices merged by exact
+/// position, the boundary loop of their union in their winding order, exactly
+/// collinear boundary vertices dropped; then validated by [`Light::new`].
+pub fn light_from_triangles(tris: &[[DVec3; 3]]) -> Result<Light, LightError> {
+    let mut verts: Vec<DVec3> = Vec::new();
+    let mut index: HashMap<[u64; 3], usize> = HashMap::new();
+    let mut directed: Vec<(usize, usize)> = Vec::new();
+    for t in tris {
+        let ids = t.map(|p| {
+            *index.entry(key(p)).or_insert_with(|| {
+                verts.push(p);
+                verts.len() - 1
+            })
+        });
+        for k in 0..3 {
+            directed.push((ids[k], ids[(k + 1) % 3]));
+        }
+    }
+    if verts.is_empty() {
+        return Err(LightError::Empty);
+    }
+    let mut count: HashMap<(usize, usize), i32> = HashMap::new();
+    for &(a, b) in &directed {
+        *count.entry((a.min(b), a.max(b))).or_default() += 1;
+    }
+    let boundary: Vec<(usize, usize)> =
+        directed.iter().copied().filter(|&(a, b)| count[&(a.min(b), a.max(b))] == 1).collect();
+    if boundary.is_empty() {
+        return Err(LightError::Degenerate { reason: "the light triangles have no boundary".into() });
+    }
+    let mut next: HashMap<usize, usize> = HashMap::new();
+    for &(a, b) in &boundary {
+        if next.insert(a, b).is_some() {
+            return Err(LightError::NotConvex { reason: "the light's boundary is not a single simple loop".into() });
+        }
+    }
+    let start = boundary.iter().map(|e| e.0).min().unwrap();
+    let mut loop_ = vec![start];
+    let mut cur = start;
+    loop {
+        let n = *next
+            .get(&cur)
+            .ok_or_else(|| LightError::NotConvex { reason: "the light's boundary is not closed".into() })?;
+        if n == start {
+            break;
+        }
+        if loop_.len() > boundary.len() {
+            return Err(LightError::NotConvex { reason: "the light's boundary is not a single simple loop".into() });
+        }
+        loop_.push(n);
+        cur = n;
+    }
+    if loop_.len() != boundary.len() {
+        return Err(LightError::NotConvex { reason: "the light's boundary has more than one loop".into() });
+    }
+    Light::new(loop_.into_iter().map(|i| verts[i]).collect())
+}
+
+/// Loads a scene from a `.toml` manifest or a bare `.obj` with an object or group
+/// named `light`.
+pub fn load(path: &Path) -> Result<Scene, SceneError> {
+    match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()) {
+        Some(e) if e == "toml" => load_manifest(path),
+        Some(e) if e == "obj" => load_obj_scene(path, None, "light", None),
+        _ => Err(SceneError::UnsupportedFile { path: path.to_path_buf() }),
+    }
+}
+
+fn stem(path: &Path) -> String {
+    path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string()
+}
+
+fn load_obj_scene(path: &Path, name: Option<String>, light_name: &str, weld: Option<f64>) -> Result<Scene, SceneError> {
+    let mesh = obj::read_obj(path, light_name)?;
+    if mesh.light_triangles.is_empty() {
+        return Err(SceneError::NoLight {
+            path: path.to_path_buf(),
+            message: format!("no object or group named `{light_name}` with faces"),
+        });
+    }
+    let light = light_from_triangles(&mesh.light_triangles).map_err(|source| SceneError::Light { path: path.into(), source })?;
+    Scene::build(&name.unwrap_or_else(|| stem(path)), path, &mesh.triangles, light, weld)
+}
+
+fn load_manifest(path: &Path) -> Result<Scene, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.into(), source })?;
+    let merr = |m: String| SceneError::Manifest { path: path.into(), message: m };
+    let raw: manifest::RawManifest = toml::from_str(&text).map_err(|e| merr(e.to_string().trim_end().to_string()))?;
+    let classes = match &raw.classes {
+        None => ClassSpec::Auto,
+        Some(c) => c.parse().map_err(|e| merr(format!("`classes`: {e}")))?,
+    };
+    let receivers = match &raw.receivers {
+        None => Receivers::Facing,
+        Some(r) => r.parse().map_err(|e| merr(format!("`receivers`: {e}")))?,
+    };
+    if let Some(w) = raw.weld
+        && !(w.is_finite() && w >= 0.0)
+    {
+        return Err(merr(format!("`weld` must be a finite non-negative number, got {w}")));
+    }
+    let obj_path = path.parent().unwrap_or(Path::new(".")).join(&raw.obj);
+    let name = Some(raw.name.clone().unwrap_or_else(|| stem(path)));
+    let mut scene = match &raw.light {
+        None => load_obj_scene(&obj_path, name, "light", raw.weld)?,
+        Some(l) => match (&l.object, &l.vertices) {
+            (Some(_), Some(_)) => return Err(merr("`light` takes either `object` or `vertices`, not both".into())),
+            (None, None) => return Err(merr("`light` needs `object` or `vertices`".into())),
+            (Some(obj_name), None) => load_obj_scene(&obj_path, name, obj_name, raw.weld)?,
+            (None, Some(vs)) => {
+                let vs: Vec<DVec3> = vs.iter().map(|v| DVec3::from_array(*v)).collect();
+                let light = Light::new(vs).map_err(|source| SceneError::Light { path: path.into(), source })?;
+                let mesh = obj::read_obj(&obj_path, "\u{0}no-light")?;
+                Scene::build(name.as_deref().unwrap_or("scene"), &obj_path, &mesh.triangles, light, raw.weld)?
+            }
+        },
+    };
+    scene.classes = classes;
+    scene.receivers = receivers;
+    scene.source = path.to_path_buf();
+    Ok(scene)
+}

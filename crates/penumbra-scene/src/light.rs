@@ -1,0 +1,212 @@
+//! The area light: a strictly convex planar polygon, a segment, or a point.
+
+use crate::error::LightError;
+use glam::DVec3;
+use penumbra_geom::{Lin, Mode, Predicates, Sign};
+
+/// The light. Vertices run counter-clockwise seen from the emitting side; a
+/// polygon light emits into the open half-space in front of its plane, point and
+/// segment lights emit in every direction.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Light {
+    vertices: Vec<DVec3>,
+}
+
+/// The three kinds of light.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LightKind {
+    /// One vertex.
+    Point,
+    /// Two vertices.
+    Segment,
+    /// Three or more vertices.
+    Polygon,
+}
+
+fn fmt_v(v: DVec3) -> String {
+    format!("({}, {}, {})", v.x, v.y, v.z)
+}
+
+/// Whether three points are exactly collinear (all three projections have zero area).
+pub(crate) fn collinear(pred: &Predicates, a: DVec3, b: DVec3, c: DVec3) -> bool {
+    let pr = |i: usize, j: usize| {
+        pred.orient2d([a[i], a[j]], [b[i], b[j]], [c[i], c[j]]).is_zero()
+    };
+    pr(0, 1) && pr(1, 2) && pr(0, 2)
+}
+
+impl Light {
+    /// Validates and builds a light from vertices in counter-clockwise order seen
+    /// from the emitting side. Exactly collinear vertices of a polygon are dropped;
+    /// what remains must be exactly planar and strictly convex.
+    pub fn new(vertices: Vec<DVec3>) -> Result<Light, LightError> {
+        let pred = Predicates::new(Mode::Exact);
+        if vertices.is_empty() {
+            return Err(LightError::Empty);
+        }
+        for (i, v) in vertices.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(LightError::NonFinite { index: i, value: fmt_v(*v) });
+            }
+        }
+        match vertices.len() {
+            1 => return Ok(Light { vertices }),
+            2 => {
+                if vertices[0] == vertices[1] {
+                    return Err(LightError::Degenerate { reason: "the two vertices of the segment light coincide".into() });
+                }
+                return Ok(Light { vertices });
+            }
+            _ => {}
+        }
+        // Drop duplicates and exactly collinear vertices until none is left.
+        let mut vs = vertices;
+        loop {
+            let n = vs.len();
+            if n < 3 {
+                break;
+            }
+            let drop = (0..n).find(|&i| {
+                let (p, c, q) = (vs[(i + n - 1) % n], vs[i], vs[(i + 1) % n]);
+                c == p || collinear(&pred, p, c, q)
+            });
+            match drop {
+                Some(i) => {
+                    vs.remove(i);
+                }
+                None => break,
+            }
+        }
+        if vs.len() < 3 {
+            return Err(LightError::Degenerate { reason: "the light polygon has zero area".into() });
+        }
+        let (a, b, c) = (vs[0], vs[1], vs[2]);
+        for (i, v) in vs.iter().enumerate().skip(3) {
+            if !pred.orient3d(a, b, c, *v).is_zero() {
+                return Err(LightError::NotPlanar { index: i, value: fmt_v(*v) });
+            }
+        }
+        // Strict convexity: every other vertex strictly left of every edge, in the
+        // exact projection along the dominant axis of the normal.
+        let nrm = (b - a).cross(c - a);
+        let ax = nrm.abs().max_position();
+        let (i, j) = match ax {
+            0 => (1, 2),
+            1 => (2, 0),
+            _ => (0, 1),
+        };
+        let p2 = |v: DVec3| [v[i], v[j]];
+        let reference = pred.orient2d(p2(a), p2(b), p2(c));
+        if reference.is_zero() {
+            return Err(LightError::Degenerate { reason: "the light polygon has zero area".into() });
+        }
+        let n = vs.len();
+        for e in 0..n {
+            let (p, q) = (vs[e], vs[(e + 1) % n]);
+            for (k, r) in vs.iter().enumerate() {
+                if k == e || k == (e + 1) % n {
+                    continue;
+                }
+                if pred.orient2d(p2(p), p2(q), p2(*r)) != reference {
+                    return Err(LightError::NotConvex {
+                        reason: format!("vertex {k} {} is not strictly inside edge {e}–{}", fmt_v(*r), (e + 1) % n),
+                    });
+                }
+            }
+        }
+        Ok(Light { vertices: vs })
+    }
+
+    /// The vertices, counter-clockwise seen from the emitting side.
+    pub fn vertices(&self) -> &[DVec3] {
+        &self.vertices
+    }
+
+    /// Point, segment or polygon.
+    pub fn kind(&self) -> LightKind {
+        match self.vertices.len() {
+            1 => LightKind::Point,
+            2 => LightKind::Segment,
+            _ => LightKind::Polygon,
+        }
+    }
+
+    /// The light edges `(l_i, l_{i+1})`: none for a point, one for a segment, m for a polygon.
+    pub fn edges(&self) -> Vec<[DVec3; 2]> {
+        let v = &self.vertices;
+        match v.len() {
+            1 => Vec::new(),
+            2 => vec![[v[0], v[1]]],
+            n => (0..n).map(|i| [v[i], v[(i + 1) % n]]).collect(),
+        }
+    }
+
+    /// The plane of a polygon light as a linear form, positive in front (on the
+    /// emitting side); `None` for point and segment lights.
+    pub fn plane(&self) -> Option<Lin> {
+        (self.vertices.len() >= 3).then(|| Lin::plane(self.vertices[0], self.vertices[1], self.vertices[2]))
+    }
+
+    /// Whether `p` is strictly in front of the light (always true for point and
+    /// segment lights, which emit in every direction).
+    pub fn in_front(&self, p: DVec3, pred: &Predicates) -> bool {
+        match self.vertices.len() {
+            1 | 2 => true,
+            _ => pred.orient3d(self.vertices[0], self.vertices[1], self.vertices[2], p) == Sign::Positive,
+        }
+    }
+
+    /// The same light with every vertex mapped by `f` (for transformed scenes);
+    /// reverses the order when `flip` so the emitting side stays the same.
+    pub fn mapped(&self, f: impl Fn(DVec3) -> DVec3, flip: bool) -> Result<Light, LightError> {
+        let mut v: Vec<DVec3> = self.vertices.iter().map(|p| f(*p)).collect();
+        if flip {
+            v.reverse();
+        }
+        Light::new(v)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v(x: f64, y: f64, z: f64) -> DVec3 {
+        DVec3::new(x, y, z)
+    }
+
+    #[test]
+    fn valid_square_with_collinear_vertex() {
+        let l = Light::new(vec![v(0.0, 1.0, 0.0), v(1.0, 1.0, 0.0), v(2.0, 1.0, 0.0), v(2.0, 1.0, 2.0), v(0.0, 1.0, 2.0)]).unwrap();
+        assert_eq!(l.vertices().len(), 4);
+        assert_eq!(l.kind(), LightKind::Polygon);
+    }
+
+    #[test]
+    fn rejects_bad_lights() {
+        assert_eq!(Light::new(vec![]), Err(LightError::Empty));
+        assert!(matches!(Light::new(vec![v(0.0, 0.0, 0.0), v(0.0, 0.0, 0.0)]), Err(LightError::Degenerate { .. })));
+        assert!(matches!(
+            Light::new(vec![v(0.0, 0.0, 0.0), v(1.0, 0.0, 0.0), v(2.0, 0.0, 0.0)]),
+            Err(LightError::Degenerate { .. })
+        ));
+        assert!(matches!(
+            Light::new(vec![v(0.0, 0.0, 0.0), v(1.0, 0.0, 0.0), v(1.0, 1.0, 0.0), v(0.0, 1.0, 0.5)]),
+            Err(LightError::NotPlanar { index: 3, .. })
+        ));
+        // A reflex vertex.
+        assert!(matches!(
+            Light::new(vec![v(0.0, 0.0, 0.0), v(2.0, 0.0, 0.0), v(1.0, 0.5, 0.0), v(2.0, 2.0, 0.0), v(0.0, 2.0, 0.0)]),
+            Err(LightError::NotConvex { .. })
+        ));
+        // A pentagram: every turn has the same sign, but it is not convex.
+        let star: Vec<DVec3> = (0..5)
+            .map(|k| {
+                let a = (k * 2) as f64 * std::f64::consts::TAU / 5.0;
+                v(a.cos(), a.sin(), 0.0)
+            })
+            .collect();
+        assert!(matches!(Light::new(star), Err(LightError::NotConvex { .. })));
+        assert!(matches!(Light::new(vec![v(f64::NAN, 0.0, 0.0)]), Err(LightError::NonFinite { index: 0, .. })));
+    }
+}

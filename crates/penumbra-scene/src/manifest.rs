@@ -1,0 +1,164 @@
+//! Scene manifests (`scenes/NAME.toml`) and the options they carry.
+//!
+//! ```toml
+//! obj = "cornell_box.obj"      # relative to the manifest
+//! name = "cornell"             # optional; default: the manifest's file stem
+//! classes = "auto"             # "auto" (default), "all", or a list: ["ve", "ev"]
+//! receivers = "facing"         # "facing" (default) or "all"
+//! weld = 1e-9                  # optional: merge vertices closer than weld × scene diagonal
+//! [light]
+//! object = "light"             # an OBJ `o`/`g` name ...
+//! # vertices = [[x, y, z], …]  # ... or explicit vertices, counter-clockwise seen from the emitting side
+//! ```
+
+use serde::Deserialize;
+use std::fmt;
+use std::str::FromStr;
+
+/// The five event classes of DESIGN §4.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum EventClass {
+    /// Light vertex + scene edge.
+    Ve,
+    /// Light edge + scene vertex.
+    Ev,
+    /// Light edge + two scene edges.
+    Eee,
+    /// Scene vertex + scene edge, lines through the light.
+    Evn,
+    /// Three scene edges, lines through the light.
+    Eeen,
+}
+
+impl EventClass {
+    /// All classes in report order.
+    pub const ALL: [EventClass; 5] = [EventClass::Ve, EventClass::Ev, EventClass::Eee, EventClass::Evn, EventClass::Eeen];
+
+    /// The report name: `VE`, `EV`, `EEE`, `EVn`, `EEEn`.
+    pub fn name(self) -> &'static str {
+        match self {
+            EventClass::Ve => "VE",
+            EventClass::Ev => "EV",
+            EventClass::Eee => "EEE",
+            EventClass::Evn => "EVn",
+            EventClass::Eeen => "EEEn",
+        }
+    }
+}
+
+impl fmt::Display for EventClass {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for EventClass {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "ve" => Ok(EventClass::Ve),
+            "ev" => Ok(EventClass::Ev),
+            "eee" => Ok(EventClass::Eee),
+            "evn" => Ok(EventClass::Evn),
+            "eeen" => Ok(EventClass::Eeen),
+            _ => Err(format!("unknown event class `{s}` (expected ve, ev, eee, evn, eeen, all or auto)")),
+        }
+    }
+}
+
+/// Which classes to compute.
+#[derive(Clone, Debug, PartialEq, Eq, Default)]
+pub enum ClassSpec {
+    /// Decide from the light and the scene (DESIGN §7).
+    #[default]
+    Auto,
+    /// Exactly these (still narrowed to what the light can cast).
+    List(Vec<EventClass>),
+}
+
+impl FromStr for ClassSpec {
+    type Err = String;
+    /// `auto`, `all`, or a comma-separated list such as `ve,ev`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "auto" => Ok(ClassSpec::Auto),
+            "all" => Ok(ClassSpec::List(EventClass::ALL.to_vec())),
+            list => {
+                let mut v: Vec<EventClass> = Vec::new();
+                for part in list.split(',') {
+                    let c: EventClass = part.trim().parse()?;
+                    if !v.contains(&c) {
+                        v.push(c);
+                    }
+                }
+                v.sort();
+                Ok(ClassSpec::List(v))
+            }
+        }
+    }
+}
+
+/// Which faces receive curves (DESIGN §7).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Receivers {
+    /// Only faces whose front faces at least one light point.
+    #[default]
+    Facing,
+    /// Every face.
+    All,
+}
+
+impl Receivers {
+    /// `facing` or `all`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Receivers::Facing => "facing",
+            Receivers::All => "all",
+        }
+    }
+}
+
+impl FromStr for Receivers {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "facing" => Ok(Receivers::Facing),
+            "all" => Ok(Receivers::All),
+            _ => Err(format!("unknown receivers `{s}` (expected `facing` or `all`)")),
+        }
+    }
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawManifest {
+    pub obj: String,
+    pub name: Option<String>,
+    pub light: Option<RawLight>,
+    pub classes: Option<RawClasses>,
+    pub receivers: Option<String>,
+    pub weld: Option<f64>,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(untagged)]
+pub(crate) enum RawClasses {
+    One(String),
+    Many(Vec<String>),
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawLight {
+    pub object: Option<String>,
+    pub vertices: Option<Vec<[f64; 3]>>,
+}
+
+impl RawClasses {
+    pub fn parse(&self) -> Result<ClassSpec, String> {
+        match self {
+            RawClasses::One(s) => s.parse(),
+            RawClasses::Many(v) => v.join(",").parse(),
+        }
+    }
+}

@@ -1,0 +1,194 @@
+//! OBJ reading: a line-by-line pre-scan that reports malformed input with its
+//! line number (tobj's errors carry none) and records which faces belong to an
+//! `o` or `g` named `light`, then tobj for the mesh itself.
+
+use crate::error::SceneError;
+use glam::DVec3;
+use std::path::Path;
+
+/// Smallest nonzero coordinate magnitude accepted: below it, degree-12
+/// predicate products could underflow and exactness would be lost.
+pub const MIN_COORD: f64 = 1.164_153_218_269_348_1e-10; // 2^-33
+/// Largest coordinate magnitude accepted (overflow guard for exact products).
+pub const MAX_COORD: f64 = 18_446_744_073_709_551_616.0; // 2^64
+
+/// Checks one coordinate against the supported range.
+pub fn coordinate_ok(x: f64) -> bool {
+    x == 0.0 || (MIN_COORD..=MAX_COORD).contains(&x.abs())
+}
+
+/// The triangles of an OBJ file, split into light and non-light ones.
+#[derive(Debug, Default)]
+pub struct ObjMesh {
+    /// Non-light triangles, in file order.
+    pub triangles: Vec<[DVec3; 3]>,
+    /// Light triangles (faces under an `o` or `g` named `light`).
+    pub light_triangles: Vec<[DVec3; 3]>,
+    /// Total number of faces (`f` lines) in the file.
+    pub faces: usize,
+}
+
+struct Prescan {
+    /// Per tobj model, in order: whether its faces are light faces.
+    model_is_light: Vec<bool>,
+}
+
+fn parse_err(path: &Path, line: usize, message: impl Into<String>) -> SceneError {
+    SceneError::ObjParse { path: path.to_path_buf(), line, message: message.into() }
+}
+
+fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, SceneError> {
+    let mut nverts: i64 = 0;
+    let mut cur_o: Option<String> = None;
+    let mut cur_g: Option<String> = None;
+    let mut faces_in_model = 0usize;
+    let mut light_in_model = false;
+    let mut model_is_light = Vec::new();
+    for (idx, raw) in bytes.split(|&b| b == b'\n').enumerate() {
+        let lineno = idx + 1;
+        let line = std::str::from_utf8(raw).map_err(|_| parse_err(path, lineno, "line is not valid UTF-8"))?;
+        let line = line.trim();
+        let mut words = line.split_whitespace();
+        match words.next() {
+            None => {}
+            Some(w) if w.starts_with('#') => {}
+            Some("v") => {
+                let vals: Vec<&str> = words.collect();
+                if vals.len() < 3 {
+                    return Err(parse_err(path, lineno, format!("vertex needs 3 coordinates, found {}", vals.len())));
+                }
+                for s in &vals[..3] {
+                    let x: f64 =
+                        s.parse().map_err(|_| parse_err(path, lineno, format!("invalid vertex coordinate `{s}`")))?;
+                    if !x.is_finite() {
+                        return Err(SceneError::NonFinite { path: path.to_path_buf(), line: lineno, value: s.to_string() });
+                    }
+                    if !coordinate_ok(x) {
+                        return Err(SceneError::OutOfRange { path: path.to_path_buf(), line: lineno, value: s.to_string() });
+                    }
+                }
+                nverts += 1;
+            }
+            Some(kw @ ("f" | "l")) => {
+                let toks: Vec<&str> = words.collect();
+                let min = if kw == "f" { 3 } else { 2 };
+                if toks.len() < min {
+                    return Err(parse_err(path, lineno, format!("`{kw}` needs at least {min} vertices, found {}", toks.len())));
+                }
+                for t in &toks {
+                    let first = t.split('/').next().unwrap_or("");
+                    let i: i64 = first
+                        .parse()
+                        .map_err(|_| parse_err(path, lineno, format!("invalid vertex index `{first}`")))?;
+                    let ok = if i > 0 { i <= nverts } else { i < 0 && -i <= nverts };
+                    if !ok {
+                        return Err(parse_err(
+                            path,
+                            lineno,
+                            format!("vertex index {i} out of range ({nverts} vertices defined so far)"),
+                        ));
+                    }
+                }
+                faces_in_model += 1;
+                light_in_model = cur_o.as_deref() == Some(light_name) || cur_g.as_deref() == Some(light_name);
+            }
+            Some(kw @ ("o" | "g")) => {
+                if faces_in_model > 0 {
+                    model_is_light.push(light_in_model);
+                    faces_in_model = 0;
+                }
+                let name = line[1..].trim().to_string();
+                if kw == "o" {
+                    cur_o = Some(name);
+                    cur_g = None;
+                } else {
+                    cur_g = Some(name);
+                }
+            }
+            Some(_) => {}
+        }
+    }
+    model_is_light.push(light_in_model && faces_in_model > 0);
+    Ok(Prescan { model_is_light })
+}
+
+/// Reads an OBJ file into triangles (vertex positions are f64 as written).
+/// Faces under an `o` or `g` named `light_name` are light triangles.
+pub fn read_obj(path: &Path, light_name: &str) -> Result<ObjMesh, SceneError> {
+    let bytes = std::fs::read(path).map_err(|source| SceneError::Io { path: path.to_path_buf(), source })?;
+    parse_obj(path, &bytes, light_name)
+}
+
+/// Parses OBJ bytes; `path` is only used in messages.
+pub fn parse_obj(path: &Path, bytes: &[u8], light_name: &str) -> Result<ObjMesh, SceneError> {
+    let scan = prescan(path, bytes, light_name)?;
+    let opts = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
+    let mut reader = std::io::Cursor::new(bytes);
+    let (models, _materials) =
+        tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
+            .map_err(|e| parse_err(path, 0, format!("OBJ parse error: {e}")))?;
+    let by_index = models.len() == scan.model_is_light.len();
+    let mut mesh = ObjMesh::default();
+    for (mi, m) in models.iter().enumerate() {
+        let is_light = if by_index { scan.model_is_light[mi] } else { m.name == light_name };
+        let pos = &m.mesh.positions;
+        let p = |i: u32| -> Option<DVec3> {
+            let i = i as usize * 3;
+            Some(DVec3::new(*pos.get(i)?, *pos.get(i + 1)?, *pos.get(i + 2)?))
+        };
+        for t in m.mesh.indices.chunks(3) {
+            if t.len() < 3 {
+                continue;
+            }
+            let tri = match (p(t[0]), p(t[1]), p(t[2])) {
+                (Some(a), Some(b), Some(c)) => [a, b, c],
+                _ => return Err(parse_err(path, 0, "face refers to a missing vertex")),
+            };
+            mesh.faces += 1;
+            if is_light {
+                mesh.light_triangles.push(tri);
+            } else {
+                mesh.triangles.push(tri);
+            }
+        }
+    }
+    Ok(mesh)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(s: &str) -> Result<ObjMesh, SceneError> {
+        parse_obj(Path::new("t.obj"), s.as_bytes(), "light")
+    }
+
+    #[test]
+    fn light_group_under_object_is_found() {
+        let m = parse("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\no light\ng lamp\nf 1 3 2\no room\nf 1 2 4\n").unwrap();
+        assert_eq!(m.light_triangles.len(), 1);
+        assert_eq!(m.triangles.len(), 1);
+    }
+
+    #[test]
+    fn errors_name_the_line() {
+        let e = parse("v 0 0 0\nv 1 0\n").unwrap_err();
+        assert!(matches!(e, SceneError::ObjParse { line: 2, .. }), "{e}");
+        let e = parse("v 0 0 0\nv nan 0 0\n").unwrap_err();
+        assert!(matches!(e, SceneError::NonFinite { line: 2, .. }), "{e}");
+        let e = parse("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n").unwrap_err();
+        assert!(matches!(e, SceneError::ObjParse { line: 4, .. }), "{e}");
+        let e = parse("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -4\n").unwrap_err();
+        assert!(matches!(e, SceneError::ObjParse { line: 4, .. }), "{e}");
+        let e = parse("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99999999999999999999999\n").unwrap_err();
+        assert!(matches!(e, SceneError::ObjParse { line: 4, .. }), "{e}");
+        let e = parse("v 1e300 0 0\n").unwrap_err();
+        assert!(matches!(e, SceneError::OutOfRange { line: 1, .. }), "{e}");
+    }
+
+    #[test]
+    fn negative_indices_resolve() {
+        let m = parse("v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\n").unwrap();
+        assert_eq!(m.triangles.len(), 1);
+    }
+}

@@ -1,0 +1,21 @@
+//! # penumbra
+//!
+//! Discontinuity meshing: given a triangle scene and an area light, find every
+//! surface across which the visible part of the light changes, propagate it
+//! through the scene with an acceleration structure, and output the shadow
+//! boundary curves on the receiving faces.
+//!
+//! This facade re-exports the workspace crates:
+//! [`geom`] (primitives and exact predicates), [`scene`] (loading, light,
+//! adjacency, silhouettes), [`events`] (event enumeration), [`accel`] (the
+//! accelerator trait and brute force) and [`propagate`] (the driver).
+
+pub use penumbra_accel as accel;
+pub use penumbra_events as events;
+pub use penumbra_geom as geom;
+pub use penumbra_propagate as propagate;
+pub use penumbra_scene as scene;
+
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;
