@@ -62,6 +62,19 @@ impl Lin {
         pred.sign_of_expr(|| self.eval_in(x), || self.eval_in(x))
     }
 
+    /// The exact sign of `h(x)`, through the `orient3d` fast path when the form
+    /// is `orient3d(p, u₁, w₁, x)` (both directions start at `p`).
+    #[inline]
+    pub fn sign_fast(&self, x: DVec3, pred: &Predicates) -> Sign {
+        if self.u[0] == self.p && self.w[0] == self.p {
+            pred.orient3d(self.p, self.u[1], self.w[1], x)
+        } else if self.u[0] == self.p && self.w[1] == self.p {
+            pred.orient3d(self.p, self.u[1], self.w[0], x).flip()
+        } else {
+            self.sign(x, pred)
+        }
+    }
+
     /// The exact sign of `h(x)` at an exact point.
     pub fn sign_at(&self, x: &Pt, pred: &Predicates) -> Sign {
         pred.sign_of_expr(|| lin_at(self, x), || lin_at(self, x))
@@ -215,6 +228,19 @@ pub struct Constraint {
     pub strict: bool,
     /// Two input points spanning the boundary line inside the segment's plane.
     pub line: Option<[DVec3; 2]>,
+}
+
+impl Constraint {
+    /// Whether the closed triangle lies wholly outside this half-space (every
+    /// vertex strictly outside, or on the boundary of a strict constraint), so
+    /// that no clip of a segment inside the triangle can be non-empty. Exact.
+    pub fn excludes_triangle(&self, tri: &[DVec3; 3], pred: &Predicates) -> bool {
+        tri.iter().all(|&x| {
+            let s = self.lin.sign_fast(x, pred);
+            let s = if self.flip { s.flip() } else { s };
+            s == Sign::Negative || (self.strict && s == Sign::Zero)
+        })
+    }
 }
 
 /// One end of a clipped parameter range along a segment `[e0, e1]`.

@@ -201,7 +201,11 @@ impl PlanarWedge {
         let s = tri.map(|p| pred.orient3d(w0, w1, w2, p));
         let pos = s.iter().any(|x| *x == Sign::Positive);
         let neg = s.iter().any(|x| *x == Sign::Negative);
+        let excluded = |cons: &[Constraint]| cons.iter().any(|c| c.excludes_triangle(&tri, pred));
         if s.iter().all(|x| x.is_zero()) {
+            if excluded(&self.hit) {
+                return TriangleCut { intersects: false, coplanar: true, near: None, far: None };
+            }
             let edges = [(0, 1), (1, 2), (2, 0)];
             let intersects = edges
                 .iter()
@@ -209,6 +213,10 @@ impl PlanarWedge {
             return TriangleCut { intersects, coplanar: true, near: None, far: None };
         }
         if !(s.iter().any(|x| x.is_zero()) || (pos && neg)) {
+            return TriangleCut::default();
+        }
+        let (skip_hit, skip_near, skip_far) = (excluded(&self.hit), excluded(&self.near), excluded(&self.far));
+        if skip_hit && skip_near && skip_far {
             return TriangleCut::default();
         }
         // The trace: vertices on W and crossings of edges with a sign change.
@@ -229,7 +237,7 @@ impl PlanarWedge {
             2 => (ends[0], ends[1]),
             _ => unreachable!("a non-coplanar triangle meets a plane in at most two trace points"),
         };
-        let intersects = clip(&e0, &e1, &self.hit, pred).is_some();
+        let intersects = !skip_hit && clip(&e0, &e1, &self.hit, pred).is_some();
         let tplane = Lin::plane(tri[0], tri[1], tri[2]);
         let piece = |cons: &[Constraint], border: Option<usize>| -> Option<[Pt; 2]> {
             let c = clip(&e0, &e1, cons, pred)?;
@@ -241,7 +249,10 @@ impl PlanarWedge {
             Some([self.bound_pt(&c, c.lo, &e0, &e1, cons, tplane, pred), self.bound_pt(&c, c.hi, &e0, &e1, cons, tplane, pred)])
         };
         let (near, far) = if ends.len() == 2 {
-            (piece(&self.near, self.near_border), piece(&self.far, self.far_border))
+            (
+                if skip_near { None } else { piece(&self.near, self.near_border) },
+                if skip_far { None } else { piece(&self.far, self.far_border) },
+            )
         } else {
             (None, None)
         };

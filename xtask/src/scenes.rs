@@ -1,0 +1,394 @@
+//! `cargo xtask scenes [--check]`: the generated scenes, written deterministically.
+//!
+//! * `interior`: the paper's test scene in spirit — a tiled room with a square
+//!   ceiling light, furnished (tables, chairs, shelves, cabinets) and
+//!   "polluted" with clutter, about 5,000 triangles. Every coordinate is a
+//!   multiple of 2⁻¹² (objects are rotated about the vertical axis and their
+//!   footprints quantised, which keeps every face exactly planar), so power-of-
+//!   two scales and translations by multiples of 2⁻¹² are exact in floating point.
+//! * `general`: boxes and tetrahedra under random 3D rotations floating over a
+//!   floor, under a tilted triangular light: a scene in general position, for
+//!   the rotation and scale invariance tests.
+
+use crate::rng::Rng;
+use glam::DVec3;
+use std::fmt::Write as _;
+use std::path::Path;
+
+const Q: f64 = 4096.0; // quantisation: multiples of 2^-12
+
+fn q(x: f64) -> f64 {
+    (x * Q).round() / Q
+}
+
+/// An OBJ being assembled: vertices and named objects.
+#[derive(Default)]
+pub struct ObjBuilder {
+    quantise: bool,
+    verts: Vec<DVec3>,
+    objects: Vec<(String, Vec<[usize; 3]>)>,
+}
+
+impl ObjBuilder {
+    fn v(&mut self, p: DVec3) -> usize {
+        let p = if self.quantise { DVec3::new(q(p.x), q(p.y), q(p.z)) } else { p };
+        self.verts.push(p);
+        self.verts.len() - 1
+    }
+    fn object(&mut self, name: &str) {
+        self.objects.push((name.to_string(), Vec::new()));
+    }
+    fn tri(&mut self, a: usize, b: usize, c: usize) {
+        self.objects.last_mut().expect("an object is open").1.push([a, b, c]);
+    }
+    /// A quad `a b c d` (counter-clockwise seen from its front).
+    fn quad(&mut self, a: usize, b: usize, c: usize, d: usize) {
+        self.tri(a, b, c);
+        self.tri(a, c, d);
+    }
+    /// A prism over a convex counter-clockwise (seen from above) footprint, from y0 to y1, faces outwards.
+    fn prism(&mut self, foot: &[(f64, f64)], y0: f64, y1: f64) {
+        let bot: Vec<usize> = foot.iter().map(|&(x, z)| self.v(DVec3::new(x, y0, z))).collect();
+        let top: Vec<usize> = foot.iter().map(|&(x, z)| self.v(DVec3::new(x, y1, z))).collect();
+        let n = foot.len();
+        // Footprint counter-clockwise seen from above (+y) means clockwise in (x, z).
+        for i in 1..n - 1 {
+            self.tri(top[0], top[i + 1], top[i]);
+            self.tri(bot[0], bot[i], bot[i + 1]);
+        }
+        for i in 0..n {
+            let j = (i + 1) % n;
+            self.quad(bot[i], top[i], top[j], bot[j]);
+        }
+    }
+    /// A pyramid over a footprint with apex above its centre.
+    fn pyramid(&mut self, foot: &[(f64, f64)], y0: f64, apex: DVec3) {
+        let bot: Vec<usize> = foot.iter().map(|&(x, z)| self.v(DVec3::new(x, y0, z))).collect();
+        let a = self.v(apex);
+        let n = foot.len();
+        for i in 1..n - 1 {
+            self.tri(bot[0], bot[i], bot[i + 1]);
+        }
+        for i in 0..n {
+            self.tri(bot[i], a, bot[(i + 1) % n]);
+        }
+    }
+    /// The OBJ text.
+    pub fn to_obj(&self, header: &str) -> String {
+        let mut s = String::new();
+        for line in header.lines() {
+            let _ = writeln!(s, "# {line}");
+        }
+        for p in &self.verts {
+            let _ = writeln!(s, "v {} {} {}", p.x, p.y, p.z);
+        }
+        for (name, tris) in &self.objects {
+            if tris.is_empty() {
+                continue;
+            }
+            let _ = writeln!(s, "o {name}");
+            for t in tris {
+                let _ = writeln!(s, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1);
+            }
+        }
+        s
+    }
+    /// Triangle count.
+    pub fn triangles(&self) -> usize {
+        self.objects.iter().map(|o| o.1.len()).sum()
+    }
+}
+
+/// A rectangle footprint of half-sizes (hx, hz), rotated by `angle` about the
+/// vertical, centred at (cx, cz), corners quantised; counter-clockwise from above.
+fn rect(cx: f64, cz: f64, hx: f64, hz: f64, angle: f64) -> Vec<(f64, f64)> {
+    let (s, c) = angle.sin_cos();
+    [(-hx, -hz), (hx, -hz), (hx, hz), (-hx, hz)]
+        .iter()
+        .map(|&(x, z)| (q(cx + c * x - s * z), q(cz + s * x + c * z)))
+        .collect()
+}
+
+fn local(cx: f64, cz: f64, angle: f64, x: f64, z: f64) -> (f64, f64) {
+    let (s, c) = angle.sin_cos();
+    (cx + c * x - s * z, cz + s * x + c * z)
+}
+
+/// A tiled wall / floor: an nu × nv grid of quads from `o` along `du`, `dv`.
+fn grid(b: &mut ObjBuilder, o: DVec3, du: DVec3, dv: DVec3, nu: usize, nv: usize) {
+    let mut ids = vec![vec![0usize; nv + 1]; nu + 1];
+    for (i, row) in ids.iter_mut().enumerate() {
+        for (j, id) in row.iter_mut().enumerate() {
+            *id = b.v(o + du * (i as f64 / nu as f64) + dv * (j as f64 / nv as f64));
+        }
+    }
+    for i in 0..nu {
+        for j in 0..nv {
+            b.quad(ids[i][j], ids[i + 1][j], ids[i + 1][j + 1], ids[i][j + 1]);
+        }
+    }
+}
+
+/// The interior scene (seeded, deterministic).
+pub fn interior(seed: u64) -> ObjBuilder {
+    let mut rng = Rng::new(seed);
+    let mut b = ObjBuilder { quantise: true, ..ObjBuilder::default() };
+    let (w, d, h) = (12.0, 9.0, 3.0);
+    // Light: 1 x 1 square just below the ceiling, emitting downwards.
+    b.object("light");
+    let l: Vec<usize> = [(5.5, 4.0), (6.5, 4.0), (6.5, 5.0), (5.5, 5.0)]
+        .iter()
+        .map(|&(x, z)| b.v(DVec3::new(x, h - 0.0625, z)))
+        .collect();
+    b.quad(l[0], l[1], l[2], l[3]);
+    // Room, faces pointing inwards.
+    b.object("floor");
+    grid(&mut b, DVec3::ZERO, DVec3::new(0.0, 0.0, d), DVec3::new(w, 0.0, 0.0), 9, 12);
+    b.object("ceiling");
+    grid(&mut b, DVec3::new(0.0, h, 0.0), DVec3::new(w, 0.0, 0.0), DVec3::new(0.0, 0.0, d), 12, 9);
+    b.object("walls");
+    grid(&mut b, DVec3::ZERO, DVec3::new(w, 0.0, 0.0), DVec3::new(0.0, h, 0.0), 12, 3);
+    grid(&mut b, DVec3::new(w, 0.0, d), DVec3::new(-w, 0.0, 0.0), DVec3::new(0.0, h, 0.0), 12, 3);
+    grid(&mut b, DVec3::new(0.0, 0.0, d), DVec3::new(0.0, 0.0, -d), DVec3::new(0.0, h, 0.0), 9, 3);
+    grid(&mut b, DVec3::new(w, 0.0, 0.0), DVec3::new(0.0, 0.0, d), DVec3::new(0.0, h, 0.0), 9, 3);
+
+    // Furniture footprints as circles that must not overlap.
+    let mut placed: Vec<(f64, f64, f64)> = Vec::new();
+    let mut place = |rng: &mut Rng, r: f64| -> Option<(f64, f64, f64)> {
+        for _ in 0..200 {
+            let (x, z) = (rng.range(r + 0.1, w - r - 0.1), rng.range(r + 0.1, d - r - 0.1));
+            if placed.iter().all(|&(px, pz, pr)| (px - x).hypot(pz - z) > pr + r + 0.05) {
+                placed.push((x, z, r));
+                return Some((x, z, rng.range(0.0, std::f64::consts::TAU)));
+            }
+        }
+        None
+    };
+    let mut tops: Vec<(f64, f64, f64, f64, f64, f64)> = Vec::new(); // (cx, cz, hx, hz, angle, y)
+    for t in 0..6 {
+        let Some((cx, cz, a)) = place(&mut rng, 0.95) else { continue };
+        b.object(&format!("table{t}"));
+        let (hx, hz, ht) = (0.8, 0.45, 0.75);
+        b.prism(&rect(cx, cz, hx, hz, a), ht - 0.0625, ht);
+        for (sx, sz) in [(-1.0, -1.0), (-1.0, 1.0), (1.0, 1.0), (1.0, -1.0)] {
+            let (lx, lz) = local(cx, cz, a, sx * (hx - 0.1), sz * (hz - 0.1));
+            b.prism(&rect(lx, lz, 0.03125, 0.03125, a), 0.0, ht - 0.0625);
+        }
+        tops.push((cx, cz, hx, hz, a, ht));
+    }
+    for c in 0..16 {
+        let Some((cx, cz, a)) = place(&mut rng, 0.36) else { continue };
+        b.object(&format!("chair{c}"));
+        let (hs, hy) = (0.225, 0.45);
+        b.prism(&rect(cx, cz, hs, hs, a), hy - 0.046875, hy);
+        for (sx, sz) in [(-1.0, -1.0), (-1.0, 1.0), (1.0, 1.0), (1.0, -1.0)] {
+            let (lx, lz) = local(cx, cz, a, sx * (hs - 0.03), sz * (hs - 0.03));
+            b.prism(&rect(lx, lz, 0.0234375, 0.0234375, a), 0.0, hy - 0.046875);
+        }
+        let (bx, bz) = local(cx, cz, a, 0.0, hs - 0.02);
+        b.prism(&rect(bx, bz, hs, 0.02, a), hy, hy + 0.5);
+    }
+    for s in 0..5 {
+        let Some((cx, cz, a)) = place(&mut rng, 0.65) else { continue };
+        b.object(&format!("shelf{s}"));
+        let (hx, hz, ht) = (0.6, 0.2, 1.8);
+        for sx in [-1.0, 1.0] {
+            let (lx, lz) = local(cx, cz, a, sx * (hx - 0.02), 0.0);
+            b.prism(&rect(lx, lz, 0.02, hz, a), 0.0, ht);
+        }
+        let (bx, bz) = local(cx, cz, a, 0.0, hz - 0.01);
+        b.prism(&rect(bx, bz, hx - 0.04, 0.01, a), 0.0, ht);
+        for k in 0..4 {
+            let y = 0.1 + 0.55 * k as f64;
+            b.prism(&rect(cx, cz, hx - 0.04, hz - 0.02, a), q(y), q(y + 0.03));
+            tops.push((cx, cz, hx - 0.1, hz - 0.06, a, q(y + 0.03)));
+        }
+    }
+    for k in 0..6 {
+        let Some((cx, cz, a)) = place(&mut rng, 0.5) else { continue };
+        b.object(&format!("cabinet{k}"));
+        b.prism(&rect(cx, cz, 0.4, 0.25, a), 0.0, q(rng.range(0.6, 1.2)));
+    }
+    // Clutter on the tops (tables and shelf boards) and on the free floor.
+    b.object("clutter");
+    let mut n = 0;
+    while b.triangles() < 5200 && n < 4000 {
+        n += 1;
+        let (cx, cz, hx, hz, a, y) = if rng.unit() < 0.8 && !tops.is_empty() {
+            tops[rng.below(tops.len())]
+        } else {
+            let Some((x, z, a)) = place(&mut rng, 0.2) else { continue };
+            (x, z, 0.0, 0.0, a, 0.0)
+        };
+        let s = rng.range(0.03, 0.09);
+        let (ox, oz) = (rng.range(-(hx - s).max(0.0), (hx - s).max(0.0)), rng.range(-(hz - s).max(0.0), (hz - s).max(0.0)));
+        let (px, pz) = local(cx, cz, a, ox, oz);
+        let ang = rng.range(0.0, std::f64::consts::TAU);
+        let foot = rect(px, pz, s, s * rng.range(0.5, 1.0), ang);
+        let top = q(y + rng.range(0.05, 0.3));
+        if rng.unit() < 0.7 {
+            b.prism(&foot, y, top);
+        } else {
+            b.pyramid(&foot, y, DVec3::new(q(px), top, q(pz)));
+        }
+    }
+    b
+}
+
+fn rotation(rng: &mut Rng) -> glam::DQuat {
+    let (u1, u2, u3) = (rng.unit(), rng.unit(), rng.unit());
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    let t = std::f64::consts::TAU;
+    glam::DQuat::from_xyzw(a * (t * u2).sin(), a * (t * u2).cos(), b * (t * u3).sin(), b * (t * u3).cos()).normalize()
+}
+
+/// The general-position scene (seeded, deterministic).
+pub fn general(seed: u64) -> ObjBuilder {
+    let mut rng = Rng::new(seed);
+    let mut b = ObjBuilder::default();
+    b.object("light");
+    let (l0, l1, l2) = (DVec3::new(0.1, 6.03, -0.2), DVec3::new(1.07, 5.91, 0.13), DVec3::new(0.31, 6.11, 0.97));
+    // Emit downwards: the counter-clockwise normal must point to -y.
+    let (i0, i1, i2) = (b.v(l0), b.v(l1), b.v(l2));
+    if (l1 - l0).cross(l2 - l0).y < 0.0 {
+        b.tri(i0, i1, i2);
+    } else {
+        b.tri(i0, i2, i1);
+    }
+    b.object("floor");
+    let f: Vec<usize> = [(-8.3, -7.9), (-8.1, 8.7), (9.2, 8.2), (8.9, -8.4)]
+        .iter()
+        .map(|&(x, z)| b.v(DVec3::new(x, 0.013 * x - 0.007 * z, z)))
+        .collect();
+    b.quad(f[0], f[1], f[2], f[3]);
+    for k in 0..30 {
+        b.object(&format!("obj{k}"));
+        let c = DVec3::new(rng.range(-5.0, 5.0), rng.range(0.6, 4.0), rng.range(-5.0, 5.0));
+        let r = rotation(&mut rng);
+        let s = rng.range(0.2, 0.6);
+        if k % 3 == 2 {
+            let p: Vec<usize> = [DVec3::new(1.0, 1.0, 1.0), DVec3::new(1.0, -1.0, -1.0), DVec3::new(-1.0, 1.0, -1.0), DVec3::new(-1.0, -1.0, 1.0)]
+                .iter()
+                .map(|v| b.v(c + r * (*v * s)))
+                .collect();
+            // Outward-facing tetrahedron faces.
+            for (x, y, z, w) in [(0, 1, 2, 3), (0, 3, 1, 2), (0, 2, 3, 1), (1, 3, 2, 0)] {
+                let n = (b.verts[p[y]] - b.verts[p[x]]).cross(b.verts[p[z]] - b.verts[p[x]]);
+                if n.dot(b.verts[p[w]] - b.verts[p[x]]) < 0.0 {
+                    b.tri(p[x], p[y], p[z]);
+                } else {
+                    b.tri(p[x], p[z], p[y]);
+                }
+            }
+        } else {
+            let e = DVec3::new(s, s * rng.range(0.3, 1.0), s * rng.range(0.3, 1.0));
+            let mut id = [[[0usize; 2]; 2]; 2];
+            for (i, x) in [-1.0, 1.0].iter().enumerate() {
+                for (j, y) in [-1.0, 1.0].iter().enumerate() {
+                    for (k2, z) in [-1.0, 1.0].iter().enumerate() {
+                        id[i][j][k2] = b.v(c + r * (DVec3::new(*x, *y, *z) * e));
+                    }
+                }
+            }
+            let quads = [
+                [id[1][0][0], id[1][1][0], id[1][1][1], id[1][0][1]],
+                [id[0][0][0], id[0][0][1], id[0][1][1], id[0][1][0]],
+                [id[0][1][0], id[0][1][1], id[1][1][1], id[1][1][0]],
+                [id[0][0][0], id[1][0][0], id[1][0][1], id[0][0][1]],
+                [id[0][0][1], id[1][0][1], id[1][1][1], id[0][1][1]],
+                [id[0][0][0], id[0][1][0], id[1][1][0], id[1][0][0]],
+            ];
+            for qd in quads {
+                b.quad(qd[0], qd[1], qd[2], qd[3]);
+            }
+        }
+    }
+    b
+}
+
+/// The generated files: (path relative to the repository, contents).
+pub fn generated() -> Vec<(&'static str, String)> {
+    let i = interior(0x5EED_0001);
+    let g = general(0x5EED_0002);
+    vec![
+        (
+            "scenes/interior.obj",
+            i.to_obj(&format!(
+                "penumbra generated scene `interior` (cargo xtask scenes; seed 0x5EED0001): {} triangles.\nA tiled 12 x 9 x 3 room, furniture and clutter; every coordinate is a multiple of 2^-12.",
+                i.triangles()
+            )),
+        ),
+        (
+            "scenes/general.obj",
+            g.to_obj(&format!(
+                "penumbra generated scene `general` (cargo xtask scenes; seed 0x5EED0002): {} triangles.\nRandomly rotated boxes and tetrahedra over a tilted floor, in general position.",
+                g.triangles()
+            )),
+        ),
+    ]
+}
+
+/// Writes the generated scenes under `root`, or with `check` verifies that the
+/// committed ones are current. Returns the stale files.
+pub fn run(root: &Path, check: bool) -> std::io::Result<Vec<String>> {
+    let mut stale = Vec::new();
+    for (rel, text) in generated() {
+        let path = root.join(rel);
+        let current = std::fs::read_to_string(&path).unwrap_or_default();
+        if current != text {
+            stale.push(rel.to_string());
+            if !check {
+                std::fs::write(&path, &text)?;
+            }
+        }
+    }
+    Ok(stale)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn committed_scenes_are_current() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+        let stale = run(root, true).unwrap();
+        assert!(stale.is_empty(), "run `cargo xtask scenes`: stale {stale:?}");
+    }
+
+    fn signed_volume(b: &ObjBuilder, name_prefix: &str) -> f64 {
+        b.objects
+            .iter()
+            .filter(|o| o.0.starts_with(name_prefix))
+            .flat_map(|o| o.1.iter())
+            .map(|t| b.verts[t[0]].dot(b.verts[t[1]].cross(b.verts[t[2]])) / 6.0)
+            .sum()
+    }
+
+    #[test]
+    fn solids_face_outwards_and_room_inwards() {
+        let i = interior(0x5EED_0001);
+        for o in &i.objects {
+            if ["table", "chair", "shelf", "cabinet", "clutter"].iter().any(|p| o.0.starts_with(p)) {
+                assert!(signed_volume(&i, &o.0) > 0.0, "{} faces inwards", o.0);
+            }
+        }
+        let room: f64 = ["floor", "ceiling", "walls"].iter().map(|p| signed_volume(&i, p)).sum();
+        assert!(room < 0.0, "the room must face inwards");
+        let g = general(0x5EED_0002);
+        for o in g.objects.iter().filter(|o| o.0.starts_with("obj")) {
+            assert!(signed_volume(&g, &o.0) > 0.0, "{} faces inwards", o.0);
+        }
+    }
+
+    #[test]
+    fn interior_is_quantised_and_sized() {
+        let i = interior(0x5EED_0001);
+        assert!((4500..=5600).contains(&i.triangles()), "{}", i.triangles());
+        for p in &i.verts {
+            for x in p.to_array() {
+                assert_eq!(x * Q, (x * Q).round(), "coordinate {x} not a multiple of 2^-12");
+            }
+        }
+    }
+}
