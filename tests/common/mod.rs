@@ -1,0 +1,31 @@
+//! Helpers shared by the workspace tests.
+#![allow(dead_code)]
+
+use penumbra::accel::BruteForce;
+use penumbra::geom::Mode;
+use penumbra::propagate::{Config, RunResult, run};
+use penumbra::scene::{ClassSpec, Receivers, Scene};
+use std::path::PathBuf;
+
+/// The repository root.
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Loads `scenes/NAME`.
+pub fn scene(name: &str) -> Scene {
+    penumbra::scene::load(&root().join("scenes").join(name)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Runs VE + EV with brute force.
+pub fn run_brute(s: &Scene, mode: Mode, threads: usize) -> RunResult {
+    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    let bf = BruteForce::build(&tris);
+    let cfg = Config { classes: ClassSpec::Auto, mode, receivers: Receivers::Facing, threads: Some(threads) };
+    run(s, &bf, &cfg, None).unwrap()
+}
+
+/// (class, events, curves, faces_intersected) of a run.
+pub fn counts(r: &RunResult) -> Vec<(String, u64, u64, u64)> {
+    r.classes.iter().map(|(c, s)| (c.name().to_string(), s.events, s.curves, s.faces_intersected)).collect()
+}

@@ -1,0 +1,86 @@
+//! `events`, `curves` and `faces_intersected` do not depend on the predicate
+//! mode, the thread count, or transforms that are exact in floating point; on
+//! a general-position scene also not on rotations and scales.
+
+mod common;
+use common::*;
+use glam::{DQuat, DVec3};
+use penumbra::geom::Mode;
+use penumbra::scene::Scene;
+
+/// Asserts that `f` maps every coordinate of the scene exactly (so every exact
+/// predicate must answer the same on the image): `f` is applied coordinate-wise
+/// as `x → a·x + b` with the error of the sum checked to be zero.
+fn exact_affine(s: &Scene, scale: f64, shift: DVec3) -> Scene {
+    let check = |x: f64, b: f64| {
+        let p = x * scale;
+        assert_eq!(p / scale, x, "scale {scale} is not exact on {x}");
+        let r = p + b;
+        assert!(r - p == b && r - b == p, "shift {b} is not exact on {p}");
+        r
+    };
+    for v in s.vertices.iter().chain(s.light.vertices()) {
+        check(v.x, shift.x);
+        check(v.y, shift.y);
+        check(v.z, shift.z);
+    }
+    s.transformed(|v| v * scale + shift, false).unwrap()
+}
+
+fn exact_transforms(s: &Scene, shift: DVec3) -> Vec<(String, Scene)> {
+    vec![
+        ("scale 2^-10".into(), exact_affine(s, 2f64.powi(-10), DVec3::ZERO)),
+        ("scale 2^10".into(), exact_affine(s, 2f64.powi(10), DVec3::ZERO)),
+        (format!("translate {shift}"), exact_affine(s, 1.0, shift)),
+        ("cyclic axis permutation".into(), s.transformed(|v| DVec3::new(v.y, v.z, v.x), false).unwrap()),
+        ("swap x and z".into(), s.transformed(|v| DVec3::new(v.z, v.y, v.x), true).unwrap()),
+        ("reflect y".into(), s.transformed(|v| DVec3::new(v.x, -v.y, v.z), true).unwrap()),
+    ]
+}
+
+fn check_invariant(name: &str, shift: DVec3, exact_mode: bool) {
+    let s = scene(name);
+    let base = run_brute(&s, Mode::Fast, 2);
+    let want = counts(&base);
+    assert!(want.iter().all(|c| c.1 > 0 && c.2 > 0), "{name}: trivial counts {want:?}");
+    assert_eq!(counts(&run_brute(&s, Mode::Fast, 1)), want, "{name}: 1 thread");
+    if exact_mode {
+        assert_eq!(counts(&run_brute(&s, Mode::Exact, 2)), want, "{name}: exact mode");
+    }
+    for (label, t) in exact_transforms(&s, shift) {
+        assert_eq!(t.silhouette_edges(), s.silhouette_edges(), "{name}: {label}: silhouettes");
+        assert_eq!(counts(&run_brute(&t, Mode::Fast, 2)), want, "{name}: {label}");
+    }
+}
+
+#[test]
+fn cornell_box_is_invariant() {
+    // Its published coordinates are not dyadic: a translation is exact only while
+    // no coordinate changes binade, hence small integers.
+    check_invariant("cornell_box.toml", DVec3::new(3.0, -2.0, 1.0), true);
+}
+
+#[test]
+fn interior_is_invariant() {
+    check_invariant("interior.toml", DVec3::new(8192.0, -4096.0, 2048.0), true);
+}
+
+#[test]
+fn curves_are_identical_for_one_and_two_threads() {
+    let s = scene("interior.toml");
+    let a = run_brute(&s, Mode::Fast, 1);
+    let b = run_brute(&s, Mode::Fast, 2);
+    assert_eq!(a.curves, b.curves);
+}
+
+#[test]
+fn general_position_scene_is_invariant_under_rotation_and_scale() {
+    let s = scene("general.toml");
+    let want = counts(&run_brute(&s, Mode::Fast, 2));
+    assert!(want.iter().all(|c| c.1 > 0 && c.2 > 0));
+    let rot = DQuat::from_axis_angle(DVec3::new(0.3, -0.8, 0.52).normalize(), 1.234);
+    for scale in [1e-3, 1.0, 1e3] {
+        let t = s.transformed(|v| rot * v * scale, false).unwrap();
+        assert_eq!(counts(&run_brute(&t, Mode::Fast, 2)), want, "rotation and scale {scale}");
+    }
+}

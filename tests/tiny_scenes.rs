@@ -1,0 +1,57 @@
+//! Hand-derived counts of the tiny scenes (the derivations are in each
+//! scene's manifest), asserted exactly in both predicate modes.
+
+mod common;
+use common::*;
+use penumbra::geom::Mode;
+
+fn check(name: &str, silhouettes: usize, want: &[(&str, u64, u64, u64)]) {
+    let s = scene(name);
+    assert_eq!(s.silhouette_edges(), silhouettes, "{name}: silhouette edges");
+    for mode in [Mode::Fast, Mode::Exact] {
+        let r = run_brute(&s, mode, 2);
+        let got = counts(&r);
+        let want: Vec<(String, u64, u64, u64)> = want.iter().map(|w| (w.0.to_string(), w.1, w.2, w.3)).collect();
+        assert_eq!(got, want, "{name} in {mode:?} mode: (class, events, curves, faces_intersected)");
+    }
+}
+
+#[test]
+fn box_under_square_light() {
+    check("tiny/box.toml", 8, &[("VE", 32, 16, 16), ("EV", 32, 16, 16)]);
+    let r = run_brute(&scene("tiny/box.toml"), Mode::Fast, 1);
+    let ve = &r.classes[0].1;
+    // 23 edges x 4 light vertices: 32 events, 15 non-silhouette edges x 4.
+    assert_eq!(ve.skipped.get("non_silhouette"), Some(&60));
+    // 12 vertices x 4 light edges: the 4 bottom corners are never tangent.
+    assert_eq!(r.classes[1].1.skipped.get("not_tangent"), Some(&16));
+}
+
+#[test]
+fn double_sided_panel() {
+    check("tiny/panel.toml", 8, &[("VE", 32, 16, 16), ("EV", 32, 16, 16)]);
+}
+
+#[test]
+fn face_touching_a_wedge_only_at_its_generating_edge() {
+    check("tiny/touch.toml", 7, &[("VE", 7, 3, 3)]);
+}
+
+#[test]
+fn face_coplanar_with_a_wedge() {
+    check("tiny/coplanar.toml", 7, &[("VE", 7, 3, 4)]);
+}
+
+#[test]
+fn curves_of_the_box_lie_on_the_floor_where_derived() {
+    // VE from top edge x = 1 and light vertex (lx, 5, lz): the floor curve is at x = 2.5 - 1.5 lx.
+    let s = scene("tiny/box.toml");
+    let r = run_brute(&s, Mode::Fast, 2);
+    for c in &r.curves {
+        for p in c.points {
+            assert!(p.y.abs() < 1e-12, "curve point {p} off the floor");
+            let on = |v: f64| [1.75, 3.25].iter().any(|w| (v.abs() - w).abs() < 1e-9);
+            assert!(on(p.x) || on(p.z), "curve point {p} not on a derived shadow line");
+        }
+    }
+}
