@@ -37,9 +37,10 @@ impl Options {
 
 /// Runs the task; returns the exit code.
 pub fn run(root: &Path, opts: &Options) -> i32 {
-    let scene_path = opts.scene.clone().unwrap_or_else(|| {
-        root.join(if opts.quick { "scenes/cornell_box.toml" } else { "scenes/interior.toml" })
-    });
+    let scene_path = opts
+        .scene
+        .clone()
+        .unwrap_or_else(|| root.join(if opts.quick { "scenes/cornell_box.toml" } else { "scenes/interior.toml" }));
     let out = opts.out.clone().unwrap_or_else(|| root.join("target/compare"));
     let scene = match penumbra::scene::load(&scene_path) {
         Ok(s) => s,

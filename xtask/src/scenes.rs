@@ -221,7 +221,8 @@ pub fn interior(seed: u64) -> ObjBuilder {
             (x, z, 0.0, 0.0, a, 0.0)
         };
         let s = rng.range(0.03, 0.09);
-        let (ox, oz) = (rng.range(-(hx - s).max(0.0), (hx - s).max(0.0)), rng.range(-(hz - s).max(0.0), (hz - s).max(0.0)));
+        let (ox, oz) =
+            (rng.range(-(hx - s).max(0.0), (hx - s).max(0.0)), rng.range(-(hz - s).max(0.0), (hz - s).max(0.0)));
         let (px, pz) = local(cx, cz, a, ox, oz);
         let ang = rng.range(0.0, std::f64::consts::TAU);
         let foot = rect(px, pz, s, s * rng.range(0.5, 1.0), ang);
@@ -267,10 +268,15 @@ pub fn general(seed: u64) -> ObjBuilder {
         let r = rotation(&mut rng);
         let s = rng.range(0.2, 0.6);
         if k % 3 == 2 {
-            let p: Vec<usize> = [DVec3::new(1.0, 1.0, 1.0), DVec3::new(1.0, -1.0, -1.0), DVec3::new(-1.0, 1.0, -1.0), DVec3::new(-1.0, -1.0, 1.0)]
-                .iter()
-                .map(|v| b.v(c + r * (*v * s)))
-                .collect();
+            let p: Vec<usize> = [
+                DVec3::new(1.0, 1.0, 1.0),
+                DVec3::new(1.0, -1.0, -1.0),
+                DVec3::new(-1.0, 1.0, -1.0),
+                DVec3::new(-1.0, -1.0, 1.0),
+            ]
+            .iter()
+            .map(|v| b.v(c + r * (*v * s)))
+            .collect();
             // Outward-facing tetrahedron faces.
             for (x, y, z, w) in [(0, 1, 2, 3), (0, 3, 1, 2), (0, 2, 3, 1), (1, 3, 2, 0)] {
                 let n = (b.verts[p[y]] - b.verts[p[x]]).cross(b.verts[p[z]] - b.verts[p[x]]);

@@ -217,7 +217,8 @@ pub fn run(args: &RunArgs, show_progress: bool) -> Result<(Report, RunResult, Sc
         }
         Progress::Tick => bar.inc(1),
     };
-    let result = penumbra_propagate::run(&scene, accel.as_ref(), &cfg, Some(&on_progress)).map_err(|e| CliError::Run(e.to_string()))?;
+    let result = penumbra_propagate::run(&scene, accel.as_ref(), &cfg, Some(&on_progress))
+        .map_err(|e| CliError::Run(e.to_string()))?;
     bar.finish_and_clear();
     let report = Report::new(&scene, accel.as_ref(), build_seconds, mode, receivers, &result);
     if let Some(p) = &args.json {

@@ -10,7 +10,11 @@ fn root() -> PathBuf {
 
 fn penumbra(args: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_penumbra")).args(args).current_dir(root()).output().unwrap();
-    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -72,11 +76,19 @@ fn errors_have_messages_and_distinct_exit_codes() {
         (vec!["run".into(), w("n.obj", "v 0 0 0\nv 1 0 0\nv 0 0 1\nf 1 2 3\n")], 5, "no light"),
         (vec!["run".into(), w("c.obj", &format!("{light}o f\nv nan 0 0\n"))], 6, "non-finite"),
         (vec!["run".into(), w("e.obj", light)], 6, "empty scene"),
-        (vec!["run".into(), "scenes/tiny/box.toml".into(), "--predicates".into(), "slow".into()], 2, "unknown predicate mode"),
+        (
+            vec!["run".into(), "scenes/tiny/box.toml".into(), "--predicates".into(), "slow".into()],
+            2,
+            "unknown predicate mode",
+        ),
         (vec!["run".into(), "scenes/tiny/box.toml".into(), "--accel".into(), "kd".into()], 2, "unknown accelerator"),
         (vec!["run".into(), "scenes/tiny/box.toml".into(), "--classes".into(), "vv".into()], 2, "unknown event class"),
         (vec!["run".into(), "scenes/tiny/box.toml".into(), "--threads".into(), "0".into()], 2, "at least 1"),
-        (vec!["run".into(), "scenes/tiny/box.toml".into(), "--json".into(), "/nonexistent/dir/r.json".into()], 8, "cannot write"),
+        (
+            vec!["run".into(), "scenes/tiny/box.toml".into(), "--json".into(), "/nonexistent/dir/r.json".into()],
+            8,
+            "cannot write",
+        ),
     ];
     for (args, code, needle) in cases {
         let a: Vec<&str> = args.iter().map(String::as_str).collect();

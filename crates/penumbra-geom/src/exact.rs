@@ -378,10 +378,7 @@ fn min_bound<T: Field>(ab: &[(T, T, Sign)], cur: (Bound, bool), new: (Bound, boo
 
 /// [`clip_segment`] decided through the predicate context.
 pub fn clip(e0: &Pt, e1: &Pt, cons: &[Constraint], pred: &Predicates) -> Option<Clip> {
-    pred.decide(
-        || clip_segment::<crate::Interval>(e0, e1, cons),
-        || clip_segment::<crate::Expansion>(e0, e1, cons),
-    )
+    pred.decide(|| clip_segment::<crate::Interval>(e0, e1, cons), || clip_segment::<crate::Expansion>(e0, e1, cons))
 }
 
 #[cfg(test)]
@@ -412,7 +409,11 @@ mod tests {
         // Segment along x from 0 to 4; constraints x ≥ 1 (closed) and x < 3 (open).
         let e0 = Pt::At(v(0.0, 0.0, 0.0));
         let e1 = Pt::At(v(4.0, 0.0, 0.0));
-        let ge1 = Lin { p: v(1.0, 0.0, 0.0), u: [v(0.0, 0.0, 0.0), v(0.0, 1.0, 0.0)], w: [v(0.0, 0.0, 0.0), v(0.0, 0.0, 1.0)] };
+        let ge1 = Lin {
+            p: v(1.0, 0.0, 0.0),
+            u: [v(0.0, 0.0, 0.0), v(0.0, 1.0, 0.0)],
+            w: [v(0.0, 0.0, 0.0), v(0.0, 0.0, 1.0)],
+        };
         let lt3 = Lin { p: v(3.0, 0.0, 0.0), u: ge1.u, w: ge1.w };
         let cons = [
             Constraint { lin: ge1, flip: false, strict: false, line: None },

@@ -103,7 +103,8 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
         .collect();
 
     // Entries: 0 = start, 1 = end, then two per live piece.
-    let mut entries: Vec<Entry> = vec![Entry { pt: wedge.start, rev: rev_ends }, Entry { pt: wedge.end, rev: rev_ends }];
+    let mut entries: Vec<Entry> =
+        vec![Entry { pt: wedge.start, rev: rev_ends }, Entry { pt: wedge.end, rev: rev_ends }];
     for &i in &live {
         let p = &pieces[i];
         entries.push(Entry { pt: p.ends[0], rev: rev_of(p) });
@@ -114,9 +115,7 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
     let mut rank = vec![0usize; entries.len()];
     let mut group_first: Vec<usize> = Vec::with_capacity(entries.len());
     for (k, &e) in order.iter().enumerate() {
-        if k == 0 {
-            group_first.push(e);
-        } else if cmp(&entries[order[k - 1]], &entries[e]) != Ordering::Equal {
+        if k == 0 || cmp(&entries[order[k - 1]], &entries[e]) != Ordering::Equal {
             group_first.push(e);
         }
         rank[e] = group_first.len() - 1;

@@ -199,17 +199,16 @@ impl PlanarWedge {
     pub fn cut_triangle(&self, tri: [DVec3; 3], pred: &Predicates) -> TriangleCut {
         let [w0, w1, w2] = self.plane_points;
         let s = tri.map(|p| pred.orient3d(w0, w1, w2, p));
-        let pos = s.iter().any(|x| *x == Sign::Positive);
-        let neg = s.iter().any(|x| *x == Sign::Negative);
+        let pos = s.contains(&Sign::Positive);
+        let neg = s.contains(&Sign::Negative);
         let excluded = |cons: &[Constraint]| cons.iter().any(|c| c.excludes_triangle(&tri, pred));
         if s.iter().all(|x| x.is_zero()) {
             if excluded(&self.hit) {
                 return TriangleCut { intersects: false, coplanar: true, near: None, far: None };
             }
             let edges = [(0, 1), (1, 2), (2, 0)];
-            let intersects = edges
-                .iter()
-                .any(|&(i, j)| clip(&Pt::At(tri[i]), &Pt::At(tri[j]), &self.hit, pred).is_some());
+            let intersects =
+                edges.iter().any(|&(i, j)| clip(&Pt::At(tri[i]), &Pt::At(tri[j]), &self.hit, pred).is_some());
             return TriangleCut { intersects, coplanar: true, near: None, far: None };
         }
         if !(s.iter().any(|x| x.is_zero()) || (pos && neg)) {
@@ -246,7 +245,10 @@ impl PlanarWedge {
             {
                 return None;
             }
-            Some([self.bound_pt(&c, c.lo, &e0, &e1, cons, tplane, pred), self.bound_pt(&c, c.hi, &e0, &e1, cons, tplane, pred)])
+            Some([
+                self.bound_pt(&c, c.lo, &e0, &e1, cons, tplane, pred),
+                self.bound_pt(&c, c.hi, &e0, &e1, cons, tplane, pred),
+            ])
         };
         let (near, far) = if ends.len() == 2 {
             (

@@ -195,11 +195,21 @@ fn the_strategies_produce_degenerate_cases() {
     // The grid makes touching and coplanar configurations common: make sure the
     // reference actually sees both outcomes and the coplanar branch.
     let pred = Predicates::new(Mode::Exact);
-    let (l, a, b, z) = (DVec3::new(0.0, 3.0, 0.0), DVec3::new(-1.0, 1.0, 0.0), DVec3::new(1.0, 1.0, 0.0), DVec3::new(0.0, 0.0, 1.0));
+    let (l, a, b, z) =
+        (DVec3::new(0.0, 3.0, 0.0), DVec3::new(-1.0, 1.0, 0.0), DVec3::new(1.0, 1.0, 0.0), DVec3::new(0.0, 0.0, 1.0));
     let w = PlanarWedge::ve(l, a, b, z, None, &pred).unwrap();
     // Coplanar face beyond the edge: intersects. Coplanar face on the light's side touching the edge: does not.
-    assert!(w.cut_triangle([DVec3::new(0.0, 0.0, 0.0), DVec3::new(1.0, 0.0, 0.0), DVec3::new(0.0, -1.0, 0.0)], &pred).intersects);
-    assert!(!w.cut_triangle([DVec3::new(-1.0, 1.0, 0.0), DVec3::new(1.0, 1.0, 0.0), DVec3::new(0.0, 2.0, 0.0)], &pred).intersects);
+    assert!(
+        w.cut_triangle([DVec3::new(0.0, 0.0, 0.0), DVec3::new(1.0, 0.0, 0.0), DVec3::new(0.0, -1.0, 0.0)], &pred)
+            .intersects
+    );
+    assert!(
+        !w.cut_triangle([DVec3::new(-1.0, 1.0, 0.0), DVec3::new(1.0, 1.0, 0.0), DVec3::new(0.0, 2.0, 0.0)], &pred)
+            .intersects
+    );
     // A face touching only the side ray beyond a: intersects (side rays are part of the surface).
-    assert!(w.cut_triangle([DVec3::new(-2.0, -1.0, 0.0), DVec3::new(-3.0, -1.0, 1.0), DVec3::new(-3.0, -1.0, -1.0)], &pred).intersects);
+    assert!(
+        w.cut_triangle([DVec3::new(-2.0, -1.0, 0.0), DVec3::new(-3.0, -1.0, 1.0), DVec3::new(-3.0, -1.0, -1.0)], &pred)
+            .intersects
+    );
 }

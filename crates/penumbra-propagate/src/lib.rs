@@ -171,7 +171,20 @@ pub fn run(
                 .map_init(
                     || (Scratch::default(), Vec::<u32>::new(), Vec::<Piece>::new()),
                     |(scratch, cands, pieces), (ei, ev)| {
-                        let r = propagate_one(scene, accel, &pred, &planes, &faces_away, cfg, class, ei as u32, ev, scratch, cands, pieces);
+                        let r = propagate_one(
+                            scene,
+                            accel,
+                            &pred,
+                            &planes,
+                            &faces_away,
+                            cfg,
+                            class,
+                            ei as u32,
+                            ev,
+                            scratch,
+                            cands,
+                            pieces,
+                        );
                         if let Some(p) = progress {
                             p(Progress::Tick);
                         }
@@ -232,9 +245,7 @@ fn propagate_one(
         Ok(w) => w,
         Err(e) => unreachable!("enumerated events have valid wedges: {e:?}"),
     };
-    let Some((plane, regions)) = wedge.bounding_regions() else {
-        unreachable!("a cast wedge has a plane")
-    };
+    let Some((plane, regions)) = wedge.bounding_regions() else { unreachable!("a cast wedge has a plane") };
     let q = WedgeQuery { plane, regions };
     cands.clear();
     let mut qs = QueryStats::default();

@@ -202,7 +202,8 @@ impl Scene {
                 if mirror { [a, c, b] } else { [a, b, c] }
             })
             .collect();
-        let light = self.light.mapped(&f, mirror).map_err(|source| SceneError::Light { path: self.source.clone(), source })?;
+        let light =
+            self.light.mapped(&f, mirror).map_err(|source| SceneError::Light { path: self.source.clone(), source })?;
         let mut s = Scene::build(&self.name, &self.source, &tris, light, None)?;
         s.classes = self.classes.clone();
         s.receivers = self.receivers;
@@ -211,7 +212,8 @@ impl Scene {
 }
 
 fn bounds(pts: &[DVec3]) -> (DVec3, DVec3) {
-    pts.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)))
+    pts.iter()
+        .fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)))
 }
 
 /// Maps each vertex to the smallest index within `tol` of it (transitively).
@@ -332,7 +334,8 @@ fn load_obj_scene(path: &Path, name: Option<String>, light_name: &str, weld: Opt
             message: format!("no object or group named `{light_name}` with faces"),
         });
     }
-    let light = light_from_triangles(&mesh.light_triangles).map_err(|source| SceneError::Light { path: path.into(), source })?;
+    let light = light_from_triangles(&mesh.light_triangles)
+        .map_err(|source| SceneError::Light { path: path.into(), source })?;
     Scene::build(&name.unwrap_or_else(|| stem(path)), path, &mesh.triangles, light, weld)
 }
 

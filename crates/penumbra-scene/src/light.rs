@@ -29,9 +29,7 @@ fn fmt_v(v: DVec3) -> String {
 
 /// Whether three points are exactly collinear (all three projections have zero area).
 pub(crate) fn collinear(pred: &Predicates, a: DVec3, b: DVec3, c: DVec3) -> bool {
-    let pr = |i: usize, j: usize| {
-        pred.orient2d([a[i], a[j]], [b[i], b[j]], [c[i], c[j]]).is_zero()
-    };
+    let pr = |i: usize, j: usize| pred.orient2d([a[i], a[j]], [b[i], b[j]], [c[i], c[j]]).is_zero();
     pr(0, 1) && pr(1, 2) && pr(0, 2)
 }
 
@@ -53,7 +51,9 @@ impl Light {
             1 => return Ok(Light { vertices }),
             2 => {
                 if vertices[0] == vertices[1] {
-                    return Err(LightError::Degenerate { reason: "the two vertices of the segment light coincide".into() });
+                    return Err(LightError::Degenerate {
+                        reason: "the two vertices of the segment light coincide".into(),
+                    });
                 }
                 return Ok(Light { vertices });
             }
@@ -177,7 +177,9 @@ mod tests {
 
     #[test]
     fn valid_square_with_collinear_vertex() {
-        let l = Light::new(vec![v(0.0, 1.0, 0.0), v(1.0, 1.0, 0.0), v(2.0, 1.0, 0.0), v(2.0, 1.0, 2.0), v(0.0, 1.0, 2.0)]).unwrap();
+        let l =
+            Light::new(vec![v(0.0, 1.0, 0.0), v(1.0, 1.0, 0.0), v(2.0, 1.0, 0.0), v(2.0, 1.0, 2.0), v(0.0, 1.0, 2.0)])
+                .unwrap();
         assert_eq!(l.vertices().len(), 4);
         assert_eq!(l.kind(), LightKind::Polygon);
     }

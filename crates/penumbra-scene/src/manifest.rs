@@ -32,7 +32,8 @@ pub enum EventClass {
 
 impl EventClass {
     /// All classes in report order.
-    pub const ALL: [EventClass; 5] = [EventClass::Ve, EventClass::Ev, EventClass::Eee, EventClass::Evn, EventClass::Eeen];
+    pub const ALL: [EventClass; 5] =
+        [EventClass::Ve, EventClass::Ev, EventClass::Eee, EventClass::Evn, EventClass::Eeen];
 
     /// The report name: `VE`, `EV`, `EEE`, `EVn`, `EEEn`.
     pub fn name(self) -> &'static str {

@@ -61,10 +61,18 @@ fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, Scene
                     let x: f64 =
                         s.parse().map_err(|_| parse_err(path, lineno, format!("invalid vertex coordinate `{s}`")))?;
                     if !x.is_finite() {
-                        return Err(SceneError::NonFinite { path: path.to_path_buf(), line: lineno, value: s.to_string() });
+                        return Err(SceneError::NonFinite {
+                            path: path.to_path_buf(),
+                            line: lineno,
+                            value: s.to_string(),
+                        });
                     }
                     if !coordinate_ok(x) {
-                        return Err(SceneError::OutOfRange { path: path.to_path_buf(), line: lineno, value: s.to_string() });
+                        return Err(SceneError::OutOfRange {
+                            path: path.to_path_buf(),
+                            line: lineno,
+                            value: s.to_string(),
+                        });
                     }
                 }
                 nverts += 1;
@@ -73,7 +81,11 @@ fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, Scene
                 let toks: Vec<&str> = words.collect();
                 let min = if kw == "f" { 3 } else { 2 };
                 if toks.len() < min {
-                    return Err(parse_err(path, lineno, format!("`{kw}` needs at least {min} vertices, found {}", toks.len())));
+                    return Err(parse_err(
+                        path,
+                        lineno,
+                        format!("`{kw}` needs at least {min} vertices, found {}", toks.len()),
+                    ));
                 }
                 for t in &toks {
                     let first = t.split('/').next().unwrap_or("");
@@ -124,9 +136,8 @@ pub fn parse_obj(path: &Path, bytes: &[u8], light_name: &str) -> Result<ObjMesh,
     let scan = prescan(path, bytes, light_name)?;
     let opts = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
     let mut reader = std::io::Cursor::new(bytes);
-    let (models, _materials) =
-        tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
-            .map_err(|e| parse_err(path, 0, format!("OBJ parse error: {e}")))?;
+    let (models, _materials) = tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
+        .map_err(|e| parse_err(path, 0, format!("OBJ parse error: {e}")))?;
     let by_index = models.len() == scan.model_is_light.len();
     let mut mesh = ObjMesh::default();
     for (mi, m) in models.iter().enumerate() {

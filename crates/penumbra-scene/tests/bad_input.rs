@@ -75,9 +75,16 @@ fn light_errors() {
     let l = "o light\nv 0 5 0\nv 1 5 0\nv 2 5 0\nv 0 5 1\nv 1 5 1\nv 2 5 1\nv 0 5 2\nv 1 5 2\nf 1 4 5\nf 1 5 2\nf 2 5 6\nf 2 6 3\nf 4 7 8\nf 4 8 5\n";
     let floor = "o floor\nv -5 0 -5\nv -5 0 5\nv 5 0 5\nf 9 10 11\n";
     let p = d.file("s.obj", &format!("{l}{floor}"));
-    assert!(matches!(load(&p).unwrap_err(), SceneError::Light { source: LightError::NotConvex { .. }, .. }), "{}", load(&p).unwrap_err());
+    assert!(
+        matches!(load(&p).unwrap_err(), SceneError::Light { source: LightError::NotConvex { .. }, .. }),
+        "{}",
+        load(&p).unwrap_err()
+    );
     // Zero area.
-    let p = d.file("s.obj", &format!("o light\nv 0 5 0\nv 1 5 0\nv 2 5 0\nf 1 2 3\n{}", "o floor\nv -5 0 -5\nv -5 0 5\nv 5 0 5\nf 4 5 6\n"));
+    let p = d.file(
+        "s.obj",
+        &format!("o light\nv 0 5 0\nv 1 5 0\nv 2 5 0\nf 1 2 3\n{}", "o floor\nv -5 0 -5\nv -5 0 5\nv 5 0 5\nf 4 5 6\n"),
+    );
     assert!(matches!(load(&p).unwrap_err(), SceneError::Light { source: LightError::Degenerate { .. }, .. }));
     // Degenerate explicit lights in a manifest.
     let obj = d.file("f.obj", "v -5 0 -5\nv -5 0 5\nv 5 0 5\nf 1 2 3\n");

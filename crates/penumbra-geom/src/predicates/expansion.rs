@@ -39,11 +39,7 @@ pub(crate) fn two_product(a: f64, b: f64) -> (f64, f64) {
 impl Expansion {
     /// The expansion of a single double (exact).
     pub fn from_f64(x: f64) -> Self {
-        if x == 0.0 {
-            Expansion(Vec::new())
-        } else {
-            Expansion(vec![x])
-        }
+        if x == 0.0 { Expansion(Vec::new()) } else { Expansion(vec![x]) }
     }
 
     /// The components, smallest magnitude first.

@@ -283,11 +283,7 @@ impl Predicates {
     /// directly. `eval_interval` and `eval_exact` must be the same generic
     /// function instantiated at the two types.
     #[inline]
-    pub fn decide<R>(
-        &self,
-        eval_interval: impl FnOnce() -> Option<R>,
-        eval_exact: impl FnOnce() -> Option<R>,
-    ) -> R {
+    pub fn decide<R>(&self, eval_interval: impl FnOnce() -> Option<R>, eval_exact: impl FnOnce() -> Option<R>) -> R {
         if self.mode == Mode::Fast {
             if let Some(r) = eval_interval() {
                 return r;
