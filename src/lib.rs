@@ -8,13 +8,20 @@
 //! This facade re-exports the workspace crates:
 //! [`geom`] (primitives and exact predicates), [`scene`] (loading, light,
 //! adjacency, silhouettes), [`events`] (event enumeration), [`accel`] (the
-//! accelerator trait and brute force) and [`propagate`] (the driver).
+//! accelerator trait and brute force), the structures [`voxel`], [`octree`],
+//! [`kdop`], [`obb`] (with the [`structures`] registry), and [`propagate`] (the driver).
+
+pub mod structures;
 
 pub use penumbra_accel as accel;
 pub use penumbra_events as events;
 pub use penumbra_geom as geom;
+pub use penumbra_kdop as kdop;
+pub use penumbra_obb as obb;
+pub use penumbra_octree as octree;
 pub use penumbra_propagate as propagate;
 pub use penumbra_scene as scene;
+pub use penumbra_voxel as voxel;
 
 #[doc = include_str!("../README.md")]
 #[cfg(doctest)]

@@ -27,6 +27,8 @@
 //! assert_eq!(out, vec![0]);
 //! ```
 
+pub mod util;
+
 use glam::DVec3;
 use penumbra_geom::Plane;
 

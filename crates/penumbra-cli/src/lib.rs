@@ -5,7 +5,7 @@
 //! Depends on every library crate; nothing depends on it.
 
 use clap::{Parser, Subcommand};
-use penumbra_accel::{Accelerator, BruteForce};
+use penumbra_accel::Accelerator;
 use penumbra_geom::Mode;
 use penumbra_propagate::{Config, Curve, Progress, Report, RunResult};
 use penumbra_scene::{ClassSpec, Receivers, Scene, SceneError};
@@ -34,7 +34,8 @@ pub enum Command {
 pub struct RunArgs {
     /// A scene manifest (.toml) or an OBJ file with an object or group named `light`.
     pub scene: PathBuf,
-    /// Acceleration structure: `brute`.
+    /// Acceleration structure `NAME[:k=v,...]` (brute, voxel:res=N, octree:max_faces=N,min_size=F,test=conservative|tight,
+    /// kdop:k=6|14|18|26,leaf=N,test=exact|wrap, obb:leaf=N), or `all`.
     #[arg(long, default_value = "brute")]
     pub accel: String,
     /// Event classes: `auto`, `all`, or a list such as `ve,ev` (default: the manifest's, else auto).
@@ -66,6 +67,8 @@ pub enum CliError {
     Scene(SceneError),
     /// The run could not start.
     Run(String),
+    /// Structures disagreed on events, curves or faces_intersected.
+    Disagree(Vec<String>),
     /// An output file could not be written.
     Output(PathBuf, std::io::Error),
 }
@@ -73,7 +76,7 @@ pub enum CliError {
 impl CliError {
     /// The process exit code: 2 usage, 3 unreadable file, 4 malformed OBJ or
     /// manifest, 5 bad light, 6 bad geometry (empty, non-finite, out of range),
-    /// 7 run error, 8 output error.
+    /// 7 run error, 8 output error, 9 structures disagree.
     pub fn exit_code(&self) -> i32 {
         match self {
             CliError::Usage(_) => 2,
@@ -84,6 +87,7 @@ impl CliError {
                 SceneError::NonFinite { .. } | SceneError::OutOfRange { .. } | SceneError::EmptyScene { .. } => 6,
             },
             CliError::Run(_) => 7,
+            CliError::Disagree(_) => 9,
             CliError::Output(..) => 8,
         }
     }
@@ -95,19 +99,19 @@ impl std::fmt::Display for CliError {
             CliError::Usage(m) => write!(f, "{m}"),
             CliError::Scene(e) => write!(f, "{e}"),
             CliError::Run(m) => write!(f, "{m}"),
+            CliError::Disagree(v) => {
+                write!(f, "DISAGREEMENT with the first structure on events/curves/faces_intersected: {}", v.join(", "))
+            }
             CliError::Output(p, e) => write!(f, "{}: cannot write: {e}", p.display()),
         }
     }
 }
 
-/// Builds the accelerator named by `spec` over the scene's triangles.
+/// Builds the accelerator named by `spec` (`NAME[:k=v,...]`) over the scene's triangles.
 pub fn build_accel(spec: &str, scene: &Scene) -> Result<(Box<dyn Accelerator>, f64), CliError> {
     let tris: Vec<_> = (0..scene.triangles.len() as u32).map(|f| scene.triangle(f)).collect();
     let t0 = Instant::now();
-    let a: Box<dyn Accelerator> = match spec {
-        "brute" => Box::new(BruteForce::build(&tris)),
-        other => return Err(CliError::Usage(format!("unknown accelerator `{other}` (available: brute)"))),
-    };
+    let a = penumbra::structures::build(spec, &tris).map_err(CliError::Usage)?;
     Ok((a, t0.elapsed().as_secs_f64()))
 }
 
@@ -183,8 +187,59 @@ pub fn table(report: &Report) -> String {
     s
 }
 
-/// Runs `penumbra run`; returns the report and the run.
-pub fn run(args: &RunArgs, show_progress: bool) -> Result<(Report, RunResult, Scene), CliError> {
+/// One structure's run.
+pub struct Outcome {
+    /// The report.
+    pub report: Report,
+    /// The run (curves).
+    pub result: RunResult,
+}
+
+/// The comparison table of several structures: one row each.
+pub fn accel_table(outcomes: &[Outcome]) -> String {
+    let mut s = format!(
+        "{:<24} {:>9} {:>11} {:>12} {:>8} {:>8} {:>12} {:>8} {:>8}\n",
+        "accel", "build [s]", "memory [B]", "VE tested", "VE t/i", "VE [s]", "EV tested", "EV t/i", "EV [s]"
+    );
+    for o in outcomes {
+        let r = &o.report;
+        let name = if r.accel.params.is_empty() {
+            r.accel.name.clone()
+        } else {
+            format!("{}:{}", r.accel.name, r.accel.params)
+        };
+        s.push_str(&format!("{:<24} {:>9.3} {:>11}", name, r.accel.build_seconds, r.accel.memory_bytes));
+        for class in ["VE", "EV"] {
+            match r.classes.0.iter().find(|(n, _)| n == class) {
+                Some((_, c)) => s.push_str(&format!(
+                    " {:>12} {:>8.2} {:>8.3}",
+                    c.faces_tested,
+                    c.faces_tested as f64 / c.faces_intersected.max(1) as f64,
+                    c.seconds
+                )),
+                None => s.push_str(&format!(" {:>12} {:>8} {:>8}", "-", "-", "-")),
+            }
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// The structures whose `events`, `curves` or `faces_intersected` differ from
+/// the first run's (which is brute force under `--accel all`).
+pub fn disagreements(outcomes: &[Outcome]) -> Vec<String> {
+    let Some(first) = outcomes.first() else { return Vec::new() };
+    let base = penumbra_propagate::invariant_counts(&first.result);
+    outcomes
+        .iter()
+        .skip(1)
+        .filter(|o| penumbra_propagate::invariant_counts(&o.result) != base)
+        .map(|o| format!("{}:{}", o.report.accel.name, o.report.accel.params))
+        .collect()
+}
+
+/// Runs `penumbra run` for every structure named by `--accel`.
+pub fn run(args: &RunArgs, show_progress: bool) -> Result<(Vec<Outcome>, Scene), CliError> {
     let mode: Mode = args.predicates.parse().map_err(CliError::Usage)?;
     let scene = penumbra_scene::load(&args.scene).map_err(CliError::Scene)?;
     let classes: ClassSpec = match &args.classes {
@@ -198,34 +253,46 @@ pub fn run(args: &RunArgs, show_progress: bool) -> Result<(Report, RunResult, Sc
     if args.threads == Some(0) {
         return Err(CliError::Usage("--threads must be at least 1".into()));
     }
-    let (accel, build_seconds) = build_accel(&args.accel, &scene)?;
+    let specs = penumbra::structures::expand(&args.accel);
     let cfg = Config { classes, mode, receivers, threads: args.threads };
     let bar = indicatif::ProgressBar::with_draw_target(None, indicatif::ProgressDrawTarget::stderr());
     if !show_progress {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{msg:>4} [{bar:40}] {pos}/{len} events ({eta})")
+        indicatif::ProgressStyle::with_template("{prefix} {msg:>4} [{bar:40}] {pos}/{len} events ({eta})")
             .expect("valid template")
             .progress_chars("=> "),
     );
-    let on_progress = |p: Progress| match p {
-        Progress::Start(c, n) => {
-            bar.set_message(c.name());
-            bar.set_length(n);
-            bar.set_position(0);
-        }
-        Progress::Tick => bar.inc(1),
-    };
-    let result = penumbra_propagate::run(&scene, accel.as_ref(), &cfg, Some(&on_progress))
-        .map_err(|e| CliError::Run(e.to_string()))?;
+    let mut outcomes = Vec::new();
+    for spec in &specs {
+        let (accel, build_seconds) = build_accel(spec, &scene)?;
+        bar.set_prefix(spec.clone());
+        let on_progress = |p: Progress| match p {
+            Progress::Start(c, n) => {
+                bar.set_message(c.name());
+                bar.set_length(n);
+                bar.set_position(0);
+            }
+            Progress::Tick => bar.inc(1),
+        };
+        let result = penumbra_propagate::run(&scene, accel.as_ref(), &cfg, Some(&on_progress))
+            .map_err(|e| CliError::Run(e.to_string()))?;
+        let report = Report::new(&scene, accel.as_ref(), build_seconds, mode, receivers, &result);
+        outcomes.push(Outcome { report, result });
+    }
     bar.finish_and_clear();
-    let report = Report::new(&scene, accel.as_ref(), build_seconds, mode, receivers, &result);
     if let Some(p) = &args.json {
-        write_atomic(p, report.to_json().as_bytes())?;
+        let text = if outcomes.len() == 1 {
+            outcomes[0].report.to_json()
+        } else {
+            serde_json::to_string_pretty(&outcomes.iter().map(|o| &o.report).collect::<Vec<_>>())
+                .expect("reports serialise")
+        };
+        write_atomic(p, text.as_bytes())?;
     }
     if let Some(p) = &args.curves {
-        write_atomic(p, curves_obj(&scene, &result.curves).as_bytes())?;
+        write_atomic(p, curves_obj(&scene, &outcomes[0].result.curves).as_bytes())?;
     }
-    Ok((report, result, scene))
+    Ok((outcomes, scene))
 }

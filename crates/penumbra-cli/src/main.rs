@@ -1,18 +1,28 @@
 //! The `penumbra` binary.
 
 use clap::Parser;
-use penumbra_cli::{Cli, Command, run, table};
+use penumbra_cli::{Cli, CliError, Command, accel_table, disagreements, run, table};
 use std::io::IsTerminal;
 
 fn main() {
     let cli = Cli::parse();
     match cli.command {
         Command::Run(args) => match run(&args, std::io::stderr().is_terminal()) {
-            Ok((report, _, scene)) => {
+            Ok((outcomes, scene)) => {
                 for w in &scene.warnings {
                     eprintln!("warning: {}: {w}", scene.source.display());
                 }
-                print!("{}", table(&report));
+                if outcomes.len() == 1 {
+                    print!("{}", table(&outcomes[0].report));
+                } else {
+                    print!("{}", accel_table(&outcomes));
+                }
+                let bad = disagreements(&outcomes);
+                if !bad.is_empty() {
+                    let e = CliError::Disagree(bad);
+                    eprintln!("error: {e}");
+                    std::process::exit(e.exit_code());
+                }
             }
             Err(e) => {
                 eprintln!("error: {e}");

@@ -44,9 +44,19 @@ impl Lin {
         cross(&diff::<T>(self.u[1], self.u[0]), &diff::<T>(self.w[1], self.w[0]))
     }
 
+    /// Whether `h(x) = 0` holds by construction: `x` is one of the points the
+    /// form is built from (`p`, or the far end of a direction starting at `p`).
+    #[inline]
+    pub fn vanishes_at(&self, x: DVec3) -> bool {
+        x == self.p || (self.u[0] == self.p && x == self.u[1]) || (self.w[0] == self.p && x == self.w[1])
+    }
+
     /// `h(x)` given the normal from [`Lin::normal_in`].
     #[inline]
     pub fn eval_with<T: Field>(&self, n: &V3<T>, x: DVec3) -> T {
+        if self.vanishes_at(x) {
+            return T::from_f64(0.0);
+        }
         dot(n, &diff::<T>(x, self.p))
     }
 
@@ -189,6 +199,7 @@ pub fn lin_at<T: Field>(h: &Lin, x: &Pt) -> T {
 pub fn lin_at_with<T: Field>(h: &Lin, n: &V3<T>, x: &Pt) -> T {
     match x {
         Pt::At(p) => h.eval_with(n, *p),
+        Pt::Cross { p, q, .. } if h.vanishes_at(*p) && h.vanishes_at(*q) => T::from_f64(0.0),
         Pt::Cross { .. } => {
             let ([(a, p), (b, q)], den) = x.weights::<T>();
             let v = a.mul(&h.eval_with(n, p)).add(&b.mul(&h.eval_with(n, q)));
@@ -197,13 +208,32 @@ pub fn lin_at_with<T: Field>(h: &Lin, n: &V3<T>, x: &Pt) -> T {
     }
 }
 
+/// The weights of a point, evaluated once (see [`Pt::weights`]).
+#[derive(Clone, Debug)]
+pub struct Weights<T> {
+    w: [(T, DVec3); 2],
+    sign: Sign,
+    terms: usize,
+}
+
+impl<T: Field> Weights<T> {
+    /// The weights of `x` in the field `T`.
+    pub fn of(x: &Pt) -> Self {
+        let (w, sign) = x.weights::<T>();
+        Weights { w, sign, terms: if matches!(x, Pt::At(_)) { 1 } else { 2 } }
+    }
+}
+
 /// `det[X − a, Y − a, z − a] · |den(X)| · |den(Y)|`: the orientation of two exact
 /// points about the input point `a`, seen against the reference point `z`.
 pub fn orient_pts<T: Field>(a: DVec3, x: &Pt, y: &Pt, z: DVec3) -> T {
-    let (wx, sx) = x.weights::<T>();
-    let (wy, sy) = y.weights::<T>();
-    let nx = if matches!(x, Pt::At(_)) { 1 } else { 2 };
-    let ny = if matches!(y, Pt::At(_)) { 1 } else { 2 };
+    orient_weights(a, &Weights::of(x), &Weights::of(y), z)
+}
+
+/// [`orient_pts`] from precomputed weights.
+pub fn orient_weights<T: Field>(a: DVec3, x: &Weights<T>, y: &Weights<T>, z: DVec3) -> T {
+    let (wx, sx, nx) = (&x.w, x.sign, x.terms);
+    let (wy, sy, ny) = (&y.w, y.sign, y.terms);
     let mut acc = T::from_f64(0.0);
     for (ax, px) in wx.iter().take(nx) {
         for (ay, py) in wy.iter().take(ny) {

@@ -21,8 +21,9 @@
 //! A set of parameters of measure zero never creates or splits a curve: a
 //! curve is a maximal run of parameter intervals with the same face first hit.
 
-use crate::exact::{Lin, Pt, orient_pts};
-use crate::predicates::{Predicates, Sign};
+use crate::exact::{Lin, Pt, Weights, orient_pts, orient_weights};
+use crate::predicates::{Expansion, Interval};
+use crate::predicates::{Field, Predicates, Sign};
 use crate::wedge_triangle::PlanarWedge;
 use glam::{DVec2, DVec3};
 use std::cmp::Ordering;
@@ -64,6 +65,7 @@ pub struct Visibility {
 struct Entry {
     pt: Pt,
     rev: bool,
+    w: Weights<Interval>,
 }
 
 /// Solves visibility inside `wedge` for the given traces.
@@ -80,11 +82,33 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
     };
     let reference = orient(&wedge.start, rev_ends, &wedge.end, rev_ends);
     debug_assert!(!reference.is_zero());
+    // Points known symbolically to lie on the line through the apex and an input
+    // point (that point itself, or a crossing of that line with a plane).
+    let ray_of = |p: &Pt| -> Option<DVec3> {
+        match *p {
+            Pt::At(x) if x != a => Some(x),
+            Pt::Cross { p, q, .. } if p == a => Some(q),
+            Pt::Cross { p, q, .. } if q == a => Some(p),
+            _ => None,
+        }
+    };
+    let orient_e = |x: &Entry, y: &Entry| -> Sign {
+        let s = pred
+            .decide(|| orient_weights(a, &x.w, &y.w, z).sign(), || orient_pts::<Expansion>(a, &x.pt, &y.pt, z).sign());
+        if x.rev != y.rev { s.flip() } else { s }
+    };
     let cmp = |x: &Entry, y: &Entry| -> Ordering {
         if x.pt == y.pt && x.rev == y.rev {
             return Ordering::Equal;
         }
-        let s = orient(&x.pt, x.rev, &y.pt, y.rev);
+        if let (Some(rx), Some(ry)) = (ray_of(&x.pt), ray_of(&y.pt))
+            && rx == ry
+        {
+            // Both on the line through the apex and one input point: the same
+            // critical line (every point compared lies in the closed wedge).
+            return Ordering::Equal;
+        }
+        let s = orient_e(x, y);
         if s.is_zero() {
             Ordering::Equal
         } else if s == reference {
@@ -103,12 +127,12 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
         .collect();
 
     // Entries: 0 = start, 1 = end, then two per live piece.
-    let mut entries: Vec<Entry> =
-        vec![Entry { pt: wedge.start, rev: rev_ends }, Entry { pt: wedge.end, rev: rev_ends }];
+    let entry = |pt: Pt, rev: bool| Entry { pt, rev, w: Weights::of(&pt) };
+    let mut entries: Vec<Entry> = vec![entry(wedge.start, rev_ends), entry(wedge.end, rev_ends)];
     for &i in &live {
         let p = &pieces[i];
-        entries.push(Entry { pt: p.ends[0], rev: rev_of(p) });
-        entries.push(Entry { pt: p.ends[1], rev: rev_of(p) });
+        entries.push(entry(p.ends[0], rev_of(p)));
+        entries.push(entry(p.ends[1], rev_of(p)));
     }
     let mut order: Vec<usize> = (0..entries.len()).collect();
     order.sort_by(|&i, &j| cmp(&entries[i], &entries[j]));
@@ -313,4 +337,73 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
         }
     }
     Visibility { spans, occluded }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::predicates::Mode;
+
+    fn v(x: f64, y: f64, z: f64) -> DVec3 {
+        DVec3::new(x, y, z)
+    }
+
+    /// Wedge in the plane z = 0: light vertex (0,3,0), edge (-1,1,0)-(1,1,0).
+    /// Faces are thin triangles crossing z = 0, given by their trace (x0, y0)-(x1, y1).
+    fn run(traces: &[(f64, f64, f64, f64)]) -> Visibility {
+        let pred = Predicates::new(Mode::Exact);
+        let w = PlanarWedge::ve(v(0.0, 3.0, 0.0), v(-1.0, 1.0, 0.0), v(1.0, 1.0, 0.0), v(0.0, 0.0, 1.0), None, &pred)
+            .unwrap();
+        let mut pieces = Vec::new();
+        for (i, &(x0, y0, x1, y1)) in traces.iter().enumerate() {
+            // A triangle whose trace in z = 0 is the given segment, facing up.
+            let t = [v(x0, y0, -1.0), v(x1, y1, -1.0), v(x0, y0, 1.0)];
+            let t2 = [v(x1, y1, -1.0), v(x1, y1, 1.0), v(x0, y0, 1.0)];
+            for (k, tri) in [t, t2].into_iter().enumerate() {
+                let cut = w.cut_triangle(tri, &pred);
+                let plane = Lin::plane(tri[0], tri[1], tri[2]);
+                let face = (2 * i + k) as u32;
+                if let Some(ends) = cut.near {
+                    pieces.push(Piece { face, plane, near: true, ends });
+                }
+                if let Some(ends) = cut.far {
+                    pieces.push(Piece { face, plane, near: false, ends });
+                }
+            }
+        }
+        solve(&w, &pieces, &pred)
+    }
+
+    #[test]
+    fn floor_alone_receives_one_span() {
+        let r = run(&[(-10.0, 0.0, 10.0, 0.0)]);
+        // The floor quad is two triangles sharing the diagonal from (10,0,-1) to (-10,0,1),
+        // which crosses z = 0 at x = 0: two spans meeting at u = 0.5.
+        assert_eq!(r.spans.len(), 2, "{r:?}");
+        assert!((r.spans[0].u[1] - 0.5).abs() < 1e-12 && (r.spans[1].u[0] - 0.5).abs() < 1e-12);
+        assert!(r.occluded.is_empty());
+        assert!((r.spans[0].points[0] - v(-1.5, 0.0, 0.0)).length() < 1e-12, "{:?}", r.spans[0]);
+    }
+
+    #[test]
+    fn near_occluder_splits_and_nearer_receiver_takes_over() {
+        // Rays hit y = 2 at x = x_e / 2 and y = 0 at x = 1.5 x_e (x_e on the edge, u = (x_e + 1) / 2).
+        // Occluder at y = 2 over x in [-0.2, 0.1]: blocks u in [0.3, 0.6].
+        // A nearer receiver at y = 0.5 over x in [0.75, 1.5]: x_e in [0.6, 1.2], u in [0.8, 1].
+        let r = run(&[(-10.0, 0.0, 10.0, 0.0), (-0.2, 2.0, 0.1, 2.0), (0.75, 0.5, 1.5, 0.5)]);
+        assert_eq!(r.occluded.len(), 1, "{r:?}");
+        let [o0, o1] = r.occluded[0];
+        assert!((o0 - 0.3).abs() < 1e-12 && (o1 - 0.6).abs() < 1e-12, "{o0} {o1}");
+        let faces: Vec<u32> = r.spans.iter().map(|s| s.face).collect();
+        assert!(faces.contains(&4) || faces.contains(&5), "{r:?}");
+        let near_spans: Vec<&Span> = r.spans.iter().filter(|s| s.face >= 4).collect();
+        let u0 = near_spans.iter().map(|s| s.u[0]).fold(f64::INFINITY, f64::min);
+        assert!((u0 - 0.8).abs() < 1e-12, "{u0}");
+        // Floor: [0, 0.3] on one triangle, [0.6, 0.8] on the other (its diagonal, at u = 0.5, is occluded).
+        let floor: Vec<[f64; 2]> = r.spans.iter().filter(|s| s.face < 2).map(|s| s.u).collect();
+        assert_eq!(floor.len(), 2, "{floor:?}");
+        assert!(
+            (floor[0][1] - 0.3).abs() < 1e-12 && (floor[1][0] - 0.6).abs() < 1e-12 && (floor[1][1] - 0.8).abs() < 1e-12
+        );
+    }
 }

@@ -30,10 +30,23 @@ fn fast_two_sum(a: f64, b: f64) -> (f64, f64) {
     (x, b - bv)
 }
 
+/// Veltkamp's split of a double into two halves of 26 bits.
+#[inline]
+fn split(a: f64) -> (f64, f64) {
+    let c = 134_217_729.0 * a; // 2^27 + 1
+    let hi = c - (c - a);
+    (hi, a - hi)
+}
+
+/// Dekker's exact product `a·b = x + y` (no fused multiply-add: the x86-64
+/// baseline has none, and `f64::mul_add` would become a slow library call).
 #[inline]
 pub(crate) fn two_product(a: f64, b: f64) -> (f64, f64) {
     let x = a * b;
-    (x, a.mul_add(b, -x))
+    let (ah, al) = split(a);
+    let (bh, bl) = split(b);
+    let err = x - ah * bh - al * bh - ah * bl;
+    (x, al * bl - err)
 }
 
 impl Expansion {

@@ -91,6 +91,16 @@ impl Field for Interval {
     fn approx(&self) -> f64 {
         0.5 * (self.lo + self.hi)
     }
+    #[inline]
+    fn orient3d(a: glam::DVec3, b: glam::DVec3, c: glam::DVec3, d: glam::DVec3) -> Self {
+        let (v, err) = super::orient3d_bounded(a, b, c, d);
+        if err == 0.0 {
+            // Every product was exactly zero: the value is exactly zero.
+            return Interval::point(v);
+        }
+        // Widen by one more ulp each side for the rounding of the bound itself.
+        Interval { lo: (v - err).next_down(), hi: (v + err).next_up() }
+    }
 }
 
 #[cfg(test)]

@@ -97,6 +97,13 @@ pub trait Field: Clone {
     fn sign(&self) -> Option<Sign>;
     /// A floating-point approximation of the value.
     fn approx(&self) -> f64;
+
+    /// `det[b − a, c − a, d − a]` of input points; number types may override
+    /// it with a cheaper evaluation of the same value.
+    #[inline]
+    fn orient3d(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> Self {
+        orient3d_generic(a, b, c, d)
+    }
 }
 
 impl Field for f64 {
@@ -160,9 +167,15 @@ pub fn dot<T: Field>(u: &V3<T>, w: &V3<T>) -> T {
     u[0].mul(&w[0]).add(&u[1].mul(&w[1])).add(&u[2].mul(&w[2]))
 }
 
-/// `det[b − a, c − a, d − a]` in the field `T`.
+/// `det[b − a, c − a, d − a]` in the field `T` (through [`Field::orient3d`]).
 #[inline]
 pub fn orient3d_in<T: Field>(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> T {
+    T::orient3d(a, b, c, d)
+}
+
+/// `det[b − a, c − a, d − a]` evaluated with the field's own operations.
+#[inline]
+pub fn orient3d_generic<T: Field>(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> T {
     let u = diff::<T>(b, a);
     let w = diff::<T>(c, a);
     let x = diff::<T>(d, a);
@@ -302,6 +315,22 @@ impl Predicates {
     ) -> Sign {
         self.decide(|| eval_interval().sign(), || eval_exact().sign())
     }
+}
+
+/// `det[b − a, c − a, d − a]` in floating point with Shewchuk's absolute error
+/// bound: an interval that contains the exact value.
+#[inline]
+pub(crate) fn orient3d_bounded(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> (f64, f64) {
+    let (ad, bd, cd) = (a - d, b - d, c - d);
+    let (bdxcdy, cdxbdy) = (bd.x * cd.y, cd.x * bd.y);
+    let (cdxady, adxcdy) = (cd.x * ad.y, ad.x * cd.y);
+    let (adxbdy, bdxady) = (ad.x * bd.y, bd.x * ad.y);
+    let det = ad.z * (bdxcdy - cdxbdy) + bd.z * (cdxady - adxcdy) + cd.z * (adxbdy - bdxady);
+    let perm = (bdxcdy.abs() + cdxbdy.abs()) * ad.z.abs()
+        + (cdxady.abs() + adxcdy.abs()) * bd.z.abs()
+        + (adxbdy.abs() + bdxady.abs()) * cd.z.abs();
+    // det[a−d, b−d, c−d] = −det[b−a, c−a, d−a].
+    (-det, O3D_ERRBOUND_A * perm)
 }
 
 #[inline]

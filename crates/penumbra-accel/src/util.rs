@@ -1,0 +1,201 @@
+//! Building blocks shared by the structure crates: query polygons, the
+//! conservative triangle–box test, and the top-down "splatter" split.
+
+use glam::DVec3;
+use penumbra_geom::Plane;
+
+/// Axis-aligned bounds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Aabb {
+    /// Minimum corner.
+    pub lo: DVec3,
+    /// Maximum corner.
+    pub hi: DVec3,
+}
+
+impl Aabb {
+    /// The empty box.
+    pub const EMPTY: Aabb = Aabb { lo: DVec3::splat(f64::INFINITY), hi: DVec3::splat(f64::NEG_INFINITY) };
+
+    /// Bounds of triangles.
+    pub fn of_triangles<'a>(tris: impl IntoIterator<Item = &'a [DVec3; 3]>) -> Aabb {
+        let mut b = Aabb::EMPTY;
+        for t in tris {
+            for p in t {
+                b.lo = b.lo.min(*p);
+                b.hi = b.hi.max(*p);
+            }
+        }
+        b
+    }
+
+    /// The box grown by `m` on every side.
+    pub fn expanded(&self, m: f64) -> Aabb {
+        Aabb { lo: self.lo - DVec3::splat(m), hi: self.hi + DVec3::splat(m) }
+    }
+
+    /// Extent of `n · x` over the box.
+    #[inline]
+    pub fn project(&self, n: DVec3) -> (f64, f64) {
+        let c = 0.5 * (self.lo + self.hi);
+        let e = 0.5 * (self.hi - self.lo);
+        let m = n.dot(c);
+        let r = n.abs().dot(e);
+        (m - r, m + r)
+    }
+
+    /// The diagonal length.
+    pub fn diagonal(&self) -> f64 {
+        (self.hi - self.lo).length()
+    }
+}
+
+/// A margin for floating-point classification: `1e-9` of the scene diagonal
+/// (the predicates' rounding is below 1e-15 relative; the margin only makes
+/// node tests conservative, it never decides an intersection).
+pub fn margin(bounds: &Aabb) -> f64 {
+    1e-9 * bounds.diagonal().max(1e-300)
+}
+
+/// Clips a convex planar polygon to `n · x ≤ d + eps` (Sutherland–Hodgman).
+pub fn clip_polygon(poly: &[DVec3], p: &Plane, eps: f64) -> Vec<DVec3> {
+    let mut out = Vec::with_capacity(poly.len() + 2);
+    let n = poly.len();
+    for i in 0..n {
+        let (a, b) = (poly[i], poly[(i + 1) % n]);
+        let (da, db) = (p.distance(a) - eps, p.distance(b) - eps);
+        if da <= 0.0 {
+            out.push(a);
+        }
+        if (da < 0.0 && db > 0.0) || (da > 0.0 && db < 0.0) {
+            out.push(a + (b - a) * (da / (da - db)));
+        }
+    }
+    out
+}
+
+/// The polygon where a plane meets a box (empty when it misses).
+pub fn plane_box_polygon(plane: &Plane, b: &Aabb) -> Vec<DVec3> {
+    // Start with a big square in the plane, then clip by the six box faces.
+    let n = plane.n;
+    let u = if n.x.abs() < 0.9 { DVec3::X.cross(n) } else { DVec3::Y.cross(n) }.normalize();
+    let w = n.cross(u);
+    let c = 0.5 * (b.lo + b.hi);
+    let o = c - n * plane.distance(c);
+    let r = b.diagonal().max(1e-300) * 2.0;
+    let mut poly = vec![o + (u + w) * r, o + (-u + w) * r, o + (-u - w) * r, o + (u - w) * r];
+    for (axis, lo, hi) in [(DVec3::X, b.lo.x, b.hi.x), (DVec3::Y, b.lo.y, b.hi.y), (DVec3::Z, b.lo.z, b.hi.z)] {
+        poly = clip_polygon(&poly, &Plane { n: axis, d: hi }, 0.0);
+        poly = clip_polygon(&poly, &Plane { n: -axis, d: -lo }, 0.0);
+        if poly.is_empty() {
+            break;
+        }
+    }
+    poly
+}
+
+/// The polygons covering a wedge query inside a box: the wedge plane clipped to
+/// the box and to each region (grown by `eps`).
+pub fn wedge_polygons(q: &crate::WedgeQuery, b: &Aabb, eps: f64) -> Vec<Vec<DVec3>> {
+    let base = plane_box_polygon(&q.plane, &b.expanded(eps));
+    if base.is_empty() {
+        return Vec::new();
+    }
+    if q.regions.is_empty() {
+        return vec![base];
+    }
+    q.regions
+        .iter()
+        .map(|reg| {
+            reg.iter().fold(base.clone(), |poly, p| if poly.is_empty() { poly } else { clip_polygon(&poly, p, eps) })
+        })
+        .filter(|p| !p.is_empty())
+        .collect()
+}
+
+/// Conservative triangle–box overlap (separating axis test with margin `eps`):
+/// `false` only when a separating axis with a gap larger than `eps` exists.
+pub fn triangle_box_overlap(t: &[DVec3; 3], b: &Aabb, eps: f64) -> bool {
+    let c = 0.5 * (b.lo + b.hi);
+    let h = 0.5 * (b.hi - b.lo) + DVec3::splat(eps);
+    let v = [t[0] - c, t[1] - c, t[2] - c];
+    let sep = |axis: DVec3| -> bool {
+        let len = axis.length();
+        if len < 1e-300 {
+            return false;
+        }
+        let p = [v[0].dot(axis), v[1].dot(axis), v[2].dot(axis)];
+        let r = h.dot(axis.abs()) + eps * len;
+        p[0].min(p[1]).min(p[2]) > r || p[0].max(p[1]).max(p[2]) < -r
+    };
+    if sep(DVec3::X) || sep(DVec3::Y) || sep(DVec3::Z) {
+        return false;
+    }
+    let e = [v[1] - v[0], v[2] - v[1], v[0] - v[2]];
+    if sep(e[0].cross(e[1])) {
+        return false;
+    }
+    for ax in [DVec3::X, DVec3::Y, DVec3::Z] {
+        for ed in e {
+            if sep(ax.cross(ed)) {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// Top-down "splatter" split (Klosowski et al.): the primitives are split at the
+/// mean centroid along the coordinate axis of greatest centroid variance; when
+/// that leaves a side empty, at the median. Returns the split position in
+/// `ids` (both halves non-empty), or `None` when all centroids coincide.
+pub fn splatter_split(ids: &mut [u32], centroid: impl Fn(u32) -> DVec3) -> Option<usize> {
+    let n = ids.len() as f64;
+    let mean = ids.iter().map(|&i| centroid(i)).sum::<DVec3>() / n;
+    let var = ids.iter().map(|&i| (centroid(i) - mean).powf(2.0)).sum::<DVec3>();
+    let axis = var.max_position();
+    if var[axis] == 0.0 {
+        return None;
+    }
+    let key = |i: u32| centroid(i)[axis];
+    let mut k = 0;
+    for j in 0..ids.len() {
+        if key(ids[j]) < mean[axis] {
+            ids.swap(j, k);
+            k += 1;
+        }
+    }
+    if k == 0 || k == ids.len() {
+        ids.sort_by(|&a, &b| key(a).total_cmp(&key(b)).then(a.cmp(&b)));
+        k = ids.len() / 2;
+    }
+    Some(k)
+}
+
+/// Centroid of a triangle.
+#[inline]
+pub fn centroid(t: &[DVec3; 3]) -> DVec3 {
+    (t[0] + t[1] + t[2]) / 3.0
+}
+
+/// Whether a set of `n · x` values over an object `[lo, hi]` can touch the wedge:
+/// it straddles the plane (within `eps`) and, for some region, is not wholly
+/// above one of its planes. `support(n)` returns the `(min, max)` of `n · x`.
+pub fn may_touch_wedge(q: &crate::WedgeQuery, eps: f64, support: impl Fn(DVec3) -> (f64, f64)) -> bool {
+    let (lo, hi) = support(q.plane.n);
+    if hi < q.plane.d - eps || lo > q.plane.d + eps {
+        return false;
+    }
+    q.regions.is_empty()
+        || q.regions.iter().any(|reg| {
+            reg.iter().all(|p| {
+                let (lo, _) = support(p.n);
+                lo <= p.d + eps
+            })
+        })
+}
+
+/// Whether an object can touch a convex volume: not wholly above any of its planes.
+pub fn may_touch_volume(v: &crate::ConvexVolume, eps: f64, support: impl Fn(DVec3) -> (f64, f64)) -> bool {
+    v.planes.iter().all(|p| support(p.n).0 <= p.d + eps)
+}

@@ -1,0 +1,441 @@
+//! # penumbra-kdop
+//!
+//! A bounding volume hierarchy of k-DOPs (discrete orientation polytopes) for
+//! k = 6 (axis-aligned boxes), 14, 18 and 26, built top-down with the
+//! "splatter" strategy (split perpendicular to the coordinate axis of greatest
+//! centroid variance), answering the [`Accelerator`] queries of `penumbra-accel`.
+//!
+//! Depends on `penumbra-geom` and `penumbra-accel` only.
+//!
+//! # Plane classification
+//! * [`PlaneTest::Exact`]: the exact extent of `n · x` over the k-DOP. By LP
+//!   duality, `max { n·x : lo ≤ a_i·x ≤ hi }` is the minimum, over triples of
+//!   independent DOP axes, of `Σ λ_t (λ_t ≥ 0 ? hi_t : lo_t)` with
+//!   `n = Σ λ_t a_t`; the λ depend only on `n`, so they are computed once per
+//!   query plane and are valid for every node (the "per-direction data" of the
+//!   extremal-vertex method). For k = 6 this is the box projection.
+//! * [`PlaneTest::Wrap`] (the paper's test for 18 and 26): the query region is
+//!   wrapped in a k-DOP and the node is kept when all k/2 intervals overlap.
+//!
+//! # Example
+//! ```
+//! use glam::DVec3;
+//! use penumbra_accel::{Accelerator, QueryStats, Scratch, WedgeQuery};
+//! use penumbra_geom::Plane;
+//! use penumbra_kdop::{KdopBvh, KdopParams};
+//! let tris = vec![
+//!     [DVec3::new(0.0, 0.0, 0.0), DVec3::new(1.0, 0.0, 0.0), DVec3::new(0.0, 1.0, 0.0)],
+//!     [DVec3::new(5.0, 5.0, 5.0), DVec3::new(6.0, 5.0, 5.0), DVec3::new(5.0, 6.0, 5.0)],
+//! ];
+//! let bvh = KdopBvh::build(&tris, KdopParams { k: 14, ..KdopParams::default() });
+//! bvh.validate().unwrap();
+//! // The plane z = 0.5 below the plane x = 2 (a half-plane region).
+//! let q = WedgeQuery {
+//!     plane: Plane { n: DVec3::Z, d: 0.0 },
+//!     regions: vec![vec![Plane { n: DVec3::X, d: 2.0 }]],
+//! };
+//! let (mut out, mut s, mut st) = (Vec::new(), Scratch::default(), QueryStats::default());
+//! bvh.query_wedge(&q, &mut s, &mut out, &mut st);
+//! assert_eq!(out, vec![0]);
+//! ```
+
+use glam::DVec3;
+use penumbra_accel::util::{self, Aabb};
+use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch, WedgeQuery};
+
+/// How a node is classified against a query plane.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum PlaneTest {
+    /// Exact extent of the k-DOP along the plane normal.
+    #[default]
+    Exact,
+    /// Wrap the query in a k-DOP and test k/2 interval overlaps (conservative).
+    Wrap,
+}
+
+/// Build and query parameters.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct KdopParams {
+    /// 6, 14, 18 or 26.
+    pub k: usize,
+    /// Maximum primitives per leaf.
+    pub leaf_size: usize,
+    /// Plane classification.
+    pub test: PlaneTest,
+}
+
+impl Default for KdopParams {
+    fn default() -> Self {
+        KdopParams { k: 6, leaf_size: 1, test: PlaneTest::Exact }
+    }
+}
+
+/// The axes of a k-DOP (k/2 directions, not normalised).
+pub fn axes(k: usize) -> Vec<DVec3> {
+    let mut a = vec![DVec3::X, DVec3::Y, DVec3::Z];
+    let corners =
+        [DVec3::new(1.0, 1.0, 1.0), DVec3::new(1.0, 1.0, -1.0), DVec3::new(1.0, -1.0, 1.0), DVec3::new(-1.0, 1.0, 1.0)];
+    let edges = [
+        DVec3::new(1.0, 1.0, 0.0),
+        DVec3::new(1.0, -1.0, 0.0),
+        DVec3::new(1.0, 0.0, 1.0),
+        DVec3::new(1.0, 0.0, -1.0),
+        DVec3::new(0.0, 1.0, 1.0),
+        DVec3::new(0.0, 1.0, -1.0),
+    ];
+    match k {
+        6 => {}
+        14 => a.extend(corners),
+        18 => a.extend(edges),
+        26 => {
+            a.extend(corners);
+            a.extend(edges);
+        }
+        _ => panic!("k must be 6, 14, 18 or 26, got {k}"),
+    }
+    a
+}
+
+/// A node: `count == 0` is an inner node with children at `first` and
+/// `first + 1`; otherwise a leaf over `prims[first .. first + count]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Node {
+    first: u32,
+    count: u32,
+}
+const _: () = assert!(std::mem::size_of::<Node>() == 8);
+
+/// Per-query data of the exact test: for each independent triple of axes, the
+/// coordinates λ of a plane normal in that basis.
+struct Dual {
+    terms: Vec<([usize; 3], [f64; 3])>,
+}
+
+/// The BVH.
+#[derive(Clone, Debug)]
+pub struct KdopBvh {
+    params: KdopParams,
+    axes: Vec<DVec3>,
+    /// Independent triples of axes and the inverse of their matrix (rows).
+    triples: Vec<([usize; 3], [DVec3; 3])>,
+    nodes: Vec<Node>,
+    /// Per node, `k/2` intervals `[lo, hi]` along `axes`.
+    bounds: Vec<[f64; 2]>,
+    prims: Vec<u32>,
+    nfaces: usize,
+    scene: Aabb,
+    eps: f64,
+}
+
+impl KdopBvh {
+    /// Builds the hierarchy over a triangle list.
+    pub fn build(tris: &[[DVec3; 3]], params: KdopParams) -> KdopBvh {
+        let ax = axes(params.k);
+        let m = ax.len();
+        let mut triples = Vec::new();
+        for i in 0..m {
+            for j in i + 1..m {
+                for k in j + 1..m {
+                    let (a, b, c) = (ax[i], ax[j], ax[k]);
+                    let det = a.dot(b.cross(c));
+                    if det.abs() > 1e-12 {
+                        // Rows of the inverse of the matrix with columns a, b, c.
+                        let inv = [b.cross(c) / det, c.cross(a) / det, a.cross(b) / det];
+                        triples.push(([i, j, k], inv));
+                    }
+                }
+            }
+        }
+        let scene = Aabb::of_triangles(tris);
+        let mut bvh = KdopBvh {
+            params: KdopParams { leaf_size: params.leaf_size.max(1), ..params },
+            axes: ax,
+            triples,
+            nodes: Vec::new(),
+            bounds: Vec::new(),
+            prims: (0..tris.len() as u32).collect(),
+            nfaces: tris.len(),
+            scene,
+            eps: util::margin(&scene),
+        };
+        if tris.is_empty() {
+            return bvh;
+        }
+        bvh.nodes.push(Node { first: 0, count: 0 });
+        bvh.bounds.extend(std::iter::repeat_n([0.0; 2], m));
+        let mut stack = vec![(0usize, 0usize, tris.len())];
+        let mut prims = std::mem::take(&mut bvh.prims);
+        while let Some((node, lo, hi)) = stack.pop() {
+            let ids = &mut prims[lo..hi];
+            for (a, axis) in bvh.axes.iter().enumerate() {
+                let (mut mn, mut mx) = (f64::INFINITY, f64::NEG_INFINITY);
+                for &f in ids.iter() {
+                    for p in &tris[f as usize] {
+                        let v = axis.dot(*p);
+                        mn = mn.min(v);
+                        mx = mx.max(v);
+                    }
+                }
+                bvh.bounds[node * m + a] = [mn, mx];
+            }
+            let split = if ids.len() > bvh.params.leaf_size {
+                util::splatter_split(ids, |f| util::centroid(&tris[f as usize]))
+            } else {
+                None
+            };
+            match split {
+                None => bvh.nodes[node] = Node { first: lo as u32, count: (hi - lo) as u32 },
+                Some(s) => {
+                    let c = bvh.nodes.len();
+                    bvh.nodes[node] = Node { first: c as u32, count: 0 };
+                    bvh.nodes.push(Node { first: 0, count: 0 });
+                    bvh.nodes.push(Node { first: 0, count: 0 });
+                    bvh.bounds.extend(std::iter::repeat_n([0.0; 2], 2 * m));
+                    stack.push((c + 1, lo + s, hi));
+                    stack.push((c, lo, lo + s));
+                }
+            }
+        }
+        bvh.prims = prims;
+        bvh
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> KdopParams {
+        self.params
+    }
+
+    /// Node count.
+    pub fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+
+    fn node_bounds(&self, n: usize) -> &[[f64; 2]] {
+        let m = self.axes.len();
+        &self.bounds[n * m..(n + 1) * m]
+    }
+
+    fn dual(&self, n: DVec3) -> Dual {
+        if self.params.k == 6 {
+            return Dual { terms: vec![([0, 1, 2], [n.x, n.y, n.z])] };
+        }
+        Dual {
+            terms: self.triples.iter().map(|(ix, inv)| (*ix, [inv[0].dot(n), inv[1].dot(n), inv[2].dot(n)])).collect(),
+        }
+    }
+
+    /// Exact `(min, max)` of `n · x` over node `node`'s k-DOP, given `dual(n)`.
+    #[inline]
+    fn extent(&self, node: usize, d: &Dual) -> (f64, f64) {
+        let b = self.node_bounds(node);
+        let (mut hi, mut lo) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (ix, lam) in &d.terms {
+            let (mut up, mut dn) = (0.0, 0.0);
+            for t in 0..3 {
+                let [l, h] = b[ix[t]];
+                let x = lam[t];
+                if x >= 0.0 {
+                    up += x * h;
+                    dn += x * l;
+                } else {
+                    up += x * l;
+                    dn += x * h;
+                }
+            }
+            hi = f64::min(hi, up);
+            lo = f64::max(lo, dn);
+        }
+        (lo, hi)
+    }
+
+    /// Checks the invariants: every face is in exactly one leaf, every node's
+    /// k-DOP contains its faces and its children's k-DOPs, all nodes reachable.
+    pub fn validate(&self) -> Result<(), String> {
+        self.validate_with(None)
+    }
+
+    /// [`KdopBvh::validate`], also checking containment of the given triangles.
+    pub fn validate_with(&self, tris: Option<&[[DVec3; 3]]>) -> Result<(), String> {
+        if self.nfaces == 0 {
+            return if self.nodes.is_empty() { Ok(()) } else { Err("nodes without faces".into()) };
+        }
+        let mut seen = vec![0u32; self.nfaces];
+        let mut reached = vec![false; self.nodes.len()];
+        let mut stack = vec![0usize];
+        let tol = self.eps;
+        while let Some(n) = stack.pop() {
+            if reached[n] {
+                return Err(format!("node {n} reached twice"));
+            }
+            reached[n] = true;
+            let node = self.nodes[n];
+            let b = self.node_bounds(n);
+            if node.count == 0 {
+                for c in [node.first as usize, node.first as usize + 1] {
+                    if c >= self.nodes.len() {
+                        return Err(format!("node {n}: child {c} out of range"));
+                    }
+                    for (a, iv) in self.node_bounds(c).iter().enumerate() {
+                        if iv[0] < b[a][0] - tol || iv[1] > b[a][1] + tol {
+                            return Err(format!("node {n}: child {c} not contained along axis {a}"));
+                        }
+                    }
+                    stack.push(c);
+                }
+            } else {
+                for &f in &self.prims[node.first as usize..(node.first + node.count) as usize] {
+                    seen[f as usize] += 1;
+                    if let Some(t) = tris {
+                        for p in &t[f as usize] {
+                            for (a, axis) in self.axes.iter().enumerate() {
+                                let v = axis.dot(*p);
+                                if v < b[a][0] - tol || v > b[a][1] + tol {
+                                    return Err(format!("leaf {n}: face {f} outside along axis {a}"));
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        if let Some(n) = reached.iter().position(|r| !r) {
+            return Err(format!("node {n} unreachable"));
+        }
+        if let Some(f) = seen.iter().position(|&c| c != 1) {
+            return Err(format!("face {f} is in {} leaves", seen[f]));
+        }
+        Ok(())
+    }
+
+    fn traverse(
+        &self,
+        keep: impl Fn(usize) -> bool,
+        scratch: &mut Scratch,
+        out: &mut Vec<u32>,
+        stats: &mut QueryStats,
+    ) {
+        if self.nodes.is_empty() {
+            return;
+        }
+        scratch.stack.clear();
+        scratch.stack.push(0);
+        while let Some(n) = scratch.stack.pop() {
+            let n = n as usize;
+            stats.nodes_visited += 1;
+            if !keep(n) {
+                continue;
+            }
+            let node = self.nodes[n];
+            if node.count == 0 {
+                scratch.stack.push(node.first + 1);
+                scratch.stack.push(node.first);
+            } else {
+                let ps = &self.prims[node.first as usize..(node.first + node.count) as usize];
+                out.extend_from_slice(ps);
+                stats.faces_returned += ps.len() as u64;
+            }
+        }
+    }
+
+    /// The k-DOP intervals of a set of points.
+    fn wrap(&self, pts: &[DVec3]) -> Vec<[f64; 2]> {
+        self.axes
+            .iter()
+            .map(|a| {
+                pts.iter().fold([f64::INFINITY, f64::NEG_INFINITY], |[l, h], p| {
+                    let v = a.dot(*p);
+                    [l.min(v), h.max(v)]
+                })
+            })
+            .collect()
+    }
+
+    fn overlaps(&self, node: usize, w: &[[f64; 2]]) -> bool {
+        let e = self.eps;
+        self.node_bounds(node).iter().zip(w).all(|(b, q)| b[0] <= q[1] + e && q[0] <= b[1] + e)
+    }
+}
+
+impl Accelerator for KdopBvh {
+    fn name(&self) -> &'static str {
+        "kdop"
+    }
+    fn params(&self) -> String {
+        let t = match self.params.test {
+            PlaneTest::Exact => "exact",
+            PlaneTest::Wrap => "wrap",
+        };
+        format!("k={},leaf={},test={t}", self.params.k, self.params.leaf_size)
+    }
+    fn memory_bytes(&self) -> usize {
+        std::mem::size_of::<Self>()
+            + self.nodes.len() * std::mem::size_of::<Node>()
+            + self.bounds.len() * std::mem::size_of::<[f64; 2]>()
+            + self.prims.len() * 4
+            + self.axes.len() * 24
+            + self.triples.len() * std::mem::size_of::<([usize; 3], [DVec3; 3])>()
+    }
+    fn query_wedge(&self, q: &WedgeQuery, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
+        let eps = self.eps;
+        match self.params.test {
+            PlaneTest::Exact => {
+                let dw = self.dual(q.plane.n);
+                let dr: Vec<Vec<(Dual, f64)>> =
+                    q.regions.iter().map(|r| r.iter().map(|p| (self.dual(p.n), p.d)).collect()).collect();
+                self.traverse(
+                    |n| {
+                        let (lo, hi) = self.extent(n, &dw);
+                        if hi < q.plane.d - eps || lo > q.plane.d + eps {
+                            return false;
+                        }
+                        dr.is_empty()
+                            || dr.iter().any(|reg| reg.iter().all(|(d, off)| self.extent(n, d).0 <= off + eps))
+                    },
+                    scratch,
+                    out,
+                    stats,
+                );
+            }
+            PlaneTest::Wrap => {
+                let polys = util::wedge_polygons(q, &self.scene, eps);
+                let wraps: Vec<Vec<[f64; 2]>> = polys.iter().map(|p| self.wrap(p)).collect();
+                self.traverse(|n| wraps.iter().any(|w| self.overlaps(n, w)), scratch, out, stats);
+            }
+        }
+    }
+    fn query_volume(&self, v: &ConvexVolume, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
+        let eps = self.eps;
+        let duals: Vec<(Dual, f64)> = v.planes.iter().map(|p| (self.dual(p.n), p.d)).collect();
+        self.traverse(|n| duals.iter().all(|(d, off)| self.extent(n, d).0 <= off + eps), scratch, out, stats);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exact_extent_of_a_14dop_is_tight() {
+        // A single point: every k-DOP degenerates to it, and the exact extent
+        // along any direction is the projection of the point.
+        let p = DVec3::new(0.3, -1.2, 2.5);
+        let tris = vec![[p, p, p]];
+        for k in [6, 14, 18, 26] {
+            let b = KdopBvh::build(&tris, KdopParams { k, ..KdopParams::default() });
+            let n = DVec3::new(0.36, -0.48, 0.8);
+            let (lo, hi) = b.extent(0, &b.dual(n));
+            assert!((lo - n.dot(p)).abs() < 1e-12 && (hi - n.dot(p)).abs() < 1e-12, "k={k}: {lo} {hi}");
+        }
+        // A unit cube's 14-DOP cuts its corners: along (1,1,1)/√3 the extent is
+        // the corner slab, not the box corner.
+        let c = [DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::Z];
+        let tris = vec![[c[0], c[1], c[2]], [c[0], c[1], c[3]], [c[1], c[2], c[3]]];
+        let b = KdopBvh::build(&tris, KdopParams { k: 14, leaf_size: 8, ..KdopParams::default() });
+        let n = DVec3::ONE.normalize();
+        let (_, hi) = b.extent(0, &b.dual(n));
+        assert!((hi - 1.0 / 3f64.sqrt()).abs() < 1e-12, "{hi}");
+        let b6 = KdopBvh::build(&tris, KdopParams { k: 6, leaf_size: 8, ..KdopParams::default() });
+        let (_, hi6) = b6.extent(0, &b6.dual(n));
+        assert!((hi6 - 3.0 / 3f64.sqrt()).abs() < 1e-12, "{hi6}");
+    }
+}

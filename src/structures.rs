@@ -1,0 +1,124 @@
+//! The accelerator registry: every structure by name, with its parameters, as
+//! used on the command line (`NAME[:k=v,...]`, or `all`).
+
+use glam::DVec3;
+use penumbra_accel::{Accelerator, BruteForce};
+use penumbra_kdop::{KdopBvh, KdopParams, PlaneTest};
+use penumbra_obb::{ObbParams, ObbTree};
+use penumbra_octree::{NodeTest, Octree, OctreeParams};
+use penumbra_voxel::{VoxelGrid, VoxelParams};
+
+/// The structures and parameter sets run by `--accel all`, in report order.
+pub const ALL: &[&str] = &[
+    "brute",
+    "voxel:res=20",
+    "voxel:res=30",
+    "voxel:res=50",
+    "octree",
+    "kdop:k=6",
+    "kdop:k=14",
+    "kdop:k=18",
+    "kdop:k=26",
+    "kdop:k=18,test=wrap",
+    "kdop:k=26,test=wrap",
+    "obb",
+];
+
+/// Expands a comma-free list: `all` gives [`ALL`], anything else itself.
+pub fn expand(spec: &str) -> Vec<String> {
+    if spec == "all" { ALL.iter().map(|s| s.to_string()).collect() } else { vec![spec.to_string()] }
+}
+
+fn kv(spec: &str) -> Result<(String, Vec<(String, String)>), String> {
+    let (name, rest) = spec.split_once(':').unwrap_or((spec, ""));
+    let mut out = Vec::new();
+    for part in rest.split(',').filter(|p| !p.is_empty()) {
+        let (k, v) = part.split_once('=').ok_or_else(|| format!("`{part}` in `{spec}` is not key=value"))?;
+        out.push((k.trim().to_string(), v.trim().to_string()));
+    }
+    Ok((name.to_string(), out))
+}
+
+fn num<T: std::str::FromStr>(spec: &str, k: &str, v: &str) -> Result<T, String> {
+    v.parse().map_err(|_| format!("`{spec}`: invalid value `{v}` for `{k}`"))
+}
+
+/// Builds the structure named by `spec` over `tris`.
+pub fn build(spec: &str, tris: &[[DVec3; 3]]) -> Result<Box<dyn Accelerator>, String> {
+    let (name, params) = kv(spec)?;
+    let unknown = |k: &str| Err(format!("`{spec}`: unknown parameter `{k}` for `{name}`"));
+    Ok(match name.as_str() {
+        "brute" => {
+            if let Some((k, _)) = params.first() {
+                return unknown(k);
+            }
+            Box::new(BruteForce::build(tris))
+        }
+        "voxel" => {
+            let mut p = VoxelParams::default();
+            for (k, v) in &params {
+                match k.as_str() {
+                    "res" => p.resolution = num(spec, k, v)?,
+                    _ => return unknown(k),
+                }
+            }
+            if p.resolution == 0 || p.resolution > 512 {
+                return Err(format!("`{spec}`: res must be in 1..=512"));
+            }
+            Box::new(VoxelGrid::build(tris, p))
+        }
+        "octree" => {
+            let mut p = OctreeParams::default();
+            for (k, v) in &params {
+                match k.as_str() {
+                    "max_faces" => p.max_faces = num(spec, k, v)?,
+                    "min_size" => p.min_size = num(spec, k, v)?,
+                    "test" => {
+                        p.test = match v.as_str() {
+                            "conservative" => NodeTest::Conservative,
+                            "tight" => NodeTest::Tight,
+                            _ => return Err(format!("`{spec}`: test must be conservative or tight")),
+                        }
+                    }
+                    _ => return unknown(k),
+                }
+            }
+            if !(p.min_size > 0.0 && p.min_size <= 1.0) {
+                return Err(format!("`{spec}`: min_size must be in (0, 1]"));
+            }
+            Box::new(Octree::build(tris, p))
+        }
+        "kdop" => {
+            let mut p = KdopParams::default();
+            for (k, v) in &params {
+                match k.as_str() {
+                    "k" => p.k = num(spec, k, v)?,
+                    "leaf" => p.leaf_size = num(spec, k, v)?,
+                    "test" => {
+                        p.test = match v.as_str() {
+                            "exact" => PlaneTest::Exact,
+                            "wrap" => PlaneTest::Wrap,
+                            _ => return Err(format!("`{spec}`: test must be exact or wrap")),
+                        }
+                    }
+                    _ => return unknown(k),
+                }
+            }
+            if ![6, 14, 18, 26].contains(&p.k) {
+                return Err(format!("`{spec}`: k must be 6, 14, 18 or 26"));
+            }
+            Box::new(KdopBvh::build(tris, p))
+        }
+        "obb" => {
+            let mut p = ObbParams::default();
+            for (k, v) in &params {
+                match k.as_str() {
+                    "leaf" => p.leaf_size = num(spec, k, v)?,
+                    _ => return unknown(k),
+                }
+            }
+            Box::new(ObbTree::build(tris, p))
+        }
+        _ => return Err(format!("unknown accelerator `{name}` (available: brute, voxel, octree, kdop, obb, all)")),
+    })
+}
