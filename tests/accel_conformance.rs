@@ -1,0 +1,143 @@
+//! Every structure and parameter set is conservative: for random triangle soups
+//! and random wedge and volume queries, the returned set contains every face the
+//! exact test needs (brute force is the oracle), without duplicates; and every
+//! build passes its `validate()`.
+
+use glam::DVec3;
+use penumbra::accel::util::{Aabb, clip_polygon};
+use penumbra::accel::{Accelerator, BruteForce, ConvexVolume, QueryStats, Scratch, WedgeQuery};
+use penumbra::geom::{Mode, PlanarWedge, Plane, Predicates};
+use penumbra::kdop::{KdopBvh, KdopParams, PlaneTest};
+use penumbra::obb::{ObbParams, ObbTree};
+use penumbra::octree::{NodeTest, Octree, OctreeParams};
+use penumbra::voxel::{VoxelGrid, VoxelParams};
+use proptest::prelude::*;
+
+/// Every structure, built and validated.
+fn all_structures(tris: &[[DVec3; 3]]) -> Vec<Box<dyn Accelerator>> {
+    let mut v: Vec<Box<dyn Accelerator>> = vec![Box::new(BruteForce::build(tris))];
+    for res in [1, 3, 7] {
+        let g = VoxelGrid::build(tris, VoxelParams { resolution: res });
+        g.validate(tris).unwrap();
+        v.push(Box::new(g));
+    }
+    for (max_faces, min_size, test) in
+        [(1, 1.0 / 64.0, NodeTest::Conservative), (3, 1.0 / 8.0, NodeTest::Tight), (2, 1.0 / 32.0, NodeTest::Tight)]
+    {
+        let o = Octree::build(tris, OctreeParams { max_faces, min_size, test });
+        o.validate(tris).unwrap();
+        v.push(Box::new(o));
+    }
+    for k in [6, 14, 18, 26] {
+        for (leaf, test) in [(1, PlaneTest::Exact), (3, PlaneTest::Exact), (1, PlaneTest::Wrap)] {
+            let b = KdopBvh::build(tris, KdopParams { k, leaf_size: leaf, test });
+            b.validate_with(Some(tris)).unwrap();
+            v.push(Box::new(b));
+        }
+    }
+    for leaf in [1, 4] {
+        let o = ObbTree::build(tris, ObbParams { leaf_size: leaf });
+        o.validate(tris).unwrap();
+        v.push(Box::new(o));
+    }
+    v
+}
+
+fn coord() -> impl Strategy<Value = f64> {
+    prop_oneof![3 => (-4i32..=4).prop_map(f64::from), 1 => -4.0f64..4.0]
+}
+fn point() -> impl Strategy<Value = DVec3> {
+    (coord(), coord(), coord()).prop_map(|(x, y, z)| DVec3::new(x, y, z))
+}
+fn soup() -> impl Strategy<Value = Vec<[DVec3; 3]>> {
+    prop::collection::vec((point(), point(), point()), 4..40).prop_map(|v| {
+        v.into_iter()
+            .filter(|(a, b, c)| (*b - *a).cross(*c - *a).length_squared() > 0.0)
+            .map(|(a, b, c)| [a, b, c])
+            .collect()
+    })
+}
+
+/// A point of the soup or a free point (queries through vertices and along faces).
+fn pick(tris: &[[DVec3; 3]], sel: (usize, usize, bool), free: DVec3) -> DVec3 {
+    if sel.2 && !tris.is_empty() { tris[sel.0 % tris.len()][sel.1 % 3] } else { free }
+}
+
+fn query(a: &dyn Accelerator, q: &WedgeQuery) -> Vec<u32> {
+    let (mut out, mut s, mut st) = (Vec::new(), Scratch::default(), QueryStats::default());
+    a.query_wedge(q, &mut s, &mut out, &mut st);
+    out
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 160, ..ProptestConfig::default() })]
+
+    #[test]
+    fn wedge_queries_are_conservative(
+        tris in soup(),
+        ev in any::<bool>(),
+        s0 in (0usize..64, 0usize..3, any::<bool>()), s1 in (0usize..64, 0usize..3, any::<bool>()), s2 in (0usize..64, 0usize..3, any::<bool>()),
+        p0 in point(), p1 in point(), p2 in point(), z in point(),
+    ) {
+        prop_assume!(!tris.is_empty());
+        let pred = Predicates::new(Mode::Fast);
+        let (a, b, c) = (pick(&tris, s0, p0), pick(&tris, s1, p1), pick(&tris, s2, p2));
+        let w = if ev { PlanarWedge::ev(a, b, c, z, &pred) } else { PlanarWedge::ve(a, b, c, z, None, &pred) };
+        let Ok(w) = w else { return Ok(()) };
+        let Some((plane, regions)) = w.bounding_regions() else { return Ok(()) };
+        let q = WedgeQuery { plane, regions };
+        let need: Vec<u32> = (0..tris.len() as u32)
+            .filter(|&f| {
+                let cut = w.cut_triangle(tris[f as usize], &pred);
+                cut.intersects || cut.near.is_some() || cut.far.is_some()
+            })
+            .collect();
+        for s in all_structures(&tris) {
+            let mut got = query(s.as_ref(), &q);
+            let n = got.len();
+            got.sort_unstable();
+            got.dedup();
+            prop_assert_eq!(n, got.len(), "{} {} returned duplicates", s.name(), s.params());
+            for f in &need {
+                prop_assert!(got.binary_search(f).is_ok(), "{} {} dropped face {}", s.name(), s.params(), f);
+            }
+        }
+    }
+
+    #[test]
+    fn volume_queries_are_conservative(tris in soup(), v in (point(), point(), point(), point())) {
+        prop_assume!(!tris.is_empty());
+        let pts = [v.0, v.1, v.2, v.3];
+        let vol = (pts[1] - pts[0]).dot((pts[2] - pts[0]).cross(pts[3] - pts[0]));
+        prop_assume!(vol.abs() > 1e-3);
+        let mut planes = Vec::new();
+        for (i, j, k, o) in [(0, 1, 2, 3), (0, 1, 3, 2), (0, 2, 3, 1), (1, 2, 3, 0)] {
+            let mut p = Plane::from_points(pts[i], pts[j], pts[k]).unwrap();
+            if p.distance(pts[o]) > 0.0 {
+                p = Plane { n: -p.n, d: -p.d };
+            }
+            planes.push(p);
+        }
+        let cv = ConvexVolume { planes: planes.clone() };
+        // Faces that certainly meet the tetrahedron: something is left after
+        // clipping the triangle by the planes moved inwards by a small margin.
+        let delta = 1e-7 * Aabb::of_triangles(&tris).diagonal();
+        let need: Vec<u32> = (0..tris.len() as u32)
+            .filter(|&f| {
+                let mut poly = tris[f as usize].to_vec();
+                for p in &planes {
+                    poly = clip_polygon(&poly, p, -delta);
+                }
+                !poly.is_empty()
+            })
+            .collect();
+        for s in all_structures(&tris) {
+            let (mut out, mut sc, mut st) = (Vec::new(), Scratch::default(), QueryStats::default());
+            s.query_volume(&cv, &mut sc, &mut out, &mut st);
+            out.sort_unstable();
+            for f in &need {
+                prop_assert!(out.binary_search(f).is_ok(), "{} {} dropped face {}", s.name(), s.params(), f);
+            }
+        }
+    }
+}

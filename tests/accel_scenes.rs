@@ -1,0 +1,38 @@
+//! On every scene in `scenes/`, every structure of `--accel all` gives the same
+//! `events`, `curves` and `faces_intersected` as brute force.
+
+mod common;
+use common::*;
+use penumbra::geom::Mode;
+use penumbra::propagate::{Config, invariant_counts, run};
+use penumbra::scene::{ClassSpec, Receivers};
+
+#[test]
+fn every_structure_agrees_with_brute_force_on_every_scene() {
+    let mut scenes: Vec<String> = std::fs::read_dir(root().join("scenes/tiny"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| format!("tiny/{}", e.file_name().to_string_lossy()))
+        .filter(|n| n.ends_with(".toml"))
+        .collect();
+    scenes.sort();
+    scenes.extend(["cornell_box.toml", "general.toml", "interior.toml"].map(String::from));
+    for name in scenes {
+        let s = scene(&name);
+        let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+        let cfg = Config { classes: ClassSpec::Auto, mode: Mode::Fast, receivers: Receivers::Facing, threads: Some(2) };
+        let mut base = None;
+        for spec in penumbra::structures::ALL {
+            let a = penumbra::structures::build(spec, &tris).unwrap();
+            let r = run(&s, a.as_ref(), &cfg, None).unwrap();
+            let c = invariant_counts(&r);
+            match &base {
+                None => base = Some((c, r.curves)),
+                Some((b, curves)) => {
+                    assert_eq!(&c, b, "{name}: {spec} disagrees with brute force");
+                    assert_eq!(&r.curves, curves, "{name}: {spec} curves differ from brute force");
+                }
+            }
+        }
+    }
+}
