@@ -2,7 +2,7 @@
 //! used on the command line (`NAME[:k=v,...]`, or `all`).
 
 use glam::DVec3;
-use penumbra_accel::{Accelerator, BruteForce};
+use penumbra_accel::{Accelerator, BruteForce, Refined};
 use penumbra_kdop::{KdopBvh, KdopParams, PlaneTest};
 use penumbra_obb::{ObbParams, ObbTree};
 use penumbra_octree::{NodeTest, Octree, OctreeParams};
@@ -22,6 +22,8 @@ pub const ALL: &[&str] = &[
     "kdop:k=18,test=wrap",
     "kdop:k=26,test=wrap",
     "obb",
+    "kdop:k=6,refine=1",
+    "obb:refine=1",
 ];
 
 /// Expands a comma-free list: `all` gives [`ALL`], anything else itself.
@@ -43,16 +45,32 @@ fn num<T: std::str::FromStr>(spec: &str, k: &str, v: &str) -> Result<T, String> 
     v.parse().map_err(|_| format!("`{spec}`: invalid value `{v}` for `{k}`"))
 }
 
-/// Builds the structure named by `spec` over `tris`.
+/// Builds the structure named by `spec` over `tris`. Every structure also
+/// takes `refine=1`: a conservative floating-point test of each returned
+/// triangle against the query ([`penumbra_accel::Refined`]).
 pub fn build(spec: &str, tris: &[[DVec3; 3]]) -> Result<Box<dyn Accelerator>, String> {
-    let (name, params) = kv(spec)?;
+    let (name, mut params) = kv(spec)?;
+    let mut refine = false;
+    if let Some(i) = params.iter().position(|(k, _)| k == "refine") {
+        refine = match params.remove(i).1.as_str() {
+            "1" | "true" => true,
+            "0" | "false" => false,
+            v => return Err(format!("`{spec}`: refine must be 0 or 1, got `{v}`")),
+        };
+    }
+    macro_rules! wrap {
+        ($e:expr) => {{
+            let a = $e;
+            if refine { Box::new(Refined::new(a, tris)) as Box<dyn Accelerator> } else { Box::new(a) }
+        }};
+    }
     let unknown = |k: &str| Err(format!("`{spec}`: unknown parameter `{k}` for `{name}`"));
     Ok(match name.as_str() {
         "brute" => {
             if let Some((k, _)) = params.first() {
                 return unknown(k);
             }
-            Box::new(BruteForce::build(tris))
+            wrap!(BruteForce::build(tris))
         }
         "voxel" => {
             let mut p = VoxelParams::default();
@@ -65,7 +83,7 @@ pub fn build(spec: &str, tris: &[[DVec3; 3]]) -> Result<Box<dyn Accelerator>, St
             if p.resolution == 0 || p.resolution > 512 {
                 return Err(format!("`{spec}`: res must be in 1..=512"));
             }
-            Box::new(VoxelGrid::build(tris, p))
+            wrap!(VoxelGrid::build(tris, p))
         }
         "octree" => {
             let mut p = OctreeParams::default();
@@ -86,7 +104,7 @@ pub fn build(spec: &str, tris: &[[DVec3; 3]]) -> Result<Box<dyn Accelerator>, St
             if !(p.min_size > 0.0 && p.min_size <= 1.0) {
                 return Err(format!("`{spec}`: min_size must be in (0, 1]"));
             }
-            Box::new(Octree::build(tris, p))
+            wrap!(Octree::build(tris, p))
         }
         "kdop" => {
             let mut p = KdopParams::default();
@@ -107,7 +125,7 @@ pub fn build(spec: &str, tris: &[[DVec3; 3]]) -> Result<Box<dyn Accelerator>, St
             if ![6, 14, 18, 26].contains(&p.k) {
                 return Err(format!("`{spec}`: k must be 6, 14, 18 or 26"));
             }
-            Box::new(KdopBvh::build(tris, p))
+            wrap!(KdopBvh::build(tris, p))
         }
         "obb" => {
             let mut p = ObbParams::default();
@@ -117,7 +135,7 @@ pub fn build(spec: &str, tris: &[[DVec3; 3]]) -> Result<Box<dyn Accelerator>, St
                     _ => return unknown(k),
                 }
             }
-            Box::new(ObbTree::build(tris, p))
+            wrap!(ObbTree::build(tris, p))
         }
         _ => return Err(format!("unknown accelerator `{name}` (available: brute, voxel, octree, kdop, obb, all)")),
     })

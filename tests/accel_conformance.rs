@@ -5,7 +5,7 @@
 
 use glam::DVec3;
 use penumbra::accel::util::{Aabb, clip_polygon};
-use penumbra::accel::{Accelerator, BruteForce, ConvexVolume, QueryStats, Scratch, WedgeQuery};
+use penumbra::accel::{Accelerator, BruteForce, ConvexVolume, QueryStats, Refined, Scratch, WedgeQuery};
 use penumbra::geom::{Mode, PlanarWedge, Plane, Predicates};
 use penumbra::kdop::{KdopBvh, KdopParams, PlaneTest};
 use penumbra::obb::{ObbParams, ObbTree};
@@ -40,6 +40,9 @@ fn all_structures(tris: &[[DVec3; 3]]) -> Vec<Box<dyn Accelerator>> {
         o.validate(tris).unwrap();
         v.push(Box::new(o));
     }
+    v.push(Box::new(Refined::new(BruteForce::build(tris), tris)));
+    v.push(Box::new(Refined::new(KdopBvh::build(tris, KdopParams::default()), tris)));
+    v.push(Box::new(Refined::new(VoxelGrid::build(tris, VoxelParams { resolution: 5 }), tris)));
     v
 }
 

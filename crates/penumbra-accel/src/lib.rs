@@ -150,3 +150,67 @@ impl Accelerator for BruteForce {
         stats.faces_returned += self.n as u64;
     }
 }
+
+/// Any structure with a conservative floating-point test of each returned
+/// triangle against the query (the "leaf refinement" of ray tracers' BVHs):
+/// fewer faces reach the exact test, at the cost of storing the triangles.
+/// Conservative like the structure it wraps (the margin only ever keeps faces).
+pub struct Refined<A> {
+    inner: A,
+    tris: Vec<[DVec3; 3]>,
+    eps: f64,
+}
+
+impl<A: Accelerator> Refined<A> {
+    /// Wraps `inner`, built over the same `tris`.
+    pub fn new(inner: A, tris: &[[DVec3; 3]]) -> Refined<A> {
+        let b = util::Aabb::of_triangles(tris);
+        Refined { inner, tris: tris.to_vec(), eps: util::margin(&b) }
+    }
+
+    /// The wrapped structure.
+    pub fn inner(&self) -> &A {
+        &self.inner
+    }
+}
+
+impl<A: Accelerator> Accelerator for Refined<A> {
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
+    fn params(&self) -> String {
+        let p = self.inner.params();
+        if p.is_empty() { "refine=1".into() } else { format!("{p},refine=1") }
+    }
+    fn memory_bytes(&self) -> usize {
+        self.inner.memory_bytes() + self.tris.len() * std::mem::size_of::<[DVec3; 3]>()
+    }
+    fn query_wedge(&self, q: &WedgeQuery, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
+        let start = out.len();
+        self.inner.query_wedge(q, scratch, out, stats);
+        let mut k = start;
+        for i in start..out.len() {
+            let f = out[i];
+            if util::triangle_may_touch_wedge(&self.tris[f as usize], q, self.eps) {
+                out[k] = f;
+                k += 1;
+            }
+        }
+        stats.faces_returned -= (out.len() - k) as u64;
+        out.truncate(k);
+    }
+    fn query_volume(&self, v: &ConvexVolume, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
+        let start = out.len();
+        self.inner.query_volume(v, scratch, out, stats);
+        let mut k = start;
+        for i in start..out.len() {
+            let f = out[i];
+            if util::triangle_may_touch_volume(&self.tris[f as usize], v, self.eps) {
+                out[k] = f;
+                k += 1;
+            }
+        }
+        stats.faces_returned -= (out.len() - k) as u64;
+        out.truncate(k);
+    }
+}

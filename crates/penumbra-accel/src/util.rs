@@ -199,3 +199,44 @@ pub fn may_touch_wedge(q: &crate::WedgeQuery, eps: f64, support: impl Fn(DVec3) 
 pub fn may_touch_volume(v: &crate::ConvexVolume, eps: f64, support: impl Fn(DVec3) -> (f64, f64)) -> bool {
     v.planes.iter().all(|p| support(p.n).0 <= p.d + eps)
 }
+
+/// Conservative test of one triangle against a wedge query: the triangle's
+/// trace in the wedge plane (grown by `eps`) clipped to some region (grown by
+/// `eps`) is non-empty. `false` only when the triangle is farther than about
+/// `eps` from every region of the plane.
+pub fn triangle_may_touch_wedge(t: &[DVec3; 3], q: &crate::WedgeQuery, eps: f64) -> bool {
+    let d = t.map(|p| q.plane.distance(p));
+    if d.iter().all(|&x| x > eps) || d.iter().all(|&x| x < -eps) {
+        return false;
+    }
+    if q.regions.is_empty() {
+        return true;
+    }
+    // The part of the triangle within eps of the plane: clip to the slab.
+    let slab = clip_polygon(&clip_polygon(t, &q.plane, eps), &Plane { n: -q.plane.n, d: -q.plane.d }, eps);
+    if slab.is_empty() {
+        return false;
+    }
+    q.regions.iter().any(|reg| {
+        let mut p = slab.clone();
+        for pl in reg {
+            p = clip_polygon(&p, pl, eps);
+            if p.is_empty() {
+                return false;
+            }
+        }
+        true
+    })
+}
+
+/// Conservative test of one triangle against a convex volume.
+pub fn triangle_may_touch_volume(t: &[DVec3; 3], v: &crate::ConvexVolume, eps: f64) -> bool {
+    let mut p = t.to_vec();
+    for pl in &v.planes {
+        p = clip_polygon(&p, pl, eps);
+        if p.is_empty() {
+            return false;
+        }
+    }
+    true
+}

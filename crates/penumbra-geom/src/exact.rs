@@ -85,6 +85,21 @@ impl Lin {
         }
     }
 
+    /// `h(x)` in the field `T` through [`Field::orient3d`] when the form is an
+    /// orientation of input points (the fast path of interval filters).
+    #[inline]
+    pub fn eval_orient<T: Field>(&self, x: DVec3) -> T {
+        if self.vanishes_at(x) {
+            T::from_f64(0.0)
+        } else if self.u[0] == self.p && self.w[0] == self.p {
+            T::orient3d(self.p, self.u[1], self.w[1], x)
+        } else if self.u[0] == self.p && self.w[1] == self.p {
+            T::orient3d(self.p, self.u[1], self.w[0], x).neg()
+        } else {
+            self.eval_in(x)
+        }
+    }
+
     /// The exact sign of `h(x)` at an exact point.
     pub fn sign_at(&self, x: &Pt, pred: &Predicates) -> Sign {
         pred.sign_of_expr(|| lin_at(self, x), || lin_at(self, x))
@@ -302,20 +317,39 @@ pub struct Clip {
 
 /// Clips the segment `[e0, e1]` by the constraints, exactly. `None`: the number
 /// type could not decide a sign; `Some(None)`: the part is empty.
-pub fn clip_segment<T: Field>(e0: &Pt, e1: &Pt, cons: &[Constraint]) -> Option<Option<Clip>> {
+///
+/// `seg_plane`, when the segment lies in a known plane through input points,
+/// lets two crossings be recognised as equal without arithmetic: boundaries
+/// of two constraints whose lines share an input point `X` cross the segment
+/// at the same place exactly when `X` lies in that plane.
+pub fn clip_segment<T: Field>(e0: &Pt, e1: &Pt, cons: &[Constraint], seg_plane: Option<&Lin>) -> Option<Option<Clip>> {
+    let ab: Vec<(T, T)> = cons
+        .iter()
+        .map(|c| {
+            let n = c.lin.normal_in::<T>();
+            (lin_at_with(&c.lin, &n, e0), lin_at_with(&c.lin, &n, e1))
+        })
+        .collect();
+    clip_values(ab, cons, |x| seg_plane.map(|sp| sp.eval_in::<T>(x)))
+}
+
+/// The clip of a segment from the values of every constraint's form at its two
+/// ends (each scaled by a positive factor that depends only on the end), before
+/// `flip`. `plane_at(x)`, when the segment lies in a known plane, evaluates that
+/// plane's form at an input point (see [`clip_segment`]).
+pub fn clip_values<T: Field>(
+    ab_raw: Vec<(T, T)>,
+    cons: &[Constraint],
+    plane_at: impl Fn(DVec3) -> Option<T>,
+) -> Option<Option<Clip>> {
     debug_assert!(cons.len() <= 32);
     let mut ab: Vec<(T, T, Sign)> = Vec::with_capacity(cons.len());
     let mut lo = (Bound::Start, false);
     let mut hi = (Bound::End, false);
     let mut on_boundary = 0u32;
-    for (i, c) in cons.iter().enumerate() {
-        let n = c.lin.normal_in::<T>();
-        let mut a = lin_at_with(&c.lin, &n, e0);
-        let mut b = lin_at_with(&c.lin, &n, e1);
-        if c.flip {
-            a = a.neg();
-            b = b.neg();
-        }
+    let ctx = (cons, &plane_at);
+    for (i, (c, (a, b))) in cons.iter().zip(ab_raw).enumerate() {
+        let (a, b) = if c.flip { (a.neg(), b.neg()) } else { (a, b) };
         let sa = a.sign()?;
         let sb = b.sign()?;
         use Sign::*;
@@ -325,12 +359,12 @@ pub fn clip_segment<T: Field>(e0: &Pt, e1: &Pt, cons: &[Constraint]) -> Option<O
             (Positive, Positive) => {}
             (Positive, Zero) => {
                 if c.strict {
-                    hi = min_bound(&ab, hi, (Bound::End, true))?;
+                    hi = min_bound(&ab, ctx, hi, (Bound::End, true))?;
                 }
             }
             (Zero, Positive) => {
                 if c.strict {
-                    lo = max_bound(&ab, lo, (Bound::Start, true))?;
+                    lo = max_bound(&ab, ctx, lo, (Bound::Start, true))?;
                 }
             }
             (Zero, Zero) => {
@@ -339,24 +373,24 @@ pub fn clip_segment<T: Field>(e0: &Pt, e1: &Pt, cons: &[Constraint]) -> Option<O
                 }
                 on_boundary |= 1 << i;
             }
-            (Positive, Negative) => hi = min_bound(&ab, hi, (Bound::Cross(i), c.strict))?,
-            (Negative, Positive) => lo = max_bound(&ab, lo, (Bound::Cross(i), c.strict))?,
+            (Positive, Negative) => hi = min_bound(&ab, ctx, hi, (Bound::Cross(i), c.strict))?,
+            (Negative, Positive) => lo = max_bound(&ab, ctx, lo, (Bound::Cross(i), c.strict))?,
             (Zero, Negative) => {
                 if c.strict {
                     return Some(None);
                 }
-                hi = min_bound(&ab, hi, (Bound::Start, false))?;
+                hi = min_bound(&ab, ctx, hi, (Bound::Start, false))?;
             }
             (Negative, Zero) => {
                 if c.strict {
                     return Some(None);
                 }
-                lo = max_bound(&ab, lo, (Bound::End, false))?;
+                lo = max_bound(&ab, ctx, lo, (Bound::End, false))?;
             }
             (Negative, Negative) => return Some(None),
         }
     }
-    let ord = cmp_bound(&ab, lo.0, hi.0)?;
+    let ord = cmp_bound(&ab, lo.0, hi.0, ctx)?;
     let nonempty = match ord {
         Ordering::Less => true,
         Ordering::Equal => !lo.1 && !hi.1,
@@ -365,7 +399,18 @@ pub fn clip_segment<T: Field>(e0: &Pt, e1: &Pt, cons: &[Constraint]) -> Option<O
     Some(nonempty.then_some(Clip { lo: lo.0, lo_open: lo.1, hi: hi.0, hi_open: hi.1, on_boundary }))
 }
 
-fn cmp_bound<T: Field>(ab: &[(T, T, Sign)], x: Bound, y: Bound) -> Option<Ordering> {
+/// The input point two constraint lines share, if any.
+fn common_point(a: &Constraint, b: &Constraint) -> Option<DVec3> {
+    let (la, lb) = (a.line?, b.line?);
+    la.iter().copied().find(|p| lb.contains(p))
+}
+
+fn cmp_bound<T: Field, F: Fn(DVec3) -> Option<T>>(
+    ab: &[(T, T, Sign)],
+    x: Bound,
+    y: Bound,
+    ctx: (&[Constraint], &F),
+) -> Option<Ordering> {
     use Bound::*;
     Some(match (x, y) {
         (Start, Start) | (End, End) => Ordering::Equal,
@@ -375,6 +420,12 @@ fn cmp_bound<T: Field>(ab: &[(T, T, Sign)], x: Bound, y: Bound) -> Option<Orderi
         (Cross(_), End) => Ordering::Less,
         (Cross(i), Cross(j)) => {
             if i == j {
+                return Some(Ordering::Equal);
+            }
+            if let Some(x) = common_point(&ctx.0[i], &ctx.0[j])
+                && let Some(v) = (ctx.1)(x)
+                && v.sign()? == Sign::Zero
+            {
                 return Some(Ordering::Equal);
             }
             // τ = A / (A − B); sign(τi − τj) = sign(Aj·Bi − Ai·Bj) · σi · σj.
@@ -390,16 +441,26 @@ fn cmp_bound<T: Field>(ab: &[(T, T, Sign)], x: Bound, y: Bound) -> Option<Orderi
     })
 }
 
-fn max_bound<T: Field>(ab: &[(T, T, Sign)], cur: (Bound, bool), new: (Bound, bool)) -> Option<(Bound, bool)> {
-    Some(match cmp_bound(ab, new.0, cur.0)? {
+fn max_bound<T: Field, F: Fn(DVec3) -> Option<T>>(
+    ab: &[(T, T, Sign)],
+    ctx: (&[Constraint], &F),
+    cur: (Bound, bool),
+    new: (Bound, bool),
+) -> Option<(Bound, bool)> {
+    Some(match cmp_bound(ab, new.0, cur.0, ctx)? {
         Ordering::Greater => new,
         Ordering::Equal => (cur.0, cur.1 || new.1),
         Ordering::Less => cur,
     })
 }
 
-fn min_bound<T: Field>(ab: &[(T, T, Sign)], cur: (Bound, bool), new: (Bound, bool)) -> Option<(Bound, bool)> {
-    Some(match cmp_bound(ab, new.0, cur.0)? {
+fn min_bound<T: Field, F: Fn(DVec3) -> Option<T>>(
+    ab: &[(T, T, Sign)],
+    ctx: (&[Constraint], &F),
+    cur: (Bound, bool),
+    new: (Bound, bool),
+) -> Option<(Bound, bool)> {
+    Some(match cmp_bound(ab, new.0, cur.0, ctx)? {
         Ordering::Less => new,
         Ordering::Equal => (cur.0, cur.1 || new.1),
         Ordering::Greater => cur,
@@ -407,8 +468,11 @@ fn min_bound<T: Field>(ab: &[(T, T, Sign)], cur: (Bound, bool), new: (Bound, boo
 }
 
 /// [`clip_segment`] decided through the predicate context.
-pub fn clip(e0: &Pt, e1: &Pt, cons: &[Constraint], pred: &Predicates) -> Option<Clip> {
-    pred.decide(|| clip_segment::<crate::Interval>(e0, e1, cons), || clip_segment::<crate::Expansion>(e0, e1, cons))
+pub fn clip(e0: &Pt, e1: &Pt, cons: &[Constraint], seg_plane: Option<&Lin>, pred: &Predicates) -> Option<Clip> {
+    pred.decide(
+        || clip_segment::<crate::Interval>(e0, e1, cons, seg_plane),
+        || clip_segment::<crate::Expansion>(e0, e1, cons, seg_plane),
+    )
 }
 
 #[cfg(test)]
@@ -449,19 +513,19 @@ mod tests {
             Constraint { lin: ge1, flip: false, strict: false, line: None },
             Constraint { lin: lt3, flip: true, strict: true, line: None },
         ];
-        let c = clip(&e0, &e1, &cons, &pred).unwrap();
+        let c = clip(&e0, &e1, &cons, None, &pred).unwrap();
         assert_eq!((c.lo, c.lo_open, c.hi, c.hi_open), (Bound::Cross(0), false, Bound::Cross(1), true));
         // x ≥ 3 (closed) and x < 3 (open): empty.
         let cons2 = [
             Constraint { lin: lt3, flip: false, strict: false, line: None },
             Constraint { lin: lt3, flip: true, strict: true, line: None },
         ];
-        assert!(clip(&e0, &e1, &cons2, &pred).is_none());
+        assert!(clip(&e0, &e1, &cons2, None, &pred).is_none());
         // x ≥ 3 and x ≤ 3: the single point.
         let cons3 = [
             Constraint { lin: lt3, flip: false, strict: false, line: None },
             Constraint { lin: lt3, flip: true, strict: false, line: None },
         ];
-        assert!(clip(&e0, &e1, &cons3, &pred).is_some());
+        assert!(clip(&e0, &e1, &cons3, None, &pred).is_some());
     }
 }

@@ -122,6 +122,11 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
     let live: Vec<usize> = (0..pieces.len())
         .filter(|&i| {
             let p = &pieces[i];
+            if let (Some(r0), Some(r1)) = (ray_of(&p.ends[0]), ray_of(&p.ends[1]))
+                && r0 == r1
+            {
+                return false;
+            }
             !orient(&p.ends[0], rev_of(p), &p.ends[1], rev_of(p)).is_zero()
         })
         .collect();

@@ -15,8 +15,9 @@
 //! lines through input points, so clipping a triangle's trace in `W` to them is
 //! exact (see [`crate::exact`]).
 
-use crate::exact::{Bound, Clip, Constraint, Lin, Pt, clip};
+use crate::exact::{Bound, Clip, Constraint, Lin, Pt, clip_segment, clip_values};
 use crate::plane::Plane;
+use crate::predicates::{Expansion, Field, Interval};
 use crate::predicates::{Predicates, Sign};
 use glam::DVec3;
 
@@ -78,6 +79,16 @@ pub struct TriangleCut {
     pub near: Option<[Pt; 2]>,
     /// The trace of the triangle in the far region (a candidate receiver).
     pub far: Option<[Pt; 2]>,
+}
+
+/// Whether `x` lies exactly on the open segment `(p, q)`.
+fn on_open_segment(pred: &Predicates, p: DVec3, q: DVec3, x: DVec3) -> bool {
+    let (lo, hi) = (p.min(q), p.max(q));
+    if x == p || x == q || (x.cmplt(lo) | x.cmpgt(hi)).any() {
+        return false;
+    }
+    let pr = |i: usize, j: usize| pred.orient2d([p[i], p[j]], [q[i], q[j]], [x[i], x[j]]).is_zero();
+    pr(0, 1) && pr(1, 2) && pr(0, 2)
 }
 
 /// A constraint "same side of line (p, q) as `toward`" (or the opposite side).
@@ -207,8 +218,9 @@ impl PlanarWedge {
                 return TriangleCut { intersects: false, coplanar: true, near: None, far: None };
             }
             let edges = [(0, 1), (1, 2), (2, 0)];
-            let intersects =
-                edges.iter().any(|&(i, j)| clip(&Pt::At(tri[i]), &Pt::At(tri[j]), &self.hit, pred).is_some());
+            let intersects = edges
+                .iter()
+                .any(|&(i, j)| crate::exact::clip(&Pt::At(tri[i]), &Pt::At(tri[j]), &self.hit, None, pred).is_some());
             return TriangleCut { intersects, coplanar: true, near: None, far: None };
         }
         if !(s.iter().any(|x| x.is_zero()) || (pos && neg)) {
@@ -218,28 +230,78 @@ impl PlanarWedge {
         if skip_hit && skip_near && skip_far {
             return TriangleCut::default();
         }
+        // Exact shortcuts for the configurations architectural scenes are full of
+        // (T-junctions: vertices of one object lying in the faces of another).
+        let on_t = |x: DVec3| pred.orient3d(tri[0], tri[1], tri[2], x).is_zero();
+        let [g0, g1] = self.generator;
+        let line_in_t = on_t(g0) && on_t(g1);
+        if line_in_t {
+            // VE: the trace lies on the feature line; EV: on the light line. Either
+            // way it is on the near/far border: nothing beyond, nothing in between.
+            return TriangleCut::default();
+        }
+        // A trace through the apex lies on one critical line: no visibility pieces.
+        let through_apex = on_t(self.apex);
         // The trace: vertices on W and crossings of edges with a sign change.
         let wl = self.lin();
-        let mut ends: Vec<Pt> = Vec::with_capacity(2);
+        // Trace endpoints, with their recipe from the triangle's vertices.
+        let mut ends: Vec<(Pt, (usize, usize))> = Vec::with_capacity(2);
         for i in 0..3 {
             if s[i].is_zero() {
-                ends.push(Pt::At(tri[i]));
+                ends.push((Pt::At(tri[i]), (i, i)));
             }
         }
         for (i, j) in [(0, 1), (1, 2), (2, 0)] {
             if s[i].as_i8() * s[j].as_i8() < 0 {
-                ends.push(Pt::cross_known(tri[i], tri[j], wl, s[i], s[j]));
+                // An edge through one of the wedge's own points crosses W there:
+                // name the crossing by that input point, so every later test on
+                // it is structural rather than an exact-arithmetic tie.
+                let hit = [self.apex, g0, g1].into_iter().find(|&x| on_open_segment(pred, tri[i], tri[j], x));
+                ends.push(match hit {
+                    Some(x) => (Pt::At(x), (usize::MAX, 0)),
+                    None => (Pt::cross_known(tri[i], tri[j], wl, s[i], s[j]), (i, j)),
+                });
             }
         }
-        let (e0, e1) = match ends.len() {
+        let ((e0, r0), (e1, r1)) = match ends.len() {
             1 => (ends[0], ends[0]),
             2 => (ends[0], ends[1]),
             _ => unreachable!("a non-coplanar triangle meets a plane in at most two trace points"),
         };
-        let intersects = !skip_hit && clip(&e0, &e1, &self.hit, pred).is_some();
         let tplane = Lin::plane(tri[0], tri[1], tri[2]);
+        // Interval values of W and of every constraint form at the vertices, once.
+        let wv = tri.map(|t| Interval::orient3d(w0, w1, w2, t));
+        let value = |c: &Constraint, hv: &[Interval; 3], r: (usize, usize), pt: &Pt| -> Interval {
+            match r {
+                (usize::MAX, _) => c.lin.eval_orient::<Interval>(match pt {
+                    Pt::At(x) => *x,
+                    _ => unreachable!(),
+                }),
+                (i, j) if i == j => hv[i],
+                (i, j) => {
+                    // (W(t_j) h(t_i) − W(t_i) h(t_j)), scaled by sign(W(t_j) − W(t_i)) = sign(s[j]).
+                    let v = wv[j].mul(&hv[i]).sub(&wv[i].mul(&hv[j]));
+                    if s[j] == Sign::Negative { v.neg() } else { v }
+                }
+            }
+        };
+        let tie = |x: DVec3| Some(tplane.eval_orient::<Interval>(x));
+        let fast_clip = |cons: &[Constraint]| -> Option<Option<Clip>> {
+            let ab: Vec<(Interval, Interval)> = cons
+                .iter()
+                .map(|c| {
+                    let hv = tri.map(|t| c.lin.eval_orient::<Interval>(t));
+                    (value(c, &hv, r0, &e0), value(c, &hv, r1, &e1))
+                })
+                .collect();
+            clip_values(ab, cons, tie)
+        };
+        let clip_cut = |cons: &[Constraint]| -> Option<Clip> {
+            pred.decide(|| fast_clip(cons), || clip_segment::<Expansion>(&e0, &e1, cons, Some(&tplane)))
+        };
+        let intersects = !skip_hit && clip_cut(&self.hit).is_some();
         let piece = |cons: &[Constraint], border: Option<usize>| -> Option<[Pt; 2]> {
-            let c = clip(&e0, &e1, cons, pred)?;
+            let c = clip_cut(cons)?;
             if let Some(b) = border
                 && c.on_boundary & (1 << b) != 0
             {
@@ -250,7 +312,7 @@ impl PlanarWedge {
                 self.bound_pt(&c, c.hi, &e0, &e1, cons, tplane, pred),
             ])
         };
-        let (near, far) = if ends.len() == 2 {
+        let (near, far) = if ends.len() == 2 && !through_apex {
             (
                 if skip_near { None } else { piece(&self.near, self.near_border) },
                 if skip_far { None } else { piece(&self.far, self.far_border) },
