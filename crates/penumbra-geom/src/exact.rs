@@ -159,6 +159,14 @@ impl Pt {
     /// The crossing of the line through `p` and `q` (not parallel to the plane)
     /// with `plane`, wherever it lies on the line.
     pub fn cross_line(p: DVec3, q: DVec3, plane: Lin, pred: &Predicates) -> Option<Pt> {
+        // A line through a point of the plane crosses it there: name the
+        // crossing by that input point (T-junctions make this common).
+        if plane.sign_fast(p, pred).is_zero() {
+            return (!plane.sign_fast(q, pred).is_zero()).then_some(Pt::At(p));
+        }
+        if plane.sign_fast(q, pred).is_zero() {
+            return Some(Pt::At(q));
+        }
         let (p, q) = if lex(p, q) == Ordering::Greater { (q, p) } else { (p, q) };
         let den = pred.sign_of_expr(|| den_in(&plane, p, q), || den_in(&plane, p, q));
         if den.is_zero() {
@@ -232,6 +240,11 @@ pub struct Weights<T> {
 }
 
 impl<T: Field> Weights<T> {
+    /// The weights `(α, p), (β, q)` and the sign of `α + β`.
+    pub fn parts(&self) -> ([(&T, DVec3); 2], Sign) {
+        ([(&self.w[0].0, self.w[0].1), (&self.w[1].0, self.w[1].1)], self.sign)
+    }
+
     /// The weights of `x` in the field `T`.
     pub fn of(x: &Pt) -> Self {
         let (w, sign) = x.weights::<T>();

@@ -66,6 +66,39 @@ struct Entry {
     pt: Pt,
     rev: bool,
     w: Weights<Interval>,
+    /// Angle of the critical line in the floating-point frame of the wedge,
+    /// and a rigorous bound on its error (infinite when unknown).
+    theta: f64,
+    delta: f64,
+}
+
+/// The interval box of an exact point (from its interval weights).
+fn point_box(pt: &Pt, w: &Weights<Interval>) -> (DVec3, f64) {
+    match pt {
+        Pt::At(x) => (*x, 0.0),
+        Pt::Cross { .. } => {
+            let ([(a, p), (b, q)], sign) = w.parts();
+            let den = a.add(b);
+            let den = if sign == Sign::Negative { den.neg() } else { den };
+            if !(den.lo > 0.0) || !den.hi.is_finite() {
+                return (pt.approx(), f64::INFINITY);
+            }
+            let mut c = DVec3::ZERO;
+            let mut r2 = 0.0;
+            for k in 0..3 {
+                let n = a.mul(&Interval::point(p[k])).add(&b.mul(&Interval::point(q[k])));
+                let n = if sign == Sign::Negative { n.neg() } else { n };
+                // n / den with den > 0.
+                let qs = [n.lo / den.lo, n.lo / den.hi, n.hi / den.lo, n.hi / den.hi];
+                let lo = qs.iter().copied().fold(f64::INFINITY, f64::min).next_down();
+                let hi = qs.iter().copied().fold(f64::NEG_INFINITY, f64::max).next_up();
+                c[k] = 0.5 * (lo + hi);
+                let h = 0.5 * (hi - lo) * (1.0 + 1e-12);
+                r2 += h * h;
+            }
+            (c, r2.sqrt() * (1.0 + 1e-12))
+        }
+    }
 }
 
 /// Solves visibility inside `wedge` for the given traces.
@@ -97,9 +130,41 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
             .decide(|| orient_weights(a, &x.w, &y.w, z).sign(), || orient_pts::<Expansion>(a, &x.pt, &y.pt, z).sign());
         if x.rev != y.rev { s.flip() } else { s }
     };
+    // Floating-point frame of the wedge plane: e1 along the first critical
+    // line, e2 in the plane towards the last one. Used for the angular keys
+    // (with rigorous error bounds), sampling and output, never alone for a decision.
+    let [w0, w1, w2] = wedge.plane_points;
+    let nw = (w1 - w0).cross(w2 - w0).normalize_or_zero();
+    let dir_of = |pt: &Pt, rev: bool| -> DVec3 {
+        let d = pt.approx() - a;
+        if rev { -d } else { d }
+    };
+    let e1 = dir_of(&wedge.start, rev_ends).normalize_or_zero();
+    let mut e2 = nw.cross(e1);
+    if dir_of(&wedge.end, rev_ends).dot(e2) < 0.0 {
+        e2 = -e2;
+    }
+    let entry = |pt: Pt, rev: bool| {
+        let w = Weights::of(&pt);
+        let (c, r) = point_box(&pt, &w);
+        let d = if rev { a - c } else { c - a };
+        let (x, y) = (d.dot(e1), d.dot(e2));
+        let theta = y.atan2(x);
+        let dist = d.length() - r;
+        let delta = if dist > 0.0 && r < 0.5 * dist && theta.is_finite() {
+            (r / dist) * 1.6 + 1e-12 + 8.0 * f64::EPSILON * theta.abs()
+        } else {
+            f64::INFINITY
+        };
+        Entry { pt, rev, w, theta, delta }
+    };
     let cmp = |x: &Entry, y: &Entry| -> Ordering {
         if x.pt == y.pt && x.rev == y.rev {
             return Ordering::Equal;
+        }
+        let gap = x.theta - y.theta;
+        if gap.abs() > x.delta + y.delta {
+            return if gap < 0.0 { Ordering::Less } else { Ordering::Greater };
         }
         if let (Some(rx), Some(ry)) = (ray_of(&x.pt), ray_of(&y.pt))
             && rx == ry
@@ -127,12 +192,15 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
             {
                 return false;
             }
+            let (k0, k1) = (entry(p.ends[0], rev_of(p)), entry(p.ends[1], rev_of(p)));
+            if (k0.theta - k1.theta).abs() > k0.delta + k1.delta {
+                return true;
+            }
             !orient(&p.ends[0], rev_of(p), &p.ends[1], rev_of(p)).is_zero()
         })
         .collect();
 
     // Entries: 0 = start, 1 = end, then two per live piece.
-    let entry = |pt: Pt, rev: bool| Entry { pt, rev, w: Weights::of(&pt) };
     let mut entries: Vec<Entry> = vec![entry(wedge.start, rev_ends), entry(wedge.end, rev_ends)];
     for &i in &live {
         let p = &pieces[i];
@@ -151,19 +219,7 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
     }
     let (rs, re) = (rank[0], rank[1]);
 
-    // Floating-point frame of the wedge plane, for sampling and output only.
-    let to_dir = |e: &Entry| -> DVec3 {
-        let d = e.pt.approx() - a;
-        if e.rev { -d } else { d }
-    };
-    let [w0, w1, w2] = wedge.plane_points;
-    let nw = (w1 - w0).cross(w2 - w0).normalize_or_zero();
-    let e1 = to_dir(&entries[0]).normalize_or_zero();
-    let mut e2 = nw.cross(e1);
-    let end_dir = to_dir(&entries[1]);
-    if end_dir.dot(e2) < 0.0 {
-        e2 = -e2;
-    }
+    let to_dir = |e: &Entry| dir_of(&e.pt, e.rev);
     let to2 = |x: DVec3| DVec2::new((x - a).dot(e1), (x - a).dot(e2));
     let theta_of = |d: DVec3| d.dot(e2).atan2(d.dot(e1));
     let mut theta: Vec<f64> = group_first.iter().map(|&e| theta_of(to_dir(&entries[e]))).collect();
