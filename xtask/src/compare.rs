@@ -1,38 +1,74 @@
-//! `cargo xtask compare`: runs the propagation on the default scene and prints
-//! the statistics table; writes `report.md` and `report.json`.
+//! `cargo xtask compare`: the paper's tables on our scenes.
+//!
+//! Runs every structure of `--accel all` (or `--accel`) on the scene, checks
+//! that all agree with the first (brute force) on `events`, `curves` and
+//! `faces_intersected` — a disagreement is printed loudly and the command exits
+//! with code 1 — and prints, and writes to `OUT/report.md` with the raw figures
+//! in `OUT/report.json`:
+//! * Table 1: build time and memory per structure;
+//! * Table 2: VE and EV tested faces and time per structure, with the rows the
+//!   paper lacked: faces intersected, curves, tested/intersected, time per
+//!   tested face and speed-up over brute force measured in the same run.
 
-use penumbra::propagate::{Config, Report};
+use penumbra::propagate::{Config, Progress, Report, RunResult, invariant_counts};
+use penumbra::scene::ClassSpec;
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Usage text.
-pub const USAGE: &str = "cargo xtask compare [--scene FILE] [--quick] [--out DIR]";
+pub const USAGE: &str =
+    "cargo xtask compare [--scene FILE] [--accel SPEC|all] [--classes LIST] [--quick] [--out DIR] [--threads N]";
 
 /// Options of the compare task.
 #[derive(Debug)]
 pub struct Options {
-    /// The scene (default: scenes/interior.toml).
+    /// The scene (default: scenes/interior.toml; with --quick scenes/cornell_box.toml).
     pub scene: Option<PathBuf>,
+    /// Structures (default: all).
+    pub accel: String,
+    /// Classes (default: auto).
+    pub classes: Option<String>,
     /// Small and fast (for CI).
     pub quick: bool,
     /// Output directory (default: target/compare).
     pub out: Option<PathBuf>,
+    /// Worker threads.
+    pub threads: Option<usize>,
 }
 
 impl Options {
     /// Parses the arguments after `compare`.
     pub fn parse(args: &[String]) -> Result<Options, String> {
-        let mut o = Options { scene: None, quick: false, out: None };
+        let mut o = Options { scene: None, accel: "all".into(), classes: None, quick: false, out: None, threads: None };
         let mut it = args.iter();
         while let Some(a) = it.next() {
+            let mut val = |name: &str| it.next().cloned().ok_or_else(|| format!("{name} needs a value"));
             match a.as_str() {
                 "--quick" => o.quick = true,
-                "--scene" => o.scene = Some(it.next().ok_or("--scene needs a file")?.into()),
-                "--out" => o.out = Some(it.next().ok_or("--out needs a directory")?.into()),
+                "--scene" => o.scene = Some(val("--scene")?.into()),
+                "--accel" => o.accel = val("--accel")?,
+                "--classes" => o.classes = Some(val("--classes")?),
+                "--out" => o.out = Some(val("--out")?.into()),
+                "--threads" => {
+                    let v = val("--threads")?;
+                    o.threads =
+                        Some(v.parse().ok().filter(|&n: &usize| n > 0).ok_or(format!("--threads: invalid `{v}`"))?);
+                }
                 other => return Err(format!("unknown option `{other}`")),
             }
         }
         Ok(o)
     }
+}
+
+/// One structure's run.
+pub struct Row {
+    /// The spec it was built from.
+    pub spec: String,
+    /// Its report.
+    pub report: Report,
+    /// Its run.
+    pub run: RunResult,
 }
 
 /// Runs the task; returns the exit code.
@@ -49,68 +85,155 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
             return 4;
         }
     };
-    let (accel, build) = match penumbra_cli::build_accel("brute", &scene) {
-        Ok(x) => x,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return 2;
-        }
+    let classes: ClassSpec = match &opts.classes {
+        Some(c) => match c.parse() {
+            Ok(c) => c,
+            Err(e) => {
+                eprintln!("error: --classes: {e}");
+                return 2;
+            }
+        },
+        None => scene.classes.clone(),
     };
-    let cfg = Config::default();
+    let cfg = Config { classes, threads: opts.threads, ..Config::default() };
+    let mut specs = penumbra::structures::expand(&opts.accel);
+    if specs.first().map(String::as_str) != Some("brute") {
+        specs.insert(0, "brute".into());
+    }
     let bar = indicatif::ProgressBar::new(0);
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{msg:>4} [{bar:40}] {pos}/{len} events ({eta})")
+        indicatif::ProgressStyle::with_template("{prefix:>28} {msg:>4} [{bar:30}] {pos}/{len} events ({eta})")
             .expect("valid template")
             .progress_chars("=> "),
     );
-    let tick = |p: penumbra::propagate::Progress| match p {
-        penumbra::propagate::Progress::Start(c, n) => {
-            bar.set_message(c.name());
-            bar.set_length(n);
-            bar.set_position(0);
-        }
-        penumbra::propagate::Progress::Tick => bar.inc(1),
-    };
-    let result = match penumbra::propagate::run(&scene, accel.as_ref(), &cfg, Some(&tick)) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return 7;
-        }
-    };
+    let mut rows = Vec::new();
+    for spec in &specs {
+        let (accel, build) = match penumbra_cli::build_accel(spec, &scene) {
+            Ok(x) => x,
+            Err(e) => {
+                eprintln!("error: {e}");
+                return 2;
+            }
+        };
+        bar.set_prefix(spec.clone());
+        let tick = |p: Progress| match p {
+            Progress::Start(c, n) => {
+                bar.set_message(c.name());
+                bar.set_length(n);
+                bar.set_position(0);
+            }
+            Progress::Tick => bar.inc(1),
+        };
+        let result = match penumbra::propagate::run(&scene, accel.as_ref(), &cfg, Some(&tick)) {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("error: {e}");
+                return 7;
+            }
+        };
+        let report = Report::new(&scene, accel.as_ref(), build, cfg.mode, cfg.receivers, &result);
+        rows.push(Row { spec: spec.clone(), report, run: result });
+    }
     bar.finish_and_clear();
-    let report = Report::new(&scene, accel.as_ref(), build, cfg.mode, cfg.receivers, &result);
-    let md = markdown(&report);
+    let base = invariant_counts(&rows[0].run);
+    let bad: Vec<&str> = rows.iter().filter(|r| invariant_counts(&r.run) != base).map(|r| r.spec.as_str()).collect();
+    let md = markdown(&scene.name, &rows, &bad);
     print!("{md}");
+    let json = serde_json::to_string_pretty(&serde_json::json!({
+        "scene": scene.name,
+        "agreement": bad.is_empty(),
+        "disagreeing": bad,
+        "runs": rows.iter().map(|r| serde_json::json!({"spec": r.spec, "report": r.report})).collect::<Vec<_>>(),
+    }))
+    .expect("reports serialise");
     if let Err(e) = std::fs::create_dir_all(&out)
         .and_then(|_| std::fs::write(out.join("report.md"), &md))
-        .and_then(|_| std::fs::write(out.join("report.json"), report.to_json()))
+        .and_then(|_| std::fs::write(out.join("report.json"), json))
     {
         eprintln!("error: {}: {e}", out.display());
         return 8;
     }
-    eprintln!("wrote {}", out.join("report.md").display());
+    eprintln!("wrote {} and report.json", out.join("report.md").display());
+    if !bad.is_empty() {
+        eprintln!(
+            "\n*** DISAGREEMENT: {} differ from brute force on events / curves / faces_intersected ***",
+            bad.join(", ")
+        );
+        return 1;
+    }
     0
 }
 
-fn markdown(r: &Report) -> String {
-    let mut s = format!(
-        "# penumbra compare — scene `{}` ({} triangles, {} silhouette edges)\n\n",
-        r.scene.name, r.scene.triangles, r.scene.silhouette_edges
+fn class<'a>(r: &'a Report, name: &str) -> Option<&'a penumbra::propagate::ClassStats> {
+    r.classes.0.iter().find(|(n, _)| n == name).map(|(_, c)| c)
+}
+
+/// The Markdown report.
+pub fn markdown(scene: &str, rows: &[Row], bad: &[&str]) -> String {
+    let mut s = String::new();
+    let r0 = &rows[0].report;
+    let _ = writeln!(
+        s,
+        "# penumbra compare — scene `{scene}`\n\n{} triangles, {} silhouette edges, light with {} vertices; predicates {}, {} threads.\n",
+        r0.scene.triangles, r0.scene.silhouette_edges, r0.scene.light_vertices, r0.predicates, r0.threads
     );
-    s.push_str("## Table 2: VE and EV events\n\n| method | class | events | curves | faces_intersected | faces_tested | tested/intersected | time [s] |\n|---|---|---:|---:|---:|---:|---:|---:|\n");
-    for (name, c) in &r.classes.0 {
-        s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {:.2} | {:.3} |\n",
-            r.accel.name,
-            name,
-            c.events,
-            c.curves,
-            c.faces_intersected,
-            c.faces_tested,
-            c.faces_tested as f64 / c.faces_intersected.max(1) as f64,
-            c.seconds
-        ));
+    let _ = writeln!(
+        s,
+        "Agreement with brute force on events, curves and faces_intersected: **{}**\n",
+        if bad.is_empty() { "all structures agree".to_string() } else { format!("DISAGREEMENT: {}", bad.join(", ")) }
+    );
+    let _ = writeln!(s, "Common to all structures (the paper's \"numbers common for all algorithms\"):\n");
+    let _ = writeln!(s, "| class | events | curves | faces intersected |\n|---|---:|---:|---:|");
+    for (name, c) in &r0.classes.0 {
+        let _ = writeln!(s, "| {name} | {} | {} | {} |", c.events, c.curves, c.faces_intersected);
+    }
+    let _ = writeln!(s, "\n## Table 1: memory and build time\n\n| method | memory [kB] | build [s] |\n|---|---:|---:|");
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "| {} | {:.1} | {:.4} |",
+            r.spec,
+            r.report.accel.memory_bytes as f64 / 1024.0,
+            r.report.accel.build_seconds
+        );
+    }
+    let brute: Vec<f64> = ["VE", "EV"].iter().map(|c| class(r0, c).map(|x| x.seconds).unwrap_or(f64::NAN)).collect();
+    let _ = writeln!(s, "\n## Table 2: VE and EV events\n");
+    for (ci, cname) in ["VE", "EV"].iter().enumerate() {
+        if class(r0, cname).is_none() {
+            continue;
+        }
+        let _ = writeln!(
+            s,
+            "### {cname}\n\n| method | tested faces | time [s] | tested / intersected | time per tested face [µs] | speed-up over brute |\n|---|---:|---:|---:|---:|---:|"
+        );
+        for r in rows {
+            if let Some(c) = class(&r.report, cname) {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {:.3} | {:.2} | {:.3} | {:.1}× |",
+                    r.spec,
+                    c.faces_tested,
+                    c.seconds,
+                    c.faces_tested as f64 / c.faces_intersected.max(1) as f64,
+                    1e6 * c.seconds / c.faces_tested.max(1) as f64,
+                    brute[ci] / c.seconds
+                );
+            }
+        }
+        s.push('\n');
+    }
+    let total = |r: &Report| ["VE", "EV"].iter().filter_map(|c| class(r, c)).map(|c| c.seconds).sum::<f64>();
+    let best = rows.iter().skip(1).min_by(|a, b| total(&a.report).total_cmp(&total(&b.report)));
+    if let Some(b) = best {
+        let _ = writeln!(
+            s,
+            "Fastest structure for VE + EV: `{}`, {:.3} s, {:.1}× brute force ({:.3} s) in this run.\n",
+            b.spec,
+            total(&b.report),
+            total(r0) / total(&b.report),
+            total(r0)
+        );
     }
     s
 }

@@ -50,3 +50,22 @@ fn main() {
     };
     std::process::exit(code);
 }
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn quick_compare_runs_agrees_and_writes_a_parseable_report() {
+        let out = std::env::temp_dir().join(format!("penumbra-compare-{}", std::process::id()));
+        let args: Vec<String> =
+            ["--quick", "--threads", "2", "--out", out.to_str().unwrap()].iter().map(|s| s.to_string()).collect();
+        let opts = crate::compare::Options::parse(&args).unwrap();
+        assert_eq!(crate::compare::run(&super::root(), &opts), 0);
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+        assert_eq!(json["agreement"], true);
+        assert_eq!(json["runs"].as_array().unwrap().len(), penumbra::structures::ALL.len());
+        let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+        assert!(md.contains("Table 1") && md.contains("Table 2") && md.contains("all structures agree"));
+        let _ = std::fs::remove_dir_all(out);
+    }
+}
