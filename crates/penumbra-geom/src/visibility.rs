@@ -80,7 +80,7 @@ fn point_box(pt: &Pt, w: &Weights<Interval>) -> (DVec3, f64) {
             let ([(a, p), (b, q)], sign) = w.parts();
             let den = a.add(b);
             let den = if sign == Sign::Negative { den.neg() } else { den };
-            if !(den.lo > 0.0) || !den.hi.is_finite() {
+            if den.lo.is_nan() || den.lo <= 0.0 || !den.hi.is_finite() {
                 return (pt.approx(), f64::INFINITY);
             }
             let mut c = DVec3::ZERO;
