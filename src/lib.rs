@@ -9,11 +9,12 @@
 //! [`geom`] (primitives and exact predicates), [`scene`] (loading, light,
 //! adjacency, silhouettes), [`events`] (event enumeration), [`accel`] (the
 //! accelerator trait and brute force), the structures [`voxel`], [`octree`],
-//! [`kdop`], [`obb`] (with the [`structures`] registry), and [`propagate`] (the driver).
+//! [`kdop`], [`obb`], [`bsp`] (with the [`structures`] registry), and [`propagate`] (the driver).
 
 pub mod structures;
 
 pub use penumbra_accel as accel;
+pub use penumbra_bsp as bsp;
 pub use penumbra_events as events;
 pub use penumbra_geom as geom;
 pub use penumbra_kdop as kdop;

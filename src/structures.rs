@@ -3,6 +3,7 @@
 
 use glam::DVec3;
 use penumbra_accel::{Accelerator, BruteForce, Refined};
+use penumbra_bsp::BspTree;
 use penumbra_kdop::{KdopBvh, KdopParams, PlaneTest};
 use penumbra_obb::{ObbParams, ObbTree};
 use penumbra_octree::{NodeTest, Octree, OctreeParams};
@@ -22,6 +23,7 @@ pub const ALL: &[&str] = &[
     "kdop:k=18,test=wrap",
     "kdop:k=26,test=wrap",
     "obb",
+    "bsp",
     "kdop:k=6,refine=1",
     "obb:refine=1",
 ];
@@ -137,6 +139,14 @@ pub fn build(spec: &str, tris: &[[DVec3; 3]]) -> Result<Box<dyn Accelerator>, St
             }
             wrap!(ObbTree::build(tris, p))
         }
-        _ => return Err(format!("unknown accelerator `{name}` (available: brute, voxel, octree, kdop, obb, all)")),
+        "bsp" => {
+            if let Some((k, _)) = params.first() {
+                return unknown(k);
+            }
+            wrap!(BspTree::build(tris))
+        }
+        _ => {
+            return Err(format!("unknown accelerator `{name}` (available: brute, voxel, octree, kdop, obb, bsp, all)"));
+        }
     })
 }

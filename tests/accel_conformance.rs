@@ -6,6 +6,7 @@
 use glam::DVec3;
 use penumbra::accel::util::{Aabb, clip_polygon};
 use penumbra::accel::{Accelerator, BruteForce, ConvexVolume, QueryStats, Refined, Scratch, WedgeQuery};
+use penumbra::bsp::BspTree;
 use penumbra::geom::{Mode, PlanarWedge, Plane, Predicates};
 use penumbra::kdop::{KdopBvh, KdopParams, PlaneTest};
 use penumbra::obb::{ObbParams, ObbTree};
@@ -40,6 +41,9 @@ fn all_structures(tris: &[[DVec3; 3]]) -> Vec<Box<dyn Accelerator>> {
         o.validate(tris).unwrap();
         v.push(Box::new(o));
     }
+    let bsp = BspTree::build(tris);
+    bsp.validate(tris).unwrap();
+    v.push(Box::new(bsp));
     v.push(Box::new(Refined::new(BruteForce::build(tris), tris)));
     v.push(Box::new(Refined::new(KdopBvh::build(tris, KdopParams::default()), tris)));
     v.push(Box::new(Refined::new(VoxelGrid::build(tris, VoxelParams { resolution: 5 }), tris)));
