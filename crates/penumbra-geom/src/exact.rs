@@ -85,6 +85,13 @@ impl Lin {
         }
     }
 
+    /// Whether the form is an orientation of four input points
+    /// (`orient3d(p, u₁, w₁, x)`, possibly negated).
+    #[inline]
+    pub fn is_orient(&self) -> bool {
+        self.u[0] == self.p && (self.w[0] == self.p || self.w[1] == self.p)
+    }
+
     /// `h(x)` in the field `T` through [`Field::orient3d`] when the form is an
     /// orientation of input points (the fast path of interval filters).
     #[inline]
@@ -182,9 +189,8 @@ impl Pt {
         match *self {
             Pt::At(p) => ([(T::from_f64(1.0), p), (T::from_f64(0.0), p)], Sign::Positive),
             Pt::Cross { p, q, plane, den } => {
-                let n = plane.normal_in::<T>();
-                let hp = plane.eval_with(&n, p);
-                let hq = plane.eval_with(&n, q);
+                let hp = plane.eval_orient::<T>(p);
+                let hq = plane.eval_orient::<T>(q);
                 ([(hq, p), (hp.neg(), q)], den)
             }
         }
@@ -213,19 +219,21 @@ fn den_in<T: Field>(plane: &Lin, p: DVec3, q: DVec3) -> T {
 /// positive factor that depends only on the point.
 #[inline]
 pub fn lin_at<T: Field>(h: &Lin, x: &Pt) -> T {
-    let n = h.normal_in::<T>();
+    let n = if h.is_orient() { [T::from_f64(0.0), T::from_f64(0.0), T::from_f64(0.0)] } else { h.normal_in::<T>() };
     lin_at_with(h, &n, x)
 }
 
-/// [`lin_at`] with the normal of `h` precomputed.
+/// [`lin_at`] with the normal of `h` precomputed (used for forms that are not
+/// orientations of input points; orientation forms go through [`Field::orient3d`]).
 #[inline]
 pub fn lin_at_with<T: Field>(h: &Lin, n: &V3<T>, x: &Pt) -> T {
+    let eval = |p: DVec3| if h.is_orient() { h.eval_orient::<T>(p) } else { h.eval_with(n, p) };
     match x {
-        Pt::At(p) => h.eval_with(n, *p),
+        Pt::At(p) => eval(*p),
         Pt::Cross { p, q, .. } if h.vanishes_at(*p) && h.vanishes_at(*q) => T::from_f64(0.0),
         Pt::Cross { .. } => {
             let ([(a, p), (b, q)], den) = x.weights::<T>();
-            let v = a.mul(&h.eval_with(n, p)).add(&b.mul(&h.eval_with(n, q)));
+            let v = a.mul(&eval(p)).add(&b.mul(&eval(q)));
             if den == Sign::Negative { v.neg() } else { v }
         }
     }
@@ -339,7 +347,11 @@ pub fn clip_segment<T: Field>(e0: &Pt, e1: &Pt, cons: &[Constraint], seg_plane: 
     let ab: Vec<(T, T)> = cons
         .iter()
         .map(|c| {
-            let n = c.lin.normal_in::<T>();
+            let n = if c.lin.is_orient() {
+                [T::from_f64(0.0), T::from_f64(0.0), T::from_f64(0.0)]
+            } else {
+                c.lin.normal_in::<T>()
+            };
             (lin_at_with(&c.lin, &n, e0), lin_at_with(&c.lin, &n, e1))
         })
         .collect();

@@ -183,16 +183,19 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
         }
     };
 
+    // Entries of every piece end, built once.
+    let piece_entries: Vec<[Entry; 2]> =
+        pieces.iter().map(|p| [entry(p.ends[0], rev_of(p)), entry(p.ends[1], rev_of(p))]).collect();
     // Traces covering a single critical line are dropped (measure zero).
     let live: Vec<usize> = (0..pieces.len())
         .filter(|&i| {
             let p = &pieces[i];
+            let [k0, k1] = &piece_entries[i];
             if let (Some(r0), Some(r1)) = (ray_of(&p.ends[0]), ray_of(&p.ends[1]))
                 && r0 == r1
             {
                 return false;
             }
-            let (k0, k1) = (entry(p.ends[0], rev_of(p)), entry(p.ends[1], rev_of(p)));
             if (k0.theta - k1.theta).abs() > k0.delta + k1.delta {
                 return true;
             }
@@ -202,10 +205,11 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
 
     // Entries: 0 = start, 1 = end, then two per live piece.
     let mut entries: Vec<Entry> = vec![entry(wedge.start, rev_ends), entry(wedge.end, rev_ends)];
+    let mut piece_entries: Vec<Option<[Entry; 2]>> = piece_entries.into_iter().map(Some).collect();
     for &i in &live {
-        let p = &pieces[i];
-        entries.push(entry(p.ends[0], rev_of(p)));
-        entries.push(entry(p.ends[1], rev_of(p)));
+        let [k0, k1] = piece_entries[i].take().expect("each live piece once");
+        entries.push(k0);
+        entries.push(k1);
     }
     let mut order: Vec<usize> = (0..entries.len()).collect();
     order.sort_by(|&i, &j| cmp(&entries[i], &entries[j]));

@@ -99,7 +99,14 @@ impl Field for Interval {
             return Interval::point(v);
         }
         // Widen by one more ulp each side for the rounding of the bound itself.
-        Interval { lo: (v - err).next_down(), hi: (v + err).next_up() }
+        let fast = Interval { lo: (v - err).next_down(), hi: (v + err).next_up() };
+        if fast.sign().is_some() {
+            return fast;
+        }
+        // Undecided: interval arithmetic over the exact differences can still
+        // prove an exact zero (products that cancel exactly).
+        let slow: Interval = super::orient3d_generic(a, b, c, d);
+        if slow.sign().is_some() { slow } else { fast }
     }
 }
 
