@@ -84,3 +84,24 @@ fn general_position_scene_is_invariant_under_rotation_and_scale() {
         assert_eq!(counts(&run_brute(&t, Mode::Fast, 2)), want, "rotation and scale {scale}");
     }
 }
+
+#[test]
+fn json_report_is_byte_identical_across_runs_and_thread_counts() {
+    use penumbra::propagate::{Config, Report, run};
+    use penumbra::scene::{ClassSpec, Receivers};
+    let s = scene("interior.toml");
+    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    let accel = penumbra::structures::build("kdop:k=6,refine=1", &tris).unwrap();
+    let json = |threads: usize| {
+        let cfg =
+            Config { classes: ClassSpec::Auto, mode: Mode::Fast, receivers: Receivers::Facing, threads: Some(threads) };
+        let r = run(&s, accel.as_ref(), &cfg, None).unwrap();
+        let mut rep = Report::new(&s, accel.as_ref(), 0.0, cfg.mode, cfg.receivers, &r).without_timings();
+        rep.threads = 0; // the one field that names the thread count
+        rep.to_json()
+    };
+    let a = json(1);
+    assert_eq!(a, json(2));
+    assert_eq!(a, json(2));
+    assert!(a.contains("\"VE\"") && a.contains("\"fallbacks\""));
+}

@@ -55,3 +55,25 @@ fn curves_of_the_box_lie_on_the_floor_where_derived() {
         }
     }
 }
+
+#[test]
+fn light_facing_away_from_every_face() {
+    use glam::DVec3;
+    use penumbra::scene::{Light, Scene};
+    let v = DVec3::new;
+    // A square light at y = 5 emitting upwards; everything lies below it.
+    let light = Light::new(vec![v(0.0, 5.0, 0.0), v(0.0, 5.0, 1.0), v(1.0, 5.0, 1.0), v(1.0, 5.0, 0.0)]).unwrap();
+    let tris = [
+        [v(-5.0, 0.0, -5.0), v(-5.0, 0.0, 5.0), v(5.0, 0.0, 5.0)],
+        [v(0.0, 1.0, 0.0), v(0.0, 1.0, 1.0), v(1.0, 2.0, 0.0)],
+    ];
+    let s = Scene::build("away", std::path::Path::new("away"), &tris, light, None).unwrap();
+    assert_eq!(s.silhouette_edges(), 0);
+    for mode in [Mode::Fast, Mode::Exact] {
+        let r = run_brute(&s, mode, 2);
+        assert_eq!(counts(&r), vec![("VE".into(), 0, 0, 0), ("EV".into(), 0, 0, 0)]);
+        // Every combination is accounted for: 6 edges x 4 light vertices, 6 vertices x 4 light edges.
+        assert_eq!(r.classes[0].1.skipped.get("behind_light"), Some(&24));
+        assert_eq!(r.classes[1].1.skipped.get("behind_light"), Some(&24));
+    }
+}

@@ -322,6 +322,51 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
     }
 }
 
+/// Loads a scene from OBJ bytes with an object or group named `light` (as
+/// [`load`] does for a bare `.obj`); `label` names the source in messages.
+pub fn load_obj_bytes(label: &Path, bytes: &[u8]) -> Result<Scene, SceneError> {
+    let mesh = obj::parse_obj(label, bytes, "light")?;
+    if mesh.light_triangles.is_empty() {
+        return Err(SceneError::NoLight {
+            path: label.into(),
+            message: "no object or group named `light` with faces".into(),
+        });
+    }
+    let light = light_from_triangles(&mesh.light_triangles)
+        .map_err(|source| SceneError::Light { path: label.into(), source })?;
+    Scene::build(&stem(label), label, &mesh.triangles, light, None)
+}
+
+/// Parses manifest text (as [`load`] does for a `.toml`) without loading its OBJ:
+/// checks the schema and every value. `label` names the source in messages.
+pub fn check_manifest(label: &Path, text: &str) -> Result<(), SceneError> {
+    let merr = |m: String| SceneError::Manifest { path: label.into(), message: m };
+    let raw: manifest::RawManifest = toml::from_str(text).map_err(|e| merr(e.to_string().trim_end().to_string()))?;
+    if let Some(c) = &raw.classes {
+        c.parse().map_err(|e| merr(format!("`classes`: {e}")))?;
+    }
+    if let Some(r) = &raw.receivers {
+        r.parse::<Receivers>().map_err(|e| merr(format!("`receivers`: {e}")))?;
+    }
+    if let Some(w) = raw.weld
+        && !(w.is_finite() && w >= 0.0)
+    {
+        return Err(merr(format!("`weld` must be a finite non-negative number, got {w}")));
+    }
+    if let Some(l) = &raw.light {
+        match (&l.object, &l.vertices) {
+            (Some(_), Some(_)) => return Err(merr("`light` takes either `object` or `vertices`, not both".into())),
+            (None, None) => return Err(merr("`light` needs `object` or `vertices`".into())),
+            (None, Some(vs)) => {
+                Light::new(vs.iter().map(|v| DVec3::from_array(*v)).collect())
+                    .map_err(|source| SceneError::Light { path: label.into(), source })?;
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
 fn stem(path: &Path) -> String {
     path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string()
 }
