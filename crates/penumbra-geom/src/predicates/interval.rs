@@ -76,6 +76,17 @@ impl Field for Interval {
     }
     #[inline]
     fn sign(&self) -> Option<Sign> {
+        if super::UNFILTERED.with(|u| u.get()) {
+            // The unfiltered baseline: the sign of the rounded value, unproven.
+            let m = 0.5 * (self.lo + self.hi);
+            return Some(if m > 0.0 {
+                Sign::Positive
+            } else if m < 0.0 {
+                Sign::Negative
+            } else {
+                Sign::Zero
+            });
+        }
         if !(self.lo.is_finite() && self.hi.is_finite()) {
             None
         } else if self.lo > 0.0 {

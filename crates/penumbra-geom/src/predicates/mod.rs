@@ -190,6 +190,11 @@ pub enum Mode {
     Fast,
     /// Every decision evaluated exactly.
     Exact,
+    /// **Not robust — a test baseline only.** Plain floating point without any
+    /// filter or fallback: `orient3d` is the sign of the rounded determinant,
+    /// composite predicates the sign of the rounded value. The hard-case suite
+    /// shows that it gets degenerate configurations wrong.
+    UnfilteredF64,
 }
 
 impl Mode {
@@ -198,6 +203,7 @@ impl Mode {
         match self {
             Mode::Fast => "fast",
             Mode::Exact => "exact",
+            Mode::UnfilteredF64 => "unfiltered-f64",
         }
     }
 }
@@ -208,6 +214,7 @@ impl std::str::FromStr for Mode {
         match s {
             "fast" => Ok(Mode::Fast),
             "exact" => Ok(Mode::Exact),
+            "unfiltered-f64" => Ok(Mode::UnfilteredF64),
             other => Err(format!("unknown predicate mode `{other}` (expected `fast` or `exact`)")),
         }
     }
@@ -276,6 +283,10 @@ impl Predicates {
                 }
             }
             Mode::Exact => robust_orient3d(a, b, c, d),
+            Mode::UnfilteredF64 => {
+                let (v, _) = orient3d_bounded(a, b, c, d);
+                sign_of(v)
+            }
         }
     }
 
@@ -297,11 +308,26 @@ impl Predicates {
     /// function instantiated at the two types.
     #[inline]
     pub fn decide<R>(&self, eval_interval: impl FnOnce() -> Option<R>, eval_exact: impl FnOnce() -> Option<R>) -> R {
-        if self.mode == Mode::Fast {
-            if let Some(r) = eval_interval() {
-                return r;
+        match self.mode {
+            Mode::Fast => {
+                if let Some(r) = eval_interval() {
+                    return r;
+                }
+                self.count_fallback();
             }
-            self.count_fallback();
+            Mode::UnfilteredF64 => {
+                // The baseline: signs of rounded values, no proof.
+                let r = UNFILTERED.with(|u| {
+                    u.set(true);
+                    let r = eval_interval();
+                    u.set(false);
+                    r
+                });
+                if let Some(r) = r {
+                    return r;
+                }
+            }
+            Mode::Exact => {}
         }
         eval_exact().expect("exact expansion arithmetic always decides a sign")
     }
@@ -331,6 +357,12 @@ pub(crate) fn orient3d_bounded(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> (f64, 
         + (adxbdy.abs() + bdxady.abs()) * cd.z.abs();
     // det[a−d, b−d, c−d] = −det[b−a, c−a, d−a].
     (-det, O3D_ERRBOUND_A * perm)
+}
+
+thread_local! {
+    /// Set while a composite predicate runs in [`Mode::UnfilteredF64`]: interval
+    /// signs are then taken from the rounded midpoint, without proof.
+    pub(crate) static UNFILTERED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
 #[inline]

@@ -1,0 +1,173 @@
+//! Named hard configurations, each with counts derived by hand (in the
+//! comments) and asserted exactly in both predicate modes, through every
+//! structure of `--accel all`, and unchanged when the same configuration is
+//! built 1e7 from the origin or at 2^-20 (about 1e-6) scale — both exact in
+//! floating point, so every degeneracy survives.
+//!
+//! Common set-up: a point light L = (0, 4, 0) (VE events only) over a floor
+//! y = 0, x ∈ [-10, 50], z ∈ [-10, 10], split along the diagonal
+//! (-10, -10)–(50, 10), which stays clear of every shadow below. A point light
+//! projects a point (x, y, z) to the floor at (x, 0, z)·4/(4 − y). The floor's
+//! four boundary edges always cast events with nothing beyond them.
+
+mod common;
+use common::*;
+use glam::DVec3;
+use penumbra::geom::Mode;
+use penumbra::propagate::{Config, run};
+use penumbra::scene::{ClassSpec, Light, Receivers, Scene};
+
+fn v(x: f64, y: f64, z: f64) -> DVec3 {
+    DVec3::new(x, y, z)
+}
+
+/// Orients a triangle to face `up` (+y) or down.
+fn facing(t: [DVec3; 3], n: DVec3) -> [DVec3; 3] {
+    if (t[1] - t[0]).cross(t[2] - t[0]).dot(n) > 0.0 { t } else { [t[0], t[2], t[1]] }
+}
+
+fn floor() -> Vec<[DVec3; 3]> {
+    let (a, b, c, d) = (v(-10.0, 0.0, -10.0), v(50.0, 0.0, -10.0), v(50.0, 0.0, 10.0), v(-10.0, 0.0, 10.0));
+    vec![facing([a, b, c], DVec3::Y), facing([a, c, d], DVec3::Y)]
+}
+
+/// Builds the configuration mapped by `f`, and checks (VE events, curves,
+/// faces_intersected) and the silhouette count through every structure and mode.
+fn check(name: &str, occluders: Vec<[DVec3; 3]>, want: (u64, u64, u64), silhouettes: usize) {
+    let maps: [(&str, Box<dyn Fn(DVec3) -> DVec3>); 3] = [
+        ("as built", Box::new(|p| p)),
+        ("1e7 from the origin", Box::new(|p| p + DVec3::new(1e7, -1e7, 1e7))),
+        ("2^-20 scale", Box::new(|p| p * 2f64.powi(-20))),
+    ];
+    for (label, f) in &maps {
+        let mut tris = floor();
+        tris.extend(occluders.iter().copied());
+        let tris: Vec<[DVec3; 3]> = tris.iter().map(|t| t.map(f)).collect();
+        let light = Light::new(vec![f(v(0.0, 4.0, 0.0))]).unwrap();
+        let s = Scene::build(name, std::path::Path::new(name), &tris, light, None).unwrap();
+        assert_eq!(s.silhouette_edges(), silhouettes, "{name} ({label}): silhouette edges");
+        for mode in [Mode::Fast, Mode::Exact] {
+            for spec in penumbra::structures::ALL {
+                let a = penumbra::structures::build(spec, &tris).unwrap();
+                let cfg = Config { classes: ClassSpec::Auto, mode, receivers: Receivers::Facing, threads: Some(1) };
+                let r = run(&s, a.as_ref(), &cfg, None).unwrap();
+                assert_eq!(
+                    counts(&r),
+                    vec![("VE".to_string(), want.0, want.1, want.2)],
+                    "{name} ({label}, {mode:?}, {spec}): (class, events, curves, faces_intersected)"
+                );
+            }
+        }
+    }
+}
+
+/// T1 = (1,2,-1), (1,2,1), (3,2,0), facing up; its shadow is the triangle
+/// (2,0,±2), (6,0,0). The VE wedge of its edge ab (x = 1) lies in the plane
+/// y = 4 − 2x.
+fn t1() -> [DVec3; 3] {
+    facing([v(1.0, 2.0, -1.0), v(1.0, 2.0, 1.0), v(3.0, 2.0, 0.0)], DVec3::Y)
+}
+
+#[test]
+fn wedge_through_a_scene_vertex() {
+    // T2 stands on the floor with its apex (1.5, 1, 0) exactly in the wedge of
+    // T1's edge ab, on its central critical line, and the rest of T2 below it:
+    // T2 touches that surface in one point (intersected, but no curve, and the
+    // floor curve is not split). Events: T1 3 + T2 3 + floor 4 = 10.
+    // Curves: T1's three edges (floor); T2's two slanted edges (floor, from the
+    // feet to (2,0,0)); T2's foot edge lies in the floor: nothing beyond. = 5.
+    // Intersected: ab: floor + T2; bc, ca: floor; slanted edges: floor = 6.
+    let t2 = [v(1.75, 0.0, -0.2), v(1.75, 0.0, 0.2), v(1.5, 1.0, 0.0)];
+    check("wedge through a vertex", vec![t1(), t2], (10, 5, 6), 10);
+}
+
+#[test]
+fn occluders_touching_along_an_edge() {
+    // A quad at y = 2 split along its diagonal: the diagonal's wings lie on both
+    // sides of every plane through it and the light, so it casts nothing; the
+    // four boundary edges cast the shadow square x ∈ [2, 4], z ∈ [-1, 1].
+    // Events 4 + 4 = 8, curves 4, intersected 4.
+    let (a, b, c, d) = (v(1.0, 2.0, -0.5), v(2.0, 2.0, -0.5), v(2.0, 2.0, 0.5), v(1.0, 2.0, 0.5));
+    check("touching along an edge", vec![facing([a, b, c], DVec3::Y), facing([a, c, d], DVec3::Y)], (8, 4, 4), 8);
+}
+
+#[test]
+fn occluders_touching_at_a_point() {
+    // Two triangles at y = 2 sharing the vertex (2,2,0), in general position
+    // otherwise: neither touches the other's wedges beyond the features.
+    // Events 6 + 4 = 10, curves 6 (their shadows, which touch at (4,0,0)), intersected 6.
+    let p = v(2.0, 2.0, 0.0);
+    let a = facing([v(1.0, 2.0, -0.5), p, v(1.0, 2.0, 0.5)], DVec3::Y);
+    let b = facing([p, v(3.0, 2.0, -1.0), v(2.5, 2.0, 1.0)], DVec3::Y);
+    check("touching at a point", vec![a, b], (10, 6, 6), 10);
+}
+
+#[test]
+fn t_junction() {
+    // T4 hangs from the midpoint (1,2,0) of T1's edge ab towards the light:
+    // (1,2,0), (0.5,2.5,±0.5). It meets ab's wedge only at that point of the
+    // generating edge (neither occluding nor intersecting); its own wedges pass
+    // just outside T1 (x < 1 at y = 2) to the floor. Events 3 + 3 + 4 = 10,
+    // curves 3 + 3 = 6, intersected 6.
+    let t4 = [v(1.0, 2.0, 0.0), v(0.5, 2.5, -0.5), v(0.5, 2.5, 0.5)];
+    check("T-junction", vec![t1(), t4], (10, 6, 6), 10);
+}
+
+#[test]
+fn non_manifold_edge() {
+    // Three faces on edge ab: T1 (horizontal), an up-fin (a, b, (1,3,0)) and a
+    // down-fin (a, b, (1,1,0)) in the plane x = 1. Wings on both sides of
+    // plane(L, a, b): ab casts nothing (not a silhouette). T1's bc, ca: floor
+    // curves. The up-fin's slanted edges: every critical line beyond them hits
+    // T1 first (one curve each on T1; the surface also meets the floor). The
+    // down-fin's: floor. Events 2 + 2 + 2 + 4 = 10, curves 6,
+    // intersected 1 + 1 + 2 + 2 + 1 + 1 = 8.
+    let (a, b) = (v(1.0, 2.0, -1.0), v(1.0, 2.0, 1.0));
+    let up = [a, b, v(1.0, 3.0, 0.0)];
+    let down = [a, b, v(1.0, 1.0, 0.0)];
+    check("non-manifold edge", vec![t1(), up, down], (10, 6, 8), 10);
+}
+
+#[test]
+fn the_suite_bites_an_unfiltered_f64_baseline() {
+    // The "wedge through a scene vertex" configuration made near-degenerate the
+    // way real data is: light and edge with full-mantissa coordinates, and T2's
+    // apex placed on the central critical line in floating point, so it lies
+    // within rounding of the wedge plane — above, on or below it. Which one
+    // decides whether T2 is intersected and splits the floor curve. Plain f64
+    // signs (no filter, no exact fallback) must disagree with the exact
+    // predicates on at least one of these, or the suite would test nothing the
+    // exact predicates add; the fast mode must always agree with the exact one.
+    let mut wrong = Vec::new();
+    let mut modes_agree = 0;
+    for k in 0..40 {
+        let kf = k as f64;
+        let l = v(0.1 + 0.0137 * kf, 4.0 + 0.0291 * kf, -0.07 + 0.0113 * kf);
+        let a = v(1.03 + 0.0071 * kf, 2.01 - 0.0043 * kf, -1.1 + 0.0017 * kf);
+        let b = v(0.97 - 0.0031 * kf, 1.99 + 0.0059 * kf, 0.9 + 0.0023 * kf);
+        let m = 0.5 * (a + b);
+        let apex = l + 1.5 * (m - l);
+        let down = v(0.0, -1.0, 0.0);
+        let t1 = facing([a, b, v(3.0, 2.0, 0.0)], DVec3::Y);
+        let t2 = [apex, apex + down + v(0.25, 0.0, -0.2), apex + down + v(0.25, 0.0, 0.2)];
+        let mut tris = floor();
+        tris.extend([t1, t2]);
+        let light = Light::new(vec![l]).unwrap();
+        let Ok(s) = Scene::build("bite", std::path::Path::new("bite"), &tris, light, None) else { continue };
+        let acc = penumbra::structures::build("brute", &tris).unwrap();
+        let go = |mode| {
+            let cfg = Config { classes: ClassSpec::Auto, mode, receivers: Receivers::Facing, threads: Some(1) };
+            counts(&run(&s, acc.as_ref(), &cfg, None).unwrap())
+        };
+        let exact = go(Mode::Exact);
+        assert_eq!(go(Mode::Fast), exact, "fast and exact modes must agree (k = {k})");
+        modes_agree += 1;
+        let plain = go(Mode::UnfilteredF64);
+        if plain != exact {
+            wrong.push(format!("k = {k}: plain f64 {plain:?}, exact {exact:?}"));
+        }
+    }
+    assert_eq!(modes_agree, 40);
+    assert!(!wrong.is_empty(), "plain f64 agreed with the exact predicates everywhere: the suite does not bite");
+    eprintln!("unfiltered f64 baseline differs from exact on {} of 40: {wrong:#?}", wrong.len());
+}
