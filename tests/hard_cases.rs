@@ -34,7 +34,8 @@ fn floor() -> Vec<[DVec3; 3]> {
 /// Builds the configuration mapped by `f`, and checks (VE events, curves,
 /// faces_intersected) and the silhouette count through every structure and mode.
 fn check(name: &str, occluders: Vec<[DVec3; 3]>, want: (u64, u64, u64), silhouettes: usize) {
-    let maps: [(&str, Box<dyn Fn(DVec3) -> DVec3>); 3] = [
+    type Map = Box<dyn Fn(DVec3) -> DVec3>;
+    let maps: [(&str, Map); 3] = [
         ("as built", Box::new(|p| p)),
         ("1e7 from the origin", Box::new(|p| p + DVec3::new(1e7, -1e7, 1e7))),
         ("2^-20 scale", Box::new(|p| p * 2f64.powi(-20))),
