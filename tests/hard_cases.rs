@@ -130,6 +130,68 @@ fn non_manifold_edge() {
 }
 
 #[test]
+fn duplicate_and_overlapping_coplanar_triangles() {
+    // T1 twice (as in common Cornell-box files) and T1' = (1.5,2,±0.5), (2.5,2,0)
+    // inside it in the same plane. The duplicate shares T1's edges, whose two
+    // wings coincide (tangent); T1' has its own three edges, whose wedges run
+    // below T1's plane to the floor (T1 touches them only at the generating
+    // edge, so it does not occlude). Events 3 + 3 + 4 = 10, curves 6, intersected 6.
+    let inner = facing([v(1.5, 2.0, -0.5), v(1.5, 2.0, 0.5), v(2.5, 2.0, 0.0)], DVec3::Y);
+    check("duplicate and overlapping coplanar triangles", vec![t1(), t1(), inner], (10, 6, 6), 10);
+}
+
+#[test]
+fn needle_and_sliver_triangles() {
+    // A sliver (1,2,±1), (1 + 2^-12, 2, 0) and a needle (3,2,0), (5,2,±2^-12)
+    // (thin, yet inside the exactly supported range also at 2^-20 scale):
+    // every edge is tangent and casts one floor curve. Events 6 + 4 = 10,
+    // curves 6, intersected 6.
+    let e = 2f64.powi(-12);
+    let sliver = facing([v(1.0, 2.0, -1.0), v(1.0, 2.0, 1.0), v(1.0 + e, 2.0, 0.0)], DVec3::Y);
+    let needle = facing([v(3.0, 2.0, 0.0), v(5.0, 2.0, -e), v(5.0, 2.0, e)], DVec3::Y);
+    check("needle and sliver", vec![sliver, needle], (10, 6, 6), 10);
+}
+
+#[test]
+fn open_single_sided_panel_facing_away() {
+    // A panel at y = 2 (x ∈ [1,2], z ∈ [-0.5,0.5]) facing down, away from the
+    // light, still occludes: its 4 edges cast 4 floor curves. A small triangle T
+    // at y = 3 casts its shadow (1.1,0.2), (1.1,0.4), (1.3,0.3) onto the panel's
+    // back, inside one of its triangles: 3 curves there, skipped as
+    // `receiver_faces_away` with receivers = facing (produced with `all`); T's
+    // surfaces meet the panel and then the floor. Events 3 + 4 + 4 = 11,
+    // curves 4, intersected 3·2 + 4 = 10.
+    let (a, b, c, d) = (v(1.0, 2.0, -0.5), v(2.0, 2.0, -0.5), v(2.0, 2.0, 0.5), v(1.0, 2.0, 0.5));
+    let panel = [facing([a, b, c], -DVec3::Y), facing([a, c, d], -DVec3::Y)];
+    let t = facing([v(0.55, 3.0, 0.1), v(0.55, 3.0, 0.2), v(0.65, 3.0, 0.15)], DVec3::Y);
+    check("open single-sided panel", vec![panel[0], panel[1], t], (11, 4, 10), 11);
+    // The same with every face receiving: the 3 curves on the panel's back appear.
+    let mut tris = floor();
+    tris.extend([panel[0], panel[1], t]);
+    let s =
+        Scene::build("panel", std::path::Path::new("panel"), &tris, Light::new(vec![v(0.0, 4.0, 0.0)]).unwrap(), None)
+            .unwrap();
+    let a = penumbra::structures::build("brute", &tris).unwrap();
+    for (receivers, curves, skipped) in [(Receivers::Facing, 4, 3), (Receivers::All, 7, 0)] {
+        let cfg = Config { classes: ClassSpec::Auto, mode: Mode::Exact, receivers, threads: Some(1) };
+        let r = run(&s, a.as_ref(), &cfg, None).unwrap();
+        assert_eq!(r.classes[0].1.curves, curves, "{receivers:?}");
+        assert_eq!(r.classes[0].1.skipped.get("receiver_faces_away").copied().unwrap_or(0), skipped, "{receivers:?}");
+    }
+}
+
+#[test]
+fn light_in_the_plane_of_an_occluder_face() {
+    // F = (3,1,0), (4,1,0), (3.5,3,0) lies in the plane z = 0, which contains the
+    // light: its edges are never tangent (3 non-silhouette), it casts nothing.
+    // The VE wedges of T1's edges bc and ca both contain the critical line through
+    // c, which runs inside F: F touches each along that side ray (intersected,
+    // no curve: one critical line). Events 3 + 4 = 7, curves 3, intersected 3 + 2 = 5.
+    let f = [v(3.0, 1.0, 0.0), v(4.0, 1.0, 0.0), v(3.5, 3.0, 0.0)];
+    check("light in an occluder's plane", vec![t1(), f], (7, 3, 5), 7);
+}
+
+#[test]
 fn the_suite_bites_an_unfiltered_f64_baseline() {
     // The "wedge through a scene vertex" configuration made near-degenerate the
     // way real data is: light and edge with full-mantissa coordinates, and T2's
