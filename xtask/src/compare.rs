@@ -16,8 +16,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Usage text.
-pub const USAGE: &str =
-    "cargo xtask compare [--scene FILE] [--accel SPEC|all] [--classes LIST] [--quick] [--out DIR] [--threads N]";
+pub const USAGE: &str = "cargo xtask compare [--scene FILE] [--accel SPEC|all] [--classes LIST] [--quick] [--large] [--out DIR] [--threads N]";
 
 /// Options of the compare task.
 #[derive(Debug)]
@@ -34,17 +33,28 @@ pub struct Options {
     pub out: Option<PathBuf>,
     /// Worker threads.
     pub threads: Option<usize>,
+    /// Scaling up to 16 copies.
+    pub large: bool,
 }
 
 impl Options {
     /// Parses the arguments after `compare`.
     pub fn parse(args: &[String]) -> Result<Options, String> {
-        let mut o = Options { scene: None, accel: "all".into(), classes: None, quick: false, out: None, threads: None };
+        let mut o = Options {
+            scene: None,
+            accel: "all".into(),
+            classes: None,
+            quick: false,
+            out: None,
+            threads: None,
+            large: false,
+        };
         let mut it = args.iter();
         while let Some(a) = it.next() {
             let mut val = |name: &str| it.next().cloned().ok_or_else(|| format!("{name} needs a value"));
             match a.as_str() {
                 "--quick" => o.quick = true,
+                "--large" => o.large = true,
                 "--scene" => o.scene = Some(val("--scene")?.into()),
                 "--accel" => o.accel = val("--accel")?,
                 "--classes" => o.classes = Some(val("--classes")?),
@@ -134,16 +144,41 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         let report = Report::new(&scene, accel.as_ref(), build, cfg.mode, cfg.receivers, &result);
         rows.push(Row { spec: spec.clone(), report, run: result });
     }
-    bar.finish_and_clear();
     let base = invariant_counts(&rows[0].run);
     let bad: Vec<&str> = rows.iter().filter(|r| invariant_counts(&r.run) != base).map(|r| r.spec.as_str()).collect();
-    let md = markdown(&scene.name, &rows, &bad);
+    // What accuracy costs in time, and scaling.
+    let status = |what: &str| {
+        bar.set_prefix(what.to_string());
+        bar.set_message("");
+        bar.tick();
+    };
+    let sweep = match crate::sweeps::run_sweeps(&scene, &cfg, opts.quick, &status) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 7;
+        }
+    };
+    let scale = match crate::sweeps::run_scaling(&scene, &cfg, opts.large, opts.quick, &status) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 7;
+        }
+    };
+    bar.finish_and_clear();
+    let mut md = markdown(&scene.name, &rows, &bad);
+    md.push_str(&crate::sweeps::sweep_tables(&sweep));
+    md.push('\n');
+    md.push_str(&crate::sweeps::scaling_table(&scale));
     print!("{md}");
     let json = serde_json::to_string_pretty(&serde_json::json!({
         "scene": scene.name,
         "agreement": bad.is_empty(),
         "disagreeing": bad,
         "runs": rows.iter().map(|r| serde_json::json!({"spec": r.spec, "report": r.report})).collect::<Vec<_>>(),
+        "sweeps": sweep,
+        "scaling": scale,
     }))
     .expect("reports serialise");
     if let Err(e) = std::fs::create_dir_all(&out)
@@ -153,7 +188,13 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         eprintln!("error: {}: {e}", out.display());
         return 8;
     }
-    eprintln!("wrote {} and report.json", out.join("report.md").display());
+    match crate::sweeps::plots(&out, &sweep, &scale, &scene.name) {
+        Ok(files) => eprintln!("wrote {}, report.json and plots {}", out.join("report.md").display(), files.join(", ")),
+        Err(e) => {
+            eprintln!("error: plots: {e}");
+            return 8;
+        }
+    }
     if !bad.is_empty() {
         eprintln!(
             "\n*** DISAGREEMENT: {} differ from brute force on events / curves / faces_intersected ***",

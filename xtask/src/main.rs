@@ -4,6 +4,7 @@
 mod compare;
 mod rng;
 mod scenes;
+mod sweeps;
 
 use std::path::PathBuf;
 

@@ -1,0 +1,471 @@
+//! What accuracy costs in time: parameter sweeps, the Pareto front, scaling,
+//! and their plots (SVG and PNG).
+
+use penumbra::propagate::{Config, RunResult};
+use penumbra::scene::Scene;
+use plotters::prelude::*;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// One measured configuration.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Point {
+    /// Sweep family (voxel resolution, octree leaf size, …).
+    pub family: String,
+    /// The structure spec.
+    pub spec: String,
+    /// Predicate mode.
+    pub mode: String,
+    /// VE + EV tested faces.
+    pub tested: u64,
+    /// VE + EV seconds.
+    pub seconds: f64,
+    /// Filter fallbacks.
+    pub fallbacks: u64,
+    /// On the Pareto front of (tested, seconds) over all points.
+    pub pareto: bool,
+}
+
+fn measure(scene: &Scene, spec: &str, cfg: &Config) -> Result<RunResult, String> {
+    let (a, _) = penumbra_cli::build_accel(spec, scene).map_err(|e| e.to_string())?;
+    penumbra::propagate::run(scene, a.as_ref(), cfg, None).map_err(|e| e.to_string())
+}
+
+/// The sweeps of issue 5 on one scene.
+pub fn run_sweeps(scene: &Scene, cfg: &Config, quick: bool, tick: &dyn Fn(&str)) -> Result<Vec<Point>, String> {
+    let mut families: Vec<(&str, Vec<String>)> = vec![
+        ("voxel resolution", [10, 20, 30, 40, 50, 60, 80].iter().map(|r| format!("voxel:res={r}")).collect()),
+        ("octree max faces", [1, 2, 4, 8, 16, 32].iter().map(|m| format!("octree:max_faces={m}")).collect()),
+        (
+            "octree min size",
+            ["1", "0.125", "0.03125", "0.0078125", "0.001953125"]
+                .iter()
+                .map(|m| format!("octree:max_faces=1,min_size={m}"))
+                .collect(),
+        ),
+        ("octree test", ["conservative", "tight"].iter().map(|t| format!("octree:test={t}")).collect()),
+        ("k-DOP k (exact)", [6, 14, 18, 26].iter().map(|k| format!("kdop:k={k}")).collect()),
+        ("k-DOP k (wrap)", [6, 14, 18, 26].iter().map(|k| format!("kdop:k={k},test=wrap")).collect()),
+        (
+            "refinement",
+            ["kdop:k=6,refine=1", "obb:refine=1", "octree:refine=1", "voxel:res=30,refine=1"]
+                .iter()
+                .map(|s| s.to_string())
+                .collect(),
+        ),
+    ];
+    if quick {
+        for f in &mut families {
+            f.1.truncate(2);
+        }
+    }
+    let mut pts = Vec::new();
+    for (family, specs) in families {
+        for spec in specs {
+            tick(&spec);
+            let r = measure(scene, &spec, cfg)?;
+            pts.push(point(family, &spec, cfg, &r));
+        }
+    }
+    // Fast against exact predicates, on the fastest configuration and on brute force.
+    for spec in ["kdop:k=6,refine=1", "brute"] {
+        if quick && spec == "brute" {
+            continue;
+        }
+        for mode in [penumbra::geom::Mode::Fast, penumbra::geom::Mode::Exact] {
+            tick(&format!("{spec} {}", mode.name()));
+            let c = Config { mode, ..cfg.clone() };
+            let r = measure(scene, spec, &c)?;
+            pts.push(point(&format!("predicates ({spec})"), spec, &c, &r));
+        }
+    }
+    mark_pareto(&mut pts);
+    Ok(pts)
+}
+
+fn point(family: &str, spec: &str, cfg: &Config, r: &RunResult) -> Point {
+    let tested = r.classes.iter().map(|(_, s)| s.faces_tested).sum();
+    let seconds = r.classes.iter().map(|(_, s)| s.seconds).sum();
+    Point {
+        family: family.into(),
+        spec: spec.into(),
+        mode: cfg.mode.name().into(),
+        tested,
+        seconds,
+        fallbacks: r.fallbacks,
+        pareto: false,
+    }
+}
+
+fn mark_pareto(pts: &mut [Point]) {
+    for i in 0..pts.len() {
+        let dominated = (0..pts.len()).any(|j| {
+            j != i
+                && pts[j].tested <= pts[i].tested
+                && pts[j].seconds <= pts[i].seconds
+                && (pts[j].tested < pts[i].tested || pts[j].seconds < pts[i].seconds)
+        });
+        pts[i].pareto = !dominated;
+    }
+}
+
+/// The sweep tables in Markdown.
+pub fn sweep_tables(pts: &[Point]) -> String {
+    let mut s = String::from(
+        "## What accuracy costs in time\n\nVE + EV on the scene; `*` marks the Pareto front of (tested faces, time) over all rows.\n\n",
+    );
+    let mut fam = String::new();
+    for p in pts {
+        if p.family != fam {
+            fam = p.family.clone();
+            let _ = writeln!(
+                s,
+                "\n### {fam}\n\n| configuration | predicates | tested faces | time [s] | fallbacks | front |\n|---|---|---:|---:|---:|:-:|"
+            );
+        }
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.3} | {} | {} |",
+            p.spec,
+            p.mode,
+            p.tested,
+            p.seconds,
+            p.fallbacks,
+            if p.pareto { "*" } else { "" }
+        );
+    }
+    s
+}
+
+/// Scaling: the scene mirrored 1×, 2×, 4×, 8× (16× with `large`).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ScalePoint {
+    /// Structure.
+    pub spec: String,
+    /// Triangles.
+    pub triangles: usize,
+    /// VE + EV seconds.
+    pub seconds: f64,
+    /// Memory, bytes.
+    pub memory: usize,
+}
+
+/// The scene mirrored `copies` times (a power of two): reflections across the
+/// faces of its bounding box, alternating axes x and z.
+pub fn mirrored(scene: &Scene, copies: usize) -> Result<Scene, String> {
+    let mut tris: Vec<[glam::DVec3; 3]> = (0..scene.triangles.len() as u32).map(|f| scene.triangle(f)).collect();
+    let (mut lo, mut hi) = scene.bounds();
+    let mut n = 1;
+    let mut axis = 0;
+    while n < copies {
+        let edge = hi[axis];
+        let refl: Vec<[glam::DVec3; 3]> = tris
+            .iter()
+            .map(|t| {
+                let m = t.map(|mut p| {
+                    p[axis] = 2.0 * edge - p[axis];
+                    p
+                });
+                [m[0], m[2], m[1]]
+            })
+            .collect();
+        tris.extend(refl);
+        hi[axis] = 2.0 * edge - lo[axis];
+        lo[axis] = lo[axis].min(hi[axis]);
+        n *= 2;
+        axis = if axis == 0 { 2 } else { 0 };
+    }
+    let name = format!("{} x{copies}", scene.name);
+    Scene::build(&name, &scene.source, &tris, scene.light.clone(), None).map_err(|e| e.to_string())
+}
+
+/// Runs the scaling study.
+pub fn run_scaling(
+    scene: &Scene,
+    cfg: &Config,
+    large: bool,
+    quick: bool,
+    tick: &dyn Fn(&str),
+) -> Result<Vec<ScalePoint>, String> {
+    let counts: &[usize] = if quick {
+        &[1, 2]
+    } else if large {
+        &[1, 2, 4, 8, 16]
+    } else {
+        &[1, 2, 4, 8]
+    };
+    let specs = ["voxel:res=30", "octree", "kdop:k=6", "kdop:k=26,test=wrap", "obb", "kdop:k=6,refine=1"];
+    let mut out = Vec::new();
+    for &c in counts {
+        let s = mirrored(scene, c)?;
+        for spec in specs {
+            tick(&format!("{spec} x{c}"));
+            let (a, _) = penumbra_cli::build_accel(spec, &s).map_err(|e| e.to_string())?;
+            let r = penumbra::propagate::run(&s, a.as_ref(), cfg, None).map_err(|e| e.to_string())?;
+            out.push(ScalePoint {
+                spec: spec.into(),
+                triangles: s.triangles.len(),
+                seconds: r.classes.iter().map(|(_, x)| x.seconds).sum(),
+                memory: a.memory_bytes(),
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// Least-squares slope of log(y) against log(x).
+pub fn loglog_slope(xy: &[(f64, f64)]) -> f64 {
+    let pts: Vec<(f64, f64)> = xy.iter().filter(|(x, y)| *x > 0.0 && *y > 0.0).map(|(x, y)| (x.ln(), y.ln())).collect();
+    let n = pts.len() as f64;
+    if n < 2.0 {
+        return f64::NAN;
+    }
+    let (mx, my) = (pts.iter().map(|p| p.0).sum::<f64>() / n, pts.iter().map(|p| p.1).sum::<f64>() / n);
+    let (sxy, sxx) = pts.iter().fold((0.0, 0.0), |(a, b), p| (a + (p.0 - mx) * (p.1 - my), b + (p.0 - mx).powi(2)));
+    sxy / sxx
+}
+
+/// The scaling table in Markdown.
+pub fn scaling_table(pts: &[ScalePoint]) -> String {
+    let mut s = String::from(
+        "## Scaling: the scene mirrored\n\n| structure | triangles | time [s] | memory [kB] |\n|---|---:|---:|---:|\n",
+    );
+    for p in pts {
+        let _ = writeln!(s, "| {} | {} | {:.3} | {:.1} |", p.spec, p.triangles, p.seconds, p.memory as f64 / 1024.0);
+    }
+    let _ = writeln!(s, "\nFitted log-log slopes against triangles:\n\n| structure | time | memory |\n|---|---:|---:|");
+    let mut specs: Vec<&str> = pts.iter().map(|p| p.spec.as_str()).collect();
+    specs.dedup();
+    let mut seen = Vec::new();
+    for spec in specs {
+        if seen.contains(&spec) {
+            continue;
+        }
+        seen.push(spec);
+        let t: Vec<(f64, f64)> =
+            pts.iter().filter(|p| p.spec == spec).map(|p| (p.triangles as f64, p.seconds)).collect();
+        let m: Vec<(f64, f64)> =
+            pts.iter().filter(|p| p.spec == spec).map(|p| (p.triangles as f64, p.memory as f64)).collect();
+        let _ = writeln!(s, "| {spec} | {:.2} | {:.2} |", loglog_slope(&t), loglog_slope(&m));
+    }
+    s
+}
+
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
+/// Registers the bundled font (PNG text needs it).
+pub fn register_font() {
+    let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+}
+
+fn palette(i: usize) -> RGBColor {
+    const C: [RGBColor; 10] = [
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+    ];
+    C[i % C.len()]
+}
+
+/// Tick positions 1, 2, 5 × 10^k inside [lo, hi] (at least two).
+fn keys(lo: f64, hi: f64) -> Vec<f64> {
+    let mut v = Vec::new();
+    let mut e = lo.log10().floor() as i32 - 1;
+    while 10f64.powi(e) <= hi * 10.0 {
+        for m in [1.0, 2.0, 5.0] {
+            let x = m * 10f64.powi(e);
+            if lo <= x && x <= hi {
+                v.push(x);
+            }
+        }
+        e += 1;
+    }
+    if v.len() < 2 {
+        v = vec![lo, (lo * hi).sqrt(), hi];
+    }
+    v
+}
+
+/// A number with three significant digits.
+fn sig(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let d = (2 - v.abs().log10().floor() as i32).max(0) as usize;
+    let t = format!("{v:.d$}");
+    if t.contains('.') { t.trim_end_matches('0').trim_end_matches('.').to_string() } else { t }
+}
+
+/// 1.2M, 350k, 42 …
+fn si(v: f64) -> String {
+    if v >= 1e6 {
+        format!("{:.1}M", v / 1e6)
+    } else if v >= 1e3 {
+        format!("{:.0}k", v / 1e3)
+    } else {
+        format!("{v:.0}")
+    }
+}
+
+fn draw_tradeoff<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    pts: &[Point],
+    title: &str,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    // Brute force's predicate comparison stays in the table: on the plot it
+    // would squeeze every structure into one corner.
+    let pts: Vec<&Point> = pts.iter().filter(|p| p.spec != "brute").collect();
+    let (t0, t1) = pts.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.seconds), b.max(p.seconds)));
+    let (f0, f1) =
+        pts.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.tested as f64), b.max(p.tested as f64)));
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(14)
+        .x_label_area_size(48)
+        .y_label_area_size(80)
+        .build_cartesian_2d(
+            (t0 * 0.8..t1 * 1.25).log_scale().with_key_points(keys(t0 * 0.8, t1 * 1.25)),
+            (f0 * 0.7..f1 * 1.5).log_scale().with_key_points(keys(f0 * 0.7, f1 * 1.5)),
+        )
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc("VE + EV time [s] (log)")
+        .y_desc("faces tested (log)")
+        .x_label_formatter(&|x| sig(*x))
+        .y_label_formatter(&|y| si(*y))
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .draw()
+        .map_err(e)?;
+    let mut families: Vec<&str> = Vec::new();
+    for p in &pts {
+        if !families.contains(&p.family.as_str()) {
+            families.push(&p.family);
+        }
+    }
+    for (i, fam) in families.iter().enumerate() {
+        let c = palette(i);
+        let series: Vec<(f64, f64)> =
+            pts.iter().filter(|p| &p.family == fam).map(|p| (p.seconds, p.tested as f64)).collect();
+        chart.draw_series(LineSeries::new(series.clone(), c.stroke_width(1))).map_err(e)?;
+        chart
+            .draw_series(series.iter().map(|&(x, y)| Circle::new((x, y), 4, c.filled())))
+            .map_err(e)?
+            .label(*fam)
+            .legend(move |(x, y)| Circle::new((x + 8, y), 4, c.filled()));
+    }
+    // The Pareto front: black rings.
+    chart
+        .draw_series(
+            pts.iter()
+                .filter(|p| p.pareto)
+                .map(|p| Circle::new((p.seconds, p.tested as f64), 8, BLACK.stroke_width(2))),
+        )
+        .map_err(e)?
+        .label("Pareto front")
+        .legend(|(x, y)| Circle::new((x + 8, y), 6, BLACK.stroke_width(2)));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 13))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(e)?;
+    root.present().map_err(e)?;
+    Ok(())
+}
+
+fn draw_scaling<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    pts: &[ScalePoint],
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let (n0, n1) =
+        pts.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.triangles as f64), b.max(p.triangles as f64)));
+    let (t0, t1) = pts.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.seconds), b.max(p.seconds)));
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Scaling: VE + EV time against scene size", ("sans-serif", 22))
+        .margin(14)
+        .x_label_area_size(48)
+        .y_label_area_size(70)
+        .build_cartesian_2d(
+            (n0 * 0.8..n1 * 1.25).log_scale().with_key_points(keys(n0 * 0.8, n1 * 1.25)),
+            (t0 * 0.7..t1 * 1.5).log_scale().with_key_points(keys(t0 * 0.7, t1 * 1.5)),
+        )
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc("triangles (log)")
+        .y_desc("time [s] (log)")
+        .x_label_formatter(&|x| si(*x))
+        .y_label_formatter(&|y| sig(*y))
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .draw()
+        .map_err(e)?;
+    let mut specs: Vec<&str> = Vec::new();
+    for p in pts {
+        if !specs.contains(&p.spec.as_str()) {
+            specs.push(&p.spec);
+        }
+    }
+    for (i, spec) in specs.iter().enumerate() {
+        let c = palette(i);
+        let series: Vec<(f64, f64)> =
+            pts.iter().filter(|p| &p.spec == spec).map(|p| (p.triangles as f64, p.seconds)).collect();
+        let slope = loglog_slope(&series);
+        chart
+            .draw_series(LineSeries::new(series.clone(), c.stroke_width(2)).point_size(4))
+            .map_err(e)?
+            .label(format!("{spec} (slope {slope:.2})"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font(("sans-serif", 13))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(e)?;
+    root.present().map_err(e)?;
+    Ok(())
+}
+
+/// Writes `NAME.svg` and `NAME.png` for both plots.
+pub fn plots(out: &Path, pts: &[Point], scale: &[ScalePoint], scene: &str) -> Result<Vec<String>, String> {
+    register_font();
+    let title = format!("What accuracy costs: faces tested against time ({scene})");
+    let mut files = Vec::new();
+    let tr = out.join("tradeoff.svg");
+    draw_tradeoff(SVGBackend::new(&tr, (1100, 720)).into_drawing_area(), pts, &title)?;
+    let tp = out.join("tradeoff.png");
+    draw_tradeoff(BitMapBackend::new(&tp, (1100, 720)).into_drawing_area(), pts, &title)?;
+    files.extend([tr, tp]);
+    if !scale.is_empty() {
+        let ss = out.join("scaling.svg");
+        draw_scaling(SVGBackend::new(&ss, (1000, 680)).into_drawing_area(), scale)?;
+        let sp = out.join("scaling.png");
+        draw_scaling(BitMapBackend::new(&sp, (1000, 680)).into_drawing_area(), scale)?;
+        files.extend([ss, sp]);
+    }
+    Ok(files.iter().map(|p| p.display().to_string()).collect())
+}
