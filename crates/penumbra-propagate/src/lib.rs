@@ -122,6 +122,7 @@ struct EventOut {
     tested: u64,
     intersected: u64,
     faces_away: u64,
+    adjacent: u64,
     curves: Vec<Curve>,
 }
 
@@ -196,14 +197,16 @@ pub fn run(
             for (k, v) in &en.skipped {
                 st.skipped.insert(k.to_string(), *v);
             }
-            let mut away = 0;
+            let (mut away, mut adjacent) = (0, 0);
             for r in results {
                 st.faces_tested += r.tested;
                 st.faces_intersected += r.intersected;
                 st.curves += r.curves.len() as u64;
                 away += r.faces_away;
+                adjacent += r.adjacent;
                 curves.extend(r.curves);
             }
+            st.skipped.insert("adjacent_to_feature".into(), adjacent);
             if cfg.receivers == Receivers::Facing {
                 st.skipped.insert("receiver_faces_away".into(), away);
             }
@@ -240,7 +243,7 @@ fn propagate_one(
     cands: &mut Vec<u32>,
     pieces: &mut Vec<Piece>,
 ) -> EventOut {
-    let mut out = EventOut { tested: 0, intersected: 0, faces_away: 0, curves: Vec::new() };
+    let mut out = EventOut { tested: 0, intersected: 0, faces_away: 0, adjacent: 0, curves: Vec::new() };
     let wedge = match ev.wedge(scene, pred) {
         Ok(w) => w,
         Err(e) => unreachable!("enumerated events have valid wedges: {e:?}"),
@@ -252,8 +255,15 @@ fn propagate_one(
     accel.query_wedge(&q, scratch, cands, &mut qs);
     cands.sort_unstable();
     cands.dedup();
+    // Faces adjacent to the generating feature that adjacency and tangency
+    // prove inert: they meet the wedge plane only in the feature itself.
+    let inert = inert_faces(scene, ev, &wedge, pred);
     pieces.clear();
     for &f in cands.iter() {
+        if inert.binary_search(&f).is_ok() {
+            out.adjacent += 1;
+            continue;
+        }
         out.tested += 1;
         let cut = wedge.cut_triangle(scene.triangle(f), pred);
         if cut.intersects {
@@ -275,6 +285,33 @@ fn propagate_one(
         out.curves.push(Curve { class, event: event_index, face: s.face, u: s.u, points: s.points });
     }
     out
+}
+
+/// The faces adjacent to an event's generating scene feature whose only
+/// contact with the wedge plane is that feature (exact, from adjacency):
+/// * VE, edge `e`: faces on `e` whose wing lies strictly off the plane — their
+///   trace is `e` itself, which the surface excludes;
+/// * EV, vertex `v`: faces at `v` whose other two vertices lie strictly off the
+///   plane — their trace is the point `v`.
+///
+/// They can neither intersect the surface nor occlude it, so the exact test
+/// need not run on them; they are counted as `adjacent_to_feature`.
+pub fn inert_faces(scene: &Scene, ev: &PlanarEvent, wedge: &penumbra_geom::PlanarWedge, pred: &Predicates) -> Vec<u32> {
+    let [w0, w1, w2] = wedge.plane_points;
+    let off = |i: u32| !pred.orient3d(w0, w1, w2, scene.vertices[i as usize]).is_zero();
+    let mut v: Vec<u32> = match ev {
+        PlanarEvent::Ve(e) => {
+            let edge = &scene.adjacency.edges[e.edge as usize];
+            edge.faces.iter().zip(&edge.wings).filter(|&(_, &w)| off(w)).map(|(&f, _)| f).collect()
+        }
+        PlanarEvent::Ev(e) => scene.adjacency.vertex_faces[e.vertex as usize]
+            .iter()
+            .copied()
+            .filter(|&f| scene.triangles[f as usize].iter().all(|&i| i == e.vertex || off(i)))
+            .collect(),
+    };
+    v.sort_unstable();
+    v
 }
 
 /// Counts of a run that must not depend on accelerator, mode or thread count.
