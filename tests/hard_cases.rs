@@ -191,6 +191,48 @@ fn light_in_the_plane_of_an_occluder_face() {
     check("light in an occluder's plane", vec![t1(), f], (7, 3, 5), 7);
 }
 
+/// A scene file with hand-derived counts (in its manifest), through every
+/// structure, both modes and the same three placements.
+fn check_file(file: &str, want: &[(&str, u64, u64, u64)]) {
+    let base = scene(file);
+    let maps: [(&str, fn(DVec3) -> DVec3); 3] = [
+        ("as built", |p| p),
+        ("1e7 from the origin", |p| p + DVec3::new(1e7, -1e7, 1e7)),
+        ("2^-20 scale", |p| p * 2f64.powi(-20)),
+    ];
+    let want: Vec<(String, u64, u64, u64)> = want.iter().map(|w| (w.0.to_string(), w.1, w.2, w.3)).collect();
+    for (label, f) in maps {
+        let s = base.transformed(f, false).unwrap();
+        let tris: Vec<_> = (0..s.triangles.len() as u32).map(|i| s.triangle(i)).collect();
+        for mode in [Mode::Fast, Mode::Exact] {
+            for spec in penumbra::structures::ALL {
+                let a = penumbra::structures::build(spec, &tris).unwrap();
+                let cfg = Config { classes: ClassSpec::Auto, mode, receivers: Receivers::Facing, threads: Some(1) };
+                assert_eq!(
+                    counts(&run(&s, a.as_ref(), &cfg, None).unwrap()),
+                    want,
+                    "{file} ({label}, {mode:?}, {spec})"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn wedge_coplanar_with_a_face() {
+    // scenes/tiny/coplanar: the face G lies in the plane of the VE wedge of
+    // T1's edge ab beyond ab (derivation in the manifest).
+    check_file("tiny/coplanar.toml", &[("VE", 7, 3, 4)]);
+}
+
+#[test]
+fn occluder_edges_parallel_to_light_edges() {
+    // scenes/tiny/box: every top edge of the cube is parallel to two edges of the
+    // square light, and the EV planes of those light edges through the top
+    // corners contain whole top edges (derivation in the manifest).
+    check_file("tiny/box.toml", &[("VE", 32, 16, 16), ("EV", 32, 16, 16)]);
+}
+
 #[test]
 fn the_suite_bites_an_unfiltered_f64_baseline() {
     // The "wedge through a scene vertex" configuration made near-degenerate the
