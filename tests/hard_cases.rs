@@ -195,7 +195,8 @@ fn light_in_the_plane_of_an_occluder_face() {
 /// structure, both modes and the same three placements.
 fn check_file(file: &str, want: &[(&str, u64, u64, u64)]) {
     let base = scene(file);
-    let maps: [(&str, fn(DVec3) -> DVec3); 3] = [
+    type Place = fn(DVec3) -> DVec3;
+    let maps: [(&str, Place); 3] = [
         ("as built", |p| p),
         ("1e7 from the origin", |p| p + DVec3::new(1e7, -1e7, 1e7)),
         ("2^-20 scale", |p| p * 2f64.powi(-20)),
