@@ -240,3 +240,47 @@ pub fn triangle_may_touch_volume(t: &[DVec3; 3], v: &crate::ConvexVolume, eps: f
     }
     true
 }
+
+/// A node of a flat binary BVH: `count == 0` is an inner node with children at
+/// `first` and `first + 1`; otherwise a leaf over `prims[first .. first + count]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BvhNode {
+    /// First child, or first primitive of a leaf.
+    pub first: u32,
+    /// Primitive count of a leaf; 0 for an inner node.
+    pub count: u32,
+}
+const _: () = assert!(std::mem::size_of::<BvhNode>() == 8);
+
+/// Depth-first traversal of a flat BVH: nodes for which `keep(node)` is false
+/// are pruned with their subtrees; leaves that are kept emit their primitives.
+pub fn traverse_bvh(
+    nodes: &[BvhNode],
+    prims: &[u32],
+    keep: impl Fn(usize) -> bool,
+    scratch: &mut crate::Scratch,
+    out: &mut Vec<u32>,
+    stats: &mut crate::QueryStats,
+) {
+    if nodes.is_empty() {
+        return;
+    }
+    scratch.stack.clear();
+    scratch.stack.push(0);
+    while let Some(n) = scratch.stack.pop() {
+        let n = n as usize;
+        stats.nodes_visited += 1;
+        if !keep(n) {
+            continue;
+        }
+        let node = nodes[n];
+        if node.count == 0 {
+            scratch.stack.push(node.first + 1);
+            scratch.stack.push(node.first);
+        } else {
+            let ps = &prims[node.first as usize..(node.first + node.count) as usize];
+            out.extend_from_slice(ps);
+            stats.faces_returned += ps.len() as u64;
+        }
+    }
+}

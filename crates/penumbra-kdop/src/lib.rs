@@ -40,7 +40,7 @@
 //! ```
 
 use glam::DVec3;
-use penumbra_accel::util::{self, Aabb};
+use penumbra_accel::util::{self, Aabb, BvhNode as Node};
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch, WedgeQuery};
 
 /// How a node is classified against a query plane.
@@ -95,15 +95,6 @@ pub fn axes(k: usize) -> Vec<DVec3> {
     }
     a
 }
-
-/// A node: `count == 0` is an inner node with children at `first` and
-/// `first + 1`; otherwise a leaf over `prims[first .. first + count]`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-struct Node {
-    first: u32,
-    count: u32,
-}
-const _: () = assert!(std::mem::size_of::<Node>() == 8);
 
 /// Per-query data of the exact test: for each independent triple of axes, the
 /// coordinates λ of a plane normal in that basis.
@@ -314,27 +305,7 @@ impl KdopBvh {
         out: &mut Vec<u32>,
         stats: &mut QueryStats,
     ) {
-        if self.nodes.is_empty() {
-            return;
-        }
-        scratch.stack.clear();
-        scratch.stack.push(0);
-        while let Some(n) = scratch.stack.pop() {
-            let n = n as usize;
-            stats.nodes_visited += 1;
-            if !keep(n) {
-                continue;
-            }
-            let node = self.nodes[n];
-            if node.count == 0 {
-                scratch.stack.push(node.first + 1);
-                scratch.stack.push(node.first);
-            } else {
-                let ps = &self.prims[node.first as usize..(node.first + node.count) as usize];
-                out.extend_from_slice(ps);
-                stats.faces_returned += ps.len() as u64;
-            }
-        }
+        util::traverse_bvh(&self.nodes, &self.prims, keep, scratch, out, stats);
     }
 
     /// The k-DOP intervals of a set of points.

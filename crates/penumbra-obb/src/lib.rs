@@ -28,7 +28,7 @@
 //! ```
 
 use glam::DVec3;
-use penumbra_accel::util::{self, Aabb};
+use penumbra_accel::util::{self, Aabb, BvhNode as Node};
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch, WedgeQuery};
 
 /// An oriented box: centre, orthonormal axes, half-extents.
@@ -113,14 +113,6 @@ impl Default for ObbParams {
     fn default() -> Self {
         ObbParams { leaf_size: 1 }
     }
-}
-
-/// A node: `count == 0` is an inner node with children at `first` and
-/// `first + 1`; otherwise a leaf over `prims[first .. first + count]`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-struct Node {
-    first: u32,
-    count: u32,
 }
 
 /// The OBB tree.
@@ -263,27 +255,7 @@ impl ObbTree {
     }
 
     fn traverse(&self, keep: impl Fn(&Obb) -> bool, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
-        if self.nodes.is_empty() {
-            return;
-        }
-        scratch.stack.clear();
-        scratch.stack.push(0);
-        while let Some(n) = scratch.stack.pop() {
-            let n = n as usize;
-            stats.nodes_visited += 1;
-            if !keep(&self.boxes[n]) {
-                continue;
-            }
-            let node = self.nodes[n];
-            if node.count == 0 {
-                scratch.stack.push(node.first + 1);
-                scratch.stack.push(node.first);
-            } else {
-                let ps = &self.prims[node.first as usize..(node.first + node.count) as usize];
-                out.extend_from_slice(ps);
-                stats.faces_returned += ps.len() as u64;
-            }
-        }
+        util::traverse_bvh(&self.nodes, &self.prims, |n| keep(&self.boxes[n]), scratch, out, stats);
     }
 }
 

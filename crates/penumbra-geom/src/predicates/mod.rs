@@ -261,21 +261,13 @@ impl Predicates {
     pub fn orient3d(&self, a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> Sign {
         match self.mode {
             Mode::Fast => {
-                let (ad, bd, cd) = (a - d, b - d, c - d);
-                let (bdxcdy, cdxbdy) = (bd.x * cd.y, cd.x * bd.y);
-                let (cdxady, adxcdy) = (cd.x * ad.y, ad.x * cd.y);
-                let (adxbdy, bdxady) = (ad.x * bd.y, bd.x * ad.y);
-                let det = ad.z * (bdxcdy - cdxbdy) + bd.z * (cdxady - adxcdy) + cd.z * (adxbdy - bdxady);
-                let perm = (bdxcdy.abs() + cdxbdy.abs()) * ad.z.abs()
-                    + (cdxady.abs() + adxcdy.abs()) * bd.z.abs()
-                    + (adxbdy.abs() + bdxady.abs()) * cd.z.abs();
-                let bound = O3D_ERRBOUND_A * perm;
-                // det here is det[a−d, b−d, c−d] = −det[b−a, c−a, d−a].
+                let (det, bound) = orient3d_bounded(a, b, c, d);
                 if det > bound {
-                    Sign::Negative
-                } else if -det > bound {
                     Sign::Positive
-                } else if det.is_finite() && perm == 0.0 {
+                } else if -det > bound {
+                    Sign::Negative
+                } else if det.is_finite() && bound == 0.0 {
+                    // Every product was exactly zero.
                     Sign::Zero
                 } else {
                     self.count_fallback();
