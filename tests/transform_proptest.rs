@@ -3,7 +3,8 @@
 //! representable, axis permutations and reflections — and over the order of
 //! the vertices within each face and of the faces in the list: `events`,
 //! `curves` and `faces_intersected` never change (every exact predicate gives
-//! the same answer on the image).
+//! the same answer on the image); and, on the general-position scene, random
+//! rotations with scales 1e-6 … 1e6.
 
 mod common;
 use common::*;
@@ -83,5 +84,52 @@ proptest! {
         let img = Scene::build(name, std::path::Path::new(name), &tris, light, None).unwrap();
         prop_assert_eq!(counts_with(&img, "brute"), base.clone(), "{} under scale 2^{} shift {} perm {:?} flips {:?}", name, e, t, p, flips);
         prop_assert_eq!(counts_with(&img, "kdop:k=14"), base, "{} (kdop)", name);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 6, ..ProptestConfig::default() })]
+
+    /// The generated interior (coordinates multiples of 2^-12) under random exact
+    /// transforms: power-of-two scales, translations by multiples of 2^-12 up to
+    /// 2^13, axis permutations and reflections.
+    #[test]
+    fn interior_counts_are_invariant(
+        e in -20i32..=20,
+        shift in (-(1i64 << 25)..(1i64 << 25), -(1i64 << 25)..(1i64 << 25), -(1i64 << 25)..(1i64 << 25)),
+        perm in 0usize..6,
+        flips in (any::<bool>(), any::<bool>(), any::<bool>()),
+    ) {
+        let s = scene("interior.toml");
+        let base = counts_with(&s, "kdop:k=6,refine=1");
+        let scale = 2f64.powi(e);
+        let t = DVec3::new(shift.0 as f64, shift.1 as f64, shift.2 as f64) * 2f64.powi(-12) * scale;
+        prop_assert!(exact_on(&s, scale, t));
+        let p = [[0, 1, 2], [1, 2, 0], [2, 0, 1], [0, 2, 1], [2, 1, 0], [1, 0, 2]][perm];
+        let sign = DVec3::new(if flips.0 { -1.0 } else { 1.0 }, if flips.1 { -1.0 } else { 1.0 }, if flips.2 { -1.0 } else { 1.0 });
+        let mirror = (perm >= 3) ^ ((flips.0 as u8 + flips.1 as u8 + flips.2 as u8) % 2 == 1);
+        let img = s.transformed(|v| DVec3::new(v[p[0]], v[p[1]], v[p[2]]) * sign * scale + t, mirror).unwrap();
+        prop_assert_eq!(counts_with(&img, "kdop:k=6,refine=1"), base);
+    }
+
+    /// The general-position scene under random rotations and scales 1e-6 … 1e6
+    /// (rounding cannot create or break a tie there).
+    #[test]
+    fn general_scene_counts_are_invariant_under_rotation_and_scale(
+        axis in (-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0),
+        angle in -3.1f64..3.1,
+        log_scale in -6.0f64..6.0,
+    ) {
+        let a = DVec3::new(axis.0, axis.1, axis.2);
+        prop_assume!(a.length() > 0.1);
+        let s = scene("general.toml");
+        let base = counts_with(&s, "kdop:k=6,refine=1");
+        let rot = glam::DQuat::from_axis_angle(a.normalize(), angle);
+        let k = 10f64.powf(log_scale);
+        // A rotated coordinate can land within 2^-33 of zero, which the loader
+        // rejects (its conservative exactness range): such draws are skipped.
+        let img = s.transformed(|v| rot * v * k, false);
+        prop_assume!(img.is_ok());
+        prop_assert_eq!(counts_with(&img.unwrap(), "kdop:k=6,refine=1"), base);
     }
 }
