@@ -230,9 +230,18 @@ impl PlanarWedge {
         if skip_hit && skip_near && skip_far {
             return TriangleCut::default();
         }
+        // A zero-area triangle (the loader drops them, the API accepts them) has
+        // no plane: it is tested for intersection, but gives no visibility pieces
+        // (it has no area to occlude or receive) and takes no plane shortcut.
+        let degenerate = {
+            let pr = |i: usize, j: usize| {
+                pred.orient2d([tri[0][i], tri[0][j]], [tri[1][i], tri[1][j]], [tri[2][i], tri[2][j]]).is_zero()
+            };
+            pr(0, 1) && pr(1, 2) && pr(0, 2)
+        };
         // Exact shortcuts for the configurations architectural scenes are full of
         // (T-junctions: vertices of one object lying in the faces of another).
-        let on_t = |x: DVec3| pred.orient3d(tri[0], tri[1], tri[2], x).is_zero();
+        let on_t = |x: DVec3| !degenerate && pred.orient3d(tri[0], tri[1], tri[2], x).is_zero();
         let [g0, g1] = self.generator;
         let line_in_t = on_t(g0) && on_t(g1);
         if line_in_t {
@@ -285,7 +294,7 @@ impl PlanarWedge {
                 }
             }
         };
-        let tie = |x: DVec3| Some(tplane.eval_orient::<Interval>(x));
+        let tie = |x: DVec3| (!degenerate).then(|| tplane.eval_orient::<Interval>(x));
         let fast_clip = |cons: &[Constraint]| -> Option<Option<Clip>> {
             let ab: Vec<(Interval, Interval)> = cons
                 .iter()
@@ -297,7 +306,10 @@ impl PlanarWedge {
             clip_values(ab, cons, tie)
         };
         let clip_cut = |cons: &[Constraint]| -> Option<Clip> {
-            pred.decide(|| fast_clip(cons), || clip_segment::<Expansion>(&e0, &e1, cons, Some(&tplane)))
+            pred.decide(
+                || fast_clip(cons),
+                || clip_segment::<Expansion>(&e0, &e1, cons, (!degenerate).then_some(&tplane)),
+            )
         };
         let intersects = !skip_hit && clip_cut(&self.hit).is_some();
         let piece = |cons: &[Constraint], border: Option<usize>| -> Option<[Pt; 2]> {
@@ -312,7 +324,7 @@ impl PlanarWedge {
                 self.bound_pt(&c, c.hi, &e0, &e1, cons, tplane, pred),
             ])
         };
-        let (near, far) = if ends.len() == 2 && !through_apex {
+        let (near, far) = if ends.len() == 2 && !through_apex && !degenerate {
             (
                 if skip_near { None } else { piece(&self.near, self.near_border) },
                 if skip_far { None } else { piece(&self.far, self.far_border) },

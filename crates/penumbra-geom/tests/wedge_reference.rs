@@ -125,7 +125,7 @@ fn modes() -> [Predicates; 2] {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 1500, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 1500, max_global_rejects: 100_000, ..ProptestConfig::default() })]
 
     #[test]
     fn ve_wedge_matches_rational_reference(
