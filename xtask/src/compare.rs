@@ -10,7 +10,7 @@
 //!   paper lacked: faces intersected, curves, tested/intersected, time per
 //!   tested face and speed-up over brute force measured in the same run.
 
-use penumbra::propagate::{Config, Progress, Report, RunResult, invariant_counts};
+use penumbra::propagate::{Config, Report, RunResult, invariant_counts};
 use penumbra::scene::ClassSpec;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -110,12 +110,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     if specs.first().map(String::as_str) != Some("brute") {
         specs.insert(0, "brute".into());
     }
-    let bar = indicatif::ProgressBar::new(0);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{prefix:>28} {msg:>4} [{bar:30}] {pos}/{len} events ({eta})")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
+    let bar = penumbra_cli::progress_bar(true);
     let mut rows = Vec::new();
     for spec in &specs {
         let (accel, build) = match penumbra_cli::build_accel(spec, &scene) {
@@ -126,14 +121,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
             }
         };
         bar.set_prefix(spec.clone());
-        let tick = |p: Progress| match p {
-            Progress::Start(c, n) => {
-                bar.set_message(c.name());
-                bar.set_length(n);
-                bar.set_position(0);
-            }
-            Progress::Tick => bar.inc(1),
-        };
+        let tick = penumbra_cli::progress_to(&bar);
         let result = match penumbra::propagate::run(&scene, accel.as_ref(), &cfg, Some(&tick)) {
             Ok(r) => r,
             Err(e) => {

@@ -172,6 +172,17 @@ impl<A: Accelerator> Refined<A> {
     pub fn inner(&self) -> &A {
         &self.inner
     }
+
+    /// Keeps, among the faces appended to `out` after `start`, those whose
+    /// triangle passes `test`.
+    fn keep_from(&self, start: usize, out: &mut Vec<u32>, stats: &mut QueryStats, test: impl Fn(&[DVec3; 3]) -> bool) {
+        let mut i = start;
+        out.retain(|&f| {
+            i += 1;
+            i <= start || test(&self.tris[f as usize])
+        });
+        stats.faces_returned -= (i - out.len()) as u64;
+    }
 }
 
 impl<A: Accelerator> Accelerator for Refined<A> {
@@ -188,29 +199,11 @@ impl<A: Accelerator> Accelerator for Refined<A> {
     fn query_wedge(&self, q: &WedgeQuery, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
         let start = out.len();
         self.inner.query_wedge(q, scratch, out, stats);
-        let mut k = start;
-        for i in start..out.len() {
-            let f = out[i];
-            if util::triangle_may_touch_wedge(&self.tris[f as usize], q, self.eps) {
-                out[k] = f;
-                k += 1;
-            }
-        }
-        stats.faces_returned -= (out.len() - k) as u64;
-        out.truncate(k);
+        self.keep_from(start, out, stats, |t| util::triangle_may_touch_wedge(t, q, self.eps));
     }
     fn query_volume(&self, v: &ConvexVolume, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
         let start = out.len();
         self.inner.query_volume(v, scratch, out, stats);
-        let mut k = start;
-        for i in start..out.len() {
-            let f = out[i];
-            if util::triangle_may_touch_volume(&self.tris[f as usize], v, self.eps) {
-                out[k] = f;
-                k += 1;
-            }
-        }
-        stats.faces_returned -= (out.len() - k) as u64;
-        out.truncate(k);
+        self.keep_from(start, out, stats, |t| util::triangle_may_touch_volume(t, v, self.eps));
     }
 }

@@ -115,6 +115,31 @@ pub fn build_accel(spec: &str, scene: &Scene) -> Result<(Box<dyn Accelerator>, f
     Ok((a, t0.elapsed().as_secs_f64()))
 }
 
+/// The progress bar of event runs, on stderr (indicatif hides it when stderr
+/// is not a terminal; `show = false` hides it always).
+pub fn progress_bar(show: bool) -> indicatif::ProgressBar {
+    let target = if show { indicatif::ProgressDrawTarget::stderr() } else { indicatif::ProgressDrawTarget::hidden() };
+    let bar = indicatif::ProgressBar::with_draw_target(None, target);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{prefix:>24} {msg:>4} [{bar:30}] {pos}/{len} events ({eta})")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar
+}
+
+/// A run's progress callback that drives `bar`.
+pub fn progress_to(bar: &indicatif::ProgressBar) -> impl Fn(Progress) + Sync + '_ {
+    move |p| match p {
+        Progress::Start(c, n) => {
+            bar.set_message(c.name());
+            bar.set_length(n);
+            bar.set_position(0);
+        }
+        Progress::Tick => bar.inc(1),
+    }
+}
+
 /// Writes `bytes` to `path` atomically: a temporary file beside it, then a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
     let err = |e| CliError::Output(path.to_path_buf(), e);
@@ -255,27 +280,12 @@ pub fn run(args: &RunArgs, show_progress: bool) -> Result<(Vec<Outcome>, Scene),
     }
     let specs = penumbra::structures::expand(&args.accel);
     let cfg = Config { classes, mode, receivers, threads: args.threads };
-    let bar = indicatif::ProgressBar::with_draw_target(None, indicatif::ProgressDrawTarget::stderr());
-    if !show_progress {
-        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
-    }
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{prefix} {msg:>4} [{bar:40}] {pos}/{len} events ({eta})")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
+    let bar = progress_bar(show_progress);
     let mut outcomes = Vec::new();
     for spec in &specs {
         let (accel, build_seconds) = build_accel(spec, &scene)?;
         bar.set_prefix(spec.clone());
-        let on_progress = |p: Progress| match p {
-            Progress::Start(c, n) => {
-                bar.set_message(c.name());
-                bar.set_length(n);
-                bar.set_position(0);
-            }
-            Progress::Tick => bar.inc(1),
-        };
+        let on_progress = progress_to(&bar);
         let result = penumbra_propagate::run(&scene, accel.as_ref(), &cfg, Some(&on_progress))
             .map_err(|e| CliError::Run(e.to_string()))?;
         let report = Report::new(&scene, accel.as_ref(), build_seconds, mode, receivers, &result);

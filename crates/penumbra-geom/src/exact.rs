@@ -219,22 +219,38 @@ fn den_in<T: Field>(plane: &Lin, p: DVec3, q: DVec3) -> T {
 /// positive factor that depends only on the point.
 #[inline]
 pub fn lin_at<T: Field>(h: &Lin, x: &Pt) -> T {
-    let n = if h.is_orient() { [T::from_f64(0.0), T::from_f64(0.0), T::from_f64(0.0)] } else { h.normal_in::<T>() };
-    lin_at_with(h, &n, x)
+    Prepared::new(h).at(x)
 }
 
-/// [`lin_at`] with the normal of `h` precomputed (used for forms that are not
-/// orientations of input points; orientation forms go through [`Field::orient3d`]).
-#[inline]
-pub fn lin_at_with<T: Field>(h: &Lin, n: &V3<T>, x: &Pt) -> T {
-    let eval = |p: DVec3| if h.is_orient() { h.eval_orient::<T>(p) } else { h.eval_with(n, p) };
-    match x {
-        Pt::At(p) => eval(*p),
-        Pt::Cross { p, q, .. } if h.vanishes_at(*p) && h.vanishes_at(*q) => T::from_f64(0.0),
-        Pt::Cross { .. } => {
-            let ([(a, p), (b, q)], den) = x.weights::<T>();
-            let v = a.mul(&eval(p)).add(&b.mul(&eval(q)));
-            if den == Sign::Negative { v.neg() } else { v }
+/// A form ready for repeated evaluation in `T`: orientation forms go through
+/// [`Field::orient3d`], other forms keep their normal, computed once.
+struct Prepared<'a, T> {
+    h: &'a Lin,
+    n: Option<V3<T>>,
+}
+
+impl<'a, T: Field> Prepared<'a, T> {
+    fn new(h: &'a Lin) -> Self {
+        Prepared { h, n: (!h.is_orient()).then(|| h.normal_in::<T>()) }
+    }
+
+    fn eval(&self, p: DVec3) -> T {
+        match &self.n {
+            None => self.h.eval_orient::<T>(p),
+            Some(n) => self.h.eval_with(n, p),
+        }
+    }
+
+    /// `h(X) · |den(X)|`.
+    fn at(&self, x: &Pt) -> T {
+        match x {
+            Pt::At(p) => self.eval(*p),
+            Pt::Cross { p, q, .. } if self.h.vanishes_at(*p) && self.h.vanishes_at(*q) => T::from_f64(0.0),
+            Pt::Cross { .. } => {
+                let ([(a, p), (b, q)], den) = x.weights::<T>();
+                let v = a.mul(&self.eval(p)).add(&b.mul(&self.eval(q)));
+                if den == Sign::Negative { v.neg() } else { v }
+            }
         }
     }
 }
@@ -347,12 +363,8 @@ pub fn clip_segment<T: Field>(e0: &Pt, e1: &Pt, cons: &[Constraint], seg_plane: 
     let ab: Vec<(T, T)> = cons
         .iter()
         .map(|c| {
-            let n = if c.lin.is_orient() {
-                [T::from_f64(0.0), T::from_f64(0.0), T::from_f64(0.0)]
-            } else {
-                c.lin.normal_in::<T>()
-            };
-            (lin_at_with(&c.lin, &n, e0), lin_at_with(&c.lin, &n, e1))
+            let h = Prepared::new(&c.lin);
+            (h.at(e0), h.at(e1))
         })
         .collect();
     clip_values(ab, cons, |x| seg_plane.map(|sp| sp.eval_in::<T>(x)))
@@ -384,12 +396,12 @@ pub fn clip_values<T: Field>(
             (Positive, Positive) => {}
             (Positive, Zero) => {
                 if c.strict {
-                    hi = min_bound(&ab, ctx, hi, (Bound::End, true))?;
+                    hi = tighten(&ab, ctx, hi, (Bound::End, true), Ordering::Less)?;
                 }
             }
             (Zero, Positive) => {
                 if c.strict {
-                    lo = max_bound(&ab, ctx, lo, (Bound::Start, true))?;
+                    lo = tighten(&ab, ctx, lo, (Bound::Start, true), Ordering::Greater)?;
                 }
             }
             (Zero, Zero) => {
@@ -398,19 +410,19 @@ pub fn clip_values<T: Field>(
                 }
                 on_boundary |= 1 << i;
             }
-            (Positive, Negative) => hi = min_bound(&ab, ctx, hi, (Bound::Cross(i), c.strict))?,
-            (Negative, Positive) => lo = max_bound(&ab, ctx, lo, (Bound::Cross(i), c.strict))?,
+            (Positive, Negative) => hi = tighten(&ab, ctx, hi, (Bound::Cross(i), c.strict), Ordering::Less)?,
+            (Negative, Positive) => lo = tighten(&ab, ctx, lo, (Bound::Cross(i), c.strict), Ordering::Greater)?,
             (Zero, Negative) => {
                 if c.strict {
                     return Some(None);
                 }
-                hi = min_bound(&ab, ctx, hi, (Bound::Start, false))?;
+                hi = tighten(&ab, ctx, hi, (Bound::Start, false), Ordering::Less)?;
             }
             (Negative, Zero) => {
                 if c.strict {
                     return Some(None);
                 }
-                lo = max_bound(&ab, ctx, lo, (Bound::End, false))?;
+                lo = tighten(&ab, ctx, lo, (Bound::End, false), Ordering::Greater)?;
             }
             (Negative, Negative) => return Some(None),
         }
@@ -466,29 +478,22 @@ fn cmp_bound<T: Field, F: Fn(DVec3) -> Option<T>>(
     })
 }
 
-fn max_bound<T: Field, F: Fn(DVec3) -> Option<T>>(
+/// `new` if it is tighter than `cur` in the direction `tighter` (`Greater` for a
+/// lower bound, `Less` for an upper one); on a tie the open end wins.
+fn tighten<T: Field, F: Fn(DVec3) -> Option<T>>(
     ab: &[(T, T, Sign)],
     ctx: (&[Constraint], &F),
     cur: (Bound, bool),
     new: (Bound, bool),
+    tighter: Ordering,
 ) -> Option<(Bound, bool)> {
-    Some(match cmp_bound(ab, new.0, cur.0, ctx)? {
-        Ordering::Greater => new,
-        Ordering::Equal => (cur.0, cur.1 || new.1),
-        Ordering::Less => cur,
-    })
-}
-
-fn min_bound<T: Field, F: Fn(DVec3) -> Option<T>>(
-    ab: &[(T, T, Sign)],
-    ctx: (&[Constraint], &F),
-    cur: (Bound, bool),
-    new: (Bound, bool),
-) -> Option<(Bound, bool)> {
-    Some(match cmp_bound(ab, new.0, cur.0, ctx)? {
-        Ordering::Less => new,
-        Ordering::Equal => (cur.0, cur.1 || new.1),
-        Ordering::Greater => cur,
+    let o = cmp_bound(ab, new.0, cur.0, ctx)?;
+    Some(if o == Ordering::Equal {
+        (cur.0, cur.1 || new.1)
+    } else if o == tighter {
+        new
+    } else {
+        cur
     })
 }
 

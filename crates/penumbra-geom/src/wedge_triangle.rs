@@ -81,6 +81,19 @@ pub struct TriangleCut {
     pub far: Option<[Pt; 2]>,
 }
 
+/// The exact point of a clip bound: an end of the segment, or where the
+/// segment's plane `tplane` crosses the constraint's line.
+fn bound_pt(b: Bound, e0: &Pt, e1: &Pt, cons: &[Constraint], tplane: Lin, pred: &Predicates) -> Pt {
+    match b {
+        Bound::Start => *e0,
+        Bound::End => *e1,
+        Bound::Cross(i) => {
+            let [p, q] = cons[i].line.expect("visibility constraints are lines through input points");
+            Pt::cross_line(p, q, tplane, pred).expect("a clipped crossing is transversal")
+        }
+    }
+}
+
 /// Whether `x` lies exactly on the open segment `(p, q)`.
 fn on_open_segment(pred: &Predicates, p: DVec3, q: DVec3, x: DVec3) -> bool {
     let (lo, hi) = (p.min(q), p.max(q));
@@ -319,10 +332,7 @@ impl PlanarWedge {
             {
                 return None;
             }
-            Some([
-                self.bound_pt(&c, c.lo, &e0, &e1, cons, tplane, pred),
-                self.bound_pt(&c, c.hi, &e0, &e1, cons, tplane, pred),
-            ])
+            Some([c.lo, c.hi].map(|b| bound_pt(b, &e0, &e1, cons, tplane, pred)))
         };
         let (near, far) = if ends.len() == 2 && !through_apex && !degenerate {
             (
@@ -333,27 +343,6 @@ impl PlanarWedge {
             (None, None)
         };
         TriangleCut { intersects, coplanar: false, near, far }
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn bound_pt(
-        &self,
-        _c: &Clip,
-        b: Bound,
-        e0: &Pt,
-        e1: &Pt,
-        cons: &[Constraint],
-        tplane: Lin,
-        pred: &Predicates,
-    ) -> Pt {
-        match b {
-            Bound::Start => *e0,
-            Bound::End => *e1,
-            Bound::Cross(i) => {
-                let [p, q] = cons[i].line.expect("visibility constraints are lines through input points");
-                Pt::cross_line(p, q, tplane, pred).expect("a clipped crossing is transversal")
-            }
-        }
     }
 
     /// Floating-point bounds for acceleration queries: the wedge plane and a

@@ -23,7 +23,6 @@ use penumbra_geom::{Lin, Mode, Predicates, Sign};
 use penumbra_scene::{ClassSpec, LightKind, Receivers, Scene};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 /// Why a run could not start.
@@ -317,15 +316,4 @@ pub fn inert_faces(scene: &Scene, ev: &PlanarEvent, wedge: &penumbra_geom::Plana
 /// Counts of a run that must not depend on accelerator, mode or thread count.
 pub fn invariant_counts(r: &RunResult) -> BTreeMap<String, (u64, u64, u64)> {
     r.classes.iter().map(|(c, s)| (c.name().to_string(), (s.events, s.curves, s.faces_intersected))).collect()
-}
-
-/// Shared counter helper for progress reporting.
-#[derive(Debug, Default)]
-pub struct Counter(pub AtomicU64);
-
-impl Counter {
-    /// Adds one.
-    pub fn tick(&self) -> u64 {
-        self.0.fetch_add(1, Ordering::Relaxed) + 1
-    }
 }
