@@ -17,7 +17,13 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("brute_ve_ev_interior");
     g.sample_size(10);
     for (mode, threads) in [(Mode::Fast, 1), (Mode::Fast, 2)] {
-        let cfg = Config { classes: ClassSpec::Auto, mode, receivers: Receivers::Facing, threads: Some(threads) };
+        let cfg = Config {
+            classes: ClassSpec::Auto,
+            mode,
+            receivers: Receivers::Facing,
+            threads: Some(threads),
+            ..Config::default()
+        };
         let events: u64 = run(&scene, &bf, &cfg, None).unwrap().classes.iter().map(|(_, s)| s.events).sum();
         g.throughput(Throughput::Elements(events));
         g.bench_function(format!("{}_{}threads", mode.name(), threads), |b| {

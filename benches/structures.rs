@@ -12,7 +12,13 @@ use std::path::Path;
 fn bench(c: &mut Criterion) {
     let scene = penumbra::scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/interior.toml")).unwrap();
     let tris: Vec<_> = (0..scene.triangles.len() as u32).map(|f| scene.triangle(f)).collect();
-    let cfg = Config { classes: ClassSpec::Auto, mode: Mode::Fast, receivers: Receivers::Facing, threads: Some(1) };
+    let cfg = Config {
+        classes: ClassSpec::Auto,
+        mode: Mode::Fast,
+        receivers: Receivers::Facing,
+        threads: Some(1),
+        ..Config::default()
+    };
     let mut g = c.benchmark_group("ve_ev_interior");
     g.sample_size(10);
     for spec in penumbra::structures::ALL {

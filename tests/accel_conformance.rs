@@ -141,6 +141,14 @@ proptest! {
         for s in all_structures(&tris) {
             let (mut out, mut sc, mut st) = (Vec::new(), Scratch::default(), QueryStats::default());
             s.query_volume(&cv, &mut sc, &mut out, &mut st);
+            prop_assert_eq!(st.faces_returned, out.len() as u64);
+            // A query appends: what the vector already held stays (the driver
+            // unions several queries in one vector).
+            let held: Vec<u32> = (0..tris.len() as u32).collect();
+            let mut again = held.clone();
+            s.query_volume(&cv, &mut sc, &mut again, &mut QueryStats::default());
+            prop_assert_eq!(&again[..held.len()], &held[..], "{} {} dropped held faces", s.name(), s.params());
+            prop_assert_eq!(&again[held.len()..], &out[..]);
             out.sort_unstable();
             for f in &need {
                 prop_assert!(out.binary_search(f).is_ok(), "{} {} dropped face {}", s.name(), s.params(), f);

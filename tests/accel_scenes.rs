@@ -20,7 +20,13 @@ fn every_structure_agrees_with_brute_force_on_every_scene() {
     for name in scenes {
         let s = scene(&name);
         let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
-        let cfg = Config { classes: ClassSpec::Auto, mode: Mode::Fast, receivers: Receivers::Facing, threads: Some(2) };
+        let cfg = Config {
+            classes: ClassSpec::Auto,
+            mode: Mode::Fast,
+            receivers: Receivers::Facing,
+            threads: Some(2),
+            ..Config::default()
+        };
         let mut base = None;
         for spec in penumbra::structures::ALL {
             let a = penumbra::structures::build(spec, &tris).unwrap();

@@ -50,7 +50,13 @@ fn check(name: &str, occluders: Vec<[DVec3; 3]>, want: (u64, u64, u64), silhouet
         for mode in [Mode::Fast, Mode::Exact] {
             for spec in penumbra::structures::ALL {
                 let a = penumbra::structures::build(spec, &tris).unwrap();
-                let cfg = Config { classes: ClassSpec::Auto, mode, receivers: Receivers::Facing, threads: Some(1) };
+                let cfg = Config {
+                    classes: ClassSpec::Auto,
+                    mode,
+                    receivers: Receivers::Facing,
+                    threads: Some(1),
+                    ..Config::default()
+                };
                 let r = run(&s, a.as_ref(), &cfg, None).unwrap();
                 assert_eq!(
                     counts(&r),
@@ -173,7 +179,8 @@ fn open_single_sided_panel_facing_away() {
             .unwrap();
     let a = penumbra::structures::build("brute", &tris).unwrap();
     for (receivers, curves, skipped) in [(Receivers::Facing, 4, 3), (Receivers::All, 7, 0)] {
-        let cfg = Config { classes: ClassSpec::Auto, mode: Mode::Exact, receivers, threads: Some(1) };
+        let cfg =
+            Config { classes: ClassSpec::Auto, mode: Mode::Exact, receivers, threads: Some(1), ..Config::default() };
         let r = run(&s, a.as_ref(), &cfg, None).unwrap();
         assert_eq!(r.classes[0].1.curves, curves, "{receivers:?}");
         assert_eq!(r.classes[0].1.skipped.get("receiver_faces_away").copied().unwrap_or(0), skipped, "{receivers:?}");
@@ -208,7 +215,13 @@ fn check_file(file: &str, want: &[(&str, u64, u64, u64)]) {
         for mode in [Mode::Fast, Mode::Exact] {
             for spec in penumbra::structures::ALL {
                 let a = penumbra::structures::build(spec, &tris).unwrap();
-                let cfg = Config { classes: ClassSpec::Auto, mode, receivers: Receivers::Facing, threads: Some(1) };
+                let cfg = Config {
+                    classes: ClassSpec::Auto,
+                    mode,
+                    receivers: Receivers::Facing,
+                    threads: Some(1),
+                    ..Config::default()
+                };
                 assert_eq!(
                     counts(&run(&s, a.as_ref(), &cfg, None).unwrap()),
                     want,
@@ -262,7 +275,13 @@ fn the_suite_bites_an_unfiltered_f64_baseline() {
         let Ok(s) = Scene::build("bite", std::path::Path::new("bite"), &tris, light, None) else { continue };
         let acc = penumbra::structures::build("brute", &tris).unwrap();
         let go = |mode| {
-            let cfg = Config { classes: ClassSpec::Auto, mode, receivers: Receivers::Facing, threads: Some(1) };
+            let cfg = Config {
+                classes: ClassSpec::Auto,
+                mode,
+                receivers: Receivers::Facing,
+                threads: Some(1),
+                ..Config::default()
+            };
             counts(&run(&s, acc.as_ref(), &cfg, None).unwrap())
         };
         let exact = go(Mode::Exact);

@@ -93,8 +93,13 @@ fn json_report_is_byte_identical_across_runs_and_thread_counts() {
     let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
     let accel = penumbra::structures::build("kdop:k=6,refine=1", &tris).unwrap();
     let json = |threads: usize| {
-        let cfg =
-            Config { classes: ClassSpec::Auto, mode: Mode::Fast, receivers: Receivers::Facing, threads: Some(threads) };
+        let cfg = Config {
+            classes: ClassSpec::Auto,
+            mode: Mode::Fast,
+            receivers: Receivers::Facing,
+            threads: Some(threads),
+            ..Config::default()
+        };
         let r = run(&s, accel.as_ref(), &cfg, None).unwrap();
         let mut rep = Report::new(&s, accel.as_ref(), 0.0, cfg.mode, cfg.receivers, &r).without_timings();
         rep.threads = 0; // the one field that names the thread count

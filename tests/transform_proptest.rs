@@ -35,7 +35,13 @@ fn exact_on(s: &Scene, scale: f64, t: DVec3) -> bool {
 fn counts_with(s: &Scene, spec: &str) -> Vec<(String, u64, u64, u64)> {
     let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
     let a = penumbra::structures::build(spec, &tris).unwrap();
-    let cfg = Config { classes: ClassSpec::Auto, mode: Mode::Fast, receivers: Receivers::Facing, threads: Some(1) };
+    let cfg = Config {
+        classes: ClassSpec::Auto,
+        mode: Mode::Fast,
+        receivers: Receivers::Facing,
+        threads: Some(1),
+        ..Config::default()
+    };
     counts(&run(s, a.as_ref(), &cfg, None).unwrap())
 }
 

@@ -21,7 +21,13 @@ pub fn scene(name: &str) -> Scene {
 pub fn run_brute(s: &Scene, mode: Mode, threads: usize) -> RunResult {
     let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
     let bf = BruteForce::build(&tris);
-    let cfg = Config { classes: ClassSpec::Auto, mode, receivers: Receivers::Facing, threads: Some(threads) };
+    let cfg = Config {
+        classes: ClassSpec::Auto,
+        mode,
+        receivers: Receivers::Facing,
+        threads: Some(threads),
+        ..Config::default()
+    };
     run(s, &bf, &cfg, None).unwrap()
 }
 

@@ -176,7 +176,8 @@ impl<A: Accelerator> Refined<A> {
     /// Keeps, among the faces appended to `out` after `start`, those whose
     /// triangle passes `test`.
     fn keep_from(&self, start: usize, out: &mut Vec<u32>, stats: &mut QueryStats, test: impl Fn(&[DVec3; 3]) -> bool) {
-        let mut i = start;
+        // Only the faces this query appended (from `start` on) are filtered.
+        let mut i = 0;
         out.retain(|&f| {
             i += 1;
             i <= start || test(&self.tris[f as usize])

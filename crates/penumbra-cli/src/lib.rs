@@ -50,6 +50,10 @@ pub struct RunArgs {
     /// Worker threads (default: one per core).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// EEE visibility refinement: parameter tolerance (on the light edge, t in [0, 1])
+    /// to which every change of the visible face is located.
+    #[arg(long, default_value_t = penumbra_propagate::DEFAULT_EEE_TOLERANCE)]
+    pub eee_tolerance: f64,
     /// Write the statistics as JSON to this file.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -158,19 +162,42 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
     res.map_err(err)
 }
 
-/// The curves as an OBJ file of polylines, one group per class.
+/// Chordal tolerance of conic curves in OBJ output, relative to the scene diagonal.
+pub const OBJ_ARC_TOLERANCE: f64 = 1e-4;
+
+/// The curves as an OBJ file of polylines, one group per class. Segments are
+/// written as two points; conic arcs (EEE) as polylines whose chords stay
+/// within [`OBJ_ARC_TOLERANCE`] × the scene diagonal of the exact arc (at most
+/// 65 points each).
 pub fn curves_obj(scene: &Scene, curves: &[Curve]) -> String {
-    let mut s = format!("# penumbra discontinuity curves of {}\n# {} curves\n", scene.name, curves.len());
+    let (lo, hi) = scene.bounds();
+    let tol = OBJ_ARC_TOLERANCE * (hi - lo).length();
+    let mut s = format!(
+        "# penumbra discontinuity curves of {}\n# {} curves; conic arcs as polylines within {:e} of the exact arc\n",
+        scene.name,
+        curves.len(),
+        tol
+    );
     let mut last = None;
-    for (i, c) in curves.iter().enumerate() {
+    let mut next = 1usize;
+    for c in curves {
         if last != Some(c.class) {
             s.push_str(&format!("g {}\n", c.class.name()));
             last = Some(c.class);
         }
-        for p in c.points {
+        let pts = match &c.arc {
+            Some(arc) => arc.polyline(c.u[0], c.u[1], tol, 65),
+            None => c.points.to_vec(),
+        };
+        for p in &pts {
             s.push_str(&format!("v {:.17e} {:.17e} {:.17e}\n", p.x, p.y, p.z));
         }
-        s.push_str(&format!("l {} {}\n", 2 * i + 1, 2 * i + 2));
+        s.push('l');
+        for k in 0..pts.len() {
+            s.push_str(&format!(" {}", next + k));
+        }
+        s.push('\n');
+        next += pts.len();
     }
     s
 }
@@ -194,14 +221,23 @@ pub fn table(report: &Report) -> String {
         report.fallbacks,
     );
     s.push_str(&format!(
-        "{:<6} {:>10} {:>10} {:>18} {:>14} {:>10} {:>10}\n",
-        "class", "events", "curves", "faces_intersected", "faces_tested", "tested/int", "seconds"
+        "{:<6} {:>10} {:>10} {:>18} {:>14} {:>10} {:>14} {:>10} {:>10}\n",
+        "class",
+        "events",
+        "curves",
+        "faces_intersected",
+        "faces_tested",
+        "tested/int",
+        "pyramid_faces",
+        "degenerate",
+        "seconds"
     ));
     for (name, c) in &report.classes.0 {
         let ratio = if c.faces_intersected > 0 { c.faces_tested as f64 / c.faces_intersected as f64 } else { f64::NAN };
+        let pyr = c.pyramid_faces.map_or_else(|| "-".to_string(), |p| p.to_string());
         s.push_str(&format!(
-            "{:<6} {:>10} {:>10} {:>18} {:>14} {:>10.2} {:>10.3}\n",
-            name, c.events, c.curves, c.faces_intersected, c.faces_tested, ratio, c.seconds
+            "{:<6} {:>10} {:>10} {:>18} {:>14} {:>10.2} {:>14} {:>10} {:>10.3}\n",
+            name, c.events, c.curves, c.faces_intersected, c.faces_tested, ratio, pyr, c.degenerate, c.seconds
         ));
     }
     s.push_str("\nskipped:\n");
@@ -278,8 +314,14 @@ pub fn run(args: &RunArgs, show_progress: bool) -> Result<(Vec<Outcome>, Scene),
     if args.threads == Some(0) {
         return Err(CliError::Usage("--threads must be at least 1".into()));
     }
+    if !(args.eee_tolerance.is_finite() && args.eee_tolerance > 0.0 && args.eee_tolerance <= 0.5) {
+        return Err(CliError::Usage(format!(
+            "--eee-tolerance must be a number in (0, 0.5], got {}",
+            args.eee_tolerance
+        )));
+    }
     let specs = penumbra::structures::expand(&args.accel);
-    let cfg = Config { classes, mode, receivers, threads: args.threads };
+    let cfg = Config { classes, mode, receivers, threads: args.threads, eee_tolerance: args.eee_tolerance };
     let bar = progress_bar(show_progress);
     let mut outcomes = Vec::new();
     for spec in &specs {

@@ -5,8 +5,14 @@
 //! (DESIGN §7). Implemented: VE (light vertex + scene edge) and EV (light edge
 //! + scene vertex), both planar wedges.
 //!
-//! Depends on `penumbra-geom` and `penumbra-scene`; must not depend on the
-//! acceleration structures or the propagation driver.
+//! EEE (light edge + two scene edges, a ruled quadric) is enumerated with the
+//! constrained feature selection of DESIGN §5 through the [`Accelerator`]
+//! trait ([`enumerate_eee`]); [`enumerate_eee_brute`] is the quadratic
+//! reference pairing.
+//!
+//! Depends on `penumbra-geom`, `penumbra-scene` and the `penumbra-accel`
+//! trait; must not depend on a concrete acceleration structure or the
+//! propagation driver.
 //!
 //! # Skip reasons
 //! Every candidate combination is either an event or counted under exactly one
@@ -17,13 +23,20 @@
 //!   light vertex).
 //! * EV (each light edge × each scene vertex): `behind_light`, `not_tangent`
 //!   (the vertex is not tangent for the plane of the light edge and the vertex).
+//! * EEE: per light edge × scene edge, `behind_light` and `non_silhouette`
+//!   (such edges take part in no pair); per selected unordered pair,
+//!   `shares_vertex`, `parallel_scene_edges`, `no_line_family`,
+//!   `no_valid_lines` ([`EeeReject`]).
 
 pub use penumbra_scene::EventClass;
 
 use glam::DVec3;
-use penumbra_geom::{PlanarWedge, Predicates, Sign, WedgeError};
+use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
+use penumbra_geom::eee::tetrahedron_planes;
+use penumbra_geom::{EeeInput, EeeReject, EeeSurface, PlanarWedge, Predicates, Sign, WedgeError};
 use penumbra_scene::Scene;
 use penumbra_scene::silhouette::{edge_tangent_from, vertex_tangent};
+use rayon::prelude::*;
 use std::collections::BTreeMap;
 
 /// A VE event: light vertex `light_vertex` and scene edge `edge` (index into
@@ -154,5 +167,217 @@ pub fn enumerate_ev(scene: &Scene, pred: &Predicates) -> Enumeration {
             }
         }
     }
+    out
+}
+
+/// An EEE event: light edge `light_edge` and scene edges `edges` (indices into
+/// `scene.adjacency.edges`, smaller first), with its exact valid parameter set.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EeeEvent {
+    /// Index of the light edge.
+    pub light_edge: u32,
+    /// The two scene edges, smaller index first.
+    pub edges: [u32; 2],
+    /// The exact surface.
+    pub surface: EeeSurface,
+}
+
+/// EEE events, the combinations skipped by reason, and the selection cost.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EeeEnumeration {
+    /// The cast events, ordered by (light edge, edges).
+    pub events: Vec<EeeEvent>,
+    /// Skipped combinations by reason.
+    pub skipped: BTreeMap<&'static str, u64>,
+    /// Faces returned by the selection queries.
+    pub pyramid_faces: u64,
+    /// Events cast under a degenerate rule (planar fans).
+    pub degenerate: u64,
+}
+
+/// The wings (third vertices) of a scene edge, as positions.
+pub fn edge_wings(scene: &Scene, edge: u32) -> Vec<DVec3> {
+    scene.adjacency.edges[edge as usize].wings.iter().map(|&w| scene.vertices[w as usize]).collect()
+}
+
+/// The [`EeeInput`] of light edge `li` and scene edges `e` (wings in `wings`).
+pub fn eee_input<'a>(scene: &Scene, li: u32, e: [u32; 2], wings: &'a [Vec<DVec3>; 2]) -> EeeInput<'a> {
+    let v = |i: u32| scene.vertices[i as usize];
+    let edge = |k: usize| {
+        let ed = &scene.adjacency.edges[e[k] as usize];
+        [v(ed.v[0]), v(ed.v[1])]
+    };
+    EeeInput {
+        light_edge: scene.light.edges()[li as usize],
+        edges: [edge(0), edge(1)],
+        wings: [&wings[0], &wings[1]],
+        light_plane: scene.light.plane(),
+    }
+}
+
+/// Decides one EEE combination exactly (Appendix A and B).
+pub fn eee_event(scene: &Scene, li: u32, e: [u32; 2], pred: &Predicates) -> Result<EeeEvent, EeeReject> {
+    let [ea, eb] = [&scene.adjacency.edges[e[0] as usize], &scene.adjacency.edges[e[1] as usize]];
+    if ea.v.iter().any(|x| eb.v.contains(x)) {
+        return Err(EeeReject::SharesVertex);
+    }
+    let wings = [edge_wings(scene, e[0]), edge_wings(scene, e[1])];
+    let inp = eee_input(scene, li, e, &wings);
+    let surface = EeeSurface::new(&inp, pred)?;
+    Ok(EeeEvent { light_edge: li, edges: e, surface })
+}
+
+/// Whether a scene edge can take part in an EEE event of light edge `li`:
+/// `None` when it can, else the skip reason.
+fn eee_edge_skip(scene: &Scene, ei: usize, pred: &Predicates) -> Option<&'static str> {
+    let edge = &scene.adjacency.edges[ei];
+    let (a, b) = (scene.vertices[edge.v[0] as usize], scene.vertices[edge.v[1] as usize]);
+    if !(scene.light.in_front(a, pred) || scene.light.in_front(b, pred)) {
+        Some("behind_light")
+    } else if !scene.silhouette[ei] {
+        Some("non_silhouette")
+    } else {
+        None
+    }
+}
+
+/// The selection query of light edge `(q0, q1)` and scene edge `(a, b)`: the
+/// tetrahedron of the four points (DESIGN §5). A scene edge nearer to the light
+/// than `(a, b)` along a critical line crosses it.
+pub fn eee_selection_volume(q: [DVec3; 2], e: [DVec3; 2], pred: &Predicates) -> ConvexVolume {
+    ConvexVolume { planes: tetrahedron_planes([q[0], q[1], e[0], e[1]], pred) }
+}
+
+/// Conservative: whether segment `(a, b)` may meet the convex volume (its part
+/// inside every inflated plane is non-empty, clipped in floating point).
+pub fn segment_may_meet(a: DVec3, b: DVec3, vol: &ConvexVolume) -> bool {
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    for pl in &vol.planes {
+        let (da, db) = (pl.distance(a), pl.distance(b));
+        if da > 0.0 && db > 0.0 {
+            return false;
+        }
+        if da > 0.0 {
+            lo = lo.max(da / (da - db));
+        } else if db > 0.0 {
+            hi = hi.min(da / (da - db));
+        }
+        if lo > hi {
+            return false;
+        }
+    }
+    true
+}
+
+fn face_edges(scene: &Scene, f: u32) -> [u32; 3] {
+    let t = scene.triangles[f as usize];
+    [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])].map(|(x, y)| {
+        let key = [x.min(y), x.max(y)];
+        scene.adjacency.edges.binary_search_by(|e| e.v.cmp(&key)).expect("every face edge is an edge") as u32
+    })
+}
+
+/// A candidate EEE combination: (light edge, scene edge, scene edge), smaller edge first.
+type Pair = (u32, u32, u32);
+
+fn finish_eee(scene: &Scene, pairs: &mut Vec<Pair>, pred: &Predicates, out: &mut EeeEnumeration) {
+    pairs.sort_unstable();
+    pairs.dedup();
+    for &(li, a, b) in pairs.iter() {
+        match eee_event(scene, li, [a, b], pred) {
+            Ok(ev) => {
+                if ev.surface.degenerate {
+                    out.degenerate += 1;
+                }
+                out.events.push(ev);
+            }
+            Err(r) => *out.skipped.entry(r.reason()).or_default() += 1,
+        }
+    }
+}
+
+/// Enumerates EEE events with constrained feature selection: for each light
+/// edge and each candidate scene edge `e1` (in front, silhouette), the scene
+/// edges of the faces `accel` returns for the tetrahedron of the light edge and
+/// `e1` are the candidates `e2`; each unordered pair is decided once.
+/// `accel` must have been built over `scene.triangle(0..)` in order.
+pub fn enumerate_eee(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) -> EeeEnumeration {
+    let mut out = EeeEnumeration::default();
+    let ok: Vec<bool> = (0..scene.adjacency.edges.len())
+        .map(|ei| match eee_edge_skip(scene, ei, pred) {
+            None => true,
+            Some(r) => {
+                *out.skipped.entry(r).or_default() += scene.light.edges().len() as u64;
+                false
+            }
+        })
+        .collect();
+    let v = |i: u32| scene.vertices[i as usize];
+    let ends: Vec<[DVec3; 2]> = scene.adjacency.edges.iter().map(|e| [v(e.v[0]), v(e.v[1])]).collect();
+    let lights = scene.light.edges();
+    let jobs: Vec<(u32, u32)> = (0..lights.len() as u32)
+        .flat_map(|li| (0..ok.len() as u32).filter(|&e| ok[e as usize]).map(move |e| (li, e)))
+        .collect();
+    let per_job: Vec<(u64, Vec<Pair>)> = jobs
+        .par_iter()
+        .map_init(
+            || (Scratch::default(), Vec::<u32>::new()),
+            |(scratch, faces), &(li, e1)| {
+                let q = lights[li as usize];
+                let vol = eee_selection_volume(q, ends[e1 as usize], pred);
+                faces.clear();
+                let mut qs = QueryStats::default();
+                accel.query_volume(&vol, scratch, faces, &mut qs);
+                let mut pairs = Vec::new();
+                for &f in faces.iter() {
+                    for e2 in face_edges(scene, f) {
+                        let [a, b] = ends[e2 as usize];
+                        if e2 != e1 && ok[e2 as usize] && segment_may_meet(a, b, &vol) {
+                            pairs.push((li, e1.min(e2), e1.max(e2)));
+                        }
+                    }
+                }
+                (faces.len() as u64, pairs)
+            },
+        )
+        .collect();
+    let mut pairs: Vec<Pair> = Vec::new();
+    for (n, p) in per_job {
+        out.pyramid_faces += n;
+        pairs.extend(p);
+    }
+    finish_eee(scene, &mut pairs, pred, &mut out);
+    out
+}
+
+/// The reference enumeration: every unordered pair of candidate scene edges
+/// for every light edge (quadratic; for tests on small scenes).
+pub fn enumerate_eee_brute(scene: &Scene, pred: &Predicates) -> EeeEnumeration {
+    let mut out = EeeEnumeration::default();
+    let ok: Vec<usize> =
+        (0..scene.adjacency.edges.len()).filter(|&ei| eee_edge_skip(scene, ei, pred).is_none()).collect();
+    let mut pairs = Vec::new();
+    for li in 0..scene.light.edges().len() as u32 {
+        for (i, &a) in ok.iter().enumerate() {
+            for &b in &ok[i + 1..] {
+                pairs.push((li, a as u32, b as u32));
+            }
+        }
+    }
+    // Same per-edge filter as the selection (either edge may be the nearer),
+    // so that the two enumerations decide the same pairs.
+    let v = |i: u32| scene.vertices[i as usize];
+    let ends = |e: u32| {
+        let ed = &scene.adjacency.edges[e as usize];
+        [v(ed.v[0]), v(ed.v[1])]
+    };
+    let lights = scene.light.edges();
+    pairs.retain(|&(li, a, b)| {
+        let q = lights[li as usize];
+        let [pa, pb] = [ends(a), ends(b)];
+        segment_may_meet(pb[0], pb[1], &eee_selection_volume(q, pa, pred))
+            || segment_may_meet(pa[0], pa[1], &eee_selection_volume(q, pb, pred))
+    });
+    finish_eee(scene, &mut pairs, pred, &mut out);
     out
 }

@@ -5,7 +5,8 @@
 //! orientation predicates in a fast filtered and an exact mode
 //! ([`predicates`]), exactly represented points and linear forms ([`exact`]),
 //! planar discontinuity wedges and their exact intersection with triangles
-//! ([`wedge_triangle`]), and 2D visibility inside a wedge ([`visibility`]).
+//! ([`wedge_triangle`]), 2D visibility inside a wedge ([`visibility`]), and
+//! EEE ruled quadrics with their exact parameter sets and rational arcs ([`eee`]).
 //!
 //! Depends on `glam` (vectors) and `robust` (adaptive exact `orient3d`) only;
 //! it must not depend on any other penumbra crate — everything else builds on it.
@@ -16,6 +17,7 @@
 //!   triangle `a, b, c` (on the side its normal `(b − a) × (c − a)` points to).
 //! * A [`Plane`] `{n, d}` is `n · x = d`; *below* is `n · x < d`.
 
+pub mod eee;
 pub mod exact;
 pub mod plane;
 pub mod predicates;
@@ -25,6 +27,7 @@ pub mod wedge_triangle;
 /// The one scalar type of the project.
 pub type Real = f64;
 
+pub use eee::{EeeInput, EeeInterval, EeeReject, EeeSurface, FacePlane, Hit, Quadric, RationalArc};
 pub use exact::{Constraint, Lin, Pt};
 pub use plane::{Plane, Side};
 pub use predicates::{Expansion, Field, Interval, Mode, Predicates, Sign};

@@ -11,6 +11,7 @@
 //! Depends on geom, scene, events and accel; must not depend on any concrete
 //! acceleration structure other than the trait (the caller picks one).
 
+pub mod eee;
 pub mod report;
 
 pub use report::{AccelInfo, ClassStats, Report, SceneInfo};
@@ -19,7 +20,7 @@ use glam::DVec3;
 use penumbra_accel::{Accelerator, QueryStats, Scratch, WedgeQuery};
 use penumbra_events::{EventClass, PlanarEvent, enumerate_ev, enumerate_ve};
 use penumbra_geom::visibility::{Piece, solve};
-use penumbra_geom::{Lin, Mode, Predicates, Sign};
+use penumbra_geom::{Lin, Mode, Predicates, RationalArc, Sign};
 use penumbra_scene::{ClassSpec, LightKind, Receivers, Scene};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
@@ -29,7 +30,7 @@ use std::time::Instant;
 #[derive(Debug, thiserror::Error)]
 pub enum PropagateError {
     /// A requested class is not implemented yet.
-    #[error("event class {0} is not implemented yet (implemented: VE, EV)")]
+    #[error("event class {0} is not implemented yet (implemented: VE, EV, EEE)")]
     NotImplemented(EventClass),
     /// The thread pool could not be built.
     #[error("cannot start {threads} worker threads: {message}")]
@@ -45,7 +46,7 @@ pub enum PropagateError {
 }
 
 /// What to compute.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct Config {
     /// Classes to compute (`Auto`: what the light and scene call for, DESIGN §7).
     pub classes: ClassSpec,
@@ -55,6 +56,24 @@ pub struct Config {
     pub receivers: Receivers,
     /// Worker threads (`None`: rayon's default, one per core).
     pub threads: Option<usize>,
+    /// Parameter tolerance of the EEE visibility refinement: every parameter
+    /// where the visible face changes is located to within it (`--eee-tolerance`).
+    pub eee_tolerance: f64,
+}
+
+/// The default EEE refinement tolerance (in the light-edge parameter `t ∈ [0, 1]`).
+pub const DEFAULT_EEE_TOLERANCE: f64 = 1e-9;
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            classes: ClassSpec::Auto,
+            mode: Mode::Fast,
+            receivers: Receivers::Facing,
+            threads: None,
+            eee_tolerance: DEFAULT_EEE_TOLERANCE,
+        }
+    }
 }
 
 /// One discontinuity curve on one face.
@@ -68,8 +87,11 @@ pub struct Curve {
     pub face: u32,
     /// Generator parameters of its end critical lines.
     pub u: [f64; 2],
-    /// Endpoints (segment curves of planar events).
+    /// Endpoints.
     pub points: [DVec3; 2],
+    /// The exact form of a conic curve (EEE): the hit point of the critical
+    /// line at parameter `t ∈ u` on the face plane; `None` for segments.
+    pub arc: Option<RationalArc>,
 }
 
 /// Progress notifications for long runs.
@@ -102,7 +124,7 @@ pub fn resolve_classes(scene: &Scene, spec: &ClassSpec) -> Result<Vec<EventClass
         LightKind::Segment => &[EventClass::Ve, EventClass::Ev, EventClass::Eee],
         LightKind::Polygon => &EventClass::ALL,
     };
-    let implemented = [EventClass::Ve, EventClass::Ev];
+    let implemented = [EventClass::Ve, EventClass::Ev, EventClass::Eee];
     let want: Vec<EventClass> = match spec {
         ClassSpec::Auto => castable.iter().copied().filter(|c| implemented.contains(c)).collect(),
         ClassSpec::List(v) => {
@@ -156,6 +178,13 @@ pub fn run(
     pool.install(|| {
         for class in classes {
             let t0 = Instant::now();
+            if class == EventClass::Eee {
+                let (mut st, c) = eee::run_eee(scene, accel, &pred, &faces_away, cfg, progress);
+                st.seconds = t0.elapsed().as_secs_f64();
+                curves.extend(c);
+                out_classes.push((class, st));
+                continue;
+            }
             let en = match class {
                 EventClass::Ve => enumerate_ve(scene, &pred),
                 EventClass::Ev => enumerate_ev(scene, &pred),
@@ -281,7 +310,7 @@ fn propagate_one(
             out.faces_away += 1;
             continue;
         }
-        out.curves.push(Curve { class, event: event_index, face: s.face, u: s.u, points: s.points });
+        out.curves.push(Curve { class, event: event_index, face: s.face, u: s.u, points: s.points, arc: None });
     }
     out
 }

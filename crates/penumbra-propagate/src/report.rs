@@ -7,6 +7,7 @@
 //!   "fallbacks": N,
 //!   "classes": { "VE": {"events", "curves", "faces_intersected", "faces_tested",
 //!                       "pyramid_faces" (null without selection), "degenerate",
+//!                       "refinement_steps",
 //!                       "seconds", "skipped": {"<reason>": count}}, "EV": {…} } }
 //! ```
 
@@ -33,6 +34,9 @@ pub struct ClassStats {
     pub pyramid_faces: Option<u64>,
     /// Events cast under a degenerate rule (0 for VE and EV).
     pub degenerate: u64,
+    /// Bisection steps spent locating the parameters where the visible face
+    /// changes (the cost of `--eee-tolerance`; 0 for planar classes).
+    pub refinement_steps: u64,
     /// Wall time of the class, seconds.
     pub seconds: f64,
     /// Skipped combinations (or curves, for `receiver_faces_away`) by reason.

@@ -1,0 +1,766 @@
+//! EEE surfaces: the ruled quadric of lines meeting a light edge and two
+//! scene edges (DESIGN §4, Appendices A and B).
+//!
+//! The surface is parameterised by a point `q(t) = q0 + t (q1 − q0)`,
+//! `t ∈ [0, 1]`, on the light edge: the critical line through `q(t)` is
+//! `plane(q(t), e1) ∩ plane(q(t), e2)`.
+//!
+//! **Exact part.** Every validity condition (the line meets both segments, both
+//! edges are tangent from `q(t)`, both hit points are in front of the light) is
+//! the sign of an affine function of `q`, hence of `t`. The valid parameter set
+//! is computed exactly: the values of each function at `t = 0` and `t = 1` are
+//! evaluated with the interval filter and the exact fallback of
+//! [`Predicates::decide`], their roots are sorted by exact comparisons, and each
+//! elementary interval between consecutive roots is valid or not by the exact
+//! signs. Whether a combination is an event is therefore decided exactly, and
+//! is invariant under exact transforms. The order of the two edges along the
+//! lines (which one is farther) is decided exactly at one parameter inside each
+//! interval.
+//!
+//! **Floating-point part.** Which faces a quadric hits, where, and what is
+//! visible are computed in f64 from the Plücker coordinates of the line, which
+//! are quadratic in `t` (see [`Quadric`]): every change of the visible face is
+//! a root of a quadratic or affine function of `t`, located by bisection on a
+//! sign change to a parameter tolerance (`--eee-tolerance`). The curves are kept
+//! as exact-form rational quadratic arcs ([`RationalArc`]); polylines are made
+//! only at output.
+
+use crate::exact::Lin;
+use crate::plane::Plane;
+use crate::predicates::{Expansion, Field, Interval, Predicates, Sign, cross, diff, dot, orient3d_in};
+use glam::DVec3;
+
+/// The inputs of one EEE surface.
+#[derive(Clone, Copy, Debug)]
+pub struct EeeInput<'a> {
+    /// The light edge `q0, q1`.
+    pub light_edge: [DVec3; 2],
+    /// The two scene edges `(a_i, b_i)`.
+    pub edges: [[DVec3; 2]; 2],
+    /// Wing vertices of each scene edge (third vertices of its triangles).
+    pub wings: [&'a [DVec3]; 2],
+    /// The plane of a polygon light, positive in front; `None` for a segment light.
+    pub light_plane: Option<Lin>,
+}
+
+/// Why a combination is not an EEE event.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum EeeReject {
+    /// The scene edges share a vertex (the vertex's EV event covers it).
+    SharesVertex,
+    /// The scene edges are parallel: the planar fan with apex on the light edge
+    /// (Appendix B) — not cast by this version (counted).
+    ParallelSceneEdges,
+    /// The critical lines do not form a one-parameter family (all three lines
+    /// coplanar, or a scene edge's line meets every plane through the other).
+    NoLineFamily,
+    /// No parameter interval of positive length passes every validity test.
+    NoValidLines,
+}
+
+impl EeeReject {
+    /// The `skipped` reason name.
+    pub fn reason(self) -> &'static str {
+        match self {
+            EeeReject::SharesVertex => "shares_vertex",
+            EeeReject::ParallelSceneEdges => "parallel_scene_edges",
+            EeeReject::NoLineFamily => "no_line_family",
+            EeeReject::NoValidLines => "no_valid_lines",
+        }
+    }
+}
+
+/// One maximal valid parameter interval of an EEE surface.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EeeInterval {
+    /// Parameter range on the light edge (f64 approximations of the exact ends;
+    /// equal when the exact interval is narrower than f64 can separate).
+    pub t: [f64; 2],
+    /// Which scene edge (0 or 1) is farther from the light along the lines.
+    pub far: usize,
+}
+
+/// A cast EEE surface: its exact valid parameter set.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EeeSurface {
+    /// The valid intervals, increasing.
+    pub intervals: Vec<EeeInterval>,
+    /// Cast under a degenerate rule of Appendix B (a planar fan: a scene edge
+    /// coplanar with the light edge, or the two scene edges coplanar).
+    pub degenerate: bool,
+}
+
+// Affine functions of q, by index.
+const D1: usize = 0;
+const N1: usize = 1;
+const R1: usize = 2; // D1 − N1
+const D2: usize = 3;
+const N2: usize = 4;
+const R2: usize = 5; // D2 − N2
+const M1: usize = 6;
+const M2: usize = 7;
+const WINGS: usize = 8;
+
+/// The light-side form `h`: the light plane, or for a segment light a plane
+/// through the segment (the sign then only has to agree between the edges).
+fn h_form(inp: &EeeInput) -> Lin {
+    match inp.light_plane {
+        Some(l) => l,
+        None => {
+            let [q0, q1] = inp.light_edge;
+            let d = (q1 - q0).abs();
+            let axis = if d.x <= d.y && d.x <= d.z {
+                DVec3::X
+            } else if d.y <= d.z {
+                DVec3::Y
+            } else {
+                DVec3::Z
+            };
+            Lin { p: q0, u: [q0, q1], w: [DVec3::ZERO, axis] }
+        }
+    }
+}
+
+/// The values of every affine function at `q`.
+fn values_at<T: Field>(inp: &EeeInput, h: &Lin, q: DVec3, out: &mut Vec<T>) {
+    let [[a1, b1], [a2, b2]] = inp.edges;
+    let d1 = diff::<T>(b1, a1);
+    let d2 = diff::<T>(b2, a2);
+    let c12 = cross(&d1, &d2);
+    let qa1 = diff::<T>(q, a1);
+    let qa2 = diff::<T>(q, a2);
+    // u = N1 / D1: where line(e1) crosses plane(q, e2); likewise v = N2 / D2.
+    let dd1 = dot(&c12, &qa2);
+    let nn1 = dot(&cross(&diff::<T>(a1, a2), &d2), &qa2).neg();
+    let dd2 = dot(&c12, &qa1).neg();
+    let nn2 = dot(&cross(&diff::<T>(a2, a1), &d1), &qa1).neg();
+    let hn = h.normal_in::<T>();
+    let (ha1, hb1) = (h.eval_with(&hn, a1), h.eval_with(&hn, b1));
+    let (ha2, hb2) = (h.eval_with(&hn, a2), h.eval_with(&hn, b2));
+    // h(p_i) · D_i = h(a_i) D_i + (h(b_i) − h(a_i)) N_i.
+    let mm1 = ha1.mul(&dd1).add(&hb1.sub(&ha1).mul(&nn1));
+    let mm2 = ha2.mul(&dd2).add(&hb2.sub(&ha2).mul(&nn2));
+    out.clear();
+    out.push(dd1.clone());
+    out.push(nn1.clone());
+    out.push(dd1.sub(&nn1));
+    out.push(dd2.clone());
+    out.push(nn2.clone());
+    out.push(dd2.sub(&nn2));
+    out.push(mm1);
+    out.push(mm2);
+    for (i, w) in inp.wings.iter().enumerate() {
+        let [a, b] = inp.edges[i];
+        for &x in w.iter() {
+            out.push(orient3d_in::<T>(q, a, b, x));
+        }
+    }
+}
+
+fn sgn<T: Field>(x: &T) -> Option<Sign> {
+    x.sign()
+}
+
+/// `f(t) = f0 + t (f1 − f0)`.
+fn at_t<T: Field>(f0: &T, f1: &T, t: f64) -> T {
+    T::from_f64(t).mul(&f1.sub(f0)).add(f0)
+}
+
+/// The exact analysis in the field `T`; `None` when some sign is undecided.
+/// Returns, per valid elementary interval, the indices of its end roots in
+/// `roots` (`usize::MAX` for 0 and `usize::MAX - 1` for 1) and the far edge.
+fn analyze<T: Field>(inp: &EeeInput, h: &Lin, approx_roots: &[f64]) -> Option<Vec<(usize, usize, usize)>> {
+    let mut v0: Vec<T> = Vec::new();
+    let mut v1: Vec<T> = Vec::new();
+    values_at(inp, h, inp.light_edge[0], &mut v0);
+    values_at(inp, h, inp.light_edge[1], &mut v1);
+    let n = v0.len();
+    let mut s0 = Vec::with_capacity(n);
+    let mut s1 = Vec::with_capacity(n);
+    for k in 0..n {
+        s0.push(sgn(&v0[k])?);
+        s1.push(sgn(&v1[k])?);
+    }
+    // Functions with a root strictly inside (0, 1).
+    let mut roots: Vec<usize> = (0..n).filter(|&k| s0[k].as_i8() * s1[k].as_i8() < 0).collect();
+    // Exact comparison of roots r = f0 / (f0 − f1).
+    let cmp = |a: usize, b: usize| -> Option<Sign> {
+        let da = v0[a].sub(&v1[a]);
+        let db = v0[b].sub(&v1[b]);
+        let x = v0[a].mul(&db).sub(&v0[b].mul(&da));
+        Some(sgn(&x)?.times(sgn(&da)?).times(sgn(&db)?))
+    };
+    // Insertion sort with a fallible comparator (a handful of roots).
+    for i in 1..roots.len() {
+        let mut j = i;
+        while j > 0 {
+            if cmp(roots[j - 1], roots[j])? == Sign::Positive {
+                roots.swap(j - 1, j);
+                j -= 1;
+            } else {
+                break;
+            }
+        }
+    }
+    // Group equal roots: rank[k] = index of the distinct root of function k.
+    let mut distinct: Vec<usize> = Vec::new(); // representative function per distinct root
+    let mut rank = vec![usize::MAX; n];
+    for &r in &roots {
+        if let Some(&last) = distinct.last()
+            && cmp(last, r)? == Sign::Zero
+        {
+            rank[r] = distinct.len() - 1;
+            continue;
+        }
+        distinct.push(r);
+        rank[r] = distinct.len() - 1;
+    }
+    let polygon = inp.light_plane.is_some();
+    let nw1 = inp.wings[0].len();
+    let mut out: Vec<(usize, usize, usize)> = Vec::new();
+    // Elementary interval i lies between distinct root i − 1 and distinct root i.
+    for i in 0..=distinct.len() {
+        let sign_of = |k: usize| -> Sign {
+            if rank[k] != usize::MAX {
+                if i <= rank[k] { s0[k] } else { s1[k] }
+            } else if s0[k] != Sign::Zero {
+                s0[k]
+            } else {
+                s1[k]
+            }
+        };
+        let sd1 = sign_of(D1);
+        let sd2 = sign_of(D2);
+        if sd1.is_zero() || sd2.is_zero() {
+            continue;
+        }
+        if sign_of(N1) != sd1 || sign_of(R1) != sd1 || sign_of(N2) != sd2 || sign_of(R2) != sd2 {
+            continue;
+        }
+        let hs1 = sign_of(M1).times(sd1);
+        let hs2 = sign_of(M2).times(sd2);
+        if polygon {
+            if hs1 != Sign::Positive || hs2 != Sign::Positive {
+                continue;
+            }
+        } else if hs1.is_zero() || hs1 != hs2 {
+            continue;
+        }
+        let tangent = |range: std::ops::Range<usize>| {
+            let mut seen = Sign::Zero;
+            for k in range {
+                let s = sign_of(k);
+                if s.is_zero() {
+                    continue;
+                }
+                if seen.is_zero() {
+                    seen = s;
+                } else if seen != s {
+                    return false;
+                }
+            }
+            !seen.is_zero()
+        };
+        if !tangent(WINGS..WINGS + nw1) || !tangent(WINGS + nw1..n) {
+            continue;
+        }
+        // The far edge: sign of h(p1) − h(p2) = (M1 D2 − M2 D1) / (D1 D2), times
+        // the side σ of the lines (σ = +1 for a polygon light), at one inside
+        // parameter.
+        let lo = if i == 0 { 0.0 } else { approx_roots[distinct[i - 1]] };
+        let hi = if i == distinct.len() { 1.0 } else { approx_roots[distinct[i]] };
+        let tm = 0.5 * (lo + hi);
+        let q = at_t(&v0[M1], &v1[M1], tm)
+            .mul(&at_t(&v0[D2], &v1[D2], tm))
+            .sub(&at_t(&v0[M2], &v1[M2], tm).mul(&at_t(&v0[D1], &v1[D1], tm)));
+        let s = sgn(&q)?.times(sd1).times(sd2).times(hs1);
+        let far = if s == Sign::Negative { 1 } else { 0 };
+        let end = |j: usize| if j == distinct.len() { usize::MAX - 1 } else { distinct[j] };
+        let start = if i == 0 { usize::MAX } else { distinct[i - 1] };
+        out.push((start, end(i), far));
+    }
+    Some(out)
+}
+
+impl EeeSurface {
+    /// The exact EEE surface of `inp`, or why there is none (Appendix B rules).
+    pub fn new(inp: &EeeInput, pred: &Predicates) -> Result<EeeSurface, EeeReject> {
+        let [[a1, b1], [a2, b2]] = inp.edges;
+        if a1 == a2 || a1 == b2 || b1 == a2 || b1 == b2 {
+            return Err(EeeReject::SharesVertex);
+        }
+        let parallel =
+            pred.decide(|| parallel_in::<Interval>(a1, b1, a2, b2), || parallel_in::<Expansion>(a1, b1, a2, b2));
+        if parallel {
+            return Err(EeeReject::ParallelSceneEdges);
+        }
+        let h = h_form(inp);
+        // f64 values for the parameter approximations (mode independent).
+        let mut f0: Vec<f64> = Vec::new();
+        let mut f1: Vec<f64> = Vec::new();
+        values_at(inp, &h, inp.light_edge[0], &mut f0);
+        values_at(inp, &h, inp.light_edge[1], &mut f1);
+        let approx: Vec<f64> = f0
+            .iter()
+            .zip(&f1)
+            .map(|(&x0, &x1)| {
+                let r = x0 / (x0 - x1);
+                if r.is_finite() { r.clamp(0.0, 1.0) } else { 0.5 }
+            })
+            .collect();
+        // Identically vanishing D: no one-parameter family.
+        let dzero = |k: usize| pred.decide(|| both_zero::<Interval>(inp, &h, k), || both_zero::<Expansion>(inp, &h, k));
+        if dzero(D1) || dzero(D2) {
+            return Err(EeeReject::NoLineFamily);
+        }
+        let raw = pred.decide(|| analyze::<Interval>(inp, &h, &approx), || analyze::<Expansion>(inp, &h, &approx));
+        let t_of = |k: usize| match k {
+            usize::MAX => 0.0,
+            k if k == usize::MAX - 1 => 1.0,
+            k => approx[k],
+        };
+        let mut intervals: Vec<EeeInterval> = Vec::new();
+        for (s, e, far) in raw {
+            let t = [t_of(s), t_of(e)];
+            let t = [t[0], t[1].max(t[0])];
+            match intervals.last_mut() {
+                // Adjacent elementary intervals (sharing a root) with the same order merge.
+                Some(last) if last.far == far && last.t[1] == t[0] => last.t[1] = t[1],
+                _ => intervals.push(EeeInterval { t, far }),
+            }
+        }
+        if intervals.is_empty() {
+            return Err(EeeReject::NoValidLines);
+        }
+        let [q0, q1] = inp.light_edge;
+        let degenerate = pred.orient3d(q0, q1, a1, b1).is_zero()
+            || pred.orient3d(q0, q1, a2, b2).is_zero()
+            || pred.orient3d(a1, b1, a2, b2).is_zero();
+        Ok(EeeSurface { intervals, degenerate })
+    }
+}
+
+fn parallel_in<T: Field>(a1: DVec3, b1: DVec3, a2: DVec3, b2: DVec3) -> Option<bool> {
+    let c = cross(&diff::<T>(b1, a1), &diff::<T>(b2, a2));
+    let mut all = true;
+    for x in &c {
+        all &= x.sign()?.is_zero();
+    }
+    Some(all)
+}
+
+fn both_zero<T: Field>(inp: &EeeInput, h: &Lin, k: usize) -> Option<bool> {
+    let mut v: Vec<T> = Vec::new();
+    values_at(inp, h, inp.light_edge[0], &mut v);
+    let z0 = v[k].sign()?.is_zero();
+    values_at(inp, h, inp.light_edge[1], &mut v);
+    Some(z0 && v[k].sign()?.is_zero())
+}
+
+/// `c0 + c1 t + c2 t²`.
+#[inline]
+pub fn poly2(c: [f64; 3], t: f64) -> f64 {
+    c[0] + t * (c[1] + t * c[2])
+}
+
+#[inline]
+fn poly2v(c: &[DVec3; 3], t: f64) -> DVec3 {
+    c[0] + t * (c[1] + t * c[2])
+}
+
+/// Appends the roots of `c0 + c1 t + c2 t²` with a sign change inside
+/// `(a, b)`, each located by bisection to a bracket narrower than `tol`;
+/// returns the bisection steps taken (the cost of the tolerance).
+pub fn roots_in(c: [f64; 3], a: f64, b: f64, tol: f64, out: &mut Vec<f64>) -> u64 {
+    let mut steps = 0;
+    let mut cuts = [a, b, b];
+    let mut nc = 2;
+    if c[2] != 0.0 {
+        let tc = -c[1] / (2.0 * c[2]);
+        if tc > a && tc < b {
+            cuts = [a, tc, b];
+            nc = 3;
+        }
+    }
+    for w in cuts[..nc].windows(2) {
+        let (mut lo, mut hi) = (w[0], w[1]);
+        let (flo, fhi) = (poly2(c, lo), poly2(c, hi));
+        if !(flo < 0.0 && fhi > 0.0 || flo > 0.0 && fhi < 0.0) {
+            continue;
+        }
+        let up = fhi > 0.0;
+        while hi - lo > tol {
+            let mid = 0.5 * (lo + hi);
+            if mid <= lo || mid >= hi {
+                break;
+            }
+            steps += 1;
+            if (poly2(c, mid) > 0.0) == up {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        out.push(0.5 * (lo + hi));
+    }
+    steps
+}
+
+/// A rational quadratic arc `X(t) = (A0 + A1 t + A2 t²) / (B0 + B1 t + B2 t²)`
+/// over a parameter range: the exact form of an EEE curve on a face plane.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RationalArc {
+    /// Numerator coefficients.
+    pub num: [DVec3; 3],
+    /// Denominator coefficients.
+    pub den: [f64; 3],
+}
+
+impl RationalArc {
+    /// The point at parameter `t`.
+    pub fn point(&self, t: f64) -> DVec3 {
+        poly2v(&self.num, t) / poly2(self.den, t)
+    }
+
+    /// A polyline through the arc over `[t0, t1]` whose chords deviate from the
+    /// arc by at most about `tol` (absolute, measured at chord midpoints), with
+    /// at most `max_points` points.
+    pub fn polyline(&self, t0: f64, t1: f64, tol: f64, max_points: usize) -> Vec<DVec3> {
+        let mut ts = vec![t0, t1];
+        let mut i = 0;
+        while i + 1 < ts.len() && ts.len() < max_points {
+            let (a, b) = (ts[i], ts[i + 1]);
+            let m = 0.5 * (a + b);
+            let (pa, pb, pm) = (self.point(a), self.point(b), self.point(m));
+            if (pm - 0.5 * (pa + pb)).length() > tol && m > a && m < b {
+                ts.insert(i + 1, m);
+            } else {
+                i += 1;
+            }
+        }
+        ts.into_iter().map(|t| self.point(t)).collect()
+    }
+}
+
+/// The f64 geometry of a cast EEE surface: the critical line `L(t)` in Plücker
+/// coordinates `(w(t), m(t))`, both quadratic in `t`, as the intersection of
+/// `plane(q(t), e1)` and `plane(q(t), e2)`.
+#[derive(Clone, Debug)]
+pub struct Quadric {
+    q0: DVec3,
+    dq: DVec3,
+    edges: [[DVec3; 2]; 2],
+    /// Plane normals `n_i(t) = d_i × (q(t) − a_i)`: `[n_i(0), slope]`.
+    n: [[DVec3; 2]; 2],
+    /// Direction coefficients.
+    pub w: [DVec3; 3],
+    /// Moment coefficients.
+    pub m: [DVec3; 3],
+    /// The light-side form `h(x) = hn · (x − q0)` (f64).
+    hn: DVec3,
+}
+
+/// A plane `n · x + δ = 0` in f64 (for the quadric geometry).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FacePlane {
+    /// Normal `(b − a) × (c − a)`.
+    pub n: DVec3,
+    /// Offset `−n · a`.
+    pub delta: f64,
+}
+
+impl FacePlane {
+    /// The plane of a triangle.
+    pub fn of(t: &[DVec3; 3]) -> FacePlane {
+        let n = (t[1] - t[0]).cross(t[2] - t[0]);
+        FacePlane { n, delta: -n.dot(t[0]) }
+    }
+}
+
+/// Where a critical line meets a face.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Hit {
+    /// Not at all (or only at infinity).
+    Miss,
+    /// Between the light and the farther scene edge: occludes.
+    Near,
+    /// Beyond the farther scene edge, at this depth (increasing away from the light).
+    Beyond(f64),
+}
+
+impl Quadric {
+    /// The geometry of the surface of `inp`.
+    pub fn new(inp: &EeeInput) -> Quadric {
+        let [q0, q1] = inp.light_edge;
+        let dq = q1 - q0;
+        let n = inp.edges.map(|[a, b]| {
+            let d = b - a;
+            [d.cross(q0 - a), d.cross(dq)]
+        });
+        // δ_i(t) = −n_i(t) · a_i.
+        let del = [0, 1].map(|i| [-n[i][0].dot(inp.edges[i][0]), -n[i][1].dot(inp.edges[i][0])]);
+        let (n1, n2) = (n[0], n[1]);
+        let w = [n1[0].cross(n2[0]), n1[0].cross(n2[1]) + n1[1].cross(n2[0]), n1[1].cross(n2[1])];
+        // m = δ1 n2 − δ2 n1.
+        let (d1, d2) = (del[0], del[1]);
+        let m = [
+            d1[0] * n2[0] - d2[0] * n1[0],
+            d1[0] * n2[1] + d1[1] * n2[0] - d2[0] * n1[1] - d2[1] * n1[0],
+            d1[1] * n2[1] - d2[1] * n1[1],
+        ];
+        let h = h_form(inp);
+        let hn = (h.u[1] - h.u[0]).cross(h.w[1] - h.w[0]);
+        // h(x) = hn · (x − h.p), and h.p and q0 both lie on the zero plane.
+        Quadric { q0, dq, edges: inp.edges, n, w, m, hn }
+    }
+
+    /// The light point `q(t)`.
+    pub fn light_point(&self, t: f64) -> DVec3 {
+        self.q0 + t * self.dq
+    }
+
+    /// Where the critical line at `t` meets scene edge `i`.
+    pub fn edge_point(&self, i: usize, t: f64) -> DVec3 {
+        let j = 1 - i;
+        let [a, b] = self.edges[i];
+        let nj = self.n[j][0] + t * self.n[j][1];
+        let aj = self.edges[j][0];
+        let d = b - a;
+        let u = -nj.dot(a - aj) / nj.dot(d);
+        a + u * d
+    }
+
+    /// The side product of `L(t)` with the line `(wE, mE)`, as a quadratic in `t`.
+    pub fn side_poly(&self, we: DVec3, me: DVec3) -> [f64; 3] {
+        [0, 1, 2].map(|k| self.w[k].dot(me) + we.dot(self.m[k]))
+    }
+
+    /// The hit point of `L(t)` on a plane, as a rational quadratic arc.
+    pub fn arc_on(&self, p: &FacePlane) -> RationalArc {
+        RationalArc {
+            num: [0, 1, 2].map(|k| p.n.cross(self.m[k]) - p.delta * self.w[k]),
+            den: [0, 1, 2].map(|k| p.n.dot(self.w[k])),
+        }
+    }
+
+    /// `h` along the light side (positive in front for a polygon light).
+    #[inline]
+    fn h(&self, x: DVec3) -> f64 {
+        self.hn.dot(x - self.q0)
+    }
+
+    /// Classifies the hit of the critical line at `t` on triangle `tri` (plane
+    /// `pl`), with `far` the farther scene edge.
+    pub fn hit(&self, t: f64, far: usize, tri: &[DVec3; 3], pl: &FacePlane) -> Hit {
+        let w = poly2v(&self.w, t);
+        let m = poly2v(&self.m, t);
+        let mut pos = false;
+        let mut neg = false;
+        for k in 0..3 {
+            let (r, s) = (tri[k], tri[(k + 1) % 3]);
+            let v = w.dot(r.cross(s)) + (s - r).dot(m);
+            pos |= v > 0.0;
+            neg |= v < 0.0;
+        }
+        if pos && neg || !pos && !neg {
+            return Hit::Miss;
+        }
+        let den = pl.n.dot(w);
+        if den == 0.0 {
+            return Hit::Miss;
+        }
+        let x = (pl.n.cross(m) - pl.delta * w) / den;
+        let pf = self.edge_point(far, t);
+        let sigma = self.h(pf).signum();
+        let hx = sigma * self.h(x);
+        let hf = sigma * self.h(pf);
+        if hx.is_nan() || hx <= 0.0 {
+            Hit::Miss
+        } else if hx < hf {
+            Hit::Near
+        } else if hx > hf {
+            Hit::Beyond(hx)
+        } else {
+            Hit::Miss
+        }
+    }
+
+    /// The parameters in `(a, b)` where the hit of a face may change: the line
+    /// crosses a triangle edge, becomes parallel to the plane, passes through
+    /// the far edge's crossing with the plane, or through the plane at the light.
+    pub fn face_breakpoints(
+        &self,
+        tri: &[DVec3; 3],
+        pl: &FacePlane,
+        far: usize,
+        (a, b): (f64, f64),
+        tol: f64,
+        out: &mut Vec<f64>,
+    ) -> u64 {
+        let mut steps = 0;
+        for k in 0..3 {
+            let (r, s) = (tri[k], tri[(k + 1) % 3]);
+            steps += roots_in(self.side_poly(s - r, r.cross(s)), a, b, tol, out);
+        }
+        steps += roots_in([0, 1, 2].map(|k| pl.n.dot(self.w[k])), a, b, tol, out);
+        // q(t) on the plane.
+        let l0 = pl.n.dot(self.q0) + pl.delta;
+        let l1 = pl.n.dot(self.q0 + self.dq) + pl.delta;
+        steps += roots_in([l0, l1 - l0, 0.0], a, b, tol, out);
+        // Through Z = line(e_far) ∩ plane: orient(q(t), a_near, b_near, Z) = 0.
+        let [af, bf] = self.edges[far];
+        let df = bf - af;
+        let den = pl.n.dot(df);
+        if den != 0.0 {
+            let z = af - (pl.n.dot(af) + pl.delta) / den * df;
+            let [an, bn] = self.edges[1 - far];
+            let o = |q: DVec3| (an - q).cross(bn - q).dot(z - q);
+            let (o0, o1) = (o(self.q0), o(self.q0 + self.dq));
+            steps += roots_in([o0, o1 - o0, 0.0], a, b, tol, out);
+        }
+        steps
+    }
+
+    /// Parameters in `(a, b)` where the hits on two planes may change depth
+    /// order: `L(t)` meets the line where the planes cross.
+    pub fn crossing_breakpoints(
+        &self,
+        p: &FacePlane,
+        q: &FacePlane,
+        (a, b): (f64, f64),
+        tol: f64,
+        out: &mut Vec<f64>,
+    ) -> u64 {
+        let we = p.n.cross(q.n);
+        if we == DVec3::ZERO {
+            return 0;
+        }
+        let me = p.delta * q.n - q.delta * p.n;
+        roots_in(self.side_poly(we, me), a, b, tol, out)
+    }
+}
+
+/// The outward planes of the convex hull of four points (a tetrahedron),
+/// inflated by a margin that covers the rounding of their computation; for a
+/// flat tetrahedron, the bounding box of the points (also inflated).
+pub fn tetrahedron_planes(p: [DVec3; 4], pred: &Predicates) -> Vec<Plane> {
+    let scale = p.iter().fold(0.0f64, |m, x| m.max(x.abs().max_element()));
+    let margin = 1e-9 * scale.max(f64::MIN_POSITIVE);
+    if pred.orient3d(p[0], p[1], p[2], p[3]).is_zero() {
+        return box_planes(&p, margin);
+    }
+    let mut out = Vec::with_capacity(4);
+    for l in 0..4 {
+        let f: Vec<DVec3> = (0..4).filter(|&i| i != l).map(|i| p[i]).collect();
+        if let Some(pl) = Plane::from_points(f[0], f[1], f[2]) {
+            let pl = if pl.distance(p[l]) > 0.0 { Plane { n: -pl.n, d: -pl.d } } else { pl };
+            out.push(pl.inflated(margin));
+        }
+    }
+    out
+}
+
+/// The six planes of the bounding box of `pts`, grown by `margin`.
+pub fn box_planes(pts: &[DVec3], margin: f64) -> Vec<Plane> {
+    let lo = pts.iter().fold(DVec3::splat(f64::INFINITY), |m, x| m.min(*x));
+    let hi = pts.iter().fold(DVec3::splat(f64::NEG_INFINITY), |m, x| m.max(*x));
+    let mut out = Vec::with_capacity(6);
+    for (k, axis) in [DVec3::X, DVec3::Y, DVec3::Z].into_iter().enumerate() {
+        out.push(Plane { n: axis, d: hi[k] + margin });
+        out.push(Plane { n: -axis, d: -lo[k] + margin });
+    }
+    out
+}
+
+/// Outward planes of a convex set that contains every point beyond scene edge
+/// `(a, b)` on the lines from the light edge `(q0, q1)` through it
+/// (`p + s (p − q)`, `s > 0`; DESIGN §5): the two planes through the light edge
+/// and each endpoint, and the two planes through the edge and each light
+/// endpoint. Planes that degenerate (coplanar inputs) are left out, which is
+/// conservative.
+pub fn shaft_planes(q: [DVec3; 2], e: [DVec3; 2], pred: &Predicates, out: &mut Vec<Plane>) {
+    let scale = q.iter().chain(e.iter()).fold(0.0f64, |m, x| m.max(x.abs().max_element()));
+    let margin = 1e-9 * scale.max(f64::MIN_POSITIVE);
+    let [q0, q1] = q;
+    let [a, b] = e;
+    // (plane through three points, a point that must be inside, or outside).
+    let cand: [([DVec3; 3], DVec3, bool); 4] =
+        [([q0, q1, a], b, true), ([q0, q1, b], a, true), ([a, b, q0], q1, false), ([a, b, q1], q0, false)];
+    for (tri, r, inside) in cand {
+        let s = pred.orient3d(tri[0], tri[1], tri[2], r);
+        if s.is_zero() {
+            continue;
+        }
+        if let Some(pl) = Plane::from_points(tri[0], tri[1], tri[2]) {
+            // Orient so that `r` is below (inside) or above (outside).
+            let below = s == Sign::Negative;
+            let pl = if below == inside { pl } else { Plane { n: -pl.n, d: -pl.d } };
+            out.push(pl.inflated(margin));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Mode;
+
+    /// Rulings of the hyperboloid x² + y² − z² = 1: family A at angle θ.
+    fn ruling_a(theta: f64, s: f64) -> DVec3 {
+        DVec3::new(theta.cos() - s * theta.sin(), theta.sin() + s * theta.cos(), s)
+    }
+
+    #[test]
+    fn hyperboloid_intervals_and_arc() {
+        // B-line φ meets A(θ) at height tan((φ − θ)/2).
+        let (t0, t1, t2) = (0.6f64, 0.3f64, 0.0f64);
+        let z = |phi: f64, th: f64| ((phi - th) / 2.0).tan();
+        let (pa, pb) = (0.9f64, 1.3f64);
+        let light = [ruling_a(t0, z(pa, t0)), ruling_a(t0, z(pb, t0))];
+        let e1 = [ruling_a(t1, z(pa - 0.2, t1)), ruling_a(t1, z(pb + 0.2, t1))];
+        let e2 = [ruling_a(t2, z(pa - 0.2, t2)), ruling_a(t2, z(pb + 0.2, t2))];
+        // A wing far off each edge's plane family (below the surface).
+        let w1 = [0.5 * (e1[0] + e1[1]) * 0.5];
+        let w2 = [0.5 * (e2[0] + e2[1]) * 0.5];
+        let inp = EeeInput { light_edge: light, edges: [e1, e2], wings: [&w1, &w2], light_plane: None };
+        for mode in [Mode::Fast, Mode::Exact] {
+            let pred = Predicates::new(mode);
+            let s = EeeSurface::new(&inp, &pred).expect("an event");
+            assert!(!s.degenerate);
+            assert_eq!(s.intervals.len(), 1, "{:?}", s.intervals);
+            let iv = s.intervals[0];
+            assert!(iv.t[0] < 1e-12 && iv.t[1] > 1.0 - 1e-12, "{iv:?}");
+            assert_eq!(iv.far, 1, "e2 is higher, hence farther");
+            let quad = Quadric::new(&inp);
+            let plane = FacePlane { n: DVec3::Z, delta: -2.0 };
+            let arc = quad.arc_on(&plane);
+            for k in 0..=20 {
+                let t = k as f64 / 20.0;
+                let x = arc.point(t);
+                let r = x.x * x.x + x.y * x.y - x.z * x.z;
+                assert!((r - 1.0).abs() < 1e-9, "t {t}: {r}");
+                assert!((x.z - 2.0).abs() < 1e-12);
+            }
+            for k in 0..=10 {
+                let t = k as f64 / 10.0;
+                let p1 = quad.edge_point(0, t);
+                let p2 = quad.edge_point(1, t);
+                let q = quad.light_point(t);
+                // Collinear with the light point and on the hyperboloid.
+                assert!((p1 - q).cross(p2 - q).length() < 1e-12);
+                for p in [p1, p2] {
+                    assert!((p.x * p.x + p.y * p.y - p.z * p.z - 1.0).abs() < 1e-12);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn roots_are_bracketed() {
+        let mut out = Vec::new();
+        // (t − 0.25)(t − 0.75)
+        roots_in([0.1875, -1.0, 1.0], 0.0, 1.0, 1e-12, &mut out);
+        assert_eq!(out.len(), 2);
+        assert!((out[0] - 0.25).abs() < 1e-11 && (out[1] - 0.75).abs() < 1e-11);
+    }
+}

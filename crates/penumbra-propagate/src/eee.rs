@@ -1,0 +1,287 @@
+//! EEE propagation: selection-based enumeration, shaft queries, per-face hit
+//! intervals of the quadric and visibility along its critical lines.
+//!
+//! For each event: the receivers lie in the shaft beyond both scene edges
+//! (DESIGN §5), the occluders between the light edge and the farther edge in
+//! their tetrahedron; both are volume queries of the [`Accelerator`]. Faces
+//! adjacent to either scene edge meet every critical line only on that edge
+//! (the edge is tangent from the line's light point) and are skipped as
+//! `adjacent_to_feature`. For each valid parameter interval, every candidate's
+//! hit changes only at roots of its own quadratic and affine functions
+//! ([`Quadric::face_breakpoints`]); between consecutive roots of all faces hit,
+//! the visible face changes only where two receivers' planes cross on the line
+//! ([`Quadric::crossing_breakpoints`]). Each root is located by bisection to
+//! `Config::eee_tolerance`; the face first hit beyond the farther edge, with
+//! nothing between the light and that edge, receives the curve.
+
+use crate::report::ClassStats;
+use crate::{Config, Curve, Progress};
+use glam::DVec3;
+use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
+use penumbra_events::{EeeEvent, EventClass, edge_wings, eee_input, enumerate_eee};
+use penumbra_geom::eee::{box_planes, shaft_planes, tetrahedron_planes};
+use penumbra_geom::{FacePlane, Hit, Predicates, Quadric};
+use penumbra_scene::{Receivers, Scene};
+use rayon::prelude::*;
+
+struct EeeOut {
+    tested: u64,
+    intersected: u64,
+    adjacent: u64,
+    faces_away: u64,
+    steps: u64,
+    curves: Vec<Curve>,
+}
+
+/// Runs the EEE class: statistics (without the time) and curves.
+pub(crate) fn run_eee(
+    scene: &Scene,
+    accel: &dyn Accelerator,
+    pred: &Predicates,
+    faces_away: &[bool],
+    cfg: &Config,
+    progress: Option<&(dyn Fn(Progress) + Sync)>,
+) -> (ClassStats, Vec<Curve>) {
+    let en = enumerate_eee(scene, accel, pred);
+    if let Some(p) = progress {
+        p(Progress::Start(EventClass::Eee, en.events.len() as u64));
+    }
+    let planes: Vec<FacePlane> = (0..scene.triangles.len() as u32).map(|f| FacePlane::of(&scene.triangle(f))).collect();
+    let (lo, hi) = scene.bounds();
+    let scale = lo.abs().max(hi.abs()).max_element();
+    let bounds = box_planes(&[lo, hi], 1e-9 * scale.max(f64::MIN_POSITIVE));
+    let results: Vec<EeeOut> = en
+        .events
+        .par_iter()
+        .enumerate()
+        .map_init(
+            || (Scratch::default(), Vec::<u32>::new()),
+            |(scratch, cands), (ei, ev)| {
+                let r = propagate_eee_one(
+                    scene, accel, pred, &planes, &bounds, faces_away, cfg, ei as u32, ev, scratch, cands,
+                );
+                if let Some(p) = progress {
+                    p(Progress::Tick);
+                }
+                r
+            },
+        )
+        .collect();
+    let mut st = ClassStats {
+        events: en.events.len() as u64,
+        pyramid_faces: Some(en.pyramid_faces),
+        degenerate: en.degenerate,
+        ..ClassStats::default()
+    };
+    for (k, v) in &en.skipped {
+        st.skipped.insert(k.to_string(), *v);
+    }
+    let (mut away, mut adjacent) = (0, 0);
+    let mut curves = Vec::new();
+    for r in results {
+        st.faces_tested += r.tested;
+        st.faces_intersected += r.intersected;
+        st.curves += r.curves.len() as u64;
+        st.refinement_steps += r.steps;
+        away += r.faces_away;
+        adjacent += r.adjacent;
+        curves.extend(r.curves);
+    }
+    st.skipped.insert("adjacent_to_feature".into(), adjacent);
+    if cfg.receivers == Receivers::Facing {
+        st.skipped.insert("receiver_faces_away".into(), away);
+    }
+    (st, curves)
+}
+
+/// A candidate face kept for one parameter interval.
+struct Kept {
+    face: u32,
+    tri: [DVec3; 3],
+    plane: FacePlane,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn propagate_eee_one(
+    scene: &Scene,
+    accel: &dyn Accelerator,
+    pred: &Predicates,
+    planes: &[FacePlane],
+    bounds: &[penumbra_geom::Plane],
+    faces_away: &[bool],
+    cfg: &Config,
+    event_index: u32,
+    ev: &EeeEvent,
+    scratch: &mut Scratch,
+    cands: &mut Vec<u32>,
+) -> EeeOut {
+    let mut out = EeeOut { tested: 0, intersected: 0, adjacent: 0, faces_away: 0, steps: 0, curves: Vec::new() };
+    let wings = [edge_wings(scene, ev.edges[0]), edge_wings(scene, ev.edges[1])];
+    let inp = eee_input(scene, ev.light_edge, ev.edges, &wings);
+    let quad = Quadric::new(&inp);
+    let tol = cfg.eee_tolerance;
+    // Candidates: receivers in the shaft, occluders in the tetrahedra.
+    cands.clear();
+    let mut qs = QueryStats::default();
+    let mut shaft = bounds.to_vec();
+    shaft_planes(inp.light_edge, inp.edges[0], pred, &mut shaft);
+    shaft_planes(inp.light_edge, inp.edges[1], pred, &mut shaft);
+    accel.query_volume(&ConvexVolume { planes: shaft }, scratch, cands, &mut qs);
+    for far in 0..2 {
+        if ev.surface.intervals.iter().any(|iv| iv.far == far) {
+            let [q0, q1] = inp.light_edge;
+            let [a, b] = inp.edges[far];
+            let vol = ConvexVolume { planes: tetrahedron_planes([q0, q1, a, b], pred) };
+            accel.query_volume(&vol, scratch, cands, &mut qs);
+        }
+    }
+    cands.sort_unstable();
+    cands.dedup();
+    let mut adjacent: Vec<u32> =
+        ev.edges.iter().flat_map(|&e| scene.adjacency.edges[e as usize].faces.iter().copied()).collect();
+    adjacent.sort_unstable();
+    let mut faces: Vec<u32> = Vec::with_capacity(cands.len());
+    for &f in cands.iter() {
+        if adjacent.binary_search(&f).is_ok() {
+            out.adjacent += 1;
+        } else {
+            faces.push(f);
+        }
+    }
+    out.tested = faces.len() as u64;
+    let mut intersected: Vec<u32> = Vec::new();
+    let mut own: Vec<f64> = Vec::new();
+    let mut global: Vec<f64> = Vec::new();
+    let mut sub: Vec<f64> = Vec::new();
+    for iv in &ev.surface.intervals {
+        let (ta, tb) = (iv.t[0], iv.t[1]);
+        if tb <= ta {
+            continue;
+        }
+        let far = iv.far;
+        // Per face: its own breakpoints; keep the faces hit somewhere.
+        let mut kept: Vec<Kept> = Vec::new();
+        global.clear();
+        global.extend([ta, tb]);
+        for &f in &faces {
+            let tri = scene.triangle(f);
+            let pl = planes[f as usize];
+            own.clear();
+            out.steps += quad.face_breakpoints(&tri, &pl, far, (ta, tb), tol, &mut own);
+            own.extend([ta, tb]);
+            own.sort_by(f64::total_cmp);
+            own.dedup();
+            let mut hit = false;
+            let mut beyond = false;
+            for w in own.windows(2) {
+                if w[1] <= w[0] {
+                    continue;
+                }
+                match quad.hit(0.5 * (w[0] + w[1]), far, &tri, &pl) {
+                    Hit::Miss => {}
+                    Hit::Near => hit = true,
+                    Hit::Beyond(_) => {
+                        hit = true;
+                        beyond = true;
+                    }
+                }
+            }
+            if beyond {
+                intersected.push(f);
+            }
+            if hit {
+                global.extend_from_slice(&own);
+                kept.push(Kept { face: f, tri, plane: pl });
+            }
+        }
+        if kept.is_empty() {
+            continue;
+        }
+        global.sort_by(f64::total_cmp);
+        global.dedup();
+        // Runs of (t0, t1, visible face).
+        let mut runs: Vec<(f64, f64, Option<u32>)> = Vec::new();
+        let mut receivers: Vec<usize> = Vec::new();
+        for w in global.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            if b <= a {
+                continue;
+            }
+            let tm = 0.5 * (a + b);
+            receivers.clear();
+            let mut blocked = false;
+            for (k, c) in kept.iter().enumerate() {
+                match quad.hit(tm, far, &c.tri, &c.plane) {
+                    Hit::Miss => {}
+                    Hit::Near => {
+                        blocked = true;
+                        break;
+                    }
+                    Hit::Beyond(_) => receivers.push(k),
+                }
+            }
+            if blocked || receivers.is_empty() {
+                runs.push((a, b, None));
+                continue;
+            }
+            if receivers.len() == 1 {
+                runs.push((a, b, Some(kept[receivers[0]].face)));
+                continue;
+            }
+            sub.clear();
+            sub.extend([a, b]);
+            for (i, &x) in receivers.iter().enumerate() {
+                for &y in &receivers[i + 1..] {
+                    out.steps += quad.crossing_breakpoints(&kept[x].plane, &kept[y].plane, (a, b), tol, &mut sub);
+                }
+            }
+            sub.sort_by(f64::total_cmp);
+            sub.dedup();
+            for s in sub.windows(2) {
+                if s[1] <= s[0] {
+                    continue;
+                }
+                let tm = 0.5 * (s[0] + s[1]);
+                let mut best: Option<(f64, u32)> = None;
+                for &k in &receivers {
+                    if let Hit::Beyond(d) = quad.hit(tm, far, &kept[k].tri, &kept[k].plane) {
+                        let cand = (d, kept[k].face);
+                        if best.is_none_or(|b| cand.0 < b.0 || cand.0 == b.0 && cand.1 < b.1) {
+                            best = Some(cand);
+                        }
+                    }
+                }
+                runs.push((s[0], s[1], best.map(|b| b.1)));
+            }
+        }
+        // Merge into curves.
+        let mut i = 0;
+        while i < runs.len() {
+            let (t0, mut t1, face) = runs[i];
+            let mut j = i + 1;
+            while j < runs.len() && runs[j].2 == face && runs[j].0 == t1 {
+                t1 = runs[j].1;
+                j += 1;
+            }
+            i = j;
+            let Some(face) = face else { continue };
+            if cfg.receivers == Receivers::Facing && faces_away[face as usize] {
+                out.faces_away += 1;
+                continue;
+            }
+            let arc = quad.arc_on(&planes[face as usize]);
+            out.curves.push(Curve {
+                class: EventClass::Eee,
+                event: event_index,
+                face,
+                u: [t0, t1],
+                points: [arc.point(t0), arc.point(t1)],
+                arc: Some(arc),
+            });
+        }
+    }
+    intersected.sort_unstable();
+    intersected.dedup();
+    out.intersected = intersected.len() as u64;
+    out
+}
