@@ -243,8 +243,11 @@ fn wedge_coplanar_with_a_face() {
 fn occluder_edges_parallel_to_light_edges() {
     // scenes/tiny/box: every top edge of the cube is parallel to two edges of the
     // square light, and the EV planes of those light edges through the top
-    // corners contain whole top edges (derivation in the manifest).
-    check_file("tiny/box.toml", &[("VE", 32, 16, 16), ("EV", 32, 16, 16)]);
+    // corners contain whole top edges (derivation in the manifest). No EEE
+    // event: two edges of one convex polytope that a line grazes both lie on a
+    // common face, so they are parallel or share a vertex (both rejected by
+    // Appendix B), and every other pair fails tangency.
+    check_file("tiny/box.toml", &[("VE", 32, 16, 16), ("EV", 32, 16, 16), ("EEE", 0, 0, 0)]);
 }
 
 #[test]

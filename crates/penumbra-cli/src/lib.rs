@@ -258,10 +258,18 @@ pub struct Outcome {
 
 /// The comparison table of several structures: one row each.
 pub fn accel_table(outcomes: &[Outcome]) -> String {
-    let mut s = format!(
-        "{:<24} {:>9} {:>11} {:>12} {:>8} {:>8} {:>12} {:>8} {:>8}\n",
-        "accel", "build [s]", "memory [B]", "VE tested", "VE t/i", "VE [s]", "EV tested", "EV t/i", "EV [s]"
-    );
+    // The classes of the runs, in report order.
+    let classes: Vec<String> =
+        outcomes.first().map(|o| o.report.classes.0.iter().map(|(n, _)| n.clone()).collect()).unwrap_or_default();
+    let width =
+        outcomes.iter().map(|o| o.report.accel.name.len() + o.report.accel.params.len() + 1).max().unwrap_or(5).max(5);
+    let mut s = format!("{:<width$} {:>9} {:>11}", "accel", "build [s]", "memory [B]");
+    for c in &classes {
+        let sel =
+            if c.starts_with('E') && c.len() > 2 { format!(" {:>12}", format!("{c} pyramid")) } else { String::new() };
+        s.push_str(&format!("{sel} {:>12} {:>8} {:>8}", format!("{c} tested"), format!("{c} t/i"), format!("{c} [s]")));
+    }
+    s.push('\n');
     for o in outcomes {
         let r = &o.report;
         let name = if r.accel.params.is_empty() {
@@ -269,15 +277,21 @@ pub fn accel_table(outcomes: &[Outcome]) -> String {
         } else {
             format!("{}:{}", r.accel.name, r.accel.params)
         };
-        s.push_str(&format!("{:<24} {:>9.3} {:>11}", name, r.accel.build_seconds, r.accel.memory_bytes));
-        for class in ["VE", "EV"] {
+        s.push_str(&format!("{:<width$} {:>9.3} {:>11}", name, r.accel.build_seconds, r.accel.memory_bytes));
+        for class in &classes {
+            let sel = class.starts_with('E') && class.len() > 2;
             match r.classes.0.iter().find(|(n, _)| n == class) {
-                Some((_, c)) => s.push_str(&format!(
-                    " {:>12} {:>8.2} {:>8.3}",
-                    c.faces_tested,
-                    c.faces_tested as f64 / c.faces_intersected.max(1) as f64,
-                    c.seconds
-                )),
+                Some((_, c)) => {
+                    if sel {
+                        s.push_str(&format!(" {:>12}", c.pyramid_faces.unwrap_or(0)));
+                    }
+                    s.push_str(&format!(
+                        " {:>12} {:>8.2} {:>8.3}",
+                        c.faces_tested,
+                        c.faces_tested as f64 / c.faces_intersected.max(1) as f64,
+                        c.seconds
+                    ))
+                }
                 None => s.push_str(&format!(" {:>12} {:>8} {:>8}", "-", "-", "-")),
             }
         }

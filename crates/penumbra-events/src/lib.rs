@@ -350,12 +350,14 @@ pub fn enumerate_eee(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) 
     out
 }
 
-/// The reference enumeration: every unordered pair of candidate scene edges
-/// for every light edge (quadratic; for tests on small scenes).
-pub fn enumerate_eee_brute(scene: &Scene, pred: &Predicates) -> EeeEnumeration {
+/// The reference enumeration: every unordered pair of scene edges for every
+/// light edge (quadratic; for tests on small scenes). With `prefilter`, only
+/// edges in front and silhouette take part (as in [`enumerate_eee`]); without,
+/// every edge does, which shows that the skips lose no event.
+pub fn enumerate_eee_brute(scene: &Scene, pred: &Predicates, prefilter: bool) -> EeeEnumeration {
     let mut out = EeeEnumeration::default();
     let ok: Vec<usize> =
-        (0..scene.adjacency.edges.len()).filter(|&ei| eee_edge_skip(scene, ei, pred).is_none()).collect();
+        (0..scene.adjacency.edges.len()).filter(|&ei| !prefilter || eee_edge_skip(scene, ei, pred).is_none()).collect();
     let mut pairs = Vec::new();
     for li in 0..scene.light.edges().len() as u32 {
         for (i, &a) in ok.iter().enumerate() {
@@ -365,7 +367,8 @@ pub fn enumerate_eee_brute(scene: &Scene, pred: &Predicates) -> EeeEnumeration {
         }
     }
     // Same per-edge filter as the selection (either edge may be the nearer),
-    // so that the two enumerations decide the same pairs.
+    // so that the two enumerations decide the same pairs; without `prefilter`
+    // every pair is decided exactly.
     let v = |i: u32| scene.vertices[i as usize];
     let ends = |e: u32| {
         let ed = &scene.adjacency.edges[e as usize];
@@ -373,6 +376,9 @@ pub fn enumerate_eee_brute(scene: &Scene, pred: &Predicates) -> EeeEnumeration {
     };
     let lights = scene.light.edges();
     pairs.retain(|&(li, a, b)| {
+        if !prefilter {
+            return true;
+        }
         let q = lights[li as usize];
         let [pa, pb] = [ends(a), ends(b)];
         segment_may_meet(pb[0], pb[1], &eee_selection_volume(q, pa, pred))

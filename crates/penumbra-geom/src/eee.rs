@@ -456,8 +456,6 @@ pub struct Quadric {
     pub w: [DVec3; 3],
     /// Moment coefficients.
     pub m: [DVec3; 3],
-    /// The light-side form `h(x) = hn · (x − q0)` (f64).
-    hn: DVec3,
 }
 
 /// A plane `n · x + δ = 0` in f64 (for the quadric geometry).
@@ -508,10 +506,7 @@ impl Quadric {
             d1[0] * n2[1] + d1[1] * n2[0] - d2[0] * n1[1] - d2[1] * n1[0],
             d1[1] * n2[1] - d2[1] * n1[1],
         ];
-        let h = h_form(inp);
-        let hn = (h.u[1] - h.u[0]).cross(h.w[1] - h.w[0]);
-        // h(x) = hn · (x − h.p), and h.p and q0 both lie on the zero plane.
-        Quadric { q0, dq, edges: inp.edges, n, w, m, hn }
+        Quadric { q0, dq, edges: inp.edges, n, w, m }
     }
 
     /// The light point `q(t)`.
@@ -543,43 +538,46 @@ impl Quadric {
         }
     }
 
-    /// `h` along the light side (positive in front for a polygon light).
-    #[inline]
-    fn h(&self, x: DVec3) -> f64 {
-        self.hn.dot(x - self.q0)
+    /// The critical line at `t` as the light point and the direction to the
+    /// farther edge's hit point (so that the line parameter is 1 there).
+    pub fn line_at(&self, t: f64, far: usize) -> (DVec3, DVec3) {
+        let q = self.light_point(t);
+        (q, self.edge_point(far, t) - q)
     }
 
     /// Classifies the hit of the critical line at `t` on triangle `tri` (plane
-    /// `pl`), with `far` the farther scene edge.
+    /// `pl`), with `far` the farther scene edge. The depth of a hit is its line
+    /// parameter: 0 at the light point, 1 at the farther edge.
     pub fn hit(&self, t: f64, far: usize, tri: &[DVec3; 3], pl: &FacePlane) -> Hit {
-        let w = poly2v(&self.w, t);
-        let m = poly2v(&self.m, t);
-        let mut pos = false;
-        let mut neg = false;
+        let (q, dir) = self.line_at(t, far);
+        let m = q.cross(dir);
+        // Side products with the edges; those within rounding noise of zero
+        // count as zero. The line passes through the triangle when the others
+        // agree and at least two are non-zero (a line in the plane, or through
+        // a vertex only, does not hit).
+        let (mut pos, mut neg) = (0, 0);
         for k in 0..3 {
             let (r, s) = (tri[k], tri[(k + 1) % 3]);
-            let v = w.dot(r.cross(s)) + (s - r).dot(m);
-            pos |= v > 0.0;
-            neg |= v < 0.0;
+            let (rs, sr) = (r.cross(s), s - r);
+            let v = dir.dot(rs) + sr.dot(m);
+            let noise = 1e-12 * (dir.length() * rs.length() + sr.length() * m.length());
+            if v > noise {
+                pos += 1;
+            } else if v < -noise {
+                neg += 1;
+            }
         }
-        if pos && neg || !pos && !neg {
+        if pos > 0 && neg > 0 || pos + neg < 2 {
             return Hit::Miss;
         }
-        let den = pl.n.dot(w);
-        if den == 0.0 {
-            return Hit::Miss;
-        }
-        let x = (pl.n.cross(m) - pl.delta * w) / den;
-        let pf = self.edge_point(far, t);
-        let sigma = self.h(pf).signum();
-        let hx = sigma * self.h(x);
-        let hf = sigma * self.h(pf);
-        if hx.is_nan() || hx <= 0.0 {
+        let den = pl.n.dot(dir);
+        let s = -(pl.n.dot(q) + pl.delta) / den;
+        if s.is_nan() || s <= 0.0 || s.is_infinite() {
             Hit::Miss
-        } else if hx < hf {
+        } else if s < 1.0 {
             Hit::Near
-        } else if hx > hf {
-            Hit::Beyond(hx)
+        } else if s > 1.0 {
+            Hit::Beyond(s)
         } else {
             Hit::Miss
         }

@@ -17,6 +17,7 @@
 use crate::report::ClassStats;
 use crate::{Config, Curve, Progress};
 use glam::DVec3;
+use penumbra_accel::util::triangle_may_touch_volume;
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
 use penumbra_events::{EeeEvent, EventClass, edge_wings, eee_input, enumerate_eee};
 use penumbra_geom::eee::{box_planes, shaft_planes, tetrahedron_planes};
@@ -30,6 +31,7 @@ struct EeeOut {
     adjacent: u64,
     faces_away: u64,
     steps: u64,
+    narrow: u64,
     curves: Vec<Curve>,
 }
 
@@ -76,7 +78,7 @@ pub(crate) fn run_eee(
     for (k, v) in &en.skipped {
         st.skipped.insert(k.to_string(), *v);
     }
-    let (mut away, mut adjacent) = (0, 0);
+    let (mut away, mut adjacent, mut narrow) = (0, 0, 0);
     let mut curves = Vec::new();
     for r in results {
         st.faces_tested += r.tested;
@@ -85,9 +87,11 @@ pub(crate) fn run_eee(
         st.refinement_steps += r.steps;
         away += r.faces_away;
         adjacent += r.adjacent;
+        narrow += r.narrow;
         curves.extend(r.curves);
     }
     st.skipped.insert("adjacent_to_feature".into(), adjacent);
+    st.skipped.insert("interval_below_tolerance".into(), narrow);
     if cfg.receivers == Receivers::Facing {
         st.skipped.insert("receiver_faces_away".into(), away);
     }
@@ -99,6 +103,23 @@ struct Kept {
     face: u32,
     tri: [DVec3; 3],
     plane: FacePlane,
+    recv: bool,
+    occ: bool,
+}
+
+impl Kept {
+    fn hit(&self, quad: &Quadric, t: f64, far: usize) -> Hit {
+        filtered(quad.hit(t, far, &self.tri, &self.plane), self.recv, self.occ)
+    }
+}
+
+/// A hit kept only where the face passed the volume filter for its role.
+fn filtered(h: Hit, recv: bool, occ: bool) -> Hit {
+    match h {
+        Hit::Beyond(_) if !recv => Hit::Miss,
+        Hit::Near if !occ => Hit::Miss,
+        h => h,
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -115,7 +136,8 @@ fn propagate_eee_one(
     scratch: &mut Scratch,
     cands: &mut Vec<u32>,
 ) -> EeeOut {
-    let mut out = EeeOut { tested: 0, intersected: 0, adjacent: 0, faces_away: 0, steps: 0, curves: Vec::new() };
+    let mut out =
+        EeeOut { tested: 0, intersected: 0, adjacent: 0, faces_away: 0, steps: 0, narrow: 0, curves: Vec::new() };
     let wings = [edge_wings(scene, ev.edges[0]), edge_wings(scene, ev.edges[1])];
     let inp = eee_input(scene, ev.light_edge, ev.edges, &wings);
     let quad = Quadric::new(&inp);
@@ -126,36 +148,51 @@ fn propagate_eee_one(
     let mut shaft = bounds.to_vec();
     shaft_planes(inp.light_edge, inp.edges[0], pred, &mut shaft);
     shaft_planes(inp.light_edge, inp.edges[1], pred, &mut shaft);
-    accel.query_volume(&ConvexVolume { planes: shaft }, scratch, cands, &mut qs);
-    for far in 0..2 {
-        if ev.surface.intervals.iter().any(|iv| iv.far == far) {
+    let shaft = ConvexVolume { planes: shaft };
+    accel.query_volume(&shaft, scratch, cands, &mut qs);
+    let tets: [Option<ConvexVolume>; 2] = [0, 1].map(|far| {
+        ev.surface.intervals.iter().any(|iv| iv.far == far).then(|| {
             let [q0, q1] = inp.light_edge;
             let [a, b] = inp.edges[far];
-            let vol = ConvexVolume { planes: tetrahedron_planes([q0, q1, a, b], pred) };
-            accel.query_volume(&vol, scratch, cands, &mut qs);
-        }
+            ConvexVolume { planes: tetrahedron_planes([q0, q1, a, b], pred) }
+        })
+    });
+    for vol in tets.iter().flatten() {
+        accel.query_volume(vol, scratch, cands, &mut qs);
     }
     cands.sort_unstable();
     cands.dedup();
     let mut adjacent: Vec<u32> =
         ev.edges.iter().flat_map(|&e| scene.adjacency.edges[e as usize].faces.iter().copied()).collect();
     adjacent.sort_unstable();
-    let mut faces: Vec<u32> = Vec::with_capacity(cands.len());
+    // (face, may receive: touches the shaft, may occlude per far edge: touches the tetrahedron).
+    let mut faces: Vec<(u32, bool, [bool; 2])> = Vec::with_capacity(cands.len());
     for &f in cands.iter() {
         if adjacent.binary_search(&f).is_ok() {
             out.adjacent += 1;
-        } else {
-            faces.push(f);
+            continue;
+        }
+        out.tested += 1;
+        // The same floating-point filter for every structure: a face counts as
+        // a receiver only inside the shaft and as an occluder only inside the
+        // tetrahedron, whatever else a structure returns (so that the
+        // floating-point quadric geometry sees the same faces everywhere).
+        let tri = scene.triangle(f);
+        let recv = triangle_may_touch_volume(&tri, &shaft, 0.0);
+        let occ = [0, 1].map(|k| tets[k].as_ref().is_some_and(|v| triangle_may_touch_volume(&tri, v, 0.0)));
+        if recv || occ[0] || occ[1] {
+            faces.push((f, recv, occ));
         }
     }
-    out.tested = faces.len() as u64;
     let mut intersected: Vec<u32> = Vec::new();
     let mut own: Vec<f64> = Vec::new();
     let mut global: Vec<f64> = Vec::new();
     let mut sub: Vec<f64> = Vec::new();
     for iv in &ev.surface.intervals {
         let (ta, tb) = (iv.t[0], iv.t[1]);
-        if tb <= ta {
+        if tb - ta < tol {
+            // Narrower than the refinement can resolve: no curves (counted).
+            out.narrow += 1;
             continue;
         }
         let far = iv.far;
@@ -163,7 +200,10 @@ fn propagate_eee_one(
         let mut kept: Vec<Kept> = Vec::new();
         global.clear();
         global.extend([ta, tb]);
-        for &f in &faces {
+        for &(f, recv, occ) in &faces {
+            if !recv && !occ[far] {
+                continue;
+            }
             let tri = scene.triangle(f);
             let pl = planes[f as usize];
             own.clear();
@@ -177,7 +217,7 @@ fn propagate_eee_one(
                 if w[1] <= w[0] {
                     continue;
                 }
-                match quad.hit(0.5 * (w[0] + w[1]), far, &tri, &pl) {
+                match filtered(quad.hit(0.5 * (w[0] + w[1]), far, &tri, &pl), recv, occ[far]) {
                     Hit::Miss => {}
                     Hit::Near => hit = true,
                     Hit::Beyond(_) => {
@@ -191,7 +231,7 @@ fn propagate_eee_one(
             }
             if hit {
                 global.extend_from_slice(&own);
-                kept.push(Kept { face: f, tri, plane: pl });
+                kept.push(Kept { face: f, tri, plane: pl, recv, occ: occ[far] });
             }
         }
         if kept.is_empty() {
@@ -211,7 +251,7 @@ fn propagate_eee_one(
             receivers.clear();
             let mut blocked = false;
             for (k, c) in kept.iter().enumerate() {
-                match quad.hit(tm, far, &c.tri, &c.plane) {
+                match c.hit(&quad, tm, far) {
                     Hit::Miss => {}
                     Hit::Near => {
                         blocked = true;
@@ -244,7 +284,7 @@ fn propagate_eee_one(
                 let tm = 0.5 * (s[0] + s[1]);
                 let mut best: Option<(f64, u32)> = None;
                 for &k in &receivers {
-                    if let Hit::Beyond(d) = quad.hit(tm, far, &kept[k].tri, &kept[k].plane) {
+                    if let Hit::Beyond(d) = kept[k].hit(&quad, tm, far) {
                         let cand = (d, kept[k].face);
                         if best.is_none_or(|b| cand.0 < b.0 || cand.0 == b.0 && cand.1 < b.1) {
                             best = Some(cand);
@@ -269,13 +309,18 @@ fn propagate_eee_one(
                 out.faces_away += 1;
                 continue;
             }
-            let arc = quad.arc_on(&planes[face as usize]);
+            let pl = planes[face as usize];
+            let arc = quad.arc_on(&pl);
+            let end = |t: f64| {
+                let (q, dir) = quad.line_at(t, far);
+                q - (pl.n.dot(q) + pl.delta) / pl.n.dot(dir) * dir
+            };
             out.curves.push(Curve {
                 class: EventClass::Eee,
                 event: event_index,
                 face,
                 u: [t0, t1],
-                points: [arc.point(t0), arc.point(t1)],
+                points: [end(t0), end(t1)],
                 arc: Some(arc),
             });
         }

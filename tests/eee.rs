@@ -1,0 +1,355 @@
+//! EEE: the closed-form hyperboloid scene, the degenerate rules of Appendix B,
+//! selection-based enumeration against brute-force pairing, the shaft and
+//! tetrahedron as sound bounds of the quadric geometry, and `auto` against
+//! computing everything and filtering afterwards.
+
+mod common;
+use common::*;
+use glam::DVec3;
+use penumbra::accel::util::triangle_may_touch_volume;
+use penumbra::accel::{BruteForce, ConvexVolume};
+use penumbra::events::{EventClass, edge_wings, eee_input, enumerate_eee, enumerate_eee_brute};
+use penumbra::geom::eee::{box_planes, shaft_planes, tetrahedron_planes};
+use penumbra::geom::{EeeInput, EeeReject, EeeSurface, FacePlane, Hit, Lin, Mode, Predicates, Quadric};
+use penumbra::propagate::{Config, run};
+use penumbra::scene::{ClassSpec, Light, Receivers, Scene};
+use std::path::Path;
+
+/// Family A of the rulings of x² + y² − z² = 1.
+fn ruling_a(theta: f64, s: f64) -> DVec3 {
+    DVec3::new(theta.cos() - s * theta.sin(), theta.sin() + s * theta.cos(), s)
+}
+
+/// The height where the B-ruling at angle φ meets the A-ruling at θ.
+fn meet(phi: f64, theta: f64) -> f64 {
+    ((phi - theta) / 2.0).tan()
+}
+
+/// Light edge on A(0.6), occluder edges on A(0.3) and A(0): the lines meeting
+/// all three are the B-rulings, so the surface is the hyperboloid itself and
+/// its trace on the receiver z = 2 is the circle x² + y² = 5.
+fn hyperboloid_scene() -> (Scene, [DVec3; 2], [[DVec3; 2]; 2]) {
+    let (pa, pb) = (0.9f64, 1.3f64);
+    let l = [ruling_a(0.6, meet(pa, 0.6)), ruling_a(0.6, meet(pb, 0.6))];
+    let e1 = [ruling_a(0.3, meet(pa - 0.2, 0.3)), ruling_a(0.3, meet(pb + 0.2, 0.3))];
+    let e2 = [ruling_a(0.0, meet(pa - 0.2, 0.0)), ruling_a(0.0, meet(pb + 0.2, 0.0))];
+    // The light: a triangle on the light edge whose front holds the B-rulings.
+    let phi = 0.5 * (pa + pb);
+    let b = DVec3::new(phi.sin(), -phi.cos(), 1.0);
+    let a = (l[1] - l[0]).normalize();
+    let mid = 0.5 * (l[0] + l[1]);
+    let c = mid + 0.3 * a.cross(b).normalize();
+    let n = (l[1] - l[0]).cross(c - l[0]);
+    let light = if n.dot(b) > 0.0 { vec![l[0], l[1], c] } else { vec![l[1], l[0], c] };
+    let light = Light::new(light).unwrap();
+    let wing = |e: [DVec3; 2]| 0.25 * (e[0] + e[1]);
+    let tris = vec![
+        [e1[0], e1[1], wing(e1)],
+        [e2[0], e2[1], wing(e2)],
+        // The receiver, facing down to the light.
+        [DVec3::new(-10.0, -10.0, 2.0), DVec3::new(0.0, 10.0, 2.0), DVec3::new(10.0, -10.0, 2.0)],
+    ];
+    let s = Scene::build("hyperboloid", Path::new("hyperboloid"), &tris, light, None).unwrap();
+    (s, l, [e1, e2])
+}
+
+fn edge_index(s: &Scene, e: [DVec3; 2]) -> u32 {
+    s.adjacency
+        .edges
+        .iter()
+        .position(|ed| {
+            let p = [s.vertices[ed.v[0] as usize], s.vertices[ed.v[1] as usize]];
+            p == e || p == [e[1], e[0]]
+        })
+        .expect("edge in the scene") as u32
+}
+
+#[test]
+fn hyperboloid_arc_lies_on_the_analytic_conic() {
+    let (s, l, [e1, e2]) = hyperboloid_scene();
+    let li = s.light.edges().iter().position(|x| *x == l || *x == [l[1], l[0]]).unwrap() as u32;
+    let mut ids = [edge_index(&s, e1), edge_index(&s, e2)];
+    ids.sort();
+    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    for mode in [Mode::Fast, Mode::Exact] {
+        let pred = Predicates::new(mode);
+        let en = enumerate_eee(&s, &BruteForce::build(&tris), &pred);
+        let k = en.events.iter().position(|e| e.light_edge == li && e.edges == ids).expect("the EEE event") as u32;
+        let ev = &en.events[k as usize];
+        assert!(!ev.surface.degenerate);
+        assert_eq!(ev.surface.intervals.len(), 1);
+        // The light edge limits the family: the whole edge is valid.
+        let iv = ev.surface.intervals[0];
+        assert!(iv.t[0] == 0.0 && iv.t[1] == 1.0, "{iv:?}");
+        for spec in penumbra::structures::ALL {
+            let a = penumbra::structures::build(spec, &tris).unwrap();
+            let cfg = Config { classes: "eee".parse().unwrap(), mode, threads: Some(1), ..Config::default() };
+            let r = run(&s, a.as_ref(), &cfg, None).unwrap();
+            let curves: Vec<_> = r.curves.iter().filter(|c| c.class == EventClass::Eee && c.event == k).collect();
+            assert_eq!(curves.len(), 1, "{spec}: one arc on the receiver");
+            let c = curves[0];
+            assert_eq!(c.face, 2);
+            assert!(c.u[0] < 1e-9 && c.u[1] > 1.0 - 1e-9, "{spec}: {:?}", c.u);
+            let arc = c.arc.expect("a conic curve keeps its exact form");
+            for j in 0..=50 {
+                let t = c.u[0] + (c.u[1] - c.u[0]) * j as f64 / 50.0;
+                let x = arc.point(t);
+                let r2 = x.x * x.x + x.y * x.y;
+                assert!((r2 - x.z * x.z - 1.0).abs() <= 1e-9 * (r2 + x.z * x.z), "{spec} t {t}: {x}");
+                assert!((x.z - 2.0).abs() <= 1e-12 * 2.0);
+            }
+            for p in c.points {
+                assert!((p.x * p.x + p.y * p.y - 5.0).abs() <= 1e-9 * 9.0);
+            }
+        }
+    }
+}
+
+fn lp() -> Option<Lin> {
+    Some(Lin::plane(DVec3::ZERO, DVec3::X, DVec3::new(0.5, 1.0, 0.0)))
+}
+
+/// Both modes must agree; returns the common answer.
+fn decide(inp: &EeeInput) -> Result<EeeSurface, EeeReject> {
+    let f = EeeSurface::new(inp, &Predicates::new(Mode::Fast));
+    let e = EeeSurface::new(inp, &Predicates::new(Mode::Exact));
+    assert_eq!(f, e, "fast and exact differ");
+    f
+}
+
+#[test]
+fn degenerate_edges_share_a_vertex() {
+    let v = DVec3::new;
+    let w = [v(0.0, 5.0, 3.0)];
+    let inp = EeeInput {
+        light_edge: [DVec3::ZERO, DVec3::X],
+        edges: [[v(0.0, 1.0, 1.0), v(1.0, 1.0, 2.0)], [v(1.0, 1.0, 2.0), v(0.0, 2.0, 3.0)]],
+        wings: [&w, &w],
+        light_plane: lp(),
+    };
+    assert_eq!(decide(&inp), Err(EeeReject::SharesVertex));
+}
+
+#[test]
+fn degenerate_parallel_scene_edges() {
+    let v = DVec3::new;
+    let w = [v(0.5, 5.0, 3.0)];
+    let inp = EeeInput {
+        light_edge: [DVec3::ZERO, DVec3::X],
+        edges: [[v(0.0, 1.0, 1.0), v(1.0, 1.0, 2.0)], [v(0.0, 2.0, 3.0), v(2.0, 2.0, 5.0)]],
+        wings: [&w, &w],
+        light_plane: lp(),
+    };
+    assert_eq!(decide(&inp), Err(EeeReject::ParallelSceneEdges));
+}
+
+#[test]
+fn nearly_parallel_scene_edges_are_generic() {
+    // e1 along x at (y, z) = (0.6, 1), e2 at (0.7, 2) turned by 1e-12 rad about
+    // z. Exactly parallel, the critical lines would lie in the plane of both,
+    // through Y = (0, 0.5, 0) on the light edge (the degenerate fan); nearly
+    // parallel, they form a genuine regulus whose lines reach both segments
+    // only for light points within about 1e-12 of Y.
+    let v = DVec3::new;
+    let wings1 = [v(0.5, 1.6, 1.0)];
+    let wings2 = [v(0.5, 1.7, 2.0)];
+    let d = v(1.0, 0.0, 0.0);
+    let ang = 1e-12f64;
+    let d2 = v(ang.cos(), ang.sin(), 0.0);
+    let (a1, a2) = (v(-1.0, 0.6, 1.0), v(-1.0, 0.7, 2.0));
+    let inp = EeeInput {
+        light_edge: [v(0.0, 0.0, 0.0), v(0.0, 1.0, 0.0)],
+        edges: [[a1, a1 + 3.0 * d], [a2, a2 + 3.0 * d2]],
+        wings: [&wings1, &wings2],
+        light_plane: Some(Lin::plane(DVec3::ZERO, v(1.0, 0.0, 0.0), v(0.0, 1.0, 0.0))),
+    };
+    let s = decide(&inp).expect("a generic event");
+    assert!(!s.degenerate);
+    assert_eq!(s.intervals.len(), 1);
+    let iv = s.intervals[0];
+    assert!(iv.t[0] > 0.5 - 1e-9 && iv.t[1] < 0.5 + 1e-9 && iv.t[1] > iv.t[0], "{iv:?}");
+    assert_eq!(iv.far, 1);
+    // Exactly parallel, the same configuration falls under the degenerate rule.
+    let inp_par = EeeInput { edges: [inp.edges[0], [a2, a2 + 3.0 * d]], ..inp };
+    assert_eq!(decide(&inp_par), Err(EeeReject::ParallelSceneEdges));
+}
+
+#[test]
+fn degenerate_edge_parallel_to_the_light_edge_is_a_planar_fan() {
+    // e1 ∥ light edge: every critical line lies in the plane y = z / 2 and
+    // passes through X = (0.5, 1, 2) on e2 (derivation in the module docs of
+    // the test: the lines q(t) → X cross e1 at ((t + 0.5) / 2, 0.5, 1)).
+    let v = DVec3::new;
+    let w1 = [v(0.5, 2.0, 1.0)];
+    let w2 = [v(1.5, 1.0, 2.0)];
+    let inp = EeeInput {
+        light_edge: [DVec3::ZERO, DVec3::X],
+        edges: [[v(-1.0, 0.5, 1.0), v(2.0, 0.5, 1.0)], [v(0.5, 0.5, 2.0), v(0.5, 1.5, 2.0)]],
+        wings: [&w1, &w2],
+        light_plane: lp(),
+    };
+    let s = decide(&inp).expect("a planar fan is cast");
+    assert!(s.degenerate);
+    assert_eq!(s.intervals.len(), 1);
+    assert_eq!(s.intervals[0].t, [0.0, 1.0]);
+    assert_eq!(s.intervals[0].far, 1);
+    // Every critical line passes through X.
+    let q = Quadric::new(&inp);
+    for k in 1..10 {
+        let t = k as f64 / 10.0;
+        assert!((q.edge_point(1, t) - v(0.5, 1.0, 2.0)).length() < 1e-12);
+        assert!((q.edge_point(0, t) - v((t + 0.5) / 2.0, 0.5, 1.0)).length() < 1e-12);
+    }
+}
+
+#[test]
+fn degenerate_coplanar_crossing_edges_are_a_planar_fan() {
+    // e1 and e2 in z = 1 cross at X = (0.5, 0.5, 1): the lines q(t) → X.
+    let v = DVec3::new;
+    let w1 = [v(0.0, 0.3, 1.0)];
+    let w2 = [v(0.3, 1.3, 1.0)];
+    let inp = EeeInput {
+        light_edge: [DVec3::ZERO, DVec3::X],
+        edges: [[v(0.0, 0.0, 1.0), v(1.0, 1.0, 1.0)], [v(0.0, 1.0, 1.0), v(1.0, 0.0, 1.0)]],
+        wings: [&w1, &w2],
+        light_plane: lp(),
+    };
+    let s = decide(&inp).expect("a planar fan is cast");
+    assert!(s.degenerate);
+    assert_eq!(s.intervals.iter().map(|i| i.t).collect::<Vec<_>>(), vec![[0.0, 1.0]]);
+    let q = Quadric::new(&inp);
+    for k in 1..10 {
+        let t = k as f64 / 10.0;
+        for i in 0..2 {
+            assert!((q.edge_point(i, t) - v(0.5, 0.5, 1.0)).length() < 1e-12);
+        }
+    }
+}
+
+#[test]
+fn degenerate_all_three_coplanar_is_no_family() {
+    let v = DVec3::new;
+    let w = [v(0.0, 0.0, 1.0)];
+    let inp = EeeInput {
+        light_edge: [DVec3::ZERO, DVec3::X],
+        edges: [[v(0.0, 1.0, 0.0), v(1.0, 2.0, 0.0)], [v(0.0, 3.0, 0.0), v(2.0, 3.5, 0.0)]],
+        wings: [&w, &w],
+        light_plane: None,
+    };
+    assert_eq!(decide(&inp), Err(EeeReject::NoLineFamily));
+}
+
+fn small_scenes() -> Vec<(String, Scene)> {
+    let mut v: Vec<(String, Scene)> =
+        ["tiny/box.toml", "tiny/panel.toml", "tiny/touch.toml", "cornell_box.toml", "general.toml"]
+            .iter()
+            .map(|n| (n.to_string(), scene(n)))
+            .collect();
+    v.push(("hyperboloid".into(), hyperboloid_scene().0));
+    v
+}
+
+#[test]
+fn selection_enumeration_equals_brute_force_pairing() {
+    for (name, s) in small_scenes() {
+        let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+        for mode in [Mode::Fast, Mode::Exact] {
+            let pred = Predicates::new(mode);
+            let brute = enumerate_eee_brute(&s, &pred, true);
+            if mode == Mode::Fast {
+                // Every pair of every edge, decided exactly (slow in exact mode).
+                let all_pairs = enumerate_eee_brute(&s, &pred, false);
+                assert_eq!(brute.events, all_pairs.events, "{name}: the skipped edges would have cast events");
+            }
+            for spec in ["brute", "kdop:k=6", "obb:refine=1", "voxel:res=20", "octree", "bsp"] {
+                let a = penumbra::structures::build(spec, &tris).unwrap();
+                let sel = enumerate_eee(&s, a.as_ref(), &pred);
+                assert_eq!(sel.events, brute.events, "{name} {spec} {mode:?}");
+                assert_eq!(sel.degenerate, brute.degenerate);
+            }
+        }
+    }
+    // The general scene has events of every kind the tests rely on.
+    let g = enumerate_eee_brute(&scene("general.toml"), &Predicates::new(Mode::Fast), true);
+    assert!(g.events.len() > 100, "{}", g.events.len());
+}
+
+#[test]
+fn quadric_hits_lie_in_the_shaft_and_tetrahedron() {
+    // The propagation's candidate volumes bound what the floating-point
+    // quadric geometry finds: receivers beyond the farther edge in the shaft,
+    // occluders in the tetrahedron of the light edge and the farther edge.
+    for (name, s) in small_scenes() {
+        let pred = Predicates::new(Mode::Fast);
+        let en = enumerate_eee_brute(&s, &pred, true);
+        let (lo, hi) = s.bounds();
+        let bounds = box_planes(&[lo, hi], 1e-9 * lo.abs().max(hi.abs()).max_element());
+        let (mut beyond, mut near) = (0, 0);
+        for ev in &en.events {
+            let wings = [edge_wings(&s, ev.edges[0]), edge_wings(&s, ev.edges[1])];
+            let inp = eee_input(&s, ev.light_edge, ev.edges, &wings);
+            let quad = Quadric::new(&inp);
+            let mut shaft = bounds.clone();
+            shaft_planes(inp.light_edge, inp.edges[0], &pred, &mut shaft);
+            shaft_planes(inp.light_edge, inp.edges[1], &pred, &mut shaft);
+            let shaft = ConvexVolume { planes: shaft };
+            for iv in &ev.surface.intervals {
+                if iv.t[1] - iv.t[0] < 1e-9 {
+                    continue;
+                }
+                let [q0, q1] = inp.light_edge;
+                let [a, b] = inp.edges[iv.far];
+                let tet = ConvexVolume { planes: tetrahedron_planes([q0, q1, a, b], &pred) };
+                for f in 0..s.triangles.len() as u32 {
+                    let tri = s.triangle(f);
+                    let pl = FacePlane::of(&tri);
+                    for k in 1..40 {
+                        let t = iv.t[0] + (iv.t[1] - iv.t[0]) * k as f64 / 40.0;
+                        match quad.hit(t, iv.far, &tri, &pl) {
+                            Hit::Beyond(_) => {
+                                beyond += 1;
+                                assert!(
+                                    triangle_may_touch_volume(&tri, &shaft, 0.0),
+                                    "{name}: face {f} beyond, outside the shaft"
+                                );
+                            }
+                            Hit::Near => {
+                                near += 1;
+                                assert!(
+                                    triangle_may_touch_volume(&tri, &tet, 0.0),
+                                    "{name}: face {f} near, outside the tetrahedron"
+                                );
+                            }
+                            Hit::Miss => {}
+                        }
+                    }
+                }
+            }
+        }
+        if name == "general.toml" {
+            assert!(beyond > 1000 && near > 100, "{beyond} {near}");
+        }
+    }
+}
+
+#[test]
+fn auto_equals_everything_filtered_afterwards() {
+    // `facing` skips curves on faces that face away from every light point;
+    // computing all receivers and dropping those afterwards gives the same.
+    for (name, s) in small_scenes() {
+        let bf = BruteForce::build(&(0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect::<Vec<_>>());
+        let pred = Predicates::new(Mode::Fast);
+        let away = penumbra::propagate::faces_facing_away(&s, &pred);
+        let base = Config { classes: ClassSpec::Auto, threads: Some(1), ..Config::default() };
+        let facing = run(&s, &bf, &Config { receivers: Receivers::Facing, ..base.clone() }, None).unwrap();
+        let all = run(&s, &bf, &Config { receivers: Receivers::All, ..base }, None).unwrap();
+        let filtered: Vec<_> = all.curves.iter().filter(|c| !away[c.face as usize]).cloned().collect();
+        assert_eq!(facing.curves, filtered, "{name}");
+        if s.light.vertices().len() >= 2 {
+            assert!(
+                facing.classes.iter().any(|(c, _)| *c == EventClass::Eee),
+                "{name}: auto computes EEE for an area light"
+            );
+        }
+    }
+}
