@@ -8,10 +8,14 @@
 //! * Table 1: build time and memory per structure;
 //! * Table 2: VE and EV tested faces and time per structure, with the rows the
 //!   paper lacked: faces intersected, curves, tested/intersected, time per
-//!   tested face and speed-up over brute force measured in the same run.
+//!   tested face and speed-up over brute force measured in the same run;
+//! * Table 3: the classes with constrained feature selection (EEE; EVn and
+//!   EEEn once implemented): pyramid faces, tested faces and time per
+//!   structure, with the same extra columns;
+//! * the sweeps (on VE + EV) and the EEE tolerance sweep, and scaling.
 
 use penumbra::propagate::{Config, Report, RunResult, invariant_counts};
-use penumbra::scene::ClassSpec;
+use penumbra::scene::{ClassSpec, EventClass};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -140,6 +144,30 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         bar.set_message("");
         bar.tick();
     };
+    // The structure sweeps and scaling measure the planar classes; the EEE
+    // tolerance sweep the quadric class.
+    let resolved = match penumbra::propagate::resolve_classes(&scene, &cfg.classes) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 2;
+        }
+    };
+    let planar: Vec<EventClass> =
+        resolved.iter().copied().filter(|c| matches!(c, EventClass::Ve | EventClass::Ev)).collect();
+    let planar_cfg = Config { classes: ClassSpec::List(planar), ..cfg.clone() };
+    let tolerance = if resolved.contains(&EventClass::Eee) {
+        match crate::sweeps::run_tolerance(&scene, &cfg, opts.quick, &status) {
+            Ok(t) => t,
+            Err(e) => {
+                eprintln!("error: {e}");
+                return 7;
+            }
+        }
+    } else {
+        Vec::new()
+    };
+    let cfg = planar_cfg;
     let sweep = match crate::sweeps::run_sweeps(&scene, &cfg, opts.quick, &status) {
         Ok(p) => p,
         Err(e) => {
@@ -158,6 +186,8 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     let mut md = markdown(&scene.name, &rows, &bad);
     md.push_str(&crate::sweeps::sweep_tables(&sweep));
     md.push('\n');
+    md.push_str(&crate::sweeps::tolerance_table(&tolerance));
+    md.push('\n');
     md.push_str(&crate::sweeps::scaling_table(&scale));
     print!("{md}");
     let json = serde_json::to_string_pretty(&serde_json::json!({
@@ -166,6 +196,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         "disagreeing": bad,
         "runs": rows.iter().map(|r| serde_json::json!({"spec": r.spec, "report": r.report})).collect::<Vec<_>>(),
         "sweeps": sweep,
+        "eee_tolerance": tolerance,
         "scaling": scale,
     }))
     .expect("reports serialise");
@@ -251,6 +282,47 @@ pub fn markdown(scene: &str, rows: &[Row], bad: &[&str]) -> String {
             }
         }
         s.push('\n');
+    }
+    let selected: Vec<&str> = ["EEE", "EVn", "EEEn"].into_iter().filter(|c| class(r0, c).is_some()).collect();
+    if !selected.is_empty() {
+        let _ = writeln!(s, "## Table 3: events with constrained feature selection
+");
+        for cname in &selected {
+            let brute = class(r0, cname).map(|x| x.seconds).unwrap_or(f64::NAN);
+            let _ = writeln!(
+                s,
+                "### {cname}\n\n| method | pyramid faces | tested faces | time [s] | tested / intersected | time per tested face [µs] | speed-up over brute |\n|---|---:|---:|---:|---:|---:|---:|"
+            );
+            for r in rows {
+                if let Some(c) = class(&r.report, cname) {
+                    let _ = writeln!(
+                        s,
+                        "| {} | {} | {} | {:.3} | {:.2} | {:.3} | {:.1}× |",
+                        r.spec,
+                        c.pyramid_faces.unwrap_or(0),
+                        c.faces_tested,
+                        c.seconds,
+                        c.faces_tested as f64 / c.faces_intersected.max(1) as f64,
+                        1e6 * c.seconds / c.faces_tested.max(1) as f64,
+                        brute / c.seconds
+                    );
+                }
+            }
+            s.push('\n');
+        }
+    }
+    let every = |r: &Report| r.classes.0.iter().map(|(_, c)| c.seconds).sum::<f64>();
+    if let Some(b) = rows.iter().skip(1).min_by(|a, b| every(&a.report).total_cmp(&every(&b.report))) {
+        let names: Vec<&str> = r0.classes.0.iter().map(|(n, _)| n.as_str()).collect();
+        let _ = writeln!(
+            s,
+            "Fastest structure for all computed classes ({}): `{}`, {:.3} s, {:.1}× brute force ({:.3} s) in this run.\n",
+            names.join(" + "),
+            b.spec,
+            every(&b.report),
+            every(r0) / every(&b.report),
+            every(r0)
+        );
     }
     let total = |r: &Report| ["VE", "EV"].iter().filter_map(|c| class(r, c)).map(|c| c.seconds).sum::<f64>();
     let best = rows.iter().skip(1).min_by(|a, b| total(&a.report).total_cmp(&total(&b.report)));

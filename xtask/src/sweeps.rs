@@ -109,6 +109,68 @@ fn mark_pareto(pts: &mut [Point]) {
     }
 }
 
+/// One EEE tolerance setting.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct TolerancePoint {
+    /// The structure.
+    pub spec: String,
+    /// `--eee-tolerance`.
+    pub tolerance: f64,
+    /// EEE curves.
+    pub curves: u64,
+    /// Bisection steps.
+    pub refinement_steps: u64,
+    /// Valid intervals narrower than the tolerance (no curves).
+    pub below_tolerance: u64,
+    /// EEE seconds.
+    pub seconds: f64,
+}
+
+/// What the EEE refinement tolerance costs (the fastest configuration, EEE only).
+pub fn run_tolerance(scene: &Scene, cfg: &Config, quick: bool, tick: &dyn Fn(&str)) -> Result<Vec<TolerancePoint>, String> {
+    let spec = "kdop:k=6,refine=1";
+    let tols: &[f64] = if quick { &[1e-3, 1e-9] } else { &[1e-2, 1e-4, 1e-6, 1e-9, 1e-12] };
+    let mut out = Vec::new();
+    for &tolerance in tols {
+        tick(&format!("EEE tolerance {tolerance:e}"));
+        let c = Config {
+            classes: penumbra::scene::ClassSpec::List(vec![penumbra::scene::EventClass::Eee]),
+            eee_tolerance: tolerance,
+            ..cfg.clone()
+        };
+        let r = measure(scene, spec, &c)?;
+        let Some((_, st)) = r.classes.first() else { continue };
+        out.push(TolerancePoint {
+            spec: spec.into(),
+            tolerance,
+            curves: st.curves,
+            refinement_steps: st.refinement_steps,
+            below_tolerance: st.skipped.get("interval_below_tolerance").copied().unwrap_or(0),
+            seconds: st.seconds,
+        });
+    }
+    Ok(out)
+}
+
+/// The EEE tolerance table in Markdown (empty without EEE).
+pub fn tolerance_table(pts: &[TolerancePoint]) -> String {
+    if pts.is_empty() {
+        return String::new();
+    }
+    let mut s = format!(
+        "## EEE visibility tolerance\n\n`{}`, EEE only: every parameter where the visible face changes is located by bisection to the tolerance; valid intervals narrower than it give no curves.\n\n| tolerance | curves | refinement steps | intervals below tolerance | time [s] |\n|---:|---:|---:|---:|---:|\n",
+        pts[0].spec
+    );
+    for p in pts {
+        let _ = writeln!(
+            s,
+            "| {:e} | {} | {} | {} | {:.3} |",
+            p.tolerance, p.curves, p.refinement_steps, p.below_tolerance, p.seconds
+        );
+    }
+    s
+}
+
 /// The sweep tables in Markdown.
 pub fn sweep_tables(pts: &[Point]) -> String {
     let mut s = String::from(
