@@ -10,7 +10,7 @@ use penumbra::accel::util::triangle_may_touch_volume;
 use penumbra::accel::{BruteForce, ConvexVolume};
 use penumbra::events::{EventClass, edge_wings, eee_input, enumerate_eee, enumerate_eee_brute};
 use penumbra::geom::eee::{box_planes, shaft_planes, tetrahedron_planes};
-use penumbra::geom::{EeeInput, EeeReject, EeeSurface, FacePlane, Hit, Lin, Mode, Predicates, Quadric};
+use penumbra::geom::{EeeInput, EeeReject, EeeSurface, Hit, Lin, Mode, Predicates, Quadric};
 use penumbra::propagate::{Config, run};
 use penumbra::scene::{ClassSpec, Light, Receivers, Scene};
 use std::path::Path;
@@ -302,10 +302,10 @@ fn quadric_hits_lie_in_the_shaft_and_tetrahedron() {
                 let tet = ConvexVolume { planes: tetrahedron_planes([q0, q1, a, b], &pred) };
                 for f in 0..s.triangles.len() as u32 {
                     let tri = s.triangle(f);
-                    let pl = FacePlane::of(&tri);
+                    let (local, pl) = quad.local(&tri);
                     for k in 1..40 {
                         let t = iv.t[0] + (iv.t[1] - iv.t[0]) * k as f64 / 40.0;
-                        match quad.hit(t, iv.far, &tri, &pl) {
+                        match quad.hit(t, iv.far, &local, &pl) {
                             Hit::Beyond(_) => {
                                 beyond += 1;
                                 assert!(
@@ -345,6 +345,9 @@ fn auto_equals_everything_filtered_afterwards() {
         let all = run(&s, &bf, &Config { receivers: Receivers::All, ..base }, None).unwrap();
         let filtered: Vec<_> = all.curves.iter().filter(|c| !away[c.face as usize]).cloned().collect();
         assert_eq!(facing.curves, filtered, "{name}");
+        for c in &all.curves {
+            assert!(c.points.iter().all(|p| p.is_finite()) && c.u.iter().all(|u| u.is_finite()), "{name}: {c:?}");
+        }
         if s.light.vertices().len() >= 2 {
             assert!(
                 facing.classes.iter().any(|(c, _)| *c == EventClass::Eee),

@@ -15,7 +15,7 @@ use common::*;
 use glam::DVec3;
 use penumbra::geom::Mode;
 use penumbra::propagate::{Config, run};
-use penumbra::scene::{ClassSpec, Light, Receivers, Scene};
+use penumbra::scene::{ClassSpec, EventClass, Light, Receivers, Scene};
 
 fn v(x: f64, y: f64, z: f64) -> DVec3 {
     DVec3::new(x, y, z)
@@ -298,4 +298,154 @@ fn the_suite_bites_an_unfiltered_f64_baseline() {
     assert_eq!(modes_agree, 40);
     assert!(!wrong.is_empty(), "plain f64 agreed with the exact predicates everywhere: the suite does not bite");
     eprintln!("unfiltered f64 baseline differs from exact on {} of 40: {wrong:#?}", wrong.len());
+}
+
+/// EEE set-up: the segment light L = (-1, 8, 0)–(1, 8, 0) (its one edge casts
+/// EEE events) over one floor triangle (-6000,0,-6000), (6000,0,-6000), (0,0,6000),
+/// far larger than any shadow here, so that no critical line from L past an
+/// occluder reaches a floor edge. Its edge z = -600 is parallel to L: their
+/// selection tetrahedron is flat (conservatively it selects every edge), and
+/// each of the 6 occluder edges it pairs with crosses their common plane
+/// z = -750·(8 − y) outside the segment (|z| ≤ 1024 at y ≥ 2): no line meets all
+/// three, `no_valid_lines` 6 in every configuration below. A line from q = (q_x, 8, 0)
+/// through (x, 4, z) reaches y = 2 at (1.5·x − 0.5·q_x, 2, 1.5·z). T1 (y = 4)
+/// has the edge e1 = (0,4,-10)–(0,4,10) and its apex (-20,4,0) far to the
+/// side; every face is a single triangle, so every edge is a silhouette edge.
+fn eee_t1() -> [DVec3; 3] {
+    facing([v(0.0, 4.0, -10.0), v(0.0, 4.0, 10.0), v(-20.0, 4.0, 0.0)], DVec3::Y)
+}
+
+/// Builds the EEE configuration with `occluders` (placed by each of the three
+/// exact maps), runs the EEE class through every structure in both modes with
+/// tolerance `tol`, and checks (events, curves, faces_intersected) and the
+/// skip counts `skips` (reasons not listed must be 0).
+fn check_eee(name: &str, occluders: &[[DVec3; 3]], tol: f64, want: (u64, u64, u64), skips: &[(&str, u64)]) {
+    type Map = Box<dyn Fn(DVec3) -> DVec3>;
+    let maps: [(&str, Map); 3] = [
+        ("as built", Box::new(|p| p)),
+        ("1e7 from the origin", Box::new(|p| p + DVec3::new(1e7, -1e7, 1e7))),
+        ("2^-20 scale", Box::new(|p| p * 2f64.powi(-20))),
+    ];
+    let reasons =
+        ["shares_vertex", "parallel_scene_edges", "no_line_family", "no_valid_lines", "interval_below_tolerance"];
+    for (label, f) in &maps {
+        let mut tris = vec![facing([v(-6000.0, 0.0, -6000.0), v(6000.0, 0.0, -6000.0), v(0.0, 0.0, 6000.0)], DVec3::Y)];
+        tris.extend(occluders.iter().copied());
+        let tris: Vec<[DVec3; 3]> = tris.iter().map(|t| t.map(f)).collect();
+        let light = Light::new(vec![f(v(-1.0, 8.0, 0.0)), f(v(1.0, 8.0, 0.0))]).unwrap();
+        let s = Scene::build(name, std::path::Path::new(name), &tris, light, None).unwrap();
+        for mode in [Mode::Fast, Mode::Exact] {
+            for spec in penumbra::structures::ALL {
+                let a = penumbra::structures::build(spec, &tris).unwrap();
+                let cfg = Config {
+                    classes: ClassSpec::List(vec![EventClass::Eee]),
+                    mode,
+                    receivers: Receivers::Facing,
+                    threads: Some(1),
+                    eee_tolerance: tol,
+                };
+                let r = run(&s, a.as_ref(), &cfg, None).unwrap();
+                let ctx = format!("{name} ({label}, {mode:?}, {spec})");
+                assert_eq!(counts(&r), vec![("EEE".to_string(), want.0, want.1, want.2)], "{ctx}");
+                let st = &r.classes[0].1;
+                for reason in reasons {
+                    let want = skips.iter().find(|s| s.0 == reason).map_or(0, |s| s.1);
+                    assert_eq!(st.skipped.get(reason).copied().unwrap_or(0), want, "{ctx}: {reason}");
+                }
+                for c in &r.curves {
+                    assert!(c.points.iter().all(|p| p.is_finite()), "{ctx}: {c:?}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn eee_with_parallel_scene_edges() {
+    // T2 (y = 2) = (0.25,2,-1), (0.25,2,1), (-0.25,2,0) lies inside the image of
+    // e1 at y = 2 (x ∈ [-0.5, 0.5], z ∈ [-15, 15]) and far from the images of
+    // T1's other edges (near z = ±15 and x ≤ 0.5 − 4.5·s). Its edge A at
+    // x = 0.25 is parallel to e1: (L, e1, A) is rejected (the lines meeting both
+    // lie in their common plane, a fan through one light point, which is an EV
+    // event of that point, not an EEE surface). Its edges B and C span
+    // x ∈ [-0.25, 0.25], so for each q with −0.5·q_x in that range exactly one
+    // line meets e1 and the edge: 2 events, each one arc on the floor (the
+    // faces they graze are adjacent to their features): curves 2, intersected 2.
+    // The selection pairs the three edges of each triangle (shared vertices):
+    // shares_vertex 3 · 3 = 9; no other pair meets a selection tetrahedron.
+    let t2 = facing([v(0.25, 2.0, -1.0), v(0.25, 2.0, 1.0), v(-0.25, 2.0, 0.0)], DVec3::Y);
+    check_eee(
+        "EEE parallel edges",
+        &[eee_t1(), t2],
+        1e-9,
+        (2, 2, 2),
+        &[("shares_vertex", 9), ("parallel_scene_edges", 1), ("no_valid_lines", 6)],
+    );
+}
+
+#[test]
+fn eee_with_nearly_parallel_scene_edges() {
+    // T2' = (0.25,2,-1024), (0.25 + 2^-29, 2, 1024), (30,2,0): its long edge A'
+    // turns by 2^-29 / 2048 = 2^-40 ≈ 0.91e-12 rad from e1 (every coordinate
+    // stays exact 1e7 from the origin, where doubles are 2^-29 apart). A' is
+    // not parallel to e1: a genuine event. The line from q in the plane of q
+    // and e1 (x = −0.5·q_x at y = 2) crosses A' at
+    // z = (−0.5·q_x − 0.25)·2048/2^-29 − 1024 and reaches e1 only for
+    // |z| ≤ 15, so its light points are t = (q_x + 1)/2 ∈ 0.25 − 2^-40·[1009,
+    // 1039]: an interval of width 30·2^-40 ≈ 2.7e-11.
+    // A' is long enough to pair with T1's side edges S± = (0,4,±10)–(-20,4,0)
+    // too: the plane of q and A' crosses y = 4 at x = q_x/3 + 1/6, which meets
+    // S± (x ≤ 0) for t ≤ 0.25 up to where the line passes e1's ends: two wide
+    // events, each one arc on the floor (A' and S± graze faces adjacent to
+    // their features). T2''s other edges reach x ≤ 0.5 only at |z| ≥ 1015,
+    // outside every image of T1's edges; the floor is out of reach of all
+    // lines. Events 3, shares_vertex 9.
+    let d = 2f64.powi(-29);
+    let t2 = facing([v(0.25, 2.0, -1024.0), v(0.25 + d, 2.0, 1024.0), v(30.0, 2.0, 0.0)], DVec3::Y);
+    // With the default tolerance (resolution 2e-9) the narrow interval is not
+    // resolved: no curve from it, counted. Curves 2, intersected 2.
+    check_eee(
+        "EEE nearly parallel edges",
+        &[eee_t1(), t2],
+        1e-9,
+        (3, 2, 2),
+        &[("shares_vertex", 9), ("no_valid_lines", 6), ("interval_below_tolerance", 1)],
+    );
+    // With tolerance 1e-13 (resolution 2e-13) it is resolved: one more arc.
+    check_eee(
+        "EEE nearly parallel edges, fine",
+        &[eee_t1(), t2],
+        1e-13,
+        (3, 3, 3),
+        &[("shares_vertex", 9), ("no_valid_lines", 6)],
+    );
+}
+
+#[test]
+fn eee_with_vertex_sharing_edges() {
+    // T1' = P, A, B with P = (0,4,0), A = (-3,4,-2), B = (-3,4,-1), and T2 = P,
+    // C, D hanging from P: C = (1,2,-1), D = (1,2,-2); both lie on the side
+    // z < 0 of the plane z = 0 of the light edge and P, so P is tangent and
+    // casts an EV event. Every pair of edges
+    // through P (3 in T1', 3 in T2, PA/PB × PC/PD = 4, and the floor's 3) is
+    // rejected as shares_vertex = 13: the lines through P and the light edge are
+    // the EV event of P, which is counted once, as EV. No other pair meets a
+    // selection tetrahedron: tet(L, CD) reaches y = 4 only at x ∈ [1/3, 1],
+    // tet(L, PC) and tet(L, PD) only in a triangle at x ≥ 0 touching P, T1' lies
+    // at x ≤ 0 touching P, and tet(L, e) for e in T1' lies above y = 4 where T2
+    // has only P. Events 0.
+    let p = v(0.0, 4.0, 0.0);
+    let t1 = facing([p, v(-3.0, 4.0, -2.0), v(-3.0, 4.0, -1.0)], DVec3::Y);
+    let t2 = [p, v(1.0, 2.0, -1.0), v(1.0, 2.0, -2.0)];
+    check_eee("EEE vertex-sharing edges", &[t1, t2], 1e-9, (0, 0, 0), &[("shares_vertex", 13), ("no_valid_lines", 6)]);
+    // P's EV event exists exactly once.
+    let tris = vec![facing([v(-6000.0, 0.0, -6000.0), v(6000.0, 0.0, -6000.0), v(0.0, 0.0, 6000.0)], DVec3::Y), t1, t2];
+    let light = Light::new(vec![v(-1.0, 8.0, 0.0), v(1.0, 8.0, 0.0)]).unwrap();
+    let s = Scene::build("share", std::path::Path::new("share"), &tris, light, None).unwrap();
+    let pi = s.vertices.iter().position(|&x| x == p).unwrap() as u32;
+    for mode in [Mode::Fast, Mode::Exact] {
+        let ev = penumbra::events::enumerate_ev(&s, &penumbra::geom::Predicates::new(mode));
+        let at_p = ev.events.iter().filter(|e| matches!(e, penumbra::events::PlanarEvent::Ev(x) if x.vertex == pi));
+        assert_eq!(at_p.count(), 1, "{mode:?}");
+    }
 }

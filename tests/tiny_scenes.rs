@@ -18,7 +18,9 @@ fn check(name: &str, silhouettes: usize, want: &[(&str, u64, u64, u64)]) {
 
 #[test]
 fn box_under_square_light() {
-    check("tiny/box.toml", 8, &[("VE", 32, 16, 16), ("EV", 32, 16, 16)]);
+    // No EEE event: two edges of one convex polytope that a line grazes both
+    // lie on a common face, so they are parallel or share a vertex.
+    check("tiny/box.toml", 8, &[("VE", 32, 16, 16), ("EV", 32, 16, 16), ("EEE", 0, 0, 0)]);
     let r = run_brute(&scene("tiny/box.toml"), Mode::Fast, 1);
     let ve = &r.classes[0].1;
     // 23 edges x 4 light vertices: 32 events, 15 non-silhouette edges x 4.
@@ -29,7 +31,11 @@ fn box_under_square_light() {
 
 #[test]
 fn double_sided_panel() {
-    check("tiny/panel.toml", 8, &[("VE", 32, 16, 16), ("EV", 32, 16, 16)]);
+    // No EEE event: all edges lie in the panel's plane, which holds no light
+    // point, so the lines meeting two of them pass through the crossing point
+    // of their lines — inside both only where they share a vertex; opposite
+    // sides are parallel.
+    check("tiny/panel.toml", 8, &[("VE", 32, 16, 16), ("EV", 32, 16, 16), ("EEE", 0, 0, 0)]);
 }
 
 #[test]
@@ -71,9 +77,11 @@ fn light_facing_away_from_every_face() {
     assert_eq!(s.silhouette_edges(), 0);
     for mode in [Mode::Fast, Mode::Exact] {
         let r = run_brute(&s, mode, 2);
-        assert_eq!(counts(&r), vec![("VE".into(), 0, 0, 0), ("EV".into(), 0, 0, 0)]);
-        // Every combination is accounted for: 6 edges x 4 light vertices, 6 vertices x 4 light edges.
+        assert_eq!(counts(&r), vec![("VE".into(), 0, 0, 0), ("EV".into(), 0, 0, 0), ("EEE".into(), 0, 0, 0)]);
+        // Every combination is accounted for: 6 edges x 4 light vertices,
+        // 6 vertices x 4 light edges, 6 edges x 4 light edges.
         assert_eq!(r.classes[0].1.skipped.get("behind_light"), Some(&24));
         assert_eq!(r.classes[1].1.skipped.get("behind_light"), Some(&24));
+        assert_eq!(r.classes[2].1.skipped.get("behind_light"), Some(&24));
     }
 }

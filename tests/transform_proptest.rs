@@ -5,13 +5,19 @@
 //! `curves` and `faces_intersected` never change (every exact predicate gives
 //! the same answer on the image); and, on the general-position scene, random
 //! rotations with scales 1e-6 … 1e6.
+//!
+//! The small scenes run every `auto` class. The interior and the general scene
+//! run VE + EV here: EEE curves come from floating-point quadric geometry, for
+//! which an exact transform is exact only when it keeps the parameterisation
+//! (tests/invariance.rs: EEE events exact, and curves exact under scales,
+//! translations and cyclic permutations, within 1 % under mirrors).
 
 mod common;
 use common::*;
 use glam::DVec3;
 use penumbra::geom::Mode;
 use penumbra::propagate::{Config, run};
-use penumbra::scene::{ClassSpec, Receivers, Scene};
+use penumbra::scene::{ClassSpec, EventClass, Receivers, Scene};
 use proptest::prelude::*;
 
 fn scenes() -> Vec<(String, Scene)> {
@@ -33,15 +39,18 @@ fn exact_on(s: &Scene, scale: f64, t: DVec3) -> bool {
 }
 
 fn counts_with(s: &Scene, spec: &str) -> Vec<(String, u64, u64, u64)> {
+    counts_of(s, spec, ClassSpec::Auto)
+}
+
+/// VE + EV only.
+fn planar_counts(s: &Scene, spec: &str) -> Vec<(String, u64, u64, u64)> {
+    counts_of(s, spec, ClassSpec::List(vec![EventClass::Ve, EventClass::Ev]))
+}
+
+fn counts_of(s: &Scene, spec: &str, classes: ClassSpec) -> Vec<(String, u64, u64, u64)> {
     let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
     let a = penumbra::structures::build(spec, &tris).unwrap();
-    let cfg = Config {
-        classes: ClassSpec::Auto,
-        mode: Mode::Fast,
-        receivers: Receivers::Facing,
-        threads: Some(1),
-        ..Config::default()
-    };
+    let cfg = Config { classes, mode: Mode::Fast, receivers: Receivers::Facing, threads: Some(1), ..Config::default() };
     counts(&run(s, a.as_ref(), &cfg, None).unwrap())
 }
 
@@ -107,7 +116,7 @@ proptest! {
         flips in (any::<bool>(), any::<bool>(), any::<bool>()),
     ) {
         let s = scene("interior.toml");
-        let base = counts_with(&s, "kdop:k=6,refine=1");
+        let base = planar_counts(&s, "kdop:k=6,refine=1");
         let scale = 2f64.powi(e);
         let t = DVec3::new(shift.0 as f64, shift.1 as f64, shift.2 as f64) * 2f64.powi(-12) * scale;
         prop_assert!(exact_on(&s, scale, t));
@@ -115,7 +124,7 @@ proptest! {
         let sign = DVec3::new(if flips.0 { -1.0 } else { 1.0 }, if flips.1 { -1.0 } else { 1.0 }, if flips.2 { -1.0 } else { 1.0 });
         let mirror = (perm >= 3) ^ ((flips.0 as u8 + flips.1 as u8 + flips.2 as u8) % 2 == 1);
         let img = s.transformed(|v| DVec3::new(v[p[0]], v[p[1]], v[p[2]]) * sign * scale + t, mirror).unwrap();
-        prop_assert_eq!(counts_with(&img, "kdop:k=6,refine=1"), base);
+        prop_assert_eq!(planar_counts(&img, "kdop:k=6,refine=1"), base);
     }
 
     /// The general-position scene under random rotations and scales 1e-6 … 1e6
@@ -129,13 +138,13 @@ proptest! {
         let a = DVec3::new(axis.0, axis.1, axis.2);
         prop_assume!(a.length() > 0.1);
         let s = scene("general.toml");
-        let base = counts_with(&s, "kdop:k=6,refine=1");
+        let base = planar_counts(&s, "kdop:k=6,refine=1");
         let rot = glam::DQuat::from_axis_angle(a.normalize(), angle);
         let k = 10f64.powf(log_scale);
         // A rotated coordinate can land within 2^-33 of zero, which the loader
         // rejects (its conservative exactness range): such draws are skipped.
         let img = s.transformed(|v| rot * v * k, false);
         prop_assume!(img.is_ok());
-        prop_assert_eq!(counts_with(&img.unwrap(), "kdop:k=6,refine=1"), base);
+        prop_assert_eq!(planar_counts(&img.unwrap(), "kdop:k=6,refine=1"), base);
     }
 }

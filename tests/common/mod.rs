@@ -17,7 +17,7 @@ pub fn scene(name: &str) -> Scene {
     penumbra::scene::load(&root().join("scenes").join(name)).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// Runs VE + EV with brute force.
+/// Runs the `auto` classes with brute force.
 pub fn run_brute(s: &Scene, mode: Mode, threads: usize) -> RunResult {
     let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
     let bf = BruteForce::build(&tris);
@@ -29,6 +29,20 @@ pub fn run_brute(s: &Scene, mode: Mode, threads: usize) -> RunResult {
         ..Config::default()
     };
     run(s, &bf, &cfg, None).unwrap()
+}
+
+/// Runs the `auto` classes with the structure `spec` (as `--accel`).
+pub fn run_with(s: &Scene, spec: &str, mode: Mode, threads: usize) -> RunResult {
+    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    let a = penumbra::structures::build(spec, &tris).unwrap();
+    let cfg = Config {
+        classes: ClassSpec::Auto,
+        mode,
+        receivers: Receivers::Facing,
+        threads: Some(threads),
+        ..Config::default()
+    };
+    run(s, a.as_ref(), &cfg, None).unwrap()
 }
 
 /// (class, events, curves, faces_intersected) of a run.

@@ -285,8 +285,11 @@ pub fn markdown(scene: &str, rows: &[Row], bad: &[&str]) -> String {
     }
     let selected: Vec<&str> = ["EEE", "EVn", "EEEn"].into_iter().filter(|c| class(r0, c).is_some()).collect();
     if !selected.is_empty() {
-        let _ = writeln!(s, "## Table 3: events with constrained feature selection
-");
+        let _ = writeln!(
+            s,
+            "## Table 3: events with constrained feature selection
+"
+        );
         for cname in &selected {
             let brute = class(r0, cname).map(|x| x.seconds).unwrap_or(f64::NAN);
             let _ = writeln!(

@@ -127,7 +127,12 @@ pub struct TolerancePoint {
 }
 
 /// What the EEE refinement tolerance costs (the fastest configuration, EEE only).
-pub fn run_tolerance(scene: &Scene, cfg: &Config, quick: bool, tick: &dyn Fn(&str)) -> Result<Vec<TolerancePoint>, String> {
+pub fn run_tolerance(
+    scene: &Scene,
+    cfg: &Config,
+    quick: bool,
+    tick: &dyn Fn(&str),
+) -> Result<Vec<TolerancePoint>, String> {
     let spec = "kdop:k=6,refine=1";
     let tols: &[f64] = if quick { &[1e-3, 1e-9] } else { &[1e-2, 1e-4, 1e-6, 1e-9, 1e-12] };
     let mut out = Vec::new();

@@ -231,12 +231,54 @@ pub fn triangle_may_touch_wedge(t: &[DVec3; 3], q: &crate::WedgeQuery, eps: f64)
 
 /// Conservative test of one triangle against a convex volume.
 pub fn triangle_may_touch_volume(t: &[DVec3; 3], v: &crate::ConvexVolume, eps: f64) -> bool {
-    let mut p = t.to_vec();
+    // Quick decisions: all corners inside every plane, or all outside one.
+    let mut all_inside = true;
     for pl in &v.planes {
-        p = clip_polygon(&p, pl, eps);
-        if p.is_empty() {
+        let d = t.map(|p| pl.distance(p) - eps);
+        if d.iter().all(|&x| x > 0.0) {
             return false;
         }
+        all_inside &= d.iter().all(|&x| x <= 0.0);
+    }
+    if all_inside {
+        return true;
+    }
+    // Sutherland–Hodgman on the stack: a triangle clipped by k planes has at
+    // most 3 + k corners; beyond the buffer, fall back to the general clip.
+    const CAP: usize = 32;
+    if v.planes.len() + 3 > CAP {
+        let mut p = t.to_vec();
+        for pl in &v.planes {
+            p = clip_polygon(&p, pl, eps);
+            if p.is_empty() {
+                return false;
+            }
+        }
+        return true;
+    }
+    let mut a = [DVec3::ZERO; CAP];
+    let mut b = [DVec3::ZERO; CAP];
+    a[..3].copy_from_slice(t);
+    let mut n = 3;
+    for pl in &v.planes {
+        let mut m = 0;
+        for i in 0..n {
+            let (p, q) = (a[i], a[(i + 1) % n]);
+            let (dp, dq) = (pl.distance(p) - eps, pl.distance(q) - eps);
+            if dp <= 0.0 {
+                b[m] = p;
+                m += 1;
+            }
+            if (dp < 0.0 && dq > 0.0) || (dp > 0.0 && dq < 0.0) {
+                b[m] = p + (q - p) * (dp / (dp - dq));
+                m += 1;
+            }
+        }
+        if m == 0 {
+            return false;
+        }
+        std::mem::swap(&mut a, &mut b);
+        n = m;
     }
     true
 }

@@ -382,6 +382,9 @@ pub fn roots_in(c: [f64; 3], a: f64, b: f64, tol: f64, out: &mut Vec<f64>) -> u6
             nc = 3;
         }
     }
+    // Closed-form roots (the cancellation-free formulas), used to narrow each
+    // bracket to `tol` at once when the sign change is confirmed there.
+    let closed = quadratic_roots(c);
     for w in cuts[..nc].windows(2) {
         let (mut lo, mut hi) = (w[0], w[1]);
         let (flo, fhi) = (poly2(c, lo), poly2(c, hi));
@@ -389,6 +392,15 @@ pub fn roots_in(c: [f64; 3], a: f64, b: f64, tol: f64, out: &mut Vec<f64>) -> u6
             continue;
         }
         let up = fhi > 0.0;
+        let side = |t: f64| poly2(c, t) > 0.0;
+        for r in closed.into_iter().flatten() {
+            let (a, b) = ((r - 0.5 * tol).max(lo), (r + 0.5 * tol).min(hi));
+            if a < b && a >= lo && b <= hi && side(a) != up && side(b) == up {
+                lo = a;
+                hi = b;
+                break;
+            }
+        }
         while hi - lo > tol {
             let mid = 0.5 * (lo + hi);
             if mid <= lo || mid >= hi {
@@ -404,6 +416,24 @@ pub fn roots_in(c: [f64; 3], a: f64, b: f64, tol: f64, out: &mut Vec<f64>) -> u6
         out.push(0.5 * (lo + hi));
     }
     steps
+}
+
+/// The real roots of `c0 + c1 t + c2 t²` in floating point, by the formulas
+/// that avoid cancellation (`None` where there is none).
+fn quadratic_roots(c: [f64; 3]) -> [Option<f64>; 2] {
+    let [c0, c1, c2] = c;
+    if c2 == 0.0 {
+        return [(c1 != 0.0).then(|| -c0 / c1), None];
+    }
+    let disc = c1 * c1 - 4.0 * c2 * c0;
+    if disc.is_nan() || disc < 0.0 {
+        return [None, None];
+    }
+    let q = -0.5 * (c1 + c1.signum() * disc.sqrt());
+    if q == 0.0 {
+        return [Some(0.0), None];
+    }
+    [Some(q / c2), Some(c0 / q)]
 }
 
 /// A rational quadratic arc `X(t) = (A0 + A1 t + A2 t²) / (B0 + B1 t + B2 t²)`
@@ -442,23 +472,56 @@ impl RationalArc {
     }
 }
 
+/// A dot product summed in an order fixed by the terms' magnitudes, not by the
+/// axes: permuting the axes of both vectors (or negating a component of both)
+/// leaves the rounded result unchanged, so the floating-point quadric geometry
+/// is invariant under the exact transforms of DESIGN §8.
+#[inline]
+pub fn cdot(a: DVec3, b: DVec3) -> f64 {
+    let mut t = [a.x * b.x, a.y * b.y, a.z * b.z];
+    let key = |x: f64| (x.abs(), x);
+    if key(t[0]) > key(t[1]) {
+        t.swap(0, 1);
+    }
+    if key(t[1]) > key(t[2]) {
+        t.swap(1, 2);
+    }
+    if key(t[0]) > key(t[1]) {
+        t.swap(0, 1);
+    }
+    (t[0] + t[1]) + t[2]
+}
+
+#[inline]
+fn clen(a: DVec3) -> f64 {
+    cdot(a, a).sqrt()
+}
+
 /// The f64 geometry of a cast EEE surface: the critical line `L(t)` in Plücker
 /// coordinates `(w(t), m(t))`, both quadratic in `t`, as the intersection of
 /// `plane(q(t), e1)` and `plane(q(t), e2)`.
+///
+/// Everything is computed relative to a local origin, the light edge's first
+/// endpoint (exact translations then change no rounding), with [`cdot`] for
+/// every dot product (axis permutations and reflections change none either).
+/// Faces enter through [`Quadric::local`].
 #[derive(Clone, Debug)]
 pub struct Quadric {
-    q0: DVec3,
+    /// The local origin (global coordinates).
+    o: DVec3,
     dq: DVec3,
+    /// The scene edges, local.
     edges: [[DVec3; 2]; 2],
     /// Plane normals `n_i(t) = d_i × (q(t) − a_i)`: `[n_i(0), slope]`.
     n: [[DVec3; 2]; 2],
     /// Direction coefficients.
     pub w: [DVec3; 3],
-    /// Moment coefficients.
+    /// Moment coefficients (local origin).
     pub m: [DVec3; 3],
 }
 
-/// A plane `n · x + δ = 0` in f64 (for the quadric geometry).
+/// A plane `n · x + δ = 0` in f64 (for the quadric geometry; local
+/// coordinates of a [`Quadric`] when it comes from [`Quadric::local`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FacePlane {
     /// Normal `(b − a) × (c − a)`.
@@ -471,7 +534,7 @@ impl FacePlane {
     /// The plane of a triangle.
     pub fn of(t: &[DVec3; 3]) -> FacePlane {
         let n = (t[1] - t[0]).cross(t[2] - t[0]);
-        FacePlane { n, delta: -n.dot(t[0]) }
+        FacePlane { n, delta: -cdot(n, t[0]) }
     }
 }
 
@@ -490,13 +553,15 @@ impl Quadric {
     /// The geometry of the surface of `inp`.
     pub fn new(inp: &EeeInput) -> Quadric {
         let [q0, q1] = inp.light_edge;
+        let o = q0;
         let dq = q1 - q0;
-        let n = inp.edges.map(|[a, b]| {
+        let edges = inp.edges.map(|[a, b]| [a - o, b - o]);
+        let n = edges.map(|[a, b]| {
             let d = b - a;
-            [d.cross(q0 - a), d.cross(dq)]
+            [d.cross(-a), d.cross(dq)]
         });
         // δ_i(t) = −n_i(t) · a_i.
-        let del = [0, 1].map(|i| [-n[i][0].dot(inp.edges[i][0]), -n[i][1].dot(inp.edges[i][0])]);
+        let del = [0, 1].map(|i| [-cdot(n[i][0], edges[i][0]), -cdot(n[i][1], edges[i][0])]);
         let (n1, n2) = (n[0], n[1]);
         let w = [n1[0].cross(n2[0]), n1[0].cross(n2[1]) + n1[1].cross(n2[0]), n1[1].cross(n2[1])];
         // m = δ1 n2 − δ2 n1.
@@ -506,50 +571,76 @@ impl Quadric {
             d1[0] * n2[1] + d1[1] * n2[0] - d2[0] * n1[1] - d2[1] * n1[0],
             d1[1] * n2[1] - d2[1] * n1[1],
         ];
-        Quadric { q0, dq, edges: inp.edges, n, w, m }
+        Quadric { o, dq, edges, n, w, m }
     }
 
-    /// The light point `q(t)`.
+    /// A triangle (global coordinates) in local coordinates, with its plane.
+    pub fn local(&self, tri: &[DVec3; 3]) -> ([DVec3; 3], FacePlane) {
+        let t = tri.map(|p| p - self.o);
+        let pl = FacePlane::of(&t);
+        (t, pl)
+    }
+
+    /// A plane given in global coordinates, in local coordinates.
+    pub fn local_plane(&self, p: &FacePlane) -> FacePlane {
+        FacePlane { n: p.n, delta: p.delta + cdot(p.n, self.o) }
+    }
+
+    /// The light point `q(t)` (global).
     pub fn light_point(&self, t: f64) -> DVec3 {
-        self.q0 + t * self.dq
+        self.o + t * self.dq
     }
 
-    /// Where the critical line at `t` meets scene edge `i`.
-    pub fn edge_point(&self, i: usize, t: f64) -> DVec3 {
+    fn edge_point_local(&self, i: usize, t: f64) -> DVec3 {
         let j = 1 - i;
         let [a, b] = self.edges[i];
         let nj = self.n[j][0] + t * self.n[j][1];
         let aj = self.edges[j][0];
         let d = b - a;
-        let u = -nj.dot(a - aj) / nj.dot(d);
+        let u = -cdot(nj, a - aj) / cdot(nj, d);
         a + u * d
     }
 
-    /// The side product of `L(t)` with the line `(wE, mE)`, as a quadratic in `t`.
-    pub fn side_poly(&self, we: DVec3, me: DVec3) -> [f64; 3] {
-        [0, 1, 2].map(|k| self.w[k].dot(me) + we.dot(self.m[k]))
+    /// Where the critical line at `t` meets scene edge `i` (global).
+    pub fn edge_point(&self, i: usize, t: f64) -> DVec3 {
+        self.edge_point_local(i, t) + self.o
     }
 
-    /// The hit point of `L(t)` on a plane, as a rational quadratic arc.
+    /// The side product of `L(t)` with the line `(wE, mE)` (local), as a quadratic in `t`.
+    pub fn side_poly(&self, we: DVec3, me: DVec3) -> [f64; 3] {
+        [0, 1, 2].map(|k| cdot(self.w[k], me) + cdot(we, self.m[k]))
+    }
+
+    /// The hit point of `L(t)` on a plane (local), as a rational quadratic arc
+    /// in global coordinates.
     pub fn arc_on(&self, p: &FacePlane) -> RationalArc {
-        RationalArc {
-            num: [0, 1, 2].map(|k| p.n.cross(self.m[k]) - p.delta * self.w[k]),
-            den: [0, 1, 2].map(|k| p.n.dot(self.w[k])),
-        }
+        let den = [0, 1, 2].map(|k| cdot(p.n, self.w[k]));
+        RationalArc { num: [0, 1, 2].map(|k| p.n.cross(self.m[k]) - p.delta * self.w[k] + den[k] * self.o), den }
+    }
+
+    fn line_local(&self, t: f64, far: usize) -> (DVec3, DVec3) {
+        let q = t * self.dq;
+        (q, self.edge_point_local(far, t) - q)
     }
 
     /// The critical line at `t` as the light point and the direction to the
-    /// farther edge's hit point (so that the line parameter is 1 there).
+    /// farther edge's hit point (so that the line parameter is 1 there), global.
     pub fn line_at(&self, t: f64, far: usize) -> (DVec3, DVec3) {
-        let q = self.light_point(t);
-        (q, self.edge_point(far, t) - q)
+        let (q, d) = self.line_local(t, far);
+        (q + self.o, d)
     }
 
-    /// Classifies the hit of the critical line at `t` on triangle `tri` (plane
-    /// `pl`), with `far` the farther scene edge. The depth of a hit is its line
-    /// parameter: 0 at the light point, 1 at the farther edge.
+    /// Where the critical line at `t` meets the plane of a local triangle (global).
+    pub fn point_on(&self, t: f64, far: usize, pl: &FacePlane) -> DVec3 {
+        let (q, dir) = self.line_local(t, far);
+        q - (cdot(pl.n, q) + pl.delta) / cdot(pl.n, dir) * dir + self.o
+    }
+
+    /// Classifies the hit of the critical line at `t` on the local triangle
+    /// `tri` (plane `pl`), with `far` the farther scene edge. The depth of a
+    /// hit is its line parameter: 0 at the light point, 1 at the farther edge.
     pub fn hit(&self, t: f64, far: usize, tri: &[DVec3; 3], pl: &FacePlane) -> Hit {
-        let (q, dir) = self.line_at(t, far);
+        let (q, dir) = self.line_local(t, far);
         let m = q.cross(dir);
         // Side products with the edges; those within rounding noise of zero
         // count as zero. The line passes through the triangle when the others
@@ -559,8 +650,8 @@ impl Quadric {
         for k in 0..3 {
             let (r, s) = (tri[k], tri[(k + 1) % 3]);
             let (rs, sr) = (r.cross(s), s - r);
-            let v = dir.dot(rs) + sr.dot(m);
-            let noise = 1e-12 * (dir.length() * rs.length() + sr.length() * m.length());
+            let v = cdot(dir, rs) + cdot(sr, m);
+            let noise = 1e-12 * (clen(dir) * clen(rs) + clen(sr) * clen(m));
             if v > noise {
                 pos += 1;
             } else if v < -noise {
@@ -570,8 +661,8 @@ impl Quadric {
         if pos > 0 && neg > 0 || pos + neg < 2 {
             return Hit::Miss;
         }
-        let den = pl.n.dot(dir);
-        let s = -(pl.n.dot(q) + pl.delta) / den;
+        let den = cdot(pl.n, dir);
+        let s = -(cdot(pl.n, q) + pl.delta) / den;
         if s.is_nan() || s <= 0.0 || s.is_infinite() {
             Hit::Miss
         } else if s < 1.0 {
@@ -583,9 +674,10 @@ impl Quadric {
         }
     }
 
-    /// The parameters in `(a, b)` where the hit of a face may change: the line
-    /// crosses a triangle edge, becomes parallel to the plane, passes through
-    /// the far edge's crossing with the plane, or through the plane at the light.
+    /// The parameters in `(a, b)` where the hit of a local face may change: the
+    /// line crosses a triangle edge, becomes parallel to the plane, passes
+    /// through the far edge's crossing with the plane, or through the plane at
+    /// the light.
     pub fn face_breakpoints(
         &self,
         tri: &[DVec3; 3],
@@ -600,27 +692,27 @@ impl Quadric {
             let (r, s) = (tri[k], tri[(k + 1) % 3]);
             steps += roots_in(self.side_poly(s - r, r.cross(s)), a, b, tol, out);
         }
-        steps += roots_in([0, 1, 2].map(|k| pl.n.dot(self.w[k])), a, b, tol, out);
-        // q(t) on the plane.
-        let l0 = pl.n.dot(self.q0) + pl.delta;
-        let l1 = pl.n.dot(self.q0 + self.dq) + pl.delta;
+        steps += roots_in([0, 1, 2].map(|k| cdot(pl.n, self.w[k])), a, b, tol, out);
+        // q(t) on the plane (q(0) is the local origin).
+        let l0 = pl.delta;
+        let l1 = cdot(pl.n, self.dq) + pl.delta;
         steps += roots_in([l0, l1 - l0, 0.0], a, b, tol, out);
         // Through Z = line(e_far) ∩ plane: orient(q(t), a_near, b_near, Z) = 0.
         let [af, bf] = self.edges[far];
         let df = bf - af;
-        let den = pl.n.dot(df);
+        let den = cdot(pl.n, df);
         if den != 0.0 {
-            let z = af - (pl.n.dot(af) + pl.delta) / den * df;
+            let z = af - (cdot(pl.n, af) + pl.delta) / den * df;
             let [an, bn] = self.edges[1 - far];
-            let o = |q: DVec3| (an - q).cross(bn - q).dot(z - q);
-            let (o0, o1) = (o(self.q0), o(self.q0 + self.dq));
+            let o = |q: DVec3| cdot((an - q).cross(bn - q), z - q);
+            let (o0, o1) = (o(DVec3::ZERO), o(self.dq));
             steps += roots_in([o0, o1 - o0, 0.0], a, b, tol, out);
         }
         steps
     }
 
-    /// Parameters in `(a, b)` where the hits on two planes may change depth
-    /// order: `L(t)` meets the line where the planes cross.
+    /// Parameters in `(a, b)` where the hits on two (local) planes may change
+    /// depth order: `L(t)` meets the line where the planes cross.
     pub fn crossing_breakpoints(
         &self,
         p: &FacePlane,
@@ -730,7 +822,7 @@ mod tests {
             assert!(iv.t[0] < 1e-12 && iv.t[1] > 1.0 - 1e-12, "{iv:?}");
             assert_eq!(iv.far, 1, "e2 is higher, hence farther");
             let quad = Quadric::new(&inp);
-            let plane = FacePlane { n: DVec3::Z, delta: -2.0 };
+            let plane = quad.local_plane(&FacePlane { n: DVec3::Z, delta: -2.0 });
             let arc = quad.arc_on(&plane);
             for k in 0..=20 {
                 let t = k as f64 / 20.0;

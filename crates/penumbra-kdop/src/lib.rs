@@ -99,6 +99,8 @@ pub fn axes(k: usize) -> Vec<DVec3> {
 /// Per-query data of the exact test: for each independent triple of axes, the
 /// coordinates λ of a plane normal in that basis.
 struct Dual {
+    /// The plane normal itself.
+    n: DVec3,
     terms: Vec<([usize; 3], [f64; 3])>,
 }
 
@@ -112,6 +114,9 @@ pub struct KdopBvh {
     nodes: Vec<Node>,
     /// Per node, `k/2` intervals `[lo, hi]` along `axes`.
     bounds: Vec<[f64; 2]>,
+    /// Per node, `k` witnesses: the triangle vertices attaining each bound
+    /// (points of the k-DOP, so `n · p` bounds its extent from inside).
+    witness: Vec<DVec3>,
     prims: Vec<u32>,
     nfaces: usize,
     scene: Aabb,
@@ -144,6 +149,7 @@ impl KdopBvh {
             triples,
             nodes: Vec::new(),
             bounds: Vec::new(),
+            witness: Vec::new(),
             prims: (0..tris.len() as u32).collect(),
             nfaces: tris.len(),
             scene,
@@ -154,20 +160,34 @@ impl KdopBvh {
         }
         bvh.nodes.push(Node { first: 0, count: 0 });
         bvh.bounds.extend(std::iter::repeat_n([0.0; 2], m));
+        // (k = 6 needs no witnesses: its box test is exact and cheap.)
+        let wit = if params.k > 6 { 2 * m } else { 0 };
+        bvh.witness.extend(std::iter::repeat_n(DVec3::ZERO, wit));
         let mut stack = vec![(0usize, 0usize, tris.len())];
         let mut prims = std::mem::take(&mut bvh.prims);
         while let Some((node, lo, hi)) = stack.pop() {
             let ids = &mut prims[lo..hi];
             for (a, axis) in bvh.axes.iter().enumerate() {
                 let (mut mn, mut mx) = (f64::INFINITY, f64::NEG_INFINITY);
+                let (mut pmn, mut pmx) = (DVec3::ZERO, DVec3::ZERO);
                 for &f in ids.iter() {
                     for p in &tris[f as usize] {
                         let v = axis.dot(*p);
-                        mn = mn.min(v);
-                        mx = mx.max(v);
+                        if v < mn {
+                            mn = v;
+                            pmn = *p;
+                        }
+                        if v > mx {
+                            mx = v;
+                            pmx = *p;
+                        }
                     }
                 }
                 bvh.bounds[node * m + a] = [mn, mx];
+                if wit > 0 {
+                    bvh.witness[2 * (node * m + a)] = pmn;
+                    bvh.witness[2 * (node * m + a) + 1] = pmx;
+                }
             }
             let split = if ids.len() > bvh.params.leaf_size {
                 util::splatter_split(ids, |f| util::centroid(&tris[f as usize]))
@@ -182,6 +202,7 @@ impl KdopBvh {
                     bvh.nodes.push(Node { first: 0, count: 0 });
                     bvh.nodes.push(Node { first: 0, count: 0 });
                     bvh.bounds.extend(std::iter::repeat_n([0.0; 2], 2 * m));
+                    bvh.witness.extend(std::iter::repeat_n(DVec3::ZERO, 2 * wit));
                     stack.push((c + 1, lo + s, hi));
                     stack.push((c, lo, lo + s));
                 }
@@ -208,9 +229,10 @@ impl KdopBvh {
 
     fn dual(&self, n: DVec3) -> Dual {
         if self.params.k == 6 {
-            return Dual { terms: vec![([0, 1, 2], [n.x, n.y, n.z])] };
+            return Dual { n, terms: vec![([0, 1, 2], [n.x, n.y, n.z])] };
         }
         Dual {
+            n,
             terms: self.triples.iter().map(|(ix, inv)| (*ix, [inv[0].dot(n), inv[1].dot(n), inv[2].dot(n)])).collect(),
         }
     }
@@ -239,6 +261,48 @@ impl KdopBvh {
         (lo, hi)
     }
 
+    /// Whether the smallest `n · x` over node `node`'s k-DOP is at most `thr`
+    /// (`n` and `dual(n)` in `d`): the box (which contains the k-DOP) rejects
+    /// cheaply, a witness vertex accepts cheaply, the exact dual bound decides
+    /// the rest. Same answer as `extent(node, d).0 <= thr` up to rounding.
+    #[inline]
+    fn reaches_below(&self, node: usize, d: &Dual, thr: f64) -> bool {
+        if self.params.k == 6 {
+            return self.extent(node, d).0 <= thr;
+        }
+        let b = self.node_bounds(node);
+        let n = d.n;
+        let pick = |x: f64, [l, h]: [f64; 2]| if x >= 0.0 { x * l } else { x * h };
+        if pick(n.x, b[0]) + pick(n.y, b[1]) + pick(n.z, b[2]) > thr {
+            return false;
+        }
+        let m = self.axes.len();
+        if self.witness[2 * node * m..2 * (node + 1) * m].iter().any(|p| n.dot(*p) <= thr) {
+            return true;
+        }
+        d.terms.iter().all(|(ix, lam)| (0..3).map(|t| pick(lam[t], b[ix[t]])).sum::<f64>() <= thr)
+    }
+
+    /// Whether the largest `n · x` over node `node`'s k-DOP is at least `thr`
+    /// (as [`KdopBvh::reaches_below`], mirrored).
+    #[inline]
+    fn reaches_above(&self, node: usize, d: &Dual, thr: f64) -> bool {
+        if self.params.k == 6 {
+            return self.extent(node, d).1 >= thr;
+        }
+        let b = self.node_bounds(node);
+        let n = d.n;
+        let pick = |x: f64, [l, h]: [f64; 2]| if x >= 0.0 { x * h } else { x * l };
+        if pick(n.x, b[0]) + pick(n.y, b[1]) + pick(n.z, b[2]) < thr {
+            return false;
+        }
+        let m = self.axes.len();
+        if self.witness[2 * node * m..2 * (node + 1) * m].iter().any(|p| n.dot(*p) >= thr) {
+            return true;
+        }
+        d.terms.iter().all(|(ix, lam)| (0..3).map(|t| pick(lam[t], b[ix[t]])).sum::<f64>() >= thr)
+    }
+
     /// Checks the invariants: every face is in exactly one leaf, every node's
     /// k-DOP contains its faces and its children's k-DOPs, all nodes reachable.
     pub fn validate(&self) -> Result<(), String> {
@@ -261,6 +325,18 @@ impl KdopBvh {
             reached[n] = true;
             let node = self.nodes[n];
             let b = self.node_bounds(n);
+            if !self.witness.is_empty() {
+                let m = self.axes.len();
+                for (w, p) in self.witness[2 * n * m..2 * (n + 1) * m].iter().enumerate() {
+                    let a = w / 2;
+                    let v = self.axes[a].dot(*p);
+                    if (v - b[a][w % 2]).abs() > tol
+                        || self.axes.iter().zip(b).any(|(ax, iv)| ax.dot(*p) < iv[0] - tol || ax.dot(*p) > iv[1] + tol)
+                    {
+                        return Err(format!("node {n}: witness {w} does not attain its bound inside the k-DOP"));
+                    }
+                }
+            }
             if node.count == 0 {
                 for c in [node.first as usize, node.first as usize + 1] {
                     if c >= self.nodes.len() {
@@ -342,6 +418,7 @@ impl Accelerator for KdopBvh {
         std::mem::size_of::<Self>()
             + self.nodes.len() * std::mem::size_of::<Node>()
             + self.bounds.len() * std::mem::size_of::<[f64; 2]>()
+            + self.witness.len() * std::mem::size_of::<DVec3>()
             + self.prims.len() * 4
             + self.axes.len() * 24
             + self.triples.len() * std::mem::size_of::<([usize; 3], [DVec3; 3])>()
@@ -355,12 +432,12 @@ impl Accelerator for KdopBvh {
                     q.regions.iter().map(|r| r.iter().map(|p| (self.dual(p.n), p.d)).collect()).collect();
                 self.traverse(
                     |n| {
-                        let (lo, hi) = self.extent(n, &dw);
-                        if hi < q.plane.d - eps || lo > q.plane.d + eps {
+                        if !self.reaches_above(n, &dw, q.plane.d - eps) || !self.reaches_below(n, &dw, q.plane.d + eps)
+                        {
                             return false;
                         }
                         dr.is_empty()
-                            || dr.iter().any(|reg| reg.iter().all(|(d, off)| self.extent(n, d).0 <= off + eps))
+                            || dr.iter().any(|reg| reg.iter().all(|(d, off)| self.reaches_below(n, d, off + eps)))
                     },
                     scratch,
                     out,
@@ -377,7 +454,7 @@ impl Accelerator for KdopBvh {
     fn query_volume(&self, v: &ConvexVolume, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
         let eps = self.eps;
         let duals: Vec<(Dual, f64)> = v.planes.iter().map(|p| (self.dual(p.n), p.d)).collect();
-        self.traverse(|n| duals.iter().all(|(d, off)| self.extent(n, d).0 <= off + eps), scratch, out, stats);
+        self.traverse(|n| duals.iter().all(|(d, off)| self.reaches_below(n, d, off + eps)), scratch, out, stats);
     }
 }
 

@@ -20,7 +20,7 @@ use glam::DVec3;
 use penumbra_accel::util::triangle_may_touch_volume;
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
 use penumbra_events::{EeeEvent, EventClass, edge_wings, eee_input, enumerate_eee};
-use penumbra_geom::eee::{box_planes, shaft_planes, tetrahedron_planes};
+use penumbra_geom::eee::{shaft_planes, tetrahedron_planes};
 use penumbra_geom::{FacePlane, Hit, Predicates, Quadric};
 use penumbra_scene::{Receivers, Scene};
 use rayon::prelude::*;
@@ -35,6 +35,10 @@ struct EeeOut {
     curves: Vec<Curve>,
 }
 
+/// A face's floating-point volume filter: (may receive: touches the shaft,
+/// may occlude per far edge: touches that tetrahedron).
+type VolumeFilter = (bool, [bool; 2]);
+
 /// Runs the EEE class: statistics (without the time) and curves.
 pub(crate) fn run_eee(
     scene: &Scene,
@@ -48,10 +52,6 @@ pub(crate) fn run_eee(
     if let Some(p) = progress {
         p(Progress::Start(EventClass::Eee, en.events.len() as u64));
     }
-    let planes: Vec<FacePlane> = (0..scene.triangles.len() as u32).map(|f| FacePlane::of(&scene.triangle(f))).collect();
-    let (lo, hi) = scene.bounds();
-    let scale = lo.abs().max(hi.abs()).max_element();
-    let bounds = box_planes(&[lo, hi], 1e-9 * scale.max(f64::MIN_POSITIVE));
     let results: Vec<EeeOut> = en
         .events
         .par_iter()
@@ -59,9 +59,7 @@ pub(crate) fn run_eee(
         .map_init(
             || (Scratch::default(), Vec::<u32>::new()),
             |(scratch, cands), (ei, ev)| {
-                let r = propagate_eee_one(
-                    scene, accel, pred, &planes, &bounds, faces_away, cfg, ei as u32, ev, scratch, cands,
-                );
+                let r = propagate_eee_one(scene, accel, pred, faces_away, cfg, ei as u32, ev, scratch, cands);
                 if let Some(p) = progress {
                     p(Progress::Tick);
                 }
@@ -127,8 +125,6 @@ fn propagate_eee_one(
     scene: &Scene,
     accel: &dyn Accelerator,
     pred: &Predicates,
-    planes: &[FacePlane],
-    bounds: &[penumbra_geom::Plane],
     faces_away: &[bool],
     cfg: &Config,
     event_index: u32,
@@ -142,10 +138,14 @@ fn propagate_eee_one(
     let inp = eee_input(scene, ev.light_edge, ev.edges, &wings);
     let quad = Quadric::new(&inp);
     let tol = cfg.eee_tolerance;
+    // Parameter ranges narrower than this are not resolved: every root is
+    // placed within `tol / 2`, so only wider ranges have a reliable middle.
+    let res = 2.0 * tol;
     // Candidates: receivers in the shaft, occluders in the tetrahedra.
     cands.clear();
     let mut qs = QueryStats::default();
-    let mut shaft = bounds.to_vec();
+    // (The scene box would cull no face: every face lies in it.)
+    let mut shaft = Vec::with_capacity(8);
     shaft_planes(inp.light_edge, inp.edges[0], pred, &mut shaft);
     shaft_planes(inp.light_edge, inp.edges[1], pred, &mut shaft);
     let shaft = ConvexVolume { planes: shaft };
@@ -165,32 +165,34 @@ fn propagate_eee_one(
     let mut adjacent: Vec<u32> =
         ev.edges.iter().flat_map(|&e| scene.adjacency.edges[e as usize].faces.iter().copied()).collect();
     adjacent.sort_unstable();
-    // (face, may receive: touches the shaft, may occlude per far edge: touches the tetrahedron).
-    let mut faces: Vec<(u32, bool, [bool; 2])> = Vec::with_capacity(cands.len());
+    // The candidates; per face, the volume filter once it is needed:
+    // (may receive: touches the shaft, may occlude per far edge: touches the tetrahedron).
+    let mut faces: Vec<(u32, Option<VolumeFilter>)> = Vec::with_capacity(cands.len());
     for &f in cands.iter() {
         if adjacent.binary_search(&f).is_ok() {
             out.adjacent += 1;
-            continue;
-        }
-        out.tested += 1;
-        // The same floating-point filter for every structure: a face counts as
-        // a receiver only inside the shaft and as an occluder only inside the
-        // tetrahedron, whatever else a structure returns (so that the
-        // floating-point quadric geometry sees the same faces everywhere).
-        let tri = scene.triangle(f);
-        let recv = triangle_may_touch_volume(&tri, &shaft, 0.0);
-        let occ = [0, 1].map(|k| tets[k].as_ref().is_some_and(|v| triangle_may_touch_volume(&tri, v, 0.0)));
-        if recv || occ[0] || occ[1] {
-            faces.push((f, recv, occ));
+        } else {
+            faces.push((f, None));
         }
     }
+    out.tested = faces.len() as u64;
+    // The same floating-point filter for every structure: a face counts as a
+    // receiver only inside the shaft and as an occluder only inside the
+    // tetrahedron, whatever else a structure returns (so that the
+    // floating-point quadric geometry sees the same faces everywhere).
+    let filter = |tri: &[DVec3; 3]| {
+        let recv = triangle_may_touch_volume(tri, &shaft, 0.0);
+        let occ = [0, 1].map(|k| tets[k].as_ref().is_some_and(|v| triangle_may_touch_volume(tri, v, 0.0)));
+        (recv, occ)
+    };
+    let mut hits: Vec<Hit> = Vec::new();
     let mut intersected: Vec<u32> = Vec::new();
     let mut own: Vec<f64> = Vec::new();
     let mut global: Vec<f64> = Vec::new();
     let mut sub: Vec<f64> = Vec::new();
     for iv in &ev.surface.intervals {
         let (ta, tb) = (iv.t[0], iv.t[1]);
-        if tb - ta < tol {
+        if tb - ta < res {
             // Narrower than the refinement can resolve: no curves (counted).
             out.narrow += 1;
             continue;
@@ -200,24 +202,34 @@ fn propagate_eee_one(
         let mut kept: Vec<Kept> = Vec::new();
         global.clear();
         global.extend([ta, tb]);
-        for &(f, recv, occ) in &faces {
-            if !recv && !occ[far] {
+        for (f, flt) in faces.iter_mut() {
+            let f = *f;
+            if let Some((recv, occ)) = *flt
+                && !recv
+                && !occ[far]
+            {
                 continue;
             }
-            let tri = scene.triangle(f);
-            let pl = planes[f as usize];
+            let (tri, pl) = quad.local(&scene.triangle(f));
             own.clear();
             out.steps += quad.face_breakpoints(&tri, &pl, far, (ta, tb), tol, &mut own);
             own.extend([ta, tb]);
             own.sort_by(f64::total_cmp);
             own.dedup();
+            hits.clear();
+            for w in own.windows(2) {
+                if w[1] - w[0] >= res {
+                    hits.push(quad.hit(0.5 * (w[0] + w[1]), far, &tri, &pl));
+                }
+            }
+            if hits.iter().all(|h| *h == Hit::Miss) {
+                continue;
+            }
+            let (recv, occ) = *flt.get_or_insert_with(|| filter(&scene.triangle(f)));
             let mut hit = false;
             let mut beyond = false;
-            for w in own.windows(2) {
-                if w[1] <= w[0] {
-                    continue;
-                }
-                match filtered(quad.hit(0.5 * (w[0] + w[1]), far, &tri, &pl), recv, occ[far]) {
+            for h in &hits {
+                match filtered(*h, recv, occ[far]) {
                     Hit::Miss => {}
                     Hit::Near => hit = true,
                     Hit::Beyond(_) => {
@@ -244,7 +256,7 @@ fn propagate_eee_one(
         let mut receivers: Vec<usize> = Vec::new();
         for w in global.windows(2) {
             let (a, b) = (w[0], w[1]);
-            if b <= a {
+            if b - a < res {
                 continue;
             }
             let tm = 0.5 * (a + b);
@@ -278,7 +290,7 @@ fn propagate_eee_one(
             sub.sort_by(f64::total_cmp);
             sub.dedup();
             for s in sub.windows(2) {
-                if s[1] <= s[0] {
+                if s[1] - s[0] < res {
                     continue;
                 }
                 let tm = 0.5 * (s[0] + s[1]);
@@ -294,33 +306,47 @@ fn propagate_eee_one(
                 runs.push((s[0], s[1], best.map(|b| b.1)));
             }
         }
-        // Merge into curves.
+        // Merge into curves: runs of one face join across unresolved gaps;
+        // between different faces the boundary is the middle of the gap.
         let mut i = 0;
+        let mut start = ta;
         while i < runs.len() {
-            let (t0, mut t1, face) = runs[i];
+            let (_, mut t1, face) = runs[i];
+            let t0 = start;
             let mut j = i + 1;
-            while j < runs.len() && runs[j].2 == face && runs[j].0 == t1 {
+            while j < runs.len() && runs[j].2 == face {
                 t1 = runs[j].1;
                 j += 1;
             }
+            if j < runs.len() {
+                t1 = 0.5 * (t1 + runs[j].0);
+            } else {
+                t1 = tb;
+            }
+            start = t1;
             i = j;
             let Some(face) = face else { continue };
             if cfg.receivers == Receivers::Facing && faces_away[face as usize] {
                 out.faces_away += 1;
                 continue;
             }
-            let pl = planes[face as usize];
+            let (_, pl) = quad.local(&scene.triangle(face));
             let arc = quad.arc_on(&pl);
-            let end = |t: f64| {
-                let (q, dir) = quad.line_at(t, far);
-                q - (pl.n.dot(q) + pl.delta) / pl.n.dot(dir) * dir
+            // An end of a valid interval can be singular (the far edge's hit
+            // point at infinity): fall back to the arc, then to a parameter
+            // one tolerance inside.
+            let end = |t: f64, inward: f64| {
+                [quad.point_on(t, far, &pl), arc.point(t), quad.point_on(t + inward, far, &pl)]
+                    .into_iter()
+                    .find(|p| p.is_finite())
+                    .unwrap_or_else(|| arc.point(t + inward))
             };
             out.curves.push(Curve {
                 class: EventClass::Eee,
                 event: event_index,
                 face,
                 u: [t0, t1],
-                points: [end(t0), end(t1)],
+                points: [end(t0, tol), end(t1, -tol)],
                 arc: Some(arc),
             });
         }

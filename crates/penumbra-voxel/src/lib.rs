@@ -258,13 +258,43 @@ impl Accelerator for VoxelGrid {
         }
     }
     fn query_volume(&self, v: &ConvexVolume, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
+        // Column by column along z: a point of the volume in the column
+        // [x0, x0 + cx] × [y0, y0 + cy] satisfies, for every plane,
+        // n.z·z ≤ d − min over the rectangle of (n.x·x + n.y·y), so it lies in
+        // [zl, zh]; planes with n.z = 0 keep or drop the whole column. Every
+        // bound is widened by the margin, so every cell the volume meets is kept.
         let stamp = scratch.begin(self.nfaces);
         let r = self.params.resolution;
-        for z in 0..r {
-            for y in 0..r {
-                for x in 0..r {
-                    let b = self.cell_box([x, y, z]);
-                    if util::may_touch_volume(v, self.eps, |n| b.project(n)) {
+        let e = self.eps;
+        let (lo, cell) = (self.bounds.lo, self.cell);
+        for y in 0..r {
+            let y0 = lo.y + y as f64 * cell.y;
+            'column: for x in 0..r {
+                let x0 = lo.x + x as f64 * cell.x;
+                let (mut zl, mut zh) = (f64::NEG_INFINITY, f64::INFINITY);
+                for p in &v.planes {
+                    let n = p.n;
+                    // The smallest n.x·x + n.y·y over the column's rectangle.
+                    let m = n.x * if n.x >= 0.0 { x0 } else { x0 + cell.x }
+                        + n.y * if n.y >= 0.0 { y0 } else { y0 + cell.y };
+                    let room = p.d + e - m;
+                    if n.z > 0.0 {
+                        zh = zh.min(room / n.z);
+                    } else if n.z < 0.0 {
+                        zl = zl.max(room / n.z);
+                    } else if room < 0.0 {
+                        continue 'column;
+                    }
+                    if zl > zh + 2.0 * e {
+                        continue 'column;
+                    }
+                }
+                // Cells whose [z0, z0 + cell.z] meets [zl, zh] (widened).
+                let k0 = self.cell_of(DVec3::new(lo.x, lo.y, zl - e - cell.z))[2];
+                let k1 = self.cell_of(DVec3::new(lo.x, lo.y, zh + e))[2];
+                for z in k0..=k1 {
+                    let z0 = lo.z + z as f64 * cell.z;
+                    if z0 <= zh + e && z0 + cell.z >= zl - e {
                         self.emit([x, y, z], stamp, scratch, out, stats);
                     }
                 }
