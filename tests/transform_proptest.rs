@@ -148,3 +148,39 @@ proptest! {
         prop_assert_eq!(planar_counts(&img.unwrap(), "kdop:k=6,refine=1"), base);
     }
 }
+
+/// Faces in a seeded random order, the vertices of each face rotated by
+/// `rot` (windings kept), through `Scene::build` as a loader would.
+fn reordered(s: &Scene, seed: u64, rot: usize) -> Scene {
+    let mut order: Vec<usize> = (0..s.triangles.len()).collect();
+    let mut x = seed | 1;
+    for i in (1..order.len()).rev() {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        order.swap(i, (x % (i as u64 + 1)) as usize);
+    }
+    let tris: Vec<[DVec3; 3]> = order
+        .iter()
+        .map(|&i| {
+            let t = s.triangles[i].map(|k| s.vertices[k as usize]);
+            [t[rot], t[(rot + 1) % 3], t[(rot + 2) % 3]]
+        })
+        .collect();
+    let light = s.light.mapped(|v| v, false).unwrap();
+    Scene::build(&s.name, std::path::Path::new(&s.name), &tris, light, None).unwrap()
+}
+
+#[test]
+fn large_scenes_are_invariant_under_face_and_vertex_order() {
+    // Every auto class, EEE included: its geometry takes each edge's endpoints
+    // and the two scene edges in position order, so numbering cannot change it.
+    for name in ["interior.toml", "general.toml"] {
+        let s = scene(name);
+        let base = counts_with(&s, "kdop:k=6");
+        for (seed, rot) in [(0x9e37_79b9_7f4a_7c15u64, 1usize), (12345, 2)] {
+            let img = reordered(&s, seed, rot);
+            assert_eq!(counts_with(&img, "kdop:k=6"), base, "{name}: seed {seed}, rotation {rot}");
+        }
+    }
+}

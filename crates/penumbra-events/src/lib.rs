@@ -176,7 +176,8 @@ pub fn enumerate_ev(scene: &Scene, pred: &Predicates) -> Enumeration {
 pub struct EeeEvent {
     /// Index of the light edge.
     pub light_edge: u32,
-    /// The two scene edges, smaller index first.
+    /// The two scene edges, in lexicographic order of their endpoints'
+    /// positions (so the floating-point geometry does not depend on numbering).
     pub edges: [u32; 2],
     /// The exact surface.
     pub surface: EeeSurface,
@@ -200,13 +201,23 @@ pub fn edge_wings(scene: &Scene, edge: u32) -> Vec<DVec3> {
     scene.adjacency.edges[edge as usize].wings.iter().map(|&w| scene.vertices[w as usize]).collect()
 }
 
+/// Lexicographic order of points (x, then y, then z).
+fn lex(a: DVec3, b: DVec3) -> std::cmp::Ordering {
+    a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)).then(a.z.total_cmp(&b.z))
+}
+
+/// The endpoints of scene edge `e`, lexicographically smaller first: the EEE
+/// geometry (floating point) then depends on positions only, not on the order
+/// of the vertices in the file.
+fn edge_by_position(scene: &Scene, e: u32) -> [DVec3; 2] {
+    let ed = &scene.adjacency.edges[e as usize];
+    let [a, b] = [scene.vertices[ed.v[0] as usize], scene.vertices[ed.v[1] as usize]];
+    if lex(a, b).is_le() { [a, b] } else { [b, a] }
+}
+
 /// The [`EeeInput`] of light edge `li` and scene edges `e` (wings in `wings`).
 pub fn eee_input<'a>(scene: &Scene, li: u32, e: [u32; 2], wings: &'a [Vec<DVec3>; 2]) -> EeeInput<'a> {
-    let v = |i: u32| scene.vertices[i as usize];
-    let edge = |k: usize| {
-        let ed = &scene.adjacency.edges[e[k] as usize];
-        [v(ed.v[0]), v(ed.v[1])]
-    };
+    let edge = |k: usize| edge_by_position(scene, e[k]);
     EeeInput {
         light_edge: scene.light.edges()[li as usize],
         edges: [edge(0), edge(1)],
@@ -221,6 +232,9 @@ pub fn eee_event(scene: &Scene, li: u32, e: [u32; 2], pred: &Predicates) -> Resu
     if ea.v.iter().any(|x| eb.v.contains(x)) {
         return Err(EeeReject::SharesVertex);
     }
+    // The two scene edges in position order (independent of edge numbering).
+    let [pa, pb] = [edge_by_position(scene, e[0]), edge_by_position(scene, e[1])];
+    let e = if lex(pa[0], pb[0]).then(lex(pa[1], pb[1])).is_le() { e } else { [e[1], e[0]] };
     let wings = [edge_wings(scene, e[0]), edge_wings(scene, e[1])];
     let inp = eee_input(scene, li, e, &wings);
     let surface = EeeSurface::new(&inp, pred)?;
