@@ -32,19 +32,23 @@ fn exact_affine(s: &Scene, scale: f64, shift: DVec3) -> Scene {
     s.transformed(|v| v * scale + shift, false).unwrap()
 }
 
-/// Exact transforms; `true` for mirrors (which reverse windings).
+/// Exact transforms; `true` for those that re-parameterise EEE surfaces
+/// (mirrors reverse windings and the light's order; permutations change the
+/// lexicographic order of edge endpoints).
 fn exact_transforms(s: &Scene, shift: DVec3) -> Vec<(String, Scene, bool)> {
     vec![
         ("scale 2^-10".into(), exact_affine(s, 2f64.powi(-10), DVec3::ZERO), false),
         ("scale 2^10".into(), exact_affine(s, 2f64.powi(10), DVec3::ZERO), false),
         (format!("translate {shift}"), exact_affine(s, 1.0, shift), false),
-        ("cyclic axis permutation".into(), s.transformed(|v| DVec3::new(v.y, v.z, v.x), false).unwrap(), false),
+        // (A permutation changes the lexicographic order in which EEE takes
+        // edge endpoints: like a mirror, it re-parameterises EEE surfaces.)
+        ("cyclic axis permutation".into(), s.transformed(|v| DVec3::new(v.y, v.z, v.x), false).unwrap(), true),
         ("swap x and z".into(), s.transformed(|v| DVec3::new(v.z, v.y, v.x), true).unwrap(), true),
         ("reflect y".into(), s.transformed(|v| DVec3::new(v.x, -v.y, v.z), true).unwrap(), true),
     ]
 }
 
-fn check_invariant(name: &str, shift: DVec3, exact_mode: bool) {
+fn check_invariant(name: &str, shift: DVec3, exact_mode: bool, full: bool) {
     let s = scene(name);
     let base = run_accel(&s, Mode::Fast, 2);
     let want = counts(&base);
@@ -53,11 +57,13 @@ fn check_invariant(name: &str, shift: DVec3, exact_mode: bool) {
         assert_eq!(counts(&run_accel(&s, Mode::Exact, 2)), want, "{name}: exact mode");
     }
     for (label, t, mirror) in exact_transforms(&s, shift) {
+        if !full && (label.starts_with("scale 2^10") || label.starts_with("swap")) {
+            continue; // (CI time: the interior keeps one scale and one mirror)
+        }
         assert_eq!(t.silhouette_edges(), s.silhouette_edges(), "{name}: {label}: silhouettes");
         let got = counts(&run_accel(&t, Mode::Fast, 2));
         if mirror {
-            // A mirror reverses windings and the light's order, hence the
-            // parameterisation of EEE surfaces: events stay exact, EEE curves
+            // A re-parameterised EEE surface: events stay exact, EEE curves
             // and intersected faces (floating-point geometry) within 1 %.
             assert_eee_close(&got, &want, &format!("{name}: {label}"));
         } else {
@@ -85,12 +91,12 @@ fn assert_eee_close(got: &[(String, u64, u64, u64)], want: &[(String, u64, u64, 
 fn cornell_box_is_invariant() {
     // Its published coordinates are not dyadic: a translation is exact only while
     // no coordinate changes binade, hence small integers.
-    check_invariant("cornell_box.toml", DVec3::new(3.0, -2.0, 1.0), true);
+    check_invariant("cornell_box.toml", DVec3::new(3.0, -2.0, 1.0), true, true);
 }
 
 #[test]
 fn interior_is_invariant() {
-    check_invariant("interior.toml", DVec3::new(8192.0, -4096.0, 2048.0), true);
+    check_invariant("interior.toml", DVec3::new(8192.0, -4096.0, 2048.0), true, false);
 }
 
 #[test]

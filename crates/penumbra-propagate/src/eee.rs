@@ -39,6 +39,9 @@ struct EeeOut {
 /// may occlude per far edge: touches that tetrahedron).
 type VolumeFilter = (bool, [bool; 2]);
 
+/// Candidate count above which the volume filter runs before the quadric.
+const EAGER_FILTER: usize = 256;
+
 /// Runs the EEE class: statistics (without the time) and curves.
 pub(crate) fn run_eee(
     scene: &Scene,
@@ -185,6 +188,15 @@ fn propagate_eee_one(
         let occ = [0, 1].map(|k| tets[k].as_ref().is_some_and(|v| triangle_may_touch_volume(tri, v, 0.0)));
         (recv, occ)
     };
+    // Evaluated lazily (only for faces the quadric hits) when the structure
+    // culled well; eagerly when it returned many faces (brute force, BSP
+    // fragments), where it spares most breakpoint searches. The same answers
+    // either way: a face outside every volume contributes nothing.
+    if faces.len() > EAGER_FILTER {
+        for (f, flt) in faces.iter_mut() {
+            *flt = Some(filter(&scene.triangle(*f)));
+        }
+    }
     let mut hits: Vec<Hit> = Vec::new();
     let mut intersected: Vec<u32> = Vec::new();
     let mut own: Vec<f64> = Vec::new();
