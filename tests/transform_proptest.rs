@@ -79,24 +79,7 @@ proptest! {
         let mirror = (perm >= 3) ^ ((flips.0 as u8 + flips.1 as u8 + flips.2 as u8) % 2 == 1);
         let f = |v: DVec3| DVec3::new(v[p[0]], v[p[1]], v[p[2]]) * sign * scale + t;
         // Faces in a shuffled order, vertices rotated within each face.
-        let mut order: Vec<usize> = (0..s.triangles.len()).collect();
-        let mut x = seed | 1;
-        for i in (1..order.len()).rev() {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            order.swap(i, (x % (i as u64 + 1)) as usize);
-        }
-        let tris: Vec<[DVec3; 3]> = order
-            .iter()
-            .map(|&i| {
-                let [a, b, c] = s.triangles[i].map(|k| f(s.vertices[k as usize]));
-                let t = if mirror { [a, c, b] } else { [a, b, c] };
-                [t[rot], t[(rot + 1) % 3], t[(rot + 2) % 3]]
-            })
-            .collect();
-        let light = s.light.mapped(f, mirror).unwrap();
-        let img = Scene::build(name, std::path::Path::new(name), &tris, light, None).unwrap();
+        let img = rebuilt(s, f, mirror, seed, rot);
         prop_assert_eq!(counts_with(&img, "brute"), base.clone(), "{} under scale 2^{} shift {} perm {:?} flips {:?}", name, e, t, p, flips);
         prop_assert_eq!(counts_with(&img, "kdop:k=14"), base, "{} (kdop)", name);
     }
@@ -149,9 +132,10 @@ proptest! {
     }
 }
 
-/// Faces in a seeded random order, the vertices of each face rotated by
+/// The scene mapped by `f` (`mirror`: windings and the light reversed), its
+/// faces in a seeded random order and the vertices of each face rotated by
 /// `rot` (windings kept), through `Scene::build` as a loader would.
-fn reordered(s: &Scene, seed: u64, rot: usize) -> Scene {
+fn rebuilt(s: &Scene, f: impl Fn(DVec3) -> DVec3, mirror: bool, seed: u64, rot: usize) -> Scene {
     let mut order: Vec<usize> = (0..s.triangles.len()).collect();
     let mut x = seed | 1;
     for i in (1..order.len()).rev() {
@@ -163,11 +147,12 @@ fn reordered(s: &Scene, seed: u64, rot: usize) -> Scene {
     let tris: Vec<[DVec3; 3]> = order
         .iter()
         .map(|&i| {
-            let t = s.triangles[i].map(|k| s.vertices[k as usize]);
+            let [a, b, c] = s.triangles[i].map(|k| f(s.vertices[k as usize]));
+            let t = if mirror { [a, c, b] } else { [a, b, c] };
             [t[rot], t[(rot + 1) % 3], t[(rot + 2) % 3]]
         })
         .collect();
-    let light = s.light.mapped(|v| v, false).unwrap();
+    let light = s.light.mapped(&f, mirror).unwrap();
     Scene::build(&s.name, std::path::Path::new(&s.name), &tris, light, None).unwrap()
 }
 
@@ -179,7 +164,7 @@ fn large_scenes_are_invariant_under_face_and_vertex_order() {
         let s = scene(name);
         let base = counts_with(&s, "kdop:k=6");
         for (seed, rot) in [(0x9e37_79b9_7f4a_7c15u64, 1usize), (12345, 2)] {
-            let img = reordered(&s, seed, rot);
+            let img = rebuilt(&s, |v| v, false, seed, rot);
             assert_eq!(counts_with(&img, "kdop:k=6"), base, "{name}: seed {seed}, rotation {rot}");
         }
     }

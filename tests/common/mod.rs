@@ -1,7 +1,6 @@
 //! Helpers shared by the workspace tests.
 #![allow(dead_code)]
 
-use penumbra::accel::BruteForce;
 use penumbra::geom::Mode;
 use penumbra::propagate::{Config, RunResult, run};
 use penumbra::scene::{ClassSpec, Receivers, Scene};
@@ -19,16 +18,7 @@ pub fn scene(name: &str) -> Scene {
 
 /// Runs the `auto` classes with brute force.
 pub fn run_brute(s: &Scene, mode: Mode, threads: usize) -> RunResult {
-    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
-    let bf = BruteForce::build(&tris);
-    let cfg = Config {
-        classes: ClassSpec::Auto,
-        mode,
-        receivers: Receivers::Facing,
-        threads: Some(threads),
-        ..Config::default()
-    };
-    run(s, &bf, &cfg, None).unwrap()
+    run_with(s, "brute", mode, threads)
 }
 
 /// Runs the `auto` classes with the structure `spec` (as `--accel`).
