@@ -7,7 +7,7 @@ use glam::DVec3;
 use penumbra::accel::util::{Aabb, clip_polygon};
 use penumbra::accel::{Accelerator, BruteForce, ConvexVolume, QueryStats, Refined, Scratch, WedgeQuery};
 use penumbra::bsp::BspTree;
-use penumbra::geom::{Mode, PlanarWedge, Plane, Predicates};
+use penumbra::geom::{Mode, PlanarWedge, Plane, Predicates, WedgeKind};
 use penumbra::kdop::{KdopBvh, KdopParams, PlaneTest};
 use penumbra::obb::{ObbParams, ObbTree};
 use penumbra::octree::{NodeTest, Octree, OctreeParams};
@@ -82,25 +82,147 @@ proptest! {
     #[test]
     fn wedge_queries_are_conservative(
         tris in soup(),
-        ev in any::<bool>(),
+        kind in 0u8..4,
         s0 in (0usize..64, 0usize..3, any::<bool>()), s1 in (0usize..64, 0usize..3, any::<bool>()), s2 in (0usize..64, 0usize..3, any::<bool>()),
         p0 in point(), p1 in point(), p2 in point(), z in point(),
     ) {
         prop_assume!(!tris.is_empty());
         let pred = Predicates::new(Mode::Fast);
         let (a, b, c) = (pick(&tris, s0, p0), pick(&tris, s1, p1), pick(&tris, s2, p2));
-        let w = if ev { PlanarWedge::ev(a, b, c, z, &pred) } else { PlanarWedge::ve(a, b, c, z, None, &pred) };
+        // EVn under a square light at y = 4.5 (faces through it are left out:
+        // the loader rejects them).
+        let light = penumbra::scene::Light::new(vec![
+            DVec3::new(-3.0, 4.5, -3.0), DVec3::new(3.0, 4.5, -3.0), DVec3::new(3.0, 4.5, 3.0), DVec3::new(-3.0, 4.5, 3.0),
+        ]).unwrap();
+        let tris: Vec<[DVec3; 3]> = if kind >= 2 {
+            tris.into_iter().filter(|t| !light.pierced_by(*t, &pred)).collect()
+        } else {
+            tris
+        };
+        prop_assume!(!tris.is_empty());
+        let w = match kind {
+            0 => PlanarWedge::ve(a, b, c, z, None, &pred),
+            1 => PlanarWedge::ev(a, b, c, z, &pred),
+            _ => {
+                let k = if kind == 2 { WedgeKind::EvnNear } else { WedgeKind::EvnFar };
+                match PlanarWedge::evn(a, b, c, z, light.vertices(), light.plane().unwrap(), k, &pred) {
+                    Ok(Some(w)) if light.in_front(a, &pred) => Ok(w),
+                    _ => return Ok(()),
+                }
+            }
+        };
         let Ok(w) = w else { return Ok(()) };
         let Some((plane, regions)) = w.bounding_regions() else { return Ok(()) };
         let q = WedgeQuery { plane, regions };
+        // EVn traces are cut to the whole cone of the vertex and the edge; the
+        // visibility sweep only looks at those within the valid lines, between
+        // the first and the last critical line (checked here in floating point
+        // with a margin, independently of the query's planes). Near traces lie
+        // on the edge's side of the vertex, EvnNear's far and EvnFar's back
+        // traces on the other side.
+        let evn = kind >= 2;
+        let in_range = |ends: [penumbra::geom::Pt; 2], reversed: bool| -> bool {
+            if !evn {
+                return true;
+            }
+            let apex = w.apex;
+            let n = (w.plane_points[1] - w.plane_points[0]).cross(w.plane_points[2] - w.plane_points[0]);
+            let e1 = (w.start.approx() - apex).normalize();
+            let mut e2 = n.cross(e1).normalize();
+            if (w.end.approx() - apex).dot(e2) < 0.0 {
+                e2 = -e2;
+            }
+            let theta = |x: DVec3| {
+                let d = if reversed { apex - x } else { x - apex };
+                d.dot(e2).atan2(d.dot(e1))
+            };
+            let te = theta(w.end.approx());
+            let (t0, t1) = (theta(ends[0].approx()), theta(ends[1].approx()));
+            t0.max(t1) >= -1e-9 && t0.min(t1) <= te + 1e-9
+        };
         let need: Vec<u32> = (0..tris.len() as u32)
             .filter(|&f| {
                 let cut = w.cut_triangle(tris[f as usize], &pred);
-                cut.intersects || cut.near.is_some() || cut.far.is_some()
+                cut.intersects
+                    || cut.near.is_some_and(|e| in_range(e, false))
+                    || cut.far.is_some_and(|e| in_range(e, kind == 2))
+                    || cut.back.is_some_and(|e| in_range(e, true))
             })
             .collect();
         for s in all_structures(&tris) {
             let mut got = query(s.as_ref(), &q);
+            let n = got.len();
+            got.sort_unstable();
+            got.dedup();
+            prop_assert_eq!(n, got.len(), "{} {} returned duplicates", s.name(), s.params());
+            for f in &need {
+                prop_assert!(got.binary_search(f).is_ok(), "{} {} dropped face {}", s.name(), s.params(), f);
+            }
+        }
+    }
+
+    #[test]
+    fn evn_wedge_queries_are_conservative(
+        tris in soup(),
+        near in any::<bool>(),
+        v in point(),
+        s1 in (-3.0f64..3.0, -3.0f64..3.0), s2 in (-3.0f64..3.0, -3.0f64..3.0),
+        ta in 0.1f64..0.9, tb in 0.1f64..0.9,
+        z in point(),
+        snap in any::<bool>(),
+    ) {
+        // EVn wedges whose lines do meet the light: the edge between two
+        // points on the lines from v to two light points (nearer), or on
+        // their continuations beyond v (farther); snapped to a quarter grid
+        // half of the time (degenerate contacts with the soup).
+        let pred = Predicates::new(Mode::Fast);
+        let light = penumbra::scene::Light::new(vec![
+            DVec3::new(-3.0, 4.5, -3.0), DVec3::new(3.0, 4.5, -3.0), DVec3::new(3.0, 4.5, 3.0), DVec3::new(-3.0, 4.5, 3.0),
+        ]).unwrap();
+        prop_assume!(light.in_front(v, &pred));
+        let (l1, l2) = (DVec3::new(s1.0, 4.5, s1.1), DVec3::new(s2.0, 4.5, s2.1));
+        let q = |x: DVec3| if snap { (x * 4.0).round() / 4.0 } else { x };
+        let (a, b) = if near {
+            (q(v + (l1 - v) * ta), q(v + (l2 - v) * tb))
+        } else {
+            (q(v + (v - l1) * ta * 2.0), q(v + (v - l2) * tb * 2.0))
+        };
+        let kind = if near { WedgeKind::EvnNear } else { WedgeKind::EvnFar };
+        let tris: Vec<[DVec3; 3]> = tris.into_iter().filter(|t| !light.pierced_by(*t, &pred)).collect();
+        prop_assume!(!tris.is_empty());
+        let Ok(Some(w)) = PlanarWedge::evn(v, a, b, z, light.vertices(), light.plane().unwrap(), kind, &pred) else {
+            return Ok(());
+        };
+        let Some((plane, regions)) = w.bounding_regions() else { return Ok(()) };
+        let qy = WedgeQuery { plane, regions };
+        let apex = w.apex;
+        let n = (w.plane_points[1] - w.plane_points[0]).cross(w.plane_points[2] - w.plane_points[0]);
+        let e1 = (w.start.approx() - apex).normalize();
+        let mut e2 = n.cross(e1).normalize();
+        if (w.end.approx() - apex).dot(e2) < 0.0 {
+            e2 = -e2;
+        }
+        let theta = |x: DVec3, reversed: bool| {
+            let d = if reversed { apex - x } else { x - apex };
+            d.dot(e2).atan2(d.dot(e1))
+        };
+        let te = theta(w.end.approx(), false);
+        // Traces matter only between the first and last critical line.
+        let in_range = |ends: [penumbra::geom::Pt; 2], reversed: bool| {
+            let (t0, t1) = (theta(ends[0].approx(), reversed), theta(ends[1].approx(), reversed));
+            t0.max(t1) >= -1e-9 && t0.min(t1) <= te + 1e-9
+        };
+        let need: Vec<u32> = (0..tris.len() as u32)
+            .filter(|&f| {
+                let cut = w.cut_triangle(tris[f as usize], &pred);
+                cut.intersects
+                    || cut.near.is_some_and(|e| in_range(e, false))
+                    || cut.far.is_some_and(|e| in_range(e, near))
+                    || cut.back.is_some_and(|e| in_range(e, true))
+            })
+            .collect();
+        for s in all_structures(&tris) {
+            let mut got = query(s.as_ref(), &qy);
             let n = got.len();
             got.sort_unstable();
             got.dedup();

@@ -201,6 +201,11 @@ fn light_in_the_plane_of_an_occluder_face() {
 /// A scene file with hand-derived counts (in its manifest), through every
 /// structure, both modes and the same three placements.
 fn check_file(file: &str, want: &[(&str, u64, u64, u64)]) {
+    check_file_classes(file, ClassSpec::Auto, want)
+}
+
+/// [`check_file`] for the given classes.
+fn check_file_classes(file: &str, classes: ClassSpec, want: &[(&str, u64, u64, u64)]) {
     let base = scene(file);
     type Place = fn(DVec3) -> DVec3;
     let maps: [(&str, Place); 3] = [
@@ -216,7 +221,7 @@ fn check_file(file: &str, want: &[(&str, u64, u64, u64)]) {
             for spec in penumbra::structures::ALL {
                 let a = penumbra::structures::build(spec, &tris).unwrap();
                 let cfg = Config {
-                    classes: ClassSpec::Auto,
+                    classes: classes.clone(),
                     mode,
                     receivers: Receivers::Facing,
                     threads: Some(1),
@@ -230,6 +235,15 @@ fn check_file(file: &str, want: &[(&str, u64, u64, u64)]) {
             }
         }
     }
+}
+
+#[test]
+fn evn_with_the_edge_or_the_vertex_nearer_the_light() {
+    // scenes/tiny/evn_near and evn_far (derivations in the manifests): one
+    // EVn event each, stable through every structure, mode and placement.
+    let evn = || ClassSpec::List(vec![penumbra::scene::EventClass::Evn]);
+    check_file_classes("tiny/evn_near.toml", evn(), &[("EVn", 1, 1, 1)]);
+    check_file_classes("tiny/evn_far.toml", evn(), &[("EVn", 1, 1, 1)]);
 }
 
 #[test]
@@ -247,7 +261,7 @@ fn occluder_edges_parallel_to_light_edges() {
     // event: two edges of one convex polytope that a line grazes both lie on a
     // common face, so they are parallel or share a vertex (both rejected by
     // Appendix B), and every other pair fails tangency.
-    check_file("tiny/box.toml", &[("VE", 32, 16, 16), ("EV", 32, 16, 16), ("EEE", 0, 0, 0)]);
+    check_file("tiny/box.toml", &[("VE", 32, 16, 16), ("EV", 32, 16, 16), ("EEE", 0, 0, 0), ("EVn", 0, 0, 0)]);
 }
 
 #[test]

@@ -48,13 +48,38 @@ fn exact_transforms(s: &Scene, shift: DVec3) -> Vec<(String, Scene, bool)> {
     ]
 }
 
-fn check_invariant(name: &str, shift: DVec3, exact_mode: bool, full: bool) {
+fn run_classes(s: &Scene, mode: Mode, classes: penumbra::scene::ClassSpec) -> penumbra::propagate::RunResult {
+    use penumbra::propagate::{Config, run};
+    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    let a = penumbra::structures::build("kdop:k=6", &tris).unwrap();
+    let cfg = Config { classes, mode, threads: Some(2), ..Config::default() };
+    run(s, a.as_ref(), &cfg, None).unwrap()
+}
+
+fn check_invariant(
+    name: &str,
+    shift: DVec3,
+    exact_mode: bool,
+    exact_classes: Option<&[penumbra::scene::EventClass]>,
+    full: bool,
+) {
     let s = scene(name);
     let base = run_accel(&s, Mode::Fast, 2);
     let want = counts(&base);
-    assert!(want.iter().all(|c| c.1 > 0 && c.2 > 0), "{name}: trivial counts {want:?}");
+    // (The Cornell box's EVn surfaces all start at block corners on the floor
+    // and run below it: events but no curves; the interior has EVn curves.)
+    assert!(want.iter().all(|c| c.1 > 0 && (c.2 > 0 || c.0 == "EVn")), "{name}: trivial counts {want:?}");
     if exact_mode {
         assert_eq!(counts(&run_accel(&s, Mode::Exact, 2)), want, "{name}: exact mode");
+    }
+    if let Some(classes) = exact_classes {
+        // Exact mode on a subset of the classes (CI time: exact-mode VE alone
+        // takes half a minute on the interior; VE's fast = exact is shown on the
+        // Cornell box, the general scene, the tiny and hard-case scenes and the
+        // big-rational wedge reference).
+        let cfg_classes = penumbra::scene::ClassSpec::List(classes.to_vec());
+        let fast = counts(&run_classes(&s, Mode::Fast, cfg_classes.clone()));
+        assert_eq!(counts(&run_classes(&s, Mode::Exact, cfg_classes)), fast, "{name}: exact mode, {classes:?}");
     }
     for (label, t, mirror) in exact_transforms(&s, shift) {
         if !full && (label.starts_with("scale 2^10") || label.starts_with("swap")) {
@@ -91,12 +116,13 @@ fn assert_eee_close(got: &[(String, u64, u64, u64)], want: &[(String, u64, u64, 
 fn cornell_box_is_invariant() {
     // Its published coordinates are not dyadic: a translation is exact only while
     // no coordinate changes binade, hence small integers.
-    check_invariant("cornell_box.toml", DVec3::new(3.0, -2.0, 1.0), true, true);
+    check_invariant("cornell_box.toml", DVec3::new(3.0, -2.0, 1.0), true, None, true);
 }
 
 #[test]
 fn interior_is_invariant() {
-    check_invariant("interior.toml", DVec3::new(8192.0, -4096.0, 2048.0), true, false);
+    use penumbra::scene::EventClass::{Eee, Ev, Evn};
+    check_invariant("interior.toml", DVec3::new(8192.0, -4096.0, 2048.0), false, Some(&[Ev, Eee, Evn]), false);
 }
 
 #[test]
@@ -112,6 +138,7 @@ fn general_position_scene_is_invariant_under_rotation_and_scale() {
     let s = scene("general.toml");
     let want = counts(&run_accel(&s, Mode::Fast, 2));
     assert!(want.iter().all(|c| c.1 > 0 && c.2 > 0));
+    assert_eq!(counts(&run_accel(&s, Mode::Exact, 2)), want, "general: exact mode");
     let rot = DQuat::from_axis_angle(DVec3::new(0.3, -0.8, 0.52).normalize(), 1.234);
     // EEE events whose valid set is resolvable (some interval of width ≥ 1e-6):
     // the general scene also has exact events a few ulps wide (critical lines
@@ -127,11 +154,14 @@ fn general_position_scene_is_invariant_under_rotation_and_scale() {
         en.events.iter().filter(|e| e.surface.intervals.iter().any(|i| i.t[1] - i.t[0] >= 1e-6)).count()
     };
     let want_wide = wide(&s);
+    let want_evn = resolvable_evn(&s);
+    assert!(want_evn.0 > 20 && want_evn.1 > 20, "{want_evn:?}");
     assert!(want_wide > 100, "{want_wide}");
     for scale in [1e-3, 1.0, 1e3] {
         let t = s.transformed(|v| rot * v * scale, false).unwrap();
         let got = counts(&run_accel(&t, Mode::Fast, 2));
         assert_eq!(got[..2], want[..2], "rotation and scale {scale}");
+        assert_eq!(resolvable_evn(&t), want_evn, "rotation and scale {scale}: resolvable EVn events and their curves");
         assert_eq!(wide(&t), want_wide, "rotation and scale {scale}: resolvable EEE events");
         let (g, w) = (&got[2], &want[2]);
         assert_eq!(g.0, "EEE");
@@ -142,11 +172,50 @@ fn general_position_scene_is_invariant_under_rotation_and_scale() {
     }
 }
 
+/// EVn events of a general-position scene whose vertex is not within 1e-9
+/// (relative) of the plane of a face on the edge, and their curves. The
+/// general scene's objects have faces that were coplanar before its rotation
+/// (quads split in two): a vertex of one half and an edge of the other give
+/// EVn planes that nearly contain a face, where rounding decides tangency.
+fn resolvable_evn(sc: &Scene) -> (usize, usize) {
+    use penumbra::events::{PlanarEvent, enumerate_evn};
+    let tris: Vec<_> = (0..sc.triangles.len() as u32).map(|f| sc.triangle(f)).collect();
+    let pred = Predicates::new(Mode::Fast);
+    let en = enumerate_evn(sc, &penumbra::accel::BruteForce::build(&tris), &pred);
+    let (lo, hi) = sc.bounds();
+    let size = (hi - lo).length();
+    let ok: Vec<bool> = en
+        .events
+        .iter()
+        .map(|e| {
+            let PlanarEvent::Evn(e) = e else { unreachable!() };
+            let v = sc.vertices[e.vertex as usize];
+            sc.adjacency.edges[e.edge as usize].faces.iter().all(|&f| {
+                let [a, b, c] = sc.triangle(f);
+                let n = (b - a).cross(c - a).normalize();
+                n.dot(v - a).abs() > 1e-9 * size
+            })
+        })
+        .collect();
+    let r = {
+        use penumbra::propagate::{Config, run};
+        let cfg = Config {
+            classes: penumbra::scene::ClassSpec::List(vec![penumbra::scene::EventClass::Evn]),
+            threads: Some(2),
+            ..Config::default()
+        };
+        run(sc, &penumbra::accel::BruteForce::build(&tris), &cfg, None).unwrap()
+    };
+    (ok.iter().filter(|x| **x).count(), r.curves.iter().filter(|c| ok[c.event as usize]).count())
+}
+
 #[test]
 fn json_report_is_byte_identical_across_runs_and_thread_counts() {
     use penumbra::propagate::{Config, Report, run};
     use penumbra::scene::{ClassSpec, Receivers};
-    let s = scene("interior.toml");
+    // (The general scene has every class; the interior's curves are shown
+    // bit-identical for 1 and 2 threads above.)
+    let s = scene("general.toml");
     let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
     let accel = penumbra::structures::build("kdop:k=6,refine=1", &tris).unwrap();
     let json = |threads: usize| {

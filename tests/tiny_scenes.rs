@@ -20,7 +20,14 @@ fn check(name: &str, silhouettes: usize, want: &[(&str, u64, u64, u64)]) {
 fn box_under_square_light() {
     // No EEE event: two edges of one convex polytope that a line grazes both
     // lie on a common face, so they are parallel or share a vertex.
-    check("tiny/box.toml", 8, &[("VE", 32, 16, 16), ("EV", 32, 16, 16), ("EEE", 0, 0, 0)]);
+    // No EVn event: the pyramid of the light and each vertex, and its
+    // extension behind the vertex, hold no point of a silhouette edge that is
+    // not on the vertex (top corners: nothing above y = 3 but the light, and
+    // the cone below passes the floor at 1.75 <= |x|, |z| <= 3.25, away from
+    // the floor's boundary; bottom corners: the pyramid meets the top face
+    // inside 0.25 <= |x|, |z| <= 0.75, away from its edges but the diagonal,
+    // which is not a silhouette edge), so no pair is even formed.
+    check("tiny/box.toml", 8, &[("VE", 32, 16, 16), ("EV", 32, 16, 16), ("EEE", 0, 0, 0), ("EVn", 0, 0, 0)]);
     let r = run_brute(&scene("tiny/box.toml"), Mode::Fast, 1);
     let ve = &r.classes[0].1;
     // 23 edges x 4 light vertices: 32 events, 15 non-silhouette edges x 4.
@@ -35,7 +42,21 @@ fn double_sided_panel() {
     // point, so the lines meeting two of them pass through the crossing point
     // of their lines — inside both only where they share a vertex; opposite
     // sides are parallel.
-    check("tiny/panel.toml", 8, &[("VE", 32, 16, 16), ("EV", 32, 16, 16), ("EEE", 0, 0, 0)]);
+    // No EVn event: as for the box, no vertex's pyramid or cone holds a point
+    // of another silhouette edge (the panel's own edges lie in its plane, at
+    // the vertex's height; the floor's boundary is far outside the cones).
+    check("tiny/panel.toml", 8, &[("VE", 32, 16, 16), ("EV", 32, 16, 16), ("EEE", 0, 0, 0), ("EVn", 0, 0, 0)]);
+}
+
+#[test]
+fn evn_scenes_in_auto() {
+    // Derivations in scenes/tiny/evn_near.toml and evn_far.toml (tests/evn.rs
+    // checks the curves); here `auto` computes the class for the area light.
+    for name in ["tiny/evn_near.toml", "tiny/evn_far.toml"] {
+        let r = run_brute(&scene(name), Mode::Exact, 2);
+        let evn = counts(&r).into_iter().find(|c| c.0 == "EVn").expect("auto computes EVn for a polygon light");
+        assert_eq!((evn.1, evn.2, evn.3), (1, 1, 1), "{name}");
+    }
 }
 
 #[test]
@@ -77,11 +98,16 @@ fn light_facing_away_from_every_face() {
     assert_eq!(s.silhouette_edges(), 0);
     for mode in [Mode::Fast, Mode::Exact] {
         let r = run_brute(&s, mode, 2);
-        assert_eq!(counts(&r), vec![("VE".into(), 0, 0, 0), ("EV".into(), 0, 0, 0), ("EEE".into(), 0, 0, 0)]);
+        assert_eq!(
+            counts(&r),
+            vec![("VE".into(), 0, 0, 0), ("EV".into(), 0, 0, 0), ("EEE".into(), 0, 0, 0), ("EVn".into(), 0, 0, 0)]
+        );
         // Every combination is accounted for: 6 edges x 4 light vertices,
         // 6 vertices x 4 light edges, 6 edges x 4 light edges.
         assert_eq!(r.classes[0].1.skipped.get("behind_light"), Some(&24));
         assert_eq!(r.classes[1].1.skipped.get("behind_light"), Some(&24));
         assert_eq!(r.classes[2].1.skipped.get("behind_light"), Some(&24));
+        // EVn: each of the 6 vertices and 6 edges once.
+        assert_eq!(r.classes[3].1.skipped.get("behind_light"), Some(&12));
     }
 }

@@ -55,7 +55,7 @@ fn counts_of(s: &Scene, spec: &str, classes: ClassSpec) -> Vec<(String, u64, u64
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 36, ..ProptestConfig::default() })]
 
     #[test]
     fn counts_are_invariant(

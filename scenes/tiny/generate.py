@@ -67,3 +67,19 @@ point_scene("touch", lambda o, a, b: o.groups.append(("fin", [(a, b, o.add((0.5,
             "# penumbra tiny scene: triangle T1 at y=2; fin F=(a,b,d) in the plane of the light (0,4,0) and edge ab, on the light's side\n")
 point_scene("coplanar", lambda o, a, b: o.groups.append(("g", [(o.add((1.5, 1, -0.5)), o.add((1.5, 1, 0.5)), o.add((1.75, 0.5, 0)))])),
             "# penumbra tiny scene: triangle T1 at y=2; face G in the plane of the light (0,4,0) and edge ab, beyond ab\n")
+
+# evn_near / evn_far: one EVn event each (derivations in the manifests)
+def evn_scene(name, tris, header):
+    o = Obj()
+    l = [o.add(p) for p in [(-1, 8, -1), (1, 8, -1), (1, 8, 1), (-1, 8, 1)]]
+    o.groups.append(("light", [o.facing((l[0], l[1], l[2]), (0, -1, 0)), o.facing((l[0], l[2], l[3]), (0, -1, 0))]))
+    f = [o.add(p) for p in [(-6000, 0, -6000), (6000, 0, -6000), (0, 0, 6000)]]
+    o.groups.append(("floor", [o.facing(tuple(f), (0, 1, 0))]))
+    for g, t in tris:
+        ids = [o.add(p) for p in t]
+        o.groups.append((g, [o.facing(tuple(ids), (0, 1, 0))]))
+    o.write(name, header)
+evn_scene("evn_near", [("upper", [(0.2, 6, -3), (0.2, 6, 3), (3, 6, 0)]), ("lower", [(0, 3, 0), (-3, 3, -1), (-3, 3, 1)])],
+          "# penumbra tiny scene: EVn with the edge nearer the light (upper edge x=0.2,y=6; lower vertex (0,3,0))\n")
+evn_scene("evn_far", [("upper", [(0, 6, 0), (-3, 6, -1), (-3, 6, 1)]), ("lower", [(0.3, 3, -3), (0.3, 3, 3), (3, 3, 0)])],
+          "# penumbra tiny scene: EVn with the vertex nearer the light (upper vertex (0,6,0); lower edge x=0.3,y=3)\n")

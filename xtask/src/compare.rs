@@ -207,7 +207,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         eprintln!("error: {}: {e}", out.display());
         return 8;
     }
-    match crate::sweeps::plots(&out, &sweep, &scale, &scene.name) {
+    match crate::sweeps::plots(&out, &sweep, &scale, &tolerance, &scene.name) {
         Ok(files) => eprintln!("wrote {}, report.json and plots {}", out.join("report.md").display(), files.join(", ")),
         Err(e) => {
             eprintln!("error: plots: {e}");

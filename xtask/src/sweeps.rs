@@ -1,7 +1,7 @@
 //! What accuracy costs in time: parameter sweeps, the Pareto front, scaling,
 //! and their plots (SVG and PNG).
 
-use penumbra::propagate::{Config, RunResult};
+use penumbra::propagate::{Config, Curve, RunResult};
 use penumbra::scene::Scene;
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -124,6 +124,52 @@ pub struct TolerancePoint {
     pub below_tolerance: u64,
     /// EEE seconds.
     pub seconds: f64,
+    /// Against the run at the tightest tolerance: the largest difference of a
+    /// curve's end parameters (in the light-edge parameter `t`) over the curves
+    /// of the same event and face, matched by overlap.
+    pub max_parameter_error: f64,
+    /// The same, as the largest distance between matching curve endpoints,
+    /// relative to the scene's bounding-box diagonal.
+    pub max_endpoint_error: f64,
+    /// Curves of either run without a counterpart of the same event and face
+    /// overlapping it in the other (merged, split, lost or extra curves).
+    pub unmatched_curves: u64,
+}
+
+/// Compares the curves of `run` with those of `reference` (see [`TolerancePoint`]).
+fn curve_errors(run: &[Curve], reference: &[Curve], diagonal: f64) -> (f64, f64, u64) {
+    use std::collections::BTreeMap;
+    let key = |c: &Curve| (c.event, c.face);
+    let mut by: BTreeMap<(u32, u32), Vec<&Curve>> = BTreeMap::new();
+    for c in reference {
+        by.entry(key(c)).or_default().push(c);
+    }
+    let range = |c: &Curve| (c.u[0].min(c.u[1]), c.u[0].max(c.u[1]));
+    let overlap = |a: &Curve, b: &Curve| {
+        let ((a0, a1), (b0, b1)) = (range(a), range(b));
+        a1.min(b1) - a0.max(b0)
+    };
+    let (mut du, mut dp, mut unmatched) = (0.0f64, 0.0f64, 0u64);
+    let mut used: BTreeMap<(u32, u32), Vec<bool>> = by.iter().map(|(k, v)| (*k, vec![false; v.len()])).collect();
+    for c in run {
+        let cands = by.get(&key(c)).map(|v| v.as_slice()).unwrap_or(&[]);
+        let best = (0..cands.len())
+            .filter(|&i| overlap(c, cands[i]) > 0.0)
+            .max_by(|&i, &j| overlap(c, cands[i]).total_cmp(&overlap(c, cands[j])));
+        let Some(i) = best else {
+            unmatched += 1;
+            continue;
+        };
+        used.get_mut(&key(c)).expect("a matched key")[i] = true;
+        let r = cands[i];
+        let ((c0, c1), (r0, r1)) = (range(c), range(r));
+        du = du.max((c0 - r0).abs()).max((c1 - r1).abs());
+        let ends = |x: &Curve| if x.u[0] <= x.u[1] { x.points } else { [x.points[1], x.points[0]] };
+        let (pc, pr) = (ends(c), ends(r));
+        dp = dp.max((pc[0] - pr[0]).length()).max((pc[1] - pr[1]).length());
+    }
+    unmatched += used.values().flatten().filter(|u| !**u).count() as u64;
+    (du, dp / diagonal.max(f64::MIN_POSITIVE), unmatched)
 }
 
 /// What the EEE refinement tolerance costs (the fastest configuration, EEE only).
@@ -136,6 +182,7 @@ pub fn run_tolerance(
     let spec = "kdop:k=6,refine=1";
     let tols: &[f64] = if quick { &[1e-3, 1e-9] } else { &[1e-2, 1e-4, 1e-6, 1e-9, 1e-12] };
     let mut out = Vec::new();
+    let mut runs = Vec::new();
     for &tolerance in tols {
         tick(&format!("EEE tolerance {tolerance:e}"));
         let c = Config {
@@ -152,7 +199,19 @@ pub fn run_tolerance(
             refinement_steps: st.refinement_steps,
             below_tolerance: st.skipped.get("interval_below_tolerance").copied().unwrap_or(0),
             seconds: st.seconds,
+            max_parameter_error: 0.0,
+            max_endpoint_error: 0.0,
+            unmatched_curves: 0,
         });
+        runs.push(r.curves);
+    }
+    // Against the tightest tolerance (the last run).
+    let (lo, hi) = scene.bounds();
+    let diagonal = (hi - lo).length();
+    if let Some(reference) = runs.last() {
+        for (p, c) in out.iter_mut().zip(&runs) {
+            (p.max_parameter_error, p.max_endpoint_error, p.unmatched_curves) = curve_errors(c, reference, diagonal);
+        }
     }
     Ok(out)
 }
@@ -163,14 +222,21 @@ pub fn tolerance_table(pts: &[TolerancePoint]) -> String {
         return String::new();
     }
     let mut s = format!(
-        "## EEE visibility tolerance\n\n`{}`, EEE only: every parameter where the visible face changes is located by bisection to the tolerance; valid intervals narrower than it give no curves.\n\n| tolerance | curves | refinement steps | intervals below tolerance | time [s] |\n|---:|---:|---:|---:|---:|\n",
+        "## EEE visibility tolerance\n\n`{}`, EEE only: every parameter where the visible face changes is located by bisection to the tolerance; valid intervals narrower than it give no curves. The error columns compare each run with the tightest tolerance (the last row): the largest difference of a curve's end parameters `t` and of its endpoints (relative to the scene diagonal) over curves of the same event and face matched by overlap, and the curves of either run without such a counterpart.\n\n| tolerance | curves | refinement steps | intervals below tolerance | time [s] | largest end-parameter error | largest endpoint error / diagonal | unmatched curves |\n|---:|---:|---:|---:|---:|---:|---:|---:|\n",
         pts[0].spec
     );
     for p in pts {
         let _ = writeln!(
             s,
-            "| {:e} | {} | {} | {} | {:.3} |",
-            p.tolerance, p.curves, p.refinement_steps, p.below_tolerance, p.seconds
+            "| {:e} | {} | {} | {} | {:.3} | {:.2e} | {:.2e} | {} |",
+            p.tolerance,
+            p.curves,
+            p.refinement_steps,
+            p.below_tolerance,
+            p.seconds,
+            p.max_parameter_error,
+            p.max_endpoint_error,
+            p.unmatched_curves
         );
     }
     s
@@ -517,8 +583,64 @@ where
     Ok(())
 }
 
-/// Writes `NAME.svg` and `NAME.png` for both plots.
-pub fn plots(out: &Path, pts: &[Point], scale: &[ScalePoint], scene: &str) -> Result<Vec<String>, String> {
+fn draw_tolerance<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    pts: &[TolerancePoint],
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    // The reference run (error 0) has no place on a log axis.
+    let pts: Vec<&TolerancePoint> = pts.iter().filter(|p| p.max_parameter_error > 0.0).collect();
+    if pts.is_empty() {
+        return Ok(());
+    }
+    let (t0, t1) = pts.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.seconds), b.max(p.seconds)));
+    let (e0, e1) = pts
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.max_parameter_error), b.max(p.max_parameter_error)));
+    let mut chart = ChartBuilder::on(&root)
+        .caption("EEE: what the visibility tolerance costs", ("sans-serif", 22))
+        .margin(14)
+        .x_label_area_size(48)
+        .y_label_area_size(80)
+        .build_cartesian_2d(
+            (t0 * 0.7..t1 * 1.5).log_scale().with_key_points(keys(t0 * 0.7, t1 * 1.5)),
+            (e0 * 0.3..e1 * 3.0).log_scale().with_key_points(keys(e0 * 0.3, e1 * 3.0)),
+        )
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc("EEE time [s] (log)")
+        .y_desc("largest end-parameter error vs tightest tolerance (log)")
+        .x_label_formatter(&|x| sig(*x))
+        .y_label_formatter(&|y| format!("{y:.0e}"))
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .draw()
+        .map_err(e)?;
+    let series: Vec<(f64, f64)> = pts.iter().map(|p| (p.seconds, p.max_parameter_error)).collect();
+    let c = palette(0);
+    chart.draw_series(LineSeries::new(series, c.stroke_width(2)).point_size(4)).map_err(e)?;
+    chart
+        .draw_series(pts.iter().map(|p| {
+            Text::new(format!("tol {:.0e}", p.tolerance), (p.seconds, p.max_parameter_error), ("sans-serif", 13))
+        }))
+        .map_err(e)?;
+    root.present().map_err(e)?;
+    Ok(())
+}
+
+/// Writes `NAME.svg` and `NAME.png` for every plot.
+pub fn plots(
+    out: &Path,
+    pts: &[Point],
+    scale: &[ScalePoint],
+    tolerance: &[TolerancePoint],
+    scene: &str,
+) -> Result<Vec<String>, String> {
     register_font();
     let title = format!("What accuracy costs: faces tested against time ({scene})");
     let mut files = Vec::new();
@@ -533,6 +655,13 @@ pub fn plots(out: &Path, pts: &[Point], scale: &[ScalePoint], scene: &str) -> Re
         let sp = out.join("scaling.png");
         draw_scaling(BitMapBackend::new(&sp, (1000, 680)).into_drawing_area(), scale)?;
         files.extend([ss, sp]);
+    }
+    if tolerance.iter().any(|p| p.max_parameter_error > 0.0) {
+        let ts = out.join("eee_tolerance.svg");
+        draw_tolerance(SVGBackend::new(&ts, (1000, 680)).into_drawing_area(), tolerance)?;
+        let tp = out.join("eee_tolerance.png");
+        draw_tolerance(BitMapBackend::new(&tp, (1000, 680)).into_drawing_area(), tolerance)?;
+        files.extend([ts, tp]);
     }
     Ok(files.iter().map(|p| p.display().to_string()).collect())
 }

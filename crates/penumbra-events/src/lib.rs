@@ -10,6 +10,12 @@
 //! trait ([`enumerate_eee`]); [`enumerate_eee_brute`] is the quadratic
 //! reference pairing.
 //!
+//! EVn (scene vertex + scene edge, lines through the light polygon) is
+//! enumerated with the selection of DESIGN §5 — per vertex, the pyramid of
+//! the light and the vertex and its extension behind the vertex
+//! ([`evn_selection_volumes`]) — in [`enumerate_evn`]; [`enumerate_evn_brute`]
+//! decides every (vertex, edge) pair.
+//!
 //! Depends on `penumbra-geom`, `penumbra-scene` and the `penumbra-accel`
 //! trait; must not depend on a concrete acceleration structure or the
 //! propagation driver.
@@ -27,13 +33,23 @@
 //!   (such edges take part in no pair); per selected unordered pair,
 //!   `shares_vertex`, `parallel_scene_edges`, `no_line_family`,
 //!   `no_valid_lines` ([`EeeReject`]).
+//! * EVn (polygon lights only): per scene feature, `behind_light` (a vertex
+//!   not strictly in front, an edge with no endpoint strictly in front) and
+//!   `non_silhouette` (edges) — such features take part in no pair; per
+//!   selected (vertex, edge) pair, `shares_face` (the vertex is a wing of the
+//!   edge: the lines lie in that face), `not_tangent` (the edge from the
+//!   vertex, or the vertex for their plane), `misses_light` (their plane does
+//!   not cut the open light polygon), `no_valid_lines` (no family of lines of
+//!   positive measure meets the light, the edge and the vertex in order).
+//!   A pair may cast two events, one with the edge nearer the light and one
+//!   with the vertex nearer.
 
 pub use penumbra_scene::EventClass;
 
 use glam::DVec3;
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
 use penumbra_geom::eee::tetrahedron_planes;
-use penumbra_geom::{EeeInput, EeeReject, EeeSurface, PlanarWedge, Predicates, Sign, WedgeError};
+use penumbra_geom::{EeeInput, EeeReject, EeeSurface, PlanarWedge, Plane, Predicates, Sign, WedgeError, WedgeKind};
 use penumbra_scene::Scene;
 use penumbra_scene::silhouette::{edge_tangent_from, vertex_tangent};
 use rayon::prelude::*;
@@ -62,6 +78,28 @@ pub struct EvEvent {
     pub reference: u32,
 }
 
+/// An EVn event (non-emitter): scene vertex `vertex` and scene edge `edge`,
+/// whose critical lines also meet the light polygon.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub struct EvnEvent {
+    /// Index of the scene vertex.
+    pub vertex: u32,
+    /// Index of the scene edge.
+    pub edge: u32,
+    /// Whether the edge lies between the light and the vertex
+    /// ([`WedgeKind::EvnNear`]) rather than beyond it ([`WedgeKind::EvnFar`]).
+    pub edge_nearer: bool,
+    /// A wing of the edge off the wedge plane.
+    pub reference: u32,
+}
+
+impl EvnEvent {
+    /// The wedge kind.
+    pub fn kind(&self) -> WedgeKind {
+        if self.edge_nearer { WedgeKind::EvnNear } else { WedgeKind::EvnFar }
+    }
+}
+
 /// A planar event.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum PlanarEvent {
@@ -69,6 +107,8 @@ pub enum PlanarEvent {
     Ve(VeEvent),
     /// EV.
     Ev(EvEvent),
+    /// EVn.
+    Evn(EvnEvent),
 }
 
 impl PlanarEvent {
@@ -77,6 +117,7 @@ impl PlanarEvent {
         match self {
             PlanarEvent::Ve(_) => EventClass::Ve,
             PlanarEvent::Ev(_) => EventClass::Ev,
+            PlanarEvent::Evn(_) => EventClass::Evn,
         }
     }
 
@@ -93,6 +134,12 @@ impl PlanarEvent {
                 let [la, lb] = scene.light.edges()[e.light_edge as usize];
                 PlanarWedge::ev(la, lb, v(e.vertex), v(e.reference), pred)
             }
+            PlanarEvent::Evn(e) => {
+                let [a, b] = edge_by_position(scene, e.edge);
+                let lp = scene.light.plane().ok_or(WedgeError::Collinear)?;
+                PlanarWedge::evn(v(e.vertex), a, b, v(e.reference), scene.light.vertices(), lp, e.kind(), pred)?
+                    .ok_or(WedgeError::BehindLight)
+            }
         }
     }
 }
@@ -104,6 +151,8 @@ pub struct Enumeration {
     pub events: Vec<PlanarEvent>,
     /// Skipped combinations by reason.
     pub skipped: BTreeMap<&'static str, u64>,
+    /// Faces returned by the selection queries (EVn; 0 for VE and EV).
+    pub pyramid_faces: u64,
 }
 
 impl Enumeration {
@@ -399,5 +448,191 @@ pub fn enumerate_eee_brute(scene: &Scene, pred: &Predicates, prefilter: bool) ->
             || segment_may_meet(pa[0], pa[1], &eee_selection_volume(q, pb, pred))
     });
     finish_eee(scene, &mut pairs, pred, &mut out);
+    out
+}
+
+/// The selection volumes of EVn for scene vertex `v` strictly in front of the
+/// polygon light `light`: the pyramid (convex hull of the light and `v`) and
+/// its extension behind `v` (the cone of the lines from the light through `v`,
+/// beyond `v`), each as outward planes inflated by a margin covering their
+/// rounding. An edge point on a critical line of an EVn event of `v` lies in
+/// one of the two.
+pub fn evn_selection_volumes(light: &[DVec3], v: DVec3) -> [ConvexVolume; 2] {
+    let scale = light.iter().fold(v.abs().max_element(), |m, x| m.max(x.abs().max_element()));
+    let margin = 1e-9 * scale.max(f64::MIN_POSITIVE);
+    let n = light.len();
+    let (mut pyramid, mut back) = (Vec::with_capacity(n + 1), Vec::with_capacity(n));
+    for i in 0..n {
+        let (li, lj, lk) = (light[i], light[(i + 1) % n], light[(i + 2) % n]);
+        if let Some(pl) = Plane::from_points(v, li, lj) {
+            let out = if pl.distance(lk) > 0.0 { Plane { n: -pl.n, d: -pl.d } } else { pl };
+            pyramid.push(out.inflated(margin));
+            back.push(Plane { n: -out.n, d: -out.d }.inflated(margin));
+        }
+    }
+    if let Some(pl) = Plane::from_points(light[0], light[1], light[2]) {
+        let out = if pl.distance(v) > 0.0 { Plane { n: -pl.n, d: -pl.d } } else { pl };
+        pyramid.push(out.inflated(margin));
+    }
+    [ConvexVolume { planes: pyramid }, ConvexVolume { planes: back }]
+}
+
+/// Which scene features can take part in EVn: per vertex and per edge, `None`
+/// or the skip reason.
+fn evn_features(scene: &Scene, pred: &Predicates) -> (Vec<Option<&'static str>>, Vec<Option<&'static str>>) {
+    let verts = scene
+        .vertices
+        .iter()
+        .enumerate()
+        .map(|(vi, &p)| {
+            if scene.adjacency.neighbors[vi].is_empty() {
+                Some("")
+            } else if !scene.light.in_front(p, pred) {
+                Some("behind_light")
+            } else {
+                None
+            }
+        })
+        .collect();
+    let edges = (0..scene.adjacency.edges.len()).map(|ei| eee_edge_skip(scene, ei, pred)).collect();
+    (verts, edges)
+}
+
+/// Decides one EVn pair exactly: the events it casts (edge nearer first), or
+/// the skip reason.
+pub fn evn_events(scene: &Scene, vi: u32, ei: u32, pred: &Predicates) -> Result<Vec<EvnEvent>, &'static str> {
+    let edge = &scene.adjacency.edges[ei as usize];
+    if edge.wings.contains(&vi) {
+        return Err("shares_face");
+    }
+    let [a, b] = edge_by_position(scene, ei);
+    let p = scene.vertices[vi as usize];
+    let wings = edge_wings(scene, ei);
+    let npos: Vec<DVec3> = scene.adjacency.neighbors[vi as usize].iter().map(|&n| scene.vertices[n as usize]).collect();
+    if !edge_tangent_from(pred, a, b, &wings, p) || !vertex_tangent(pred, a, b, p, &npos) {
+        return Err("not_tangent");
+    }
+    let light = scene.light.vertices();
+    let sides: Vec<Sign> = light.iter().map(|&l| pred.orient3d(p, a, b, l)).collect();
+    if !(sides.contains(&Sign::Positive) && sides.contains(&Sign::Negative)) {
+        return Err("misses_light");
+    }
+    let lp = scene.light.plane().expect("EVn needs a polygon light");
+    let reference = edge
+        .wings
+        .iter()
+        .copied()
+        .find(|&w| !pred.orient3d(p, a, b, scene.vertices[w as usize]).is_zero())
+        .expect("a tangent edge has a wing off the plane");
+    let mut out = Vec::new();
+    for edge_nearer in [true, false] {
+        let kind = if edge_nearer { WedgeKind::EvnNear } else { WedgeKind::EvnFar };
+        match PlanarWedge::evn(p, a, b, scene.vertices[reference as usize], light, lp, kind, pred) {
+            Ok(Some(_)) => out.push(EvnEvent { vertex: vi, edge: ei, edge_nearer, reference }),
+            Ok(None) => {}
+            Err(e) => unreachable!("a tangent EVn pair has a plane and a reference off it: {e:?}"),
+        }
+    }
+    if out.is_empty() { Err("no_valid_lines") } else { Ok(out) }
+}
+
+fn finish_evn(scene: &Scene, pairs: &mut Vec<(u32, u32)>, pred: &Predicates, out: &mut Enumeration) {
+    pairs.sort_unstable();
+    pairs.dedup();
+    let decided: Vec<Result<Vec<EvnEvent>, &'static str>> =
+        pairs.par_iter().map(|&(v, e)| evn_events(scene, v, e, pred)).collect();
+    for d in decided {
+        match d {
+            Ok(evs) => out.events.extend(evs.into_iter().map(PlanarEvent::Evn)),
+            Err(r) => out.skip(r),
+        }
+    }
+}
+
+fn evn_prefilter(scene: &Scene, pred: &Predicates, out: &mut Enumeration) -> (Vec<bool>, Vec<bool>) {
+    let (verts, edges) = evn_features(scene, pred);
+    let mut keep = |x: &Option<&'static str>| match x {
+        None => true,
+        Some("") => false,
+        Some(r) => {
+            out.skip(r);
+            false
+        }
+    };
+    let vk: Vec<bool> = verts.iter().map(&mut keep).collect();
+    let ek: Vec<bool> = edges.iter().map(&mut keep).collect();
+    (vk, ek)
+}
+
+/// Enumerates EVn events with constrained feature selection: for each scene
+/// vertex in front of a polygon light, the edges of the faces `accel` returns
+/// for the pyramid of the light and the vertex and for its extension behind
+/// the vertex ([`evn_selection_volumes`]) are the candidates; each pair is
+/// decided once, exactly. Empty for point and segment lights. `accel` must
+/// have been built over `scene.triangle(0..)` in order.
+pub fn enumerate_evn(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) -> Enumeration {
+    let mut out = Enumeration::default();
+    if scene.light.plane().is_none() {
+        return out;
+    }
+    let (vk, ek) = evn_prefilter(scene, pred, &mut out);
+    let v = |i: u32| scene.vertices[i as usize];
+    let ends: Vec<[DVec3; 2]> = scene.adjacency.edges.iter().map(|e| [v(e.v[0]), v(e.v[1])]).collect();
+    let light = scene.light.vertices();
+    let jobs: Vec<u32> = (0..vk.len() as u32).filter(|&i| vk[i as usize]).collect();
+    let per_job: Vec<(u64, Vec<(u32, u32)>)> = jobs
+        .par_iter()
+        .map_init(
+            || (Scratch::default(), Vec::<u32>::new()),
+            |(scratch, faces), &vi| {
+                let mut n = 0u64;
+                let mut pairs = Vec::new();
+                for vol in evn_selection_volumes(light, v(vi)) {
+                    faces.clear();
+                    let mut qs = QueryStats::default();
+                    accel.query_volume(&vol, scratch, faces, &mut qs);
+                    n += faces.len() as u64;
+                    for &f in faces.iter() {
+                        for e in face_edges(scene, f) {
+                            let [a, b] = ends[e as usize];
+                            let ed = &scene.adjacency.edges[e as usize];
+                            if ek[e as usize] && !ed.v.contains(&vi) && segment_may_meet(a, b, &vol) {
+                                pairs.push((vi, e));
+                            }
+                        }
+                    }
+                }
+                (n, pairs)
+            },
+        )
+        .collect();
+    let mut pairs = Vec::new();
+    for (n, p) in per_job {
+        out.pyramid_faces += n;
+        pairs.extend(p);
+    }
+    finish_evn(scene, &mut pairs, pred, &mut out);
+    out
+}
+
+/// The reference EVn enumeration: every (vertex, edge) pair of features in
+/// front (and silhouette edges), decided exactly (for tests on small
+/// scenes). Gives the same events as [`enumerate_evn`]; its pair skip counts
+/// are larger (it decides pairs the selection never forms).
+pub fn enumerate_evn_brute(scene: &Scene, pred: &Predicates) -> Enumeration {
+    let mut out = Enumeration::default();
+    if scene.light.plane().is_none() {
+        return out;
+    }
+    let (vk, ek) = evn_prefilter(scene, pred, &mut out);
+    let mut pairs = Vec::new();
+    for vi in (0..vk.len() as u32).filter(|&i| vk[i as usize]) {
+        for (ei, ed) in scene.adjacency.edges.iter().enumerate() {
+            if ek[ei] && !ed.v.contains(&vi) {
+                pairs.push((vi, ei as u32));
+            }
+        }
+    }
+    finish_evn(scene, &mut pairs, pred, &mut out);
     out
 }

@@ -38,6 +38,10 @@ pub struct Piece {
     pub plane: Lin,
     /// Near region (occluder) or far region (receiver).
     pub near: bool,
+    /// An occluder on the other side of the apex than the wedge's other near
+    /// traces (EVn with the vertex nearer the light: between the light and the
+    /// vertex), whose critical-line direction is therefore reversed.
+    pub back: bool,
     /// The endpoints.
     pub ends: [Pt; 2],
 }
@@ -106,7 +110,7 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
     let a = wedge.apex;
     let z = wedge.reference;
     let rev_near = wedge.near_reversed();
-    let rev_of = |p: &Piece| p.near && rev_near;
+    let rev_of = |p: &Piece| (p.near && rev_near) || p.back;
     // The generator endpoints lie on the light side for EV (reversed direction).
     let rev_ends = rev_near;
     let orient = |x: &Pt, rx: bool, y: &Pt, ry: bool| -> Sign {
@@ -429,10 +433,10 @@ mod tests {
                 let plane = Lin::plane(tri[0], tri[1], tri[2]);
                 let face = (2 * i + k) as u32;
                 if let Some(ends) = cut.near {
-                    pieces.push(Piece { face, plane, near: true, ends });
+                    pieces.push(Piece { face, plane, near: true, back: false, ends });
                 }
                 if let Some(ends) = cut.far {
-                    pieces.push(Piece { face, plane, near: false, ends });
+                    pieces.push(Piece { face, plane, near: false, back: false, ends });
                 }
             }
         }

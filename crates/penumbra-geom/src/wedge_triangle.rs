@@ -1,5 +1,5 @@
-//! Planar discontinuity wedges (VE and EV surfaces) and their exact intersection
-//! with triangles.
+//! Planar discontinuity wedges (VE, EV and EVn surfaces) and their exact
+//! intersection with triangles.
 //!
 //! A wedge lies in the plane `W` through three input points and is swept by the
 //! critical lines through an *apex* and the points of a *generator* segment:
@@ -8,6 +8,10 @@
 //!   surface is `{ l + s (q − l) : q ∈ valid part of a b, s > 1 }`.
 //! * **EV**: apex the scene vertex `v`, generator the light edge `la lb`; the
 //!   surface is `{ v + s (v − q) : q ∈ la lb, s > 0 }`.
+//! * **EVn**: apex the scene vertex `v`, generator the scene edge `a b`,
+//!   restricted to the critical lines that meet the light polygon; like EV
+//!   when the edge lies between the light and `v`, like VE when `v` does
+//!   ([`PlanarWedge::evn`]).
 //!
 //! Along each critical line the *near* part (between the light and the
 //! generating feature) must be free for the event to be seen, and the *far*
@@ -15,7 +19,7 @@
 //! lines through input points, so clipping a triangle's trace in `W` to them is
 //! exact (see [`crate::exact`]).
 
-use crate::exact::{Bound, Clip, Constraint, Lin, Pt, clip_segment, clip_values};
+use crate::exact::{Bound, Clip, Constraint, Lin, Pt, clip_segment, clip_values, lin_at};
 use crate::plane::Plane;
 use crate::predicates::{Expansion, Field, Interval};
 use crate::predicates::{Predicates, Sign};
@@ -28,6 +32,14 @@ pub enum WedgeKind {
     Ve,
     /// Light edge + scene vertex.
     Ev,
+    /// Non-emitter EVn, the scene edge between the light and the vertex: the
+    /// critical lines run light → edge → vertex, the surface lies beyond the
+    /// vertex (EV-like, the edge takes the light edge's place).
+    EvnNear,
+    /// Non-emitter EVn, the vertex between the light and the edge: the critical
+    /// lines run light → vertex → edge, the surface lies beyond the edge
+    /// (VE-like, the vertex takes the light vertex's place).
+    EvnFar,
 }
 
 /// Why a wedge could not be built.
@@ -66,6 +78,26 @@ pub struct PlanarWedge {
     /// line), whose pieces lying on it are not visibility pieces.
     near_border: Option<usize>,
     far_border: Option<usize>,
+    /// EVn: the region behind the apex on the light side (EvnFar) that must be
+    /// free as well; empty otherwise.
+    back: Vec<Constraint>,
+    /// EVn: the light plane (index 2 of `near` for EvnNear, of `back` for
+    /// EvnFar), the two constraints bounding the valid lines, and the points
+    /// standing for the first and last critical line in the region whose
+    /// traces are cut at the light plane (see [`Self::evn`]).
+    evn: Option<EvnClip>,
+}
+
+/// How EVn occluder traces are cut at the light plane (see [`PlanarWedge::evn`]).
+#[derive(Clone, Debug)]
+struct EvnClip {
+    light: Lin,
+    /// The constraints bounding the first and last critical line, inside
+    /// towards the valid range, as seen in the region whose traces are cut.
+    range: [Constraint; 2],
+    /// Stand-ins for the first and last critical line: points of those lines in
+    /// the region whose traces are cut at the light plane.
+    ends: [Pt; 2],
 }
 
 /// How a triangle meets a wedge.
@@ -79,6 +111,9 @@ pub struct TriangleCut {
     pub near: Option<[Pt; 2]>,
     /// The trace of the triangle in the far region (a candidate receiver).
     pub far: Option<[Pt; 2]>,
+    /// EvnFar: the trace in the region between the light and the apex (a
+    /// candidate occluder whose critical-line direction is reversed).
+    pub back: Option<[Pt; 2]>,
 }
 
 /// The exact point of a clip bound: an end of the segment, or where the
@@ -170,6 +205,8 @@ impl PlanarWedge {
             far: vec![la, lb, ab_far],
             near_border: Some(2),
             far_border: Some(2),
+            back: Vec::new(),
+            evn: None,
         })
     }
 
@@ -204,7 +241,175 @@ impl PlanarWedge {
             far: vec![a_far, b_far],
             near_border: Some(2),
             far_border: None,
+            back: Vec::new(),
+            evn: None,
         })
+    }
+
+    /// The EVn wedge of scene vertex `v` and scene edge `a b` under the convex
+    /// polygon light `light` (vertices in order, `light_plane` positive in
+    /// front), on one `kind` of side (`EvnNear`: the edge between the light and
+    /// `v`; `EvnFar`: `v` between the light and the edge). `z` is an input point
+    /// off the plane `W = (v, a, b)`.
+    ///
+    /// The critical lines pass through `v` and a point of `a b` and meet the
+    /// closed light polygon, with the light, the nearer and the farther feature
+    /// in that order; `Ok(None)` when they do not form a family of positive
+    /// measure. Their range on `a b` is bounded by the planes through `v` and
+    /// a light edge (and, for `EvnNear`, the light plane), so the first and
+    /// last critical line are exact points of `a b`.
+    ///
+    /// The region that must be free runs from the light plane to the farther
+    /// feature. An occluder trace in it is cut where it crosses the light
+    /// plane; since the cut lies on a critical line only where the face
+    /// crosses the open light polygon, which the caller must exclude (the
+    /// scene loader rejects such faces), the cut is replaced by the first or
+    /// last critical line exactly. Triangles passed to [`Self::cut_triangle`]
+    /// must not cross the open light polygon.
+    #[allow(clippy::too_many_arguments)]
+    pub fn evn(
+        v: DVec3,
+        a: DVec3,
+        b: DVec3,
+        z: DVec3,
+        light: &[DVec3],
+        light_plane: Lin,
+        kind: WedgeKind,
+        pred: &Predicates,
+    ) -> Result<Option<PlanarWedge>, WedgeError> {
+        if pred.orient3d(v, a, b, z).is_zero() {
+            return Err(WedgeError::ReferenceInPlane);
+        }
+        let near_side = match kind {
+            WedgeKind::EvnNear => true,
+            WedgeKind::EvnFar => false,
+            _ => panic!("PlanarWedge::evn builds EvnNear or EvnFar wedges"),
+        };
+        // The valid range on a b: every critical line meets the closed light
+        // polygon on the light side of v (EvnNear: the same side as the edge
+        // point, which is strictly in front of the light; EvnFar: the other side).
+        let n = light.len();
+        let mut cons = Vec::with_capacity(n + 1);
+        let mut edges = Vec::with_capacity(n + 1);
+        for i in 0..n {
+            let (li, lj, lk) = (light[i], light[(i + 1) % n], light[(i + 2) % n]);
+            let lin = Lin::plane(v, li, lj);
+            let inner = lin.sign(lk, pred);
+            if inner.is_zero() {
+                return Err(WedgeError::Collinear);
+            }
+            let positive = (inner == Sign::Positive) == near_side;
+            cons.push(Constraint { lin, flip: !positive, strict: false, line: None });
+            edges.push(Some([li, lj]));
+        }
+        if near_side {
+            cons.push(Constraint { lin: light_plane, flip: false, strict: true, line: None });
+            edges.push(None);
+        }
+        let strict: Vec<Constraint> = cons.iter().map(|c| Constraint { strict: true, ..*c }).collect();
+        let (ea, eb) = (Pt::At(a), Pt::At(b));
+        if crate::exact::clip(&ea, &eb, &strict, None, pred).is_none() {
+            return Ok(None);
+        }
+        let Some(range) = crate::exact::clip(&ea, &eb, &cons, None, pred) else { return Ok(None) };
+        let wl = Lin::plane(v, a, b);
+        let cone_a = side(v, a, z, b, false, false, pred)?;
+        let cone_b = side(v, b, z, a, false, false, pred)?;
+        // Each end of the range: its point on a b, the constraint bounding it
+        // (inside towards the range), and a point of its critical line on the
+        // light side of v (for EvnFar).
+        let end_of = |bd: Bound, at_start: bool| -> Result<(Pt, Constraint, Option<Pt>), WedgeError> {
+            match bd {
+                Bound::Start | Bound::End => {
+                    let (x, c) = if bd == Bound::Start { (a, cone_a) } else { (b, cone_b) };
+                    let back = if near_side { None } else { Pt::cross_line(v, x, light_plane, pred) };
+                    Ok((Pt::At(x), c, back))
+                }
+                Bound::Cross(i) => {
+                    let c = cons[i];
+                    let (sa, sb) = (c.lin.sign(a, pred), c.lin.sign(b, pred));
+                    let pt = Pt::cross_known(a, b, c.lin, sa, sb);
+                    // Inside towards the range: the lower end keeps what lies towards b.
+                    let toward = if at_start { b } else { a };
+                    let s = c.lin.sign(toward, pred);
+                    let inside = Constraint { lin: c.lin, flip: s == Sign::Negative, strict: false, line: None };
+                    let back = match edges[i] {
+                        Some([li, lj]) if !near_side => Pt::cross_line(li, lj, wl, pred),
+                        _ => None,
+                    };
+                    Ok((pt, inside, back))
+                }
+            }
+        };
+        let (start, lo_c, lo_back) = end_of(range.lo, true)?;
+        let (end, hi_c, hi_back) = end_of(range.hi, false)?;
+        let light_front = Constraint { lin: light_plane, flip: false, strict: false, line: None };
+        let range_cross: Vec<Constraint> = [(range.lo, lo_c), (range.hi, hi_c)]
+            .into_iter()
+            .filter(|(b, _)| matches!(b, Bound::Cross(_)))
+            .map(|(_, c)| c)
+            .collect();
+        if near_side {
+            let a_far = side(a, v, z, b, true, false, pred)?;
+            let b_far = side(b, v, z, a, true, false, pred)?;
+            let a_near = side(a, v, z, b, false, false, pred)?;
+            let b_near = side(b, v, z, a, false, false, pred)?;
+            let depth = Lin { p: v, u: [a, b], w: [v, z] };
+            let s = depth.sign(a, pred);
+            if s.is_zero() {
+                return Err(WedgeError::Collinear);
+            }
+            let depth_c = Constraint { lin: depth, flip: s == Sign::Positive, strict: true, line: None };
+            // Beyond v the range constraints (planes through v) change sign.
+            // Ends at a or b are already bounded by the cone's sides (a
+            // duplicate constraint would only make ties for the filter).
+            let mut hit = vec![a_far, b_far, depth_c];
+            hit.extend(range_cross.iter().map(|c| Constraint { flip: !c.flip, ..*c }));
+            Ok(Some(PlanarWedge {
+                kind,
+                apex: v,
+                generator: [a, b],
+                plane_points: [v, a, b],
+                reference: z,
+                start,
+                end,
+                hit,
+                near: vec![a_near, b_near, light_front],
+                far: vec![a_far, b_far],
+                near_border: Some(2),
+                far_border: None,
+                back: Vec::new(),
+                evn: Some(EvnClip { light: light_plane, range: [lo_c, hi_c], ends: [start, end] }),
+            }))
+        } else {
+            let ab_far = side(a, b, z, v, true, false, pred)?;
+            let ab_near = side(a, b, z, v, false, false, pred)?;
+            let a_back = side(v, a, z, b, true, false, pred)?;
+            let b_back = side(v, b, z, a, true, false, pred)?;
+            let (Some(lo_back), Some(hi_back)) = (lo_back, hi_back) else {
+                unreachable!("the first and last critical line of an EvnFar wedge meet the light plane")
+            };
+            // Behind v the range constraints change sign.
+            let back_range = [lo_c, hi_c].map(|c| Constraint { flip: !c.flip, ..c });
+            let mut hit = vec![cone_a, cone_b, Constraint { strict: true, ..ab_far }];
+            hit.extend(range_cross.iter().copied());
+            Ok(Some(PlanarWedge {
+                kind,
+                apex: v,
+                generator: [a, b],
+                plane_points: [v, a, b],
+                reference: z,
+                start,
+                end,
+                hit,
+                near: vec![cone_a, cone_b, ab_near],
+                far: vec![cone_a, cone_b, ab_far],
+                near_border: Some(2),
+                far_border: Some(2),
+                back: vec![a_back, b_back, light_front],
+                evn: Some(EvnClip { light: light_plane, range: back_range, ends: [lo_back, hi_back] }),
+            }))
+        }
     }
 
     /// The plane `W` as an exact linear form.
@@ -216,7 +421,7 @@ impl PlanarWedge {
     /// Whether points of the near region lie on the light side of the apex, so
     /// their critical-line direction is reversed (EV).
     pub fn near_reversed(&self) -> bool {
-        self.kind == WedgeKind::Ev
+        matches!(self.kind, WedgeKind::Ev | WedgeKind::EvnNear)
     }
 
     /// Exact test of a triangle against the wedge, and its visibility traces.
@@ -228,19 +433,19 @@ impl PlanarWedge {
         let excluded = |cons: &[Constraint]| cons.iter().any(|c| c.excludes_triangle(&tri, pred));
         if s.iter().all(|x| x.is_zero()) {
             if excluded(&self.hit) {
-                return TriangleCut { intersects: false, coplanar: true, near: None, far: None };
+                return TriangleCut { intersects: false, coplanar: true, ..TriangleCut::default() };
             }
             let edges = [(0, 1), (1, 2), (2, 0)];
             let intersects = edges
                 .iter()
                 .any(|&(i, j)| crate::exact::clip(&Pt::At(tri[i]), &Pt::At(tri[j]), &self.hit, None, pred).is_some());
-            return TriangleCut { intersects, coplanar: true, near: None, far: None };
+            return TriangleCut { intersects, coplanar: true, ..TriangleCut::default() };
         }
         if !(s.iter().any(|x| x.is_zero()) || (pos && neg)) {
             return TriangleCut::default();
         }
         let (skip_hit, skip_near, skip_far) = (excluded(&self.hit), excluded(&self.near), excluded(&self.far));
-        if skip_hit && skip_near && skip_far {
+        if skip_hit && skip_near && skip_far && (self.back.is_empty() || excluded(&self.back)) {
             return TriangleCut::default();
         }
         // A zero-area triangle (the loader drops them, the API accepts them) has
@@ -325,24 +530,62 @@ impl PlanarWedge {
             )
         };
         let intersects = !skip_hit && clip_cut(&self.hit).is_some();
-        let piece = |cons: &[Constraint], border: Option<usize>| -> Option<[Pt; 2]> {
+        // EVn: where an occluder trace crosses the light plane (constraint 2 of
+        // the region), the stand-in of the first or last critical line.
+        let light_cut = |ev: &EvnClip| -> Pt {
+            // The sign of a range constraint at the crossing X of the trace
+            // with the light plane L: X = (L1·e0 − L0·e1) / (L1 − L0) up to
+            // positive factors, so h(X) has the sign of (h0·L1 − h1·L0) times
+            // that of L1 − L0, which is the sign of L1 (L0, L1 have opposite signs).
+            let side_at = |c: &Constraint| -> Sign {
+                let s = pred.sign_of_expr(
+                    || {
+                        let (h0, h1) = (lin_at::<Interval>(&c.lin, &e0), lin_at::<Interval>(&c.lin, &e1));
+                        let (l0, l1) = (lin_at::<Interval>(&ev.light, &e0), lin_at::<Interval>(&ev.light, &e1));
+                        h0.mul(&l1).sub(&h1.mul(&l0))
+                    },
+                    || {
+                        let (h0, h1) = (lin_at::<Expansion>(&c.lin, &e0), lin_at::<Expansion>(&c.lin, &e1));
+                        let (l0, l1) = (lin_at::<Expansion>(&ev.light, &e0), lin_at::<Expansion>(&ev.light, &e1));
+                        h0.mul(&l1).sub(&h1.mul(&l0))
+                    },
+                );
+                let s = if ev.light.sign_at(&e1, pred) == Sign::Negative { s.flip() } else { s };
+                if c.flip { s.flip() } else { s }
+            };
+            let (lo, hi) = (side_at(&ev.range[0]), side_at(&ev.range[1]));
+            if lo == Sign::Negative || (lo.is_zero() && hi != Sign::Negative) {
+                ev.ends[0]
+            } else if hi != Sign::Positive {
+                ev.ends[1]
+            } else {
+                panic!("a face crosses the open light polygon (excluded by PlanarWedge::evn's contract)")
+            }
+        };
+        let piece = |cons: &[Constraint], border: Option<usize>, cut: bool| -> Option<[Pt; 2]> {
             let c = clip_cut(cons)?;
             if let Some(b) = border
                 && c.on_boundary & (1 << b) != 0
             {
                 return None;
             }
-            Some([c.lo, c.hi].map(|b| bound_pt(b, &e0, &e1, cons, tplane, pred)))
+            Some([c.lo, c.hi].map(|b| match (&self.evn, b) {
+                (Some(ev), Bound::Cross(2)) if cut => light_cut(ev),
+                _ => bound_pt(b, &e0, &e1, cons, tplane, pred),
+            }))
         };
-        let (near, far) = if ends.len() == 2 && !through_apex && !degenerate {
+        let near_cut = self.kind == WedgeKind::EvnNear;
+        let skip_back = self.back.is_empty() || excluded(&self.back);
+        let (near, far, back) = if ends.len() == 2 && !through_apex && !degenerate {
             (
-                if skip_near { None } else { piece(&self.near, self.near_border) },
-                if skip_far { None } else { piece(&self.far, self.far_border) },
+                if skip_near { None } else { piece(&self.near, self.near_border, near_cut) },
+                if skip_far { None } else { piece(&self.far, self.far_border, false) },
+                if skip_back { None } else { piece(&self.back, Some(2), true) },
             )
         } else {
-            (None, None)
+            (None, None, None)
         };
-        TriangleCut { intersects, coplanar: false, near, far }
+        TriangleCut { intersects, coplanar: false, near, far, back }
     }
 
     /// Floating-point bounds for acceleration queries: the wedge plane and a
@@ -365,6 +608,26 @@ impl PlanarWedge {
                 let near = vec![perp(g0, a, g1)?, perp(g1, a, g0)?, perp(g0, g1, a)?];
                 let far = vec![perp(g0, a, far_in)?, perp(g1, a, far_in)?];
                 (plane, vec![near, far])
+            }
+            WedgeKind::EvnNear | WedgeKind::EvnFar => {
+                // The two sectors of the double cone through the apex and the
+                // valid range [start, end] of the edge (the visibility sweep
+                // ignores everything outside it); the sector on the light's
+                // side stops at the light plane.
+                let (s, e) = (self.start.approx(), self.end.approx());
+                let (s, e) =
+                    if (s - e).length() > 1e-6 * (s - a).length().min((e - a).length()) { (s, e) } else { (g0, g1) };
+                let back_in = a + (a - s) + (a - e);
+                let mut fwd = vec![perp(a, s, e)?, perp(a, e, s)?];
+                let mut back = vec![perp(a, s, back_in)?, perp(a, e, back_in)?];
+                if let Some(ev) = &self.evn {
+                    let l = ev.light;
+                    let n = (l.u[1] - l.u[0]).cross(l.w[1] - l.w[0]).try_normalize()?;
+                    // Inside: in front of the light (where the form is positive).
+                    let front = Plane { n: -n, d: -n.dot(l.p) };
+                    if self.kind == WedgeKind::EvnNear { fwd.push(front) } else { back.push(front) }
+                }
+                (plane, vec![fwd, back])
             }
         })
     }

@@ -18,7 +18,7 @@ pub use report::{AccelInfo, ClassStats, Report, SceneInfo};
 
 use glam::DVec3;
 use penumbra_accel::{Accelerator, QueryStats, Scratch, WedgeQuery};
-use penumbra_events::{EventClass, PlanarEvent, enumerate_ev, enumerate_ve};
+use penumbra_events::{EventClass, PlanarEvent, enumerate_ev, enumerate_evn, enumerate_ve};
 use penumbra_geom::visibility::{Piece, solve};
 use penumbra_geom::{Lin, Mode, Predicates, RationalArc, Sign};
 use penumbra_scene::{ClassSpec, LightKind, Receivers, Scene};
@@ -30,7 +30,7 @@ use std::time::Instant;
 #[derive(Debug, thiserror::Error)]
 pub enum PropagateError {
     /// A requested class is not implemented yet.
-    #[error("event class {0} is not implemented yet (implemented: VE, EV, EEE)")]
+    #[error("event class {0} is not implemented yet (implemented: VE, EV, EEE, EVn)")]
     NotImplemented(EventClass),
     /// The thread pool could not be built.
     #[error("cannot start {threads} worker threads: {message}")]
@@ -124,7 +124,7 @@ pub fn resolve_classes(scene: &Scene, spec: &ClassSpec) -> Result<Vec<EventClass
         LightKind::Segment => &[EventClass::Ve, EventClass::Ev, EventClass::Eee],
         LightKind::Polygon => &EventClass::ALL,
     };
-    let implemented = [EventClass::Ve, EventClass::Ev, EventClass::Eee];
+    let implemented = [EventClass::Ve, EventClass::Ev, EventClass::Eee, EventClass::Evn];
     let want: Vec<EventClass> = match spec {
         ClassSpec::Auto => castable.iter().copied().filter(|c| implemented.contains(c)).collect(),
         ClassSpec::List(v) => {
@@ -188,6 +188,7 @@ pub fn run(
             let en = match class {
                 EventClass::Ve => enumerate_ve(scene, &pred),
                 EventClass::Ev => enumerate_ev(scene, &pred),
+                EventClass::Evn => enumerate_evn(scene, accel, &pred),
                 _ => unreachable!("resolve_classes only returns implemented classes"),
             };
             if let Some(p) = progress {
@@ -222,6 +223,9 @@ pub fn run(
                 )
                 .collect();
             let mut st = ClassStats { events: en.events.len() as u64, ..ClassStats::default() };
+            if class == EventClass::Evn {
+                st.pyramid_faces = Some(en.pyramid_faces);
+            }
             for (k, v) in &en.skipped {
                 st.skipped.insert(k.to_string(), *v);
             }
@@ -298,10 +302,13 @@ fn propagate_one(
             out.intersected += 1;
         }
         if let Some(ends) = cut.near {
-            pieces.push(Piece { face: f, plane: planes[f as usize], near: true, ends });
+            pieces.push(Piece { face: f, plane: planes[f as usize], near: true, back: false, ends });
+        }
+        if let Some(ends) = cut.back {
+            pieces.push(Piece { face: f, plane: planes[f as usize], near: true, back: true, ends });
         }
         if let Some(ends) = cut.far {
-            pieces.push(Piece { face: f, plane: planes[f as usize], near: false, ends });
+            pieces.push(Piece { face: f, plane: planes[f as usize], near: false, back: false, ends });
         }
     }
     let vis = solve(&wedge, pieces, pred);
@@ -320,7 +327,8 @@ fn propagate_one(
 /// * VE, edge `e`: faces on `e` whose wing lies strictly off the plane — their
 ///   trace is `e` itself, which the surface excludes;
 /// * EV, vertex `v`: faces at `v` whose other two vertices lie strictly off the
-///   plane — their trace is the point `v`.
+///   plane — their trace is the point `v`;
+/// * EVn: both of the above, for its edge and its vertex.
 ///
 /// They can neither intersect the surface nor occlude it, so the exact test
 /// need not run on them; they are counted as `adjacent_to_feature`.
@@ -337,6 +345,19 @@ pub fn inert_faces(scene: &Scene, ev: &PlanarEvent, wedge: &penumbra_geom::Plana
             .copied()
             .filter(|&f| scene.triangles[f as usize].iter().all(|&i| i == e.vertex || off(i)))
             .collect(),
+        PlanarEvent::Evn(e) => {
+            let edge = &scene.adjacency.edges[e.edge as usize];
+            let mut v: Vec<u32> =
+                edge.faces.iter().zip(&edge.wings).filter(|&(_, &w)| off(w)).map(|(&f, _)| f).collect();
+            v.extend(
+                scene.adjacency.vertex_faces[e.vertex as usize]
+                    .iter()
+                    .copied()
+                    .filter(|&f| scene.triangles[f as usize].iter().all(|&i| i == e.vertex || off(i))),
+            );
+            v.dedup();
+            v
+        }
     };
     v.sort_unstable();
     v

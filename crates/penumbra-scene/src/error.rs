@@ -120,4 +120,13 @@ pub enum LightError {
         /// Why.
         reason: String,
     },
+    /// A scene triangle passes through the open light polygon (crosses its
+    /// plane inside it), so part of the light is cut off by geometry.
+    #[error("scene triangle {face} ({vertices}) passes through the light polygon")]
+    Pierced {
+        /// Index of the triangle among the kept scene triangles.
+        face: usize,
+        /// Its vertices.
+        vertices: String,
+    },
 }

@@ -148,6 +148,13 @@ impl Scene {
                 message: format!("no non-light triangle with non-zero area ({dropped} dropped)"),
             });
         }
+        if let Some(face) = triangles.iter().position(|t| light.pierced_by(t.map(|i| vertices[i as usize]), &pred)) {
+            let vs = triangles[face].map(|i| vertices[i as usize]);
+            return Err(SceneError::Light {
+                path: source.into(),
+                source: LightError::Pierced { face, vertices: format!("{:?}", vs.map(|p| p.to_array())) },
+            });
+        }
         let adjacency = Adjacency::build(vertices.len(), &triangles);
         let silhouette = adjacency
             .edges

@@ -2,7 +2,7 @@
 
 use crate::error::LightError;
 use glam::DVec3;
-use penumbra_geom::{Lin, Mode, Predicates, Sign};
+use penumbra_geom::{Lin, Mode, Predicates, Pt, Sign};
 
 /// The light. Vertices run counter-clockwise seen from the emitting side; a
 /// polygon light emits into the open half-space in front of its plane, point and
@@ -148,6 +148,46 @@ impl Light {
     }
 
     /// Whether `p` is strictly in front of the light (always true for point and
+    /// Whether triangle `t` passes through the open light polygon: it has
+    /// vertices strictly on both sides of the light's plane and its segment in
+    /// that plane meets the polygon's interior (exact; separating axes: the
+    /// light's edge lines and the segment's line). Always false for point and
+    /// segment lights. Touching the polygon, or lying in its plane, is not
+    /// passing through it.
+    pub fn pierced_by(&self, t: [DVec3; 3], pred: &Predicates) -> bool {
+        let Some(lp) = self.plane() else { return false };
+        let s = t.map(|p| lp.sign(p, pred));
+        let Some(up) = (0..3).find(|&i| s[i] == Sign::Positive) else { return false };
+        if !s.contains(&Sign::Negative) {
+            return false;
+        }
+        // The segment's endpoints: vertices on the plane and edge crossings.
+        let mut ends = Vec::with_capacity(2);
+        for i in 0..3 {
+            let j = (i + 1) % 3;
+            if s[i].is_zero() {
+                ends.push(Pt::At(t[i]));
+            } else if s[i].as_i8() * s[j].as_i8() < 0 {
+                ends.push(Pt::cross_known(t[i], t[j], lp, s[i], s[j]));
+            }
+        }
+        let v = &self.vertices;
+        let n = v.len();
+        // A light edge line with both ends on its closed outer side separates.
+        for i in 0..n {
+            let (li, lj, lk) = (v[i], v[(i + 1) % n], v[(i + 2) % n]);
+            let h = Lin::plane(li, lj, t[up]);
+            let inner = h.sign(lk, pred);
+            if ends.iter().all(|x| h.sign_at(x, pred) != inner) {
+                return false;
+            }
+        }
+        // The segment's line with every light vertex on one closed side separates.
+        let tp = Lin::plane(t[0], t[1], t[2]);
+        let sides: Vec<Sign> = v.iter().map(|&l| tp.sign(l, pred)).collect();
+        sides.contains(&Sign::Positive) && sides.contains(&Sign::Negative)
+    }
+
     /// segment lights, which emit in every direction).
     pub fn in_front(&self, p: DVec3, pred: &Predicates) -> bool {
         match self.vertices.len() {

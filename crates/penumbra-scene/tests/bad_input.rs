@@ -96,6 +96,31 @@ fn light_errors() {
 }
 
 #[test]
+fn faces_through_the_light_polygon() {
+    let d = Dir::new("pierced");
+    // Light: the unit square at y = 5 (emits down); floor at y = 0.
+    let light = "o light\nv 0 5 0\nv 1 5 0\nv 1 5 1\nv 0 5 1\nf 1 2 3\nf 1 3 4\n";
+    let floor = "o floor\nv -5 0 -5\nv -5 0 5\nv 5 0 5\nf 5 6 7\n";
+    let with = |fin: &str| d.file("s.obj", &format!("{light}{floor}o fin\n{fin}f 8 9 10\n"));
+    // A vertical fin crossing y = 5 along x = 0.5, inside the square: rejected, naming the triangle.
+    let p = with("v 0.5 4 0.2\nv 0.5 6 0.5\nv 0.5 4 0.8\n");
+    let e = load(&p).unwrap_err();
+    assert!(matches!(e, SceneError::Light { source: LightError::Pierced { face: 1, .. }, .. }), "{e}");
+    assert!(e.to_string().contains("passes through the light polygon") && e.to_string().contains("0.5"), "{e}");
+    // Crossing the light's plane outside the square, along its edge line x = 1,
+    // or through one corner only: accepted.
+    for fin in [
+        "v 1.5 4 0.2\nv 1.5 6 0.5\nv 1.5 4 0.8\n",
+        "v 1 4 0.2\nv 1 6 0.5\nv 1 4 0.8\n",
+        "v 0.9 4 -0.1\nv 1.1 6 0.1\nv 1.2 4 0.0\n",
+    ] {
+        assert!(load(&with(fin)).is_ok(), "{fin}");
+    }
+    // Touching the inside of the square with one vertex from below: accepted.
+    assert!(load(&with("v 0.5 5 0.5\nv 0.4 4 0.5\nv 0.6 4 0.5\n")).is_ok());
+}
+
+#[test]
 fn empty_scene_and_dropped_triangles() {
     let d = Dir::new("empty");
     let p = d.file("s.obj", LIGHT);
