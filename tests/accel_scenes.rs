@@ -1,5 +1,6 @@
 //! On every scene in `scenes/`, every structure of `--accel all` gives the same
-//! `events`, `curves` and `faces_intersected` as brute force.
+//! `events`, `curves` and `faces_intersected` as brute force (on the interior,
+//! EEE through one configuration of each structure crate and plane test).
 
 mod common;
 use common::*;
@@ -17,18 +18,37 @@ fn every_structure_agrees_with_brute_force_on_every_scene() {
         .collect();
     scenes.sort();
     scenes.extend(["cornell_box.toml", "general.toml", "interior.toml"].map(String::from));
+    use penumbra::scene::EventClass::{Eee, Ev, Evn, Ve};
+    // The interior's EEE runs through one configuration of every structure
+    // crate and plane test (CI time: EEE there costs 3-6 s per structure); every
+    // configuration of `--accel all` runs EEE on the other scenes.
+    const INTERIOR_EEE: &[&str] = &[
+        "brute",
+        "voxel:res=30",
+        "octree",
+        "kdop:k=6",
+        "kdop:k=26",
+        "kdop:k=26,test=wrap",
+        "obb",
+        "bsp",
+        "kdop:k=6,refine=1",
+    ];
+    let mut runs: Vec<(String, ClassSpec, &[&str])> = Vec::new();
     for name in scenes {
+        if name == "interior.toml" {
+            runs.push((name.clone(), ClassSpec::List(vec![Ve, Ev, Evn]), penumbra::structures::ALL));
+            runs.push((name, ClassSpec::List(vec![Eee]), INTERIOR_EEE));
+        } else {
+            runs.push((name, ClassSpec::Auto, penumbra::structures::ALL));
+        }
+    }
+    for (name, classes, specs) in runs {
         let s = scene(&name);
         let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
-        let cfg = Config {
-            classes: ClassSpec::Auto,
-            mode: Mode::Fast,
-            receivers: Receivers::Facing,
-            threads: Some(2),
-            ..Config::default()
-        };
+        let cfg =
+            Config { classes, mode: Mode::Fast, receivers: Receivers::Facing, threads: Some(2), ..Config::default() };
         let mut base = None;
-        for spec in penumbra::structures::ALL {
+        for spec in specs {
             let a = penumbra::structures::build(spec, &tris).unwrap();
             let r = run(&s, a.as_ref(), &cfg, None).unwrap();
             let c = invariant_counts(&r);

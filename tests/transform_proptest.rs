@@ -38,6 +38,11 @@ fn exact_on(s: &Scene, scale: f64, t: DVec3) -> bool {
     })
 }
 
+/// A scene and its VE + EV counts, computed once for all cases.
+type Base = std::sync::OnceLock<(Scene, Vec<(String, u64, u64, u64)>)>;
+static INTERIOR: Base = std::sync::OnceLock::new();
+static GENERAL: Base = std::sync::OnceLock::new();
+
 fn counts_with(s: &Scene, spec: &str) -> Vec<(String, u64, u64, u64)> {
     counts_of(s, spec, ClassSpec::Auto)
 }
@@ -98,16 +103,19 @@ proptest! {
         perm in 0usize..6,
         flips in (any::<bool>(), any::<bool>(), any::<bool>()),
     ) {
-        let s = scene("interior.toml");
-        let base = planar_counts(&s, "kdop:k=6,refine=1");
+        let (s, base) = INTERIOR.get_or_init(|| {
+            let s = scene("interior.toml");
+            let base = planar_counts(&s, "kdop:k=6,refine=1");
+            (s, base)
+        });
         let scale = 2f64.powi(e);
         let t = DVec3::new(shift.0 as f64, shift.1 as f64, shift.2 as f64) * 2f64.powi(-12) * scale;
-        prop_assert!(exact_on(&s, scale, t));
+        prop_assert!(exact_on(s, scale, t));
         let p = [[0, 1, 2], [1, 2, 0], [2, 0, 1], [0, 2, 1], [2, 1, 0], [1, 0, 2]][perm];
         let sign = DVec3::new(if flips.0 { -1.0 } else { 1.0 }, if flips.1 { -1.0 } else { 1.0 }, if flips.2 { -1.0 } else { 1.0 });
         let mirror = (perm >= 3) ^ ((flips.0 as u8 + flips.1 as u8 + flips.2 as u8) % 2 == 1);
         let img = s.transformed(|v| DVec3::new(v[p[0]], v[p[1]], v[p[2]]) * sign * scale + t, mirror).unwrap();
-        prop_assert_eq!(planar_counts(&img, "kdop:k=6,refine=1"), base);
+        prop_assert_eq!(&planar_counts(&img, "kdop:k=6,refine=1"), base);
     }
 
     /// The general-position scene under random rotations and scales 1e-6 … 1e6
@@ -120,15 +128,18 @@ proptest! {
     ) {
         let a = DVec3::new(axis.0, axis.1, axis.2);
         prop_assume!(a.length() > 0.1);
-        let s = scene("general.toml");
-        let base = planar_counts(&s, "kdop:k=6,refine=1");
+        let (s, base) = GENERAL.get_or_init(|| {
+            let s = scene("general.toml");
+            let base = planar_counts(&s, "kdop:k=6,refine=1");
+            (s, base)
+        });
         let rot = glam::DQuat::from_axis_angle(a.normalize(), angle);
         let k = 10f64.powf(log_scale);
         // A rotated coordinate can land within 2^-33 of zero, which the loader
         // rejects (its conservative exactness range): such draws are skipped.
         let img = s.transformed(|v| rot * v * k, false);
         prop_assume!(img.is_ok());
-        prop_assert_eq!(planar_counts(&img.unwrap(), "kdop:k=6,refine=1"), base);
+        prop_assert_eq!(&planar_counts(&img.unwrap(), "kdop:k=6,refine=1"), base);
     }
 }
 

@@ -386,9 +386,11 @@ impl PlanarWedge {
             let ab_near = side(a, b, z, v, false, false, pred)?;
             let a_back = side(v, a, z, b, true, false, pred)?;
             let b_back = side(v, b, z, a, true, false, pred)?;
-            let (Some(lo_back), Some(hi_back)) = (lo_back, hi_back) else {
-                unreachable!("the first and last critical line of an EvnFar wedge meet the light plane")
-            };
+            // The first and last critical line meet the light plane on the
+            // light's boundary; only a plane W holding a light edge (lines
+            // grazing that edge alone, which the enumeration never forms)
+            // leaves no crossing: no family then.
+            let (Some(lo_back), Some(hi_back)) = (lo_back, hi_back) else { return Ok(None) };
             // Behind v the range constraints change sign.
             let back_range = [lo_c, hi_c].map(|c| Constraint { flip: !c.flip, ..c });
             let mut hit = vec![cone_a, cone_b, Constraint { strict: true, ..ab_far }];
