@@ -1,6 +1,7 @@
 //! What accuracy costs in time: parameter sweeps, the Pareto front, scaling,
 //! and their plots (SVG and PNG).
 
+use glam::DVec3;
 use penumbra::propagate::{Config, Curve, RunResult};
 use penumbra::scene::Scene;
 use plotters::prelude::*;
@@ -124,12 +125,12 @@ pub struct TolerancePoint {
     pub below_tolerance: u64,
     /// EEE seconds.
     pub seconds: f64,
-    /// Against the run at the tightest tolerance: the largest difference of a
-    /// curve's end parameters (in the light-edge parameter `t`) over the curves
-    /// of the same event and face, matched by overlap.
+    /// Against the run at the tightest tolerance: the largest distance (in the
+    /// light-edge parameter `t`) from a curve end to the nearest curve end of
+    /// the same event there.
     pub max_parameter_error: f64,
-    /// The same, as the largest distance between matching curve endpoints,
-    /// relative to the scene's bounding-box diagonal.
+    /// The same in space: from a curve endpoint to the nearest endpoint of a
+    /// curve of the same event and face, relative to the scene's diagonal.
     pub max_endpoint_error: f64,
     /// Curves of either run without a counterpart of the same event and face
     /// overlapping it in the other (merged, split, lost or extra curves).
@@ -137,39 +138,44 @@ pub struct TolerancePoint {
 }
 
 /// Compares the curves of `run` with those of `reference` (see [`TolerancePoint`]).
+///
+/// Every curve end of `run` is a parameter where the visible face changes (or a
+/// valid interval ends); its error is the distance to the nearest curve end of
+/// the same event in `reference` (in `t`), and in space to the nearest endpoint
+/// of a reference curve of the same event and face. Curves split or merged by
+/// a tolerance leave their extra ends in the other run: those are counted as
+/// unmatched curves, not as errors.
 fn curve_errors(run: &[Curve], reference: &[Curve], diagonal: f64) -> (f64, f64, u64) {
     use std::collections::BTreeMap;
-    let key = |c: &Curve| (c.event, c.face);
-    let mut by: BTreeMap<(u32, u32), Vec<&Curve>> = BTreeMap::new();
+    let mut ends_of: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
+    let mut pts_of: BTreeMap<(u32, u32), Vec<DVec3>> = BTreeMap::new();
     for c in reference {
-        by.entry(key(c)).or_default().push(c);
+        ends_of.entry(c.event).or_default().extend(c.u);
+        pts_of.entry((c.event, c.face)).or_default().extend(c.points);
     }
     let range = |c: &Curve| (c.u[0].min(c.u[1]), c.u[0].max(c.u[1]));
-    let overlap = |a: &Curve, b: &Curve| {
+    let overlaps = |a: &Curve, b: &Curve| {
         let ((a0, a1), (b0, b1)) = (range(a), range(b));
-        a1.min(b1) - a0.max(b0)
+        a1.min(b1) > a0.max(b0)
     };
-    let (mut du, mut dp, mut unmatched) = (0.0f64, 0.0f64, 0u64);
-    let mut used: BTreeMap<(u32, u32), Vec<bool>> = by.iter().map(|(k, v)| (*k, vec![false; v.len()])).collect();
+    let matched =
+        |c: &Curve, other: &[Curve]| other.iter().any(|o| o.event == c.event && o.face == c.face && overlaps(c, o));
+    let (mut du, mut dp) = (0.0f64, 0.0f64);
     for c in run {
-        let cands = by.get(&key(c)).map(|v| v.as_slice()).unwrap_or(&[]);
-        let best = (0..cands.len())
-            .filter(|&i| overlap(c, cands[i]) > 0.0)
-            .max_by(|&i, &j| overlap(c, cands[i]).total_cmp(&overlap(c, cands[j])));
-        let Some(i) = best else {
-            unmatched += 1;
-            continue;
-        };
-        used.get_mut(&key(c)).expect("a matched key")[i] = true;
-        let r = cands[i];
-        let ((c0, c1), (r0, r1)) = (range(c), range(r));
-        du = du.max((c0 - r0).abs()).max((c1 - r1).abs());
-        let ends = |x: &Curve| if x.u[0] <= x.u[1] { x.points } else { [x.points[1], x.points[0]] };
-        let (pc, pr) = (ends(c), ends(r));
-        dp = dp.max((pc[0] - pr[0]).length()).max((pc[1] - pr[1]).length());
+        if let Some(ends) = ends_of.get(&c.event) {
+            for u in c.u {
+                du = du.max(ends.iter().map(|e| (e - u).abs()).fold(f64::INFINITY, f64::min));
+            }
+        }
+        if let Some(pts) = pts_of.get(&(c.event, c.face)) {
+            for p in c.points {
+                dp = dp.max(pts.iter().map(|q| (*q - p).length()).fold(f64::INFINITY, f64::min));
+            }
+        }
     }
-    unmatched += used.values().flatten().filter(|u| !**u).count() as u64;
-    (du, dp / diagonal.max(f64::MIN_POSITIVE), unmatched)
+    let unmatched =
+        run.iter().filter(|c| !matched(c, reference)).count() + reference.iter().filter(|c| !matched(c, run)).count();
+    (du, dp / diagonal.max(f64::MIN_POSITIVE), unmatched as u64)
 }
 
 /// What the EEE refinement tolerance costs (the fastest configuration, EEE only).
@@ -222,7 +228,7 @@ pub fn tolerance_table(pts: &[TolerancePoint]) -> String {
         return String::new();
     }
     let mut s = format!(
-        "## EEE visibility tolerance\n\n`{}`, EEE only: every parameter where the visible face changes is located by bisection to the tolerance; valid intervals narrower than it give no curves. The error columns compare each run with the tightest tolerance (the last row): the largest difference of a curve's end parameters `t` and of its endpoints (relative to the scene diagonal) over curves of the same event and face matched by overlap, and the curves of either run without such a counterpart.\n\n| tolerance | curves | refinement steps | intervals below tolerance | time [s] | largest end-parameter error | largest endpoint error / diagonal | unmatched curves |\n|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        "## EEE visibility tolerance\n\n`{}`, EEE only: every parameter where the visible face changes is located by bisection to the tolerance; valid intervals narrower than it give no curves. The error columns compare each run with the tightest tolerance (the last row): the largest distance from a curve end to the nearest curve end of the same event there (in the light-edge parameter `t`), the same for endpoints in space on the same face (relative to the scene diagonal), and the curves of either run with no overlapping curve of the same event and face in the other (curves split, merged, lost or gained).\n\n| tolerance | curves | refinement steps | intervals below tolerance | time [s] | largest breakpoint error [t] | largest endpoint error / diagonal | unmatched curves |\n|---:|---:|---:|---:|---:|---:|---:|---:|\n",
         pts[0].spec
     );
     for p in pts {
@@ -614,19 +620,23 @@ where
     chart
         .configure_mesh()
         .x_desc("EEE time [s] (log)")
-        .y_desc("largest end-parameter error vs tightest tolerance (log)")
+        .y_desc("largest breakpoint error [t] vs tightest tolerance (log)")
         .x_label_formatter(&|x| sig(*x))
         .y_label_formatter(&|y| format!("{y:.0e}"))
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 16))
         .draw()
         .map_err(e)?;
-    let series: Vec<(f64, f64)> = pts.iter().map(|p| (p.seconds, p.max_parameter_error)).collect();
+    // Points, not a line: neither time nor error need be monotone in the tolerance.
     let c = palette(0);
-    chart.draw_series(LineSeries::new(series, c.stroke_width(2)).point_size(4)).map_err(e)?;
+    chart.draw_series(pts.iter().map(|p| Circle::new((p.seconds, p.max_parameter_error), 5, c.filled()))).map_err(e)?;
     chart
         .draw_series(pts.iter().map(|p| {
-            Text::new(format!("tol {:.0e}", p.tolerance), (p.seconds, p.max_parameter_error), ("sans-serif", 13))
+            Text::new(
+                format!("  tolerance {:.0e}", p.tolerance),
+                (p.seconds, p.max_parameter_error),
+                ("sans-serif", 14),
+            )
         }))
         .map_err(e)?;
     root.present().map_err(e)?;
