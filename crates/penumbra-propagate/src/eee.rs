@@ -171,8 +171,17 @@ fn propagate_eee_one(
     // The candidates; per face, the volume filter once it is needed:
     // (may receive: touches the shaft, may occlude per far edge: touches the tetrahedron).
     let mut faces: Vec<(u32, Option<VolumeFilter>)> = Vec::with_capacity(cands.len());
+    // Faces whose plane holds a whole scene edge of the event (T-junctions: the
+    // edge runs along the face without sharing its vertices) meet every
+    // critical line only at that edge, like the faces on it: decided exactly.
+    let edge_ends = inp.edges;
+    let holds_an_edge = |tri: &[DVec3; 3]| {
+        edge_ends.iter().any(|[a, b]| {
+            pred.orient3d(tri[0], tri[1], tri[2], *a).is_zero() && pred.orient3d(tri[0], tri[1], tri[2], *b).is_zero()
+        })
+    };
     for &f in cands.iter() {
-        if adjacent.binary_search(&f).is_ok() {
+        if adjacent.binary_search(&f).is_ok() || holds_an_edge(&scene.triangle(f)) {
             out.adjacent += 1;
         } else {
             faces.push((f, None));
