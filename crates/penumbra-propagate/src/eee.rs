@@ -6,7 +6,8 @@
 //! their tetrahedron; both are volume queries of the [`Accelerator`]. Faces
 //! adjacent to either scene edge meet every critical line only on that edge
 //! (the edge is tangent from the line's light point) and are skipped as
-//! `adjacent_to_feature`. For each valid parameter interval, every candidate's
+//! `adjacent_to_feature`, as are faces whose plane holds a whole scene edge of
+//! the event (T-junctions, decided exactly). For each valid parameter interval, every candidate's
 //! hit changes only at roots of its own quadratic and affine functions
 //! ([`Quadric::face_breakpoints`]); between consecutive roots of all faces hit,
 //! the visible face changes only where two receivers' planes cross on the line
