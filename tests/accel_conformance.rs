@@ -7,12 +7,13 @@ use glam::DVec3;
 use penumbra::accel::util::{Aabb, clip_polygon};
 use penumbra::accel::{Accelerator, BruteForce, ConvexVolume, QueryStats, Refined, Scratch, WedgeQuery};
 use penumbra::bsp::BspTree;
-use penumbra::geom::{Mode, PlanarWedge, Plane, Predicates, WedgeKind};
+use penumbra::geom::{Mode, PlanarWedge, Plane, Predicates, Pt, WedgeKind};
 use penumbra::kdop::{KdopBvh, KdopParams, PlaneTest};
 use penumbra::obb::{ObbParams, ObbTree};
 use penumbra::octree::{NodeTest, Octree, OctreeParams};
 use penumbra::voxel::{VoxelGrid, VoxelParams};
 use proptest::prelude::*;
+use proptest::test_runner::TestCaseError;
 
 /// Every structure, built and validated.
 fn all_structures(tris: &[[DVec3; 3]]) -> Vec<Box<dyn Accelerator>> {
@@ -76,6 +77,73 @@ fn query(a: &dyn Accelerator, q: &WedgeQuery) -> Vec<u32> {
     out
 }
 
+/// The square light at y = 4.5 (|x|, |z| <= 3, emitting down) of the EVn cases.
+fn square_light() -> penumbra::scene::Light {
+    penumbra::scene::Light::new(vec![
+        DVec3::new(-3.0, 4.5, -3.0),
+        DVec3::new(3.0, 4.5, -3.0),
+        DVec3::new(3.0, 4.5, 3.0),
+        DVec3::new(-3.0, 4.5, 3.0),
+    ])
+    .unwrap()
+}
+
+/// The faces the exact test of `w` needs: those it intersects and those with a
+/// visibility trace. EVn traces are cut to the whole cone of the vertex and the
+/// edge; the visibility sweep only looks at those within the valid lines,
+/// between the first and the last critical line (checked here in floating
+/// point with a margin, independently of the query's planes). Near traces lie
+/// on the edge's side of the vertex, EvnNear's far and EvnFar's back traces on
+/// the other side.
+fn needed_faces(w: &PlanarWedge, tris: &[[DVec3; 3]], pred: &Predicates) -> Vec<u32> {
+    let evn = matches!(w.kind, WedgeKind::EvnNear | WedgeKind::EvnFar);
+    let apex = w.apex;
+    let n = (w.plane_points[1] - w.plane_points[0]).cross(w.plane_points[2] - w.plane_points[0]);
+    let e1 = (w.start.approx() - apex).normalize();
+    let mut e2 = n.cross(e1).normalize();
+    if (w.end.approx() - apex).dot(e2) < 0.0 {
+        e2 = -e2;
+    }
+    let theta = |x: DVec3, reversed: bool| {
+        let d = if reversed { apex - x } else { x - apex };
+        d.dot(e2).atan2(d.dot(e1))
+    };
+    let te = theta(w.end.approx(), false);
+    let in_range = |ends: [Pt; 2], reversed: bool| {
+        if !evn {
+            return true;
+        }
+        let (t0, t1) = (theta(ends[0].approx(), reversed), theta(ends[1].approx(), reversed));
+        t0.max(t1) >= -1e-9 && t0.min(t1) <= te + 1e-9
+    };
+    (0..tris.len() as u32)
+        .filter(|&f| {
+            let cut = w.cut_triangle(tris[f as usize], pred);
+            cut.intersects
+                || cut.near.is_some_and(|e| in_range(e, false))
+                || cut.far.is_some_and(|e| in_range(e, w.kind == WedgeKind::EvnNear))
+                || cut.back.is_some_and(|e| in_range(e, true))
+        })
+        .collect()
+}
+
+/// Every structure returns every face of `need` for the wedge's query, once.
+fn assert_wedge_conservative(w: &PlanarWedge, tris: &[[DVec3; 3]], need: &[u32]) -> Result<(), TestCaseError> {
+    let Some((plane, regions)) = w.bounding_regions() else { return Ok(()) };
+    let q = WedgeQuery { plane, regions };
+    for s in all_structures(tris) {
+        let mut got = query(s.as_ref(), &q);
+        let n = got.len();
+        got.sort_unstable();
+        got.dedup();
+        prop_assert_eq!(n, got.len(), "{} {} returned duplicates", s.name(), s.params());
+        for f in need {
+            prop_assert!(got.binary_search(f).is_ok(), "{} {} dropped face {}", s.name(), s.params(), f);
+        }
+    }
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 160, ..ProptestConfig::default() })]
 
@@ -89,11 +157,9 @@ proptest! {
         prop_assume!(!tris.is_empty());
         let pred = Predicates::new(Mode::Fast);
         let (a, b, c) = (pick(&tris, s0, p0), pick(&tris, s1, p1), pick(&tris, s2, p2));
-        // EVn under a square light at y = 4.5 (faces through it are left out:
-        // the loader rejects them).
-        let light = penumbra::scene::Light::new(vec![
-            DVec3::new(-3.0, 4.5, -3.0), DVec3::new(3.0, 4.5, -3.0), DVec3::new(3.0, 4.5, 3.0), DVec3::new(-3.0, 4.5, 3.0),
-        ]).unwrap();
+        // EVn under a square light (faces through it are left out: the loader
+        // rejects them).
+        let light = square_light();
         let tris: Vec<[DVec3; 3]> = if kind >= 2 {
             tris.into_iter().filter(|t| !light.pierced_by(*t, &pred)).collect()
         } else {
@@ -112,53 +178,8 @@ proptest! {
             }
         };
         let Ok(w) = w else { return Ok(()) };
-        let Some((plane, regions)) = w.bounding_regions() else { return Ok(()) };
-        let q = WedgeQuery { plane, regions };
-        // EVn traces are cut to the whole cone of the vertex and the edge; the
-        // visibility sweep only looks at those within the valid lines, between
-        // the first and the last critical line (checked here in floating point
-        // with a margin, independently of the query's planes). Near traces lie
-        // on the edge's side of the vertex, EvnNear's far and EvnFar's back
-        // traces on the other side.
-        let evn = kind >= 2;
-        let in_range = |ends: [penumbra::geom::Pt; 2], reversed: bool| -> bool {
-            if !evn {
-                return true;
-            }
-            let apex = w.apex;
-            let n = (w.plane_points[1] - w.plane_points[0]).cross(w.plane_points[2] - w.plane_points[0]);
-            let e1 = (w.start.approx() - apex).normalize();
-            let mut e2 = n.cross(e1).normalize();
-            if (w.end.approx() - apex).dot(e2) < 0.0 {
-                e2 = -e2;
-            }
-            let theta = |x: DVec3| {
-                let d = if reversed { apex - x } else { x - apex };
-                d.dot(e2).atan2(d.dot(e1))
-            };
-            let te = theta(w.end.approx());
-            let (t0, t1) = (theta(ends[0].approx()), theta(ends[1].approx()));
-            t0.max(t1) >= -1e-9 && t0.min(t1) <= te + 1e-9
-        };
-        let need: Vec<u32> = (0..tris.len() as u32)
-            .filter(|&f| {
-                let cut = w.cut_triangle(tris[f as usize], &pred);
-                cut.intersects
-                    || cut.near.is_some_and(|e| in_range(e, false))
-                    || cut.far.is_some_and(|e| in_range(e, kind == 2))
-                    || cut.back.is_some_and(|e| in_range(e, true))
-            })
-            .collect();
-        for s in all_structures(&tris) {
-            let mut got = query(s.as_ref(), &q);
-            let n = got.len();
-            got.sort_unstable();
-            got.dedup();
-            prop_assert_eq!(n, got.len(), "{} {} returned duplicates", s.name(), s.params());
-            for f in &need {
-                prop_assert!(got.binary_search(f).is_ok(), "{} {} dropped face {}", s.name(), s.params(), f);
-            }
-        }
+        let need = needed_faces(&w, &tris, &pred);
+        assert_wedge_conservative(&w, &tris, &need)?;
     }
 
     #[test]
@@ -176,9 +197,7 @@ proptest! {
         // their continuations beyond v (farther); snapped to a quarter grid
         // half of the time (degenerate contacts with the soup).
         let pred = Predicates::new(Mode::Fast);
-        let light = penumbra::scene::Light::new(vec![
-            DVec3::new(-3.0, 4.5, -3.0), DVec3::new(3.0, 4.5, -3.0), DVec3::new(3.0, 4.5, 3.0), DVec3::new(-3.0, 4.5, 3.0),
-        ]).unwrap();
+        let light = square_light();
         prop_assume!(light.in_front(v, &pred));
         let (l1, l2) = (DVec3::new(s1.0, 4.5, s1.1), DVec3::new(s2.0, 4.5, s2.1));
         let q = |x: DVec3| if snap { (x * 4.0).round() / 4.0 } else { x };
@@ -193,44 +212,8 @@ proptest! {
         let Ok(Some(w)) = PlanarWedge::evn(v, a, b, z, light.vertices(), light.plane().unwrap(), kind, &pred) else {
             return Ok(());
         };
-        let Some((plane, regions)) = w.bounding_regions() else { return Ok(()) };
-        let qy = WedgeQuery { plane, regions };
-        let apex = w.apex;
-        let n = (w.plane_points[1] - w.plane_points[0]).cross(w.plane_points[2] - w.plane_points[0]);
-        let e1 = (w.start.approx() - apex).normalize();
-        let mut e2 = n.cross(e1).normalize();
-        if (w.end.approx() - apex).dot(e2) < 0.0 {
-            e2 = -e2;
-        }
-        let theta = |x: DVec3, reversed: bool| {
-            let d = if reversed { apex - x } else { x - apex };
-            d.dot(e2).atan2(d.dot(e1))
-        };
-        let te = theta(w.end.approx(), false);
-        // Traces matter only between the first and last critical line.
-        let in_range = |ends: [penumbra::geom::Pt; 2], reversed: bool| {
-            let (t0, t1) = (theta(ends[0].approx(), reversed), theta(ends[1].approx(), reversed));
-            t0.max(t1) >= -1e-9 && t0.min(t1) <= te + 1e-9
-        };
-        let need: Vec<u32> = (0..tris.len() as u32)
-            .filter(|&f| {
-                let cut = w.cut_triangle(tris[f as usize], &pred);
-                cut.intersects
-                    || cut.near.is_some_and(|e| in_range(e, false))
-                    || cut.far.is_some_and(|e| in_range(e, near))
-                    || cut.back.is_some_and(|e| in_range(e, true))
-            })
-            .collect();
-        for s in all_structures(&tris) {
-            let mut got = query(s.as_ref(), &qy);
-            let n = got.len();
-            got.sort_unstable();
-            got.dedup();
-            prop_assert_eq!(n, got.len(), "{} {} returned duplicates", s.name(), s.params());
-            for f in &need {
-                prop_assert!(got.binary_search(f).is_ok(), "{} {} dropped face {}", s.name(), s.params(), f);
-            }
-        }
+        let need = needed_faces(&w, &tris, &pred);
+        assert_wedge_conservative(&w, &tris, &need)?;
     }
 
     #[test]

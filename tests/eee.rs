@@ -240,11 +240,8 @@ fn degenerate_all_three_coplanar_is_no_family() {
 }
 
 fn small_scenes() -> Vec<(String, Scene)> {
-    let mut v: Vec<(String, Scene)> =
-        ["tiny/box.toml", "tiny/panel.toml", "tiny/touch.toml", "cornell_box.toml", "general.toml"]
-            .iter()
-            .map(|n| (n.to_string(), scene(n)))
-            .collect();
+    let mut v =
+        named_scenes(&["tiny/box.toml", "tiny/panel.toml", "tiny/touch.toml", "cornell_box.toml", "general.toml"]);
     v.push(("hyperboloid".into(), hyperboloid_scene().0));
     v
 }

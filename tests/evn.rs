@@ -10,20 +10,11 @@ use common::*;
 use glam::DVec3;
 use penumbra::events::{EventClass, PlanarEvent, enumerate_evn, enumerate_evn_brute};
 use penumbra::geom::{Mode, Predicates};
-use penumbra::propagate::{Config, RunResult, run};
-use penumbra::scene::{ClassSpec, Receivers, Scene};
+use penumbra::propagate::RunResult;
+use penumbra::scene::{ClassSpec, Scene};
 
 fn run_evn(s: &Scene, spec: &str, mode: Mode) -> RunResult {
-    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
-    let a = penumbra::structures::build(spec, &tris).unwrap();
-    let cfg = Config {
-        classes: ClassSpec::List(vec![EventClass::Evn]),
-        mode,
-        receivers: Receivers::Facing,
-        threads: Some(2),
-        ..Config::default()
-    };
-    run(s, a.as_ref(), &cfg, None).unwrap()
+    run_classes(s, spec, mode, 2, ClassSpec::List(vec![EventClass::Evn]))
 }
 
 fn evn_row(r: &RunResult) -> (u64, u64, u64) {
@@ -31,38 +22,33 @@ fn evn_row(r: &RunResult) -> (u64, u64, u64) {
     (st.events, st.curves, st.faces_intersected)
 }
 
-#[test]
-fn edge_nearer_the_light() {
-    // Derivation in scenes/tiny/evn_near.toml.
-    let s = scene("tiny/evn_near.toml");
+/// The tiny scene `name` casts one EVn event with one curve, on the floor
+/// line `x = x` over `z ∈ [-z, z]`, in both modes.
+fn check_tiny(name: &str, x: f64, z: f64) {
+    let s = scene(name);
     for mode in [Mode::Fast, Mode::Exact] {
         let r = run_evn(&s, "brute", mode);
         assert_eq!(evn_row(&r), (1, 1, 1), "{mode:?}");
         let c = &r.curves[0];
-        let mut z: Vec<f64> = c.points.iter().map(|p| p.z).collect();
-        z.sort_by(f64::total_cmp);
+        let mut zs: Vec<f64> = c.points.iter().map(|p| p.z).collect();
+        zs.sort_by(f64::total_cmp);
         for p in c.points {
-            assert!(p.y.abs() < 1e-12 && (p.x + 0.2).abs() < 1e-12, "{p}");
+            assert!(p.y.abs() < 1e-12 && (p.x - x).abs() < 1e-12, "{p}");
         }
-        assert!((z[0] + 0.6).abs() < 1e-12 && (z[1] - 0.6).abs() < 1e-12, "{z:?}");
+        assert!((zs[0] + z).abs() < 1e-12 && (zs[1] - z).abs() < 1e-12, "{zs:?}");
     }
+}
+
+#[test]
+fn edge_nearer_the_light() {
+    // Derivation in scenes/tiny/evn_near.toml.
+    check_tiny("tiny/evn_near.toml", -0.2, 0.6);
 }
 
 #[test]
 fn vertex_nearer_the_light() {
     // Derivation in scenes/tiny/evn_far.toml.
-    let s = scene("tiny/evn_far.toml");
-    for mode in [Mode::Fast, Mode::Exact] {
-        let r = run_evn(&s, "brute", mode);
-        assert_eq!(evn_row(&r), (1, 1, 1), "{mode:?}");
-        let c = &r.curves[0];
-        let mut z: Vec<f64> = c.points.iter().map(|p| p.z).collect();
-        z.sort_by(f64::total_cmp);
-        for p in c.points {
-            assert!(p.y.abs() < 1e-12 && (p.x - 0.6).abs() < 1e-12, "{p}");
-        }
-        assert!((z[0] + 3.0).abs() < 1e-12 && (z[1] - 3.0).abs() < 1e-12, "{z:?}");
-    }
+    check_tiny("tiny/evn_far.toml", 0.6, 3.0);
 }
 
 /// The floor curves of the base event of `base` (those on the line
@@ -149,10 +135,14 @@ fn occluder_crossing_the_light_plane_beside_the_light_vertex_nearer() {
 }
 
 fn small_scenes() -> Vec<(String, Scene)> {
-    ["tiny/evn_near.toml", "tiny/evn_far.toml", "tiny/box.toml", "tiny/panel.toml", "cornell_box.toml", "general.toml"]
-        .iter()
-        .map(|n| (n.to_string(), scene(n)))
-        .collect()
+    named_scenes(&[
+        "tiny/evn_near.toml",
+        "tiny/evn_far.toml",
+        "tiny/box.toml",
+        "tiny/panel.toml",
+        "cornell_box.toml",
+        "general.toml",
+    ])
 }
 
 #[test]
@@ -237,11 +227,16 @@ fn check_curves_by_ray_casting(name: &str, spec: &str, samples: usize, min_sampl
     let light = s.light.vertices();
     let ln = (light[1] - light[0]).cross(light[2] - light[0]);
     let scale = (light[1] - light[0]).length();
-    // The critical line of event `ev` at parameter `u` on its edge: its light
+    let wedges: Vec<_> = en.events.iter().map(|ev| ev.wedge(&s, &pred).unwrap()).collect();
+    let mut curves_of = vec![Vec::new(); en.events.len()];
+    for c in &r.curves {
+        curves_of[c.event as usize].push(c);
+    }
+    // The critical line of event `ei` at parameter `u` on its edge: its light
     // point, far feature, vertex and edge point.
-    let line = |ev: &PlanarEvent, u: f64| {
-        let PlanarEvent::Evn(e) = ev else { unreachable!() };
-        let w = ev.wedge(&s, &pred).unwrap();
+    let line = |ei: usize, u: f64| {
+        let PlanarEvent::Evn(e) = &en.events[ei] else { unreachable!() };
+        let w = &wedges[ei];
         let v = s.vertices[e.vertex as usize];
         let [a, b] = w.generator;
         let p = a + (b - a) * u;
@@ -261,7 +256,7 @@ fn check_curves_by_ray_casting(name: &str, spec: &str, samples: usize, min_sampl
     assert!(!r.curves.is_empty(), "{name}: no EVn curve");
     let (mut exact, mut ties) = (0, 0);
     for c in &r.curves {
-        let (l, far, v, p) = line(&en.events[c.event as usize], 0.5 * (c.u[0] + c.u[1]));
+        let (l, far, v, p) = line(c.event as usize, 0.5 * (c.u[0] + c.u[1]));
         let hit = cast(&s, l, far, v, p);
         let Ok(Some((ft, ff))) = hit else {
             panic!("{name}: the middle critical line of {c:?} is blocked or hits nothing")
@@ -279,17 +274,17 @@ fn check_curves_by_ray_casting(name: &str, spec: &str, samples: usize, min_sampl
     assert!(exact > r.curves.len() / 2, "{name}: {exact} exact, {ties} ties");
     let mut sampled = 0;
     for (ei, ev) in en.events.iter().enumerate() {
-        let w = ev.wedge(&s, &pred).unwrap();
+        let w = &wedges[ei];
         let [a, b] = w.generator;
         let u_of = |x: DVec3| (x - a).dot(b - a) / (b - a).length_squared();
         let (u0, u1) = (u_of(w.start.approx()), u_of(w.end.approx()));
-        let curves: Vec<_> = r.curves.iter().filter(|c| c.event == ei as u32).collect();
+        let curves = &curves_of[ei];
         for k in 0..samples {
             let u = u0 + (u1 - u0) * (k as f64 + 0.5) / samples as f64;
             if curves.iter().any(|c| (c.u[0] - u).abs().min((c.u[1] - u).abs()) < 1e-6) {
                 continue;
             }
-            let (l, far, v, p) = line(ev, u);
+            let (l, far, v, p) = line(ei, u);
             let Ok(Some((_, f))) = cast(&s, l, far, v, p) else { continue };
             if away[f as usize] {
                 continue;

@@ -48,14 +48,6 @@ fn exact_transforms(s: &Scene, shift: DVec3) -> Vec<(String, Scene, bool)> {
     ]
 }
 
-fn run_classes(s: &Scene, mode: Mode, classes: penumbra::scene::ClassSpec) -> penumbra::propagate::RunResult {
-    use penumbra::propagate::{Config, run};
-    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
-    let a = penumbra::structures::build("kdop:k=6", &tris).unwrap();
-    let cfg = Config { classes, mode, threads: Some(2), ..Config::default() };
-    run(s, a.as_ref(), &cfg, None).unwrap()
-}
-
 fn check_invariant(
     name: &str,
     shift: DVec3,
@@ -78,8 +70,12 @@ fn check_invariant(
         // Cornell box, the general scene, the tiny and hard-case scenes and the
         // big-rational wedge reference).
         let cfg_classes = penumbra::scene::ClassSpec::List(classes.to_vec());
-        let fast = counts(&run_classes(&s, Mode::Fast, cfg_classes.clone()));
-        assert_eq!(counts(&run_classes(&s, Mode::Exact, cfg_classes)), fast, "{name}: exact mode, {classes:?}");
+        let fast = counts(&run_classes(&s, "kdop:k=6", Mode::Fast, 2, cfg_classes.clone()));
+        assert_eq!(
+            counts(&run_classes(&s, "kdop:k=6", Mode::Exact, 2, cfg_classes)),
+            fast,
+            "{name}: exact mode, {classes:?}"
+        );
     }
     for (label, t, mirror) in exact_transforms(&s, shift) {
         if !full && (label.starts_with("scale 2^10") || label.starts_with("swap")) {
@@ -197,15 +193,8 @@ fn resolvable_evn(sc: &Scene) -> (usize, usize) {
             })
         })
         .collect();
-    let r = {
-        use penumbra::propagate::{Config, run};
-        let cfg = Config {
-            classes: penumbra::scene::ClassSpec::List(vec![penumbra::scene::EventClass::Evn]),
-            threads: Some(2),
-            ..Config::default()
-        };
-        run(sc, &penumbra::accel::BruteForce::build(&tris), &cfg, None).unwrap()
-    };
+    let evn = penumbra::scene::ClassSpec::List(vec![penumbra::scene::EventClass::Evn]);
+    let r = run_classes(sc, "brute", Mode::Fast, 2, evn);
     (ok.iter().filter(|x| **x).count(), r.curves.iter().filter(|c| ok[c.event as usize]).count())
 }
 

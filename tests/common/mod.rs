@@ -23,16 +23,20 @@ pub fn run_brute(s: &Scene, mode: Mode, threads: usize) -> RunResult {
 
 /// Runs the `auto` classes with the structure `spec` (as `--accel`).
 pub fn run_with(s: &Scene, spec: &str, mode: Mode, threads: usize) -> RunResult {
+    run_classes(s, spec, mode, threads, ClassSpec::Auto)
+}
+
+/// Runs `classes` with the structure `spec` (as `--accel`).
+pub fn run_classes(s: &Scene, spec: &str, mode: Mode, threads: usize, classes: ClassSpec) -> RunResult {
     let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
     let a = penumbra::structures::build(spec, &tris).unwrap();
-    let cfg = Config {
-        classes: ClassSpec::Auto,
-        mode,
-        receivers: Receivers::Facing,
-        threads: Some(threads),
-        ..Config::default()
-    };
+    let cfg = Config { classes, mode, receivers: Receivers::Facing, threads: Some(threads), ..Config::default() };
     run(s, a.as_ref(), &cfg, None).unwrap()
+}
+
+/// The named scenes of `scenes/`, with their names.
+pub fn named_scenes(names: &[&str]) -> Vec<(String, Scene)> {
+    names.iter().map(|n| (n.to_string(), scene(n))).collect()
 }
 
 /// (class, events, curves, faces_intersected) of a run.

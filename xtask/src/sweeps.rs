@@ -1,7 +1,6 @@
 //! What accuracy costs in time: parameter sweeps, the Pareto front, scaling,
 //! and their plots (SVG and PNG).
 
-use glam::DVec3;
 use penumbra::propagate::{Config, Curve, RunResult};
 use penumbra::scene::Scene;
 use plotters::prelude::*;
@@ -147,19 +146,30 @@ pub struct TolerancePoint {
 /// unmatched curves, not as errors.
 fn curve_errors(run: &[Curve], reference: &[Curve], diagonal: f64) -> (f64, f64, u64) {
     use std::collections::BTreeMap;
+    // Curves by (event, face), and curve ends by event.
+    let by_face = |cs: &[Curve]| {
+        let mut m: BTreeMap<(u32, u32), Vec<usize>> = BTreeMap::new();
+        for (i, c) in cs.iter().enumerate() {
+            m.entry((c.event, c.face)).or_default().push(i);
+        }
+        m
+    };
+    let (run_faces, ref_faces) = (by_face(run), by_face(reference));
     let mut ends_of: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
-    let mut pts_of: BTreeMap<(u32, u32), Vec<DVec3>> = BTreeMap::new();
     for c in reference {
         ends_of.entry(c.event).or_default().extend(c.u);
-        pts_of.entry((c.event, c.face)).or_default().extend(c.points);
     }
     let range = |c: &Curve| (c.u[0].min(c.u[1]), c.u[0].max(c.u[1]));
     let overlaps = |a: &Curve, b: &Curve| {
         let ((a0, a1), (b0, b1)) = (range(a), range(b));
         a1.min(b1) > a0.max(b0)
     };
-    let matched =
-        |c: &Curve, other: &[Curve]| other.iter().any(|o| o.event == c.event && o.face == c.face && overlaps(c, o));
+    // Curves of `cs` with no overlapping curve of the same event and face in `other`.
+    let unmatched_in = |cs: &[Curve], other: &[Curve], other_faces: &BTreeMap<(u32, u32), Vec<usize>>| {
+        cs.iter()
+            .filter(|c| !other_faces.get(&(c.event, c.face)).is_some_and(|v| v.iter().any(|&i| overlaps(c, &other[i]))))
+            .count()
+    };
     let (mut du, mut dp) = (0.0f64, 0.0f64);
     for c in run {
         if let Some(ends) = ends_of.get(&c.event) {
@@ -167,14 +177,14 @@ fn curve_errors(run: &[Curve], reference: &[Curve], diagonal: f64) -> (f64, f64,
                 du = du.max(ends.iter().map(|e| (e - u).abs()).fold(f64::INFINITY, f64::min));
             }
         }
-        if let Some(pts) = pts_of.get(&(c.event, c.face)) {
+        if let Some(same) = ref_faces.get(&(c.event, c.face)) {
             for p in c.points {
-                dp = dp.max(pts.iter().map(|q| (*q - p).length()).fold(f64::INFINITY, f64::min));
+                let near = same.iter().flat_map(|&i| reference[i].points).map(|q| (q - p).length());
+                dp = dp.max(near.fold(f64::INFINITY, f64::min));
             }
         }
     }
-    let unmatched =
-        run.iter().filter(|c| !matched(c, reference)).count() + reference.iter().filter(|c| !matched(c, run)).count();
+    let unmatched = unmatched_in(run, reference, &ref_faces) + unmatched_in(reference, run, &run_faces);
     (du, dp / diagonal.max(f64::MIN_POSITIVE), unmatched as u64)
 }
 

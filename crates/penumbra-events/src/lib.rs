@@ -477,27 +477,6 @@ pub fn evn_selection_volumes(light: &[DVec3], v: DVec3) -> [ConvexVolume; 2] {
     [ConvexVolume { planes: pyramid }, ConvexVolume { planes: back }]
 }
 
-/// Which scene features can take part in EVn: per vertex and per edge, `None`
-/// or the skip reason.
-fn evn_features(scene: &Scene, pred: &Predicates) -> (Vec<Option<&'static str>>, Vec<Option<&'static str>>) {
-    let verts = scene
-        .vertices
-        .iter()
-        .enumerate()
-        .map(|(vi, &p)| {
-            if scene.adjacency.neighbors[vi].is_empty() {
-                Some("")
-            } else if !scene.light.in_front(p, pred) {
-                Some("behind_light")
-            } else {
-                None
-            }
-        })
-        .collect();
-    let edges = (0..scene.adjacency.edges.len()).map(|ei| eee_edge_skip(scene, ei, pred)).collect();
-    (verts, edges)
-}
-
 /// Decides one EVn pair exactly: the events it casts (edge nearer first), or
 /// the skip reason.
 pub fn evn_events(scene: &Scene, vi: u32, ei: u32, pred: &Predicates) -> Result<Vec<EvnEvent>, &'static str> {
@@ -549,18 +528,31 @@ fn finish_evn(scene: &Scene, pairs: &mut Vec<(u32, u32)>, pred: &Predicates, out
     }
 }
 
+/// Which scene features can take part in EVn (per vertex, per edge); the
+/// others are counted under their skip reason. Vertices on no edge are not
+/// features.
 fn evn_prefilter(scene: &Scene, pred: &Predicates, out: &mut Enumeration) -> (Vec<bool>, Vec<bool>) {
-    let (verts, edges) = evn_features(scene, pred);
-    let mut keep = |x: &Option<&'static str>| match x {
-        None => true,
-        Some("") => false,
-        Some(r) => {
-            out.skip(r);
-            false
-        }
-    };
-    let vk: Vec<bool> = verts.iter().map(&mut keep).collect();
-    let ek: Vec<bool> = edges.iter().map(&mut keep).collect();
+    let vk = (0..scene.vertices.len())
+        .map(|vi| {
+            if scene.adjacency.neighbors[vi].is_empty() {
+                false
+            } else if !scene.light.in_front(scene.vertices[vi], pred) {
+                out.skip("behind_light");
+                false
+            } else {
+                true
+            }
+        })
+        .collect();
+    let ek = (0..scene.adjacency.edges.len())
+        .map(|ei| match eee_edge_skip(scene, ei, pred) {
+            None => true,
+            Some(r) => {
+                out.skip(r);
+                false
+            }
+        })
+        .collect();
     (vk, ek)
 }
 

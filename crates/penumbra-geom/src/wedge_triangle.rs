@@ -129,6 +129,15 @@ fn bound_pt(b: Bound, e0: &Pt, e1: &Pt, cons: &[Constraint], tplane: Lin, pred: 
     }
 }
 
+/// `h(e0)·L(e1) − h(e1)·L(e0)` (each value scaled by a positive factor of its
+/// point): the sign of `h` where the segment `[e0, e1]` crosses `L = 0`, up to
+/// the sign of `L(e1) − L(e0)`.
+fn cut_value<T: Field>(h: &Lin, light: &Lin, e0: &Pt, e1: &Pt) -> T {
+    let (h0, h1) = (lin_at::<T>(h, e0), lin_at::<T>(h, e1));
+    let (l0, l1) = (lin_at::<T>(light, e0), lin_at::<T>(light, e1));
+    h0.mul(&l1).sub(&h1.mul(&l0))
+}
+
 /// Whether `x` lies exactly on the open segment `(p, q)`.
 fn on_open_segment(pred: &Predicates, p: DVec3, q: DVec3, x: DVec3) -> bool {
     let (lo, hi) = (p.min(q), p.max(q));
@@ -349,43 +358,22 @@ impl PlanarWedge {
             .filter(|(b, _)| matches!(b, Bound::Cross(_)))
             .map(|(_, c)| c)
             .collect();
-        if near_side {
-            let a_far = side(a, v, z, b, true, false, pred)?;
-            let b_far = side(b, v, z, a, true, false, pred)?;
-            let a_near = side(a, v, z, b, false, false, pred)?;
-            let b_near = side(b, v, z, a, false, false, pred)?;
-            let depth = Lin { p: v, u: [a, b], w: [v, z] };
-            let s = depth.sign(a, pred);
-            if s.is_zero() {
-                return Err(WedgeError::Collinear);
-            }
-            let depth_c = Constraint { lin: depth, flip: s == Sign::Positive, strict: true, line: None };
+        // The EV wedge (edge nearer) or the VE wedge (vertex nearer) of the
+        // same points, narrowed to the valid range and with the free region
+        // reaching back to the light plane.
+        let mut w = if near_side {
+            let mut w = Self::ev(a, b, v, z, pred)?;
             // Beyond v the range constraints (planes through v) change sign.
             // Ends at a or b are already bounded by the cone's sides (a
             // duplicate constraint would only make ties for the filter).
-            let mut hit = vec![a_far, b_far, depth_c];
-            hit.extend(range_cross.iter().map(|c| Constraint { flip: !c.flip, ..*c }));
-            Ok(Some(PlanarWedge {
-                kind,
-                apex: v,
-                generator: [a, b],
-                plane_points: [v, a, b],
-                reference: z,
-                start,
-                end,
-                hit,
-                near: vec![a_near, b_near, light_front],
-                far: vec![a_far, b_far],
-                near_border: Some(2),
-                far_border: None,
-                back: Vec::new(),
-                evn: Some(EvnClip { light: light_plane, range: [lo_c, hi_c], ends: [start, end] }),
-            }))
+            w.hit.extend(range_cross.iter().map(|c| Constraint { flip: !c.flip, ..*c }));
+            w.near[2] = light_front;
+            w.evn = Some(EvnClip { light: light_plane, range: [lo_c, hi_c], ends: [start, end] });
+            w
         } else {
-            let ab_far = side(a, b, z, v, true, false, pred)?;
-            let ab_near = side(a, b, z, v, false, false, pred)?;
-            let a_back = side(v, a, z, b, true, false, pred)?;
-            let b_back = side(v, b, z, a, true, false, pred)?;
+            let mut w = Self::ve(v, a, b, z, None, pred)?;
+            w.hit.extend(range_cross.iter().copied());
+            w.back = vec![side(v, a, z, b, true, false, pred)?, side(v, b, z, a, true, false, pred)?, light_front];
             // The first and last critical line meet the light plane on the
             // light's boundary; only a plane W holding a light edge (lines
             // grazing that edge alone, which the enumeration never forms)
@@ -393,25 +381,14 @@ impl PlanarWedge {
             let (Some(lo_back), Some(hi_back)) = (lo_back, hi_back) else { return Ok(None) };
             // Behind v the range constraints change sign.
             let back_range = [lo_c, hi_c].map(|c| Constraint { flip: !c.flip, ..c });
-            let mut hit = vec![cone_a, cone_b, Constraint { strict: true, ..ab_far }];
-            hit.extend(range_cross.iter().copied());
-            Ok(Some(PlanarWedge {
-                kind,
-                apex: v,
-                generator: [a, b],
-                plane_points: [v, a, b],
-                reference: z,
-                start,
-                end,
-                hit,
-                near: vec![cone_a, cone_b, ab_near],
-                far: vec![cone_a, cone_b, ab_far],
-                near_border: Some(2),
-                far_border: Some(2),
-                back: vec![a_back, b_back, light_front],
-                evn: Some(EvnClip { light: light_plane, range: back_range, ends: [lo_back, hi_back] }),
-            }))
-        }
+            w.evn = Some(EvnClip { light: light_plane, range: back_range, ends: [lo_back, hi_back] });
+            w
+        };
+        w.kind = kind;
+        w.plane_points = [v, a, b];
+        w.start = start;
+        w.end = end;
+        Ok(Some(w))
     }
 
     /// The plane `W` as an exact linear form.
@@ -447,7 +424,8 @@ impl PlanarWedge {
             return TriangleCut::default();
         }
         let (skip_hit, skip_near, skip_far) = (excluded(&self.hit), excluded(&self.near), excluded(&self.far));
-        if skip_hit && skip_near && skip_far && (self.back.is_empty() || excluded(&self.back)) {
+        let skip_back = self.back.is_empty() || excluded(&self.back);
+        if skip_hit && skip_near && skip_far && skip_back {
             return TriangleCut::default();
         }
         // A zero-area triangle (the loader drops them, the API accepts them) has
@@ -541,16 +519,8 @@ impl PlanarWedge {
             // that of L1 − L0, which is the sign of L1 (L0, L1 have opposite signs).
             let side_at = |c: &Constraint| -> Sign {
                 let s = pred.sign_of_expr(
-                    || {
-                        let (h0, h1) = (lin_at::<Interval>(&c.lin, &e0), lin_at::<Interval>(&c.lin, &e1));
-                        let (l0, l1) = (lin_at::<Interval>(&ev.light, &e0), lin_at::<Interval>(&ev.light, &e1));
-                        h0.mul(&l1).sub(&h1.mul(&l0))
-                    },
-                    || {
-                        let (h0, h1) = (lin_at::<Expansion>(&c.lin, &e0), lin_at::<Expansion>(&c.lin, &e1));
-                        let (l0, l1) = (lin_at::<Expansion>(&ev.light, &e0), lin_at::<Expansion>(&ev.light, &e1));
-                        h0.mul(&l1).sub(&h1.mul(&l0))
-                    },
+                    || cut_value::<Interval>(&c.lin, &ev.light, &e0, &e1),
+                    || cut_value::<Expansion>(&c.lin, &ev.light, &e0, &e1),
                 );
                 let s = if ev.light.sign_at(&e1, pred) == Sign::Negative { s.flip() } else { s };
                 if c.flip { s.flip() } else { s }
@@ -577,7 +547,6 @@ impl PlanarWedge {
             }))
         };
         let near_cut = self.kind == WedgeKind::EvnNear;
-        let skip_back = self.back.is_empty() || excluded(&self.back);
         let (near, far, back) = if ends.len() == 2 && !through_apex && !degenerate {
             (
                 if skip_near { None } else { piece(&self.near, self.near_border, near_cut) },

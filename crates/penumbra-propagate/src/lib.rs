@@ -335,29 +335,22 @@ fn propagate_one(
 pub fn inert_faces(scene: &Scene, ev: &PlanarEvent, wedge: &penumbra_geom::PlanarWedge, pred: &Predicates) -> Vec<u32> {
     let [w0, w1, w2] = wedge.plane_points;
     let off = |i: u32| !pred.orient3d(w0, w1, w2, scene.vertices[i as usize]).is_zero();
-    let mut v: Vec<u32> = match ev {
-        PlanarEvent::Ve(e) => {
-            let edge = &scene.adjacency.edges[e.edge as usize];
-            edge.faces.iter().zip(&edge.wings).filter(|&(_, &w)| off(w)).map(|(&f, _)| f).collect()
-        }
-        PlanarEvent::Ev(e) => scene.adjacency.vertex_faces[e.vertex as usize]
+    let on_edge = |e: u32| {
+        let edge = &scene.adjacency.edges[e as usize];
+        edge.faces.iter().zip(&edge.wings).filter(|&(_, &w)| off(w)).map(|(&f, _)| f).collect::<Vec<u32>>()
+    };
+    let at_vertex = |v: u32| {
+        scene.adjacency.vertex_faces[v as usize]
             .iter()
             .copied()
-            .filter(|&f| scene.triangles[f as usize].iter().all(|&i| i == e.vertex || off(i)))
-            .collect(),
-        PlanarEvent::Evn(e) => {
-            let edge = &scene.adjacency.edges[e.edge as usize];
-            let mut v: Vec<u32> =
-                edge.faces.iter().zip(&edge.wings).filter(|&(_, &w)| off(w)).map(|(&f, _)| f).collect();
-            v.extend(
-                scene.adjacency.vertex_faces[e.vertex as usize]
-                    .iter()
-                    .copied()
-                    .filter(|&f| scene.triangles[f as usize].iter().all(|&i| i == e.vertex || off(i))),
-            );
-            v.dedup();
-            v
-        }
+            .filter(|&f| scene.triangles[f as usize].iter().all(|&i| i == v || off(i)))
+            .collect::<Vec<u32>>()
+    };
+    let mut v: Vec<u32> = match ev {
+        PlanarEvent::Ve(e) => on_edge(e.edge),
+        PlanarEvent::Ev(e) => at_vertex(e.vertex),
+        // (No face is in both: the vertex is not a wing of the edge.)
+        PlanarEvent::Evn(e) => [on_edge(e.edge), at_vertex(e.vertex)].concat(),
     };
     v.sort_unstable();
     v
