@@ -49,7 +49,11 @@ pub use penumbra_scene::EventClass;
 use glam::DVec3;
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
 use penumbra_geom::eee::tetrahedron_planes;
-use penumbra_geom::{EeeInput, EeeReject, EeeSurface, PlanarWedge, Plane, Predicates, Sign, WedgeError, WedgeKind};
+use penumbra_geom::eeen::hull_planes;
+use penumbra_geom::{
+    EeeInput, EeeReject, EeeSurface, EeenInput, EeenReject, EeenSurface, PlanarWedge, Plane, Predicates, Sign, WedgeError,
+    WedgeKind,
+};
 use penumbra_scene::Scene;
 use penumbra_scene::silhouette::{edge_tangent_from, vertex_tangent};
 use rayon::prelude::*;
@@ -626,5 +630,219 @@ pub fn enumerate_evn_brute(scene: &Scene, pred: &Predicates) -> Enumeration {
         }
     }
     finish_evn(scene, &mut pairs, pred, &mut out);
+    out
+}
+
+/// An EEEn event: three scene edges whose common transversals pass through
+/// the polygon light, with its valid parameter set.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EeenEvent {
+    /// The scene edges in lexicographic order of their endpoints' positions;
+    /// `edges[0]` is the parameter edge (so the floating-point geometry does
+    /// not depend on numbering).
+    pub edges: [u32; 3],
+    /// The surface.
+    pub surface: EeenSurface,
+}
+
+/// EEEn events, the combinations skipped by reason, and the selection cost.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EeenEnumeration {
+    /// The cast events, ordered by edges.
+    pub events: Vec<EeenEvent>,
+    /// Skipped combinations by reason.
+    pub skipped: BTreeMap<&'static str, u64>,
+    /// Faces returned by the selection queries.
+    pub pyramid_faces: u64,
+}
+
+/// The three edges of a triple in position order (see [`EeenEvent::edges`]).
+fn eeen_order(scene: &Scene, e: [u32; 3]) -> [u32; 3] {
+    let mut e = e;
+    e.sort_by(|&x, &y| {
+        let (p, q) = (edge_by_position(scene, x), edge_by_position(scene, y));
+        lex(p[0], q[0]).then(lex(p[1], q[1])).then(x.cmp(&y))
+    });
+    e
+}
+
+/// The [`EeenInput`] of scene edges `e` (already in [`EeenEvent::edges`]
+/// order; wings in `wings`). Needs a polygon light.
+pub fn eeen_input<'a>(scene: &'a Scene, e: [u32; 3], wings: &'a [Vec<DVec3>; 3]) -> EeenInput<'a> {
+    EeenInput {
+        edges: e.map(|x| edge_by_position(scene, x)),
+        wings: [&wings[0], &wings[1], &wings[2]],
+        light: scene.light.vertices(),
+        light_plane: scene.light.plane().expect("EEEn needs a polygon light"),
+    }
+}
+
+/// Decides one EEEn triple (any order) exactly.
+pub fn eeen_event(scene: &Scene, e: [u32; 3], pred: &Predicates) -> Result<EeenEvent, EeenReject> {
+    let ed = |k: usize| &scene.adjacency.edges[e[k] as usize];
+    for (i, j) in [(0, 1), (0, 2), (1, 2)] {
+        if ed(i).v.iter().any(|x| ed(j).v.contains(x)) {
+            return Err(EeenReject::SharesVertex);
+        }
+    }
+    let e = eeen_order(scene, e);
+    let wings = e.map(|x| edge_wings(scene, x));
+    let surface = EeenSurface::new(&eeen_input(scene, e, &wings), pred)?;
+    Ok(EeenEvent { edges: e, surface })
+}
+
+/// The EEEn selection query of scene edge `e`: the convex hull of the light
+/// polygon and the edge (DESIGN §5, not extended). Edges nearer to the light
+/// along a critical line whose farthest edge is `e` meet it.
+pub fn eeen_selection_volume(light: &[DVec3], e: [DVec3; 2], pred: &Predicates) -> ConvexVolume {
+    let pts: Vec<DVec3> = light.iter().chain(e.iter()).copied().collect();
+    ConvexVolume { planes: hull_planes(&pts, pred) }
+}
+
+/// Whether the nearer of two edges may lie in the other's pyramid (either
+/// order): on a critical line, the nearest edge's point lies between the light
+/// and the middle edge's point.
+fn eeen_pair_may_nest(ends: &[[DVec3; 2]], pyr: &[Option<ConvexVolume>], a: u32, b: u32) -> bool {
+    let meets = |x: u32, y: u32| {
+        let [p, q] = ends[x as usize];
+        pyr[y as usize].as_ref().is_some_and(|v| segment_may_meet(p, q, v))
+    };
+    meets(a, b) || meets(b, a)
+}
+
+fn finish_eeen(scene: &Scene, triples: &mut Vec<[u32; 3]>, pred: &Predicates, out: &mut EeenEnumeration) {
+    triples.par_sort_unstable();
+    triples.dedup();
+    let decided: Vec<Result<EeenEvent, EeenReject>> =
+        triples.par_iter().map(|&t| eeen_event(scene, t, pred)).collect();
+    for d in decided {
+        match d {
+            Ok(ev) => out.events.push(ev),
+            Err(r) => *out.skipped.entry(r.reason()).or_default() += 1,
+        }
+    }
+    out.events.sort_by(|a, b| a.edges.cmp(&b.edges));
+}
+
+/// Which scene edges can take part in EEEn (in front, silhouette); the
+/// others are counted once under their reason. Also the pyramids of those
+/// that can.
+fn eeen_prefilter(
+    scene: &Scene,
+    pred: &Predicates,
+    out: &mut EeenEnumeration,
+) -> (Vec<[DVec3; 2]>, Vec<Option<ConvexVolume>>) {
+    let v = |i: u32| scene.vertices[i as usize];
+    let ends: Vec<[DVec3; 2]> = scene.adjacency.edges.iter().map(|e| [v(e.v[0]), v(e.v[1])]).collect();
+    let light = scene.light.vertices();
+    let ok: Vec<bool> = (0..ends.len())
+        .map(|ei| match eee_edge_skip(scene, ei, pred) {
+            None => true,
+            Some(r) => {
+                *out.skipped.entry(r).or_default() += 1;
+                false
+            }
+        })
+        .collect();
+    let pyr: Vec<Option<ConvexVolume>> = (0..ends.len())
+        .into_par_iter()
+        .map(|ei| ok[ei].then(|| eeen_selection_volume(light, ends[ei], pred)))
+        .collect();
+    (ends, pyr)
+}
+
+/// Enumerates EEEn events with constrained feature selection: for each scene
+/// edge `e` in front of a polygon light (silhouette), the edges of the faces
+/// `accel` returns for the pyramid of the light and `e` that meet it are the
+/// candidates; every pair of candidates of which one may lie in the other's
+/// pyramid forms a triple with `e`; each unordered triple is decided once,
+/// exactly. Empty for point and segment lights. `accel` must have been built
+/// over `scene.triangle(0..)` in order.
+pub fn enumerate_eeen(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) -> EeenEnumeration {
+    let mut out = EeenEnumeration::default();
+    if scene.light.plane().is_none() {
+        return out;
+    }
+    let (ends, pyr) = eeen_prefilter(scene, pred, &mut out);
+    let jobs: Vec<u32> = (0..ends.len() as u32).filter(|&e| pyr[e as usize].is_some()).collect();
+    let per_job: Vec<(u64, Vec<[u32; 3]>)> = jobs
+        .par_iter()
+        .map_init(
+            || (Scratch::default(), Vec::<u32>::new(), Vec::<u32>::new()),
+            |(scratch, faces, cands), &e3| {
+                let vol = pyr[e3 as usize].as_ref().expect("jobs have pyramids");
+                faces.clear();
+                let mut qs = QueryStats::default();
+                accel.query_volume(vol, scratch, faces, &mut qs);
+                cands.clear();
+                for &f in faces.iter() {
+                    for e in face_edges(scene, f) {
+                        let [a, b] = ends[e as usize];
+                        if e != e3 && pyr[e as usize].is_some() && segment_may_meet(a, b, vol) {
+                            cands.push(e);
+                        }
+                    }
+                }
+                cands.sort_unstable();
+                cands.dedup();
+                let mut triples = Vec::new();
+                for (i, &a) in cands.iter().enumerate() {
+                    for &b in &cands[i + 1..] {
+                        if eeen_pair_may_nest(&ends, &pyr, a, b) {
+                            let mut t = [a, b, e3];
+                            t.sort_unstable();
+                            triples.push(t);
+                        }
+                    }
+                }
+                (faces.len() as u64, triples)
+            },
+        )
+        .collect();
+    let mut triples = Vec::new();
+    for (n, t) in per_job {
+        out.pyramid_faces += n;
+        triples.extend(t);
+    }
+    finish_eeen(scene, &mut triples, pred, &mut out);
+    out
+}
+
+/// The reference EEEn enumeration: every unordered triple of edges in front
+/// (silhouette), for tests on small scenes. With `prefilter`, only triples
+/// that pass the selection's floating-point nesting tests (some edge's
+/// pyramid holds the other two, one of which may lie in the other's pyramid)
+/// are decided, so it must give the same events and skip counts as
+/// [`enumerate_eeen`]; without, every triple is decided exactly, which shows
+/// that the selection loses no event.
+pub fn enumerate_eeen_brute(scene: &Scene, pred: &Predicates, prefilter: bool) -> EeenEnumeration {
+    let mut out = EeenEnumeration::default();
+    if scene.light.plane().is_none() {
+        return out;
+    }
+    let (ends, pyr) = eeen_prefilter(scene, pred, &mut out);
+    let ok: Vec<u32> = (0..ends.len() as u32).filter(|&e| pyr[e as usize].is_some()).collect();
+    let meets = |x: u32, y: u32| {
+        let [p, q] = ends[x as usize];
+        segment_may_meet(p, q, pyr[y as usize].as_ref().expect("ok edges have pyramids"))
+    };
+    let mut triples: Vec<[u32; 3]> = ok
+        .par_iter()
+        .enumerate()
+        .flat_map_iter(|(i, &a)| {
+            let ok = &ok;
+            ok[i + 1..].iter().enumerate().flat_map(move |(j, &b)| {
+                ok[i + 1 + j + 1..].iter().filter_map(move |&c| {
+                    let t = [a, b, c];
+                    let selected = !prefilter
+                        || [(c, a, b), (b, a, c), (a, b, c)].into_iter().any(|(f, m, n)| {
+                            meets(m, f) && meets(n, f) && (meets(m, n) || meets(n, m))
+                        });
+                    selected.then_some(t)
+                })
+            })
+        })
+        .collect();
+    finish_eeen(scene, &mut triples, pred, &mut out);
     out
 }

@@ -91,15 +91,15 @@ pub struct EeeSurface {
 }
 
 // Affine functions of q, by index.
-const D1: usize = 0;
-const N1: usize = 1;
-const R1: usize = 2; // D1 − N1
-const D2: usize = 3;
-const N2: usize = 4;
-const R2: usize = 5; // D2 − N2
-const M1: usize = 6;
-const M2: usize = 7;
-const WINGS: usize = 8;
+pub(crate) const D1: usize = 0;
+pub(crate) const N1: usize = 1;
+pub(crate) const R1: usize = 2; // D1 − N1
+pub(crate) const D2: usize = 3;
+pub(crate) const N2: usize = 4;
+pub(crate) const R2: usize = 5; // D2 − N2
+pub(crate) const M1: usize = 6;
+pub(crate) const M2: usize = 7;
+pub(crate) const WINGS: usize = 8;
 
 /// The light-side form `h`: the light plane, or for a segment light a plane
 /// through the segment (the sign then only has to agree between the edges).
@@ -122,7 +122,7 @@ fn h_form(inp: &EeeInput) -> Lin {
 }
 
 /// The values of every affine function at `q`.
-fn values_at<T: Field>(inp: &EeeInput, h: &Lin, q: DVec3, out: &mut Vec<T>) {
+pub(crate) fn values_at<T: Field>(inp: &EeeInput, h: &Lin, q: DVec3, out: &mut Vec<T>) {
     let [[a1, b1], [a2, b2]] = inp.edges;
     let d1 = diff::<T>(b1, a1);
     let d2 = diff::<T>(b2, a2);
@@ -162,7 +162,7 @@ fn sgn<T: Field>(x: &T) -> Option<Sign> {
 }
 
 /// `f(t) = f0 + t (f1 − f0)`.
-fn at_t<T: Field>(f0: &T, f1: &T, t: f64) -> T {
+pub(crate) fn at_t<T: Field>(f0: &T, f1: &T, t: f64) -> T {
     T::from_f64(t).mul(&f1.sub(f0)).add(f0)
 }
 
@@ -340,7 +340,7 @@ impl EeeSurface {
     }
 }
 
-fn parallel_in<T: Field>(a1: DVec3, b1: DVec3, a2: DVec3, b2: DVec3) -> Option<bool> {
+pub(crate) fn parallel_in<T: Field>(a1: DVec3, b1: DVec3, a2: DVec3, b2: DVec3) -> Option<bool> {
     let c = cross(&diff::<T>(b1, a1), &diff::<T>(b2, a2));
     let mut all = true;
     for x in &c {
@@ -364,7 +364,7 @@ pub fn poly2(c: [f64; 3], t: f64) -> f64 {
 }
 
 #[inline]
-fn poly2v(c: &[DVec3; 3], t: f64) -> DVec3 {
+pub(crate) fn poly2v(c: &[DVec3; 3], t: f64) -> DVec3 {
     c[0] + t * (c[1] + t * c[2])
 }
 
@@ -420,7 +420,7 @@ pub fn roots_in(c: [f64; 3], a: f64, b: f64, tol: f64, out: &mut Vec<f64>) -> u6
 
 /// The real roots of `c0 + c1 t + c2 t²` in floating point, by the formulas
 /// that avoid cancellation (`None` where there is none).
-fn quadratic_roots(c: [f64; 3]) -> [Option<f64>; 2] {
+pub(crate) fn quadratic_roots(c: [f64; 3]) -> [Option<f64>; 2] {
     let [c0, c1, c2] = c;
     if c2 == 0.0 {
         return [(c1 != 0.0).then(|| -c0 / c1), None];
@@ -518,6 +518,9 @@ pub struct Quadric {
     pub w: [DVec3; 3],
     /// Moment coefficients (local origin).
     pub m: [DVec3; 3],
+    /// EEEn: the light plane (local); the lines then start at their hit point
+    /// on it, and the parameter point `q(t)` is a point of the third scene edge.
+    light_plane: Option<FacePlane>,
 }
 
 /// A plane `n · x + δ = 0` in f64 (for the quadric geometry; local
@@ -571,7 +574,18 @@ impl Quadric {
             d1[0] * n2[1] + d1[1] * n2[0] - d2[0] * n1[1] - d2[1] * n1[0],
             d1[1] * n2[1] - d2[1] * n1[1],
         ];
-        Quadric { o, dq, edges, n, w, m }
+        Quadric { o, dq, edges, n, w, m, light_plane: None }
+    }
+
+    /// The geometry of an EEEn surface: the quadric of its parameter edge
+    /// (in the light edge's place) and its two other scene edges, the lines
+    /// starting at the light plane. Far index 2 is the parameter edge.
+    pub fn eeen(inp: &crate::eeen::EeenInput) -> Quadric {
+        let mut q = Quadric::new(&inp.as_eee());
+        let lp = &inp.light_plane;
+        let n = (lp.u[1] - lp.u[0]).cross(lp.w[1] - lp.w[0]);
+        q.light_plane = Some(FacePlane { n, delta: -cdot(n, lp.p - q.o) });
+        q
     }
 
     /// A triangle (global coordinates) in local coordinates, with its plane.
@@ -586,9 +600,21 @@ impl Quadric {
         FacePlane { n: p.n, delta: p.delta + cdot(p.n, self.o) }
     }
 
-    /// The light point `q(t)` (global).
+    /// The light point of the critical line at `t` (global): `q(t)` on the
+    /// light edge, or for EEEn its hit point on the light plane.
     pub fn light_point(&self, t: f64) -> DVec3 {
-        self.o + t * self.dq
+        self.light_local(t) + self.o
+    }
+
+    fn light_local(&self, t: f64) -> DVec3 {
+        let p = t * self.dq;
+        match &self.light_plane {
+            None => p,
+            Some(lp) => {
+                let w = poly2v(&self.w, t);
+                p - (cdot(lp.n, p) + lp.delta) / cdot(lp.n, w) * w
+            }
+        }
     }
 
     fn edge_point_local(&self, i: usize, t: f64) -> DVec3 {
@@ -601,9 +627,14 @@ impl Quadric {
         a + u * d
     }
 
-    /// Where the critical line at `t` meets scene edge `i` (global).
+    /// Where the critical line at `t` meets scene edge `i` (global); for EEEn,
+    /// `i = 2` is the parameter edge (the point `q(t)`).
     pub fn edge_point(&self, i: usize, t: f64) -> DVec3 {
-        self.edge_point_local(i, t) + self.o
+        self.far_local(i, t) + self.o
+    }
+
+    fn far_local(&self, i: usize, t: f64) -> DVec3 {
+        if i == 2 { t * self.dq } else { self.edge_point_local(i, t) }
     }
 
     /// The side product of `L(t)` with the line `(wE, mE)` (local), as a quadratic in `t`.
@@ -619,8 +650,8 @@ impl Quadric {
     }
 
     fn line_local(&self, t: f64, far: usize) -> (DVec3, DVec3) {
-        let q = t * self.dq;
-        (q, self.edge_point_local(far, t) - q)
+        let q = self.light_local(t);
+        (q, self.far_local(far, t) - q)
     }
 
     /// The critical line at `t` as the light point and the direction to the
@@ -697,6 +728,15 @@ impl Quadric {
         let l0 = pl.delta;
         let l1 = cdot(pl.n, self.dq) + pl.delta;
         steps += roots_in([l0, l1 - l0, 0.0], a, b, tol, out);
+        // EEEn: the light point on the plane (the line meets the line where
+        // the light plane crosses the face plane).
+        if let Some(lp) = &self.light_plane {
+            steps += self.crossing_breakpoints(lp, pl, (a, b), tol, out);
+        }
+        if far == 2 {
+            // The far point is q(t) itself: its crossing is the root above.
+            return steps;
+        }
         // Through Z = line(e_far) ∩ plane: orient(q(t), a_near, b_near, Z) = 0.
         let [af, bf] = self.edges[far];
         let df = bf - af;

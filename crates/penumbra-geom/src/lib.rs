@@ -6,7 +6,8 @@
 //! ([`predicates`]), exactly represented points and linear forms ([`exact`]),
 //! planar discontinuity wedges and their exact intersection with triangles
 //! ([`wedge_triangle`]), 2D visibility inside a wedge ([`visibility`]), and
-//! EEE ruled quadrics with their exact parameter sets and rational arcs ([`eee`]).
+//! EEE ruled quadrics with their exact parameter sets and rational arcs ([`eee`]),
+//! and EEEn quadrics (three scene edges through a polygon light, [`eeen`]).
 //!
 //! Depends on `glam` (vectors) and `robust` (adaptive exact `orient3d`) only;
 //! it must not depend on any other penumbra crate — everything else builds on it.
@@ -18,6 +19,7 @@
 //! * A [`Plane`] `{n, d}` is `n · x = d`; *below* is `n · x < d`.
 
 pub mod eee;
+pub mod eeen;
 pub mod exact;
 pub mod plane;
 pub mod predicates;
@@ -27,6 +29,7 @@ pub mod wedge_triangle;
 /// The one scalar type of the project.
 pub type Real = f64;
 
+pub use eeen::{EeenInput, EeenInterval, EeenReject, EeenSurface};
 pub use eee::{EeeInput, EeeInterval, EeeReject, EeeSurface, FacePlane, Hit, Quadric, RationalArc};
 pub use exact::{Constraint, Lin, Pt};
 pub use plane::{Plane, Side};

@@ -20,7 +20,11 @@ use crate::{Config, Curve, Progress};
 use glam::DVec3;
 use penumbra_accel::util::triangle_may_touch_volume;
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
-use penumbra_events::{EeeEvent, EventClass, edge_wings, eee_input, enumerate_eee};
+use penumbra_events::{
+    EeeEvent, EeenEvent, EventClass, edge_wings, eee_input, eeen_input, eeen_selection_volume, enumerate_eee,
+    enumerate_eeen,
+};
+use penumbra_geom::eeen::beyond_planes;
 use penumbra_geom::eee::{shaft_planes, tetrahedron_planes};
 use penumbra_geom::{FacePlane, Hit, Predicates, Quadric};
 use penumbra_scene::{Receivers, Scene};
@@ -38,7 +42,7 @@ struct EeeOut {
 
 /// A face's floating-point volume filter: (may receive: touches the shaft,
 /// may occlude per far edge: touches that tetrahedron).
-type VolumeFilter = (bool, [bool; 2]);
+type VolumeFilter = (bool, [bool; 3]);
 
 /// Candidate count above which the volume filter runs before the quadric.
 const EAGER_FILTER: usize = 256;
@@ -53,17 +57,57 @@ pub(crate) fn run_eee(
     progress: Option<&(dyn Fn(Progress) + Sync)>,
 ) -> (ClassStats, Vec<Curve>) {
     let en = enumerate_eee(scene, accel, pred);
+    let st = ClassStats {
+        events: en.events.len() as u64,
+        pyramid_faces: Some(en.pyramid_faces),
+        degenerate: en.degenerate,
+        ..ClassStats::default()
+    };
+    run_events(EventClass::Eee, st, &en.skipped, &en.events, cfg, progress, |ev, i, scratch, cands| {
+        propagate_eee_one(scene, accel, pred, faces_away, cfg, i, ev, scratch, cands)
+    })
+}
+
+/// Runs the EEEn class (polygon lights): statistics (without the time) and curves.
+pub(crate) fn run_eeen(
+    scene: &Scene,
+    accel: &dyn Accelerator,
+    pred: &Predicates,
+    faces_away: &[bool],
+    cfg: &Config,
+    progress: Option<&(dyn Fn(Progress) + Sync)>,
+) -> (ClassStats, Vec<Curve>) {
+    let en = enumerate_eeen(scene, accel, pred);
+    let st = ClassStats {
+        events: en.events.len() as u64,
+        pyramid_faces: Some(en.pyramid_faces),
+        ..ClassStats::default()
+    };
+    run_events(EventClass::Eeen, st, &en.skipped, &en.events, cfg, progress, |ev, i, scratch, cands| {
+        propagate_eeen_one(scene, accel, pred, faces_away, cfg, i, ev, scratch, cands)
+    })
+}
+
+/// Propagates every event in parallel (results in event order) and sums the statistics.
+fn run_events<E: Sync>(
+    class: EventClass,
+    mut st: ClassStats,
+    skipped: &std::collections::BTreeMap<&'static str, u64>,
+    events: &[E],
+    cfg: &Config,
+    progress: Option<&(dyn Fn(Progress) + Sync)>,
+    one: impl Fn(&E, u32, &mut Scratch, &mut Vec<u32>) -> EeeOut + Sync,
+) -> (ClassStats, Vec<Curve>) {
     if let Some(p) = progress {
-        p(Progress::Start(EventClass::Eee, en.events.len() as u64));
+        p(Progress::Start(class, events.len() as u64));
     }
-    let results: Vec<EeeOut> = en
-        .events
+    let results: Vec<EeeOut> = events
         .par_iter()
         .enumerate()
         .map_init(
             || (Scratch::default(), Vec::<u32>::new()),
             |(scratch, cands), (ei, ev)| {
-                let r = propagate_eee_one(scene, accel, pred, faces_away, cfg, ei as u32, ev, scratch, cands);
+                let r = one(ev, ei as u32, scratch, cands);
                 if let Some(p) = progress {
                     p(Progress::Tick);
                 }
@@ -71,13 +115,7 @@ pub(crate) fn run_eee(
             },
         )
         .collect();
-    let mut st = ClassStats {
-        events: en.events.len() as u64,
-        pyramid_faces: Some(en.pyramid_faces),
-        degenerate: en.degenerate,
-        ..ClassStats::default()
-    };
-    for (k, v) in &en.skipped {
+    for (k, v) in skipped {
         st.skipped.insert(k.to_string(), *v);
     }
     let (mut away, mut adjacent, mut narrow) = (0, 0, 0);
@@ -98,6 +136,49 @@ pub(crate) fn run_eee(
         st.skipped.insert("receiver_faces_away".into(), away);
     }
     (st, curves)
+}
+
+/// One EEEn event: receivers in the intersection of the sets beyond each of
+/// its three edges, occluders in the hull of the light and the farthest edge.
+#[allow(clippy::too_many_arguments)]
+fn propagate_eeen_one(
+    scene: &Scene,
+    accel: &dyn Accelerator,
+    pred: &Predicates,
+    faces_away: &[bool],
+    cfg: &Config,
+    event_index: u32,
+    ev: &EeenEvent,
+    scratch: &mut Scratch,
+    cands: &mut Vec<u32>,
+) -> EeeOut {
+    let wings = ev.edges.map(|e| edge_wings(scene, e));
+    let inp = eeen_input(scene, ev.edges, &wings);
+    let light = scene.light.vertices();
+    let mut shaft = Vec::new();
+    for e in inp.edges {
+        beyond_planes(light, e, pred, &mut shaft);
+    }
+    // Quadric numbering of the far edge: 0, 1 = edges[1], edges[2]; 2 = edges[0].
+    let occluders: Vec<Option<ConvexVolume>> = (0..3)
+        .map(|far| {
+            ev.surface.intervals.iter().any(|iv| iv.far == far).then(|| {
+                let e = inp.edges[(far + 1) % 3];
+                eeen_selection_volume(light, e, pred)
+            })
+        })
+        .collect();
+    let surface = Surface {
+        class: EventClass::Eeen,
+        event_index,
+        quad: Quadric::eeen(&inp),
+        intervals: ev.surface.intervals.iter().map(|iv| (iv.t[0], iv.t[1], iv.far)).collect(),
+        shaft: ConvexVolume { planes: shaft },
+        occluders,
+        edges: ev.edges.to_vec(),
+        edge_ends: inp.edges.to_vec(),
+    };
+    propagate_surface(scene, accel, pred, faces_away, cfg, &surface, scratch, cands)
 }
 
 /// A candidate face kept for one parameter interval.
@@ -136,46 +217,90 @@ fn propagate_eee_one(
     scratch: &mut Scratch,
     cands: &mut Vec<u32>,
 ) -> EeeOut {
-    let mut out =
-        EeeOut { tested: 0, intersected: 0, adjacent: 0, faces_away: 0, steps: 0, narrow: 0, curves: Vec::new() };
     let wings = [edge_wings(scene, ev.edges[0]), edge_wings(scene, ev.edges[1])];
     let inp = eee_input(scene, ev.light_edge, ev.edges, &wings);
-    let quad = Quadric::new(&inp);
+    // Receivers in the shaft beyond both edges; occluders in the tetrahedron
+    // of the light edge and the farther edge.
+    let mut shaft = Vec::with_capacity(8);
+    shaft_planes(inp.light_edge, inp.edges[0], pred, &mut shaft);
+    shaft_planes(inp.light_edge, inp.edges[1], pred, &mut shaft);
+    let occluders: Vec<Option<ConvexVolume>> = (0..2)
+        .map(|far| {
+            ev.surface.intervals.iter().any(|iv| iv.far == far).then(|| {
+                let [q0, q1] = inp.light_edge;
+                let [a, b] = inp.edges[far];
+                ConvexVolume { planes: tetrahedron_planes([q0, q1, a, b], pred) }
+            })
+        })
+        .collect();
+    let surface = Surface {
+        class: EventClass::Eee,
+        event_index,
+        quad: Quadric::new(&inp),
+        intervals: ev.surface.intervals.iter().map(|iv| (iv.t[0], iv.t[1], iv.far)).collect(),
+        shaft: ConvexVolume { planes: shaft },
+        occluders,
+        edges: ev.edges.to_vec(),
+        edge_ends: inp.edges.to_vec(),
+    };
+    propagate_surface(scene, accel, pred, faces_away, cfg, &surface, scratch, cands)
+}
+
+/// A ruled quadric surface ready for propagation (EEE or EEEn).
+struct Surface {
+    class: EventClass,
+    event_index: u32,
+    quad: Quadric,
+    /// Valid parameter intervals with their farthest edge (the quadric's numbering).
+    intervals: Vec<(f64, f64, usize)>,
+    /// Contains the surface beyond the farthest edge (receivers).
+    shaft: ConvexVolume,
+    /// Per farthest edge, the volume between the light and it (occluders).
+    occluders: Vec<Option<ConvexVolume>>,
+    /// The generating scene edges (indices, for adjacency) and their endpoints.
+    edges: Vec<u32>,
+    edge_ends: Vec<[DVec3; 2]>,
+}
+
+/// Candidates, exact skips, hit intervals and visibility of one quadric surface.
+#[allow(clippy::too_many_arguments)]
+fn propagate_surface(
+    scene: &Scene,
+    accel: &dyn Accelerator,
+    pred: &Predicates,
+    faces_away: &[bool],
+    cfg: &Config,
+    sf: &Surface,
+    scratch: &mut Scratch,
+    cands: &mut Vec<u32>,
+) -> EeeOut {
+    let mut out =
+        EeeOut { tested: 0, intersected: 0, adjacent: 0, faces_away: 0, steps: 0, narrow: 0, curves: Vec::new() };
+    let quad = &sf.quad;
     let tol = cfg.eee_tolerance;
     // Parameter ranges narrower than this are not resolved: every root is
     // placed within `tol / 2`, so only wider ranges have a reliable middle.
     let res = 2.0 * tol;
-    // Candidates: receivers in the shaft, occluders in the tetrahedra.
     cands.clear();
     let mut qs = QueryStats::default();
     // (The scene box would cull no face: every face lies in it.)
-    let mut shaft = Vec::with_capacity(8);
-    shaft_planes(inp.light_edge, inp.edges[0], pred, &mut shaft);
-    shaft_planes(inp.light_edge, inp.edges[1], pred, &mut shaft);
-    let shaft = ConvexVolume { planes: shaft };
-    accel.query_volume(&shaft, scratch, cands, &mut qs);
-    let tets: [Option<ConvexVolume>; 2] = [0, 1].map(|far| {
-        ev.surface.intervals.iter().any(|iv| iv.far == far).then(|| {
-            let [q0, q1] = inp.light_edge;
-            let [a, b] = inp.edges[far];
-            ConvexVolume { planes: tetrahedron_planes([q0, q1, a, b], pred) }
-        })
-    });
+    let shaft = &sf.shaft;
+    accel.query_volume(shaft, scratch, cands, &mut qs);
+    let tets = &sf.occluders;
     for vol in tets.iter().flatten() {
         accel.query_volume(vol, scratch, cands, &mut qs);
     }
     cands.sort_unstable();
     cands.dedup();
     let mut adjacent: Vec<u32> =
-        ev.edges.iter().flat_map(|&e| scene.adjacency.edges[e as usize].faces.iter().copied()).collect();
+        sf.edges.iter().flat_map(|&e| scene.adjacency.edges[e as usize].faces.iter().copied()).collect();
     adjacent.sort_unstable();
-    // The candidates; per face, the volume filter once it is needed:
-    // (may receive: touches the shaft, may occlude per far edge: touches the tetrahedron).
+    // The candidates; per face, the volume filter once it is needed.
     let mut faces: Vec<(u32, Option<VolumeFilter>)> = Vec::with_capacity(cands.len());
     // Faces whose plane holds a whole scene edge of the event (T-junctions: the
     // edge runs along the face without sharing its vertices) meet every
     // critical line only at that edge, like the faces on it: decided exactly.
-    let edge_ends = inp.edges;
+    let edge_ends = &sf.edge_ends;
     let holds_an_edge = |tri: &[DVec3; 3]| {
         edge_ends.iter().any(|[a, b]| {
             pred.orient3d(tri[0], tri[1], tri[2], *a).is_zero() && pred.orient3d(tri[0], tri[1], tri[2], *b).is_zero()
@@ -191,11 +316,11 @@ fn propagate_eee_one(
     out.tested = faces.len() as u64;
     // The same floating-point filter for every structure: a face counts as a
     // receiver only inside the shaft and as an occluder only inside the
-    // tetrahedron, whatever else a structure returns (so that the
-    // floating-point quadric geometry sees the same faces everywhere).
+    // occluder volume of the farthest edge, whatever else a structure returns
+    // (so that the floating-point quadric geometry sees the same faces everywhere).
     let filter = |tri: &[DVec3; 3]| {
-        let recv = triangle_may_touch_volume(tri, &shaft, 0.0);
-        let occ = [0, 1].map(|k| tets[k].as_ref().is_some_and(|v| triangle_may_touch_volume(tri, v, 0.0)));
+        let recv = triangle_may_touch_volume(tri, shaft, 0.0);
+        let occ = [0, 1, 2].map(|k| tets.get(k).and_then(|v| v.as_ref()).is_some_and(|v| triangle_may_touch_volume(tri, v, 0.0)));
         (recv, occ)
     };
     // Evaluated lazily (only for faces the quadric hits) when the structure
@@ -212,14 +337,12 @@ fn propagate_eee_one(
     let mut own: Vec<f64> = Vec::new();
     let mut global: Vec<f64> = Vec::new();
     let mut sub: Vec<f64> = Vec::new();
-    for iv in &ev.surface.intervals {
-        let (ta, tb) = (iv.t[0], iv.t[1]);
+    for &(ta, tb, far) in &sf.intervals {
         if tb - ta < res {
             // Narrower than the refinement can resolve: no curves (counted).
             out.narrow += 1;
             continue;
         }
-        let far = iv.far;
         // Per face: its own breakpoints; keep the faces hit somewhere.
         let mut kept: Vec<Kept> = Vec::new();
         global.clear();
@@ -364,8 +487,8 @@ fn propagate_eee_one(
                     .unwrap_or_else(|| arc.point(t + inward))
             };
             out.curves.push(Curve {
-                class: EventClass::Eee,
-                event: event_index,
+                class: sf.class,
+                event: sf.event_index,
                 face,
                 u: [t0, t1],
                 points: [end(t0, tol), end(t1, -tol)],

@@ -124,7 +124,7 @@ pub fn resolve_classes(scene: &Scene, spec: &ClassSpec) -> Result<Vec<EventClass
         LightKind::Segment => &[EventClass::Ve, EventClass::Ev, EventClass::Eee],
         LightKind::Polygon => &EventClass::ALL,
     };
-    let implemented = [EventClass::Ve, EventClass::Ev, EventClass::Eee, EventClass::Evn];
+    let implemented = EventClass::ALL;
     let want: Vec<EventClass> = match spec {
         ClassSpec::Auto => castable.iter().copied().filter(|c| implemented.contains(c)).collect(),
         ClassSpec::List(v) => {
@@ -178,8 +178,9 @@ pub fn run(
     pool.install(|| {
         for class in classes {
             let t0 = Instant::now();
-            if class == EventClass::Eee {
-                let (mut st, c) = eee::run_eee(scene, accel, &pred, &faces_away, cfg, progress);
+            if class == EventClass::Eee || class == EventClass::Eeen {
+                let run = if class == EventClass::Eee { eee::run_eee } else { eee::run_eeen };
+                let (mut st, c) = run(scene, accel, &pred, &faces_away, cfg, progress);
                 st.seconds = t0.elapsed().as_secs_f64();
                 curves.extend(c);
                 out_classes.push((class, st));

@@ -1,0 +1,557 @@
+//! EEEn surfaces: the ruled quadric of lines meeting three scene edges that
+//! also pass through a polygon light (DESIGN §4, Appendix B).
+//!
+//! The surface is parameterised by a point `q(t) = a₀ + t (b₀ − a₀)` on one
+//! scene edge, the *parameter edge* `edges[0]`: the critical line through
+//! `q(t)` is `plane(q(t), e₁) ∩ plane(q(t), e₂)`, exactly the EEE line with the
+//! parameter edge in the light edge's place (so [`Quadric`](crate::Quadric)
+//! serves both, see [`Quadric::eeen`](crate::Quadric::eeen)).
+//!
+//! **Validity.** A line is valid when it meets the three segments inside, each
+//! scene edge is tangent along it (its wings on one side of the plane of the
+//! line and the edge), all three hit points are strictly in front of the
+//! light plane, and it passes through the light polygon. The first three are
+//! signs of affine functions of `t` (Appendix A; for the parameter edge the
+//! tangency orientation `orient(a₀, b₀, X₁, w)` times the denominator of the
+//! hit point `X₁` on `e₁`). The light condition is the sign of the side
+//! product of the line with each light edge, the same sign for all: the line's
+//! Plücker coordinates are quadratic in `t`, so each is a **quadratic** whose
+//! coefficients are computed exactly from the input.
+//!
+//! **Decision.** The roots of every condition are located in floating point;
+//! between consecutive roots the conditions are evaluated *exactly* at the
+//! middle parameter (a double, so every value is a polynomial in the input
+//! and that double: interval filter, exact expansion fallback). An event is
+//! cast when some middle parameter passes every condition strictly: then a
+//! neighbourhood of valid lines exists, so a cast event is certainly real,
+//! with positive measure. A valid set narrower than the floating-point
+//! separation of the roots can be missed (it would also be below any
+//! refinement tolerance). The farthest edge is decided exactly at the same
+//! parameter.
+//!
+//! Degenerate triples are not cast (counted): two edges sharing a vertex (the
+//! vertex's EVn event covers the lines), two parallel edges or two coplanar
+//! edges (the lines then form planar fans, Appendix B).
+
+use crate::eee::{
+    D1, D2, EeeInput, M1, M2, N1, N2, R1, R2, WINGS, at_t, parallel_in, quadratic_roots, values_at,
+};
+use crate::eee::box_planes;
+use crate::exact::Lin;
+use crate::plane::Plane;
+use crate::predicates::{Expansion, Field, Interval, Predicates, Sign, V3, cross, diff, dot, orient3d_in};
+use glam::DVec3;
+use std::cell::OnceCell;
+
+/// The inputs of one EEEn surface.
+#[derive(Clone, Copy, Debug)]
+pub struct EeenInput<'a> {
+    /// The three scene edges `(a_i, b_i)`; `edges[0]` is the parameter edge.
+    pub edges: [[DVec3; 2]; 3],
+    /// Wing vertices of each scene edge.
+    pub wings: [&'a [DVec3]; 3],
+    /// The light polygon, in order (strictly convex, planar).
+    pub light: &'a [DVec3],
+    /// The light plane, positive in front.
+    pub light_plane: Lin,
+}
+
+impl<'a> EeenInput<'a> {
+    /// The EEE input of the same lines: the parameter edge in the light
+    /// edge's place, the other two scene edges as its scene edges.
+    pub fn as_eee(&self) -> EeeInput<'a> {
+        EeeInput {
+            light_edge: self.edges[0],
+            edges: [self.edges[1], self.edges[2]],
+            wings: [self.wings[1], self.wings[2]],
+            light_plane: Some(self.light_plane),
+        }
+    }
+}
+
+/// Why a triple of scene edges is not an EEEn event.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum EeenReject {
+    /// Two edges share a vertex (the vertex's EVn event covers the lines).
+    SharesVertex,
+    /// Two edges are parallel (planar fan, not cast; counted).
+    ParallelSceneEdges,
+    /// Two edges are coplanar (planar fan or no line, not cast; counted).
+    CoplanarSceneEdges,
+    /// No parameter interval of positive measure passes every validity test.
+    NoValidLines,
+}
+
+impl EeenReject {
+    /// The `skipped` reason name.
+    pub fn reason(self) -> &'static str {
+        match self {
+            EeenReject::SharesVertex => "shares_vertex",
+            EeenReject::ParallelSceneEdges => "parallel_scene_edges",
+            EeenReject::CoplanarSceneEdges => "coplanar_scene_edges",
+            EeenReject::NoValidLines => "no_valid_lines",
+        }
+    }
+}
+
+/// One maximal valid parameter interval of an EEEn surface.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EeenInterval {
+    /// Parameter range on the parameter edge (floating-point approximations
+    /// of the exact ends).
+    pub t: [f64; 2],
+    /// The farthest edge from the light along the lines, in the numbering of
+    /// [`Quadric`](crate::Quadric): 0 for `edges[1]`, 1 for `edges[2]`, 2 for
+    /// the parameter edge `edges[0]`.
+    pub far: usize,
+}
+
+/// A cast EEEn surface: its valid parameter set.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EeenSurface {
+    /// The valid intervals, increasing.
+    pub intervals: Vec<EeenInterval>,
+}
+
+/// The exact forms of a triple in one number type: the affine functions at
+/// `t = 0` and `t = 1`, and the light quadratics' coefficients.
+struct Forms<T> {
+    v0: Vec<T>,
+    v1: Vec<T>,
+    quads: Vec<[T; 3]>,
+}
+
+/// Index layout of the affine functions: EEE's (for the two scene edges),
+/// then `h(q)`, then the parameter edge's wing orientations (times `D1`).
+struct Layout {
+    nw: [usize; 3],
+}
+
+impl Layout {
+    fn hq(&self) -> usize {
+        WINGS + self.nw[1] + self.nw[2]
+    }
+}
+
+fn affine_at<T: Field>(inp: &EeenInput, e: &EeeInput, q: DVec3, out: &mut Vec<T>) {
+    values_at(e, &inp.light_plane, q, out);
+    out.push(inp.light_plane.eval_in::<T>(q));
+    let [ap, bp] = inp.edges[0];
+    let [aj, bj] = inp.edges[1];
+    let (d1, n1) = (out[D1].clone(), out[N1].clone());
+    for &w in inp.wings[0] {
+        // orient(a₀, b₀, X₁, w) · D1 with X₁ = a₁ + (N1 / D1)(b₁ − a₁).
+        let oa = orient3d_in::<T>(ap, bp, aj, w);
+        let ob = orient3d_in::<T>(ap, bp, bj, w);
+        out.push(d1.mul(&oa).add(&n1.mul(&ob.sub(&oa))));
+    }
+}
+
+/// Per light edge, the side product of the critical line with it, as a
+/// quadratic in `t` (coordinates relative to `a₀`).
+fn light_quadratics<T: Field>(inp: &EeenInput) -> Vec<[T; 3]> {
+    let [q0, q1] = inp.edges[0];
+    let dq = diff::<T>(q1, q0);
+    // n_i(t) = d_i × (q(t) − a_i) = n_i0 + t n_i1;  δ_i(t) = −n_i(t) · (a_i − q0).
+    let plane = |k: usize| {
+        let [a, b] = inp.edges[k];
+        let d = diff::<T>(b, a);
+        let n = [cross(&d, &diff::<T>(q0, a)), cross(&d, &dq)];
+        let al = diff::<T>(a, q0);
+        let del = [dot(&n[0], &al).neg(), dot(&n[1], &al).neg()];
+        (n, del)
+    };
+    let ((nj, dj), (nk, dk)) = (plane(1), plane(2));
+    let add3 = |x: &V3<T>, y: &V3<T>| [x[0].add(&y[0]), x[1].add(&y[1]), x[2].add(&y[2])];
+    let sub3 = |x: &V3<T>, y: &V3<T>| [x[0].sub(&y[0]), x[1].sub(&y[1]), x[2].sub(&y[2])];
+    let scale = |s: &T, x: &V3<T>| [s.mul(&x[0]), s.mul(&x[1]), s.mul(&x[2])];
+    let w = [cross(&nj[0], &nk[0]), add3(&cross(&nj[0], &nk[1]), &cross(&nj[1], &nk[0])), cross(&nj[1], &nk[1])];
+    // m = δj nk − δk nj.
+    let m = [
+        sub3(&scale(&dj[0], &nk[0]), &scale(&dk[0], &nj[0])),
+        sub3(
+            &add3(&scale(&dj[0], &nk[1]), &scale(&dj[1], &nk[0])),
+            &add3(&scale(&dk[0], &nj[1]), &scale(&dk[1], &nj[0])),
+        ),
+        sub3(&scale(&dj[1], &nk[1]), &scale(&dk[1], &nj[1])),
+    ];
+    let n = inp.light.len();
+    (0..n)
+        .map(|i| {
+            let (li, lj) = (inp.light[i], inp.light[(i + 1) % n]);
+            let we = diff::<T>(lj, li);
+            let me = cross(&diff::<T>(li, q0), &diff::<T>(lj, q0));
+            [0, 1, 2].map(|c| dot(&w[c], &me).add(&dot(&we, &m[c])))
+        })
+        .collect()
+}
+
+fn forms<T: Field>(inp: &EeenInput, e: &EeeInput) -> Forms<T> {
+    let (mut v0, mut v1) = (Vec::new(), Vec::new());
+    affine_at(inp, e, inp.edges[0][0], &mut v0);
+    affine_at(inp, e, inp.edges[0][1], &mut v1);
+    Forms { v0, v1, quads: light_quadratics(inp) }
+}
+
+/// The outcome at one parameter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum At {
+    /// Some condition fails.
+    Invalid,
+    /// A condition function vanishes there: no conclusion from this point.
+    Zero,
+    /// Every condition holds strictly; the farthest edge.
+    Valid(usize),
+}
+
+/// Every condition at the double `t`, in the field `T`; `None` when a sign is undecided.
+fn classify<T: Field>(f: &Forms<T>, lay: &Layout, t: f64) -> Option<At> {
+    let a = |k: usize| at_t(&f.v0[k], &f.v1[k], t);
+    let (d1, d2) = (a(D1), a(D2));
+    let (sd1, sd2) = (d1.sign()?, d2.sign()?);
+    if sd1.is_zero() || sd2.is_zero() {
+        return Some(At::Zero);
+    }
+    // Inside both segments (strictly).
+    for (k, sd) in [(N1, sd1), (R1, sd1), (N2, sd2), (R2, sd2)] {
+        let s = a(k).sign()?;
+        if s.is_zero() {
+            return Some(At::Zero);
+        }
+        if s != sd {
+            return Some(At::Invalid);
+        }
+    }
+    // Strictly in front of the light plane.
+    let (m1, m2, hq) = (a(M1), a(M2), a(lay.hq()));
+    for (s, sd) in [(m1.sign()?, sd1), (m2.sign()?, sd2), (hq.sign()?, Sign::Positive)] {
+        match s.times(sd) {
+            Sign::Zero => return Some(At::Zero),
+            Sign::Negative => return Some(At::Invalid),
+            Sign::Positive => {}
+        }
+    }
+    // Through the open light polygon: the same strict side for every light edge.
+    let tv = T::from_f64(t);
+    let mut side = Sign::Zero;
+    for q in &f.quads {
+        let s = q[0].add(&tv.mul(&q[1].add(&tv.mul(&q[2])))).sign()?;
+        if s.is_zero() {
+            return Some(At::Zero);
+        }
+        if side.is_zero() {
+            side = s;
+        } else if s != side {
+            return Some(At::Invalid);
+        }
+    }
+    // Tangency of each edge along the line.
+    let tangent = |range: std::ops::Range<usize>, times: Sign| -> Option<bool> {
+        let mut seen = Sign::Zero;
+        for k in range {
+            let s = a(k).sign()?.times(times);
+            if s.is_zero() {
+                continue;
+            }
+            if seen.is_zero() {
+                seen = s;
+            } else if seen != s {
+                return Some(false);
+            }
+        }
+        Some(!seen.is_zero())
+    };
+    let w1 = WINGS..WINGS + lay.nw[1];
+    let w2 = w1.end..w1.end + lay.nw[2];
+    let w0 = lay.hq() + 1..lay.hq() + 1 + lay.nw[0];
+    if !tangent(w1, Sign::Positive)? || !tangent(w2, Sign::Positive)? || !tangent(w0, sd1)? {
+        return Some(At::Invalid);
+    }
+    // The farthest edge: the largest h over the three hit points
+    // (h(X₁) = M1 / D1, h(X₂) = M2 / D2, h(q)).
+    let c1 = m1.sub(&hq.mul(&d1)).sign()?.times(sd1); // h(X₁) − h(q)
+    let c2 = m2.sub(&hq.mul(&d2)).sign()?.times(sd2); // h(X₂) − h(q)
+    let c12 = m1.mul(&d2).sub(&m2.mul(&d1)).sign()?.times(sd1).times(sd2); // h(X₁) − h(X₂)
+    let far = match (c1, c2, c12) {
+        (Sign::Positive, _, Sign::Positive) => 0,
+        (_, Sign::Positive, Sign::Negative) => 1,
+        (Sign::Negative, Sign::Negative, _) => 2,
+        _ => return Some(At::Zero),
+    };
+    Some(At::Valid(far))
+}
+
+impl EeenSurface {
+    /// The EEEn surface of `inp`, or why there is none.
+    pub fn new(inp: &EeenInput, pred: &Predicates) -> Result<EeenSurface, EeenReject> {
+        let e = inp.edges;
+        for (i, j) in [(0, 1), (0, 2), (1, 2)] {
+            if e[i].iter().any(|p| e[j].contains(p)) {
+                return Err(EeenReject::SharesVertex);
+            }
+        }
+        for (i, j) in [(0, 1), (0, 2), (1, 2)] {
+            let ([a, b], [c, d]) = (e[i], e[j]);
+            if pred.decide(|| parallel_in::<Interval>(a, b, c, d), || parallel_in::<Expansion>(a, b, c, d)) {
+                return Err(EeenReject::ParallelSceneEdges);
+            }
+        }
+        for (i, j) in [(0, 1), (0, 2), (1, 2)] {
+            if pred.orient3d(e[i][0], e[i][1], e[j][0], e[j][1]).is_zero() {
+                return Err(EeenReject::CoplanarSceneEdges);
+            }
+        }
+        let eee = inp.as_eee();
+        let lay = Layout { nw: inp.wings.map(|w| w.len()) };
+        // Floating-point roots of every condition: the candidate cuts.
+        let fl: Forms<f64> = forms(inp, &eee);
+        let mut cuts = vec![0.0, 1.0];
+        for (&x0, &x1) in fl.v0.iter().zip(&fl.v1) {
+            let r = x0 / (x0 - x1);
+            if r > 0.0 && r < 1.0 {
+                cuts.push(r);
+            }
+        }
+        for q in &fl.quads {
+            for r in quadratic_roots(*q).into_iter().flatten() {
+                if r > 0.0 && r < 1.0 {
+                    cuts.push(r);
+                }
+            }
+        }
+        cuts.sort_by(f64::total_cmp);
+        cuts.dedup();
+        let fi: OnceCell<Forms<Interval>> = OnceCell::new();
+        let fe: OnceCell<Forms<Expansion>> = OnceCell::new();
+        let at = |t: f64| {
+            pred.decide(
+                || classify(fi.get_or_init(|| forms(inp, &eee)), &lay, t),
+                || classify(fe.get_or_init(|| forms(inp, &eee)), &lay, t),
+            )
+        };
+        let mut intervals: Vec<EeenInterval> = Vec::new();
+        for w in cuts.windows(2) {
+            let (lo, hi) = (w[0], w[1]);
+            let mut verdict = At::Zero;
+            for frac in [0.5, 0.25, 0.75] {
+                let t = lo + frac * (hi - lo);
+                if t <= lo || t >= hi {
+                    continue;
+                }
+                verdict = at(t);
+                if verdict != At::Zero {
+                    break;
+                }
+            }
+            let At::Valid(far) = verdict else { continue };
+            match intervals.last_mut() {
+                Some(last) if last.far == far && last.t[1] == lo => last.t[1] = hi,
+                _ => intervals.push(EeenInterval { t: [lo, hi], far }),
+            }
+        }
+        if intervals.is_empty() {
+            return Err(EeenReject::NoValidLines);
+        }
+        Ok(EeenSurface { intervals })
+    }
+}
+
+/// The outward planes of the convex hull of `pts` (a handful of points: the
+/// light polygon and a scene edge — the EEEn selection pyramid and occluder
+/// volume), inflated by a margin that covers their rounding. Facets are found
+/// exactly (every triple whose plane has all points on one side); a flat set
+/// gives its inflated bounding box.
+pub fn hull_planes(pts: &[DVec3], pred: &Predicates) -> Vec<Plane> {
+    let scale = pts.iter().fold(0.0f64, |m, x| m.max(x.abs().max_element()));
+    let margin = 1e-9 * scale.max(f64::MIN_POSITIVE);
+    let n = pts.len();
+    let mut out: Vec<Plane> = Vec::new();
+    let mut flat = true;
+    for i in 0..n {
+        for j in i + 1..n {
+            for k in j + 1..n {
+                let (mut pos, mut neg) = (false, false);
+                for (l, &p) in pts.iter().enumerate() {
+                    if l != i && l != j && l != k {
+                        match pred.orient3d(pts[i], pts[j], pts[k], p) {
+                            Sign::Positive => pos = true,
+                            Sign::Negative => neg = true,
+                            Sign::Zero => {}
+                        }
+                    }
+                }
+                flat &= !(pos || neg);
+                if pos == neg {
+                    continue;
+                }
+                let Some(pl) = Plane::from_points(pts[i], pts[j], pts[k]) else { continue };
+                // orient > 0 is the side the normal points to: outward is away from the points.
+                let pl = if pos { Plane { n: -pl.n, d: -pl.d } } else { pl };
+                let pl = pl.inflated(margin);
+                if !out.iter().any(|q| (q.n - pl.n).length() < 1e-12 && (q.d - pl.d).abs() <= 1e-12 * scale) {
+                    out.push(pl);
+                }
+            }
+        }
+    }
+    if flat {
+        return box_planes(pts, margin);
+    }
+    out
+}
+
+/// Outward planes of a convex set that contains every point beyond scene edge
+/// `e` on the lines from the light polygon through it (`p + s (p − x)`, `p` on
+/// `e`, `x` in the light, `s > 0`): every plane through three of the points
+/// (at least one an endpoint of `e`) with the light on its inner side and `e`
+/// on its outer side bounds that set (`π(p + s(p − x)) = π(p) + s(π(p) − π(x))`).
+/// Planes with `e` and the light on one side are left out, which is conservative.
+pub fn beyond_planes(light: &[DVec3], e: [DVec3; 2], pred: &Predicates, out: &mut Vec<Plane>) {
+    let pts: Vec<DVec3> = e.iter().chain(light.iter()).copied().collect();
+    let scale = pts.iter().fold(0.0f64, |m, x| m.max(x.abs().max_element()));
+    let margin = 1e-9 * scale.max(f64::MIN_POSITIVE);
+    let n = pts.len();
+    for i in 0..2 {
+        for j in i + 1..n {
+            for k in j + 1..n {
+                let side = |p: DVec3| pred.orient3d(pts[i], pts[j], pts[k], p);
+                let ls: Vec<Sign> = light.iter().map(|&x| side(x)).collect();
+                let es = [side(e[0]), side(e[1])];
+                // Light ≤ 0 and edge ≥ 0 in one orientation, some point strictly off.
+                let fits = |s: i8| {
+                    ls.iter().all(|x| x.as_i8() * s <= 0) && es.iter().all(|x| x.as_i8() * s >= 0)
+                };
+                let any_off = ls.iter().chain(es.iter()).any(|x| !x.is_zero());
+                let sgn = if fits(1) { 1 } else if fits(-1) { -1 } else { continue };
+                if !any_off {
+                    continue;
+                }
+                let Some(pl) = Plane::from_points(pts[i], pts[j], pts[k]) else { continue };
+                // The set is on the positive side of orient · sgn: the outward normal points the other way.
+                let pl = if sgn > 0 { Plane { n: -pl.n, d: -pl.d } } else { pl };
+                out.push(pl.inflated(margin));
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eee::{FacePlane, Quadric};
+    use crate::Mode;
+
+    /// Rulings of the hyperboloid x² + y² − z² = 1: family A at angle θ.
+    fn ruling_a(theta: f64, s: f64) -> DVec3 {
+        DVec3::new(theta.cos() - s * theta.sin(), theta.sin() + s * theta.cos(), s)
+    }
+
+    /// Three A-rulings as scene edges; the lines meeting them are the
+    /// B-rulings `(cos φ + s sin φ, sin φ − s cos φ, s)`, which meet A(θ) at
+    /// height `tan((φ − θ)/2)` and the light plane `z = −2` at radius √5,
+    /// angle `φ + atan 2`. The light is a quad whose side edges are radial
+    /// at angles β0 < β1 (inner and outer chords off the circle), so the
+    /// valid lines are exactly φ ∈ [β0 − atan 2, β1 − atan 2].
+    #[test]
+    fn hyperboloid_light_range_and_arc() {
+        let z = |phi: f64, th: f64| ((phi - th) / 2.0).tan();
+        let (th0, th1, th2) = (0.6f64, 0.3f64, 0.0f64);
+        let (pa, pb) = (0.5f64, 1.7f64);
+        let e0 = [ruling_a(th0, z(pa, th0)), ruling_a(th0, z(pb, th0))];
+        let e1 = [ruling_a(th1, z(pa - 0.3, th1)), ruling_a(th1, z(pb + 0.3, th1))];
+        let e2 = [ruling_a(th2, z(pa - 0.3, th2)), ruling_a(th2, z(pb + 0.3, th2))];
+        let alpha = 2.0f64.atan();
+        let (b0, b1) = (0.9 + alpha, 1.2 + alpha);
+        let ring = |r: f64, b: f64| DVec3::new(r * b.cos(), r * b.sin(), -2.0);
+        let light = [ring(1.5, b0), ring(4.0, b0), ring(4.0, b1), ring(1.5, b1)];
+        // Counter-clockwise seen from above: front is +z.
+        let lp = Lin::plane(light[0], light[1], light[2]);
+        let w = [0.25 * (e0[0] + e0[1]), 0.25 * (e1[0] + e1[1]), 0.25 * (e2[0] + e2[1])];
+        let inp = EeenInput { edges: [e0, e1, e2], wings: [&w[0..1], &w[1..2], &w[2..3]], light: &light, light_plane: lp };
+        // φ ↦ parameter on e0 (linear in the height s along the ruling).
+        let (s0, s1) = (z(pa, th0), z(pb, th0));
+        let t_of = |phi: f64| (z(phi, th0) - s0) / (s1 - s0);
+        for mode in [Mode::Fast, Mode::Exact] {
+            let pred = Predicates::new(mode);
+            let s = EeenSurface::new(&inp, &pred).expect("an event");
+            assert_eq!(s.intervals.len(), 1, "{:?}", s.intervals);
+            let iv = s.intervals[0];
+            assert!((iv.t[0] - t_of(0.9)).abs() < 1e-12, "{iv:?} vs {}", t_of(0.9));
+            assert!((iv.t[1] - t_of(1.2)).abs() < 1e-12, "{iv:?} vs {}", t_of(1.2));
+            // Smallest θ is highest on every B-line: e2 (Quadric index 1).
+            assert_eq!(iv.far, 1);
+            let quad = Quadric::eeen(&inp);
+            let arc = quad.arc_on(&quad.local_plane(&FacePlane { n: DVec3::Z, delta: -3.0 }));
+            for k in 0..=20 {
+                let t = iv.t[0] + (iv.t[1] - iv.t[0]) * k as f64 / 20.0;
+                let x = arc.point(t);
+                let r = x.x * x.x + x.y * x.y - x.z * x.z;
+                assert!((r - 1.0).abs() < 1e-9, "t {t}: {r}");
+                let l = quad.light_point(t);
+                assert!((l.z + 2.0).abs() < 1e-12 && (l.x * l.x + l.y * l.y - 5.0).abs() < 1e-9, "{l}");
+                let (q, d) = quad.line_at(t, iv.far);
+                assert!((q - l).length() < 1e-12);
+                assert!(((q + d) - quad.edge_point(1, t)).length() < 1e-9);
+            }
+        }
+        // A light off the lines' circle casts nothing.
+        let far_light = [ring(0.5, b0), ring(1.0, b0), ring(1.0, b1), ring(0.5, b1)];
+        let inp2 = EeenInput { light: &far_light, light_plane: Lin::plane(far_light[0], far_light[1], far_light[2]), ..inp };
+        assert_eq!(EeenSurface::new(&inp2, &Predicates::new(Mode::Fast)), Err(EeenReject::NoValidLines));
+    }
+
+    #[test]
+    fn degenerate_triples_are_rejected() {
+        let p = Predicates::new(Mode::Fast);
+        let light = [DVec3::new(-1.0, -1.0, 0.0), DVec3::new(1.0, -1.0, 0.0), DVec3::new(1.0, 1.0, 0.0), DVec3::new(-1.0, 1.0, 0.0)];
+        let lp = Lin::plane(light[0], light[1], light[2]);
+        let w: [DVec3; 1] = [DVec3::new(0.0, 0.0, 9.0)];
+        let e0 = [DVec3::new(0.0, -1.0, 1.0), DVec3::new(0.0, 1.0, 1.0)];
+        let mk = |e1: [DVec3; 2], e2: [DVec3; 2]| EeenInput { edges: [e0, e1, e2], wings: [&w, &w, &w], light: &light, light_plane: lp };
+        let skew = [DVec3::new(-1.0, 0.0, 2.0), DVec3::new(1.0, 0.0, 2.0)];
+        let shares = [e0[1], DVec3::new(2.0, 2.0, 3.0)];
+        assert_eq!(EeenSurface::new(&mk(skew, shares), &p), Err(EeenReject::SharesVertex));
+        let parallel = [DVec3::new(0.5, -1.0, 3.0), DVec3::new(0.5, 1.0, 3.0)];
+        assert_eq!(EeenSurface::new(&mk(skew, parallel), &p), Err(EeenReject::ParallelSceneEdges));
+        // In the plane z = 2 with `skew`, crossing it.
+        let coplanar = [DVec3::new(-1.0, -1.0, 2.0), DVec3::new(1.0, 1.0, 2.0)];
+        assert_eq!(EeenSurface::new(&mk(skew, coplanar), &p), Err(EeenReject::CoplanarSceneEdges));
+    }
+
+    #[test]
+    fn hull_and_beyond_planes_contain_their_sets() {
+        let p = Predicates::new(Mode::Fast);
+        let light = [DVec3::new(-1.0, -1.0, 0.0), DVec3::new(1.0, -1.0, 0.0), DVec3::new(1.0, 1.0, 0.0), DVec3::new(-1.0, 1.0, 0.0)];
+        let e = [DVec3::new(-0.5, 0.2, 2.0), DVec3::new(0.7, 0.4, 3.0)];
+        let pts: Vec<DVec3> = light.iter().chain(e.iter()).copied().collect();
+        let hull = hull_planes(&pts, &p);
+        assert!(hull.len() >= 5, "{}", hull.len());
+        let mut beyond = Vec::new();
+        beyond_planes(&light, e, &p, &mut beyond);
+        assert!(!beyond.is_empty());
+        let inside = |pls: &[Plane], x: DVec3| pls.iter().all(|pl| pl.distance(x) <= 0.0);
+        let mut far_out = 0;
+        for i in 0..=8 {
+            for j in 0..=8 {
+                for k in 0..=4 {
+                    let (a, b) = (i as f64 / 8.0, j as f64 / 8.0);
+                    let l = light[0].lerp(light[1], a).lerp(light[3].lerp(light[2], a), b);
+                    let q = e[0].lerp(e[1], k as f64 / 4.0);
+                    for s in [0.0, 0.3, 1.0] {
+                        assert!(inside(&hull, l.lerp(q, s)), "hull misses {}", l.lerp(q, s));
+                    }
+                    for s in [0.0, 0.5, 3.0, 40.0] {
+                        assert!(inside(&beyond, q + s * (q - l)), "beyond misses {}", q + s * (q - l));
+                    }
+                    // Points behind the edge (towards the light) are cut away.
+                    if !inside(&beyond, l.lerp(q, 0.5)) {
+                        far_out += 1;
+                    }
+                }
+            }
+        }
+        assert!(far_out > 300, "the beyond set is not bounding: {far_out}");
+        // Points outside the hull are rejected.
+        assert!(!inside(&hull, DVec3::new(0.0, 0.0, -0.1)) && !inside(&hull, DVec3::new(3.0, 0.0, 1.0)));
+    }
+}
