@@ -1,0 +1,359 @@
+//! EEEn: the closed-form hyperboloid scene through the whole pipeline, the
+//! selection-based enumeration against brute-force triples, and every curve
+//! of the general and interior scenes checked by independent ray casting
+//! (soundness), with sampled critical lines of every event (completeness).
+
+mod common;
+use common::*;
+use glam::DVec3;
+use penumbra::events::{EeenEvent, EventClass, enumerate_eeen, enumerate_eeen_brute};
+use penumbra::geom::{Mode, Predicates};
+use penumbra::propagate::{Config, run};
+use penumbra::scene::{ClassSpec, Light, Scene};
+use std::path::Path;
+
+/// Family A of the rulings of x² + y² − z² = 1.
+fn ruling_a(theta: f64, s: f64) -> DVec3 {
+    DVec3::new(theta.cos() - s * theta.sin(), theta.sin() + s * theta.cos(), s)
+}
+
+/// The height where the B-ruling at angle φ meets the A-ruling at θ.
+fn meet(phi: f64, theta: f64) -> f64 {
+    ((phi - theta) / 2.0).tan()
+}
+
+/// Scene edges on A(0.6), A(0.3), A(0) (each with one wing triangle): the
+/// lines meeting all three are the B-rulings `(cos φ + s sin φ, sin φ − s cos φ, s)`,
+/// which cross the light plane z = −2 on the circle of radius √5 at angle
+/// φ + atan 2. The light quad has radial sides at angles β0 < β1 (inner and
+/// outer chords off that circle), so the valid lines are exactly
+/// φ ∈ [β0 − atan 2, β1 − atan 2] = [0.9, 1.2]; their trace on the receiver
+/// z = 3 is the arc of x² + y² = 10.
+fn hyperboloid_scene() -> (Scene, [[DVec3; 2]; 3]) {
+    let (pa, pb) = (0.5f64, 1.7f64);
+    let edge = |th: f64, pad: f64| [ruling_a(th, meet(pa - pad, th)), ruling_a(th, meet(pb + pad, th))];
+    let edges = [edge(0.6, 0.0), edge(0.3, 0.3), edge(0.0, 0.3)];
+    let alpha = 2.0f64.atan();
+    let ring = |r: f64, b: f64| DVec3::new(r * b.cos(), r * b.sin(), -2.0);
+    let (b0, b1) = (0.9 + alpha, 1.2 + alpha);
+    let light = Light::new(vec![ring(1.5, b0), ring(4.0, b0), ring(4.0, b1), ring(1.5, b1)]).unwrap();
+    // Wings towards the axis, below the surface.
+    let wing = |e: [DVec3; 2]| {
+        let m = 0.5 * (e[0] + e[1]);
+        DVec3::new(0.25 * m.x, 0.25 * m.y, m.z)
+    };
+    let mut tris: Vec<[DVec3; 3]> = edges.iter().map(|&e| [e[0], e[1], wing(e)]).collect();
+    // The receiver, facing down to the light.
+    tris.push([DVec3::new(-20.0, -20.0, 3.0), DVec3::new(0.0, 20.0, 3.0), DVec3::new(20.0, -20.0, 3.0)]);
+    let s = Scene::build("hyperboloid_eeen", Path::new("hyperboloid_eeen"), &tris, light, None).unwrap();
+    (s, edges)
+}
+
+#[test]
+fn hyperboloid_arc_lies_on_the_analytic_conic_and_the_light_limits_it() {
+    let (s, edges) = hyperboloid_scene();
+    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    for mode in [Mode::Fast, Mode::Exact] {
+        let pred = Predicates::new(mode);
+        let en = enumerate_eeen(&s, &penumbra::accel::BruteForce::build(&tris), &pred);
+        assert_eq!(en.events.len(), 1, "{mode:?}: {:?}", en.skipped);
+        let ev = &en.events[0];
+        // The parameter edge is the first in position order; φ maps to t
+        // through the height along its ruling.
+        let pe = ev.edges[0];
+        let ed = &s.adjacency.edges[pe as usize];
+        let [a, b] = [s.vertices[ed.v[0] as usize], s.vertices[ed.v[1] as usize]];
+        let [a, b] = if (a.x, a.y, a.z) <= (b.x, b.y, b.z) { [a, b] } else { [b, a] };
+        let th = edges.iter().position(|e| (e[0] == a || e[0] == b) && (e[1] == a || e[1] == b)).unwrap();
+        let theta = [0.6, 0.3, 0.0][th];
+        let t_of = |phi: f64| (meet(phi, theta) - a.z) / (b.z - a.z);
+        let want = [t_of(0.9).min(t_of(1.2)), t_of(0.9).max(t_of(1.2))];
+        assert_eq!(ev.surface.intervals.len(), 1);
+        let iv = ev.surface.intervals[0];
+        assert!((iv.t[0] - want[0]).abs() < 1e-12 && (iv.t[1] - want[1]).abs() < 1e-12, "{iv:?} vs {want:?}");
+        for spec in penumbra::structures::ALL {
+            let a = penumbra::structures::build(spec, &tris).unwrap();
+            let cfg = Config { classes: "eeen".parse().unwrap(), mode, threads: Some(1), ..Config::default() };
+            let r = run(&s, a.as_ref(), &cfg, None).unwrap();
+            assert_eq!(r.curves.len(), 1, "{spec}: one arc on the receiver: {:?}", r.curves);
+            let c = r.curves[0];
+            assert_eq!((c.class, c.face), (EventClass::Eeen, 3));
+            assert!((c.u[0] - want[0]).abs() < 1e-9 && (c.u[1] - want[1]).abs() < 1e-9, "{spec}: {:?}", c.u);
+            let arc = c.arc.expect("a conic curve keeps its exact form");
+            for j in 0..=50 {
+                let t = c.u[0] + (c.u[1] - c.u[0]) * j as f64 / 50.0;
+                let x = arc.point(t);
+                let r2 = x.x * x.x + x.y * x.y;
+                assert!((r2 - x.z * x.z - 1.0).abs() <= 1e-9 * (r2 + x.z * x.z), "{spec} t {t}: {x}");
+                assert!((x.z - 3.0).abs() <= 1e-12 * 3.0);
+            }
+            for p in c.points {
+                assert!((p.x * p.x + p.y * p.y - 10.0).abs() <= 1e-9 * 19.0);
+            }
+        }
+    }
+}
+
+#[test]
+fn an_occluder_in_front_of_the_light_splits_the_arc() {
+    // A triangle in z = −1.9 (just in front of the light) with its apex on the
+    // axis and radial sides at angles 1.0 + atan 1.9 and 1.1 + atan 1.9: the
+    // lines cross that plane at angle φ + atan 1.9, radius √(1 + 1.9²), so it
+    // blocks exactly φ ∈ (1.0, 1.1) and the arc splits into [0.9, 1.0] and
+    // [1.1, 1.2] (angles on the receiver z = 3: φ − atan 3).
+    let (s0, edges) = hyperboloid_scene();
+    let z = -1.9f64;
+    let r = 2.0 * (1.0 + z * z).sqrt();
+    let at = |phi: f64| {
+        let b = phi + (-z).atan();
+        DVec3::new(r * b.cos(), r * b.sin(), z)
+    };
+    let mut tris: Vec<[DVec3; 3]> = (0..s0.triangles.len() as u32).map(|f| s0.triangle(f)).collect();
+    tris.push([DVec3::new(0.0, 0.0, z), at(1.0), at(1.1)]);
+    let s = Scene::build("hyperboloid_occ", Path::new("hyperboloid_occ"), &tris, s0.light.clone(), None).unwrap();
+    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    let pred = Predicates::new(Mode::Fast);
+    let en = enumerate_eeen(&s, &penumbra::accel::BruteForce::build(&tris), &pred);
+    let is_edge = |e: u32| {
+        let ed = &s.adjacency.edges[e as usize];
+        let p = [s.vertices[ed.v[0] as usize], s.vertices[ed.v[1] as usize]];
+        edges.iter().any(|x| *x == p || *x == [p[1], p[0]])
+    };
+    let k = en.events.iter().position(|ev| ev.edges.iter().all(|&e| is_edge(e))).expect("the hyperboloid event");
+    let r = run_classes(&s, "kdop:k=6", Mode::Fast, 1, "eeen".parse().unwrap());
+    let arcs: Vec<_> = r.curves.iter().filter(|c| c.event == k as u32).collect();
+    assert_eq!(arcs.len(), 2, "{:?}", r.curves);
+    let phi = |x: DVec3| x.y.atan2(x.x) + 3.0f64.atan();
+    let mut ends: Vec<[f64; 2]> = arcs
+        .iter()
+        .map(|c| {
+            assert_eq!(c.face, 3);
+            let (a, b) = (phi(c.points[0]), phi(c.points[1]));
+            [a.min(b), a.max(b)]
+        })
+        .collect();
+    ends.sort_by(|x, y| x[0].total_cmp(&y[0]));
+    let want = [[0.9, 1.0], [1.1, 1.2]];
+    for (g, w) in ends.iter().zip(want) {
+        assert!((g[0] - w[0]).abs() < 1e-6 && (g[1] - w[1]).abs() < 1e-6, "{ends:?} vs {want:?}");
+    }
+}
+
+fn small_scenes() -> Vec<(String, Scene)> {
+    named_scenes(&["tiny/evn_near.toml", "tiny/evn_far.toml", "tiny/box.toml", "cornell_box.toml", "general.toml"])
+}
+
+#[test]
+fn selection_enumeration_equals_brute_force_triples() {
+    let mut total = 0;
+    for (name, s) in small_scenes() {
+        let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+        for mode in [Mode::Fast, Mode::Exact] {
+            let pred = Predicates::new(mode);
+            let brute = enumerate_eeen_brute(&s, &pred, true);
+            for spec in ["brute", "kdop:k=6", "kdop:k=26", "obb", "voxel:res=20", "octree", "bsp"] {
+                let a = penumbra::structures::build(spec, &tris).unwrap();
+                let sel = enumerate_eeen(&s, a.as_ref(), &pred);
+                assert_eq!(sel.events, brute.events, "{name} {spec} {mode:?}");
+            }
+            // Every triple decided exactly: the selection loses no event.
+            if s.adjacency.edges.len() <= 400 {
+                let all = enumerate_eeen_brute(&s, &pred, false);
+                assert_eq!(all.events, brute.events, "{name} {mode:?}: the selection's filters lose events");
+            }
+            total += brute.events.len();
+        }
+    }
+    assert!(total >= 20, "the small scenes must have EEEn events: {total}");
+}
+
+/// Where the ray `o + t d` (t > 0) meets triangle `tri` (Möller–Trumbore).
+fn ray_hit(o: DVec3, d: DVec3, tri: [DVec3; 3]) -> Option<f64> {
+    let (e1, e2) = (tri[1] - tri[0], tri[2] - tri[0]);
+    let p = d.cross(e2);
+    let det = e1.dot(p);
+    if det.abs() < 1e-300 {
+        return None;
+    }
+    let s = o - tri[0];
+    let u = s.dot(p) / det;
+    let q = s.cross(e1);
+    let v = d.dot(q) / det;
+    let t = e2.dot(q) / det;
+    let eps = 1e-9;
+    (u > -eps && v > -eps && u + v < 1.0 + eps && t > 0.0).then_some(t)
+}
+
+/// The critical line of an event at parameter `t`, computed independently of
+/// the library's quadric: the point on the parameter edge, the planes through
+/// it and the other two edges, their hit points; returns the light point and
+/// the three edge points ordered by distance from the light, or `None` when
+/// the line misses a segment, the light polygon, or an edge is not in front.
+fn critical_line(s: &Scene, ev: &EeenEvent, t: f64) -> Option<(DVec3, [DVec3; 3])> {
+    let ends = |e: u32| {
+        let ed = &s.adjacency.edges[e as usize];
+        let [a, b] = [s.vertices[ed.v[0] as usize], s.vertices[ed.v[1] as usize]];
+        if (a.x, a.y, a.z) <= (b.x, b.y, b.z) { [a, b] } else { [b, a] }
+    };
+    let [p0, p1] = ends(ev.edges[0]);
+    let p = p0 + t * (p1 - p0);
+    let n = |e: [DVec3; 2]| (e[1] - e[0]).cross(p - e[0]);
+    let (e1, e2) = (ends(ev.edges[1]), ends(ev.edges[2]));
+    let dir = n(e1).cross(n(e2));
+    // Hit of the line p + s dir on segment e: where it crosses the plane of p and the other edge.
+    let on = |e: [DVec3; 2], other: [DVec3; 2]| {
+        let m = n(other);
+        let d = e[1] - e[0];
+        let u = -m.dot(e[0] - p) / m.dot(d);
+        (u > 1e-9 && u < 1.0 - 1e-9).then(|| e[0] + u * d)
+    };
+    let (x1, x2) = (on(e1, e2)?, on(e2, e1)?);
+    let light = s.light.vertices();
+    let ln = (light[1] - light[0]).cross(light[2] - light[0]);
+    let h = |x: DVec3| ln.dot(x - light[0]);
+    let scale = (light[1] - light[0]).length();
+    if [p, x1, x2].iter().any(|&x| h(x) <= 1e-9 * scale * ln.length()) {
+        return None;
+    }
+    let sl = -h(p) / ln.dot(dir);
+    let l = p + sl * dir;
+    let sides: Vec<f64> =
+        (0..light.len()).map(|i| (light[(i + 1) % light.len()] - light[i]).cross(l - light[i]).dot(ln)).collect();
+    let tol = 1e-9 * scale * scale * ln.length();
+    if !(sides.iter().all(|&x| x >= -tol) || sides.iter().all(|&x| x <= tol)) {
+        return None;
+    }
+    let mut pts = [p, x1, x2];
+    pts.sort_by(|a, b| (*a - l).length().total_cmp(&(*b - l).length()));
+    Some((l, pts))
+}
+
+/// What a cast along a critical line sees.
+enum Cast {
+    /// Something lies strictly between the light and the farthest edge.
+    Blocked,
+    /// A face not on a generating edge is hit within rounding of one of the
+    /// edge points: a near T-junction, which floating-point casting cannot
+    /// decide (the library decides it by its own floating-point depth).
+    Ambiguous,
+    /// Free; the first face hit beyond the farthest edge, if any.
+    Free(Option<(f64, u32)>),
+}
+
+/// Casts the line from `l` through the farthest feature point. Faces
+/// (nearly) containing the line are left out, and so are the faces on the
+/// generating edges (`skip`) at the feature points.
+fn cast(s: &Scene, l: DVec3, pts: &[DVec3; 3], skip: &[u32]) -> Cast {
+    let far = pts[2];
+    let dir = (far - l).normalize();
+    let len = (far - l).length();
+    let mut first: Option<(f64, u32)> = None;
+    let mut ambiguous = false;
+    for f in 0..s.triangles.len() as u32 {
+        let tri = s.triangle(f);
+        let nf = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize();
+        if nf.dot(dir).abs() < 1e-6 {
+            continue;
+        }
+        if let Some(t) = ray_hit(l, dir, tri) {
+            let rel = t / len;
+            let x = l + dir * t;
+            let at_feature = pts.iter().any(|&p| (x - p).length() < 1e-7 * len);
+            if at_feature {
+                ambiguous |= !skip.contains(&f);
+                continue;
+            }
+            if rel < 1.0 - 1e-7 && rel > 1e-7 {
+                return Cast::Blocked;
+            }
+            if rel > 1.0 + 1e-7 && first.is_none_or(|(ft, _)| t < ft) {
+                first = Some((t, f));
+            }
+        }
+    }
+    if ambiguous { Cast::Ambiguous } else { Cast::Free(first) }
+}
+
+/// Every EEEn curve of `name` checked by ray casting at its middle critical
+/// line (soundness), and every valid interval sampled at `samples` lines:
+/// where ray casting sees a free line reaching a receiving face, a curve of
+/// that event covers it (completeness).
+fn check_curves_by_ray_casting(name: &str, samples: usize, min_curves: usize, min_sampled: usize) {
+    let s = scene(name);
+    let spec = "kdop:k=6";
+    let r = run_classes(&s, spec, Mode::Fast, 2, ClassSpec::List(vec![EventClass::Eeen]));
+    let pred = Predicates::new(Mode::Fast);
+    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    let en = enumerate_eeen(&s, penumbra::structures::build(spec, &tris).unwrap().as_ref(), &pred);
+    let away = penumbra::propagate::faces_facing_away(&s, &pred);
+    assert!(r.curves.len() >= min_curves, "{name}: {} EEEn curves", r.curves.len());
+    let feature_faces = |ev: &EeenEvent| -> Vec<u32> {
+        ev.edges.iter().flat_map(|&e| s.adjacency.edges[e as usize].faces.iter().copied()).collect()
+    };
+    let (mut exact, mut ties, mut ambiguous) = (0, 0, 0);
+    for c in &r.curves {
+        let ev = &en.events[c.event as usize];
+        let tm = 0.5 * (c.u[0] + c.u[1]);
+        let (l, pts) =
+            critical_line(&s, ev, tm).unwrap_or_else(|| panic!("{name}: the middle line of {c:?} is not valid"));
+        let (ft, ff) = match cast(&s, l, &pts, &feature_faces(ev)) {
+            Cast::Free(Some(h)) => h,
+            Cast::Ambiguous => {
+                ambiguous += 1;
+                continue;
+            }
+            _ => panic!("{name}: the middle critical line of {c:?} is blocked or hits nothing"),
+        };
+        if ff == c.face {
+            exact += 1;
+        } else {
+            let dir = (pts[2] - l).normalize();
+            let t_face = ray_hit(l, dir, s.triangle(c.face)).expect("the line hits the curve's face");
+            assert!((t_face - ft).abs() < 1e-7 * ft, "{name}: {c:?} is behind face {ff} ({ft} < {t_face})");
+            ties += 1;
+        }
+    }
+    assert!(exact > r.curves.len() / 2, "{name}: {exact} exact, {ties} ties, {ambiguous} ambiguous");
+    let mut curves_of = vec![Vec::new(); en.events.len()];
+    for c in &r.curves {
+        curves_of[c.event as usize].push(c);
+    }
+    let mut sampled = 0;
+    for (ei, ev) in en.events.iter().enumerate() {
+        for iv in &ev.surface.intervals {
+            let [t0, t1] = iv.t;
+            for k in 0..samples {
+                let t = t0 + (t1 - t0) * (k as f64 + 0.5) / samples as f64;
+                let curves = &curves_of[ei];
+                if curves.iter().any(|c| (c.u[0] - t).abs().min((c.u[1] - t).abs()) < 1e-6) {
+                    continue;
+                }
+                let Some((l, pts)) = critical_line(&s, ev, t) else { continue };
+                let Cast::Free(Some((_, f))) = cast(&s, l, &pts, &feature_faces(ev)) else { continue };
+                if away[f as usize] {
+                    continue;
+                }
+                sampled += 1;
+                assert!(
+                    curves.iter().any(|c| c.u[0] <= t && t <= c.u[1]),
+                    "{name}: event {ei} {ev:?}: the free critical line at t = {t} reaches face {f}, but no curve covers it: {curves:?}"
+                );
+            }
+        }
+    }
+    assert!(sampled >= min_sampled, "{name}: only {sampled} samples reached a receiver");
+    eprintln!(
+        "{name}: {} curves ({exact} exact, {ties} ties, {ambiguous} ambiguous), {sampled} samples reached a receiver",
+        r.curves.len()
+    );
+}
+
+#[test]
+fn curves_agree_with_ray_casting_general() {
+    check_curves_by_ray_casting("general.toml", 32, 5, 20);
+}
+
+#[test]
+fn curves_agree_with_ray_casting_interior() {
+    check_curves_by_ray_casting("interior.toml", 2, 400, 200);
+}
