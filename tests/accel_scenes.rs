@@ -18,7 +18,7 @@ fn every_structure_agrees_with_brute_force_on_every_scene() {
         .collect();
     scenes.sort();
     scenes.extend(["cornell_box.toml", "general.toml", "interior.toml"].map(String::from));
-    use penumbra::scene::EventClass::{Eee, Ev, Evn, Ve};
+    use penumbra::scene::EventClass::{Eee, Eeen, Ev, Evn, Ve};
     // The interior's EEE runs through one configuration of every structure
     // crate and plane test (CI time: EEE there costs 3-6 s per structure); every
     // configuration of `--accel all` runs EEE on the other scenes.
@@ -36,7 +36,7 @@ fn every_structure_agrees_with_brute_force_on_every_scene() {
     let mut runs: Vec<(String, ClassSpec, &[&str])> = Vec::new();
     for name in scenes {
         if name == "interior.toml" {
-            runs.push((name.clone(), ClassSpec::List(vec![Ve, Ev, Evn]), penumbra::structures::ALL));
+            runs.push((name.clone(), ClassSpec::List(vec![Ve, Ev, Evn, Eeen]), penumbra::structures::ALL));
             runs.push((name, ClassSpec::List(vec![Eee]), INTERIOR_EEE));
         } else {
             runs.push((name, ClassSpec::Auto, penumbra::structures::ALL));

@@ -260,8 +260,12 @@ fn occluder_edges_parallel_to_light_edges() {
     // corners contain whole top edges (derivation in the manifest). No EEE
     // event: two edges of one convex polytope that a line grazes both lie on a
     // common face, so they are parallel or share a vertex (both rejected by
-    // Appendix B), and every other pair fails tangency.
-    check_file("tiny/box.toml", &[("VE", 32, 16, 16), ("EV", 32, 16, 16), ("EEE", 0, 0, 0), ("EVn", 0, 0, 0)]);
+    // Appendix B), and every other pair fails tangency. No EEEn event: any
+    // three silhouette edges hold a parallel pair.
+    check_file(
+        "tiny/box.toml",
+        &[("VE", 32, 16, 16), ("EV", 32, 16, 16), ("EEE", 0, 0, 0), ("EVn", 0, 0, 0), ("EEEn", 0, 0, 0)],
+    );
 }
 
 #[test]

@@ -59,8 +59,14 @@ fn check_invariant(
     let base = run_accel(&s, Mode::Fast, 2);
     let want = counts(&base);
     // (The Cornell box's EVn surfaces all start at block corners on the floor
-    // and run below it: events but no curves; the interior has EVn curves.)
-    assert!(want.iter().all(|c| c.1 > 0 && (c.2 > 0 || c.0 == "EVn")), "{name}: trivial counts {want:?}");
+    // and run below it: events but no curves; the interior has EVn curves.
+    // It has no EEEn event either: of the triples its selection forms, all but
+    // 6 hold a parallel pair or share a vertex, and those 6 have no valid line
+    // — tests/eeen.rs decides every triple of it by brute force.)
+    assert!(
+        want.iter().all(|c| c.1 > 0 && (c.2 > 0 || c.0 == "EVn") || c.0 == "EEEn" && name.starts_with("cornell")),
+        "{name}: trivial counts {want:?}"
+    );
     if exact_mode {
         assert_eq!(counts(&run_accel(&s, Mode::Exact, 2)), want, "{name}: exact mode");
     }
@@ -93,14 +99,14 @@ fn check_invariant(
     }
 }
 
-/// Equal, except EEE curves and faces_intersected within 1 %.
+/// Equal, except EEE and EEEn curves and faces_intersected within 1 %.
 fn assert_eee_close(got: &[(String, u64, u64, u64)], want: &[(String, u64, u64, u64)], label: &str) {
     assert_eq!(got.len(), want.len(), "{label}");
     for (g, w) in got.iter().zip(want) {
-        if g.0 == "EEE" {
-            assert_eq!(g.1, w.1, "{label}: EEE events");
+        if g.0 == "EEE" || g.0 == "EEEn" {
+            assert_eq!(g.1, w.1, "{label}: {} events", g.0);
             for (x, y) in [(g.2, w.2), (g.3, w.3)] {
-                assert!((x as f64 - y as f64).abs() <= 0.01 * y as f64, "{label}: EEE {g:?} vs {w:?}");
+                assert!((x as f64 - y as f64).abs() <= 0.01 * y as f64, "{label}: {g:?} vs {w:?}");
             }
         } else {
             assert_eq!(g, w, "{label}");
@@ -117,8 +123,8 @@ fn cornell_box_is_invariant() {
 
 #[test]
 fn interior_is_invariant() {
-    use penumbra::scene::EventClass::{Eee, Ev, Evn};
-    check_invariant("interior.toml", DVec3::new(8192.0, -4096.0, 2048.0), false, Some(&[Ev, Eee, Evn]), false);
+    use penumbra::scene::EventClass::{Eee, Eeen, Ev, Evn};
+    check_invariant("interior.toml", DVec3::new(8192.0, -4096.0, 2048.0), false, Some(&[Ev, Eee, Evn, Eeen]), false);
 }
 
 #[test]

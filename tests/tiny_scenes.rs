@@ -27,7 +27,13 @@ fn box_under_square_light() {
     // the floor's boundary; bottom corners: the pyramid meets the top face
     // inside 0.25 <= |x|, |z| <= 0.75, away from its edges but the diagonal,
     // which is not a silhouette edge), so no pair is even formed.
-    check("tiny/box.toml", 8, &[("VE", 32, 16, 16), ("EV", 32, 16, 16), ("EEE", 0, 0, 0), ("EVn", 0, 0, 0)]);
+    // No EEEn event: the 8 silhouette edges (top square, floor boundary) run
+    // along x or z, so any three of them hold a parallel pair.
+    check(
+        "tiny/box.toml",
+        8,
+        &[("VE", 32, 16, 16), ("EV", 32, 16, 16), ("EEE", 0, 0, 0), ("EVn", 0, 0, 0), ("EEEn", 0, 0, 0)],
+    );
     let r = run_brute(&scene("tiny/box.toml"), Mode::Fast, 1);
     let ve = &r.classes[0].1;
     // 23 edges x 4 light vertices: 32 events, 15 non-silhouette edges x 4.
@@ -45,7 +51,13 @@ fn double_sided_panel() {
     // No EVn event: as for the box, no vertex's pyramid or cone holds a point
     // of another silhouette edge (the panel's own edges lie in its plane, at
     // the vertex's height; the floor's boundary is far outside the cones).
-    check("tiny/panel.toml", 8, &[("VE", 32, 16, 16), ("EV", 32, 16, 16), ("EEE", 0, 0, 0), ("EVn", 0, 0, 0)]);
+    // No EEEn event: the silhouette edges (panel and floor boundaries) all run
+    // along x or z, so any three of them hold a parallel pair.
+    check(
+        "tiny/panel.toml",
+        8,
+        &[("VE", 32, 16, 16), ("EV", 32, 16, 16), ("EEE", 0, 0, 0), ("EVn", 0, 0, 0), ("EEEn", 0, 0, 0)],
+    );
 }
 
 #[test]
@@ -100,7 +112,13 @@ fn light_facing_away_from_every_face() {
         let r = run_brute(&s, mode, 2);
         assert_eq!(
             counts(&r),
-            vec![("VE".into(), 0, 0, 0), ("EV".into(), 0, 0, 0), ("EEE".into(), 0, 0, 0), ("EVn".into(), 0, 0, 0)]
+            vec![
+                ("VE".into(), 0, 0, 0),
+                ("EV".into(), 0, 0, 0),
+                ("EEE".into(), 0, 0, 0),
+                ("EVn".into(), 0, 0, 0),
+                ("EEEn".into(), 0, 0, 0)
+            ]
         );
         // Every combination is accounted for: 6 edges x 4 light vertices,
         // 6 vertices x 4 light edges, 6 edges x 4 light edges.
@@ -109,5 +127,7 @@ fn light_facing_away_from_every_face() {
         assert_eq!(r.classes[2].1.skipped.get("behind_light"), Some(&24));
         // EVn: each of the 6 vertices and 6 edges once.
         assert_eq!(r.classes[3].1.skipped.get("behind_light"), Some(&12));
+        // EEEn: each of the 6 edges once.
+        assert_eq!(r.classes[4].1.skipped.get("behind_light"), Some(&6));
     }
 }

@@ -9,9 +9,9 @@
 //! * Table 2: VE and EV tested faces and time per structure, with the rows the
 //!   paper lacked: faces intersected, curves, tested/intersected, time per
 //!   tested face and speed-up over brute force measured in the same run;
-//! * Table 3: the classes with constrained feature selection (EEE; EVn and
-//!   EEEn once implemented): pyramid faces, tested faces and time per
-//!   structure, with the same extra columns;
+//! * Table 3: the classes with constrained feature selection (EEE, EVn,
+//!   EEEn): pyramid faces, tested faces and time per structure, with the same
+//!   extra columns;
 //! * the sweeps (on VE + EV) and the EEE tolerance sweep, and scaling.
 
 use penumbra::propagate::{Config, Report, RunResult, invariant_counts};

@@ -50,8 +50,9 @@ pub struct RunArgs {
     /// Worker threads (default: one per core).
     #[arg(long)]
     pub threads: Option<usize>,
-    /// EEE visibility refinement: parameter tolerance (on the light edge, t in [0, 1])
-    /// to which every change of the visible face is located.
+    /// EEE and EEEn visibility refinement: parameter tolerance (t in [0, 1] on the
+    /// light edge, for EEEn on the parameter scene edge) to which every change of
+    /// the visible face is located.
     #[arg(long, default_value_t = penumbra_propagate::DEFAULT_EEE_TOLERANCE)]
     pub eee_tolerance: f64,
     /// Write the statistics as JSON to this file.

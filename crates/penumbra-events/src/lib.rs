@@ -2,8 +2,8 @@
 //!
 //! Enumeration of visual events (DESIGN §4): which feature combinations cast a
 //! discontinuity surface, with every rejected combination counted by reason
-//! (DESIGN §7). Implemented: VE (light vertex + scene edge) and EV (light edge
-//! + scene vertex), both planar wedges.
+//! (DESIGN §7): all five classes. VE (light vertex + scene edge) and EV
+//! (light edge + scene vertex) are planar wedges, enumerated directly.
 //!
 //! EEE (light edge + two scene edges, a ruled quadric) is enumerated with the
 //! constrained feature selection of DESIGN §5 through the [`Accelerator`]
@@ -15,6 +15,11 @@
 //! the light and the vertex and its extension behind the vertex
 //! ([`evn_selection_volumes`]) — in [`enumerate_evn`]; [`enumerate_evn_brute`]
 //! decides every (vertex, edge) pair.
+//!
+//! EEEn (three scene edges whose common transversals pass through the light
+//! polygon) is enumerated per farthest edge with the hull of the light and
+//! that edge ([`eeen_selection_volume`]) in [`enumerate_eeen`];
+//! [`enumerate_eeen_brute`] forms every triple.
 //!
 //! Depends on `penumbra-geom`, `penumbra-scene` and the `penumbra-accel`
 //! trait; must not depend on a concrete acceleration structure or the
@@ -43,6 +48,10 @@
 //!   positive measure meets the light, the edge and the vertex in order).
 //!   A pair may cast two events, one with the edge nearer the light and one
 //!   with the vertex nearer.
+//! * EEEn (polygon lights only): per scene edge, `behind_light` and
+//!   `non_silhouette` (counted once; such edges take part in no triple); per
+//!   selected unordered triple, `shares_vertex`, `parallel_scene_edges`,
+//!   `coplanar_scene_edges`, `no_valid_lines` ([`EeenReject`]).
 
 pub use penumbra_scene::EventClass;
 
@@ -51,8 +60,8 @@ use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
 use penumbra_geom::eee::tetrahedron_planes;
 use penumbra_geom::eeen::hull_planes;
 use penumbra_geom::{
-    EeeInput, EeeReject, EeeSurface, EeenInput, EeenReject, EeenSurface, PlanarWedge, Plane, Predicates, Sign, WedgeError,
-    WedgeKind,
+    EeeInput, EeeReject, EeeSurface, EeenInput, EeenReject, EeenSurface, PlanarWedge, Plane, Predicates, Sign,
+    WedgeError, WedgeKind,
 };
 use penumbra_scene::Scene;
 use penumbra_scene::silhouette::{edge_tangent_from, vertex_tangent};
@@ -648,7 +657,7 @@ pub struct EeenEvent {
 /// EEEn events, the combinations skipped by reason, and the selection cost.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct EeenEnumeration {
-    /// The cast events, ordered by edges.
+    /// The cast events, ordered by their edge indices (smallest first).
     pub events: Vec<EeenEvent>,
     /// Skipped combinations by reason.
     pub skipped: BTreeMap<&'static str, u64>,
@@ -713,15 +722,13 @@ fn eeen_pair_may_nest(ends: &[[DVec3; 2]], pyr: &[Option<ConvexVolume>], a: u32,
 fn finish_eeen(scene: &Scene, triples: &mut Vec<[u32; 3]>, pred: &Predicates, out: &mut EeenEnumeration) {
     triples.par_sort_unstable();
     triples.dedup();
-    let decided: Vec<Result<EeenEvent, EeenReject>> =
-        triples.par_iter().map(|&t| eeen_event(scene, t, pred)).collect();
+    let decided: Vec<Result<EeenEvent, EeenReject>> = triples.par_iter().map(|&t| eeen_event(scene, t, pred)).collect();
     for d in decided {
         match d {
             Ok(ev) => out.events.push(ev),
             Err(r) => *out.skipped.entry(r.reason()).or_default() += 1,
         }
     }
-    out.events.sort_by(|a, b| a.edges.cmp(&b.edges));
 }
 
 /// Which scene edges can take part in EEEn (in front, silhouette); the
@@ -835,9 +842,9 @@ pub fn enumerate_eeen_brute(scene: &Scene, pred: &Predicates, prefilter: bool) -
                 ok[i + 1 + j + 1..].iter().filter_map(move |&c| {
                     let t = [a, b, c];
                     let selected = !prefilter
-                        || [(c, a, b), (b, a, c), (a, b, c)].into_iter().any(|(f, m, n)| {
-                            meets(m, f) && meets(n, f) && (meets(m, n) || meets(n, m))
-                        });
+                        || [(c, a, b), (b, a, c), (a, b, c)]
+                            .into_iter()
+                            .any(|(f, m, n)| meets(m, f) && meets(n, f) && (meets(m, n) || meets(n, m)));
                     selected.then_some(t)
                 })
             })

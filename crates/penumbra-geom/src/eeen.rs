@@ -33,10 +33,8 @@
 //! vertex's EVn event covers the lines), two parallel edges or two coplanar
 //! edges (the lines then form planar fans, Appendix B).
 
-use crate::eee::{
-    D1, D2, EeeInput, M1, M2, N1, N2, R1, R2, WINGS, at_t, parallel_in, quadratic_roots, values_at,
-};
 use crate::eee::box_planes;
+use crate::eee::{D1, D2, EeeInput, M1, M2, N1, N2, R1, R2, WINGS, at_t, parallel_in, quadratic_roots, values_at};
 use crate::exact::Lin;
 use crate::plane::Plane;
 use crate::predicates::{Expansion, Field, Interval, Predicates, Sign, V3, cross, diff, dot, orient3d_in};
@@ -418,11 +416,15 @@ pub fn beyond_planes(light: &[DVec3], e: [DVec3; 2], pred: &Predicates, out: &mu
                 let ls: Vec<Sign> = light.iter().map(|&x| side(x)).collect();
                 let es = [side(e[0]), side(e[1])];
                 // Light ≤ 0 and edge ≥ 0 in one orientation, some point strictly off.
-                let fits = |s: i8| {
-                    ls.iter().all(|x| x.as_i8() * s <= 0) && es.iter().all(|x| x.as_i8() * s >= 0)
-                };
+                let fits = |s: i8| ls.iter().all(|x| x.as_i8() * s <= 0) && es.iter().all(|x| x.as_i8() * s >= 0);
                 let any_off = ls.iter().chain(es.iter()).any(|x| !x.is_zero());
-                let sgn = if fits(1) { 1 } else if fits(-1) { -1 } else { continue };
+                let sgn = if fits(1) {
+                    1
+                } else if fits(-1) {
+                    -1
+                } else {
+                    continue;
+                };
                 if !any_off {
                     continue;
                 }
@@ -438,8 +440,8 @@ pub fn beyond_planes(light: &[DVec3], e: [DVec3; 2], pred: &Predicates, out: &mu
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eee::{FacePlane, Quadric};
     use crate::Mode;
+    use crate::eee::{FacePlane, Quadric};
 
     /// Rulings of the hyperboloid x² + y² − z² = 1: family A at angle θ.
     fn ruling_a(theta: f64, s: f64) -> DVec3 {
@@ -467,7 +469,8 @@ mod tests {
         // Counter-clockwise seen from above: front is +z.
         let lp = Lin::plane(light[0], light[1], light[2]);
         let w = [0.25 * (e0[0] + e0[1]), 0.25 * (e1[0] + e1[1]), 0.25 * (e2[0] + e2[1])];
-        let inp = EeenInput { edges: [e0, e1, e2], wings: [&w[0..1], &w[1..2], &w[2..3]], light: &light, light_plane: lp };
+        let inp =
+            EeenInput { edges: [e0, e1, e2], wings: [&w[0..1], &w[1..2], &w[2..3]], light: &light, light_plane: lp };
         // φ ↦ parameter on e0 (linear in the height s along the ruling).
         let (s0, s1) = (z(pa, th0), z(pb, th0));
         let t_of = |phi: f64| (z(phi, th0) - s0) / (s1 - s0);
@@ -496,18 +499,29 @@ mod tests {
         }
         // A light off the lines' circle casts nothing.
         let far_light = [ring(0.5, b0), ring(1.0, b0), ring(1.0, b1), ring(0.5, b1)];
-        let inp2 = EeenInput { light: &far_light, light_plane: Lin::plane(far_light[0], far_light[1], far_light[2]), ..inp };
+        let inp2 =
+            EeenInput { light: &far_light, light_plane: Lin::plane(far_light[0], far_light[1], far_light[2]), ..inp };
         assert_eq!(EeenSurface::new(&inp2, &Predicates::new(Mode::Fast)), Err(EeenReject::NoValidLines));
     }
 
     #[test]
     fn degenerate_triples_are_rejected() {
         let p = Predicates::new(Mode::Fast);
-        let light = [DVec3::new(-1.0, -1.0, 0.0), DVec3::new(1.0, -1.0, 0.0), DVec3::new(1.0, 1.0, 0.0), DVec3::new(-1.0, 1.0, 0.0)];
+        let light = [
+            DVec3::new(-1.0, -1.0, 0.0),
+            DVec3::new(1.0, -1.0, 0.0),
+            DVec3::new(1.0, 1.0, 0.0),
+            DVec3::new(-1.0, 1.0, 0.0),
+        ];
         let lp = Lin::plane(light[0], light[1], light[2]);
         let w: [DVec3; 1] = [DVec3::new(0.0, 0.0, 9.0)];
         let e0 = [DVec3::new(0.0, -1.0, 1.0), DVec3::new(0.0, 1.0, 1.0)];
-        let mk = |e1: [DVec3; 2], e2: [DVec3; 2]| EeenInput { edges: [e0, e1, e2], wings: [&w, &w, &w], light: &light, light_plane: lp };
+        let mk = |e1: [DVec3; 2], e2: [DVec3; 2]| EeenInput {
+            edges: [e0, e1, e2],
+            wings: [&w, &w, &w],
+            light: &light,
+            light_plane: lp,
+        };
         let skew = [DVec3::new(-1.0, 0.0, 2.0), DVec3::new(1.0, 0.0, 2.0)];
         let shares = [e0[1], DVec3::new(2.0, 2.0, 3.0)];
         assert_eq!(EeenSurface::new(&mk(skew, shares), &p), Err(EeenReject::SharesVertex));
@@ -521,7 +535,12 @@ mod tests {
     #[test]
     fn hull_and_beyond_planes_contain_their_sets() {
         let p = Predicates::new(Mode::Fast);
-        let light = [DVec3::new(-1.0, -1.0, 0.0), DVec3::new(1.0, -1.0, 0.0), DVec3::new(1.0, 1.0, 0.0), DVec3::new(-1.0, 1.0, 0.0)];
+        let light = [
+            DVec3::new(-1.0, -1.0, 0.0),
+            DVec3::new(1.0, -1.0, 0.0),
+            DVec3::new(1.0, 1.0, 0.0),
+            DVec3::new(-1.0, 1.0, 0.0),
+        ];
         let e = [DVec3::new(-0.5, 0.2, 2.0), DVec3::new(0.7, 0.4, 3.0)];
         let pts: Vec<DVec3> = light.iter().chain(e.iter()).copied().collect();
         let hull = hull_planes(&pts, &p);

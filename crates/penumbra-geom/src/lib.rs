@@ -29,8 +29,8 @@ pub mod wedge_triangle;
 /// The one scalar type of the project.
 pub type Real = f64;
 
-pub use eeen::{EeenInput, EeenInterval, EeenReject, EeenSurface};
 pub use eee::{EeeInput, EeeInterval, EeeReject, EeeSurface, FacePlane, Hit, Quadric, RationalArc};
+pub use eeen::{EeenInput, EeenInterval, EeenReject, EeenSurface};
 pub use exact::{Constraint, Lin, Pt};
 pub use plane::{Plane, Side};
 pub use predicates::{Expansion, Field, Interval, Mode, Predicates, Sign};

@@ -1,5 +1,9 @@
-//! EEE propagation: selection-based enumeration, shaft queries, per-face hit
-//! intervals of the quadric and visibility along its critical lines.
+//! EEE and EEEn propagation: selection-based enumeration, shaft queries,
+//! per-face hit intervals of the quadric and visibility along its critical
+//! lines. Both classes share one path ([`Quadric`] covers both); EEEn differs
+//! in its volumes (receivers beyond all three edges, occluders in the hull of
+//! the light and the farthest edge) and in where the lines start (their hit
+//! point on the light plane).
 //!
 //! For each event: the receivers lie in the shaft beyond both scene edges
 //! (DESIGN §5), the occluders between the light edge and the farther edge in
@@ -24,8 +28,8 @@ use penumbra_events::{
     EeeEvent, EeenEvent, EventClass, edge_wings, eee_input, eeen_input, eeen_selection_volume, enumerate_eee,
     enumerate_eeen,
 };
-use penumbra_geom::eeen::beyond_planes;
 use penumbra_geom::eee::{shaft_planes, tetrahedron_planes};
+use penumbra_geom::eeen::beyond_planes;
 use penumbra_geom::{FacePlane, Hit, Predicates, Quadric};
 use penumbra_scene::{Receivers, Scene};
 use rayon::prelude::*;
@@ -78,11 +82,8 @@ pub(crate) fn run_eeen(
     progress: Option<&(dyn Fn(Progress) + Sync)>,
 ) -> (ClassStats, Vec<Curve>) {
     let en = enumerate_eeen(scene, accel, pred);
-    let st = ClassStats {
-        events: en.events.len() as u64,
-        pyramid_faces: Some(en.pyramid_faces),
-        ..ClassStats::default()
-    };
+    let st =
+        ClassStats { events: en.events.len() as u64, pyramid_faces: Some(en.pyramid_faces), ..ClassStats::default() };
     run_events(EventClass::Eeen, st, &en.skipped, &en.events, cfg, progress, |ev, i, scratch, cands| {
         propagate_eeen_one(scene, accel, pred, faces_away, cfg, i, ev, scratch, cands)
     })
@@ -320,7 +321,8 @@ fn propagate_surface(
     // (so that the floating-point quadric geometry sees the same faces everywhere).
     let filter = |tri: &[DVec3; 3]| {
         let recv = triangle_may_touch_volume(tri, shaft, 0.0);
-        let occ = [0, 1, 2].map(|k| tets.get(k).and_then(|v| v.as_ref()).is_some_and(|v| triangle_may_touch_volume(tri, v, 0.0)));
+        let occ = [0, 1, 2]
+            .map(|k| tets.get(k).and_then(|v| v.as_ref()).is_some_and(|v| triangle_may_touch_volume(tri, v, 0.0)));
         (recv, occ)
     };
     // Evaluated lazily (only for faces the quadric hits) when the structure
@@ -408,7 +410,7 @@ fn propagate_surface(
             receivers.clear();
             let mut blocked = false;
             for (k, c) in kept.iter().enumerate() {
-                match c.hit(&quad, tm, far) {
+                match c.hit(quad, tm, far) {
                     Hit::Miss => {}
                     Hit::Near => {
                         blocked = true;
@@ -441,7 +443,7 @@ fn propagate_surface(
                 let tm = 0.5 * (s[0] + s[1]);
                 let mut best: Option<(f64, u32)> = None;
                 for &k in &receivers {
-                    if let Hit::Beyond(d) = kept[k].hit(&quad, tm, far) {
+                    if let Hit::Beyond(d) = kept[k].hit(quad, tm, far) {
                         let cand = (d, kept[k].face);
                         if best.is_none_or(|b| cand.0 < b.0 || cand.0 == b.0 && cand.1 < b.1) {
                             best = Some(cand);

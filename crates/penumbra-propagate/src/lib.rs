@@ -29,9 +29,6 @@ use std::time::Instant;
 /// Why a run could not start.
 #[derive(Debug, thiserror::Error)]
 pub enum PropagateError {
-    /// A requested class is not implemented yet.
-    #[error("event class {0} is not implemented yet (implemented: VE, EV, EEE, EVn)")]
-    NotImplemented(EventClass),
     /// The thread pool could not be built.
     #[error("cannot start {threads} worker threads: {message}")]
     Threads {
@@ -56,8 +53,9 @@ pub struct Config {
     pub receivers: Receivers,
     /// Worker threads (`None`: rayon's default, one per core).
     pub threads: Option<usize>,
-    /// Parameter tolerance of the EEE visibility refinement: every parameter
-    /// where the visible face changes is located to within it (`--eee-tolerance`).
+    /// Parameter tolerance of the EEE and EEEn visibility refinement: every
+    /// parameter where the visible face changes is located to within it
+    /// (`--eee-tolerance`).
     pub eee_tolerance: f64,
 }
 
@@ -124,17 +122,9 @@ pub fn resolve_classes(scene: &Scene, spec: &ClassSpec) -> Result<Vec<EventClass
         LightKind::Segment => &[EventClass::Ve, EventClass::Ev, EventClass::Eee],
         LightKind::Polygon => &EventClass::ALL,
     };
-    let implemented = EventClass::ALL;
     let want: Vec<EventClass> = match spec {
-        ClassSpec::Auto => castable.iter().copied().filter(|c| implemented.contains(c)).collect(),
-        ClassSpec::List(v) => {
-            for c in v {
-                if !implemented.contains(c) {
-                    return Err(PropagateError::NotImplemented(*c));
-                }
-            }
-            v.iter().copied().filter(|c| castable.contains(c)).collect()
-        }
+        ClassSpec::Auto => castable.to_vec(),
+        ClassSpec::List(v) => v.iter().copied().filter(|c| castable.contains(c)).collect(),
     };
     Ok(want)
 }
