@@ -815,20 +815,21 @@ pub fn enumerate_eeen(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates)
     out
 }
 
-/// The reference EEEn enumeration: every unordered triple of edges in front
-/// (silhouette), for tests on small scenes. With `prefilter`, only triples
-/// that pass the selection's floating-point nesting tests (some edge's
-/// pyramid holds the other two, one of which may lie in the other's pyramid)
-/// are decided, so it must give the same events and skip counts as
-/// [`enumerate_eeen`]; without, every triple is decided exactly, which shows
-/// that the selection loses no event.
+/// The reference EEEn enumeration: unordered triples of scene edges, for
+/// tests on small scenes. With `prefilter`, only triples of edges in front
+/// (silhouette) that pass the selection's floating-point nesting tests (some
+/// edge's pyramid holds the other two, one of which may lie in the other's
+/// pyramid) are decided, so it must give the same events as [`enumerate_eeen`];
+/// without, every triple of scene edges (behind the light and non-silhouette
+/// ones too) is decided exactly, which shows that neither the feature skips
+/// nor the selection lose an event.
 pub fn enumerate_eeen_brute(scene: &Scene, pred: &Predicates, prefilter: bool) -> EeenEnumeration {
     let mut out = EeenEnumeration::default();
     if scene.light.plane().is_none() {
         return out;
     }
     let (ends, pyr) = eeen_prefilter(scene, pred, &mut out);
-    let ok: Vec<u32> = (0..ends.len() as u32).filter(|&e| pyr[e as usize].is_some()).collect();
+    let ok: Vec<u32> = (0..ends.len() as u32).filter(|&e| !prefilter || pyr[e as usize].is_some()).collect();
     let meets = |x: u32, y: u32| {
         let [p, q] = ends[x as usize];
         segment_may_meet(p, q, pyr[y as usize].as_ref().expect("ok edges have pyramids"))

@@ -573,4 +573,35 @@ mod tests {
         // Points outside the hull are rejected.
         assert!(!inside(&hull, DVec3::new(0.0, 0.0, -0.1)) && !inside(&hull, DVec3::new(3.0, 0.0, 1.0)));
     }
+
+    #[test]
+    fn nearly_parallel_edges_are_generic() {
+        // e1 along x at (y, z) = (0.6, 1), e2 at (0.7, 2) turned by 1e-12 rad
+        // about z, the parameter edge e0 along y at (x, z) = (0, 0.5). Exactly
+        // parallel, the lines would lie in the plane y = 0.5 + 0.1 z of e1 and
+        // e2, through Y = (0, 0.55, 0.5) on e0 (a planar fan, not cast); nearly
+        // parallel, they form a genuine regulus whose lines reach both
+        // segments only from points of e0 within about 1e-12 of Y. The lines
+        // through Y cross the light plane z = 0 at y = 0.5, inside the light.
+        let v = DVec3::new;
+        let light = [v(-3.0, -1.0, 0.0), v(3.0, -1.0, 0.0), v(3.0, 2.0, 0.0), v(-3.0, 2.0, 0.0)];
+        let lp = Lin::plane(light[0], light[1], light[2]);
+        let (w0, w1, w2) = ([v(-0.3, 0.5, 3.0)], [v(0.5, 1.6, 1.0)], [v(0.5, 1.7, 2.0)]);
+        let ang = 1e-12f64;
+        let (a1, a2) = (v(-1.0, 0.6, 1.0), v(-1.0, 0.7, 2.0));
+        let e0 = [v(0.0, 0.0, 0.5), v(0.0, 1.0, 0.5)];
+        let e1 = [a1, a1 + 3.0 * DVec3::X];
+        let e2 = [a2, a2 + 3.0 * v(ang.cos(), ang.sin(), 0.0)];
+        let inp = EeenInput { edges: [e0, e1, e2], wings: [&w0, &w1, &w2], light: &light, light_plane: lp };
+        let fast = EeenSurface::new(&inp, &Predicates::new(Mode::Fast));
+        assert_eq!(fast, EeenSurface::new(&inp, &Predicates::new(Mode::Exact)));
+        let s = fast.expect("a generic event");
+        assert_eq!(s.intervals.len(), 1, "{:?}", s.intervals);
+        let iv = s.intervals[0];
+        assert!(iv.t[0] > 0.55 - 1e-9 && iv.t[1] < 0.55 + 1e-9 && iv.t[1] > iv.t[0], "{iv:?}");
+        // e2 is higher, hence farther.
+        assert_eq!(iv.far, 1);
+        let par = EeenInput { edges: [e0, e1, [a2, a2 + 3.0 * DVec3::X]], ..inp };
+        assert_eq!(EeenSurface::new(&par, &Predicates::new(Mode::Fast)), Err(EeenReject::ParallelSceneEdges));
+    }
 }
