@@ -131,7 +131,10 @@ fn degenerate_edges_share_a_vertex() {
 }
 
 #[test]
-fn degenerate_parallel_scene_edges() {
+fn degenerate_parallel_scene_edges_meeting_the_light_edge_at_a_vertex() {
+    // Both edges run along (1, 0, 1); their plane −x − 2y + z = −1 meets the
+    // light edge (the x axis) at x = 1, its endpoint: the fan's lines are
+    // those of that light vertex's VE events.
     let v = DVec3::new;
     let w = [v(0.5, 5.0, 3.0)];
     let inp = EeeInput {
@@ -140,7 +143,46 @@ fn degenerate_parallel_scene_edges() {
         wings: [&w, &w],
         light_plane: lp(),
     };
-    assert_eq!(decide(&inp), Err(EeeReject::ParallelSceneEdges));
+    assert_eq!(decide(&inp), Err(EeeReject::FanAtLightVertex));
+}
+
+#[test]
+fn degenerate_parallel_scene_edges_are_a_planar_fan() {
+    // e1 along x at (y, z) = (0.6, 1), x ∈ [−1, 2]; e2 along x at (0.7, 2),
+    // x ∈ [−3, 5]. Their plane y = 0.5 + 0.1 z meets the light edge (the y
+    // axis) at Y = (0, 0.5, 0), t = 0.5. The line from Y to (x2, 0.7, 2) on e2
+    // crosses e1 at x = x2 / 2, inside e1 for x2 ∈ [−2, 4]: u = (x2 + 3) / 8 ∈
+    // [1/8, 7/8] on e2, the farther edge.
+    let v = DVec3::new;
+    let (w1, w2) = ([v(0.5, 1.6, 1.0)], [v(0.5, 1.7, 2.0)]);
+    let inp = EeeInput {
+        light_edge: [DVec3::ZERO, v(0.0, 1.0, 0.0)],
+        edges: [[v(-1.0, 0.6, 1.0), v(2.0, 0.6, 1.0)], [v(-3.0, 0.7, 2.0), v(5.0, 0.7, 2.0)]],
+        wings: [&w1, &w2],
+        light_plane: lp(),
+    };
+    let s = decide(&inp).expect("a planar fan is cast");
+    assert!(s.degenerate);
+    assert_eq!(s.fan, Some(0.5));
+    assert_eq!(s.intervals.len(), 1);
+    let iv = s.intervals[0];
+    assert_eq!(iv.far, 1);
+    assert!((iv.t[0] - 0.125).abs() < 1e-15 && (iv.t[1] - 0.875).abs() < 1e-15, "{iv:?}");
+    // Every line passes through Y and the far edge's point; the arc on z = 4
+    // is the segment y = 0.9, x = 2 x2.
+    let q = Quadric::fan(&inp, 0.5, 1);
+    let arc = q.arc_on(&q.local_plane(&penumbra::geom::FacePlane { n: DVec3::Z, delta: -4.0 }));
+    for k in 0..=8 {
+        let u = iv.t[0] + (iv.t[1] - iv.t[0]) * k as f64 / 8.0;
+        let (l, d) = q.line_at(u, 2);
+        assert!((l - v(0.0, 0.5, 0.0)).length() < 1e-15);
+        let x2 = -3.0 + 8.0 * u;
+        assert!((l + d - v(x2, 0.7, 2.0)).length() < 1e-12);
+        assert!((arc.point(u) - v(2.0 * x2, 0.9, 4.0)).length() < 1e-12, "{}", arc.point(u));
+    }
+    // Moving e2 so that Y lies between the edges: no line has both in front.
+    let between = EeeInput { edges: [inp.edges[0], [v(-3.0, 0.4, -1.0), v(5.0, 0.4, -1.0)]], ..inp };
+    assert_eq!(decide(&between), Err(EeeReject::NoValidLines));
 }
 
 #[test]
@@ -169,9 +211,12 @@ fn nearly_parallel_scene_edges_are_generic() {
     let iv = s.intervals[0];
     assert!(iv.t[0] > 0.5 - 1e-9 && iv.t[1] < 0.5 + 1e-9 && iv.t[1] > iv.t[0], "{iv:?}");
     assert_eq!(iv.far, 1);
-    // Exactly parallel, the same configuration falls under the degenerate rule.
+    // Exactly parallel, the same configuration is the planar fan through
+    // Y = q(0.5), the whole of e2 seeing Y through e1 (x2 / 2 ∈ [−1, 2]).
     let inp_par = EeeInput { edges: [inp.edges[0], [a2, a2 + 3.0 * d]], ..inp };
-    assert_eq!(decide(&inp_par), Err(EeeReject::ParallelSceneEdges));
+    let fan = decide(&inp_par).expect("the fan");
+    assert_eq!((fan.fan, fan.degenerate, fan.intervals.len()), (Some(0.5), true, 1));
+    assert_eq!((fan.intervals[0].t, fan.intervals[0].far), ([0.0, 1.0], 1));
 }
 
 #[test]
@@ -285,7 +330,11 @@ fn quadric_hits_lie_in_the_shaft_and_tetrahedron() {
         for ev in &en.events {
             let wings = [edge_wings(&s, ev.edges[0]), edge_wings(&s, ev.edges[1])];
             let inp = eee_input(&s, ev.light_edge, ev.edges, &wings);
-            let quad = Quadric::new(&inp);
+            // A fan (parallel edges) is parameterised on its farther edge.
+            let quad = match ev.surface.fan {
+                None => Quadric::new(&inp),
+                Some(t) => Quadric::fan(&inp, t, ev.surface.intervals[0].far),
+            };
             let mut shaft = bounds.clone();
             shaft_planes(inp.light_edge, inp.edges[0], &pred, &mut shaft);
             shaft_planes(inp.light_edge, inp.edges[1], &pred, &mut shaft);
@@ -302,7 +351,8 @@ fn quadric_hits_lie_in_the_shaft_and_tetrahedron() {
                     let (local, pl) = quad.local(&tri);
                     for k in 1..40 {
                         let t = iv.t[0] + (iv.t[1] - iv.t[0]) * k as f64 / 40.0;
-                        match quad.hit(t, iv.far, &local, &pl) {
+                        let qfar = if ev.surface.fan.is_some() { 2 } else { iv.far };
+                        match quad.hit(t, qfar, &local, &pl) {
                             Hit::Beyond(_) => {
                                 beyond += 1;
                                 assert!(
@@ -351,5 +401,42 @@ fn auto_equals_everything_filtered_afterwards() {
                 "{name}: auto computes EEE for an area light"
             );
         }
+    }
+}
+
+#[test]
+fn a_parallel_edge_fan_lands_on_the_floor_where_derived() {
+    // The configuration of hard_cases::eee_with_parallel_scene_edges: the fan of
+    // e1 = (0,4,∓10) and the parallel edge A = (0.25,2,∓1) through
+    // Y = (−0.5, 8, 0) on the segment light reaches the floor along x = 0.5,
+    // z ∈ [−4/3, 4/3] (s = 8/6 from Y along the line to A's points).
+    let v = DVec3::new;
+    let up = |t: [DVec3; 3]| {
+        if (t[1] - t[0]).cross(t[2] - t[0]).y > 0.0 { t } else { [t[0], t[2], t[1]] }
+    };
+    let tris = vec![
+        up([v(-6000.0, 0.0, -6000.0), v(6000.0, 0.0, -6000.0), v(0.0, 0.0, 6000.0)]),
+        up([v(0.0, 4.0, -10.0), v(0.0, 4.0, 10.0), v(-20.0, 4.0, 0.0)]),
+        up([v(0.25, 2.0, -1.0), v(0.25, 2.0, 1.0), v(-0.25, 2.0, 0.0)]),
+    ];
+    let light = Light::new(vec![v(-1.0, 8.0, 0.0), v(1.0, 8.0, 0.0)]).unwrap();
+    let s = Scene::build("fan", Path::new("fan"), &tris, light, None).unwrap();
+    for mode in [Mode::Fast, Mode::Exact] {
+        let pred = Predicates::new(mode);
+        let en = enumerate_eee(&s, &BruteForce::build(&tris), &pred);
+        let fans: Vec<usize> = (0..en.events.len()).filter(|&i| en.events[i].surface.fan.is_some()).collect();
+        assert_eq!(fans.len(), 1, "{mode:?}");
+        assert_eq!(en.degenerate, 1);
+        let r = run_classes(&s, "kdop:k=6", mode, 1, "eee".parse().unwrap());
+        let curves: Vec<_> = r.curves.iter().filter(|c| c.event as usize == fans[0]).collect();
+        assert_eq!(curves.len(), 1, "{:?}", r.curves);
+        let c = curves[0];
+        assert_eq!(c.face, 0);
+        let mut z = [c.points[0].z, c.points[1].z];
+        z.sort_by(f64::total_cmp);
+        for p in c.points {
+            assert!((p.x - 0.5).abs() < 1e-12 && p.y.abs() < 1e-12, "{p}");
+        }
+        assert!((z[0] + 4.0 / 3.0).abs() < 1e-9 && (z[1] - 4.0 / 3.0).abs() < 1e-9, "{z:?}");
     }
 }

@@ -115,6 +115,13 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         specs.insert(0, "brute".into());
     }
     let bar = penumbra_cli::progress_bar(true);
+    // Wall time per phase, reported at the end (what the command costs).
+    let mut phases: Vec<(&str, f64)> = Vec::new();
+    let mut clock = std::time::Instant::now();
+    let mut lap = |name: &'static str, phases: &mut Vec<(&str, f64)>| {
+        phases.push((name, clock.elapsed().as_secs_f64()));
+        clock = std::time::Instant::now();
+    };
     let mut rows = Vec::new();
     for spec in &specs {
         let (accel, build) = match penumbra_cli::build_accel(spec, &scene) {
@@ -136,6 +143,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         let report = Report::new(&scene, accel.as_ref(), build, cfg.mode, cfg.receivers, &result);
         rows.push(Row { spec: spec.clone(), report, run: result });
     }
+    lap("structures × classes (tables 1–3)", &mut phases);
     let base = invariant_counts(&rows[0].run);
     let bad: Vec<&str> = rows.iter().filter(|r| invariant_counts(&r.run) != base).map(|r| r.spec.as_str()).collect();
     // What accuracy costs in time, and scaling.
@@ -167,6 +175,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     } else {
         Vec::new()
     };
+    lap("EEE tolerance sweep", &mut phases);
     let cfg = planar_cfg;
     let sweep = match crate::sweeps::run_sweeps(&scene, &cfg, opts.quick, &status) {
         Ok(p) => p,
@@ -175,6 +184,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
             return 7;
         }
     };
+    lap("structure and predicate sweeps", &mut phases);
     let scale = match crate::sweeps::run_scaling(&scene, &cfg, opts.large, opts.quick, &status) {
         Ok(p) => p,
         Err(e) => {
@@ -182,6 +192,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
             return 7;
         }
     };
+    lap("scaling", &mut phases);
     bar.finish_and_clear();
     let mut md = markdown(&scene.name, &rows, &bad);
     md.push_str(&crate::sweeps::sweep_tables(&sweep));
@@ -189,6 +200,11 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     md.push_str(&crate::sweeps::tolerance_table(&tolerance));
     md.push('\n');
     md.push_str(&crate::sweeps::scaling_table(&scale));
+    md.push_str("\n## Run time of this command\n\n| phase | wall time [s] |\n|---|---:|\n");
+    for (name, t) in &phases {
+        let _ = writeln!(md, "| {name} | {t:.1} |");
+    }
+    let _ = writeln!(md, "| total | {:.1} |", phases.iter().map(|p| p.1).sum::<f64>());
     print!("{md}");
     let json = serde_json::to_string_pretty(&serde_json::json!({
         "scene": scene.name,
