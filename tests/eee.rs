@@ -1,7 +1,9 @@
 //! EEE: the closed-form hyperboloid scene, the degenerate rules of Appendix B,
 //! selection-based enumeration against brute-force pairing, the shaft and
-//! tetrahedron as sound bounds of the quadric geometry, and `auto` against
-//! computing everything and filtering afterwards.
+//! tetrahedron as sound bounds of the quadric geometry, `auto` against
+//! computing everything and filtering afterwards, and the planar fans of
+//! parallel scene edges (derived ranges, a derived floor segment, and every
+//! fan curve of the interior checked by ray casting).
 
 mod common;
 use common::*;
@@ -439,4 +441,72 @@ fn a_parallel_edge_fan_lands_on_the_floor_where_derived() {
         }
         assert!((z[0] + 4.0 / 3.0).abs() < 1e-9 && (z[1] - 4.0 / 3.0).abs() < 1e-9, "{z:?}");
     }
+}
+
+/// Every EEE fan curve of `name` (parallel scene edges) checked by ray
+/// casting at its middle line, computed independently in floating point:
+/// from the apex Y (the light edge's crossing with the edges' plane) through
+/// the farther edge's point, the line crosses the nearer edge, is free up to
+/// the farther edge, and first hits the curve's face beyond it.
+fn check_fans_by_ray_casting(name: &str, min_curves: usize) {
+    let s = scene(name);
+    let r = run_classes(&s, "kdop:k=6", Mode::Fast, 2, ClassSpec::List(vec![EventClass::Eee]));
+    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    let acc = penumbra::structures::build("kdop:k=6", &tris).unwrap();
+    let en = enumerate_eee(&s, acc.as_ref(), &Predicates::new(Mode::Fast));
+    let ends = |e: u32| {
+        let ed = &s.adjacency.edges[e as usize];
+        let [a, b] = [s.vertices[ed.v[0] as usize], s.vertices[ed.v[1] as usize]];
+        if (a.x, a.y, a.z) <= (b.x, b.y, b.z) { [a, b] } else { [b, a] }
+    };
+    let (lo, hi) = s.bounds();
+    let size = (hi - lo).length();
+    let (mut checked, mut exact, mut ambiguous) = (0, 0, 0);
+    for c in &r.curves {
+        let ev = &en.events[c.event as usize];
+        if ev.surface.fan.is_none() {
+            continue;
+        }
+        checked += 1;
+        let [e1, e2] = [ends(ev.edges[0]), ends(ev.edges[1])];
+        let far = ev.surface.intervals[0].far;
+        let ([an, bn], [af, bf]) = if far == 1 { (e1, e2) } else { (e2, e1) };
+        let [q0, q1] = s.light.edges()[ev.light_edge as usize];
+        let n = (e1[1] - e1[0]).cross(e2[0] - e1[0]);
+        let y = q0 + (q1 - q0) * (n.dot(e1[0] - q0) / n.dot(q1 - q0));
+        let u = 0.5 * (c.u[0] + c.u[1]);
+        let p = af + (bf - af) * u;
+        // Where the line Y → p passes the nearer edge's line (closest points).
+        let (d, dn) = (p - y, bn - an);
+        let w = y - an;
+        let (aa, bb, cc, dd, ee) = (d.dot(d), d.dot(dn), dn.dot(dn), d.dot(w), dn.dot(w));
+        let den = aa * cc - bb * bb;
+        let (sl, sn) = ((bb * ee - cc * dd) / den, (aa * ee - bb * dd) / den);
+        let (xl, xn) = (y + d * sl, an + dn * sn);
+        assert!((xl - xn).length() < 1e-7 * size, "{name}: {c:?}: the line misses the nearer edge's line");
+        assert!(sn > -1e-9 && sn < 1.0 + 1e-9 && sl > 0.0 && sl < 1.0, "{name}: {c:?}: {sn} on the nearer edge, {sl}");
+        let skip: Vec<u32> =
+            ev.edges.iter().flat_map(|&e| s.adjacency.edges[e as usize].faces.iter().copied()).collect();
+        match cast(&s, y, &[xn, xn, p], &skip) {
+            Cast::Free(Some((ft, ff))) => {
+                if ff == c.face {
+                    exact += 1;
+                } else {
+                    let dir = (p - y).normalize();
+                    let t_face = ray_hit(y, dir, s.triangle(c.face)).expect("the line hits the curve's face");
+                    assert!((t_face - ft).abs() < 1e-7 * ft, "{name}: {c:?} is behind face {ff}");
+                }
+            }
+            Cast::Ambiguous => ambiguous += 1,
+            _ => panic!("{name}: the middle line of fan curve {c:?} is blocked or hits nothing"),
+        }
+    }
+    assert!(checked >= min_curves, "{name}: only {checked} fan curves");
+    assert!(exact > checked / 2, "{name}: {exact} of {checked} exact, {ambiguous} ambiguous");
+    eprintln!("{name}: {checked} fan curves, {exact} exact, {ambiguous} ambiguous");
+}
+
+#[test]
+fn fan_curves_agree_with_ray_casting() {
+    check_fans_by_ray_casting("interior.toml", 300);
 }

@@ -1,6 +1,7 @@
 //! Helpers shared by the workspace tests.
 #![allow(dead_code)]
 
+use glam::DVec3;
 use penumbra::geom::Mode;
 use penumbra::propagate::{Config, RunResult, run};
 use penumbra::scene::{ClassSpec, Receivers, Scene};
@@ -42,4 +43,67 @@ pub fn named_scenes(names: &[&str]) -> Vec<(String, Scene)> {
 /// (class, events, curves, faces_intersected) of a run.
 pub fn counts(r: &RunResult) -> Vec<(String, u64, u64, u64)> {
     r.classes.iter().map(|(c, s)| (c.name().to_string(), s.events, s.curves, s.faces_intersected)).collect()
+}
+
+/// Where the ray `o + t d` (t > 0) meets triangle `tri` (Möller–Trumbore).
+pub fn ray_hit(o: DVec3, d: DVec3, tri: [DVec3; 3]) -> Option<f64> {
+    let (e1, e2) = (tri[1] - tri[0], tri[2] - tri[0]);
+    let p = d.cross(e2);
+    let det = e1.dot(p);
+    if det.abs() < 1e-300 {
+        return None;
+    }
+    let s = o - tri[0];
+    let u = s.dot(p) / det;
+    let q = s.cross(e1);
+    let v = d.dot(q) / det;
+    let t = e2.dot(q) / det;
+    let eps = 1e-9;
+    (u > -eps && v > -eps && u + v < 1.0 + eps && t > 0.0).then_some(t)
+}
+
+/// What a cast along a critical line sees.
+pub enum Cast {
+    /// Something lies strictly between the light and the farthest edge.
+    Blocked,
+    /// A face not on a generating edge is hit within rounding of one of the
+    /// edge points: a near T-junction, which floating-point casting cannot
+    /// decide (the library decides it by its own floating-point depth).
+    Ambiguous,
+    /// Free; the first face hit beyond the farthest edge, if any.
+    Free(Option<(f64, u32)>),
+}
+
+/// Casts the line from `l` through the farthest feature point. Faces
+/// (nearly) containing the line are left out, and so are the faces on the
+/// generating edges (`skip`) at the feature points.
+pub fn cast(s: &Scene, l: DVec3, pts: &[DVec3; 3], skip: &[u32]) -> Cast {
+    let far = pts[2];
+    let dir = (far - l).normalize();
+    let len = (far - l).length();
+    let mut first: Option<(f64, u32)> = None;
+    let mut ambiguous = false;
+    for f in 0..s.triangles.len() as u32 {
+        let tri = s.triangle(f);
+        let nf = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize();
+        if nf.dot(dir).abs() < 1e-6 {
+            continue;
+        }
+        if let Some(t) = ray_hit(l, dir, tri) {
+            let rel = t / len;
+            let x = l + dir * t;
+            let at_feature = pts.iter().any(|&p| (x - p).length() < 1e-7 * len);
+            if at_feature {
+                ambiguous |= !skip.contains(&f);
+                continue;
+            }
+            if rel < 1.0 - 1e-7 && rel > 1e-7 {
+                return Cast::Blocked;
+            }
+            if rel > 1.0 + 1e-7 && first.is_none_or(|(ft, _)| t < ft) {
+                first = Some((t, f));
+            }
+        }
+    }
+    if ambiguous { Cast::Ambiguous } else { Cast::Free(first) }
 }

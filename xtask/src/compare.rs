@@ -177,7 +177,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     };
     lap("EEE tolerance sweep", &mut phases);
     let cfg = planar_cfg;
-    let sweep = match crate::sweeps::run_sweeps(&scene, &cfg, opts.quick, &status) {
+    let sweep = match crate::sweeps::run_sweeps(&scene, &cfg, opts.quick, opts.large, &status) {
         Ok(p) => p,
         Err(e) => {
             eprintln!("error: {e}");

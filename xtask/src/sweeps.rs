@@ -32,7 +32,13 @@ fn measure(scene: &Scene, spec: &str, cfg: &Config) -> Result<RunResult, String>
 }
 
 /// The sweeps of issue 5 on one scene.
-pub fn run_sweeps(scene: &Scene, cfg: &Config, quick: bool, tick: &dyn Fn(&str)) -> Result<Vec<Point>, String> {
+pub fn run_sweeps(
+    scene: &Scene,
+    cfg: &Config,
+    quick: bool,
+    large: bool,
+    tick: &dyn Fn(&str),
+) -> Result<Vec<Point>, String> {
     let mut families: Vec<(&str, Vec<String>)> = vec![
         ("voxel resolution", [10, 20, 30, 40, 50, 60, 80].iter().map(|r| format!("voxel:res={r}")).collect()),
         ("octree max faces", [1, 2, 4, 8, 16, 32].iter().map(|m| format!("octree:max_faces={m}")).collect()),
@@ -67,9 +73,10 @@ pub fn run_sweeps(scene: &Scene, cfg: &Config, quick: bool, tick: &dyn Fn(&str))
             pts.push(point(family, &spec, cfg, &r));
         }
     }
-    // Fast against exact predicates, on the fastest configuration and on brute force.
+    // Fast against exact predicates, on the fastest configuration (and, with
+    // `--large`, on brute force: 65 million tested faces, 80 s exact).
     for spec in ["kdop:k=6,refine=1", "brute"] {
-        if quick && spec == "brute" {
+        if !large && spec == "brute" {
             continue;
         }
         for mode in [penumbra::geom::Mode::Fast, penumbra::geom::Mode::Exact] {
@@ -343,11 +350,16 @@ pub fn run_scaling(
     } else {
         &[1, 2, 4, 8]
     };
-    let specs = ["voxel:res=30", "octree", "kdop:k=6", "kdop:k=26,test=wrap", "obb", "kdop:k=6,refine=1"];
+    // One configuration per structure crate; with `--large` also the wrapped
+    // 26-DOP and the refined 6-DOP (the slowest and the fastest of table 2).
+    let mut specs = vec!["voxel:res=30", "octree", "kdop:k=6", "obb"];
+    if large {
+        specs.extend(["kdop:k=26,test=wrap", "kdop:k=6,refine=1"]);
+    }
     let mut out = Vec::new();
     for &c in counts {
         let s = mirrored(scene, c)?;
-        for spec in specs {
+        for &spec in &specs {
             tick(&format!("{spec} x{c}"));
             let (a, _) = penumbra_cli::build_accel(spec, &s).map_err(|e| e.to_string())?;
             let r = penumbra::propagate::run(&s, a.as_ref(), cfg, None).map_err(|e| e.to_string())?;

@@ -379,7 +379,11 @@ struct FanValues {
 impl FanValues {
     fn eval<T: Field>(&self) -> Vec<T> {
         let [q0, q1] = self.q;
-        vec![orient3d_in::<T>(q0, q1, self.p, self.near[0]), orient3d_in::<T>(q0, q1, self.p, self.near[1]), self.h.eval_in::<T>(self.p)]
+        vec![
+            orient3d_in::<T>(q0, q1, self.p, self.near[0]),
+            orient3d_in::<T>(q0, q1, self.p, self.near[1]),
+            self.h.eval_in::<T>(self.p),
+        ]
     }
 }
 
