@@ -225,32 +225,20 @@ fn propagate_eee_one(
     let mut shaft = Vec::with_capacity(8);
     shaft_planes(inp.light_edge, inp.edges[0], pred, &mut shaft);
     shaft_planes(inp.light_edge, inp.edges[1], pred, &mut shaft);
-    let tetrahedron = |far: usize| {
-        let [q0, q1] = inp.light_edge;
-        let [a, b] = inp.edges[far];
-        ConvexVolume { planes: tetrahedron_planes([q0, q1, a, b], pred) }
-    };
-    let (quad, occluders, intervals) = match ev.surface.fan {
-        None => (
-            Quadric::new(&inp),
-            (0..2).map(|far| ev.surface.intervals.iter().any(|iv| iv.far == far).then(|| tetrahedron(far))).collect(),
-            ev.surface.intervals.iter().map(|iv| (iv.t[0], iv.t[1], iv.far)).collect(),
-        ),
-        // A fan: parameterised on its farther edge (the quadric's far index 2).
-        Some(t_apex) => {
-            let far = ev.surface.intervals[0].far;
-            (
-                Quadric::fan(&inp, t_apex, far),
-                vec![None, None, Some(tetrahedron(far))],
-                ev.surface.intervals.iter().map(|iv| (iv.t[0], iv.t[1], 2)).collect(),
-            )
-        }
-    };
+    let occluders: Vec<Option<ConvexVolume>> = (0..2)
+        .map(|far| {
+            ev.surface.intervals.iter().any(|iv| iv.far == far).then(|| {
+                let [q0, q1] = inp.light_edge;
+                let [a, b] = inp.edges[far];
+                ConvexVolume { planes: tetrahedron_planes([q0, q1, a, b], pred) }
+            })
+        })
+        .collect();
     let surface = Surface {
         class: EventClass::Eee,
         event_index,
-        quad,
-        intervals,
+        quad: Quadric::new(&inp),
+        intervals: ev.surface.intervals.iter().map(|iv| (iv.t[0], iv.t[1], iv.far)).collect(),
         shaft: ConvexVolume { planes: shaft },
         occluders,
         edges: ev.edges.to_vec(),
