@@ -171,6 +171,11 @@ fn general_position_scene_is_invariant_under_rotation_and_scale() {
         for (x, y) in [(g.2, w.2), (g.3, w.3)] {
             assert!((x as f64 - y as f64).abs() <= 0.02 * y as f64, "rotation and scale {scale}: {g:?} vs {w:?}");
         }
+        // (EEEn is not compared under rotation: its triples with exactly
+        // parallel or coplanar edges — the split quads — are planar fans, not
+        // cast; rotated, those edges are only nearly so and the triple is a
+        // genuine, castable regulus: 14 events / 8 curves became 13 / 10 at
+        // scale 1e-3. Exact transforms keep EEEn identical, check_invariant.)
     }
 }
 
