@@ -1,6 +1,6 @@
 //! On every scene in `scenes/`, every structure of `--accel all` gives the same
 //! `events`, `curves` and `faces_intersected` as brute force (on the interior,
-//! EEE through one configuration of each structure crate and plane test).
+//! EEE and EEEn through one configuration of each structure crate and plane test).
 
 mod common;
 use common::*;
@@ -19,9 +19,9 @@ fn every_structure_agrees_with_brute_force_on_every_scene() {
     scenes.sort();
     scenes.extend(["cornell_box.toml", "general.toml", "interior.toml"].map(String::from));
     use penumbra::scene::EventClass::{Eee, Eeen, Ev, Evn, Ve};
-    // The interior's EEE runs through one configuration of every structure
-    // crate and plane test (CI time: EEE there costs 3-6 s per structure); every
-    // configuration of `--accel all` runs EEE on the other scenes.
+    // The interior's EEE and EEEn run through one configuration of every
+    // structure crate and plane test (CI time: they cost 4-8 s per structure
+    // there); every configuration of `--accel all` runs them on the other scenes.
     const INTERIOR_EEE: &[&str] = &[
         "brute",
         "voxel:res=30",
@@ -36,8 +36,8 @@ fn every_structure_agrees_with_brute_force_on_every_scene() {
     let mut runs: Vec<(String, ClassSpec, &[&str])> = Vec::new();
     for name in scenes {
         if name == "interior.toml" {
-            runs.push((name.clone(), ClassSpec::List(vec![Ve, Ev, Evn, Eeen]), penumbra::structures::ALL));
-            runs.push((name, ClassSpec::List(vec![Eee]), INTERIOR_EEE));
+            runs.push((name.clone(), ClassSpec::List(vec![Ve, Ev, Evn]), penumbra::structures::ALL));
+            runs.push((name, ClassSpec::List(vec![Eee, Eeen]), INTERIOR_EEE));
         } else {
             runs.push((name, ClassSpec::Auto, penumbra::structures::ALL));
         }

@@ -123,8 +123,10 @@ fn cornell_box_is_invariant() {
 
 #[test]
 fn interior_is_invariant() {
-    use penumbra::scene::EventClass::{Eee, Eeen, Ev, Evn};
-    check_invariant("interior.toml", DVec3::new(8192.0, -4096.0, 2048.0), false, Some(&[Ev, Eee, Evn, Eeen]), false);
+    // (EEEn's fast = exact is shown on the Cornell box and general scenes
+    // here, and on every small scene in tests/eeen.rs; CI time.)
+    use penumbra::scene::EventClass::{Eee, Ev, Evn};
+    check_invariant("interior.toml", DVec3::new(8192.0, -4096.0, 2048.0), false, Some(&[Ev, Eee, Evn]), false);
 }
 
 #[test]
