@@ -90,17 +90,7 @@ fn hyperboloid_arc_lies_on_the_analytic_conic() {
             let c = curves[0];
             assert_eq!(c.face, 2);
             assert!(c.u[0] < 1e-9 && c.u[1] > 1.0 - 1e-9, "{spec}: {:?}", c.u);
-            let arc = c.arc.expect("a conic curve keeps its exact form");
-            for j in 0..=50 {
-                let t = c.u[0] + (c.u[1] - c.u[0]) * j as f64 / 50.0;
-                let x = arc.point(t);
-                let r2 = x.x * x.x + x.y * x.y;
-                assert!((r2 - x.z * x.z - 1.0).abs() <= 1e-9 * (r2 + x.z * x.z), "{spec} t {t}: {x}");
-                assert!((x.z - 2.0).abs() <= 1e-12 * 2.0);
-            }
-            for p in c.points {
-                assert!((p.x * p.x + p.y * p.y - 5.0).abs() <= 1e-9 * 9.0);
-            }
+            assert_curve_on_hyperboloid(c, 2.0, spec);
         }
     }
 }

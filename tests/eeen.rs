@@ -79,17 +79,7 @@ fn hyperboloid_arc_lies_on_the_analytic_conic_and_the_light_limits_it() {
             let c = r.curves[0];
             assert_eq!((c.class, c.face), (EventClass::Eeen, 3));
             assert!((c.u[0] - want[0]).abs() < 1e-9 && (c.u[1] - want[1]).abs() < 1e-9, "{spec}: {:?}", c.u);
-            let arc = c.arc.expect("a conic curve keeps its exact form");
-            for j in 0..=50 {
-                let t = c.u[0] + (c.u[1] - c.u[0]) * j as f64 / 50.0;
-                let x = arc.point(t);
-                let r2 = x.x * x.x + x.y * x.y;
-                assert!((r2 - x.z * x.z - 1.0).abs() <= 1e-9 * (r2 + x.z * x.z), "{spec} t {t}: {x}");
-                assert!((x.z - 3.0).abs() <= 1e-12 * 3.0);
-            }
-            for p in c.points {
-                assert!((p.x * p.x + p.y * p.y - 10.0).abs() <= 1e-9 * 19.0);
-            }
+            assert_curve_on_hyperboloid(&c, 3.0, spec);
         }
     }
 }

@@ -165,24 +165,6 @@ fn selection_enumeration_equals_brute_force_pairing() {
     assert!(near > 5 && g.events.len() - near > 5, "{near} of {}", g.events.len());
 }
 
-/// Where the ray `o + t d` (t > 0) meets triangle `tri`, if it does
-/// (Möller–Trumbore in floating point).
-fn ray_hit(o: DVec3, d: DVec3, tri: [DVec3; 3]) -> Option<f64> {
-    let (e1, e2) = (tri[1] - tri[0], tri[2] - tri[0]);
-    let p = d.cross(e2);
-    let det = e1.dot(p);
-    if det.abs() < 1e-300 {
-        return None;
-    }
-    let s = o - tri[0];
-    let u = s.dot(p) / det;
-    let q = s.cross(e1);
-    let v = d.dot(q) / det;
-    let t = e2.dot(q) / det;
-    let eps = 1e-9;
-    (u > -eps && v > -eps && u + v < 1.0 + eps && t > 0.0).then_some(t)
-}
-
 /// The first face the line from `l` through `far` hits beyond `far`, if the
 /// part from `l` to `far` is free (`Err(())` when blocked). Faces (nearly)
 /// containing the line are left out: exactly, a face in the wedge's plane

@@ -107,3 +107,20 @@ pub fn cast(s: &Scene, l: DVec3, pts: &[DVec3; 3], skip: &[u32]) -> Cast {
     }
     if ambiguous { Cast::Ambiguous } else { Cast::Free(first) }
 }
+
+/// Asserts that an EEE/EEEn curve on the receiver plane `z = z0` lies on the
+/// hyperboloid x² + y² − z² = 1 (51 points of its exact arc, to 1e-9
+/// relative) and that its endpoints are on the circle x² + y² = 1 + z0².
+pub fn assert_curve_on_hyperboloid(c: &penumbra::propagate::Curve, z0: f64, label: &str) {
+    let arc = c.arc.expect("a conic curve keeps its exact form");
+    for j in 0..=50 {
+        let t = c.u[0] + (c.u[1] - c.u[0]) * j as f64 / 50.0;
+        let x = arc.point(t);
+        let r2 = x.x * x.x + x.y * x.y;
+        assert!((r2 - x.z * x.z - 1.0).abs() <= 1e-9 * (r2 + x.z * x.z), "{label} t {t}: {x}");
+        assert!((x.z - z0).abs() <= 1e-12 * z0);
+    }
+    for p in c.points {
+        assert!((p.x * p.x + p.y * p.y - 1.0 - z0 * z0).abs() <= 1e-9 * (1.0 + 2.0 * z0 * z0));
+    }
+}

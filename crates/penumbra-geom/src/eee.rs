@@ -772,22 +772,10 @@ impl Quadric {
 
 /// The outward planes of the convex hull of four points (a tetrahedron),
 /// inflated by a margin that covers the rounding of their computation; for a
-/// flat tetrahedron, the bounding box of the points (also inflated).
+/// flat tetrahedron, the bounding box of the points (also inflated). See
+/// [`hull_planes`](crate::eeen::hull_planes).
 pub fn tetrahedron_planes(p: [DVec3; 4], pred: &Predicates) -> Vec<Plane> {
-    let scale = p.iter().fold(0.0f64, |m, x| m.max(x.abs().max_element()));
-    let margin = 1e-9 * scale.max(f64::MIN_POSITIVE);
-    if pred.orient3d(p[0], p[1], p[2], p[3]).is_zero() {
-        return box_planes(&p, margin);
-    }
-    let mut out = Vec::with_capacity(4);
-    for l in 0..4 {
-        let f: Vec<DVec3> = (0..4).filter(|&i| i != l).map(|i| p[i]).collect();
-        if let Some(pl) = Plane::from_points(f[0], f[1], f[2]) {
-            let pl = if pl.distance(p[l]) > 0.0 { Plane { n: -pl.n, d: -pl.d } } else { pl };
-            out.push(pl.inflated(margin));
-        }
-    }
-    out
+    crate::eeen::hull_planes(&p, pred)
 }
 
 /// The six planes of the bounding box of `pts`, grown by `margin`.

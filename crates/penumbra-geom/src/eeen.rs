@@ -33,8 +33,10 @@
 //! vertex's EVn event covers the lines), two parallel edges or two coplanar
 //! edges (the lines then form planar fans, Appendix B).
 
-use crate::eee::box_planes;
-use crate::eee::{D1, D2, EeeInput, M1, M2, N1, N2, R1, R2, WINGS, at_t, parallel_in, quadratic_roots, values_at};
+use crate::eee::{
+    D1, D2, EeeInput, EeeInterval, M1, M2, N1, N2, R1, R2, WINGS, at_t, box_planes, parallel_in, quadratic_roots,
+    values_at,
+};
 use crate::exact::Lin;
 use crate::plane::Plane;
 use crate::predicates::{Expansion, Field, Interval, Predicates, Sign, V3, cross, diff, dot, orient3d_in};
@@ -92,17 +94,11 @@ impl EeenReject {
     }
 }
 
-/// One maximal valid parameter interval of an EEEn surface.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct EeenInterval {
-    /// Parameter range on the parameter edge (floating-point approximations
-    /// of the exact ends).
-    pub t: [f64; 2],
-    /// The farthest edge from the light along the lines, in the numbering of
-    /// [`Quadric`](crate::Quadric): 0 for `edges[1]`, 1 for `edges[2]`, 2 for
-    /// the parameter edge `edges[0]`.
-    pub far: usize,
-}
+/// One maximal valid parameter interval of an EEEn surface: the EEE type,
+/// with `t` on the parameter edge and `far` in the numbering of
+/// [`Quadric`](crate::Quadric) — 0 for `edges[1]`, 1 for `edges[2]`, 2 for the
+/// parameter edge `edges[0]`.
+pub type EeenInterval = EeeInterval;
 
 /// A cast EEEn surface: its valid parameter set.
 #[derive(Clone, Debug, PartialEq)]
@@ -504,15 +500,15 @@ mod tests {
         assert_eq!(EeenSurface::new(&inp2, &Predicates::new(Mode::Fast)), Err(EeenReject::NoValidLines));
     }
 
+    /// The square [−1, 1]² in z = 0, counter-clockwise from above.
+    fn unit_square_light() -> [DVec3; 4] {
+        [DVec3::new(-1.0, -1.0, 0.0), DVec3::new(1.0, -1.0, 0.0), DVec3::new(1.0, 1.0, 0.0), DVec3::new(-1.0, 1.0, 0.0)]
+    }
+
     #[test]
     fn degenerate_triples_are_rejected() {
         let p = Predicates::new(Mode::Fast);
-        let light = [
-            DVec3::new(-1.0, -1.0, 0.0),
-            DVec3::new(1.0, -1.0, 0.0),
-            DVec3::new(1.0, 1.0, 0.0),
-            DVec3::new(-1.0, 1.0, 0.0),
-        ];
+        let light = unit_square_light();
         let lp = Lin::plane(light[0], light[1], light[2]);
         let w: [DVec3; 1] = [DVec3::new(0.0, 0.0, 9.0)];
         let e0 = [DVec3::new(0.0, -1.0, 1.0), DVec3::new(0.0, 1.0, 1.0)];
@@ -535,12 +531,7 @@ mod tests {
     #[test]
     fn hull_and_beyond_planes_contain_their_sets() {
         let p = Predicates::new(Mode::Fast);
-        let light = [
-            DVec3::new(-1.0, -1.0, 0.0),
-            DVec3::new(1.0, -1.0, 0.0),
-            DVec3::new(1.0, 1.0, 0.0),
-            DVec3::new(-1.0, 1.0, 0.0),
-        ];
+        let light = unit_square_light();
         let e = [DVec3::new(-0.5, 0.2, 2.0), DVec3::new(0.7, 0.4, 3.0)];
         let pts: Vec<DVec3> = light.iter().chain(e.iter()).copied().collect();
         let hull = hull_planes(&pts, &p);

@@ -30,7 +30,7 @@ use penumbra_events::{
 };
 use penumbra_geom::eee::{shaft_planes, tetrahedron_planes};
 use penumbra_geom::eeen::beyond_planes;
-use penumbra_geom::{FacePlane, Hit, Predicates, Quadric};
+use penumbra_geom::{EeeInterval, FacePlane, Hit, Predicates, Quadric};
 use penumbra_scene::{Receivers, Scene};
 use rayon::prelude::*;
 
@@ -161,19 +161,13 @@ fn propagate_eeen_one(
         beyond_planes(light, e, pred, &mut shaft);
     }
     // Quadric numbering of the far edge: 0, 1 = edges[1], edges[2]; 2 = edges[0].
-    let occluders: Vec<Option<ConvexVolume>> = (0..3)
-        .map(|far| {
-            ev.surface.intervals.iter().any(|iv| iv.far == far).then(|| {
-                let e = inp.edges[(far + 1) % 3];
-                eeen_selection_volume(light, e, pred)
-            })
-        })
-        .collect();
+    let occluders =
+        occluder_volumes(&ev.surface.intervals, 3, |far| eeen_selection_volume(light, inp.edges[(far + 1) % 3], pred));
     let surface = Surface {
         class: EventClass::Eeen,
         event_index,
         quad: Quadric::eeen(&inp),
-        intervals: ev.surface.intervals.iter().map(|iv| (iv.t[0], iv.t[1], iv.far)).collect(),
+        intervals: ev.surface.intervals.clone(),
         shaft: ConvexVolume { planes: shaft },
         occluders,
         edges: ev.edges.to_vec(),
@@ -225,20 +219,16 @@ fn propagate_eee_one(
     let mut shaft = Vec::with_capacity(8);
     shaft_planes(inp.light_edge, inp.edges[0], pred, &mut shaft);
     shaft_planes(inp.light_edge, inp.edges[1], pred, &mut shaft);
-    let occluders: Vec<Option<ConvexVolume>> = (0..2)
-        .map(|far| {
-            ev.surface.intervals.iter().any(|iv| iv.far == far).then(|| {
-                let [q0, q1] = inp.light_edge;
-                let [a, b] = inp.edges[far];
-                ConvexVolume { planes: tetrahedron_planes([q0, q1, a, b], pred) }
-            })
-        })
-        .collect();
+    let occluders = occluder_volumes(&ev.surface.intervals, 2, |far| {
+        let [q0, q1] = inp.light_edge;
+        let [a, b] = inp.edges[far];
+        ConvexVolume { planes: tetrahedron_planes([q0, q1, a, b], pred) }
+    });
     let surface = Surface {
         class: EventClass::Eee,
         event_index,
         quad: Quadric::new(&inp),
-        intervals: ev.surface.intervals.iter().map(|iv| (iv.t[0], iv.t[1], iv.far)).collect(),
+        intervals: ev.surface.intervals.clone(),
         shaft: ConvexVolume { planes: shaft },
         occluders,
         edges: ev.edges.to_vec(),
@@ -247,13 +237,23 @@ fn propagate_eee_one(
     propagate_surface(scene, accel, pred, faces_away, cfg, &surface, scratch, cands)
 }
 
+/// Per far-edge index `0..n`, the occluder volume `make(far)` when some
+/// interval has that far edge.
+fn occluder_volumes(
+    intervals: &[EeeInterval],
+    n: usize,
+    make: impl Fn(usize) -> ConvexVolume,
+) -> Vec<Option<ConvexVolume>> {
+    (0..n).map(|far| intervals.iter().any(|iv| iv.far == far).then(|| make(far))).collect()
+}
+
 /// A ruled quadric surface ready for propagation (EEE or EEEn).
 struct Surface {
     class: EventClass,
     event_index: u32,
     quad: Quadric,
     /// Valid parameter intervals with their farthest edge (the quadric's numbering).
-    intervals: Vec<(f64, f64, usize)>,
+    intervals: Vec<EeeInterval>,
     /// Contains the surface beyond the farthest edge (receivers).
     shaft: ConvexVolume,
     /// Per farthest edge, the volume between the light and it (occluders).
@@ -339,7 +339,7 @@ fn propagate_surface(
     let mut own: Vec<f64> = Vec::new();
     let mut global: Vec<f64> = Vec::new();
     let mut sub: Vec<f64> = Vec::new();
-    for &(ta, tb, far) in &sf.intervals {
+    for &EeeInterval { t: [ta, tb], far } in &sf.intervals {
         if tb - ta < res {
             // Narrower than the refinement can resolve: no curves (counted).
             out.narrow += 1;
