@@ -9,11 +9,10 @@
 //! The small scenes run every `auto` class. The interior and the general scene
 //! run VE + EV here: EEE curves come from floating-point quadric geometry, for
 //! which an exact transform is exact only when it keeps the parameterisation
-//! (tests/invariance.rs: EEE events exact, and curves exact under scales,
+//! (tests/suite/invariance.rs: EEE events exact, and curves exact under scales,
 //! translations and cyclic permutations, within 1 % under mirrors).
 
-mod common;
-use common::*;
+use crate::common::*;
 use glam::DVec3;
 use penumbra::geom::Mode;
 use penumbra::propagate::{Config, run};

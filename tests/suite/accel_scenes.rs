@@ -2,8 +2,7 @@
 //! `events`, `curves` and `faces_intersected` as brute force (on the interior,
 //! EEE and EEEn through one configuration of each structure crate and plane test).
 
-mod common;
-use common::*;
+use crate::common::*;
 use penumbra::geom::Mode;
 use penumbra::propagate::{Config, invariant_counts, run};
 use penumbra::scene::{ClassSpec, Receivers};

@@ -10,8 +10,7 @@
 //! projects a point (x, y, z) to the floor at (x, 0, z)·4/(4 − y). The floor's
 //! four boundary edges always cast events with nothing beyond them.
 
-mod common;
-use common::*;
+use crate::common::*;
 use glam::DVec3;
 use penumbra::geom::Mode;
 use penumbra::propagate::{Config, run};

@@ -1,8 +1,7 @@
 //! Hand-derived counts of the tiny scenes (the derivations are in each
 //! scene's manifest), asserted exactly in both predicate modes.
 
-mod common;
-use common::*;
+use crate::common::*;
 use penumbra::geom::Mode;
 
 fn check(name: &str, silhouettes: usize, want: &[(&str, u64, u64, u64)]) {
@@ -62,7 +61,7 @@ fn double_sided_panel() {
 
 #[test]
 fn evn_scenes_in_auto() {
-    // Derivations in scenes/tiny/evn_near.toml and evn_far.toml (tests/evn.rs
+    // Derivations in scenes/tiny/evn_near.toml and evn_far.toml (tests/suite/evn.rs
     // checks the curves); here `auto` computes the class for the area light.
     for name in ["tiny/evn_near.toml", "tiny/evn_far.toml"] {
         let r = run_brute(&scene(name), Mode::Exact, 2);

@@ -3,8 +3,7 @@
 //! a general-position scene also not on rotations and scales. (Runs go
 //! through the k-DOP tree, which `accel_scenes` shows equal to brute force.)
 
-mod common;
-use common::*;
+use crate::common::*;
 use glam::{DQuat, DVec3};
 use penumbra::geom::{Mode, Predicates};
 use penumbra::scene::Scene;
@@ -62,7 +61,7 @@ fn check_invariant(
     // and run below it: events but no curves; the interior has EVn curves.
     // It has no EEEn event either: of the triples its selection forms, all but
     // 6 hold a parallel pair or share a vertex, and those 6 have no valid line
-    // — tests/eeen.rs decides every triple of it by brute force.)
+    // — tests/suite/eeen.rs decides every triple of it by brute force.)
     assert!(
         want.iter().all(|c| c.1 > 0 && (c.2 > 0 || c.0 == "EVn") || c.0 == "EEEn" && name.starts_with("cornell")),
         "{name}: trivial counts {want:?}"
@@ -124,7 +123,7 @@ fn cornell_box_is_invariant() {
 #[test]
 fn interior_is_invariant() {
     // (EEEn's fast = exact is shown on the Cornell box and general scenes
-    // here, and on every small scene in tests/eeen.rs; CI time.)
+    // here, and on every small scene in tests/suite/eeen.rs; CI time.)
     use penumbra::scene::EventClass::{Eee, Ev, Evn};
     check_invariant("interior.toml", DVec3::new(8192.0, -4096.0, 2048.0), false, Some(&[Ev, Eee, Evn]), false);
 }

@@ -3,8 +3,7 @@
 //! tetrahedron as sound bounds of the quadric geometry, and `auto` against
 //! computing everything and filtering afterwards.
 
-mod common;
-use common::*;
+use crate::common::*;
 use glam::DVec3;
 use penumbra::accel::util::triangle_may_touch_volume;
 use penumbra::accel::{BruteForce, ConvexVolume};

@@ -5,8 +5,7 @@
 //! edge and the vertex in order, nothing blocks it before the farther feature,
 //! and the curve's face is the first one it hits beyond).
 
-mod common;
-use common::*;
+use crate::common::*;
 use glam::DVec3;
 use penumbra::events::{EventClass, PlanarEvent, enumerate_evn, enumerate_evn_brute};
 use penumbra::geom::{Mode, Predicates};

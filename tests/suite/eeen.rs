@@ -3,8 +3,7 @@
 //! of the general and interior scenes checked by independent ray casting
 //! (soundness), with sampled critical lines of every event (completeness).
 
-mod common;
-use common::*;
+use crate::common::*;
 use glam::DVec3;
 use penumbra::events::{EeenEvent, EventClass, enumerate_eeen, enumerate_eeen_brute};
 use penumbra::geom::{Mode, Predicates};

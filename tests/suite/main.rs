@@ -1,0 +1,24 @@
+//! The workspace tests of the facade crate, in one test binary: each test
+//! binary links the whole workspace, and CI builds it from scratch on 2 cores.
+//! One module per subject:
+//! * `accel_conformance` — every structure returns a superset of the exact
+//!   brute-force set for random soups and queries (proptest);
+//! * `accel_scenes` — every structure equals brute force on every scene;
+//! * `eee`, `evn`, `eeen` — the quadric and non-emitter classes: closed forms,
+//!   selection = brute-force pairing, ray-casting soundness and completeness;
+//! * `hard_cases` — named degenerate configurations with hand-derived counts;
+//! * `invariance`, `transform_proptest` — exact transforms, renumbering,
+//!   predicate mode, thread count, determinism of the JSON report;
+//! * `tiny_scenes` — the hand-derived tiny scenes, `auto` = all then filtered.
+
+mod common;
+
+mod accel_conformance;
+mod accel_scenes;
+mod eee;
+mod eeen;
+mod evn;
+mod hard_cases;
+mod invariance;
+mod tiny_scenes;
+mod transform_proptest;
