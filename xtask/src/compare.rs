@@ -81,8 +81,48 @@ pub struct Row {
     pub spec: String,
     /// Its report.
     pub report: Report,
-    /// Its run.
+    /// Its run (all classes computed for it).
     pub run: RunResult,
+    /// Its run of the planar classes alone (VE, EV), reused by the sweeps and
+    /// the scaling study for the same structure and parameters.
+    pub planar: Option<RunResult>,
+    /// `name:params` of the built structure (the sweeps' cache key).
+    pub key: String,
+}
+
+/// The configurations through which table 3 (EEE, EVn, EEEn) runs by default:
+/// one per structure crate and plane test, and the two refined ones. The other
+/// parameter sets of `--accel all` (voxel resolutions 20 and 50, k = 14 and 18)
+/// run VE and EV only; `--large` runs every class through all of them.
+pub const TABLE3: &[&str] = &[
+    "brute",
+    "voxel:res=30",
+    "octree",
+    "kdop:k=6",
+    "kdop:k=26",
+    "kdop:k=26,test=wrap",
+    "obb",
+    "bsp",
+    "kdop:k=6,refine=1",
+    "obb:refine=1",
+];
+
+/// `name:params` of a built structure.
+pub fn key(a: &dyn penumbra::accel::Accelerator) -> String {
+    format!("{}:{}", a.name(), a.params())
+}
+
+/// One run from two: the planar classes, then the selection classes (report
+/// order is VE, EV, EEE, EVn, EEEn, so the curves stay in class order).
+fn merge(a: Option<&RunResult>, b: Option<RunResult>) -> RunResult {
+    let mut out = a.cloned().unwrap_or(RunResult { classes: Vec::new(), curves: Vec::new(), fallbacks: 0, threads: 0 });
+    if let Some(b) = b {
+        out.classes.extend(b.classes);
+        out.curves.extend(b.curves);
+        out.fallbacks += b.fallbacks;
+        out.threads = b.threads;
+    }
+    out
 }
 
 /// Runs the task; returns the exit code.
@@ -122,6 +162,17 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         phases.push((name, clock.elapsed().as_secs_f64()));
         clock = std::time::Instant::now();
     };
+    // The planar classes (VE, EV) and the selection classes run separately, so
+    // the sweeps can reuse the planar runs (with their own fallback counts).
+    let resolved = match penumbra::propagate::resolve_classes(&scene, &cfg.classes) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 2;
+        }
+    };
+    let (planar, selection): (Vec<EventClass>, Vec<EventClass>) =
+        resolved.iter().partition(|c| matches!(c, EventClass::Ve | EventClass::Ev));
     let mut rows = Vec::new();
     for spec in &specs {
         let (accel, build) = match penumbra_cli::build_accel(spec, &scene) {
@@ -133,19 +184,40 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         };
         bar.set_prefix(spec.clone());
         let tick = penumbra_cli::progress_to(&bar);
-        let result = match penumbra::propagate::run(&scene, accel.as_ref(), &cfg, Some(&tick)) {
+        let run_of = |classes: &[EventClass]| {
+            let c = Config { classes: ClassSpec::List(classes.to_vec()), ..cfg.clone() };
+            penumbra::propagate::run(&scene, accel.as_ref(), &c, Some(&tick))
+        };
+        let with_selection = opts.large || opts.accel != "all" || TABLE3.contains(&spec.as_str());
+        let planar_run = match (!planar.is_empty()).then(|| run_of(&planar)).transpose() {
             Ok(r) => r,
             Err(e) => {
                 eprintln!("error: {e}");
                 return 7;
             }
         };
+        let selection_run = match (with_selection && !selection.is_empty()).then(|| run_of(&selection)).transpose() {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("error: {e}");
+                return 7;
+            }
+        };
+        let result = merge(planar_run.as_ref(), selection_run);
         let report = Report::new(&scene, accel.as_ref(), build, cfg.mode, cfg.receivers, &result);
-        rows.push(Row { spec: spec.clone(), report, run: result });
+        rows.push(Row { spec: spec.clone(), report, run: result, planar: planar_run, key: key(accel.as_ref()) });
     }
     lap("structures × classes (tables 1–3)", &mut phases);
+    // Every class a structure computed must agree with brute force (which
+    // computes them all).
     let base = invariant_counts(&rows[0].run);
-    let bad: Vec<&str> = rows.iter().filter(|r| invariant_counts(&r.run) != base).map(|r| r.spec.as_str()).collect();
+    let bad: Vec<&str> = rows
+        .iter()
+        .filter(|r| invariant_counts(&r.run).iter().any(|(c, v)| base.get(c) != Some(v)))
+        .map(|r| r.spec.as_str())
+        .collect();
+    let cache: std::collections::HashMap<&str, &RunResult> =
+        rows.iter().filter_map(|r| Some((r.key.as_str(), r.planar.as_ref()?))).collect();
     // What accuracy costs in time, and scaling.
     let status = |what: &str| {
         bar.set_prefix(what.to_string());
@@ -154,15 +226,6 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     };
     // The structure sweeps and scaling measure the planar classes; the EEE
     // tolerance sweep the quadric class.
-    let resolved = match penumbra::propagate::resolve_classes(&scene, &cfg.classes) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return 2;
-        }
-    };
-    let planar: Vec<EventClass> =
-        resolved.iter().copied().filter(|c| matches!(c, EventClass::Ve | EventClass::Ev)).collect();
     let planar_cfg = Config { classes: ClassSpec::List(planar), ..cfg.clone() };
     let tolerance = if resolved.contains(&EventClass::Eee) {
         match crate::sweeps::run_tolerance(&scene, &cfg, opts.quick, &status) {
@@ -177,7 +240,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     };
     lap("EEE tolerance sweep", &mut phases);
     let cfg = planar_cfg;
-    let sweep = match crate::sweeps::run_sweeps(&scene, &cfg, opts.quick, opts.large, &status) {
+    let sweep = match crate::sweeps::run_sweeps(&scene, &cfg, opts.quick, opts.large, &cache, &status) {
         Ok(p) => p,
         Err(e) => {
             eprintln!("error: {e}");
@@ -185,7 +248,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         }
     };
     lap("structure and predicate sweeps", &mut phases);
-    let scale = match crate::sweeps::run_scaling(&scene, &cfg, opts.large, opts.quick, &status) {
+    let scale = match crate::sweeps::run_scaling(&scene, &cfg, opts.large, opts.quick, &cache, &status) {
         Ok(p) => p,
         Err(e) => {
             eprintln!("error: {e}");
@@ -331,7 +394,9 @@ pub fn markdown(scene: &str, rows: &[Row], bad: &[&str]) -> String {
         }
     }
     let every = |r: &Report| r.classes.0.iter().map(|(_, c)| c.seconds).sum::<f64>();
-    if let Some(b) = rows.iter().skip(1).min_by(|a, b| every(&a.report).total_cmp(&every(&b.report))) {
+    // (Among the structures that computed every class brute force did.)
+    let complete = |r: &&Row| r.report.classes.0.len() == r0.classes.0.len();
+    if let Some(b) = rows.iter().skip(1).filter(complete).min_by(|a, b| every(&a.report).total_cmp(&every(&b.report))) {
         let names: Vec<&str> = r0.classes.0.iter().map(|(n, _)| n.as_str()).collect();
         let _ = writeln!(
             s,

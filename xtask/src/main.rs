@@ -69,4 +69,35 @@ mod tests {
         assert!(md.contains("Table 1") && md.contains("Table 2") && md.contains("all structures agree"));
         let _ = std::fs::remove_dir_all(out);
     }
+
+    #[test]
+    fn sweeps_reuse_planar_runs_only_for_the_same_structure_and_parameters() {
+        use penumbra::propagate::{Config, invariant_counts, run};
+        use penumbra::scene::{ClassSpec, EventClass};
+        let scene = penumbra::scene::load(&super::root().join("scenes/cornell_box.toml")).unwrap();
+        let key = |spec: &str| crate::compare::key(penumbra_cli::build_accel(spec, &scene).unwrap().0.as_ref());
+        assert_eq!(key("kdop:k=6"), key("kdop:k=6,leaf=1,test=exact"));
+        assert_eq!(key("octree"), key("octree:max_faces=8"));
+        assert_ne!(key("kdop:k=6"), key("kdop:k=6,refine=1"));
+        assert_ne!(key("voxel:res=20"), key("voxel:res=30"));
+        // The planar classes computed alone (as compare caches them) give the
+        // same counts and tested faces as inside a run of every class.
+        let (a, _) = penumbra_cli::build_accel("kdop:k=6", &scene).unwrap();
+        let planar = ClassSpec::List(vec![EventClass::Ve, EventClass::Ev]);
+        let alone =
+            run(&scene, a.as_ref(), &Config { classes: planar, threads: Some(2), ..Config::default() }, None).unwrap();
+        let all = Config { classes: ClassSpec::List(EventClass::ALL.to_vec()), threads: Some(2), ..Config::default() };
+        let every = run(&scene, a.as_ref(), &all, None).unwrap();
+        let tested = |r: &penumbra::propagate::RunResult| {
+            r.classes
+                .iter()
+                .filter(|(c, _)| matches!(c, EventClass::Ve | EventClass::Ev))
+                .map(|(_, s)| s.faces_tested)
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(tested(&alone), tested(&every));
+        let counts = invariant_counts(&every);
+        assert!(invariant_counts(&alone).iter().all(|(c, v)| counts.get(c) == Some(v)));
+        assert_eq!(alone.curves[..], every.curves[..alone.curves.len()]);
+    }
 }

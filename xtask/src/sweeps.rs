@@ -26,9 +26,22 @@ pub struct Point {
     pub pareto: bool,
 }
 
-fn measure(scene: &Scene, spec: &str, cfg: &Config) -> Result<RunResult, String> {
+/// Planar (VE + EV) fast-mode runs of the scene already made, by the built
+/// structure's `name:params` ([`crate::compare::key`]).
+pub type Cache<'a> = std::collections::HashMap<&'a str, &'a RunResult>;
+
+/// Runs `cfg` (the planar classes) on `scene` with `spec`, or takes the run of
+/// the same structure and parameters from `cache` (fast mode only: the cached
+/// runs are fast-mode runs). Returns the run and the structure's memory.
+fn measure(scene: &Scene, spec: &str, cfg: &Config, cache: &Cache) -> Result<(RunResult, usize), String> {
     let (a, _) = penumbra_cli::build_accel(spec, scene).map_err(|e| e.to_string())?;
-    penumbra::propagate::run(scene, a.as_ref(), cfg, None).map_err(|e| e.to_string())
+    if cfg.mode == penumbra::geom::Mode::Fast
+        && let Some(r) = cache.get(crate::compare::key(a.as_ref()).as_str())
+    {
+        return Ok(((*r).clone(), a.memory_bytes()));
+    }
+    let r = penumbra::propagate::run(scene, a.as_ref(), cfg, None).map_err(|e| e.to_string())?;
+    Ok((r, a.memory_bytes()))
 }
 
 /// The sweeps of issue 5 on one scene.
@@ -37,6 +50,7 @@ pub fn run_sweeps(
     cfg: &Config,
     quick: bool,
     large: bool,
+    cache: &Cache,
     tick: &dyn Fn(&str),
 ) -> Result<Vec<Point>, String> {
     let mut families: Vec<(&str, Vec<String>)> = vec![
@@ -69,7 +83,7 @@ pub fn run_sweeps(
     for (family, specs) in families {
         for spec in specs {
             tick(&spec);
-            let r = measure(scene, &spec, cfg)?;
+            let (r, _) = measure(scene, &spec, cfg, cache)?;
             pts.push(point(family, &spec, cfg, &r));
         }
     }
@@ -82,7 +96,7 @@ pub fn run_sweeps(
         for mode in [penumbra::geom::Mode::Fast, penumbra::geom::Mode::Exact] {
             tick(&format!("{spec} {}", mode.name()));
             let c = Config { mode, ..cfg.clone() };
-            let r = measure(scene, spec, &c)?;
+            let (r, _) = measure(scene, spec, &c, cache)?;
             pts.push(point(&format!("predicates ({spec})"), spec, &c, &r));
         }
     }
@@ -213,7 +227,7 @@ pub fn run_tolerance(
             eee_tolerance: tolerance,
             ..cfg.clone()
         };
-        let r = measure(scene, spec, &c)?;
+        let (r, _) = measure(scene, spec, &c, &Cache::new())?;
         let Some((_, st)) = r.classes.first() else { continue };
         out.push(TolerancePoint {
             spec: spec.into(),
@@ -341,6 +355,7 @@ pub fn run_scaling(
     cfg: &Config,
     large: bool,
     quick: bool,
+    cache: &Cache,
     tick: &dyn Fn(&str),
 ) -> Result<Vec<ScalePoint>, String> {
     let counts: &[usize] = if quick {
@@ -357,17 +372,24 @@ pub fn run_scaling(
         specs.extend(["kdop:k=26,test=wrap", "kdop:k=6,refine=1"]);
     }
     let mut out = Vec::new();
+    let none = Cache::new();
     for &c in counts {
-        let s = mirrored(scene, c)?;
+        // (One copy is the scene itself: its runs are in the cache.)
+        let copies;
+        let s = if c == 1 {
+            scene
+        } else {
+            copies = mirrored(scene, c)?;
+            &copies
+        };
         for &spec in &specs {
             tick(&format!("{spec} x{c}"));
-            let (a, _) = penumbra_cli::build_accel(spec, &s).map_err(|e| e.to_string())?;
-            let r = penumbra::propagate::run(&s, a.as_ref(), cfg, None).map_err(|e| e.to_string())?;
+            let (r, memory) = measure(s, spec, cfg, if c == 1 { cache } else { &none })?;
             out.push(ScalePoint {
                 spec: spec.into(),
                 triangles: s.triangles.len(),
                 seconds: r.classes.iter().map(|(_, x)| x.seconds).sum(),
-                memory: a.memory_bytes(),
+                memory,
             });
         }
     }

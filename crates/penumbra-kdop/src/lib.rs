@@ -237,7 +237,9 @@ impl KdopBvh {
         }
     }
 
-    /// Exact `(min, max)` of `n · x` over node `node`'s k-DOP, given `dual(n)`.
+    /// Exact `(min, max)` of `n · x` over node `node`'s k-DOP, given `dual(n)`
+    /// (the reference the unit tests check `reaches_below`/`above` against).
+    #[cfg(test)]
     #[inline]
     fn extent(&self, node: usize, d: &Dual) -> (f64, f64) {
         let b = self.node_bounds(node);
@@ -267,14 +269,14 @@ impl KdopBvh {
     /// the rest. Same answer as `extent(node, d).0 <= thr` up to rounding.
     #[inline]
     fn reaches_below(&self, node: usize, d: &Dual, thr: f64) -> bool {
-        if self.params.k == 6 {
-            return self.extent(node, d).0 <= thr;
-        }
         let b = self.node_bounds(node);
         let n = d.n;
         let pick = |x: f64, [l, h]: [f64; 2]| if x >= 0.0 { x * l } else { x * h };
-        if pick(n.x, b[0]) + pick(n.y, b[1]) + pick(n.z, b[2]) > thr {
-            return false;
+        // (For k = 6 the box is the k-DOP: this sum is `extent(node, d).0`,
+        // the same products added in the same order.)
+        let lo = pick(n.x, b[0]) + pick(n.y, b[1]) + pick(n.z, b[2]);
+        if self.params.k == 6 || lo > thr {
+            return lo <= thr;
         }
         let m = self.axes.len();
         if self.witness[2 * node * m..2 * (node + 1) * m].iter().any(|p| n.dot(*p) <= thr) {
@@ -287,14 +289,12 @@ impl KdopBvh {
     /// (as [`KdopBvh::reaches_below`], mirrored).
     #[inline]
     fn reaches_above(&self, node: usize, d: &Dual, thr: f64) -> bool {
-        if self.params.k == 6 {
-            return self.extent(node, d).1 >= thr;
-        }
         let b = self.node_bounds(node);
         let n = d.n;
         let pick = |x: f64, [l, h]: [f64; 2]| if x >= 0.0 { x * h } else { x * l };
-        if pick(n.x, b[0]) + pick(n.y, b[1]) + pick(n.z, b[2]) < thr {
-            return false;
+        let hi = pick(n.x, b[0]) + pick(n.y, b[1]) + pick(n.z, b[2]);
+        if self.params.k == 6 || hi < thr {
+            return hi >= thr;
         }
         let m = self.axes.len();
         if self.witness[2 * node * m..2 * (node + 1) * m].iter().any(|p| n.dot(*p) >= thr) {
