@@ -1,7 +1,9 @@
 //! EEE: the closed-form hyperboloid scene, the degenerate rules of Appendix B,
 //! selection-based enumeration against brute-force pairing, the shaft and
-//! tetrahedron as sound bounds of the quadric geometry, and `auto` against
-//! computing everything and filtering afterwards.
+//! tetrahedron as sound bounds of the quadric geometry, `auto` against
+//! computing everything and filtering afterwards, and the planar fans of
+//! parallel scene edges (derived ranges, a derived floor segment, and every
+//! fan curve of the interior checked by ray casting).
 
 use crate::common::*;
 use glam::DVec3;
@@ -120,7 +122,10 @@ fn degenerate_edges_share_a_vertex() {
 }
 
 #[test]
-fn degenerate_parallel_scene_edges() {
+fn degenerate_parallel_scene_edges_meeting_the_light_edge_at_a_vertex() {
+    // Both edges run along (1, 0, 1); their plane −x − 2y + z = −1 meets the
+    // light edge (the x axis) at x = 1, its endpoint: the fan's lines are
+    // those of that light vertex's VE events.
     let v = DVec3::new;
     let w = [v(0.5, 5.0, 3.0)];
     let inp = EeeInput {
@@ -129,7 +134,46 @@ fn degenerate_parallel_scene_edges() {
         wings: [&w, &w],
         light_plane: lp(),
     };
-    assert_eq!(decide(&inp), Err(EeeReject::ParallelSceneEdges));
+    assert_eq!(decide(&inp), Err(EeeReject::FanAtLightVertex));
+}
+
+#[test]
+fn degenerate_parallel_scene_edges_are_a_planar_fan() {
+    // e1 along x at (y, z) = (0.6, 1), x ∈ [−1, 2]; e2 along x at (0.7, 2),
+    // x ∈ [−3, 5]. Their plane y = 0.5 + 0.1 z meets the light edge (the y
+    // axis) at Y = (0, 0.5, 0), t = 0.5. The line from Y to (x2, 0.7, 2) on e2
+    // crosses e1 at x = x2 / 2, inside e1 for x2 ∈ [−2, 4]: u = (x2 + 3) / 8 ∈
+    // [1/8, 7/8] on e2, the farther edge.
+    let v = DVec3::new;
+    let (w1, w2) = ([v(0.5, 1.6, 1.0)], [v(0.5, 1.7, 2.0)]);
+    let inp = EeeInput {
+        light_edge: [DVec3::ZERO, v(0.0, 1.0, 0.0)],
+        edges: [[v(-1.0, 0.6, 1.0), v(2.0, 0.6, 1.0)], [v(-3.0, 0.7, 2.0), v(5.0, 0.7, 2.0)]],
+        wings: [&w1, &w2],
+        light_plane: lp(),
+    };
+    let s = decide(&inp).expect("a planar fan is cast");
+    assert!(s.degenerate);
+    assert_eq!(s.fan, Some(0.5));
+    assert_eq!(s.intervals.len(), 1);
+    let iv = s.intervals[0];
+    assert_eq!(iv.far, 1);
+    assert!((iv.t[0] - 0.125).abs() < 1e-15 && (iv.t[1] - 0.875).abs() < 1e-15, "{iv:?}");
+    // Every line passes through Y and the far edge's point; the arc on z = 4
+    // is the segment y = 0.9, x = 2 x2.
+    let q = Quadric::fan(&inp, 0.5, 1);
+    let arc = q.arc_on(&q.local_plane(&penumbra::geom::FacePlane { n: DVec3::Z, delta: -4.0 }));
+    for k in 0..=8 {
+        let u = iv.t[0] + (iv.t[1] - iv.t[0]) * k as f64 / 8.0;
+        let (l, d) = q.line_at(u, 2);
+        assert!((l - v(0.0, 0.5, 0.0)).length() < 1e-15);
+        let x2 = -3.0 + 8.0 * u;
+        assert!((l + d - v(x2, 0.7, 2.0)).length() < 1e-12);
+        assert!((arc.point(u) - v(2.0 * x2, 0.9, 4.0)).length() < 1e-12, "{}", arc.point(u));
+    }
+    // Moving e2 so that Y lies between the edges: no line has both in front.
+    let between = EeeInput { edges: [inp.edges[0], [v(-3.0, 0.4, -1.0), v(5.0, 0.4, -1.0)]], ..inp };
+    assert_eq!(decide(&between), Err(EeeReject::NoValidLines));
 }
 
 #[test]
@@ -158,9 +202,12 @@ fn nearly_parallel_scene_edges_are_generic() {
     let iv = s.intervals[0];
     assert!(iv.t[0] > 0.5 - 1e-9 && iv.t[1] < 0.5 + 1e-9 && iv.t[1] > iv.t[0], "{iv:?}");
     assert_eq!(iv.far, 1);
-    // Exactly parallel, the same configuration falls under the degenerate rule.
+    // Exactly parallel, the same configuration is the planar fan through
+    // Y = q(0.5), the whole of e2 seeing Y through e1 (x2 / 2 ∈ [−1, 2]).
     let inp_par = EeeInput { edges: [inp.edges[0], [a2, a2 + 3.0 * d]], ..inp };
-    assert_eq!(decide(&inp_par), Err(EeeReject::ParallelSceneEdges));
+    let fan = decide(&inp_par).expect("the fan");
+    assert_eq!((fan.fan, fan.degenerate, fan.intervals.len()), (Some(0.5), true, 1));
+    assert_eq!((fan.intervals[0].t, fan.intervals[0].far), ([0.0, 1.0], 1));
 }
 
 #[test]
@@ -274,7 +321,11 @@ fn quadric_hits_lie_in_the_shaft_and_tetrahedron() {
         for ev in &en.events {
             let wings = [edge_wings(&s, ev.edges[0]), edge_wings(&s, ev.edges[1])];
             let inp = eee_input(&s, ev.light_edge, ev.edges, &wings);
-            let quad = Quadric::new(&inp);
+            // A fan (parallel edges) is parameterised on its farther edge.
+            let quad = match ev.surface.fan {
+                None => Quadric::new(&inp),
+                Some(t) => Quadric::fan(&inp, t, ev.surface.intervals[0].far),
+            };
             let mut shaft = bounds.clone();
             shaft_planes(inp.light_edge, inp.edges[0], &pred, &mut shaft);
             shaft_planes(inp.light_edge, inp.edges[1], &pred, &mut shaft);
@@ -291,7 +342,8 @@ fn quadric_hits_lie_in_the_shaft_and_tetrahedron() {
                     let (local, pl) = quad.local(&tri);
                     for k in 1..40 {
                         let t = iv.t[0] + (iv.t[1] - iv.t[0]) * k as f64 / 40.0;
-                        match quad.hit(t, iv.far, &local, &pl) {
+                        let qfar = if ev.surface.fan.is_some() { 2 } else { iv.far };
+                        match quad.hit(t, qfar, &local, &pl) {
                             Hit::Beyond(_) => {
                                 beyond += 1;
                                 assert!(
@@ -341,4 +393,109 @@ fn auto_equals_everything_filtered_afterwards() {
             );
         }
     }
+}
+
+#[test]
+fn a_parallel_edge_fan_lands_on_the_floor_where_derived() {
+    // The configuration of hard_cases::eee_with_parallel_scene_edges: the fan of
+    // e1 = (0,4,∓10) and the parallel edge A = (0.25,2,∓1) through
+    // Y = (−0.5, 8, 0) on the segment light reaches the floor along x = 0.5,
+    // z ∈ [−4/3, 4/3] (s = 8/6 from Y along the line to A's points).
+    let v = DVec3::new;
+    let up = |t: [DVec3; 3]| {
+        if (t[1] - t[0]).cross(t[2] - t[0]).y > 0.0 { t } else { [t[0], t[2], t[1]] }
+    };
+    let tris = vec![
+        up([v(-6000.0, 0.0, -6000.0), v(6000.0, 0.0, -6000.0), v(0.0, 0.0, 6000.0)]),
+        up([v(0.0, 4.0, -10.0), v(0.0, 4.0, 10.0), v(-20.0, 4.0, 0.0)]),
+        up([v(0.25, 2.0, -1.0), v(0.25, 2.0, 1.0), v(-0.25, 2.0, 0.0)]),
+    ];
+    let light = Light::new(vec![v(-1.0, 8.0, 0.0), v(1.0, 8.0, 0.0)]).unwrap();
+    let s = Scene::build("fan", Path::new("fan"), &tris, light, None).unwrap();
+    for mode in [Mode::Fast, Mode::Exact] {
+        let pred = Predicates::new(mode);
+        let en = enumerate_eee(&s, &BruteForce::build(&tris), &pred);
+        let fans: Vec<usize> = (0..en.events.len()).filter(|&i| en.events[i].surface.fan.is_some()).collect();
+        assert_eq!(fans.len(), 1, "{mode:?}");
+        assert_eq!(en.degenerate, 1);
+        let r = run_classes(&s, "kdop:k=6", mode, 1, "eee".parse().unwrap());
+        let curves: Vec<_> = r.curves.iter().filter(|c| c.event as usize == fans[0]).collect();
+        assert_eq!(curves.len(), 1, "{:?}", r.curves);
+        let c = curves[0];
+        assert_eq!(c.face, 0);
+        let mut z = [c.points[0].z, c.points[1].z];
+        z.sort_by(f64::total_cmp);
+        for p in c.points {
+            assert!((p.x - 0.5).abs() < 1e-12 && p.y.abs() < 1e-12, "{p}");
+        }
+        assert!((z[0] + 4.0 / 3.0).abs() < 1e-9 && (z[1] - 4.0 / 3.0).abs() < 1e-9, "{z:?}");
+    }
+}
+
+/// Every EEE fan curve of `name` (parallel scene edges) checked by ray
+/// casting at its middle line, computed independently in floating point:
+/// from the apex Y (the light edge's crossing with the edges' plane) through
+/// the farther edge's point, the line crosses the nearer edge, is free up to
+/// the farther edge, and first hits the curve's face beyond it.
+fn check_fans_by_ray_casting(name: &str, min_curves: usize) {
+    let s = scene(name);
+    let r = run_classes(&s, "kdop:k=6", Mode::Fast, 2, ClassSpec::List(vec![EventClass::Eee]));
+    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    let acc = penumbra::structures::build("kdop:k=6", &tris).unwrap();
+    let en = enumerate_eee(&s, acc.as_ref(), &Predicates::new(Mode::Fast));
+    let ends = |e: u32| {
+        let ed = &s.adjacency.edges[e as usize];
+        let [a, b] = [s.vertices[ed.v[0] as usize], s.vertices[ed.v[1] as usize]];
+        if (a.x, a.y, a.z) <= (b.x, b.y, b.z) { [a, b] } else { [b, a] }
+    };
+    let (lo, hi) = s.bounds();
+    let size = (hi - lo).length();
+    let (mut checked, mut exact, mut ambiguous) = (0, 0, 0);
+    for c in &r.curves {
+        let ev = &en.events[c.event as usize];
+        if ev.surface.fan.is_none() {
+            continue;
+        }
+        checked += 1;
+        let [e1, e2] = [ends(ev.edges[0]), ends(ev.edges[1])];
+        let far = ev.surface.intervals[0].far;
+        let ([an, bn], [af, bf]) = if far == 1 { (e1, e2) } else { (e2, e1) };
+        let [q0, q1] = s.light.edges()[ev.light_edge as usize];
+        let n = (e1[1] - e1[0]).cross(e2[0] - e1[0]);
+        let y = q0 + (q1 - q0) * (n.dot(e1[0] - q0) / n.dot(q1 - q0));
+        let u = 0.5 * (c.u[0] + c.u[1]);
+        let p = af + (bf - af) * u;
+        // Where the line Y → p passes the nearer edge's line (closest points).
+        let (d, dn) = (p - y, bn - an);
+        let w = y - an;
+        let (aa, bb, cc, dd, ee) = (d.dot(d), d.dot(dn), dn.dot(dn), d.dot(w), dn.dot(w));
+        let den = aa * cc - bb * bb;
+        let (sl, sn) = ((bb * ee - cc * dd) / den, (aa * ee - bb * dd) / den);
+        let (xl, xn) = (y + d * sl, an + dn * sn);
+        assert!((xl - xn).length() < 1e-7 * size, "{name}: {c:?}: the line misses the nearer edge's line");
+        assert!(sn > -1e-9 && sn < 1.0 + 1e-9 && sl > 0.0 && sl < 1.0, "{name}: {c:?}: {sn} on the nearer edge, {sl}");
+        let skip: Vec<u32> =
+            ev.edges.iter().flat_map(|&e| s.adjacency.edges[e as usize].faces.iter().copied()).collect();
+        match cast(&s, y, &[xn, xn, p], &skip) {
+            Cast::Free(Some((ft, ff))) => {
+                if ff == c.face {
+                    exact += 1;
+                } else {
+                    let dir = (p - y).normalize();
+                    let t_face = ray_hit(y, dir, s.triangle(c.face)).expect("the line hits the curve's face");
+                    assert!((t_face - ft).abs() < 1e-7 * ft, "{name}: {c:?} is behind face {ff}");
+                }
+            }
+            Cast::Ambiguous => ambiguous += 1,
+            _ => panic!("{name}: the middle line of fan curve {c:?} is blocked or hits nothing"),
+        }
+    }
+    assert!(checked >= min_curves, "{name}: only {checked} fan curves");
+    assert!(exact > checked / 2, "{name}: {exact} of {checked} exact, {ambiguous} ambiguous");
+    eprintln!("{name}: {checked} fan curves, {exact} exact, {ambiguous} ambiguous");
+}
+
+#[test]
+fn fan_curves_agree_with_ray_casting() {
+    check_fans_by_ray_casting("interior.toml", 300);
 }

@@ -344,7 +344,7 @@ fn check_eee(name: &str, occluders: &[[DVec3; 3]], tol: f64, want: (u64, u64, u6
         ("2^-20 scale", Box::new(|p| p * 2f64.powi(-20))),
     ];
     let reasons =
-        ["shares_vertex", "parallel_scene_edges", "no_line_family", "no_valid_lines", "interval_below_tolerance"];
+        ["shares_vertex", "fan_at_light_vertex", "no_line_family", "no_valid_lines", "interval_below_tolerance"];
     for (label, f) in &maps {
         let mut tris = vec![facing([v(-6000.0, 0.0, -6000.0), v(6000.0, 0.0, -6000.0), v(0.0, 0.0, 6000.0)], DVec3::Y)];
         tris.extend(occluders.iter().copied());
@@ -382,22 +382,20 @@ fn eee_with_parallel_scene_edges() {
     // T2 (y = 2) = (0.25,2,-1), (0.25,2,1), (-0.25,2,0) lies inside the image of
     // e1 at y = 2 (x ∈ [-0.5, 0.5], z ∈ [-15, 15]) and far from the images of
     // T1's other edges (near z = ±15 and x ≤ 0.5 − 4.5·s). Its edge A at
-    // x = 0.25 is parallel to e1: (L, e1, A) is rejected (the lines meeting both
-    // lie in their common plane, a fan through one light point, which is an EV
-    // event of that point, not an EEE surface). Its edges B and C span
-    // x ∈ [-0.25, 0.25], so for each q with −0.5·q_x in that range exactly one
-    // line meets e1 and the edge: 2 events, each one arc on the floor (the
-    // faces they graze are adjacent to their features): curves 2, intersected 2.
-    // The selection pairs the three edges of each triangle (shared vertices):
-    // shares_vertex 3 · 3 = 9; no other pair meets a selection tetrahedron.
+    // x = 0.25 is parallel to e1: (L, e1, A) is the planar fan of Appendix B.
+    // Their plane x = (4 − y)/8 meets the light at Y = (−0.5, 8, 0) (t = 1/4);
+    // e1 (y = 4) lies between Y and A (y = 2), and the line from Y to A's
+    // point (0.25, 2, z) crosses e1 at z·2/3, inside it: the whole of A is
+    // valid, and beyond it the lines reach the floor along x = 0.5,
+    // z ∈ [−4/3, 4/3]: one event, one curve, one face (tests/eee.rs checks
+    // the segment). Its edges B and C span x ∈ [-0.25, 0.25], so for each q
+    // with −0.5·q_x in that range exactly one line meets e1 and the edge: 2
+    // events, each one arc on the floor (the faces they graze are adjacent to
+    // their features). Events 3, curves 3, intersected 3. The selection
+    // pairs the three edges of each triangle (shared vertices): shares_vertex
+    // 3 · 3 = 9; no other pair meets a selection tetrahedron.
     let t2 = facing([v(0.25, 2.0, -1.0), v(0.25, 2.0, 1.0), v(-0.25, 2.0, 0.0)], DVec3::Y);
-    check_eee(
-        "EEE parallel edges",
-        &[eee_t1(), t2],
-        1e-9,
-        (2, 2, 2),
-        &[("shares_vertex", 9), ("parallel_scene_edges", 1), ("no_valid_lines", 6)],
-    );
+    check_eee("EEE parallel edges", &[eee_t1(), t2], 1e-9, (3, 3, 3), &[("shares_vertex", 9), ("no_valid_lines", 6)]);
 }
 
 #[test]

@@ -139,14 +139,17 @@ fn curves_are_identical_for_one_and_two_threads() {
 #[test]
 fn general_position_scene_is_invariant_under_rotation_and_scale() {
     let s = scene("general.toml");
-    let want = counts(&run_accel(&s, Mode::Fast, 2));
+    let base = run_accel(&s, Mode::Fast, 2);
+    let want = counts(&base);
     assert!(want.iter().all(|c| c.1 > 0 && c.2 > 0));
     assert_eq!(counts(&run_accel(&s, Mode::Exact, 2)), want, "general: exact mode");
     let rot = DQuat::from_axis_angle(DVec3::new(0.3, -0.8, 0.52).normalize(), 1.234);
     // EEE events whose valid set is resolvable (some interval of width ≥ 1e-6):
     // the general scene also has exact events a few ulps wide (critical lines
     // near a vertex–vertex line), which a rotation's rounding can create or
-    // remove — those are not in general position.
+    // remove — those are not in general position. Nor are the planar fans of
+    // its exactly parallel edges (the halves of split quads): rotated, the
+    // edges are no longer parallel and the fan becomes a regulus a few ulps wide.
     let wide = |sc: &Scene| {
         let tris: Vec<_> = (0..sc.triangles.len() as u32).map(|f| sc.triangle(f)).collect();
         let en = penumbra::events::enumerate_eee(
@@ -154,9 +157,25 @@ fn general_position_scene_is_invariant_under_rotation_and_scale() {
             &penumbra::accel::BruteForce::build(&tris),
             &Predicates::new(Mode::Fast),
         );
-        en.events.iter().filter(|e| e.surface.intervals.iter().any(|i| i.t[1] - i.t[0] >= 1e-6)).count()
+        en.events
+            .iter()
+            .filter(|e| e.surface.fan.is_none() && e.surface.intervals.iter().any(|i| i.t[1] - i.t[0] >= 1e-6))
+            .count()
     };
     let want_wide = wide(&s);
+    // The fans' own events and curves, which a rotation replaces by narrow
+    // reguli: allowed on top of the 2 % below.
+    let fan_slack = {
+        let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+        let en = penumbra::events::enumerate_eee(
+            &s,
+            penumbra::structures::build("kdop:k=6", &tris).unwrap().as_ref(),
+            &Predicates::new(Mode::Fast),
+        );
+        let fan = |i: u32| en.events[i as usize].surface.fan.is_some();
+        let curves = base.curves.iter().filter(|c| c.class == penumbra::scene::EventClass::Eee && fan(c.event)).count();
+        (en.events.iter().filter(|e| e.surface.fan.is_some()).count() + curves) as f64
+    };
     let want_evn = resolvable_evn(&s);
     assert!(want_evn.0 > 20 && want_evn.1 > 20, "{want_evn:?}");
     assert!(want_wide > 100, "{want_wide}");
@@ -168,9 +187,11 @@ fn general_position_scene_is_invariant_under_rotation_and_scale() {
         assert_eq!(wide(&t), want_wide, "rotation and scale {scale}: resolvable EEE events");
         let (g, w) = (&got[2], &want[2]);
         assert_eq!(g.0, "EEE");
-        assert!((g.1 as f64 - w.1 as f64).abs() <= 0.02 * w.1 as f64, "{g:?} vs {w:?}");
-        for (x, y) in [(g.2, w.2), (g.3, w.3)] {
-            assert!((x as f64 - y as f64).abs() <= 0.02 * y as f64, "rotation and scale {scale}: {g:?} vs {w:?}");
+        for (x, y) in [(g.1, w.1), (g.2, w.2), (g.3, w.3)] {
+            assert!(
+                (x as f64 - y as f64).abs() <= 0.02 * y as f64 + fan_slack,
+                "rotation and scale {scale}: {g:?} vs {w:?} (fan slack {fan_slack})"
+            );
         }
         // (EEEn is not compared under rotation: its triples with exactly
         // parallel or coplanar edges — the split quads — are planar fans, not

@@ -166,16 +166,43 @@ fn rebuilt(s: &Scene, f: impl Fn(DVec3) -> DVec3, mirror: bool, seed: u64, rot: 
     Scene::build(&s.name, std::path::Path::new(&s.name), &tris, light, None).unwrap()
 }
 
+/// Every EEE and EEEn curve of a run as (class, the receiving face's vertices
+/// in position order, parameters, endpoints), bit for bit, sorted: what must
+/// not depend on numbering. (The planar classes' curves are exact trace
+/// points, rounded to f64 from the triangle's edges in vertex order: their
+/// counts are compared, not their bits.)
+fn curve_set(s: &Scene, r: &penumbra::propagate::RunResult) -> Vec<String> {
+    let mut out: Vec<String> = r
+        .curves
+        .iter()
+        .filter(|c| matches!(c.class, EventClass::Eee | EventClass::Eeen))
+        .map(|c| {
+            let mut v = s.triangle(c.face).map(|p| p.to_array().map(f64::to_bits));
+            v.sort();
+            let bits = |x: [f64; 2]| x.map(f64::to_bits);
+            format!("{:?} {v:?} {:?} {:?}", c.class, bits(c.u), c.points.map(|p| p.to_array().map(f64::to_bits)))
+        })
+        .collect();
+    out.sort();
+    out
+}
+
 #[test]
 fn large_scenes_are_invariant_under_face_and_vertex_order() {
-    // Every auto class, EEE included: its geometry takes each edge's endpoints
-    // and the two scene edges in position order, so numbering cannot change it.
+    // Every auto class. EEE and EEEn take each edge's endpoints, the scene
+    // edges and each face's vertices in position order, so numbering changes
+    // none of their curves, bit for bit.
     for name in ["interior.toml", "general.toml"] {
         let s = scene(name);
-        let base = counts_with(&s, "kdop:k=6");
+        let run = run_with(&s, "kdop:k=6", Mode::Fast, 2);
+        let (base, curves) = (counts(&run), curve_set(&s, &run));
         for (seed, rot) in [(0x9e37_79b9_7f4a_7c15u64, 1usize), (12345, 2)] {
             let img = rebuilt(&s, |v| v, false, seed, rot);
-            assert_eq!(counts_with(&img, "kdop:k=6"), base, "{name}: seed {seed}, rotation {rot}");
+            let r = run_with(&img, "kdop:k=6", Mode::Fast, 2);
+            assert_eq!(counts(&r), base, "{name}: seed {seed}, rotation {rot}");
+            let got = curve_set(&img, &r);
+            let differ = got.iter().zip(&curves).filter(|(a, b)| a != b).count();
+            assert!(got == curves, "{name}: seed {seed}, rotation {rot}: {differ} curves differ");
         }
     }
 }

@@ -36,7 +36,7 @@
 //!   (the vertex is not tangent for the plane of the light edge and the vertex).
 //! * EEE: per light edge × scene edge, `behind_light` and `non_silhouette`
 //!   (such edges take part in no pair); per selected unordered pair,
-//!   `shares_vertex`, `parallel_scene_edges`, `no_line_family`,
+//!   `shares_vertex`, `fan_at_light_vertex`, `no_line_family`,
 //!   `no_valid_lines` ([`EeeReject`]).
 //! * EVn (polygon lights only): per scene feature, `behind_light` (a vertex
 //!   not strictly in front, an edge with no endpoint strictly in front) and

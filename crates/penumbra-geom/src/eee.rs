@@ -25,7 +25,7 @@
 //! as exact-form rational quadratic arcs ([`RationalArc`]); polylines are made
 //! only at output.
 
-use crate::exact::Lin;
+use crate::exact::{Lin, Pt};
 use crate::plane::Plane;
 use crate::predicates::{Expansion, Field, Interval, Predicates, Sign, cross, diff, dot, orient3d_in};
 use glam::DVec3;
@@ -48,9 +48,10 @@ pub struct EeeInput<'a> {
 pub enum EeeReject {
     /// The scene edges share a vertex (the vertex's EV event covers it).
     SharesVertex,
-    /// The scene edges are parallel: the planar fan with apex on the light edge
-    /// (Appendix B) — not cast by this version (counted).
-    ParallelSceneEdges,
+    /// The scene edges are parallel and their plane meets the light edge at
+    /// one of its endpoints: the fan's lines are those of that light
+    /// vertex's VE events (counted, not cast twice).
+    FanAtLightVertex,
     /// The critical lines do not form a one-parameter family (all three lines
     /// coplanar, or a scene edge's line meets every plane through the other).
     NoLineFamily,
@@ -63,7 +64,7 @@ impl EeeReject {
     pub fn reason(self) -> &'static str {
         match self {
             EeeReject::SharesVertex => "shares_vertex",
-            EeeReject::ParallelSceneEdges => "parallel_scene_edges",
+            EeeReject::FanAtLightVertex => "fan_at_light_vertex",
             EeeReject::NoLineFamily => "no_line_family",
             EeeReject::NoValidLines => "no_valid_lines",
         }
@@ -86,8 +87,13 @@ pub struct EeeSurface {
     /// The valid intervals, increasing.
     pub intervals: Vec<EeeInterval>,
     /// Cast under a degenerate rule of Appendix B (a planar fan: a scene edge
-    /// coplanar with the light edge, or the two scene edges coplanar).
+    /// coplanar with the light edge, the two scene edges coplanar, or parallel).
     pub degenerate: bool,
+    /// Parallel scene edges (Appendix B): the critical lines form a planar fan
+    /// with apex `Y = q(t)` at this parameter of the light edge, and the
+    /// intervals are parameters `u ∈ [0, 1]` on the farther scene edge
+    /// (from its first endpoint in position order).
+    pub fan: Option<f64>,
 }
 
 // Affine functions of q, by index.
@@ -166,14 +172,18 @@ pub(crate) fn at_t<T: Field>(f0: &T, f1: &T, t: f64) -> T {
     T::from_f64(t).mul(&f1.sub(f0)).add(f0)
 }
 
-/// The exact analysis in the field `T`; `None` when some sign is undecided.
-/// Returns, per valid elementary interval, the indices of its end roots in
-/// `roots` (`usize::MAX` for 0 and `usize::MAX - 1` for 1) and the far edge.
-fn analyze<T: Field>(inp: &EeeInput, h: &Lin, approx_roots: &[f64]) -> Option<Vec<(usize, usize, usize)>> {
-    let mut v0: Vec<T> = Vec::new();
-    let mut v1: Vec<T> = Vec::new();
-    values_at(inp, h, inp.light_edge[0], &mut v0);
-    values_at(inp, h, inp.light_edge[1], &mut v1);
+/// The elementary intervals of a family of affine functions of a parameter
+/// `u ∈ [0, 1]`, given their exact values `v0` at 0 and `v1` at 1: roots
+/// `f0 / (f0 − f1)` sorted by exact cross-multiplied comparisons and grouped
+/// when equal. `cell(sign_of, start, end)` decides each interval from the
+/// signs inside it (`start`, `end`: the function whose root bounds it, or
+/// `usize::MAX` for 0 and `usize::MAX - 1` for 1) and returns its payload
+/// when valid (`Some(None)` when not). `None` when some sign is undecided.
+pub(crate) fn affine_cells<T: Field, R>(
+    v0: &[T],
+    v1: &[T],
+    mut cell: impl FnMut(&dyn Fn(usize) -> Sign, usize, usize) -> Option<Option<R>>,
+) -> Option<Vec<(usize, usize, R)>> {
     let n = v0.len();
     let mut s0 = Vec::with_capacity(n);
     let mut s1 = Vec::with_capacity(n);
@@ -215,9 +225,7 @@ fn analyze<T: Field>(inp: &EeeInput, h: &Lin, approx_roots: &[f64]) -> Option<Ve
         distinct.push(r);
         rank[r] = distinct.len() - 1;
     }
-    let polygon = inp.light_plane.is_some();
-    let nw1 = inp.wings[0].len();
-    let mut out: Vec<(usize, usize, usize)> = Vec::new();
+    let mut out = Vec::new();
     // Elementary interval i lies between distinct root i − 1 and distinct root i.
     for i in 0..=distinct.len() {
         let sign_of = |k: usize| -> Sign {
@@ -229,57 +237,77 @@ fn analyze<T: Field>(inp: &EeeInput, h: &Lin, approx_roots: &[f64]) -> Option<Ve
                 s1[k]
             }
         };
+        let start = if i == 0 { usize::MAX } else { distinct[i - 1] };
+        let end = if i == distinct.len() { usize::MAX - 1 } else { distinct[i] };
+        if let Some(r) = cell(&sign_of, start, end)? {
+            out.push((start, end, r));
+        }
+    }
+    Some(out)
+}
+
+/// The exact analysis in the field `T`; `None` when some sign is undecided.
+/// Returns, per valid elementary interval, the indices of its end roots in
+/// `roots` (`usize::MAX` for 0 and `usize::MAX - 1` for 1) and the far edge.
+fn analyze<T: Field>(inp: &EeeInput, h: &Lin, approx_roots: &[f64]) -> Option<Vec<(usize, usize, usize)>> {
+    let mut v0: Vec<T> = Vec::new();
+    let mut v1: Vec<T> = Vec::new();
+    values_at(inp, h, inp.light_edge[0], &mut v0);
+    values_at(inp, h, inp.light_edge[1], &mut v1);
+    let n = v0.len();
+    let polygon = inp.light_plane.is_some();
+    let nw1 = inp.wings[0].len();
+    affine_cells(&v0, &v1, |sign_of, start, end| {
         let sd1 = sign_of(D1);
         let sd2 = sign_of(D2);
         if sd1.is_zero() || sd2.is_zero() {
-            continue;
+            return Some(None);
         }
         if sign_of(N1) != sd1 || sign_of(R1) != sd1 || sign_of(N2) != sd2 || sign_of(R2) != sd2 {
-            continue;
+            return Some(None);
         }
         let hs1 = sign_of(M1).times(sd1);
         let hs2 = sign_of(M2).times(sd2);
         if polygon {
             if hs1 != Sign::Positive || hs2 != Sign::Positive {
-                continue;
+                return Some(None);
             }
         } else if hs1.is_zero() || hs1 != hs2 {
-            continue;
+            return Some(None);
         }
-        let tangent = |range: std::ops::Range<usize>| {
-            let mut seen = Sign::Zero;
-            for k in range {
-                let s = sign_of(k);
-                if s.is_zero() {
-                    continue;
-                }
-                if seen.is_zero() {
-                    seen = s;
-                } else if seen != s {
-                    return false;
-                }
-            }
-            !seen.is_zero()
-        };
-        if !tangent(WINGS..WINGS + nw1) || !tangent(WINGS + nw1..n) {
-            continue;
+        if !tangent(sign_of, WINGS..WINGS + nw1, Sign::Positive) || !tangent(sign_of, WINGS + nw1..n, Sign::Positive) {
+            return Some(None);
         }
         // The far edge: sign of h(p1) − h(p2) = (M1 D2 − M2 D1) / (D1 D2), times
         // the side σ of the lines (σ = +1 for a polygon light), at one inside
         // parameter.
-        let lo = if i == 0 { 0.0 } else { approx_roots[distinct[i - 1]] };
-        let hi = if i == distinct.len() { 1.0 } else { approx_roots[distinct[i]] };
+        let lo = if start == usize::MAX { 0.0 } else { approx_roots[start] };
+        let hi = if end == usize::MAX - 1 { 1.0 } else { approx_roots[end] };
         let tm = 0.5 * (lo + hi);
         let q = at_t(&v0[M1], &v1[M1], tm)
             .mul(&at_t(&v0[D2], &v1[D2], tm))
             .sub(&at_t(&v0[M2], &v1[M2], tm).mul(&at_t(&v0[D1], &v1[D1], tm)));
         let s = sgn(&q)?.times(sd1).times(sd2).times(hs1);
-        let far = if s == Sign::Negative { 1 } else { 0 };
-        let end = |j: usize| if j == distinct.len() { usize::MAX - 1 } else { distinct[j] };
-        let start = if i == 0 { usize::MAX } else { distinct[i - 1] };
-        out.push((start, end(i), far));
+        Some(Some(if s == Sign::Negative { 1 } else { 0 }))
+    })
+}
+
+/// Whether the non-zero signs of the wing functions `range` (times `times`)
+/// all agree and at least one is non-zero: the edge is tangent along the line.
+fn tangent(sign_of: &dyn Fn(usize) -> Sign, range: std::ops::Range<usize>, times: Sign) -> bool {
+    let mut seen = Sign::Zero;
+    for k in range {
+        let s = sign_of(k).times(times);
+        if s.is_zero() {
+            continue;
+        }
+        if seen.is_zero() {
+            seen = s;
+        } else if seen != s {
+            return false;
+        }
     }
-    Some(out)
+    !seen.is_zero()
 }
 
 impl EeeSurface {
@@ -292,7 +320,7 @@ impl EeeSurface {
         let parallel =
             pred.decide(|| parallel_in::<Interval>(a1, b1, a2, b2), || parallel_in::<Expansion>(a1, b1, a2, b2));
         if parallel {
-            return Err(EeeReject::ParallelSceneEdges);
+            return fan_surface(inp, pred);
         }
         let h = h_form(inp);
         // f64 values for the parameter approximations (mode independent).
@@ -336,8 +364,120 @@ impl EeeSurface {
         let degenerate = pred.orient3d(q0, q1, a1, b1).is_zero()
             || pred.orient3d(q0, q1, a2, b2).is_zero()
             || pred.orient3d(a1, b1, a2, b2).is_zero();
-        Ok(EeeSurface { intervals, degenerate })
+        Ok(EeeSurface { intervals, degenerate, fan: None })
     }
+}
+
+/// The affine functions of a fan at one point `p` of its far edge.
+struct FanValues {
+    q: [DVec3; 2],
+    near: [DVec3; 2],
+    h: Lin,
+    p: DVec3,
+}
+
+impl FanValues {
+    fn eval<T: Field>(&self) -> Vec<T> {
+        let [q0, q1] = self.q;
+        vec![
+            orient3d_in::<T>(q0, q1, self.p, self.near[0]),
+            orient3d_in::<T>(q0, q1, self.p, self.near[1]),
+            self.h.eval_in::<T>(self.p),
+        ]
+    }
+}
+
+/// The valid cells of a fan: the line from the apex through `p(u)` passes
+/// strictly inside the near edge, `p(u)` in front.
+fn fan_cells<T: Field>(v0: &[T], v1: &[T], polygon: bool) -> Option<Vec<(usize, usize, ())>> {
+    affine_cells(v0, v1, |sign_of, _, _| {
+        let hs = sign_of(2);
+        let ok = sign_of(0).times(sign_of(1)) == Sign::Negative
+            && if polygon { hs == Sign::Positive } else { !hs.is_zero() };
+        Some(ok.then_some(()))
+    })
+}
+
+/// The planar fan of parallel scene edges (Appendix B): every critical line
+/// lies in their common plane `P` and passes through `Y`, the crossing of the
+/// light edge with `P` (an exact [`Pt`]). It is cast when `Y` is strictly
+/// inside the light edge, both edges are tangent for `P` (their wings on one
+/// side), one edge lies between `Y` and the other, and a set of positive
+/// length of points `p(u)` of the farther edge sees `Y` through the nearer
+/// edge (`orient(q0, q1, p(u), a_near)` and `… b_near` of opposite signs —
+/// `plane(q0, q1, p(u))` cuts `P` along the line `Y p(u)`), in front of the
+/// light (`h(p(u)) > 0`; on a ray from `Y` the nearer point is in front with
+/// it). All are signs of affine functions of `u`, decided exactly.
+fn fan_surface(inp: &EeeInput, pred: &Predicates) -> Result<EeeSurface, EeeReject> {
+    let [[a1, b1], [a2, _]] = inp.edges;
+    let [q0, q1] = inp.light_edge;
+    // Both edges on one line: no one-parameter family.
+    if pred.decide(|| parallel_in::<Interval>(a1, b1, a1, a2), || parallel_in::<Expansion>(a1, b1, a1, a2)) {
+        return Err(EeeReject::NoLineFamily);
+    }
+    let pl = Lin::plane(a1, b1, a2);
+    let (h0, h1) = (pred.orient3d(a1, b1, a2, q0), pred.orient3d(a1, b1, a2, q1));
+    match (h0.is_zero(), h1.is_zero()) {
+        (true, true) => return Err(EeeReject::NoLineFamily),
+        (true, false) | (false, true) => return Err(EeeReject::FanAtLightVertex),
+        _ if h0 == h1 => return Err(EeeReject::NoValidLines),
+        _ => {}
+    }
+    // Tangency: every line's plane with either edge is P.
+    for w in inp.wings {
+        let signs: Vec<Sign> = w.iter().map(|&x| pred.orient3d(a1, b1, a2, x)).collect();
+        if !tangent(&|k| signs[k], 0..signs.len(), Sign::Positive) {
+            return Err(EeeReject::NoValidLines);
+        }
+    }
+    // Which edge lies between Y and the other (sides within P, through a
+    // plane that holds the edge and a light endpoint off P).
+    let y = Pt::cross_known(q0, q1, pl, h0, h1);
+    let off = if h0.is_zero() { q1 } else { q0 };
+    let between = |[a, b]: [DVec3; 2], other: DVec3| {
+        let l = Lin::plane(a, b, off);
+        l.sign_at(&y, pred).times(pred.orient3d(a, b, off, other)) == Sign::Negative
+    };
+    let far = if between(inp.edges[0], a2) {
+        1
+    } else if between(inp.edges[1], a1) {
+        0
+    } else {
+        return Err(EeeReject::NoValidLines);
+    };
+    let [an, bn] = inp.edges[1 - far];
+    let [af, bf] = inp.edges[far];
+    let h = h_form(inp);
+    // Per point p of the far edge: the sides of the near endpoints of
+    // plane(q0, q1, p), and h(p).
+    let values = |p: DVec3| FanValues { q: inp.light_edge, near: [an, bn], h, p };
+    let polygon = inp.light_plane.is_some();
+    let raw = pred.decide(
+        || fan_cells::<Interval>(&values(af).eval(), &values(bf).eval(), polygon),
+        || fan_cells::<Expansion>(&values(af).eval(), &values(bf).eval(), polygon),
+    );
+    let (f0, f1) = (values(af).eval::<f64>(), values(bf).eval::<f64>());
+    let u_of = |k: usize| match k {
+        usize::MAX => 0.0,
+        k if k == usize::MAX - 1 => 1.0,
+        k => {
+            let r = f0[k] / (f0[k] - f1[k]);
+            if r.is_finite() { r.clamp(0.0, 1.0) } else { 0.5 }
+        }
+    };
+    let mut intervals: Vec<EeeInterval> = Vec::new();
+    for (s, e, ()) in raw {
+        let t = [u_of(s), u_of(e).max(u_of(s))];
+        match intervals.last_mut() {
+            Some(last) if last.t[1] == t[0] => last.t[1] = t[1],
+            _ => intervals.push(EeeInterval { t, far }),
+        }
+    }
+    if intervals.is_empty() {
+        return Err(EeeReject::NoValidLines);
+    }
+    let (o0, o1) = (orient3d_in::<f64>(a1, b1, a2, q0), orient3d_in::<f64>(a1, b1, a2, q1));
+    Ok(EeeSurface { intervals, degenerate: true, fan: Some((o0 / (o0 - o1)).clamp(0.0, 1.0)) })
 }
 
 pub(crate) fn parallel_in<T: Field>(a1: DVec3, b1: DVec3, a2: DVec3, b2: DVec3) -> Option<bool> {
@@ -518,9 +658,21 @@ pub struct Quadric {
     pub w: [DVec3; 3],
     /// Moment coefficients (local origin).
     pub m: [DVec3; 3],
-    /// EEEn: the light plane (local); the lines then start at their hit point
-    /// on it, and the parameter point `q(t)` is a point of the third scene edge.
-    light_plane: Option<FacePlane>,
+    /// Where the critical lines start.
+    source: Source,
+}
+
+/// Where the critical lines of a [`Quadric`] start (their light point).
+#[derive(Clone, Copy, Debug)]
+enum Source {
+    /// EEE: at the parameter point `q(t)` on the light edge.
+    Edge,
+    /// EEEn: at their hit point on the light plane (local); `q(t)` is a point
+    /// of the parameter scene edge.
+    Plane(FacePlane),
+    /// An EEE fan (parallel scene edges): at the fixed apex (local); `q(t)`
+    /// is a point of the farther scene edge.
+    Apex(DVec3),
 }
 
 /// A plane `n · x + δ = 0` in f64 (for the quadric geometry; local
@@ -574,7 +726,7 @@ impl Quadric {
             d1[0] * n2[1] + d1[1] * n2[0] - d2[0] * n1[1] - d2[1] * n1[0],
             d1[1] * n2[1] - d2[1] * n1[1],
         ];
-        Quadric { o, dq, edges, n, w, m, light_plane: None }
+        Quadric { o, dq, edges, n, w, m, source: Source::Edge }
     }
 
     /// The geometry of an EEEn surface: the quadric of its parameter edge
@@ -584,8 +736,26 @@ impl Quadric {
         let mut q = Quadric::new(&inp.as_eee());
         let lp = &inp.light_plane;
         let n = (lp.u[1] - lp.u[0]).cross(lp.w[1] - lp.w[0]);
-        q.light_plane = Some(FacePlane { n, delta: -cdot(n, lp.p - q.o) });
+        q.source = Source::Plane(FacePlane { n, delta: -cdot(n, lp.p - q.o) });
         q
+    }
+
+    /// The geometry of an EEE fan (parallel scene edges, [`EeeSurface::fan`]):
+    /// the lines from the apex `q(t_apex)` on the light edge through the
+    /// point `p(u)` of the farther edge `far`, parameterised by `u`; far index
+    /// 2 (the parameter point) is that edge. The local origin is its first
+    /// endpoint.
+    pub fn fan(inp: &EeeInput, t_apex: f64, far: usize) -> Quadric {
+        let [q0, q1] = inp.light_edge;
+        let [a, b] = inp.edges[far];
+        let o = a;
+        let dq = b - a;
+        let y = q0 + t_apex * (q1 - q0) - o;
+        // L(u) = line(Y, p(u)), p(u) = u dq: w = p − Y, m = Y × p.
+        let w = [-y, dq, DVec3::ZERO];
+        let m = [DVec3::ZERO, y.cross(dq), DVec3::ZERO];
+        let edges = inp.edges.map(|[a, b]| [a - o, b - o]);
+        Quadric { o, dq, edges, n: [[DVec3::ZERO; 2]; 2], w, m, source: Source::Apex(y) }
     }
 
     /// A triangle (global coordinates) in local coordinates, with its plane.
@@ -608,12 +778,13 @@ impl Quadric {
 
     fn light_local(&self, t: f64) -> DVec3 {
         let p = t * self.dq;
-        match &self.light_plane {
-            None => p,
-            Some(lp) => {
+        match &self.source {
+            Source::Edge => p,
+            Source::Plane(lp) => {
                 let w = poly2v(&self.w, t);
                 p - (cdot(lp.n, p) + lp.delta) / cdot(lp.n, w) * w
             }
+            Source::Apex(y) => *y,
         }
     }
 
@@ -705,6 +876,33 @@ impl Quadric {
         }
     }
 
+    /// Classifies the hit of the critical line at `t` on the segment `(r, s)`
+    /// (global) that lies in a fan's plane: a face touching the plane along
+    /// that edge meets the fan's lines only there. Depth as in [`Quadric::hit`].
+    pub fn hit_segment(&self, t: f64, far: usize, r: DVec3, s: DVec3) -> Hit {
+        let (q, dir) = self.line_local(t, far);
+        let (r, e) = (r - self.o, s - r);
+        // q + λ dir = r + μ e, both lines in one plane (least squares).
+        let w0 = q - r;
+        let (a, b, c) = (cdot(dir, dir), cdot(dir, e), cdot(e, e));
+        let (d, f) = (cdot(dir, w0), cdot(e, w0));
+        let den = a * c - b * b;
+        if den.is_nan() || den <= 0.0 {
+            return Hit::Miss;
+        }
+        let lam = (b * f - c * d) / den;
+        let mu = (a * f - b * d) / den;
+        if !(mu > 0.0 && mu < 1.0 && lam > 0.0) {
+            Hit::Miss
+        } else if lam < 1.0 {
+            Hit::Near
+        } else if lam > 1.0 {
+            Hit::Beyond(lam)
+        } else {
+            Hit::Miss
+        }
+    }
+
     /// The parameters in `(a, b)` where the hit of a local face may change: the
     /// line crosses a triangle edge, becomes parallel to the plane, passes
     /// through the far edge's crossing with the plane, or through the plane at
@@ -729,8 +927,8 @@ impl Quadric {
         let l1 = cdot(pl.n, self.dq) + pl.delta;
         steps += roots_in([l0, l1 - l0, 0.0], a, b, tol, out);
         // EEEn: the light point on the plane (the line meets the line where
-        // the light plane crosses the face plane).
-        if let Some(lp) = &self.light_plane {
+        // the light plane crosses the face plane). A fan's apex is fixed.
+        if let Source::Plane(lp) = &self.source {
             steps += self.crossing_breakpoints(lp, pl, (a, b), tol, out);
         }
         if far == 2 {

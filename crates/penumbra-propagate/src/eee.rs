@@ -30,7 +30,7 @@ use penumbra_events::{
 };
 use penumbra_geom::eee::{shaft_planes, tetrahedron_planes};
 use penumbra_geom::eeen::beyond_planes;
-use penumbra_geom::{EeeInterval, FacePlane, Hit, Predicates, Quadric};
+use penumbra_geom::{EeeInterval, FacePlane, Hit, Predicates, Quadric, Sign};
 use penumbra_scene::{Receivers, Scene};
 use rayon::prelude::*;
 
@@ -38,6 +38,7 @@ struct EeeOut {
     tested: u64,
     intersected: u64,
     adjacent: u64,
+    in_fan_plane: u64,
     faces_away: u64,
     steps: u64,
     narrow: u64,
@@ -119,9 +120,10 @@ fn run_events<E: Sync>(
     for (k, v) in skipped {
         st.skipped.insert(k.to_string(), *v);
     }
-    let (mut away, mut adjacent, mut narrow) = (0, 0, 0);
+    let (mut away, mut adjacent, mut narrow, mut in_plane) = (0, 0, 0, 0);
     let mut curves = Vec::new();
     for r in results {
+        in_plane += r.in_fan_plane;
         st.faces_tested += r.tested;
         st.faces_intersected += r.intersected;
         st.curves += r.curves.len() as u64;
@@ -133,6 +135,9 @@ fn run_events<E: Sync>(
     }
     st.skipped.insert("adjacent_to_feature".into(), adjacent);
     st.skipped.insert("interval_below_tolerance".into(), narrow);
+    if class == EventClass::Eee {
+        st.skipped.insert("in_fan_plane".into(), in_plane);
+    }
     if cfg.receivers == Receivers::Facing {
         st.skipped.insert("receiver_faces_away".into(), away);
     }
@@ -172,6 +177,7 @@ fn propagate_eeen_one(
         occluders,
         edges: ev.edges.to_vec(),
         edge_ends: inp.edges.to_vec(),
+        fan_plane: None,
     };
     propagate_surface(scene, accel, pred, faces_away, cfg, &surface, scratch, cands)
 }
@@ -179,15 +185,29 @@ fn propagate_eeen_one(
 /// A candidate face kept for one parameter interval.
 struct Kept {
     face: u32,
+    /// The face's vertices in position order ([`canonical`]), global.
+    key: [DVec3; 3],
     tri: [DVec3; 3],
     plane: FacePlane,
+    /// For a fan: the face's edge in the fan's plane, if it touches it so.
+    seg: Option<[DVec3; 2]>,
     recv: bool,
     occ: bool,
 }
 
 impl Kept {
     fn hit(&self, quad: &Quadric, t: f64, far: usize) -> Hit {
-        filtered(quad.hit(t, far, &self.tri, &self.plane), self.recv, self.occ)
+        filtered(hit_of(quad, t, far, &self.tri, &self.plane, &self.seg), self.recv, self.occ)
+    }
+}
+
+/// The hit of the line at `t` on a face: through its edge in a fan's plane
+/// when it touches the plane so (decided on that segment, independent of the
+/// face's vertex order), else through the triangle.
+fn hit_of(quad: &Quadric, t: f64, far: usize, tri: &[DVec3; 3], pl: &FacePlane, seg: &Option<[DVec3; 2]>) -> Hit {
+    match seg {
+        Some([r, s]) => quad.hit_segment(t, far, *r, *s),
+        None => quad.hit(t, far, tri, pl),
     }
 }
 
@@ -219,20 +239,35 @@ fn propagate_eee_one(
     let mut shaft = Vec::with_capacity(8);
     shaft_planes(inp.light_edge, inp.edges[0], pred, &mut shaft);
     shaft_planes(inp.light_edge, inp.edges[1], pred, &mut shaft);
-    let occluders = occluder_volumes(&ev.surface.intervals, 2, |far| {
+    let tetrahedron = |far: usize| {
         let [q0, q1] = inp.light_edge;
         let [a, b] = inp.edges[far];
         ConvexVolume { planes: tetrahedron_planes([q0, q1, a, b], pred) }
-    });
+    };
+    let (quad, occluders, intervals) = match ev.surface.fan {
+        None => {
+            (Quadric::new(&inp), occluder_volumes(&ev.surface.intervals, 2, tetrahedron), ev.surface.intervals.clone())
+        }
+        // A fan: parameterised on its farther edge (the quadric's far index 2).
+        Some(t_apex) => {
+            let far = ev.surface.intervals[0].far;
+            (
+                Quadric::fan(&inp, t_apex, far),
+                vec![None, None, Some(tetrahedron(far))],
+                ev.surface.intervals.iter().map(|iv| EeeInterval { far: 2, ..*iv }).collect(),
+            )
+        }
+    };
     let surface = Surface {
         class: EventClass::Eee,
         event_index,
-        quad: Quadric::new(&inp),
-        intervals: ev.surface.intervals.clone(),
+        quad,
+        intervals,
         shaft: ConvexVolume { planes: shaft },
         occluders,
         edges: ev.edges.to_vec(),
         edge_ends: inp.edges.to_vec(),
+        fan_plane: ev.surface.fan.map(|_| [inp.edges[0][0], inp.edges[0][1], inp.edges[1][0]]),
     };
     propagate_surface(scene, accel, pred, faces_away, cfg, &surface, scratch, cands)
 }
@@ -261,6 +296,32 @@ struct Surface {
     /// The generating scene edges (indices, for adjacency) and their endpoints.
     edges: Vec<u32>,
     edge_ends: Vec<[DVec3; 2]>,
+    /// A fan's plane (three input points): faces lying in it contain the
+    /// lines they meet, so they neither occlude nor receive (decided exactly).
+    fan_plane: Option<[DVec3; 3]>,
+}
+
+/// A triangle's vertices in lexicographic order of position: the
+/// floating-point quadric geometry of a face (its plane, hits, breakpoints,
+/// arc) then depends on where its vertices are, not on their order in the
+/// file nor on the face's number.
+fn canonical(mut tri: [DVec3; 3]) -> [DVec3; 3] {
+    let lex = |a: &DVec3, b: &DVec3| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)).then(a.z.total_cmp(&b.z));
+    tri.sort_by(lex);
+    tri
+}
+
+/// Order of two kept faces by their vertices' positions ([`canonical`]), then
+/// by face number (duplicate triangles).
+fn position_order(a: &Kept, b: &Kept) -> std::cmp::Ordering {
+    let key = |k: &Kept| k.key.map(|v| v.to_array());
+    let (ka, kb) = (key(a), key(b));
+    ka.iter()
+        .flatten()
+        .zip(kb.iter().flatten())
+        .map(|(x, y)| x.total_cmp(y))
+        .find(|o| o.is_ne())
+        .unwrap_or(a.face.cmp(&b.face))
 }
 
 /// Candidates, exact skips, hit intervals and visibility of one quadric surface.
@@ -275,8 +336,16 @@ fn propagate_surface(
     scratch: &mut Scratch,
     cands: &mut Vec<u32>,
 ) -> EeeOut {
-    let mut out =
-        EeeOut { tested: 0, intersected: 0, adjacent: 0, faces_away: 0, steps: 0, narrow: 0, curves: Vec::new() };
+    let mut out = EeeOut {
+        tested: 0,
+        intersected: 0,
+        adjacent: 0,
+        in_fan_plane: 0,
+        faces_away: 0,
+        steps: 0,
+        narrow: 0,
+        curves: Vec::new(),
+    };
     let quad = &sf.quad;
     let tol = cfg.eee_tolerance;
     // Parameter ranges narrower than this are not resolved: every root is
@@ -307,11 +376,50 @@ fn propagate_surface(
             pred.orient3d(tri[0], tri[1], tri[2], *a).is_zero() && pred.orient3d(tri[0], tri[1], tri[2], *b).is_zero()
         })
     };
+    // A fan's lines lie in its plane: a face in the plane contains the lines
+    // it meets, a face touching it at one vertex meets one line — neither
+    // occludes nor receives; a face touching it along an edge meets the lines
+    // on that edge only (decided exactly; the edge in position order).
+    enum FanContact {
+        Crosses,
+        Edge([DVec3; 2]),
+        None,
+    }
+    let fan_contact = |tri: &[DVec3; 3]| {
+        let Some([p, q, r]) = sf.fan_plane else { return FanContact::Crosses };
+        let sides = tri.map(|x| pred.orient3d(p, q, r, x));
+        let on: Vec<usize> = (0..3).filter(|&k| sides[k].is_zero()).collect();
+        match on.len() {
+            3 => FanContact::None,
+            2 => {
+                let (a, b) = (tri[on[0]], tri[on[1]]);
+                let lex = |x: DVec3, y: DVec3| x.x.total_cmp(&y.x).then(x.y.total_cmp(&y.y)).then(x.z.total_cmp(&y.z));
+                FanContact::Edge(if lex(a, b).is_le() { [a, b] } else { [b, a] })
+            }
+            1 => {
+                let off: Vec<Sign> = (0..3).filter(|&k| k != on[0]).map(|k| sides[k]).collect();
+                if off[0] == off[1] { FanContact::None } else { FanContact::Crosses }
+            }
+            _ => FanContact::Crosses,
+        }
+    };
+    let mut segs: Vec<Option<[DVec3; 2]>> = Vec::with_capacity(cands.len());
     for &f in cands.iter() {
-        if adjacent.binary_search(&f).is_ok() || holds_an_edge(&scene.triangle(f)) {
+        let tri = scene.triangle(f);
+        if adjacent.binary_search(&f).is_ok() || holds_an_edge(&tri) {
             out.adjacent += 1;
-        } else {
-            faces.push((f, None));
+            continue;
+        }
+        match fan_contact(&tri) {
+            FanContact::None => out.in_fan_plane += 1,
+            FanContact::Edge(e) => {
+                faces.push((f, None));
+                segs.push(Some(e));
+            }
+            FanContact::Crosses => {
+                faces.push((f, None));
+                segs.push(None);
+            }
         }
     }
     out.tested = faces.len() as u64;
@@ -331,7 +439,7 @@ fn propagate_surface(
     // either way: a face outside every volume contributes nothing.
     if faces.len() > EAGER_FILTER {
         for (f, flt) in faces.iter_mut() {
-            *flt = Some(filter(&scene.triangle(*f)));
+            *flt = Some(filter(&canonical(scene.triangle(*f))));
         }
     }
     let mut hits: Vec<Hit> = Vec::new();
@@ -349,15 +457,16 @@ fn propagate_surface(
         let mut kept: Vec<Kept> = Vec::new();
         global.clear();
         global.extend([ta, tb]);
-        for (f, flt) in faces.iter_mut() {
+        for (fi, (f, flt)) in faces.iter_mut().enumerate() {
             let f = *f;
+            let seg = segs[fi];
             if let Some((recv, occ)) = *flt
                 && !recv
                 && !occ[far]
             {
                 continue;
             }
-            let (tri, pl) = quad.local(&scene.triangle(f));
+            let (tri, pl) = quad.local(&canonical(scene.triangle(f)));
             own.clear();
             out.steps += quad.face_breakpoints(&tri, &pl, far, (ta, tb), tol, &mut own);
             own.extend([ta, tb]);
@@ -366,13 +475,13 @@ fn propagate_surface(
             hits.clear();
             for w in own.windows(2) {
                 if w[1] - w[0] >= res {
-                    hits.push(quad.hit(0.5 * (w[0] + w[1]), far, &tri, &pl));
+                    hits.push(hit_of(quad, 0.5 * (w[0] + w[1]), far, &tri, &pl, &seg));
                 }
             }
             if hits.iter().all(|h| *h == Hit::Miss) {
                 continue;
             }
-            let (recv, occ) = *flt.get_or_insert_with(|| filter(&scene.triangle(f)));
+            let (recv, occ) = *flt.get_or_insert_with(|| filter(&canonical(scene.triangle(f))));
             let mut hit = false;
             let mut beyond = false;
             for h in &hits {
@@ -390,7 +499,15 @@ fn propagate_surface(
             }
             if hit {
                 global.extend_from_slice(&own);
-                kept.push(Kept { face: f, tri, plane: pl, recv, occ: occ[far] });
+                kept.push(Kept {
+                    face: f,
+                    key: canonical(scene.triangle(f)),
+                    tri,
+                    plane: pl,
+                    seg,
+                    recv,
+                    occ: occ[far],
+                });
             }
         }
         if kept.is_empty() {
@@ -429,6 +546,9 @@ fn propagate_surface(
             }
             sub.clear();
             sub.extend([a, b]);
+            // (Pairs in position order: the floating-point crossings do not
+            // depend on face numbering.)
+            receivers.sort_by(|&x, &y| position_order(&kept[x], &kept[y]));
             for (i, &x) in receivers.iter().enumerate() {
                 for &y in &receivers[i + 1..] {
                     out.steps += quad.crossing_breakpoints(&kept[x].plane, &kept[y].plane, (a, b), tol, &mut sub);
@@ -441,16 +561,21 @@ fn propagate_surface(
                     continue;
                 }
                 let tm = 0.5 * (s[0] + s[1]);
-                let mut best: Option<(f64, u32)> = None;
+                let mut best: Option<(f64, usize)> = None;
                 for &k in &receivers {
                     if let Hit::Beyond(d) = kept[k].hit(quad, tm, far) {
-                        let cand = (d, kept[k].face);
-                        if best.is_none_or(|b| cand.0 < b.0 || cand.0 == b.0 && cand.1 < b.1) {
+                        // Equal depths (coplanar overlapping faces): the face
+                        // first in position order, then by number (duplicates),
+                        // so that renumbering cannot change the choice.
+                        let cand = (d, k);
+                        if best.is_none_or(|(bd, bk)| {
+                            cand.0 < bd || cand.0 == bd && position_order(&kept[k], &kept[bk]).is_lt()
+                        }) {
                             best = Some(cand);
                         }
                     }
                 }
-                runs.push((s[0], s[1], best.map(|b| b.1)));
+                runs.push((s[0], s[1], best.map(|b| kept[b.1].face)));
             }
         }
         // Merge into curves: runs of one face join across unresolved gaps;
@@ -477,7 +602,7 @@ fn propagate_surface(
                 out.faces_away += 1;
                 continue;
             }
-            let (_, pl) = quad.local(&scene.triangle(face));
+            let (_, pl) = quad.local(&canonical(scene.triangle(face)));
             let arc = quad.arc_on(&pl);
             // An end of a valid interval can be singular (the far edge's hit
             // point at infinity): fall back to the arc, then to a parameter
