@@ -28,6 +28,22 @@ pub const ALL: &[&str] = &[
     "obb:refine=1",
 ];
 
+/// One configuration per structure crate and plane test, and the refined
+/// 6-DOP: what the costly classes run through where all of [`ALL`] would cost
+/// too much (the interior's EEE and EEEn in the tests; table 3 of `cargo xtask
+/// compare` adds `obb:refine=1`).
+pub const PER_CRATE: &[&str] = &[
+    "brute",
+    "voxel:res=30",
+    "octree",
+    "kdop:k=6",
+    "kdop:k=26",
+    "kdop:k=26,test=wrap",
+    "obb",
+    "bsp",
+    "kdop:k=6,refine=1",
+];
+
 /// Expands a comma-free list: `all` gives [`ALL`], anything else itself.
 pub fn expand(spec: &str) -> Vec<String> {
     if spec == "all" { ALL.iter().map(|s| s.to_string()).collect() } else { vec![spec.to_string()] }

@@ -21,17 +21,7 @@ fn every_structure_agrees_with_brute_force_on_every_scene() {
     // The interior's EEE and EEEn run through one configuration of every
     // structure crate and plane test (CI time: they cost 4-8 s per structure
     // there); every configuration of `--accel all` runs them on the other scenes.
-    const INTERIOR_EEE: &[&str] = &[
-        "brute",
-        "voxel:res=30",
-        "octree",
-        "kdop:k=6",
-        "kdop:k=26",
-        "kdop:k=26,test=wrap",
-        "obb",
-        "bsp",
-        "kdop:k=6,refine=1",
-    ];
+    const INTERIOR_EEE: &[&str] = penumbra::structures::PER_CRATE;
     let mut runs: Vec<(String, ClassSpec, &[&str])> = Vec::new();
     for name in scenes {
         if name == "interior.toml" {

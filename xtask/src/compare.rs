@@ -90,22 +90,14 @@ pub struct Row {
     pub key: String,
 }
 
-/// The configurations through which table 3 (EEE, EVn, EEEn) runs by default:
-/// one per structure crate and plane test, and the two refined ones. The other
-/// parameter sets of `--accel all` (voxel resolutions 20 and 50, k = 14 and 18)
-/// run VE and EV only; `--large` runs every class through all of them.
-pub const TABLE3: &[&str] = &[
-    "brute",
-    "voxel:res=30",
-    "octree",
-    "kdop:k=6",
-    "kdop:k=26",
-    "kdop:k=26,test=wrap",
-    "obb",
-    "bsp",
-    "kdop:k=6,refine=1",
-    "obb:refine=1",
-];
+/// Whether table 3 (EEE, EVn, EEEn) runs through `spec` by default: one
+/// configuration per structure crate and plane test
+/// ([`penumbra::structures::PER_CRATE`]) and the refined OBB tree. The other
+/// parameter sets of `--accel all` (voxel resolutions 20 and 50, k = 14 and
+/// 18) run VE and EV only; `--large` runs every class through all of them.
+pub fn in_table3(spec: &str) -> bool {
+    penumbra::structures::PER_CRATE.contains(&spec) || spec == "obb:refine=1"
+}
 
 /// `name:params` of a built structure.
 pub fn key(a: &dyn penumbra::accel::Accelerator) -> String {
@@ -188,7 +180,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
             let c = Config { classes: ClassSpec::List(classes.to_vec()), ..cfg.clone() };
             penumbra::propagate::run(&scene, accel.as_ref(), &c, Some(&tick))
         };
-        let with_selection = opts.large || opts.accel != "all" || TABLE3.contains(&spec.as_str());
+        let with_selection = opts.large || opts.accel != "all" || in_table3(spec);
         let planar_run = match (!planar.is_empty()).then(|| run_of(&planar)).transpose() {
             Ok(r) => r,
             Err(e) => {
