@@ -34,6 +34,8 @@ use penumbra_geom::{EeeInterval, FacePlane, Hit, Predicates, Quadric, Sign};
 use penumbra_scene::{Receivers, Scene};
 use rayon::prelude::*;
 
+/// What one surface's propagation found and skipped.
+#[derive(Default)]
 struct EeeOut {
     tested: u64,
     intersected: u64,
@@ -185,8 +187,6 @@ fn propagate_eeen_one(
 /// A candidate face kept for one parameter interval.
 struct Kept {
     face: u32,
-    /// The face's vertices in position order ([`canonical`]), global.
-    key: [DVec3; 3],
     tri: [DVec3; 3],
     plane: FacePlane,
     /// For a fan: the face's edge in the fan's plane, if it touches it so.
@@ -301,27 +301,29 @@ struct Surface {
     fan_plane: Option<[DVec3; 3]>,
 }
 
-/// A triangle's vertices in lexicographic order of position: the
-/// floating-point quadric geometry of a face (its plane, hits, breakpoints,
-/// arc) then depends on where its vertices are, not on their order in the
-/// file nor on the face's number.
+/// Lexicographic order of positions (x, then y, then z).
+fn lex(a: &DVec3, b: &DVec3) -> std::cmp::Ordering {
+    a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)).then(a.z.total_cmp(&b.z))
+}
+
+/// A triangle's vertices in position order: the floating-point quadric
+/// geometry of a face (its plane, hits, breakpoints, arc) then depends on
+/// where its vertices are, not on their order in the file nor on the face's
+/// number.
 fn canonical(mut tri: [DVec3; 3]) -> [DVec3; 3] {
-    let lex = |a: &DVec3, b: &DVec3| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)).then(a.z.total_cmp(&b.z));
     tri.sort_by(lex);
     tri
 }
 
-/// Order of two kept faces by their vertices' positions ([`canonical`]), then
-/// by face number (duplicate triangles).
-fn position_order(a: &Kept, b: &Kept) -> std::cmp::Ordering {
-    let key = |k: &Kept| k.key.map(|v| v.to_array());
-    let (ka, kb) = (key(a), key(b));
-    ka.iter()
-        .flatten()
-        .zip(kb.iter().flatten())
-        .map(|(x, y)| x.total_cmp(y))
-        .find(|o| o.is_ne())
-        .unwrap_or(a.face.cmp(&b.face))
+/// A candidate face of one surface.
+struct Cand {
+    face: u32,
+    /// Its vertices in position order ([`canonical`]), global.
+    tri: [DVec3; 3],
+    /// For a fan: the face's edge in the fan's plane, if it touches it so.
+    seg: Option<[DVec3; 2]>,
+    /// The volume filter, once it is needed.
+    filter: Option<VolumeFilter>,
 }
 
 /// Candidates, exact skips, hit intervals and visibility of one quadric surface.
@@ -336,16 +338,7 @@ fn propagate_surface(
     scratch: &mut Scratch,
     cands: &mut Vec<u32>,
 ) -> EeeOut {
-    let mut out = EeeOut {
-        tested: 0,
-        intersected: 0,
-        adjacent: 0,
-        in_fan_plane: 0,
-        faces_away: 0,
-        steps: 0,
-        narrow: 0,
-        curves: Vec::new(),
-    };
+    let mut out = EeeOut::default();
     let quad = &sf.quad;
     let tol = cfg.eee_tolerance;
     // Parameter ranges narrower than this are not resolved: every root is
@@ -365,8 +358,7 @@ fn propagate_surface(
     let mut adjacent: Vec<u32> =
         sf.edges.iter().flat_map(|&e| scene.adjacency.edges[e as usize].faces.iter().copied()).collect();
     adjacent.sort_unstable();
-    // The candidates; per face, the volume filter once it is needed.
-    let mut faces: Vec<(u32, Option<VolumeFilter>)> = Vec::with_capacity(cands.len());
+    let mut faces: Vec<Cand> = Vec::with_capacity(cands.len());
     // Faces whose plane holds a whole scene edge of the event (T-junctions: the
     // edge runs along the face without sharing its vertices) meet every
     // critical line only at that edge, like the faces on it: decided exactly.
@@ -379,7 +371,8 @@ fn propagate_surface(
     // A fan's lines lie in its plane: a face in the plane contains the lines
     // it meets, a face touching it at one vertex meets one line — neither
     // occludes nor receives; a face touching it along an edge meets the lines
-    // on that edge only (decided exactly; the edge in position order).
+    // on that edge only (decided exactly; `tri` is in position order, so is
+    // the edge).
     enum FanContact {
         Crosses,
         Edge([DVec3; 2]),
@@ -391,11 +384,7 @@ fn propagate_surface(
         let on: Vec<usize> = (0..3).filter(|&k| sides[k].is_zero()).collect();
         match on.len() {
             3 => FanContact::None,
-            2 => {
-                let (a, b) = (tri[on[0]], tri[on[1]]);
-                let lex = |x: DVec3, y: DVec3| x.x.total_cmp(&y.x).then(x.y.total_cmp(&y.y)).then(x.z.total_cmp(&y.z));
-                FanContact::Edge(if lex(a, b).is_le() { [a, b] } else { [b, a] })
-            }
+            2 => FanContact::Edge([tri[on[0]], tri[on[1]]]),
             1 => {
                 let off: Vec<Sign> = (0..3).filter(|&k| k != on[0]).map(|k| sides[k]).collect();
                 if off[0] == off[1] { FanContact::None } else { FanContact::Crosses }
@@ -403,25 +392,29 @@ fn propagate_surface(
             _ => FanContact::Crosses,
         }
     };
-    let mut segs: Vec<Option<[DVec3; 2]>> = Vec::with_capacity(cands.len());
     for &f in cands.iter() {
-        let tri = scene.triangle(f);
+        let tri = canonical(scene.triangle(f));
         if adjacent.binary_search(&f).is_ok() || holds_an_edge(&tri) {
             out.adjacent += 1;
             continue;
         }
-        match fan_contact(&tri) {
-            FanContact::None => out.in_fan_plane += 1,
-            FanContact::Edge(e) => {
-                faces.push((f, None));
-                segs.push(Some(e));
+        let seg = match fan_contact(&tri) {
+            FanContact::None => {
+                out.in_fan_plane += 1;
+                continue;
             }
-            FanContact::Crosses => {
-                faces.push((f, None));
-                segs.push(None);
-            }
-        }
+            FanContact::Edge(e) => Some(e),
+            FanContact::Crosses => None,
+        };
+        faces.push(Cand { face: f, tri, seg, filter: None });
     }
+    // In position order, then by number (duplicate triangles): the faces kept
+    // per interval, hence receivers, inherit it, so the crossings of receiver
+    // pairs and the choice between receivers at equal depth (coplanar
+    // overlapping faces) do not depend on face numbering.
+    faces.sort_by(|a, b| {
+        a.tri.iter().zip(&b.tri).map(|(x, y)| lex(x, y)).find(|o| o.is_ne()).unwrap_or(a.face.cmp(&b.face))
+    });
     out.tested = faces.len() as u64;
     // The same floating-point filter for every structure: a face counts as a
     // receiver only inside the shaft and as an occluder only inside the
@@ -438,8 +431,8 @@ fn propagate_surface(
     // fragments), where it spares most breakpoint searches. The same answers
     // either way: a face outside every volume contributes nothing.
     if faces.len() > EAGER_FILTER {
-        for (f, flt) in faces.iter_mut() {
-            *flt = Some(filter(&canonical(scene.triangle(*f))));
+        for c in faces.iter_mut() {
+            c.filter = Some(filter(&c.tri));
         }
     }
     let mut hits: Vec<Hit> = Vec::new();
@@ -457,16 +450,15 @@ fn propagate_surface(
         let mut kept: Vec<Kept> = Vec::new();
         global.clear();
         global.extend([ta, tb]);
-        for (fi, (f, flt)) in faces.iter_mut().enumerate() {
-            let f = *f;
-            let seg = segs[fi];
-            if let Some((recv, occ)) = *flt
+        for c in faces.iter_mut() {
+            let (f, seg) = (c.face, c.seg);
+            if let Some((recv, occ)) = c.filter
                 && !recv
                 && !occ[far]
             {
                 continue;
             }
-            let (tri, pl) = quad.local(&canonical(scene.triangle(f)));
+            let (tri, pl) = quad.local(&c.tri);
             own.clear();
             out.steps += quad.face_breakpoints(&tri, &pl, far, (ta, tb), tol, &mut own);
             own.extend([ta, tb]);
@@ -481,7 +473,7 @@ fn propagate_surface(
             if hits.iter().all(|h| *h == Hit::Miss) {
                 continue;
             }
-            let (recv, occ) = *flt.get_or_insert_with(|| filter(&canonical(scene.triangle(f))));
+            let (recv, occ) = *c.filter.get_or_insert_with(|| filter(&c.tri));
             let mut hit = false;
             let mut beyond = false;
             for h in &hits {
@@ -499,15 +491,7 @@ fn propagate_surface(
             }
             if hit {
                 global.extend_from_slice(&own);
-                kept.push(Kept {
-                    face: f,
-                    key: canonical(scene.triangle(f)),
-                    tri,
-                    plane: pl,
-                    seg,
-                    recv,
-                    occ: occ[far],
-                });
+                kept.push(Kept { face: f, tri, plane: pl, seg, recv, occ: occ[far] });
             }
         }
         if kept.is_empty() {
@@ -546,9 +530,6 @@ fn propagate_surface(
             }
             sub.clear();
             sub.extend([a, b]);
-            // (Pairs in position order: the floating-point crossings do not
-            // depend on face numbering.)
-            receivers.sort_by(|&x, &y| position_order(&kept[x], &kept[y]));
             for (i, &x) in receivers.iter().enumerate() {
                 for &y in &receivers[i + 1..] {
                     out.steps += quad.crossing_breakpoints(&kept[x].plane, &kept[y].plane, (a, b), tol, &mut sub);
@@ -561,21 +542,17 @@ fn propagate_surface(
                     continue;
                 }
                 let tm = 0.5 * (s[0] + s[1]);
-                let mut best: Option<(f64, usize)> = None;
+                // (At equal depth the first receiver wins: the first in
+                // position order, see the sort of `faces`.)
+                let mut best: Option<(f64, u32)> = None;
                 for &k in &receivers {
-                    if let Hit::Beyond(d) = kept[k].hit(quad, tm, far) {
-                        // Equal depths (coplanar overlapping faces): the face
-                        // first in position order, then by number (duplicates),
-                        // so that renumbering cannot change the choice.
-                        let cand = (d, k);
-                        if best.is_none_or(|(bd, bk)| {
-                            cand.0 < bd || cand.0 == bd && position_order(&kept[k], &kept[bk]).is_lt()
-                        }) {
-                            best = Some(cand);
-                        }
+                    if let Hit::Beyond(d) = kept[k].hit(quad, tm, far)
+                        && best.is_none_or(|(bd, _)| d < bd)
+                    {
+                        best = Some((d, kept[k].face));
                     }
                 }
-                runs.push((s[0], s[1], best.map(|b| kept[b.1].face)));
+                runs.push((s[0], s[1], best.map(|b| b.1)));
             }
         }
         // Merge into curves: runs of one face join across unresolved gaps;
