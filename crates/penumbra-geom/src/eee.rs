@@ -704,6 +704,23 @@ pub enum Hit {
     Beyond(f64),
 }
 
+impl Hit {
+    /// The hit at depth `s` along the critical line (0 at the light point,
+    /// 1 at the farther scene edge): none at or before the light, at the far
+    /// edge itself, or at infinity (or NaN).
+    fn at_depth(s: f64) -> Hit {
+        if s.is_nan() || s <= 0.0 || s.is_infinite() {
+            Hit::Miss
+        } else if s < 1.0 {
+            Hit::Near
+        } else if s > 1.0 {
+            Hit::Beyond(s)
+        } else {
+            Hit::Miss
+        }
+    }
+}
+
 impl Quadric {
     /// The geometry of the surface of `inp`.
     pub fn new(inp: &EeeInput) -> Quadric {
@@ -864,16 +881,7 @@ impl Quadric {
             return Hit::Miss;
         }
         let den = cdot(pl.n, dir);
-        let s = -(cdot(pl.n, q) + pl.delta) / den;
-        if s.is_nan() || s <= 0.0 || s.is_infinite() {
-            Hit::Miss
-        } else if s < 1.0 {
-            Hit::Near
-        } else if s > 1.0 {
-            Hit::Beyond(s)
-        } else {
-            Hit::Miss
-        }
+        Hit::at_depth(-(cdot(pl.n, q) + pl.delta) / den)
     }
 
     /// Classifies the hit of the critical line at `t` on the segment `(r, s)`
@@ -890,17 +898,11 @@ impl Quadric {
         if den.is_nan() || den <= 0.0 {
             return Hit::Miss;
         }
-        let lam = (b * f - c * d) / den;
         let mu = (a * f - b * d) / den;
-        if !(mu > 0.0 && mu < 1.0 && lam > 0.0) {
-            Hit::Miss
-        } else if lam < 1.0 {
-            Hit::Near
-        } else if lam > 1.0 {
-            Hit::Beyond(lam)
-        } else {
-            Hit::Miss
+        if !(mu > 0.0 && mu < 1.0) {
+            return Hit::Miss;
         }
+        Hit::at_depth((b * f - c * d) / den)
     }
 
     /// The parameters in `(a, b)` where the hit of a local face may change: the
