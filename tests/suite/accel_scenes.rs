@@ -21,12 +21,11 @@ fn every_structure_agrees_with_brute_force_on_every_scene() {
     // The interior's EEE and EEEn run through one configuration of every
     // structure crate and plane test (CI time: they cost 4-8 s per structure
     // there); every configuration of `--accel all` runs them on the other scenes.
-    const INTERIOR_EEE: &[&str] = penumbra::structures::PER_CRATE;
     let mut runs: Vec<(String, ClassSpec, &[&str])> = Vec::new();
     for name in scenes {
         if name == "interior.toml" {
             runs.push((name.clone(), ClassSpec::List(vec![Ve, Ev, Evn]), penumbra::structures::ALL));
-            runs.push((name, ClassSpec::List(vec![Eee, Eeen]), INTERIOR_EEE));
+            runs.push((name, ClassSpec::List(vec![Eee, Eeen]), penumbra::structures::PER_CRATE));
         } else {
             runs.push((name, ClassSpec::Auto, penumbra::structures::ALL));
         }

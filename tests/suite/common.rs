@@ -1,5 +1,4 @@
 //! Helpers shared by the workspace tests.
-#![allow(dead_code)]
 
 use glam::DVec3;
 use penumbra::geom::Mode;

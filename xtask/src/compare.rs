@@ -181,14 +181,12 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
             penumbra::propagate::run(&scene, accel.as_ref(), &c, Some(&tick))
         };
         let with_selection = opts.large || opts.accel != "all" || in_table3(spec);
-        let planar_run = match (!planar.is_empty()).then(|| run_of(&planar)).transpose() {
-            Ok(r) => r,
-            Err(e) => {
-                eprintln!("error: {e}");
-                return 7;
-            }
-        };
-        let selection_run = match (with_selection && !selection.is_empty()).then(|| run_of(&selection)).transpose() {
+        let runs = (|| {
+            let planar_run = (!planar.is_empty()).then(|| run_of(&planar)).transpose()?;
+            let selection_run = (with_selection && !selection.is_empty()).then(|| run_of(&selection)).transpose()?;
+            Ok::<_, penumbra::propagate::PropagateError>((planar_run, selection_run))
+        })();
+        let (planar_run, selection_run) = match runs {
             Ok(r) => r,
             Err(e) => {
                 eprintln!("error: {e}");

@@ -4,6 +4,7 @@
 use penumbra::propagate::{Config, Curve, RunResult};
 use penumbra::scene::Scene;
 use plotters::prelude::*;
+use std::borrow::Cow;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -33,15 +34,20 @@ pub type Cache<'a> = std::collections::HashMap<&'a str, &'a RunResult>;
 /// Runs `cfg` (the planar classes) on `scene` with `spec`, or takes the run of
 /// the same structure and parameters from `cache` (fast mode only: the cached
 /// runs are fast-mode runs). Returns the run and the structure's memory.
-fn measure(scene: &Scene, spec: &str, cfg: &Config, cache: &Cache) -> Result<(RunResult, usize), String> {
+fn measure<'a>(
+    scene: &Scene,
+    spec: &str,
+    cfg: &Config,
+    cache: &Cache<'a>,
+) -> Result<(Cow<'a, RunResult>, usize), String> {
     let (a, _) = penumbra_cli::build_accel(spec, scene).map_err(|e| e.to_string())?;
     if cfg.mode == penumbra::geom::Mode::Fast
-        && let Some(r) = cache.get(crate::compare::key(a.as_ref()).as_str())
+        && let Some(&r) = cache.get(crate::compare::key(a.as_ref()).as_str())
     {
-        return Ok(((*r).clone(), a.memory_bytes()));
+        return Ok((Cow::Borrowed(r), a.memory_bytes()));
     }
     let r = penumbra::propagate::run(scene, a.as_ref(), cfg, None).map_err(|e| e.to_string())?;
-    Ok((r, a.memory_bytes()))
+    Ok((Cow::Owned(r), a.memory_bytes()))
 }
 
 /// The sweeps of issue 5 on one scene.
@@ -240,7 +246,7 @@ pub fn run_tolerance(
             max_endpoint_error: 0.0,
             unmatched_curves: 0,
         });
-        runs.push(r.curves);
+        runs.push(r.into_owned().curves);
     }
     // Against the tightest tolerance (the last run).
     let (lo, hi) = scene.bounds();
