@@ -213,20 +213,71 @@ pub fn triangle_may_touch_wedge(t: &[DVec3; 3], q: &crate::WedgeQuery, eps: f64)
         return true;
     }
     // The part of the triangle within eps of the plane: clip to the slab.
-    let slab = clip_polygon(&clip_polygon(t, &q.plane, eps), &Plane { n: -q.plane.n, d: -q.plane.d }, eps);
-    if slab.is_empty() {
+    let below = Plane { n: -q.plane.n, d: -q.plane.d };
+    let mut slab = StackPoly::of(t);
+    if !slab.clip(&q.plane, eps) || !slab.clip(&below, eps) {
         return false;
     }
     q.regions.iter().any(|reg| {
         let mut p = slab.clone();
-        for pl in reg {
-            p = clip_polygon(&p, pl, eps);
-            if p.is_empty() {
-                return false;
+        reg.iter().all(|pl| p.clip(pl, eps))
+    })
+}
+
+/// A convex polygon clipped on the stack (Sutherland–Hodgman, the same
+/// arithmetic as [`clip_polygon`]); past [`StackPoly::CAP`] corners it moves
+/// to the heap.
+#[derive(Clone)]
+enum StackPoly {
+    Stack([DVec3; StackPoly::CAP], usize),
+    Heap(Vec<DVec3>),
+}
+
+impl StackPoly {
+    /// Corners held on the stack: a triangle clipped by k planes has at most
+    /// 3 + k corners.
+    const CAP: usize = 16;
+
+    fn of(t: &[DVec3; 3]) -> Self {
+        let mut a = [DVec3::ZERO; Self::CAP];
+        a[..3].copy_from_slice(t);
+        StackPoly::Stack(a, 3)
+    }
+
+    /// Clips to `n · x ≤ d + eps`; `false` when nothing is left.
+    fn clip(&mut self, pl: &Plane, eps: f64) -> bool {
+        match self {
+            StackPoly::Stack(a, n) if *n < Self::CAP => {
+                let mut b = [DVec3::ZERO; Self::CAP];
+                let mut m = 0;
+                for i in 0..*n {
+                    let (p, q) = (a[i], a[(i + 1) % *n]);
+                    let (dp, dq) = (pl.distance(p) - eps, pl.distance(q) - eps);
+                    if dp <= 0.0 {
+                        b[m] = p;
+                        m += 1;
+                    }
+                    if (dp < 0.0 && dq > 0.0) || (dp > 0.0 && dq < 0.0) {
+                        b[m] = p + (q - p) * (dp / (dp - dq));
+                        m += 1;
+                    }
+                }
+                *a = b;
+                *n = m;
+                m > 0
+            }
+            StackPoly::Stack(a, n) => {
+                let v = clip_polygon(&a[..*n], pl, eps);
+                let ok = !v.is_empty();
+                *self = StackPoly::Heap(v);
+                ok
+            }
+            StackPoly::Heap(v) => {
+                *v = clip_polygon(v, pl, eps);
+                !v.is_empty()
             }
         }
-        true
-    })
+    }
 }
 
 /// Conservative test of one triangle against a convex volume.
@@ -243,44 +294,8 @@ pub fn triangle_may_touch_volume(t: &[DVec3; 3], v: &crate::ConvexVolume, eps: f
     if all_inside {
         return true;
     }
-    // Sutherland–Hodgman on the stack: a triangle clipped by k planes has at
-    // most 3 + k corners; beyond the buffer, fall back to the general clip.
-    const CAP: usize = 32;
-    if v.planes.len() + 3 > CAP {
-        let mut p = t.to_vec();
-        for pl in &v.planes {
-            p = clip_polygon(&p, pl, eps);
-            if p.is_empty() {
-                return false;
-            }
-        }
-        return true;
-    }
-    let mut a = [DVec3::ZERO; CAP];
-    let mut b = [DVec3::ZERO; CAP];
-    a[..3].copy_from_slice(t);
-    let mut n = 3;
-    for pl in &v.planes {
-        let mut m = 0;
-        for i in 0..n {
-            let (p, q) = (a[i], a[(i + 1) % n]);
-            let (dp, dq) = (pl.distance(p) - eps, pl.distance(q) - eps);
-            if dp <= 0.0 {
-                b[m] = p;
-                m += 1;
-            }
-            if (dp < 0.0 && dq > 0.0) || (dp > 0.0 && dq < 0.0) {
-                b[m] = p + (q - p) * (dp / (dp - dq));
-                m += 1;
-            }
-        }
-        if m == 0 {
-            return false;
-        }
-        std::mem::swap(&mut a, &mut b);
-        n = m;
-    }
-    true
+    let mut p = StackPoly::of(t);
+    v.planes.iter().all(|pl| p.clip(pl, eps))
 }
 
 /// A node of a flat binary BVH: `count == 0` is an inner node with children at

@@ -360,27 +360,26 @@ pub struct Clip {
 /// of two constraints whose lines share an input point `X` cross the segment
 /// at the same place exactly when `X` lies in that plane.
 pub fn clip_segment<T: Field>(e0: &Pt, e1: &Pt, cons: &[Constraint], seg_plane: Option<&Lin>) -> Option<Option<Clip>> {
-    let ab: Vec<(T, T)> = cons
-        .iter()
-        .map(|c| {
-            let h = Prepared::new(&c.lin);
-            (h.at(e0), h.at(e1))
-        })
-        .collect();
+    let ab = cons.iter().map(|c| {
+        let h = Prepared::new(&c.lin);
+        (h.at(e0), h.at(e1))
+    });
     clip_values(ab, cons, |x| seg_plane.map(|sp| sp.eval_in::<T>(x)))
 }
 
 /// The clip of a segment from the values of every constraint's form at its two
 /// ends (each scaled by a positive factor that depends only on the end), before
-/// `flip`. `plane_at(x)`, when the segment lies in a known plane, evaluates that
-/// plane's form at an input point (see [`clip_segment`]).
+/// `flip`, one pair per constraint in order (evaluated lazily: the clip stops
+/// at the first constraint that empties it). `plane_at(x)`, when the segment
+/// lies in a known plane, evaluates that plane's form at an input point (see
+/// [`clip_segment`]).
 pub fn clip_values<T: Field>(
-    ab_raw: Vec<(T, T)>,
+    ab_raw: impl IntoIterator<Item = (T, T)>,
     cons: &[Constraint],
     plane_at: impl Fn(DVec3) -> Option<T>,
 ) -> Option<Option<Clip>> {
     debug_assert!(cons.len() <= 32);
-    let mut ab: Vec<(T, T, Sign)> = Vec::with_capacity(cons.len());
+    let mut ab: smallvec::SmallVec<[(T, T, Sign); 8]> = smallvec::SmallVec::with_capacity(cons.len());
     let mut lo = (Bound::Start, false);
     let mut hi = (Bound::End, false);
     let mut on_boundary = 0u32;

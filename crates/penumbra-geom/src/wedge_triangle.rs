@@ -452,7 +452,7 @@ impl PlanarWedge {
         // The trace: vertices on W and crossings of edges with a sign change.
         let wl = self.lin();
         // Trace endpoints, with their recipe from the triangle's vertices.
-        let mut ends: Vec<(Pt, (usize, usize))> = Vec::with_capacity(2);
+        let mut ends: smallvec::SmallVec<[(Pt, (usize, usize)); 3]> = smallvec::SmallVec::new();
         for i in 0..3 {
             if s[i].is_zero() {
                 ends.push((Pt::At(tri[i]), (i, i)));
@@ -494,13 +494,10 @@ impl PlanarWedge {
         };
         let tie = |x: DVec3| (!degenerate).then(|| tplane.eval_orient::<Interval>(x));
         let fast_clip = |cons: &[Constraint]| -> Option<Option<Clip>> {
-            let ab: Vec<(Interval, Interval)> = cons
-                .iter()
-                .map(|c| {
-                    let hv = tri.map(|t| c.lin.eval_orient::<Interval>(t));
-                    (value(c, &hv, r0, &e0), value(c, &hv, r1, &e1))
-                })
-                .collect();
+            let ab = cons.iter().map(|c| {
+                let hv = tri.map(|t| c.lin.eval_orient::<Interval>(t));
+                (value(c, &hv, r0, &e0), value(c, &hv, r1, &e1))
+            });
             clip_values(ab, cons, tie)
         };
         let clip_cut = |cons: &[Constraint]| -> Option<Clip> {

@@ -8,10 +8,15 @@
 //! the loaders accept (see `penumbra-scene`).
 
 use super::{Field, Sign};
+use smallvec::SmallVec;
+
+/// Components held inline before an expansion moves to the heap: differences
+/// of inputs have 2, their products up to 8; longer ones are the rare tail.
+type Parts = SmallVec<[f64; 8]>;
 
 /// An exact real number represented as a sum of non-overlapping doubles.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct Expansion(Vec<f64>);
+pub struct Expansion(Parts);
 
 #[inline]
 pub(crate) fn two_sum(a: f64, b: f64) -> (f64, f64) {
@@ -52,7 +57,11 @@ pub(crate) fn two_product(a: f64, b: f64) -> (f64, f64) {
 impl Expansion {
     /// The expansion of a single double (exact).
     pub fn from_f64(x: f64) -> Self {
-        if x == 0.0 { Expansion(Vec::new()) } else { Expansion(vec![x]) }
+        let mut p = Parts::new();
+        if x != 0.0 {
+            p.push(x);
+        }
+        Expansion(p)
     }
 
     /// The components, smallest magnitude first.
@@ -65,29 +74,32 @@ impl Expansion {
         self.0.iter().sum()
     }
 
-    /// Adds one double: Shewchuk's GROW-EXPANSION with zero elimination.
-    fn grow(&self, b: f64) -> Self {
-        let mut h = Vec::with_capacity(self.0.len() + 1);
+    /// Adds one double in place: Shewchuk's GROW-EXPANSION with zero
+    /// elimination (each output component is written at or before the input
+    /// component it comes from, so one buffer serves both).
+    fn grow(h: &mut Parts, b: f64) {
         let mut q = b;
-        for &e in &self.0 {
-            let (s, err) = two_sum(q, e);
+        let mut k = 0;
+        for i in 0..h.len() {
+            let (s, err) = two_sum(q, h[i]);
             if err != 0.0 {
-                h.push(err);
+                h[k] = err;
+                k += 1;
             }
             q = s;
         }
+        h.truncate(k);
         if q != 0.0 {
             h.push(q);
         }
-        Expansion(h)
     }
 
     /// Multiplies by one double: SCALE-EXPANSION with zero elimination.
     fn scale(&self, b: f64) -> Self {
         if self.0.is_empty() || b == 0.0 {
-            return Expansion(Vec::new());
+            return Expansion(Parts::new());
         }
-        let mut h = Vec::with_capacity(2 * self.0.len());
+        let mut h = Parts::with_capacity(2 * self.0.len());
         let (mut q, hh) = two_product(self.0[0], b);
         if hh != 0.0 {
             h.push(hh);
@@ -117,7 +129,7 @@ impl Expansion {
             return self;
         }
         let n = e.len();
-        let mut h = vec![0.0; n];
+        let mut h: Parts = smallvec::smallvec![0.0; n];
         let mut bottom = n - 1;
         let mut q = e[n - 1];
         for i in (0..n - 1).rev() {
@@ -130,7 +142,7 @@ impl Expansion {
                 q = qn;
             }
         }
-        let mut out = Vec::with_capacity(n - bottom);
+        let mut out = Parts::with_capacity(n - bottom);
         for &hv in &h[bottom + 1..] {
             let (qn, lo) = fast_two_sum(hv, q);
             if lo != 0.0 {
@@ -151,10 +163,12 @@ impl Field for Expansion {
     }
     fn add(&self, o: &Self) -> Self {
         let (big, small) = if self.0.len() >= o.0.len() { (self, o) } else { (o, self) };
-        let mut acc = big.clone();
+        let mut acc = Parts::with_capacity(big.0.len() + small.0.len());
+        acc.extend_from_slice(&big.0);
         for &c in &small.0 {
-            acc = acc.grow(c);
+            Expansion::grow(&mut acc, c);
         }
+        let acc = Expansion(acc);
         if acc.0.len() > 16 { acc.compress() } else { acc }
     }
     fn sub(&self, o: &Self) -> Self {
@@ -162,7 +176,7 @@ impl Field for Expansion {
     }
     fn mul(&self, o: &Self) -> Self {
         let (big, small) = if self.0.len() >= o.0.len() { (self, o) } else { (o, self) };
-        let mut acc = Expansion(Vec::new());
+        let mut acc = Expansion(Parts::new());
         for &c in &small.0 {
             acc = acc.add(&big.scale(c));
         }

@@ -76,6 +76,17 @@ impl Field for Interval {
     }
     #[inline]
     fn sign(&self) -> Option<Sign> {
+        if self.lo.is_finite() && self.hi.is_finite() {
+            if self.lo > 0.0 {
+                return Some(Sign::Positive);
+            } else if self.hi < 0.0 {
+                return Some(Sign::Negative);
+            } else if self.lo == 0.0 && self.hi == 0.0 {
+                return Some(Sign::Zero);
+            }
+        }
+        // Undecided. (A decided sign is also the sign of the midpoint, so the
+        // unfiltered baseline needs looking at only here.)
         if super::UNFILTERED.with(|u| u.get()) {
             // The unfiltered baseline: the sign of the rounded value, unproven.
             let m = 0.5 * (self.lo + self.hi);
@@ -87,17 +98,7 @@ impl Field for Interval {
                 Sign::Zero
             });
         }
-        if !(self.lo.is_finite() && self.hi.is_finite()) {
-            None
-        } else if self.lo > 0.0 {
-            Some(Sign::Positive)
-        } else if self.hi < 0.0 {
-            Some(Sign::Negative)
-        } else if self.lo == 0.0 && self.hi == 0.0 {
-            Some(Sign::Zero)
-        } else {
-            None
-        }
+        None
     }
     fn approx(&self) -> f64 {
         0.5 * (self.lo + self.hi)
