@@ -70,8 +70,9 @@ pub(crate) fn run_eee(
         degenerate: en.degenerate,
         ..ClassStats::default()
     };
+    let faces = FaceTable::new(scene, faces_away);
     run_events(EventClass::Eee, st, &en.skipped, &en.events, cfg, progress, |ev, i, scratch, cands| {
-        propagate_eee_one(scene, accel, pred, faces_away, cfg, i, ev, scratch, cands)
+        propagate_eee_one(scene, accel, pred, &faces, cfg, i, ev, scratch, cands)
     })
 }
 
@@ -87,8 +88,9 @@ pub(crate) fn run_eeen(
     let en = enumerate_eeen(scene, accel, pred);
     let st =
         ClassStats { events: en.events.len() as u64, pyramid_faces: Some(en.pyramid_faces), ..ClassStats::default() };
+    let faces = FaceTable::new(scene, faces_away);
     run_events(EventClass::Eeen, st, &en.skipped, &en.events, cfg, progress, |ev, i, scratch, cands| {
-        propagate_eeen_one(scene, accel, pred, faces_away, cfg, i, ev, scratch, cands)
+        propagate_eeen_one(scene, accel, pred, &faces, cfg, i, ev, scratch, cands)
     })
 }
 
@@ -153,7 +155,7 @@ fn propagate_eeen_one(
     scene: &Scene,
     accel: &dyn Accelerator,
     pred: &Predicates,
-    faces_away: &[bool],
+    faces: &FaceTable,
     cfg: &Config,
     event_index: u32,
     ev: &EeenEvent,
@@ -181,7 +183,7 @@ fn propagate_eeen_one(
         edge_ends: inp.edges.to_vec(),
         fan_plane: None,
     };
-    propagate_surface(scene, accel, pred, faces_away, cfg, &surface, scratch, cands)
+    propagate_surface(scene, accel, pred, faces, cfg, &surface, scratch, cands)
 }
 
 /// A candidate face kept for one parameter interval.
@@ -225,7 +227,7 @@ fn propagate_eee_one(
     scene: &Scene,
     accel: &dyn Accelerator,
     pred: &Predicates,
-    faces_away: &[bool],
+    faces: &FaceTable,
     cfg: &Config,
     event_index: u32,
     ev: &EeeEvent,
@@ -269,7 +271,7 @@ fn propagate_eee_one(
         edge_ends: inp.edges.to_vec(),
         fan_plane: ev.surface.fan.map(|_| [inp.edges[0][0], inp.edges[0][1], inp.edges[1][0]]),
     };
-    propagate_surface(scene, accel, pred, faces_away, cfg, &surface, scratch, cands)
+    propagate_surface(scene, accel, pred, faces, cfg, &surface, scratch, cands)
 }
 
 /// Per far-edge index `0..n`, the occluder volume `make(far)` when some
@@ -315,6 +317,31 @@ fn canonical(mut tri: [DVec3; 3]) -> [DVec3; 3] {
     tri
 }
 
+/// Per-face data shared by every surface of a run.
+struct FaceTable<'a> {
+    /// Whether the face faces away from every light point.
+    away: &'a [bool],
+    /// The face's place in position order: by [`canonical`] triangle
+    /// (lexicographically), then by number (duplicate triangles).
+    rank: Vec<u32>,
+}
+
+impl<'a> FaceTable<'a> {
+    fn new(scene: &Scene, away: &'a [bool]) -> Self {
+        let tris: Vec<[DVec3; 3]> = (0..scene.triangles.len() as u32).map(|f| canonical(scene.triangle(f))).collect();
+        let mut order: Vec<u32> = (0..tris.len() as u32).collect();
+        order.sort_by(|&a, &b| {
+            let (ta, tb) = (&tris[a as usize], &tris[b as usize]);
+            ta.iter().zip(tb).map(|(x, y)| lex(x, y)).find(|o| o.is_ne()).unwrap_or(a.cmp(&b))
+        });
+        let mut rank = vec![0; tris.len()];
+        for (r, &f) in order.iter().enumerate() {
+            rank[f as usize] = r as u32;
+        }
+        FaceTable { away, rank }
+    }
+}
+
 /// A candidate face of one surface.
 struct Cand {
     face: u32,
@@ -332,7 +359,7 @@ fn propagate_surface(
     scene: &Scene,
     accel: &dyn Accelerator,
     pred: &Predicates,
-    faces_away: &[bool],
+    table: &FaceTable,
     cfg: &Config,
     sf: &Surface,
     scratch: &mut Scratch,
@@ -412,9 +439,7 @@ fn propagate_surface(
     // per interval, hence receivers, inherit it, so the crossings of receiver
     // pairs and the choice between receivers at equal depth (coplanar
     // overlapping faces) do not depend on face numbering.
-    faces.sort_by(|a, b| {
-        a.tri.iter().zip(&b.tri).map(|(x, y)| lex(x, y)).find(|o| o.is_ne()).unwrap_or(a.face.cmp(&b.face))
-    });
+    faces.sort_unstable_by_key(|c| table.rank[c.face as usize]);
     out.tested = faces.len() as u64;
     // The same floating-point filter for every structure: a face counts as a
     // receiver only inside the shaft and as an occluder only inside the
@@ -575,7 +600,7 @@ fn propagate_surface(
             start = t1;
             i = j;
             let Some(face) = face else { continue };
-            if cfg.receivers == Receivers::Facing && faces_away[face as usize] {
+            if cfg.receivers == Receivers::Facing && table.away[face as usize] {
                 out.faces_away += 1;
                 continue;
             }
