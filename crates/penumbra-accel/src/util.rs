@@ -228,6 +228,7 @@ pub fn triangle_may_touch_wedge(t: &[DVec3; 3], q: &crate::WedgeQuery, eps: f64)
 /// arithmetic as [`clip_polygon`]); past [`StackPoly::CAP`] corners it moves
 /// to the heap.
 #[derive(Clone)]
+#[allow(clippy::large_enum_variant)] // (the point: the common case lives on the stack)
 enum StackPoly {
     Stack([DVec3; StackPoly::CAP], usize),
     Heap(Vec<DVec3>),
