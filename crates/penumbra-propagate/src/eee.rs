@@ -380,8 +380,10 @@ fn propagate_surface(
     for vol in tets.iter().flatten() {
         accel.query_volume(vol, scratch, cands, &mut qs);
     }
-    cands.sort_unstable();
-    cands.dedup();
+    // Each face once (the order does not matter: the kept faces are put in
+    // position order below).
+    let stamp = scratch.begin(scene.triangles.len());
+    cands.retain(|&f| std::mem::replace(&mut scratch.mark[f as usize], stamp) != stamp);
     let mut adjacent: Vec<u32> =
         sf.edges.iter().flat_map(|&e| scene.adjacency.edges[e as usize].faces.iter().copied()).collect();
     adjacent.sort_unstable();
@@ -435,11 +437,6 @@ fn propagate_surface(
         };
         faces.push(Cand { face: f, tri, seg, filter: None });
     }
-    // In position order, then by number (duplicate triangles): the faces kept
-    // per interval, hence receivers, inherit it, so the crossings of receiver
-    // pairs and the choice between receivers at equal depth (coplanar
-    // overlapping faces) do not depend on face numbering.
-    faces.sort_unstable_by_key(|c| table.rank[c.face as usize]);
     out.tested = faces.len() as u64;
     // The same floating-point filter for every structure: a face counts as a
     // receiver only inside the shaft and as an occluder only inside the
@@ -459,7 +456,13 @@ fn propagate_surface(
         for c in faces.iter_mut() {
             c.filter = Some(filter(&c.tri));
         }
+        faces.retain(|c| c.filter.is_none_or(|(recv, occ)| recv || occ.contains(&true)));
     }
+    // In position order, then by number (duplicate triangles): the faces kept
+    // per interval, hence receivers, inherit it, so the crossings of receiver
+    // pairs and the choice between receivers at equal depth (coplanar
+    // overlapping faces) do not depend on face numbering.
+    faces.sort_unstable_by_key(|c| table.rank[c.face as usize]);
     let mut hits: Vec<Hit> = Vec::new();
     let mut intersected: Vec<u32> = Vec::new();
     let mut own: Vec<f64> = Vec::new();
