@@ -346,11 +346,34 @@ pub fn segment_may_meet(a: DVec3, b: DVec3, vol: &ConvexVolume) -> bool {
 }
 
 fn face_edges(scene: &Scene, f: u32) -> [u32; 3] {
-    let t = scene.triangles[f as usize];
-    [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])].map(|(x, y)| {
-        let key = [x.min(y), x.max(y)];
-        scene.adjacency.edges.binary_search_by(|e| e.v.cmp(&key)).expect("every face edge is an edge") as u32
-    })
+    scene.adjacency.face_edges[f as usize]
+}
+
+/// Which edges one selection query has already looked at (an edge is shared
+/// by the faces around it; each is tested once per query).
+#[derive(Default)]
+struct Seen {
+    mark: Vec<u32>,
+    stamp: u32,
+}
+
+impl Seen {
+    /// Starts a new query over `n` edges.
+    fn start(&mut self, n: usize) {
+        if self.mark.len() < n {
+            self.mark.resize(n, 0);
+        }
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.mark.iter_mut().for_each(|m| *m = 0);
+            self.stamp = 1;
+        }
+    }
+
+    /// Whether edge `e` is new in this query (and marks it).
+    fn first(&mut self, e: u32) -> bool {
+        std::mem::replace(&mut self.mark[e as usize], self.stamp) != self.stamp
+    }
 }
 
 /// A candidate EEE combination: (light edge, scene edge, scene edge), smaller edge first.
@@ -397,18 +420,19 @@ pub fn enumerate_eee(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) 
     let per_job: Vec<(u64, Vec<Pair>)> = jobs
         .par_iter()
         .map_init(
-            || (Scratch::default(), Vec::<u32>::new()),
-            |(scratch, faces), &(li, e1)| {
+            || (Scratch::default(), Vec::<u32>::new(), Seen::default()),
+            |(scratch, faces, seen), &(li, e1)| {
                 let q = lights[li as usize];
                 let vol = eee_selection_volume(q, ends[e1 as usize], pred);
                 faces.clear();
                 let mut qs = QueryStats::default();
                 accel.query_volume(&vol, scratch, faces, &mut qs);
                 let mut pairs = Vec::new();
+                seen.start(ends.len());
                 for &f in faces.iter() {
                     for e2 in face_edges(scene, f) {
                         let [a, b] = ends[e2 as usize];
-                        if e2 != e1 && ok[e2 as usize] && segment_may_meet(a, b, &vol) {
+                        if e2 != e1 && ok[e2 as usize] && seen.first(e2) && segment_may_meet(a, b, &vol) {
                             pairs.push((li, e1.min(e2), e1.max(e2)));
                         }
                     }
@@ -588,8 +612,8 @@ pub fn enumerate_evn(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) 
     let per_job: Vec<(u64, Vec<(u32, u32)>)> = jobs
         .par_iter()
         .map_init(
-            || (Scratch::default(), Vec::<u32>::new()),
-            |(scratch, faces), &vi| {
+            || (Scratch::default(), Vec::<u32>::new(), Seen::default()),
+            |(scratch, faces, seen), &vi| {
                 let mut n = 0u64;
                 let mut pairs = Vec::new();
                 for vol in evn_selection_volumes(light, v(vi)) {
@@ -597,11 +621,12 @@ pub fn enumerate_evn(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) 
                     let mut qs = QueryStats::default();
                     accel.query_volume(&vol, scratch, faces, &mut qs);
                     n += faces.len() as u64;
+                    seen.start(ends.len());
                     for &f in faces.iter() {
                         for e in face_edges(scene, f) {
                             let [a, b] = ends[e as usize];
                             let ed = &scene.adjacency.edges[e as usize];
-                            if ek[e as usize] && !ed.v.contains(&vi) && segment_may_meet(a, b, &vol) {
+                            if ek[e as usize] && !ed.v.contains(&vi) && seen.first(e) && segment_may_meet(a, b, &vol) {
                                 pairs.push((vi, e));
                             }
                         }
@@ -775,17 +800,18 @@ pub fn enumerate_eeen(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates)
     let per_job: Vec<(u64, Vec<[u32; 3]>)> = jobs
         .par_iter()
         .map_init(
-            || (Scratch::default(), Vec::<u32>::new(), Vec::<u32>::new()),
-            |(scratch, faces, cands), &e3| {
+            || (Scratch::default(), Vec::<u32>::new(), Vec::<u32>::new(), Seen::default()),
+            |(scratch, faces, cands, seen), &e3| {
                 let vol = pyr[e3 as usize].as_ref().expect("jobs have pyramids");
                 faces.clear();
                 let mut qs = QueryStats::default();
                 accel.query_volume(vol, scratch, faces, &mut qs);
                 cands.clear();
+                seen.start(ends.len());
                 for &f in faces.iter() {
                     for e in face_edges(scene, f) {
                         let [a, b] = ends[e as usize];
-                        if e != e3 && pyr[e as usize].is_some() && segment_may_meet(a, b, vol) {
+                        if e != e3 && pyr[e as usize].is_some() && seen.first(e) && segment_may_meet(a, b, vol) {
                             cands.push(e);
                         }
                     }

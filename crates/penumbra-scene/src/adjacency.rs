@@ -23,6 +23,9 @@ pub struct Adjacency {
     pub neighbors: Vec<Vec<u32>>,
     /// Per vertex, the triangles using it (sorted).
     pub vertex_faces: Vec<Vec<u32>>,
+    /// Per triangle `[a, b, c]`, the indices into `edges` of its edges
+    /// `ab`, `bc`, `ca`.
+    pub face_edges: Vec<[u32; 3]>,
 }
 
 impl Adjacency {
@@ -56,6 +59,15 @@ impl Adjacency {
             n.dedup();
         }
         edges.sort_by_key(|e| e.v);
-        Adjacency { edges, neighbors, vertex_faces }
+        let face_edges = triangles
+            .iter()
+            .map(|t| {
+                [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])].map(|(x, y)| {
+                    let key = [x.min(y), x.max(y)];
+                    edges.binary_search_by(|e| e.v.cmp(&key)).expect("every face edge is an edge") as u32
+                })
+            })
+            .collect();
+        Adjacency { edges, neighbors, vertex_faces, face_edges }
     }
 }
