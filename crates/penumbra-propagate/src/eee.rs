@@ -324,6 +324,8 @@ struct FaceTable<'a> {
     /// The face's place in position order: by [`canonical`] triangle
     /// (lexicographically), then by number (duplicate triangles).
     rank: Vec<u32>,
+    /// The face's [`canonical`] triangle.
+    tri: Vec<[DVec3; 3]>,
 }
 
 impl<'a> FaceTable<'a> {
@@ -338,7 +340,7 @@ impl<'a> FaceTable<'a> {
         for (r, &f) in order.iter().enumerate() {
             rank[f as usize] = r as u32;
         }
-        FaceTable { away, rank }
+        FaceTable { away, rank, tri: tris }
     }
 }
 
@@ -422,7 +424,7 @@ fn propagate_surface(
         }
     };
     for &f in cands.iter() {
-        let tri = canonical(scene.triangle(f));
+        let tri = table.tri[f as usize];
         if adjacent.binary_search(&f).is_ok() || holds_an_edge(&tri) {
             out.adjacent += 1;
             continue;
@@ -607,7 +609,7 @@ fn propagate_surface(
                 out.faces_away += 1;
                 continue;
             }
-            let (_, pl) = quad.local(&canonical(scene.triangle(face)));
+            let (_, pl) = quad.local(&table.tri[face as usize]);
             let arc = quad.arc_on(&pl);
             // An end of a valid interval can be singular (the far edge's hit
             // point at infinity): fall back to the arc, then to a parameter
