@@ -465,19 +465,29 @@ fn palette(i: usize) -> RGBColor {
 
 /// Tick positions 1, 2, 5 × 10^k inside [lo, hi] (at least two).
 fn keys(lo: f64, hi: f64) -> Vec<f64> {
-    let mut v = Vec::new();
-    let mut e = lo.log10().floor() as i32 - 1;
-    while 10f64.powi(e) <= hi * 10.0 {
-        for m in [1.0, 2.0, 5.0] {
-            let x = m * 10f64.powi(e);
-            if lo <= x && x <= hi {
-                v.push(x);
+    // 1-2-5 per decade; on a range too narrow for three of them, every
+    // integer mantissa (and halves); failing that, three points inside.
+    let per_decade = |ms: &[f64]| {
+        let mut v = Vec::new();
+        let mut e = lo.log10().floor() as i32 - 1;
+        while 10f64.powi(e) <= hi * 10.0 {
+            for &m in ms {
+                let x = m * 10f64.powi(e);
+                if lo <= x && x <= hi {
+                    v.push(x);
+                }
             }
+            e += 1;
         }
-        e += 1;
+        v
+    };
+    let mut v = per_decade(&[1.0, 2.0, 5.0]);
+    if v.len() < 3 {
+        v = per_decade(&[1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]);
     }
     if v.len() < 2 {
-        v = vec![lo, (lo * hi).sqrt(), hi];
+        let r = hi / lo;
+        v = vec![lo * r.powf(0.2), lo * r.sqrt(), lo * r.powf(0.8)];
     }
     v
 }
@@ -679,15 +689,54 @@ where
         .map_err(e)?;
     // Points, not a line: neither time nor error need be monotone in the tolerance.
     let c = palette(0);
-    chart.draw_series(pts.iter().map(|p| Circle::new((p.seconds, p.max_parameter_error), 5, c.filled()))).map_err(e)?;
     chart
-        .draw_series(pts.iter().map(|p| {
-            Text::new(
-                format!("  tolerance {:.0e}", p.tolerance),
-                (p.seconds, p.max_parameter_error),
-                ("sans-serif", 14),
-            )
-        }))
+        .draw_series(pts.iter().map(|p| Circle::new((p.seconds, p.max_parameter_error), 5, c.filled())))
+        .map_err(e)?
+        .label("tolerance setting")
+        .legend(move |(x, y)| Circle::new((x + 8, y), 4, c.filled()));
+    // The Pareto front of (time, error): no other setting is both faster and
+    // more accurate.
+    let front = |p: &TolerancePoint| {
+        !pts.iter().any(|q| {
+            q.seconds <= p.seconds
+                && q.max_parameter_error <= p.max_parameter_error
+                && (q.seconds < p.seconds || q.max_parameter_error < p.max_parameter_error)
+        })
+    };
+    chart
+        .draw_series(
+            pts.iter()
+                .filter(|p| front(p))
+                .map(|p| Circle::new((p.seconds, p.max_parameter_error), 8, BLACK.stroke_width(2))),
+        )
+        .map_err(e)?
+        .label("Pareto front (time, error)")
+        .legend(|(x, y)| Circle::new((x + 8, y), 6, BLACK.stroke_width(2)));
+    // Labels beside their points, moved down past any label already placed
+    // (settings of nearly equal time and error would print over each other).
+    let style = TextStyle::from(("sans-serif", 14).into_font());
+    let mut placed: Vec<(i32, i32, i32, i32)> = Vec::new();
+    let mut order: Vec<&&TolerancePoint> = pts.iter().collect();
+    order.sort_by(|a, b| b.max_parameter_error.total_cmp(&a.max_parameter_error));
+    for p in order {
+        let text = format!("tolerance {:.0e}", p.tolerance);
+        let (w, h) = root.estimate_text_size(&text, &style).map_err(e)?;
+        let (w, h) = (w as i32, h as i32 + 2);
+        let (px, py) = chart.backend_coord(&(p.seconds, p.max_parameter_error));
+        let (x, mut y) = (px + 10, py - h / 2);
+        while placed.iter().any(|&(x0, y0, x1, y1)| x < x1 && x0 < x + w && y < y1 && y0 < y + h) {
+            y += h;
+        }
+        placed.push((x, y, x + w, y + h));
+        root.draw(&Text::new(text, (x, y), style.clone())).map_err(e)?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 13))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
         .map_err(e)?;
     root.present().map_err(e)?;
     Ok(())
