@@ -104,6 +104,38 @@ struct Dual {
     terms: Vec<([usize; 3], [f64; 3])>,
 }
 
+/// A plane normal for box (k = 6) tests, with the corner of a box that
+/// minimises it chosen once per axis: [`BoxPlane::min`] and [`BoxPlane::max`]
+/// are `KdopBvh::reaches_below`'s and `reaches_above`'s sums for k = 6 (the
+/// same products added in the same order, so the same answers).
+struct BoxPlane {
+    n: [f64; 3],
+    /// Per axis, 0 (low bound) or 1 (high bound): the corner of least `n · x`
+    /// (the low bound where the component is `≥ 0`, as in `reaches_below`).
+    lo: [usize; 3],
+}
+
+impl BoxPlane {
+    fn new(n: DVec3) -> Self {
+        let lo = |x: f64| usize::from(x.is_nan() || x < 0.0);
+        BoxPlane { n: [n.x, n.y, n.z], lo: [lo(n.x), lo(n.y), lo(n.z)] }
+    }
+
+    /// The least `n · x` over the box `b` (per axis `[low, high]`).
+    #[inline]
+    fn min(&self, b: &[[f64; 2]; 3]) -> f64 {
+        let (n, c) = (self.n, self.lo);
+        n[0] * b[0][c[0]] + n[1] * b[1][c[1]] + n[2] * b[2][c[2]]
+    }
+
+    /// The largest `n · x` over the box `b`.
+    #[inline]
+    fn max(&self, b: &[[f64; 2]; 3]) -> f64 {
+        let (n, c) = (self.n, self.lo);
+        n[0] * b[0][1 - c[0]] + n[1] * b[1][1 - c[1]] + n[2] * b[2][1 - c[2]]
+    }
+}
+
 /// The BVH.
 #[derive(Clone, Debug)]
 pub struct KdopBvh {
@@ -426,6 +458,21 @@ impl Accelerator for KdopBvh {
     fn query_wedge(&self, q: &WedgeQuery, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
         let eps = self.eps;
         match self.params.test {
+            PlaneTest::Exact if self.params.k == 6 => {
+                let (boxes, _) = self.bounds.as_chunks::<3>();
+                let w = BoxPlane::new(q.plane.n);
+                let (above, below) = (q.plane.d - eps, q.plane.d + eps);
+                let regions: Vec<Vec<(BoxPlane, f64)>> =
+                    q.regions.iter().map(|r| r.iter().map(|p| (BoxPlane::new(p.n), p.d + eps)).collect()).collect();
+                let keep = |n: usize| {
+                    let b = &boxes[n];
+                    // (As `reaches_above` and `reaches_below`: NaN sums reach nothing.)
+                    let reaches = w.max(b) >= above && w.min(b) <= below;
+                    reaches
+                        && (regions.is_empty() || regions.iter().any(|reg| reg.iter().all(|(p, thr)| p.min(b) <= *thr)))
+                };
+                self.traverse(keep, scratch, out, stats);
+            }
             PlaneTest::Exact => {
                 let dw = self.dual(q.plane.n);
                 let dr: Vec<Vec<(Dual, f64)>> =
@@ -453,6 +500,13 @@ impl Accelerator for KdopBvh {
     }
     fn query_volume(&self, v: &ConvexVolume, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
         let eps = self.eps;
+        if self.params.k == 6 {
+            let (boxes, _) = self.bounds.as_chunks::<3>();
+            let planes: Vec<(BoxPlane, f64)> = v.planes.iter().map(|p| (BoxPlane::new(p.n), p.d + eps)).collect();
+            let keep = |node: usize| planes.iter().all(|(p, thr)| p.min(&boxes[node]) <= *thr);
+            self.traverse(keep, scratch, out, stats);
+            return;
+        }
         let duals: Vec<(Dual, f64)> = v.planes.iter().map(|p| (self.dual(p.n), p.d)).collect();
         self.traverse(|n| duals.iter().all(|(d, off)| self.reaches_below(n, d, off + eps)), scratch, out, stats);
     }
