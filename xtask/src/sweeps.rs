@@ -576,16 +576,7 @@ where
         .map_err(e)?
         .label("Pareto front")
         .legend(|(x, y)| Circle::new((x + 8, y), 6, BLACK.stroke_width(2)));
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 13))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(e)?;
-    root.present().map_err(e)?;
-    Ok(())
+    legend_and_present(&mut chart, &root)
 }
 
 fn draw_scaling<DB: DrawingBackend>(
@@ -730,6 +721,18 @@ where
         placed.push((x, y, x + w, y + h));
         root.draw(&Text::new(text, (x, y), style.clone())).map_err(e)?;
     }
+    legend_and_present(&mut chart, &root)
+}
+
+/// The series legend in the upper right corner, then the finished plot.
+fn legend_and_present<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
@@ -738,8 +741,7 @@ where
         .border_style(BLACK)
         .draw()
         .map_err(e)?;
-    root.present().map_err(e)?;
-    Ok(())
+    root.present().map_err(e)
 }
 
 /// Writes `NAME.svg` and `NAME.png` for every plot.

@@ -350,29 +350,20 @@ fn face_edges(scene: &Scene, f: u32) -> [u32; 3] {
 }
 
 /// Which edges one selection query has already looked at (an edge is shared
-/// by the faces around it; each is tested once per query).
+/// by the faces around it; each is tested once per query): the stamps of a
+/// second [`Scratch`], over edges instead of faces.
 #[derive(Default)]
-struct Seen {
-    mark: Vec<u32>,
-    stamp: u32,
-}
+struct Seen(Scratch);
 
 impl Seen {
     /// Starts a new query over `n` edges.
     fn start(&mut self, n: usize) {
-        if self.mark.len() < n {
-            self.mark.resize(n, 0);
-        }
-        self.stamp = self.stamp.wrapping_add(1);
-        if self.stamp == 0 {
-            self.mark.iter_mut().for_each(|m| *m = 0);
-            self.stamp = 1;
-        }
+        self.0.begin(n);
     }
 
     /// Whether edge `e` is new in this query (and marks it).
     fn first(&mut self, e: u32) -> bool {
-        std::mem::replace(&mut self.mark[e as usize], self.stamp) != self.stamp
+        std::mem::replace(&mut self.0.mark[e as usize], self.0.stamp) != self.0.stamp
     }
 }
 
