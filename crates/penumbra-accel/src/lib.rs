@@ -94,6 +94,13 @@ impl Scratch {
         self.stack.clear();
         self.stamp
     }
+
+    /// Whether item `i` is seen for the first time since [`Scratch::begin`]
+    /// (and marks it seen).
+    #[inline]
+    pub fn first_visit(&mut self, i: u32) -> bool {
+        std::mem::replace(&mut self.mark[i as usize], self.stamp) != self.stamp
+    }
 }
 
 /// An acceleration structure over a fixed list of triangles (face ids are

@@ -233,15 +233,14 @@ impl BspTree {
         }
         let e = self.eps;
         let polys = util::wedge_polygons(q, &self.nodes[0].bounds, e);
-        let stamp = scratch.begin(self.nfaces);
+        scratch.begin(self.nfaces);
         // Stack entries: node to expand (tag 0) or node whose own faces to emit (tag 1).
         let mut stack: Vec<(u32, u8, Vec<usize>)> = vec![(0, 0, (0..polys.len()).collect())];
         while let Some((n, tag, live)) = stack.pop() {
             let node = &self.nodes[n as usize];
             if tag == 1 {
                 for &f in &node.faces {
-                    if scratch.mark[f as usize] != stamp {
-                        scratch.mark[f as usize] = stamp;
+                    if scratch.first_visit(f) {
                         stats.faces_returned += 1;
                         if visit(f) == Visit::Stop {
                             return;
@@ -311,7 +310,7 @@ impl Accelerator for BspTree {
         if self.nodes.is_empty() {
             return;
         }
-        let stamp = scratch.begin(self.nfaces);
+        scratch.begin(self.nfaces);
         let e = self.eps;
         scratch.stack.push(0);
         while let Some(n) = scratch.stack.pop() {
@@ -321,8 +320,7 @@ impl Accelerator for BspTree {
                 continue;
             }
             for &f in &node.faces {
-                if scratch.mark[f as usize] != stamp {
-                    scratch.mark[f as usize] = stamp;
+                if scratch.first_visit(f) {
                     out.push(f);
                     stats.faces_returned += 1;
                 }

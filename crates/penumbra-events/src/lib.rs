@@ -349,24 +349,6 @@ fn face_edges(scene: &Scene, f: u32) -> [u32; 3] {
     scene.adjacency.face_edges[f as usize]
 }
 
-/// Which edges one selection query has already looked at (an edge is shared
-/// by the faces around it; each is tested once per query): the stamps of a
-/// second [`Scratch`], over edges instead of faces.
-#[derive(Default)]
-struct Seen(Scratch);
-
-impl Seen {
-    /// Starts a new query over `n` edges.
-    fn start(&mut self, n: usize) {
-        self.0.begin(n);
-    }
-
-    /// Whether edge `e` is new in this query (and marks it).
-    fn first(&mut self, e: u32) -> bool {
-        std::mem::replace(&mut self.0.mark[e as usize], self.0.stamp) != self.0.stamp
-    }
-}
-
 /// A candidate EEE combination: (light edge, scene edge, scene edge), smaller edge first.
 type Pair = (u32, u32, u32);
 
@@ -411,7 +393,7 @@ pub fn enumerate_eee(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) 
     let per_job: Vec<(u64, Vec<Pair>)> = jobs
         .par_iter()
         .map_init(
-            || (Scratch::default(), Vec::<u32>::new(), Seen::default()),
+            || (Scratch::default(), Vec::<u32>::new(), Scratch::default()),
             |(scratch, faces, seen), &(li, e1)| {
                 let q = lights[li as usize];
                 let vol = eee_selection_volume(q, ends[e1 as usize], pred);
@@ -419,11 +401,11 @@ pub fn enumerate_eee(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) 
                 let mut qs = QueryStats::default();
                 accel.query_volume(&vol, scratch, faces, &mut qs);
                 let mut pairs = Vec::new();
-                seen.start(ends.len());
+                seen.begin(ends.len()); // (edges each tested once per query: faces share them)
                 for &f in faces.iter() {
                     for e2 in face_edges(scene, f) {
                         let [a, b] = ends[e2 as usize];
-                        if e2 != e1 && ok[e2 as usize] && seen.first(e2) && segment_may_meet(a, b, &vol) {
+                        if e2 != e1 && ok[e2 as usize] && seen.first_visit(e2) && segment_may_meet(a, b, &vol) {
                             pairs.push((li, e1.min(e2), e1.max(e2)));
                         }
                     }
@@ -603,7 +585,7 @@ pub fn enumerate_evn(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) 
     let per_job: Vec<(u64, Vec<(u32, u32)>)> = jobs
         .par_iter()
         .map_init(
-            || (Scratch::default(), Vec::<u32>::new(), Seen::default()),
+            || (Scratch::default(), Vec::<u32>::new(), Scratch::default()),
             |(scratch, faces, seen), &vi| {
                 let mut n = 0u64;
                 let mut pairs = Vec::new();
@@ -612,12 +594,16 @@ pub fn enumerate_evn(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) 
                     let mut qs = QueryStats::default();
                     accel.query_volume(&vol, scratch, faces, &mut qs);
                     n += faces.len() as u64;
-                    seen.start(ends.len());
+                    seen.begin(ends.len()); // (edges each tested once per query: faces share them)
                     for &f in faces.iter() {
                         for e in face_edges(scene, f) {
                             let [a, b] = ends[e as usize];
                             let ed = &scene.adjacency.edges[e as usize];
-                            if ek[e as usize] && !ed.v.contains(&vi) && seen.first(e) && segment_may_meet(a, b, &vol) {
+                            if ek[e as usize]
+                                && !ed.v.contains(&vi)
+                                && seen.first_visit(e)
+                                && segment_may_meet(a, b, &vol)
+                            {
                                 pairs.push((vi, e));
                             }
                         }
@@ -791,18 +777,18 @@ pub fn enumerate_eeen(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates)
     let per_job: Vec<(u64, Vec<[u32; 3]>)> = jobs
         .par_iter()
         .map_init(
-            || (Scratch::default(), Vec::<u32>::new(), Vec::<u32>::new(), Seen::default()),
+            || (Scratch::default(), Vec::<u32>::new(), Vec::<u32>::new(), Scratch::default()),
             |(scratch, faces, cands, seen), &e3| {
                 let vol = pyr[e3 as usize].as_ref().expect("jobs have pyramids");
                 faces.clear();
                 let mut qs = QueryStats::default();
                 accel.query_volume(vol, scratch, faces, &mut qs);
                 cands.clear();
-                seen.start(ends.len());
+                seen.begin(ends.len()); // (edges each tested once per query: faces share them)
                 for &f in faces.iter() {
                     for e in face_edges(scene, f) {
                         let [a, b] = ends[e as usize];
-                        if e != e3 && pyr[e as usize].is_some() && seen.first(e) && segment_may_meet(a, b, vol) {
+                        if e != e3 && pyr[e as usize].is_some() && seen.first_visit(e) && segment_may_meet(a, b, vol) {
                             cands.push(e);
                         }
                     }

@@ -197,7 +197,7 @@ impl Octree {
         if self.nodes.is_empty() {
             return;
         }
-        let stamp = scratch.begin(self.nfaces);
+        scratch.begin(self.nfaces);
         scratch.stack.push(0);
         while let Some(n) = scratch.stack.pop() {
             let n = n as usize;
@@ -212,8 +212,7 @@ impl Octree {
                 }
             } else {
                 for &f in &self.faces[nd.first as usize..(nd.first + nd.count) as usize] {
-                    if scratch.mark[f as usize] != stamp {
-                        scratch.mark[f as usize] = stamp;
+                    if scratch.first_visit(f) {
                         out.push(f);
                         stats.faces_returned += 1;
                     }

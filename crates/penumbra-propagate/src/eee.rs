@@ -384,8 +384,8 @@ fn propagate_surface(
     }
     // Each face once (the order does not matter: the kept faces are put in
     // position order below).
-    let stamp = scratch.begin(scene.triangles.len());
-    cands.retain(|&f| std::mem::replace(&mut scratch.mark[f as usize], stamp) != stamp);
+    scratch.begin(scene.triangles.len());
+    cands.retain(|&f| scratch.first_visit(f));
     let mut adjacent: Vec<u32> =
         sf.edges.iter().flat_map(|&e| scene.adjacency.edges[e as usize].faces.iter().copied()).collect();
     adjacent.sort_unstable();

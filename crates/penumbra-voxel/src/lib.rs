@@ -160,12 +160,11 @@ impl VoxelGrid {
         Ok(())
     }
 
-    fn emit(&self, c: [usize; 3], stamp: u32, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
+    fn emit(&self, c: [usize; 3], scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
         let i = self.index(c);
         stats.nodes_visited += 1;
         for &f in &self.faces[self.start[i] as usize..self.start[i + 1] as usize] {
-            if scratch.mark[f as usize] != stamp {
-                scratch.mark[f as usize] = stamp;
+            if scratch.first_visit(f) {
                 out.push(f);
                 stats.faces_returned += 1;
             }
@@ -173,15 +172,7 @@ impl VoxelGrid {
     }
 
     /// Rasterises a convex planar polygon with normal `n` into the grid.
-    fn scan(
-        &self,
-        poly: &[DVec3],
-        n: DVec3,
-        stamp: u32,
-        scratch: &mut Scratch,
-        out: &mut Vec<u32>,
-        stats: &mut QueryStats,
-    ) {
+    fn scan(&self, poly: &[DVec3], n: DVec3, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
         let e = self.eps;
         let k = n.abs().max_position();
         let (i, j) = ((k + 1) % 3, (k + 2) % 3);
@@ -224,7 +215,7 @@ impl VoxelGrid {
                 );
                 for ck in kl..=kh {
                     c[k] = ck;
-                    self.emit(c, stamp, scratch, out, stats);
+                    self.emit(c, scratch, out, stats);
                 }
             }
         }
@@ -252,9 +243,9 @@ impl Accelerator for VoxelGrid {
         std::mem::size_of::<Self>() + self.start.len() * 4 + self.faces.len() * 4
     }
     fn query_wedge(&self, q: &WedgeQuery, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
-        let stamp = scratch.begin(self.nfaces);
+        scratch.begin(self.nfaces);
         for poly in util::wedge_polygons(q, &self.bounds, self.eps) {
-            self.scan(&poly, q.plane.n, stamp, scratch, out, stats);
+            self.scan(&poly, q.plane.n, scratch, out, stats);
         }
     }
     fn query_volume(&self, v: &ConvexVolume, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
@@ -263,7 +254,7 @@ impl Accelerator for VoxelGrid {
         // n.z·z ≤ d − min over the rectangle of (n.x·x + n.y·y), so it lies in
         // [zl, zh]; planes with n.z = 0 keep or drop the whole column. Every
         // bound is widened by the margin, so every cell the volume meets is kept.
-        let stamp = scratch.begin(self.nfaces);
+        scratch.begin(self.nfaces);
         let r = self.params.resolution;
         let e = self.eps;
         let (lo, cell) = (self.bounds.lo, self.cell);
@@ -295,7 +286,7 @@ impl Accelerator for VoxelGrid {
                 for z in k0..=k1 {
                     let z0 = lo.z + z as f64 * cell.z;
                     if z0 <= zh + e && z0 + cell.z >= zl - e {
-                        self.emit([x, y, z], stamp, scratch, out, stats);
+                        self.emit([x, y, z], scratch, out, stats);
                     }
                 }
             }
