@@ -31,25 +31,32 @@ fn exact_affine(s: &Scene, scale: f64, shift: DVec3) -> Scene {
     s.transformed(|v| v * scale + shift, false).unwrap()
 }
 
-/// Exact transforms; `true` for those that re-parameterise EEE surfaces
-/// (mirrors reverse windings and the light's order; permutations change the
-/// lexicographic order of edge endpoints).
-fn exact_transforms(s: &Scene, shift: DVec3) -> Vec<(String, Scene, bool)> {
-    vec![
-        ("scale 2^-10".into(), exact_affine(s, 2f64.powi(-10), DVec3::ZERO), false),
-        ("scale 2^10".into(), exact_affine(s, 2f64.powi(10), DVec3::ZERO), false),
-        (format!("translate {shift}"), exact_affine(s, 1.0, shift), false),
-        // (A permutation changes the lexicographic order in which EEE takes
-        // edge endpoints: like a mirror, it re-parameterises EEE surfaces.)
-        ("cyclic axis permutation".into(), s.transformed(|v| DVec3::new(v.y, v.z, v.x), false).unwrap(), true),
-        ("swap x and z".into(), s.transformed(|v| DVec3::new(v.z, v.y, v.x), true).unwrap(), true),
-        ("reflect y".into(), s.transformed(|v| DVec3::new(v.x, -v.y, v.z), true).unwrap(), true),
-    ]
+/// Exact transforms (the translation only when `shift` is given: a scene
+/// whose coordinates use every bit of the mantissa has no exact one).
+fn exact_transforms(s: &Scene, shift: Option<DVec3>) -> Vec<(String, Scene)> {
+    let mut out = vec![
+        ("scale 2^-10".into(), exact_affine(s, 2f64.powi(-10), DVec3::ZERO)),
+        ("scale 2^10".into(), exact_affine(s, 2f64.powi(10), DVec3::ZERO)),
+    ];
+    if let Some(shift) = shift {
+        out.push((format!("translate {shift}"), exact_affine(s, 1.0, shift)));
+    }
+    // Permutations and mirrors change the position order of edge endpoints,
+    // hence which way EEE and EEEn parameterise their surfaces: the counts
+    // must not depend on it (the EEEn parameter edge is chosen by geometry,
+    // `EeenEvent::edges`).
+    out.extend([
+        ("cyclic axis permutation".into(), s.transformed(|v| DVec3::new(v.y, v.z, v.x), false).unwrap()),
+        ("swap x and z".into(), s.transformed(|v| DVec3::new(v.z, v.y, v.x), true).unwrap()),
+        ("reflect y".into(), s.transformed(|v| DVec3::new(v.x, -v.y, v.z), true).unwrap()),
+        ("reflect x and z".into(), s.transformed(|v| DVec3::new(-v.x, v.y, -v.z), false).unwrap()),
+    ]);
+    out
 }
 
 fn check_invariant(
     name: &str,
-    shift: DVec3,
+    shift: Option<DVec3>,
     exact_mode: bool,
     exact_classes: Option<&[penumbra::scene::EventClass]>,
     full: bool,
@@ -82,34 +89,12 @@ fn check_invariant(
             "{name}: exact mode, {classes:?}"
         );
     }
-    for (label, t, mirror) in exact_transforms(&s, shift) {
-        if !full && (label.starts_with("scale 2^10") || label.starts_with("swap")) {
+    for (label, t) in exact_transforms(&s, shift) {
+        if !full && (label.starts_with("scale 2^10") || label.starts_with("swap") || label.starts_with("reflect x")) {
             continue; // (CI time: the interior keeps one scale and one mirror)
         }
         assert_eq!(t.silhouette_edges(), s.silhouette_edges(), "{name}: {label}: silhouettes");
-        let got = counts(&run_accel(&t, Mode::Fast, 2));
-        if mirror {
-            // A re-parameterised EEE surface: events stay exact, EEE curves
-            // and intersected faces (floating-point geometry) within 1 %.
-            assert_eee_close(&got, &want, &format!("{name}: {label}"));
-        } else {
-            assert_eq!(got, want, "{name}: {label}");
-        }
-    }
-}
-
-/// Equal, except EEE and EEEn curves and faces_intersected within 1 %.
-fn assert_eee_close(got: &[(String, u64, u64, u64)], want: &[(String, u64, u64, u64)], label: &str) {
-    assert_eq!(got.len(), want.len(), "{label}");
-    for (g, w) in got.iter().zip(want) {
-        if g.0 == "EEE" || g.0 == "EEEn" {
-            assert_eq!(g.1, w.1, "{label}: {} events", g.0);
-            for (x, y) in [(g.2, w.2), (g.3, w.3)] {
-                assert!((x as f64 - y as f64).abs() <= 0.01 * y as f64, "{label}: {g:?} vs {w:?}");
-            }
-        } else {
-            assert_eq!(g, w, "{label}");
-        }
+        assert_eq!(counts(&run_accel(&t, Mode::Fast, 2)), want, "{name}: {label}");
     }
 }
 
@@ -117,7 +102,7 @@ fn assert_eee_close(got: &[(String, u64, u64, u64)], want: &[(String, u64, u64, 
 fn cornell_box_is_invariant() {
     // Its published coordinates are not dyadic: a translation is exact only while
     // no coordinate changes binade, hence small integers.
-    check_invariant("cornell_box.toml", DVec3::new(3.0, -2.0, 1.0), true, None, true);
+    check_invariant("cornell_box.toml", Some(DVec3::new(3.0, -2.0, 1.0)), true, None, true);
 }
 
 #[test]
@@ -125,7 +110,17 @@ fn interior_is_invariant() {
     // (EEEn's fast = exact is shown on the Cornell box and general scenes
     // here, and on every small scene in tests/suite/eeen.rs; CI time.)
     use penumbra::scene::EventClass::{Eee, Ev, Evn};
-    check_invariant("interior.toml", DVec3::new(8192.0, -4096.0, 2048.0), false, Some(&[Ev, Eee, Evn]), false);
+    check_invariant("interior.toml", Some(DVec3::new(8192.0, -4096.0, 2048.0)), false, Some(&[Ev, Eee, Evn]), false);
+}
+
+#[test]
+fn general_position_scene_is_invariant_under_exact_transforms() {
+    // Every class, exact mode included. Its nearly parallel edges (split quads,
+    // rotated) make EEEn triples that are thin in one parameter and wide in
+    // the others: before the parameter edge was chosen by its spread, a cyclic
+    // permutation lost one of 14 events and swapping x and z gave 11 curves
+    // instead of 8.
+    check_invariant("general.toml", None, true, None, true);
 }
 
 #[test]
@@ -196,8 +191,9 @@ fn general_position_scene_is_invariant_under_rotation_and_scale() {
         // (EEEn is not compared under rotation: its triples with exactly
         // parallel or coplanar edges — the split quads — are planar fans, not
         // cast; rotated, those edges are only nearly so and the triple is a
-        // genuine, castable regulus: 14 events / 8 curves became 13 / 10 at
-        // scale 1e-3. Exact transforms keep EEEn identical, check_invariant.)
+        // genuine, castable regulus: 14 events / 11 curves became 14 / 10 at
+        // scales 1e-3 and 1e3 and 11 / 7 at scale 1. Exact transforms keep
+        // EEEn identical: general_position_scene_is_invariant_under_exact_transforms.)
     }
 }
 

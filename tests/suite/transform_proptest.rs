@@ -6,11 +6,10 @@
 //! the same answer on the image); and, on the general-position scene, random
 //! rotations with scales 1e-6 … 1e6.
 //!
-//! The small scenes run every `auto` class. The interior and the general scene
-//! run VE + EV here: EEE curves come from floating-point quadric geometry, for
-//! which an exact transform is exact only when it keeps the parameterisation
-//! (tests/suite/invariance.rs: EEE events exact, and curves exact under scales,
-//! translations and cyclic permutations, within 1 % under mirrors).
+//! The small scenes and the general scene run every `auto` class; the
+//! interior runs VE + EV here (CI time: its EEE, EVn and EEEn under exact
+//! scales, a translation, a cyclic permutation and a mirror are in
+//! tests/suite/invariance.rs).
 
 use crate::common::*;
 use glam::DVec3;
@@ -41,6 +40,8 @@ fn exact_on(s: &Scene, scale: f64, t: DVec3) -> bool {
 type Base = std::sync::OnceLock<(Scene, Vec<(String, u64, u64, u64)>)>;
 static INTERIOR: Base = std::sync::OnceLock::new();
 static GENERAL: Base = std::sync::OnceLock::new();
+/// The general scene's counts for every `auto` class.
+static GENERAL_ALL: std::sync::OnceLock<Vec<(String, u64, u64, u64)>> = std::sync::OnceLock::new();
 
 fn counts_with(s: &Scene, spec: &str) -> Vec<(String, u64, u64, u64)> {
     counts_of(s, spec, ClassSpec::Auto)
@@ -139,6 +140,34 @@ proptest! {
         let img = s.transformed(|v| rot * v * k, false);
         prop_assume!(img.is_ok());
         prop_assert_eq!(&planar_counts(&img.unwrap(), "kdop:k=6,refine=1"), base);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
+
+    /// The general-position scene, every `auto` class, under random exact
+    /// transforms: power-of-two scales, axis permutations and reflections (its
+    /// coordinates use the whole mantissa, so no translation is exact), with
+    /// its faces shuffled and their vertices rotated. (EEE and EEEn take edge
+    /// endpoints in position order, which these transforms change: the counts
+    /// must not depend on it.)
+    #[test]
+    fn general_scene_counts_are_invariant_under_exact_transforms(
+        e in -20i32..=20,
+        perm in 0usize..6,
+        flips in (any::<bool>(), any::<bool>(), any::<bool>()),
+        rot in 0usize..3,
+        seed in any::<u64>(),
+    ) {
+        let s = scene("general.toml");
+        let base = GENERAL_ALL.get_or_init(|| counts_with(&s, "kdop:k=6"));
+        let scale = 2f64.powi(e);
+        let p = [[0, 1, 2], [1, 2, 0], [2, 0, 1], [0, 2, 1], [2, 1, 0], [1, 0, 2]][perm];
+        let sign = DVec3::new(if flips.0 { -1.0 } else { 1.0 }, if flips.1 { -1.0 } else { 1.0 }, if flips.2 { -1.0 } else { 1.0 });
+        let mirror = (perm >= 3) ^ ((flips.0 as u8 + flips.1 as u8 + flips.2 as u8) % 2 == 1);
+        let img = rebuilt(&s, |v| DVec3::new(v[p[0]], v[p[1]], v[p[2]]) * sign * scale, mirror, seed, rot);
+        prop_assert_eq!(&counts_with(&img, "kdop:k=6"), base, "scale 2^{} perm {:?} flips {:?}", e, p, flips);
     }
 }
 

@@ -648,9 +648,12 @@ pub fn enumerate_evn_brute(scene: &Scene, pred: &Predicates) -> Enumeration {
 /// the polygon light, with its valid parameter set.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EeenEvent {
-    /// The scene edges in lexicographic order of their endpoints' positions;
-    /// `edges[0]` is the parameter edge (so the floating-point geometry does
-    /// not depend on numbering).
+    /// The scene edges: `edges[0]` is the parameter edge, the one along which
+    /// the valid lines' hit points spread widest
+    /// ([`EeenSurface::spreads`]; ties go to the first in position order),
+    /// the other two in lexicographic order of their endpoints' positions (so
+    /// the floating-point geometry depends neither on numbering nor, except
+    /// at ties, on the order of the axes).
     pub edges: [u32; 3],
     /// The surface.
     pub surface: EeenSurface,
@@ -688,6 +691,10 @@ pub fn eeen_input<'a>(scene: &'a Scene, e: [u32; 3], wings: &'a [Vec<DVec3>; 3])
     }
 }
 
+/// A gap between an EEEn parameter's candidate cuts below which a rejection
+/// there is retried in the other parameters ([`EeenSurface::with_min_gap`]).
+const ILL_CONDITIONED_GAP: f64 = 1e-9;
+
 /// Decides one EEEn triple (any order) exactly.
 pub fn eeen_event(scene: &Scene, e: [u32; 3], pred: &Predicates) -> Result<EeenEvent, EeenReject> {
     let ed = |k: usize| &scene.adjacency.edges[e[k] as usize];
@@ -696,10 +703,63 @@ pub fn eeen_event(scene: &Scene, e: [u32; 3], pred: &Predicates) -> Result<EeenE
             return Err(EeenReject::SharesVertex);
         }
     }
-    let e = eeen_order(scene, e);
-    let wings = e.map(|x| edge_wings(scene, x));
-    let surface = EeenSurface::new(&eeen_input(scene, e, &wings), pred)?;
-    Ok(EeenEvent { edges: e, surface })
+    let order = eeen_order(scene, e);
+    // Parameter edge `order[k]`, the other two in position order.
+    let with_param = |k: usize| match k {
+        0 => order,
+        1 => [order[1], order[0], order[2]],
+        _ => [order[2], order[0], order[1]],
+    };
+    // The surface with parameter edge `order[k]` and its spreads by position
+    // index, or why not and the parameter's smallest cut gap.
+    let build = |k: usize| -> Result<(EeenEvent, [f64; 3]), (EeenReject, f64)> {
+        let e = with_param(k);
+        let wings = e.map(|x| edge_wings(scene, x));
+        let inp = eeen_input(scene, e, &wings);
+        let surface = match EeenSurface::with_min_gap(&inp, pred) {
+            (Ok(s), _) => s,
+            (Err(r), gap) => return Err((r, gap)),
+        };
+        let s = surface.spreads(&inp);
+        let mut by_pos = [0.0; 3];
+        for (j, &x) in e.iter().enumerate() {
+            by_pos[order.iter().position(|&y| y == x).expect("a permutation")] = s[j];
+        }
+        Ok((EeenEvent { edges: e, surface }, by_pos))
+    };
+    // The decision of a valid set only a few ulps wide in one parameter (a
+    // near-degenerate triple: its cuts nearly coincide there) can miss it:
+    // then the other parameters are tried before the triple is rejected.
+    // (The other rejections do not depend on the parameter.)
+    let mut found = None;
+    for k in 0..3 {
+        match build(k) {
+            Ok(r) => {
+                found = Some((k, r));
+                break;
+            }
+            Err((EeenReject::NoValidLines, gap)) if gap < ILL_CONDITIONED_GAP => {}
+            Err((r, _)) => return Err(r),
+        }
+    }
+    let Some((mut k, (mut ev, mut spread))) = found else { return Err(EeenReject::NoValidLines) };
+    // Then the parameter along which the valid lines spread widest (so the
+    // result does not depend on which edge comes first in position order, which
+    // an axis permutation or a mirror changes), re-chosen from the better
+    // surface until it settles (at most every edge once).
+    let mut tried = [false; 3];
+    tried[k] = true;
+    loop {
+        let best = (0..3).fold(k, |b, j| if spread[j] > spread[b] { j } else { b });
+        if best == k || tried[best] {
+            return Ok(ev);
+        }
+        tried[best] = true;
+        match build(best) {
+            Ok((e, s)) => (k, ev, spread) = (best, e, s),
+            Err(_) => return Ok(ev),
+        }
+    }
 }
 
 /// The EEEn selection query of scene edge `e`: the convex hull of the light
