@@ -16,7 +16,7 @@ fn every_structure_agrees_with_brute_force_on_every_scene() {
         .filter(|n| n.ends_with(".toml"))
         .collect();
     scenes.sort();
-    scenes.extend(["cornell_box.toml", "general.toml", "interior.toml"].map(String::from));
+    scenes.extend(["cornell_box.toml", "general.toml", "tetra.toml", "interior.toml"].map(String::from));
     use penumbra::scene::EventClass::{Eee, Eeen, Ev, Evn, Ve};
     // The interior's EEE and EEEn run through one configuration of every
     // structure crate and plane test (CI time: they cost 4-8 s per structure

@@ -276,8 +276,14 @@ fn degenerate_all_three_coplanar_is_no_family() {
 }
 
 fn small_scenes() -> Vec<(String, Scene)> {
-    let mut v =
-        named_scenes(&["tiny/box.toml", "tiny/panel.toml", "tiny/touch.toml", "cornell_box.toml", "general.toml"]);
+    let mut v = named_scenes(&[
+        "tiny/box.toml",
+        "tiny/panel.toml",
+        "tiny/touch.toml",
+        "cornell_box.toml",
+        "general.toml",
+        "tetra.toml",
+    ]);
     v.push(("hyperboloid".into(), hyperboloid_scene().0));
     v
 }

@@ -141,6 +141,7 @@ fn small_scenes() -> Vec<(String, Scene)> {
         "tiny/panel.toml",
         "cornell_box.toml",
         "general.toml",
+        "tetra.toml",
     ])
 }
 

@@ -114,13 +114,14 @@ fn interior_is_invariant() {
 }
 
 #[test]
-fn general_position_scene_is_invariant_under_exact_transforms() {
+fn general_position_scenes_are_invariant_under_exact_transforms() {
     // Every class, exact mode included. Its nearly parallel edges (split quads,
     // rotated) make EEEn triples that are thin in one parameter and wide in
     // the others: before the parameter edge was chosen by its spread, a cyclic
     // permutation lost one of 14 events and swapping x and z gave 11 curves
     // instead of 8.
     check_invariant("general.toml", None, true, None, true);
+    check_invariant("tetra.toml", None, true, None, true);
 }
 
 #[test]
@@ -193,7 +194,9 @@ fn general_position_scene_is_invariant_under_rotation_and_scale() {
         // cast; rotated, those edges are only nearly so and the triple is a
         // genuine, castable regulus: 14 events / 11 curves became 14 / 10 at
         // scales 1e-3 and 1e3 and 11 / 7 at scale 1. Exact transforms keep
-        // EEEn identical: general_position_scene_is_invariant_under_exact_transforms.)
+        // EEEn identical: general_position_scenes_are_invariant_under_exact_transforms;
+        // the strict general-position `tetra` scene keeps every count under
+        // rotations and scales, tests/suite/transform_proptest.rs.)
     }
 }
 

@@ -6,7 +6,8 @@
 //! the same answer on the image); and, on the general-position scene, random
 //! rotations with scales 1e-6 … 1e6.
 //!
-//! The small scenes and the general scene run every `auto` class; the
+//! The small scenes, the general scene and the strict general-position
+//! `tetra` scene (under rotations and scales) run every `auto` class; the
 //! interior runs VE + EV here (CI time: its EEE, EVn and EEEn under exact
 //! scales, a translation, a cyclic permutation and a mirror are in
 //! tests/suite/invariance.rs).
@@ -40,6 +41,8 @@ fn exact_on(s: &Scene, scale: f64, t: DVec3) -> bool {
 type Base = std::sync::OnceLock<(Scene, Vec<(String, u64, u64, u64)>)>;
 static INTERIOR: Base = std::sync::OnceLock::new();
 static GENERAL: Base = std::sync::OnceLock::new();
+/// The tetra scene's counts for every `auto` class.
+static TETRA: std::sync::OnceLock<Vec<(String, u64, u64, u64)>> = std::sync::OnceLock::new();
 /// The general scene's counts for every `auto` class.
 static GENERAL_ALL: std::sync::OnceLock<Vec<(String, u64, u64, u64)>> = std::sync::OnceLock::new();
 
@@ -171,10 +174,47 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+
+    /// The strict general-position scene (`tetra`: no parallel edges, no
+    /// coplanar faces), every class, under random rotations with scales
+    /// 1e-6 … 1e6, its faces shuffled and their vertices rotated: every count
+    /// unchanged (rounding cannot create or break a tie there).
+    #[test]
+    fn tetra_scene_counts_are_invariant_under_rotation_and_scale(
+        axis in (-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0),
+        angle in -3.1f64..3.1,
+        log_scale in -6.0f64..6.0,
+        rot in 0usize..3,
+        seed in any::<u64>(),
+    ) {
+        let a = DVec3::new(axis.0, axis.1, axis.2);
+        prop_assume!(a.length() > 0.1);
+        let s = scene("tetra.toml");
+        let base = TETRA.get_or_init(|| {
+            let base = counts_with(&s, "kdop:k=6");
+            assert!(base.len() == 5 && base.iter().all(|c| c.1 > 0 && c.2 > 0 && c.3 > 0), "{base:?}");
+            base
+        });
+        let q = glam::DQuat::from_axis_angle(a.normalize(), angle);
+        let k = 10f64.powf(log_scale);
+        let img = try_rebuilt(&s, |v| q * v * k, false, seed, rot);
+        prop_assume!(img.is_some());
+        prop_assert_eq!(&counts_with(&img.unwrap(), "kdop:k=6"), base, "rotation {:?} scale {}", q, k);
+    }
+}
+
 /// The scene mapped by `f` (`mirror`: windings and the light reversed), its
 /// faces in a seeded random order and the vertices of each face rotated by
 /// `rot` (windings kept), through `Scene::build` as a loader would.
 fn rebuilt(s: &Scene, f: impl Fn(DVec3) -> DVec3, mirror: bool, seed: u64, rot: usize) -> Scene {
+    try_rebuilt(s, f, mirror, seed, rot).unwrap()
+}
+
+/// [`rebuilt`], or `None` when the loader rejects the image (a rotated
+/// coordinate within 2^-33 of zero: the loader's conservative exactness range).
+fn try_rebuilt(s: &Scene, f: impl Fn(DVec3) -> DVec3, mirror: bool, seed: u64, rot: usize) -> Option<Scene> {
     let mut order: Vec<usize> = (0..s.triangles.len()).collect();
     let mut x = seed | 1;
     for i in (1..order.len()).rev() {
@@ -191,8 +231,8 @@ fn rebuilt(s: &Scene, f: impl Fn(DVec3) -> DVec3, mirror: bool, seed: u64, rot: 
             [t[rot], t[(rot + 1) % 3], t[(rot + 2) % 3]]
         })
         .collect();
-    let light = s.light.mapped(&f, mirror).unwrap();
-    Scene::build(&s.name, std::path::Path::new(&s.name), &tris, light, None).unwrap()
+    let light = s.light.mapped(&f, mirror).ok()?;
+    Scene::build(&s.name, std::path::Path::new(&s.name), &tris, light, None).ok()
 }
 
 /// Every EEE and EEEn curve of a run as (class, the receiving face's vertices

@@ -293,6 +293,12 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     0
 }
 
+/// `x / n` with `digits` decimals, `-` when `n` is 0 (a class with no
+/// intersected or no tested face has no such ratio).
+fn per(x: f64, n: u64, digits: usize) -> String {
+    if n == 0 { "-".into() } else { format!("{:.digits$}", x / n as f64) }
+}
+
 fn class<'a>(r: &'a Report, name: &str) -> Option<&'a penumbra::propagate::ClassStats> {
     r.classes.0.iter().find(|(n, _)| n == name).map(|(_, c)| c)
 }
@@ -340,12 +346,12 @@ pub fn markdown(scene: &str, rows: &[Row], bad: &[&str]) -> String {
             if let Some(c) = class(&r.report, cname) {
                 let _ = writeln!(
                     s,
-                    "| {} | {} | {:.3} | {:.2} | {:.3} | {:.1}× |",
+                    "| {} | {} | {:.3} | {} | {} | {:.1}× |",
                     r.spec,
                     c.faces_tested,
                     c.seconds,
-                    c.faces_tested as f64 / c.faces_intersected.max(1) as f64,
-                    1e6 * c.seconds / c.faces_tested.max(1) as f64,
+                    per(c.faces_tested as f64, c.faces_intersected, 2),
+                    per(1e6 * c.seconds, c.faces_tested, 3),
                     brute[ci] / c.seconds
                 );
             }
@@ -369,13 +375,13 @@ pub fn markdown(scene: &str, rows: &[Row], bad: &[&str]) -> String {
                 if let Some(c) = class(&r.report, cname) {
                     let _ = writeln!(
                         s,
-                        "| {} | {} | {} | {:.3} | {:.2} | {:.3} | {:.1}× |",
+                        "| {} | {} | {} | {:.3} | {} | {} | {:.1}× |",
                         r.spec,
                         c.pyramid_faces.unwrap_or(0),
                         c.faces_tested,
                         c.seconds,
-                        c.faces_tested as f64 / c.faces_intersected.max(1) as f64,
-                        1e6 * c.seconds / c.faces_tested.max(1) as f64,
+                        per(c.faces_tested as f64, c.faces_intersected, 2),
+                        per(1e6 * c.seconds, c.faces_tested, 3),
                         brute / c.seconds
                     );
                 }

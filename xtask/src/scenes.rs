@@ -9,6 +9,10 @@
 //! * `general`: boxes and tetrahedra under random 3D rotations floating over a
 //!   floor, under a tilted triangular light: a scene in general position, for
 //!   the rotation and scale invariance tests.
+//! * `tetra`: irregular tetrahedra over a floor triangle under a tilted
+//!   triangular light, in strict general position (no parallel edges, no
+//!   coplanar faces): rounding cannot create or break a tie, so every count
+//!   must survive any rotation and scale.
 
 use crate::rng::Rng;
 use glam::DVec3;
@@ -312,10 +316,77 @@ pub fn general(seed: u64) -> ObjBuilder {
     b
 }
 
+/// The strict general-position scene (seeded, deterministic): irregular
+/// tetrahedra only (each vertex jittered off a randomly rotated regular one),
+/// one floor triangle and a tilted triangular light — no two edges parallel,
+/// no two faces coplanar, no four vertices coplanar except a face's own three
+/// and none on another's plane, so rounding can neither create nor break a tie
+/// (the `general` scene has boxes: parallel edges and split quads).
+pub fn tetra(seed: u64) -> ObjBuilder {
+    let mut rng = Rng::new(seed);
+    let mut b = ObjBuilder::default();
+    b.object("light");
+    let (l0, l1, l2) = (DVec3::new(0.23, 7.03, -0.41), DVec3::new(1.31, 6.87, 0.07), DVec3::new(0.52, 7.11, 1.13));
+    let (i0, i1, i2) = (b.v(l0), b.v(l1), b.v(l2));
+    if (l1 - l0).cross(l2 - l0).y < 0.0 {
+        b.tri(i0, i1, i2);
+    } else {
+        b.tri(i0, i2, i1);
+    }
+    b.object("floor");
+    let f = [DVec3::new(-14.1, 0.031, -9.7), DVec3::new(13.3, -0.052, -10.9), DVec3::new(0.7, 0.017, 15.2)];
+    let fi = f.map(|v| b.v(v));
+    if (f[1] - f[0]).cross(f[2] - f[0]).y > 0.0 {
+        b.tri(fi[0], fi[1], fi[2]);
+    } else {
+        b.tri(fi[0], fi[2], fi[1]);
+    }
+    // Bounding spheres kept apart: the solids do not intersect.
+    let mut placed: Vec<(DVec3, f64)> = Vec::new();
+    let mut attempts = 0;
+    while placed.len() < 36 {
+        attempts += 1;
+        assert!(attempts < 100_000, "cannot place the tetrahedra");
+        let c = DVec3::new(rng.range(-4.5, 4.5), rng.range(0.8, 5.8), rng.range(-4.5, 4.5));
+        let s = rng.range(0.25, 0.5);
+        // (Every jittered vertex lies within 1.4 √3 s of the centre.)
+        let radius = 1.4 * 3f64.sqrt() * s;
+        if placed.iter().any(|&(d, r)| (c - d).length() < radius + r + 0.05) {
+            continue;
+        }
+        placed.push((c, radius));
+        b.object(&format!("tet{}", placed.len() - 1));
+        let r = rotation(&mut rng);
+        let p: Vec<usize> = [
+            DVec3::new(1.0, 1.0, 1.0),
+            DVec3::new(1.0, -1.0, -1.0),
+            DVec3::new(-1.0, 1.0, -1.0),
+            DVec3::new(-1.0, -1.0, 1.0),
+        ]
+        .iter()
+        .map(|v| {
+            let jitter = DVec3::new(rng.range(-0.4, 0.4), rng.range(-0.4, 0.4), rng.range(-0.4, 0.4));
+            b.v(c + r * ((*v + jitter) * s))
+        })
+        .collect();
+        // Outward-facing faces.
+        for (x, y, z, w) in [(0, 1, 2, 3), (0, 3, 1, 2), (0, 2, 3, 1), (1, 3, 2, 0)] {
+            let n = (b.verts[p[y]] - b.verts[p[x]]).cross(b.verts[p[z]] - b.verts[p[x]]);
+            if n.dot(b.verts[p[w]] - b.verts[p[x]]) < 0.0 {
+                b.tri(p[x], p[y], p[z]);
+            } else {
+                b.tri(p[x], p[z], p[y]);
+            }
+        }
+    }
+    b
+}
+
 /// The generated files: (path relative to the repository, contents).
 pub fn generated() -> Vec<(&'static str, String)> {
     let i = interior(0x5EED_0001);
     let g = general(0x5EED_0002);
+    let t = tetra(0x5EED_0003);
     vec![
         (
             "scenes/interior.obj",
@@ -329,6 +400,13 @@ pub fn generated() -> Vec<(&'static str, String)> {
             g.to_obj(&format!(
                 "penumbra generated scene `general` (cargo xtask scenes; seed 0x5EED0002): {} triangles.\nRandomly rotated boxes and tetrahedra over a tilted floor, in general position.",
                 g.triangles()
+            )),
+        ),
+        (
+            "scenes/tetra.obj",
+            t.to_obj(&format!(
+                "penumbra generated scene `tetra` (cargo xtask scenes; seed 0x5EED0003): {} triangles.\nIrregular tetrahedra over a floor triangle under a tilted triangular light, in strict general position.",
+                t.triangles()
             )),
         ),
     ]
@@ -384,6 +462,10 @@ mod tests {
         let g = general(0x5EED_0002);
         for o in g.objects.iter().filter(|o| o.0.starts_with("obj")) {
             assert!(signed_volume(&g, &o.0) > 0.0, "{} faces inwards", o.0);
+        }
+        let t = tetra(0x5EED_0003);
+        for o in t.objects.iter().filter(|o| o.0.starts_with("tet")) {
+            assert!(signed_volume(&t, &o.0) > 0.0, "{} faces inwards", o.0);
         }
     }
 

@@ -234,11 +234,18 @@ pub fn table(report: &Report) -> String {
         "seconds"
     ));
     for (name, c) in &report.classes.0 {
-        let ratio = if c.faces_intersected > 0 { c.faces_tested as f64 / c.faces_intersected as f64 } else { f64::NAN };
         let pyr = c.pyramid_faces.map_or_else(|| "-".to_string(), |p| p.to_string());
         s.push_str(&format!(
-            "{:<6} {:>10} {:>10} {:>18} {:>14} {:>10.2} {:>14} {:>10} {:>10.3}\n",
-            name, c.events, c.curves, c.faces_intersected, c.faces_tested, ratio, pyr, c.degenerate, c.seconds
+            "{:<6} {:>10} {:>10} {:>18} {:>14} {:>10} {:>14} {:>10} {:>10.3}\n",
+            name,
+            c.events,
+            c.curves,
+            c.faces_intersected,
+            c.faces_tested,
+            tested_per_intersected(c),
+            pyr,
+            c.degenerate,
+            c.seconds
         ));
     }
     s.push_str("\nskipped:\n");
@@ -247,6 +254,16 @@ pub fn table(report: &Report) -> String {
         s.push_str(&format!("  {:<6} {}\n", name, if parts.is_empty() { "-".into() } else { parts.join(", ") }));
     }
     s
+}
+
+/// `faces_tested / faces_intersected` to two decimals, `-` when no face was
+/// intersected (the ratio is undefined).
+fn tested_per_intersected(c: &penumbra_propagate::ClassStats) -> String {
+    if c.faces_intersected == 0 {
+        "-".into()
+    } else {
+        format!("{:.2}", c.faces_tested as f64 / c.faces_intersected as f64)
+    }
 }
 
 /// One structure's run.
@@ -286,12 +303,7 @@ pub fn accel_table(outcomes: &[Outcome]) -> String {
                     if sel {
                         s.push_str(&format!(" {:>12}", c.pyramid_faces.unwrap_or(0)));
                     }
-                    s.push_str(&format!(
-                        " {:>12} {:>8.2} {:>8.3}",
-                        c.faces_tested,
-                        c.faces_tested as f64 / c.faces_intersected.max(1) as f64,
-                        c.seconds
-                    ))
+                    s.push_str(&format!(" {:>12} {:>8} {:>8.3}", c.faces_tested, tested_per_intersected(c), c.seconds))
                 }
                 None => s.push_str(&format!(" {:>12} {:>8} {:>8}", "-", "-", "-")),
             }
