@@ -650,7 +650,7 @@ pub fn enumerate_evn_brute(scene: &Scene, pred: &Predicates) -> Enumeration {
 pub struct EeenEvent {
     /// The scene edges: `edges[0]` is the parameter edge, the one along which
     /// the valid lines' hit points spread widest
-    /// ([`EeenSurface::spreads`]; ties go to the first in position order),
+    /// ([`EeenSurface::spreads`]; at a tie the parameter tried first stays),
     /// the other two in lexicographic order of their endpoints' positions (so
     /// the floating-point geometry depends neither on numbering nor, except
     /// at ties, on the order of the axes).
@@ -729,8 +729,9 @@ pub fn eeen_event(scene: &Scene, e: [u32; 3], pred: &Predicates) -> Result<EeenE
     };
     // The decision of a valid set only a few ulps wide in one parameter (a
     // near-degenerate triple: its cuts nearly coincide there) can miss it:
-    // then the other parameters are tried before the triple is rejected.
-    // (The other rejections do not depend on the parameter.)
+    // a rejection there is not final, the next parameter is tried, until one
+    // whose cuts are apart decides. (The other rejections do not depend on
+    // the parameter.)
     let mut found = None;
     for k in 0..3 {
         match build(k) {
