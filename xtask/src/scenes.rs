@@ -45,6 +45,29 @@ impl ObjBuilder {
     fn tri(&mut self, a: usize, b: usize, c: usize) {
         self.objects.last_mut().expect("an object is open").1.push([a, b, c]);
     }
+    /// A triangle of new vertices `p` (added in order), wound so that its
+    /// front faces along `dir` (the light: downwards; a floor: upwards).
+    fn tri_towards(&mut self, p: [DVec3; 3], dir: DVec3) {
+        let i = p.map(|x| self.v(x));
+        if (p[1] - p[0]).cross(p[2] - p[0]).dot(dir) > 0.0 {
+            self.tri(i[0], i[1], i[2]);
+        } else {
+            self.tri(i[0], i[2], i[1]);
+        }
+    }
+    /// A tetrahedron of new vertices `p` (added in order), faces outwards.
+    fn tetrahedron(&mut self, p: [DVec3; 4]) {
+        let i = p.map(|x| self.v(x));
+        for (x, y, z, w) in [(0, 1, 2, 3), (0, 3, 1, 2), (0, 2, 3, 1), (1, 3, 2, 0)] {
+            let v = |k: usize| self.verts[i[k]];
+            let n = (v(y) - v(x)).cross(v(z) - v(x));
+            if n.dot(v(w) - v(x)) < 0.0 {
+                self.tri(i[x], i[y], i[z]);
+            } else {
+                self.tri(i[x], i[z], i[y]);
+            }
+        }
+    }
     /// A quad `a b c d` (counter-clockwise seen from its front).
     fn quad(&mut self, a: usize, b: usize, c: usize, d: usize) {
         self.tri(a, b, c);
@@ -247,19 +270,17 @@ fn rotation(rng: &mut Rng) -> glam::DQuat {
     glam::DQuat::from_xyzw(a * (t * u2).sin(), a * (t * u2).cos(), b * (t * u3).sin(), b * (t * u3).cos()).normalize()
 }
 
+/// The vertices of a regular tetrahedron inscribed in the cube [-1, 1]³.
+const REGULAR_TETRAHEDRON: [DVec3; 4] =
+    [DVec3::new(1.0, 1.0, 1.0), DVec3::new(1.0, -1.0, -1.0), DVec3::new(-1.0, 1.0, -1.0), DVec3::new(-1.0, -1.0, 1.0)];
+
 /// The general-position scene (seeded, deterministic).
 pub fn general(seed: u64) -> ObjBuilder {
     let mut rng = Rng::new(seed);
     let mut b = ObjBuilder::default();
     b.object("light");
-    let (l0, l1, l2) = (DVec3::new(0.1, 6.03, -0.2), DVec3::new(1.07, 5.91, 0.13), DVec3::new(0.31, 6.11, 0.97));
     // Emit downwards: the counter-clockwise normal must point to -y.
-    let (i0, i1, i2) = (b.v(l0), b.v(l1), b.v(l2));
-    if (l1 - l0).cross(l2 - l0).y < 0.0 {
-        b.tri(i0, i1, i2);
-    } else {
-        b.tri(i0, i2, i1);
-    }
+    b.tri_towards([DVec3::new(0.1, 6.03, -0.2), DVec3::new(1.07, 5.91, 0.13), DVec3::new(0.31, 6.11, 0.97)], -DVec3::Y);
     b.object("floor");
     let f: Vec<usize> = [(-8.3, -7.9), (-8.1, 8.7), (9.2, 8.2), (8.9, -8.4)]
         .iter()
@@ -272,24 +293,7 @@ pub fn general(seed: u64) -> ObjBuilder {
         let r = rotation(&mut rng);
         let s = rng.range(0.2, 0.6);
         if k % 3 == 2 {
-            let p: Vec<usize> = [
-                DVec3::new(1.0, 1.0, 1.0),
-                DVec3::new(1.0, -1.0, -1.0),
-                DVec3::new(-1.0, 1.0, -1.0),
-                DVec3::new(-1.0, -1.0, 1.0),
-            ]
-            .iter()
-            .map(|v| b.v(c + r * (*v * s)))
-            .collect();
-            // Outward-facing tetrahedron faces.
-            for (x, y, z, w) in [(0, 1, 2, 3), (0, 3, 1, 2), (0, 2, 3, 1), (1, 3, 2, 0)] {
-                let n = (b.verts[p[y]] - b.verts[p[x]]).cross(b.verts[p[z]] - b.verts[p[x]]);
-                if n.dot(b.verts[p[w]] - b.verts[p[x]]) < 0.0 {
-                    b.tri(p[x], p[y], p[z]);
-                } else {
-                    b.tri(p[x], p[z], p[y]);
-                }
-            }
+            b.tetrahedron(REGULAR_TETRAHEDRON.map(|v| c + r * (v * s)));
         } else {
             let e = DVec3::new(s, s * rng.range(0.3, 1.0), s * rng.range(0.3, 1.0));
             let mut id = [[[0usize; 2]; 2]; 2];
@@ -326,21 +330,15 @@ pub fn tetra(seed: u64) -> ObjBuilder {
     let mut rng = Rng::new(seed);
     let mut b = ObjBuilder::default();
     b.object("light");
-    let (l0, l1, l2) = (DVec3::new(0.23, 7.03, -0.41), DVec3::new(1.31, 6.87, 0.07), DVec3::new(0.52, 7.11, 1.13));
-    let (i0, i1, i2) = (b.v(l0), b.v(l1), b.v(l2));
-    if (l1 - l0).cross(l2 - l0).y < 0.0 {
-        b.tri(i0, i1, i2);
-    } else {
-        b.tri(i0, i2, i1);
-    }
+    b.tri_towards(
+        [DVec3::new(0.23, 7.03, -0.41), DVec3::new(1.31, 6.87, 0.07), DVec3::new(0.52, 7.11, 1.13)],
+        -DVec3::Y,
+    );
     b.object("floor");
-    let f = [DVec3::new(-14.1, 0.031, -9.7), DVec3::new(13.3, -0.052, -10.9), DVec3::new(0.7, 0.017, 15.2)];
-    let fi = f.map(|v| b.v(v));
-    if (f[1] - f[0]).cross(f[2] - f[0]).y > 0.0 {
-        b.tri(fi[0], fi[1], fi[2]);
-    } else {
-        b.tri(fi[0], fi[2], fi[1]);
-    }
+    b.tri_towards(
+        [DVec3::new(-14.1, 0.031, -9.7), DVec3::new(13.3, -0.052, -10.9), DVec3::new(0.7, 0.017, 15.2)],
+        DVec3::Y,
+    );
     // Bounding spheres kept apart: the solids do not intersect.
     let mut placed: Vec<(DVec3, f64)> = Vec::new();
     let mut attempts = 0;
@@ -357,27 +355,11 @@ pub fn tetra(seed: u64) -> ObjBuilder {
         placed.push((c, radius));
         b.object(&format!("tet{}", placed.len() - 1));
         let r = rotation(&mut rng);
-        let p: Vec<usize> = [
-            DVec3::new(1.0, 1.0, 1.0),
-            DVec3::new(1.0, -1.0, -1.0),
-            DVec3::new(-1.0, 1.0, -1.0),
-            DVec3::new(-1.0, -1.0, 1.0),
-        ]
-        .iter()
-        .map(|v| {
+        let p = REGULAR_TETRAHEDRON.map(|v| {
             let jitter = DVec3::new(rng.range(-0.4, 0.4), rng.range(-0.4, 0.4), rng.range(-0.4, 0.4));
-            b.v(c + r * ((*v + jitter) * s))
-        })
-        .collect();
-        // Outward-facing faces.
-        for (x, y, z, w) in [(0, 1, 2, 3), (0, 3, 1, 2), (0, 2, 3, 1), (1, 3, 2, 0)] {
-            let n = (b.verts[p[y]] - b.verts[p[x]]).cross(b.verts[p[z]] - b.verts[p[x]]);
-            if n.dot(b.verts[p[w]] - b.verts[p[x]]) < 0.0 {
-                b.tri(p[x], p[y], p[z]);
-            } else {
-                b.tri(p[x], p[z], p[y]);
-            }
-        }
+            c + r * ((v + jitter) * s)
+        });
+        b.tetrahedron(p);
     }
     b
 }
