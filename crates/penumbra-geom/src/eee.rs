@@ -612,29 +612,21 @@ impl RationalArc {
     }
 }
 
-/// A dot product summed in an order fixed by the terms' magnitudes, not by the
-/// axes: permuting the axes of both vectors (or negating a component of both)
-/// leaves the rounded result unchanged, so the floating-point quadric geometry
-/// is invariant under the exact transforms of DESIGN §8.
+/// The f64 dot product of the quadric geometry, summed `(x + y) + z`. (It
+/// was summed in magnitude order, which keeps the rounded value under axis
+/// permutations; that cost 12 % of the instructions of EEE + EVn + EEEn on
+/// the interior and bought no count invariance: a permutation changes the
+/// position order of edge endpoints, which re-parameterises the surfaces
+/// anyway, and the counts are shown invariant either way,
+/// `tests/suite/invariance.rs`.)
 #[inline]
-pub fn cdot(a: DVec3, b: DVec3) -> f64 {
-    let mut t = [a.x * b.x, a.y * b.y, a.z * b.z];
-    let key = |x: f64| (x.abs(), x);
-    if key(t[0]) > key(t[1]) {
-        t.swap(0, 1);
-    }
-    if key(t[1]) > key(t[2]) {
-        t.swap(1, 2);
-    }
-    if key(t[0]) > key(t[1]) {
-        t.swap(0, 1);
-    }
-    (t[0] + t[1]) + t[2]
+fn dot3(a: DVec3, b: DVec3) -> f64 {
+    (a.x * b.x + a.y * b.y) + a.z * b.z
 }
 
 #[inline]
 fn clen(a: DVec3) -> f64 {
-    cdot(a, a).sqrt()
+    dot3(a, a).sqrt()
 }
 
 /// The f64 geometry of a cast EEE surface: the critical line `L(t)` in Plücker
@@ -642,9 +634,8 @@ fn clen(a: DVec3) -> f64 {
 /// `plane(q(t), e1)` and `plane(q(t), e2)`.
 ///
 /// Everything is computed relative to a local origin, the light edge's first
-/// endpoint (exact translations then change no rounding), with [`cdot`] for
-/// every dot product (axis permutations and reflections change none either).
-/// Faces enter through [`Quadric::local`].
+/// endpoint (exact translations then change no rounding; reflections change
+/// no product of a dot product). Faces enter through [`Quadric::local`].
 #[derive(Clone, Debug)]
 pub struct Quadric {
     /// The local origin (global coordinates).
@@ -689,7 +680,7 @@ impl FacePlane {
     /// The plane of a triangle.
     pub fn of(t: &[DVec3; 3]) -> FacePlane {
         let n = (t[1] - t[0]).cross(t[2] - t[0]);
-        FacePlane { n, delta: -cdot(n, t[0]) }
+        FacePlane { n, delta: -dot3(n, t[0]) }
     }
 }
 
@@ -733,7 +724,7 @@ impl Quadric {
             [d.cross(-a), d.cross(dq)]
         });
         // δ_i(t) = −n_i(t) · a_i.
-        let del = [0, 1].map(|i| [-cdot(n[i][0], edges[i][0]), -cdot(n[i][1], edges[i][0])]);
+        let del = [0, 1].map(|i| [-dot3(n[i][0], edges[i][0]), -dot3(n[i][1], edges[i][0])]);
         let (n1, n2) = (n[0], n[1]);
         let w = [n1[0].cross(n2[0]), n1[0].cross(n2[1]) + n1[1].cross(n2[0]), n1[1].cross(n2[1])];
         // m = δ1 n2 − δ2 n1.
@@ -753,7 +744,7 @@ impl Quadric {
         let mut q = Quadric::new(&inp.as_eee());
         let lp = &inp.light_plane;
         let n = (lp.u[1] - lp.u[0]).cross(lp.w[1] - lp.w[0]);
-        q.source = Source::Plane(FacePlane { n, delta: -cdot(n, lp.p - q.o) });
+        q.source = Source::Plane(FacePlane { n, delta: -dot3(n, lp.p - q.o) });
         q
     }
 
@@ -784,7 +775,7 @@ impl Quadric {
 
     /// A plane given in global coordinates, in local coordinates.
     pub fn local_plane(&self, p: &FacePlane) -> FacePlane {
-        FacePlane { n: p.n, delta: p.delta + cdot(p.n, self.o) }
+        FacePlane { n: p.n, delta: p.delta + dot3(p.n, self.o) }
     }
 
     /// The light point of the critical line at `t` (global): `q(t)` on the
@@ -799,7 +790,7 @@ impl Quadric {
             Source::Edge => p,
             Source::Plane(lp) => {
                 let w = poly2v(&self.w, t);
-                p - (cdot(lp.n, p) + lp.delta) / cdot(lp.n, w) * w
+                p - (dot3(lp.n, p) + lp.delta) / dot3(lp.n, w) * w
             }
             Source::Apex(y) => *y,
         }
@@ -811,7 +802,7 @@ impl Quadric {
         let nj = self.n[j][0] + t * self.n[j][1];
         let aj = self.edges[j][0];
         let d = b - a;
-        let u = -cdot(nj, a - aj) / cdot(nj, d);
+        let u = -dot3(nj, a - aj) / dot3(nj, d);
         a + u * d
     }
 
@@ -827,13 +818,13 @@ impl Quadric {
 
     /// The side product of `L(t)` with the line `(wE, mE)` (local), as a quadratic in `t`.
     pub fn side_poly(&self, we: DVec3, me: DVec3) -> [f64; 3] {
-        [0, 1, 2].map(|k| cdot(self.w[k], me) + cdot(we, self.m[k]))
+        [0, 1, 2].map(|k| dot3(self.w[k], me) + dot3(we, self.m[k]))
     }
 
     /// The hit point of `L(t)` on a plane (local), as a rational quadratic arc
     /// in global coordinates.
     pub fn arc_on(&self, p: &FacePlane) -> RationalArc {
-        let den = [0, 1, 2].map(|k| cdot(p.n, self.w[k]));
+        let den = [0, 1, 2].map(|k| dot3(p.n, self.w[k]));
         RationalArc { num: [0, 1, 2].map(|k| p.n.cross(self.m[k]) - p.delta * self.w[k] + den[k] * self.o), den }
     }
 
@@ -852,7 +843,7 @@ impl Quadric {
     /// Where the critical line at `t` meets the plane of a local triangle (global).
     pub fn point_on(&self, t: f64, far: usize, pl: &FacePlane) -> DVec3 {
         let (q, dir) = self.line_local(t, far);
-        q - (cdot(pl.n, q) + pl.delta) / cdot(pl.n, dir) * dir + self.o
+        q - (dot3(pl.n, q) + pl.delta) / dot3(pl.n, dir) * dir + self.o
     }
 
     /// Classifies the hit of the critical line at `t` on the local triangle
@@ -869,7 +860,7 @@ impl Quadric {
         for k in 0..3 {
             let (r, s) = (tri[k], tri[(k + 1) % 3]);
             let (rs, sr) = (r.cross(s), s - r);
-            let v = cdot(dir, rs) + cdot(sr, m);
+            let v = dot3(dir, rs) + dot3(sr, m);
             let noise = 1e-12 * (clen(dir) * clen(rs) + clen(sr) * clen(m));
             if v > noise {
                 pos += 1;
@@ -880,8 +871,8 @@ impl Quadric {
         if pos > 0 && neg > 0 || pos + neg < 2 {
             return Hit::Miss;
         }
-        let den = cdot(pl.n, dir);
-        Hit::at_depth(-(cdot(pl.n, q) + pl.delta) / den)
+        let den = dot3(pl.n, dir);
+        Hit::at_depth(-(dot3(pl.n, q) + pl.delta) / den)
     }
 
     /// Classifies the hit of the critical line at `t` on the segment `(r, s)`
@@ -892,8 +883,8 @@ impl Quadric {
         let (r, e) = (r - self.o, s - r);
         // q + λ dir = r + μ e, both lines in one plane (least squares).
         let w0 = q - r;
-        let (a, b, c) = (cdot(dir, dir), cdot(dir, e), cdot(e, e));
-        let (d, f) = (cdot(dir, w0), cdot(e, w0));
+        let (a, b, c) = (dot3(dir, dir), dot3(dir, e), dot3(e, e));
+        let (d, f) = (dot3(dir, w0), dot3(e, w0));
         let den = a * c - b * b;
         if den.is_nan() || den <= 0.0 {
             return Hit::Miss;
@@ -923,10 +914,10 @@ impl Quadric {
             let (r, s) = (tri[k], tri[(k + 1) % 3]);
             steps += roots_in(self.side_poly(s - r, r.cross(s)), a, b, tol, out);
         }
-        steps += roots_in([0, 1, 2].map(|k| cdot(pl.n, self.w[k])), a, b, tol, out);
+        steps += roots_in([0, 1, 2].map(|k| dot3(pl.n, self.w[k])), a, b, tol, out);
         // q(t) on the plane (q(0) is the local origin).
         let l0 = pl.delta;
-        let l1 = cdot(pl.n, self.dq) + pl.delta;
+        let l1 = dot3(pl.n, self.dq) + pl.delta;
         steps += roots_in([l0, l1 - l0, 0.0], a, b, tol, out);
         // EEEn: the light point on the plane (the line meets the line where
         // the light plane crosses the face plane). A fan's apex is fixed.
@@ -940,11 +931,11 @@ impl Quadric {
         // Through Z = line(e_far) ∩ plane: orient(q(t), a_near, b_near, Z) = 0.
         let [af, bf] = self.edges[far];
         let df = bf - af;
-        let den = cdot(pl.n, df);
+        let den = dot3(pl.n, df);
         if den != 0.0 {
-            let z = af - (cdot(pl.n, af) + pl.delta) / den * df;
+            let z = af - (dot3(pl.n, af) + pl.delta) / den * df;
             let [an, bn] = self.edges[1 - far];
-            let o = |q: DVec3| cdot((an - q).cross(bn - q), z - q);
+            let o = |q: DVec3| dot3((an - q).cross(bn - q), z - q);
             let (o0, o1) = (o(DVec3::ZERO), o(self.dq));
             steps += roots_in([o0, o1 - o0, 0.0], a, b, tol, out);
         }
