@@ -125,15 +125,16 @@ fn point(family: &str, spec: &str, cfg: &Config, r: &RunResult) -> Point {
 }
 
 fn mark_pareto(pts: &mut [Point]) {
-    for i in 0..pts.len() {
-        let dominated = (0..pts.len()).any(|j| {
-            j != i
-                && pts[j].tested <= pts[i].tested
-                && pts[j].seconds <= pts[i].seconds
-                && (pts[j].tested < pts[i].tested || pts[j].seconds < pts[i].seconds)
-        });
-        pts[i].pareto = !dominated;
+    let front = pareto_front(&pts.iter().map(|p| (p.tested as f64, p.seconds)).collect::<Vec<_>>());
+    for (p, f) in pts.iter_mut().zip(front) {
+        p.pareto = f;
     }
+}
+
+/// Which points `(x, y)` are on the Pareto front of minimising both: no other
+/// point is at least as good in both and better in one.
+fn pareto_front(pts: &[(f64, f64)]) -> Vec<bool> {
+    pts.iter().map(|&(x, y)| !pts.iter().any(|&(qx, qy)| qx <= x && qy <= y && (qx < x || qy < y))).collect()
 }
 
 /// One EEE tolerance setting.
@@ -576,7 +577,7 @@ where
         .map_err(e)?
         .label("Pareto front")
         .legend(|(x, y)| Circle::new((x + 8, y), 6, BLACK.stroke_width(2)));
-    legend_and_present(&mut chart, &root)
+    legend_and_present(&mut chart, &root, SeriesLabelPosition::UpperRight)
 }
 
 fn draw_scaling<DB: DrawingBackend>(
@@ -628,16 +629,7 @@ where
             .label(format!("{spec} (slope {slope:.2})"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .label_font(("sans-serif", 13))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(e)?;
-    root.present().map_err(e)?;
-    Ok(())
+    legend_and_present(&mut chart, &root, SeriesLabelPosition::UpperLeft)
 }
 
 fn draw_tolerance<DB: DrawingBackend>(
@@ -687,18 +679,13 @@ where
         .legend(move |(x, y)| Circle::new((x + 8, y), 4, c.filled()));
     // The Pareto front of (time, error): no other setting is both faster and
     // more accurate.
-    let front = |p: &TolerancePoint| {
-        !pts.iter().any(|q| {
-            q.seconds <= p.seconds
-                && q.max_parameter_error <= p.max_parameter_error
-                && (q.seconds < p.seconds || q.max_parameter_error < p.max_parameter_error)
-        })
-    };
+    let front = pareto_front(&pts.iter().map(|p| (p.seconds, p.max_parameter_error)).collect::<Vec<_>>());
     chart
         .draw_series(
             pts.iter()
-                .filter(|p| front(p))
-                .map(|p| Circle::new((p.seconds, p.max_parameter_error), 8, BLACK.stroke_width(2))),
+                .zip(&front)
+                .filter(|(_, f)| **f)
+                .map(|(p, _)| Circle::new((p.seconds, p.max_parameter_error), 8, BLACK.stroke_width(2))),
         )
         .map_err(e)?
         .label("Pareto front (time, error)")
@@ -721,13 +708,14 @@ where
         placed.push((x, y, x + w, y + h));
         root.draw(&Text::new(text, (x, y), style.clone())).map_err(e)?;
     }
-    legend_and_present(&mut chart, &root)
+    legend_and_present(&mut chart, &root, SeriesLabelPosition::UpperRight)
 }
 
-/// The series legend in the upper right corner, then the finished plot.
+/// The series legend at `position`, then the finished plot.
 fn legend_and_present<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
     chart: &mut ChartContext<'a, DB, CT>,
     root: &DrawingArea<DB, plotters::coord::Shift>,
+    position: SeriesLabelPosition,
 ) -> Result<(), String>
 where
     DB::ErrorType: 'static,
@@ -735,7 +723,7 @@ where
     let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
+        .position(position)
         .label_font(("sans-serif", 13))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
