@@ -136,6 +136,17 @@ impl BoxPlane {
     }
 }
 
+/// The box (k = 6) form of a set of planes `n · x ≤ d` (thresholds grown by `eps`).
+fn box_planes(planes: &[penumbra_geom::Plane], eps: f64) -> Vec<(BoxPlane, f64)> {
+    planes.iter().map(|p| (BoxPlane::new(p.n), p.d + eps)).collect()
+}
+
+/// Whether box `b` may reach below every plane of `planes` ([`box_planes`]).
+#[inline]
+fn box_below_all(planes: &[(BoxPlane, f64)], b: &[[f64; 2]; 3]) -> bool {
+    planes.iter().all(|(p, thr)| p.min(b) <= *thr)
+}
+
 /// The BVH.
 #[derive(Clone, Debug)]
 pub struct KdopBvh {
@@ -462,14 +473,12 @@ impl Accelerator for KdopBvh {
                 let (boxes, _) = self.bounds.as_chunks::<3>();
                 let w = BoxPlane::new(q.plane.n);
                 let (above, below) = (q.plane.d - eps, q.plane.d + eps);
-                let regions: Vec<Vec<(BoxPlane, f64)>> =
-                    q.regions.iter().map(|r| r.iter().map(|p| (BoxPlane::new(p.n), p.d + eps)).collect()).collect();
+                let regions: Vec<Vec<(BoxPlane, f64)>> = q.regions.iter().map(|r| box_planes(r, eps)).collect();
                 let keep = |n: usize| {
                     let b = &boxes[n];
                     // (As `reaches_above` and `reaches_below`: NaN sums reach nothing.)
                     let reaches = w.max(b) >= above && w.min(b) <= below;
-                    reaches
-                        && (regions.is_empty() || regions.iter().any(|reg| reg.iter().all(|(p, thr)| p.min(b) <= *thr)))
+                    reaches && (regions.is_empty() || regions.iter().any(|reg| box_below_all(reg, b)))
                 };
                 self.traverse(keep, scratch, out, stats);
             }
@@ -502,8 +511,8 @@ impl Accelerator for KdopBvh {
         let eps = self.eps;
         if self.params.k == 6 {
             let (boxes, _) = self.bounds.as_chunks::<3>();
-            let planes: Vec<(BoxPlane, f64)> = v.planes.iter().map(|p| (BoxPlane::new(p.n), p.d + eps)).collect();
-            let keep = |node: usize| planes.iter().all(|(p, thr)| p.min(&boxes[node]) <= *thr);
+            let planes = box_planes(&v.planes, eps);
+            let keep = |node: usize| box_below_all(&planes, &boxes[node]);
             self.traverse(keep, scratch, out, stats);
             return;
         }
