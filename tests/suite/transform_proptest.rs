@@ -41,10 +41,31 @@ fn exact_on(s: &Scene, scale: f64, t: DVec3) -> bool {
 type Base = std::sync::OnceLock<(Scene, Vec<(String, u64, u64, u64)>)>;
 static INTERIOR: Base = std::sync::OnceLock::new();
 static GENERAL: Base = std::sync::OnceLock::new();
-/// The tetra scene's counts for every `auto` class.
-static TETRA: std::sync::OnceLock<Vec<(String, u64, u64, u64)>> = std::sync::OnceLock::new();
-/// The general scene's counts for every `auto` class.
-static GENERAL_ALL: std::sync::OnceLock<Vec<(String, u64, u64, u64)>> = std::sync::OnceLock::new();
+/// The tetra scene and its counts for every `auto` class.
+static TETRA: Base = std::sync::OnceLock::new();
+/// The general scene and its counts for every `auto` class.
+static GENERAL_ALL: Base = std::sync::OnceLock::new();
+
+/// An axis permutation (one of the six) with sign flips: `v → (v[p₀], v[p₁], v[p₂]) · sign`.
+struct AxisMap {
+    p: [usize; 3],
+    sign: DVec3,
+    /// Whether it reverses orientation: an odd permutation or an odd number of flips.
+    mirror: bool,
+}
+
+impl AxisMap {
+    fn new(perm: usize, flips: (bool, bool, bool)) -> AxisMap {
+        let p = [[0, 1, 2], [1, 2, 0], [2, 0, 1], [0, 2, 1], [2, 1, 0], [1, 0, 2]][perm];
+        let f = |b: bool| if b { -1.0 } else { 1.0 };
+        let mirror = (perm >= 3) ^ ((flips.0 as u8 + flips.1 as u8 + flips.2 as u8) % 2 == 1);
+        AxisMap { p, sign: DVec3::new(f(flips.0), f(flips.1), f(flips.2)), mirror }
+    }
+
+    fn apply(&self, v: DVec3) -> DVec3 {
+        DVec3::new(v[self.p[0]], v[self.p[1]], v[self.p[2]]) * self.sign
+    }
+}
 
 fn counts_with(s: &Scene, spec: &str) -> Vec<(String, u64, u64, u64)> {
     counts_of(s, spec, ClassSpec::Auto)
@@ -81,14 +102,11 @@ proptest! {
         let scale = 2f64.powi(e);
         let t = DVec3::new(shift.0 as f64, shift.1 as f64, shift.2 as f64) * 0.25;
         prop_assume!(exact_on(s, scale, t));
-        let p = [[0, 1, 2], [1, 2, 0], [2, 0, 1], [0, 2, 1], [2, 1, 0], [1, 0, 2]][perm];
-        let sign = DVec3::new(if flips.0 { -1.0 } else { 1.0 }, if flips.1 { -1.0 } else { 1.0 }, if flips.2 { -1.0 } else { 1.0 });
-        // Orientation reverses for odd permutations and for an odd number of flips.
-        let mirror = (perm >= 3) ^ ((flips.0 as u8 + flips.1 as u8 + flips.2 as u8) % 2 == 1);
-        let f = |v: DVec3| DVec3::new(v[p[0]], v[p[1]], v[p[2]]) * sign * scale + t;
+        let m = AxisMap::new(perm, flips);
+        let f = |v: DVec3| m.apply(v) * scale + t;
         // Faces in a shuffled order, vertices rotated within each face.
-        let img = rebuilt(s, f, mirror, seed, rot);
-        prop_assert_eq!(counts_with(&img, "brute"), base.clone(), "{} under scale 2^{} shift {} perm {:?} flips {:?}", name, e, t, p, flips);
+        let img = rebuilt(s, f, m.mirror, seed, rot);
+        prop_assert_eq!(counts_with(&img, "brute"), base.clone(), "{} under scale 2^{} shift {} perm {:?} flips {:?}", name, e, t, m.p, flips);
         prop_assert_eq!(counts_with(&img, "kdop:k=14"), base, "{} (kdop)", name);
     }
 }
@@ -114,10 +132,8 @@ proptest! {
         let scale = 2f64.powi(e);
         let t = DVec3::new(shift.0 as f64, shift.1 as f64, shift.2 as f64) * 2f64.powi(-12) * scale;
         prop_assert!(exact_on(s, scale, t));
-        let p = [[0, 1, 2], [1, 2, 0], [2, 0, 1], [0, 2, 1], [2, 1, 0], [1, 0, 2]][perm];
-        let sign = DVec3::new(if flips.0 { -1.0 } else { 1.0 }, if flips.1 { -1.0 } else { 1.0 }, if flips.2 { -1.0 } else { 1.0 });
-        let mirror = (perm >= 3) ^ ((flips.0 as u8 + flips.1 as u8 + flips.2 as u8) % 2 == 1);
-        let img = s.transformed(|v| DVec3::new(v[p[0]], v[p[1]], v[p[2]]) * sign * scale + t, mirror).unwrap();
+        let m = AxisMap::new(perm, flips);
+        let img = s.transformed(|v| m.apply(v) * scale + t, m.mirror).unwrap();
         prop_assert_eq!(&planar_counts(&img, "kdop:k=6,refine=1"), base);
     }
 
@@ -163,14 +179,15 @@ proptest! {
         rot in 0usize..3,
         seed in any::<u64>(),
     ) {
-        let s = scene("general.toml");
-        let base = GENERAL_ALL.get_or_init(|| counts_with(&s, "kdop:k=6"));
+        let (s, base) = GENERAL_ALL.get_or_init(|| {
+            let s = scene("general.toml");
+            let base = counts_with(&s, "kdop:k=6");
+            (s, base)
+        });
         let scale = 2f64.powi(e);
-        let p = [[0, 1, 2], [1, 2, 0], [2, 0, 1], [0, 2, 1], [2, 1, 0], [1, 0, 2]][perm];
-        let sign = DVec3::new(if flips.0 { -1.0 } else { 1.0 }, if flips.1 { -1.0 } else { 1.0 }, if flips.2 { -1.0 } else { 1.0 });
-        let mirror = (perm >= 3) ^ ((flips.0 as u8 + flips.1 as u8 + flips.2 as u8) % 2 == 1);
-        let img = rebuilt(&s, |v| DVec3::new(v[p[0]], v[p[1]], v[p[2]]) * sign * scale, mirror, seed, rot);
-        prop_assert_eq!(&counts_with(&img, "kdop:k=6"), base, "scale 2^{} perm {:?} flips {:?}", e, p, flips);
+        let m = AxisMap::new(perm, flips);
+        let img = rebuilt(s, |v| m.apply(v) * scale, m.mirror, seed, rot);
+        prop_assert_eq!(&counts_with(&img, "kdop:k=6"), base, "scale 2^{} perm {:?} flips {:?}", e, m.p, flips);
     }
 }
 
@@ -191,15 +208,15 @@ proptest! {
     ) {
         let a = DVec3::new(axis.0, axis.1, axis.2);
         prop_assume!(a.length() > 0.1);
-        let s = scene("tetra.toml");
-        let base = TETRA.get_or_init(|| {
+        let (s, base) = TETRA.get_or_init(|| {
+            let s = scene("tetra.toml");
             let base = counts_with(&s, "kdop:k=6");
             assert!(base.len() == 5 && base.iter().all(|c| c.1 > 0 && c.2 > 0 && c.3 > 0), "{base:?}");
-            base
+            (s, base)
         });
         let q = glam::DQuat::from_axis_angle(a.normalize(), angle);
         let k = 10f64.powf(log_scale);
-        let img = try_rebuilt(&s, |v| q * v * k, false, seed, rot);
+        let img = try_rebuilt(s, |v| q * v * k, false, seed, rot);
         prop_assume!(img.is_some());
         prop_assert_eq!(&counts_with(&img.unwrap(), "kdop:k=6"), base, "rotation {:?} scale {}", q, k);
     }
