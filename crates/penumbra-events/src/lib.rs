@@ -650,7 +650,7 @@ pub fn enumerate_evn_brute(scene: &Scene, pred: &Predicates) -> Enumeration {
 pub struct EeenEvent {
     /// The scene edges: `edges[0]` is the parameter edge, the one along which
     /// the valid lines' hit points spread widest
-    /// ([`EeenSurface::spreads`]; at a tie the parameter tried first stays),
+    /// ([`EeenDecision::spreads`](penumbra_geom::EeenDecision::spreads); at a tie the parameter tried first stays),
     /// the other two in lexicographic order of their endpoints' positions (so
     /// the floating-point geometry depends neither on numbering nor, except
     /// at ties, on the order of the axes).
@@ -692,7 +692,7 @@ pub fn eeen_input<'a>(scene: &'a Scene, e: [u32; 3], wings: &'a [Vec<DVec3>; 3])
 }
 
 /// A gap between an EEEn parameter's candidate cuts below which a rejection
-/// there is retried in the other parameters ([`EeenSurface::with_min_gap`]).
+/// there is retried in the other parameters ([`EeenDecision::min_gap`](penumbra_geom::EeenDecision::min_gap)).
 const ILL_CONDITIONED_GAP: f64 = 1e-9;
 
 /// Decides one EEEn triple (any order) exactly.
@@ -715,15 +715,11 @@ pub fn eeen_event(scene: &Scene, e: [u32; 3], pred: &Predicates) -> Result<EeenE
     let build = |k: usize| -> Result<(EeenEvent, [f64; 3]), (EeenReject, f64)> {
         let e = with_param(k);
         let wings = e.map(|x| edge_wings(scene, x));
-        let inp = eeen_input(scene, e, &wings);
-        let surface = match EeenSurface::with_min_gap(&inp, pred) {
-            (Ok(s), _) => s,
-            (Err(r), gap) => return Err((r, gap)),
-        };
-        let s = surface.spreads(&inp);
+        let d = EeenSurface::decide(&eeen_input(scene, e, &wings), pred);
+        let surface = d.surface.map_err(|r| (r, d.min_gap))?;
         let mut by_pos = [0.0; 3];
         for (j, &x) in e.iter().enumerate() {
-            by_pos[order.iter().position(|&y| y == x).expect("a permutation")] = s[j];
+            by_pos[order.iter().position(|&y| y == x).expect("a permutation")] = d.spreads[j];
         }
         Ok((EeenEvent { edges: e, surface }, by_pos))
     };

@@ -278,30 +278,28 @@ fn classify<T: Field>(f: &Forms<T>, lay: &Layout, t: f64) -> Option<At> {
 impl EeenSurface {
     /// The EEEn surface of `inp`, or why there is none.
     pub fn new(inp: &EeenInput, pred: &Predicates) -> Result<EeenSurface, EeenReject> {
-        Self::with_min_gap(inp, pred).0
+        Self::decide(inp, pred).surface
     }
 
-    /// [`EeenSurface::new`], and the smallest gap between two distinct
-    /// candidate cuts in the parameter (the floating-point roots of the
-    /// conditions, with 0 and 1; infinity when there are none): only a valid
-    /// set narrower than about that gap can be missed, so a small gap marks a
-    /// parameter in which the decision may be ill-conditioned.
-    pub fn with_min_gap(inp: &EeenInput, pred: &Predicates) -> (Result<EeenSurface, EeenReject>, f64) {
+    /// [`EeenSurface::new`] with what tells how well the parameter edge
+    /// conditions the decision ([`EeenDecision`]).
+    pub fn decide(inp: &EeenInput, pred: &Predicates) -> EeenDecision {
+        let reject = |r| EeenDecision { surface: Err(r), min_gap: f64::INFINITY, spreads: [0.0; 3] };
         let e = inp.edges;
         for (i, j) in [(0, 1), (0, 2), (1, 2)] {
             if e[i].iter().any(|p| e[j].contains(p)) {
-                return (Err(EeenReject::SharesVertex), f64::INFINITY);
+                return reject(EeenReject::SharesVertex);
             }
         }
         for (i, j) in [(0, 1), (0, 2), (1, 2)] {
             let ([a, b], [c, d]) = (e[i], e[j]);
             if pred.decide(|| parallel_in::<Interval>(a, b, c, d), || parallel_in::<Expansion>(a, b, c, d)) {
-                return (Err(EeenReject::ParallelSceneEdges), f64::INFINITY);
+                return reject(EeenReject::ParallelSceneEdges);
             }
         }
         for (i, j) in [(0, 1), (0, 2), (1, 2)] {
             if pred.orient3d(e[i][0], e[i][1], e[j][0], e[j][1]).is_zero() {
-                return (Err(EeenReject::CoplanarSceneEdges), f64::INFINITY);
+                return reject(EeenReject::CoplanarSceneEdges);
             }
         }
         let eee = inp.as_eee();
@@ -354,33 +352,50 @@ impl EeenSurface {
             }
         }
         if intervals.is_empty() {
-            return (Err(EeenReject::NoValidLines), gap);
+            return EeenDecision { surface: Err(EeenReject::NoValidLines), min_gap: gap, spreads: [0.0; 3] };
         }
-        (Ok(EeenSurface { intervals }), gap)
+        let spreads = spreads(&fl, &intervals);
+        EeenDecision { surface: Ok(EeenSurface { intervals }), min_gap: gap, spreads }
     }
+}
 
-    /// How far the valid lines' hit points spread along each edge of `inp`
-    /// (the input the surface was built from), each in that edge's own
-    /// parameter `[0, 1]`: the parameter edge's is the total width of the
-    /// intervals, the others' the ranges of their hit parameters `N/D`
-    /// (linear-fractional, so monotone on each interval), in floating point.
-    /// Near-degenerate triples are thin in one parameter and not in another
-    /// (nearly parallel edges: along the third edge every line passes near
-    /// one point), so the widest parameter is the well-conditioned one.
-    pub fn spreads(&self, inp: &EeenInput) -> [f64; 3] {
-        let f: Forms<f64> = forms(inp, &inp.as_eee());
-        let hit = |n: usize, d: usize, t: f64| {
-            let u = at_t(&f.v0[n], &f.v1[n], t) / at_t(&f.v0[d], &f.v1[d], t);
-            if u.is_nan() { 0.0 } else { u.clamp(0.0, 1.0) }
-        };
-        let mut out = [0.0; 3];
-        for &EeenInterval { t: [a, b], .. } in &self.intervals {
-            out[0] += b - a;
-            out[1] += (hit(N1, D1, b) - hit(N1, D1, a)).abs();
-            out[2] += (hit(N2, D2, b) - hit(N2, D2, a)).abs();
-        }
-        out
+/// One EEEn decision in one parameter edge: the surface, and how well that
+/// parameter conditions it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EeenDecision {
+    /// The surface, or why there is none.
+    pub surface: Result<EeenSurface, EeenReject>,
+    /// The smallest gap between two distinct candidate cuts in the parameter
+    /// (the floating-point roots of the conditions, with 0 and 1; infinity
+    /// when the triple was rejected before): only a valid set narrower than
+    /// about that gap can be missed, so a small gap marks a parameter in
+    /// which the decision may be ill-conditioned.
+    pub min_gap: f64,
+    /// For a surface, how far the valid lines' hit points spread along each
+    /// edge of the input, each in that edge's own parameter `[0, 1]` (zeros
+    /// without one). Near-degenerate triples are thin in one parameter and not
+    /// in another (nearly parallel edges: along the third edge every line
+    /// passes near one point), so the widest parameter is the
+    /// well-conditioned one.
+    pub spreads: [f64; 3],
+}
+
+/// [`EeenDecision::spreads`] of `intervals` from the floating-point forms: the
+/// parameter edge's is the total width of the intervals, the others' the
+/// ranges of their hit parameters `N/D` (linear-fractional, so monotone on
+/// each interval).
+fn spreads(f: &Forms<f64>, intervals: &[EeenInterval]) -> [f64; 3] {
+    let hit = |n: usize, d: usize, t: f64| {
+        let u = at_t(&f.v0[n], &f.v1[n], t) / at_t(&f.v0[d], &f.v1[d], t);
+        if u.is_nan() { 0.0 } else { u.clamp(0.0, 1.0) }
+    };
+    let mut out = [0.0; 3];
+    for &EeenInterval { t: [a, b], .. } in intervals {
+        out[0] += b - a;
+        out[1] += (hit(N1, D1, b) - hit(N1, D1, a)).abs();
+        out[2] += (hit(N2, D2, b) - hit(N2, D2, a)).abs();
     }
+    out
 }
 
 /// The outward planes of the convex hull of `pts` (a handful of points: the
