@@ -128,6 +128,83 @@ fn an_occluder_in_front_of_the_light_splits_the_arc() {
     }
 }
 
+/// Two parallel edges e_p = (∓3, 0, 4) and e_o = (∓3, 0, 2) in the plane
+/// y = 0, the apex edge e_k = (0, ∓1, 6) crossing it at Y = (0, 0, 6), each
+/// with one wing triangle off the plane (boundary edges: silhouettes), under
+/// the square light [−1, 1]² at z = 10 facing down, over a floor at z = 0. The
+/// line from the light point (x, 0, 10) through Y reaches e_p at x' = −x/2,
+/// e_o at −x and the floor at −1.5 x: every light point of the open segment
+/// x ∈ (−1, 1) gives a valid line (e_o farthest), so the fan's curve on the
+/// floor is the segment y = 0, x ∈ [−1.5, 1.5].
+#[test]
+fn a_parallel_edge_fan_lands_on_the_floor_where_derived() {
+    let v = DVec3::new;
+    let tris = vec![
+        [v(-20.0, -20.0, 0.0), v(20.0, -20.0, 0.0), v(0.0, 20.0, 0.0)],
+        [v(-3.0, 0.0, 4.0), v(3.0, 0.0, 4.0), v(0.0, 1.0, 4.0)],
+        [v(-3.0, 0.0, 2.0), v(3.0, 0.0, 2.0), v(0.0, 1.0, 2.0)],
+        [v(0.0, -1.0, 6.0), v(0.0, 1.0, 6.0), v(1.0, 0.0, 6.0)],
+    ];
+    // Clockwise seen from above: the light faces down.
+    let light =
+        Light::new(vec![v(-1.0, -1.0, 10.0), v(-1.0, 1.0, 10.0), v(1.0, 1.0, 10.0), v(1.0, -1.0, 10.0)]).unwrap();
+    let s = Scene::build("eeen_fan", Path::new("eeen_fan"), &tris, light, None).unwrap();
+    let edge = |a: DVec3, b: DVec3| {
+        (0..s.adjacency.edges.len() as u32)
+            .find(|&e| {
+                let ed = &s.adjacency.edges[e as usize];
+                let [p, q] = [s.vertices[ed.v[0] as usize], s.vertices[ed.v[1] as usize]];
+                (p, q) == (a, b) || (p, q) == (b, a)
+            })
+            .unwrap()
+    };
+    let (ep, eo, ek) = (
+        edge(v(-3.0, 0.0, 4.0), v(3.0, 0.0, 4.0)),
+        edge(v(-3.0, 0.0, 2.0), v(3.0, 0.0, 2.0)),
+        edge(v(0.0, -1.0, 6.0), v(0.0, 1.0, 6.0)),
+    );
+    for mode in [Mode::Fast, Mode::Exact] {
+        let pred = Predicates::new(mode);
+        let en = enumerate_eeen(&s, &penumbra::accel::BruteForce::build(&tris), &pred);
+        let fans: Vec<usize> = (0..en.events.len()).filter(|&i| en.events[i].surface.fan.is_some()).collect();
+        assert_eq!(en.degenerate, fans.len() as u64);
+        let i = *fans
+            .iter()
+            .find(|&&i| {
+                let mut e = en.events[i].edges;
+                e.sort_unstable();
+                let mut want = [ep, eo, ek];
+                want.sort_unstable();
+                e == want
+            })
+            .unwrap_or_else(|| panic!("{mode:?}: the fan of e_p, e_o, e_k is cast: {:?} {:?}", en.events, en.skipped));
+        let ev = &en.events[i];
+        assert_eq!(ev.edges[2], ek, "the apex edge is last");
+        let fan = ev.surface.fan.unwrap();
+        assert!((fan.apex - v(0.0, 0.0, 6.0)).length() < 1e-15, "{fan:?}");
+        for spec in penumbra::structures::ALL {
+            let a = penumbra::structures::build(spec, &tris).unwrap();
+            let cfg = Config { classes: "eeen".parse().unwrap(), mode, threads: Some(1), ..Config::default() };
+            let r = run(&s, a.as_ref(), &cfg, None).unwrap();
+            let st = &r.classes.iter().find(|(c, _)| *c == EventClass::Eeen).unwrap().1;
+            assert_eq!(st.degenerate, fans.len() as u64, "{spec}");
+            let curves: Vec<_> = r.curves.iter().filter(|c| c.event as usize == i).collect();
+            assert_eq!(curves.len(), 1, "{spec}: one segment on the floor: {:?}", r.curves);
+            let c = curves[0];
+            assert_eq!(c.face, 0);
+            let mut x = [c.points[0].x, c.points[1].x];
+            x.sort_by(f64::total_cmp);
+            for p in c.points {
+                assert!(p.y.abs() < 1e-12 && p.z.abs() < 1e-12, "{spec}: {p}");
+            }
+            assert!((x[0] + 1.5).abs() < 1e-9 && (x[1] - 1.5).abs() < 1e-9, "{spec}: {x:?}");
+            // The arc is the segment: its middle lies on it too.
+            let m = c.arc.unwrap().point(0.5 * (c.u[0] + c.u[1]));
+            assert!(m.y.abs() < 1e-12 && m.z.abs() < 1e-12 && m.x.abs() < 1.5, "{spec}: {m}");
+        }
+    }
+}
+
 fn small_scenes() -> Vec<(String, Scene)> {
     named_scenes(&["tiny/evn_near.toml", "tiny/evn_far.toml", "tiny/box.toml", "cornell_box.toml", "general.toml"])
 }

@@ -50,8 +50,11 @@
 //!   with the vertex nearer.
 //! * EEEn (polygon lights only): per scene edge, `behind_light` and
 //!   `non_silhouette` (counted once; such edges take part in no triple); per
-//!   selected unordered triple, `shares_vertex`, `parallel_scene_edges`,
-//!   `coplanar_scene_edges`, `no_valid_lines` ([`EeenReject`]).
+//!   selected unordered triple, `shares_vertex`, `coplanar_scene_edges`
+//!   (more than one coplanar pair, or a collinear pair: no fan of its own),
+//!   `no_valid_lines` ([`EeenReject`]). A triple with exactly one coplanar
+//!   (parallel or crossing) pair is decided as a planar fan
+//!   ([`EeenSurface::fan`]) and counted in `degenerate` when cast.
 
 pub use penumbra_scene::EventClass;
 
@@ -653,7 +656,9 @@ pub struct EeenEvent {
     /// ([`EeenDecision::spreads`](penumbra_geom::EeenDecision::spreads); at a tie the parameter tried first stays),
     /// the other two in lexicographic order of their endpoints' positions (so
     /// the floating-point geometry depends neither on numbering nor, except
-    /// at ties, on the order of the axes).
+    /// at ties, on the order of the axes). For a planar fan
+    /// ([`EeenSurface::fan`]): the parameter edge and the other edge of the
+    /// coplanar pair, then the apex edge.
     pub edges: [u32; 3],
     /// The surface.
     pub surface: EeenSurface,
@@ -668,6 +673,8 @@ pub struct EeenEnumeration {
     pub skipped: BTreeMap<&'static str, u64>,
     /// Faces returned by the selection queries.
     pub pyramid_faces: u64,
+    /// Events cast under a degenerate rule (planar fans).
+    pub degenerate: u64,
 }
 
 /// The three edges of a triple in position order (see [`EeenEvent::edges`]).
@@ -704,6 +711,14 @@ pub fn eeen_event(scene: &Scene, e: [u32; 3], pred: &Predicates) -> Result<EeenE
         }
     }
     let order = eeen_order(scene, e);
+    let ends = order.map(|x| edge_by_position(scene, x));
+    match penumbra_geom::eeen::coplanar_pairs(&ends, pred) {
+        [false, false, false] => {}
+        [true, false, false] => return eeen_fan_event(scene, [order[0], order[1]], order[2], pred),
+        [false, true, false] => return eeen_fan_event(scene, [order[0], order[2]], order[1], pred),
+        [false, false, true] => return eeen_fan_event(scene, [order[1], order[2]], order[0], pred),
+        _ => return Err(EeenReject::CoplanarSceneEdges),
+    }
     // Parameter edge `order[k]`, the other two in position order.
     let with_param = |k: usize| match k {
         0 => order,
@@ -759,6 +774,36 @@ pub fn eeen_event(scene: &Scene, e: [u32; 3], pred: &Predicates) -> Result<EeenE
     }
 }
 
+/// The EEEn planar fan of the coplanar pair `pair` (in position order) and
+/// the apex edge `apex` ([`EeenSurface::fan`]): the parameter edge is the
+/// edge of the pair along which the valid lines' hit points spread wider (at
+/// a tie the first in position order), as for a regulus; the first is also
+/// kept when the second rejects the triple.
+fn eeen_fan_event(scene: &Scene, pair: [u32; 2], apex: u32, pred: &Predicates) -> Result<EeenEvent, EeenReject> {
+    let build = |p: u32, o: u32| {
+        let e = [p, o, apex];
+        let wings = e.map(|x| edge_wings(scene, x));
+        (e, EeenSurface::fan(&eeen_input(scene, e, &wings), pred))
+    };
+    let (e, first) = build(pair[0], pair[1]);
+    let surface = match first.surface {
+        Ok(s) => s,
+        // A valid set only a few ulps wide in this parameter: try the other.
+        Err(EeenReject::NoValidLines) if first.min_gap < ILL_CONDITIONED_GAP => {
+            let (e, second) = build(pair[1], pair[0]);
+            return second.surface.map(|surface| EeenEvent { edges: e, surface });
+        }
+        Err(r) => return Err(r),
+    };
+    if first.spreads[1] > first.spreads[0] {
+        let (e2, second) = build(pair[1], pair[0]);
+        if let Ok(s2) = second.surface {
+            return Ok(EeenEvent { edges: e2, surface: s2 });
+        }
+    }
+    Ok(EeenEvent { edges: e, surface })
+}
+
 /// The EEEn selection query of scene edge `e`: the convex hull of the light
 /// polygon and the edge (DESIGN §5, not extended). Edges nearer to the light
 /// along a critical line whose farthest edge is `e` meet it.
@@ -784,7 +829,10 @@ fn finish_eeen(scene: &Scene, triples: &mut Vec<[u32; 3]>, pred: &Predicates, ou
     let decided: Vec<Result<EeenEvent, EeenReject>> = triples.par_iter().map(|&t| eeen_event(scene, t, pred)).collect();
     for d in decided {
         match d {
-            Ok(ev) => out.events.push(ev),
+            Ok(ev) => {
+                out.degenerate += u64::from(ev.surface.fan.is_some());
+                out.events.push(ev);
+            }
             Err(r) => *out.skipped.entry(r.reason()).or_default() += 1,
         }
     }

@@ -294,7 +294,7 @@ fn analyze<T: Field>(inp: &EeeInput, h: &Lin, approx_roots: &[f64]) -> Option<Ve
 
 /// Whether the non-zero signs of the wing functions `range` (times `times`)
 /// all agree and at least one is non-zero: the edge is tangent along the line.
-fn tangent(sign_of: &dyn Fn(usize) -> Sign, range: std::ops::Range<usize>, times: Sign) -> bool {
+pub(crate) fn tangent(sign_of: &dyn Fn(usize) -> Sign, range: std::ops::Range<usize>, times: Sign) -> bool {
     let mut seen = Sign::Zero;
     for k in range {
         let s = sign_of(k).times(times);
@@ -664,6 +664,10 @@ enum Source {
     /// An EEE fan (parallel scene edges): at the fixed apex (local); `q(t)`
     /// is a point of the farther scene edge.
     Apex(DVec3),
+    /// An EEEn fan ([`crate::EeenFan`]): at their hit point on the light
+    /// plane (local), through the apex `Y` (local) on the third edge; `q(t)`
+    /// is a point of the parameter edge.
+    PlaneFan(FacePlane, DVec3),
 }
 
 /// A plane `n · x + δ = 0` in f64 (for the quadric geometry; local
@@ -748,6 +752,30 @@ impl Quadric {
         q
     }
 
+    /// The geometry of an EEEn fan ([`crate::EeenFan`] with apex `apex`):
+    /// the lines from the light plane through `apex` and the point `q(t)` of
+    /// the parameter edge. Far indices as in [`Quadric::eeen`]: 0 for
+    /// `edges[1]` (the fan's other edge), 1 for `edges[2]` (the apex), 2 for
+    /// the parameter edge.
+    pub fn eeen_fan(inp: &crate::eeen::EeenInput, apex: DVec3) -> Quadric {
+        let [a, b] = inp.edges[0];
+        let o = a;
+        let dq = b - a;
+        let y = apex - o;
+        let lp = &inp.light_plane;
+        let n = (lp.u[1] - lp.u[0]).cross(lp.w[1] - lp.w[0]);
+        let edges = [inp.edges[1], inp.edges[2]].map(|[a, b]| [a - o, b - o]);
+        Quadric {
+            o,
+            dq,
+            edges,
+            n: [[DVec3::ZERO; 2]; 2],
+            w: [-y, dq, DVec3::ZERO],
+            m: [DVec3::ZERO, y.cross(dq), DVec3::ZERO],
+            source: Source::PlaneFan(FacePlane { n, delta: -dot3(n, lp.p - o) }, y),
+        }
+    }
+
     /// The geometry of an EEE fan (parallel scene edges, [`EeeSurface::fan`]):
     /// the lines from the apex `q(t_apex)` on the light edge through the
     /// point `p(u)` of the farther edge `far`, parameterised by `u`; far index
@@ -788,7 +816,7 @@ impl Quadric {
         let p = t * self.dq;
         match &self.source {
             Source::Edge => p,
-            Source::Plane(lp) => {
+            Source::Plane(lp) | Source::PlaneFan(lp, _) => {
                 let w = poly2v(&self.w, t);
                 p - (dot3(lp.n, p) + lp.delta) / dot3(lp.n, w) * w
             }
@@ -813,7 +841,18 @@ impl Quadric {
     }
 
     fn far_local(&self, i: usize, t: f64) -> DVec3 {
-        if i == 2 { t * self.dq } else { self.edge_point_local(i, t) }
+        match (&self.source, i) {
+            (_, 2) => t * self.dq,
+            (Source::PlaneFan(_, y), 1) => *y,
+            (Source::PlaneFan(_, y), _) => {
+                // Y + λ (q(t) − Y) on the line a + μ d of the fan's other edge.
+                let [a, b] = self.edges[0];
+                let (w, d) = (t * self.dq - *y, b - a);
+                let wd = w.cross(d);
+                *y + dot3((a - *y).cross(d), wd) / dot3(wd, wd) * w
+            }
+            _ => self.edge_point_local(i, t),
+        }
     }
 
     /// The side product of `L(t)` with the line `(wE, mE)` (local), as a quadratic in `t`.
@@ -921,11 +960,27 @@ impl Quadric {
         steps += roots_in([l0, l1 - l0, 0.0], a, b, tol, out);
         // EEEn: the light point on the plane (the line meets the line where
         // the light plane crosses the face plane). A fan's apex is fixed.
-        if let Source::Plane(lp) = &self.source {
+        if let Source::Plane(lp) | Source::PlaneFan(lp, _) = &self.source {
             steps += self.crossing_breakpoints(lp, pl, (a, b), tol, out);
         }
         if far == 2 {
             // The far point is q(t) itself: its crossing is the root above.
+            return steps;
+        }
+        if let Source::PlaneFan(_, y) = self.source {
+            // The apex is fixed; the other edge's hit point crosses the plane
+            // where the line passes through Z = line(e) ∩ plane: (Z − Y) ×
+            // (q(t) − Y) = 0, along the fan plane's normal Y × dq.
+            let [ae, be] = self.edges[0];
+            let de = be - ae;
+            let den = dot3(pl.n, de);
+            if far == 0 && den != 0.0 {
+                let z = ae - (dot3(pl.n, ae) + pl.delta) / den * de;
+                let np = y.cross(self.dq);
+                let f = |q: DVec3| dot3((z - y).cross(q - y), np);
+                let (f0, f1) = (f(DVec3::ZERO), f(self.dq));
+                steps += roots_in([f0, f1 - f0, 0.0], a, b, tol, out);
+            }
             return steps;
         }
         // Through Z = line(e_far) ∩ plane: orient(q(t), a_near, b_near, Z) = 0.

@@ -29,9 +29,12 @@
 //! refinement tolerance). The farthest edge is decided exactly at the same
 //! parameter.
 //!
-//! Degenerate triples are not cast (counted): two edges sharing a vertex (the
-//! vertex's EVn event covers the lines), two parallel edges or two coplanar
-//! edges (the lines then form planar fans, Appendix B).
+//! Degenerate triples (Appendix B): two edges sharing a vertex are not cast
+//! (the vertex's EVn event covers the lines); one coplanar pair — parallel or
+//! crossing — gives a planar fan through the point where the third edge
+//! crosses the pair's plane, decided exactly by [`EeenSurface::fan`] (all its
+//! conditions are affine in the parameter); more than one coplanar pair is
+//! not cast (counted).
 
 use crate::eee::{
     D1, D2, EeeInput, EeeInterval, M1, M2, N1, N2, R1, R2, WINGS, at_t, box_planes, parallel_in, quadratic_roots,
@@ -74,9 +77,12 @@ impl<'a> EeenInput<'a> {
 pub enum EeenReject {
     /// Two edges share a vertex (the vertex's EVn event covers the lines).
     SharesVertex,
-    /// Two edges are parallel (planar fan, not cast; counted).
-    ParallelSceneEdges,
-    /// Two edges are coplanar (planar fan or no line, not cast; counted).
+    /// From [`EeenSurface::decide`]: two edges are coplanar (parallel or
+    /// crossing), so the lines form a planar fan, decided by
+    /// [`EeenSurface::fan`]. From [`EeenSurface::fan`]: more than one pair is
+    /// coplanar, or a pair is collinear — the lines meeting all three then
+    /// pass through a point two edges share (the EVn events of a vertex
+    /// cover them) or form no one-parameter family (counted, not cast).
     CoplanarSceneEdges,
     /// No parameter interval of positive measure passes every validity test.
     NoValidLines,
@@ -87,7 +93,6 @@ impl EeenReject {
     pub fn reason(self) -> &'static str {
         match self {
             EeenReject::SharesVertex => "shares_vertex",
-            EeenReject::ParallelSceneEdges => "parallel_scene_edges",
             EeenReject::CoplanarSceneEdges => "coplanar_scene_edges",
             EeenReject::NoValidLines => "no_valid_lines",
         }
@@ -105,6 +110,152 @@ pub type EeenInterval = EeeInterval;
 pub struct EeenSurface {
     /// The valid intervals, increasing.
     pub intervals: Vec<EeenInterval>,
+    /// A planar fan ([`EeenSurface::fan`]): its apex and plane; `None` for a
+    /// regulus.
+    pub fan: Option<EeenFan>,
+}
+
+/// The planar fan of an EEEn triple with one coplanar pair (Appendix B): the
+/// parameter edge `edges[0]` and `edges[1]` lie in a plane `P` (parallel or
+/// crossing), `edges[2]` crosses `P` at the apex `Y`, and every critical line
+/// lies in `P` and passes through `Y`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EeenFan {
+    /// The apex `Y` in floating point (for the geometry, never for decisions).
+    pub apex: DVec3,
+    /// Three input points spanning `P`: the parameter edge's endpoints and an
+    /// endpoint of `edges[1]` off its line.
+    pub plane: [DVec3; 3],
+}
+
+/// Which pairs of a triple's edges are coplanar (parallel, crossing or
+/// collinear), in the order `(0, 1)`, `(0, 2)`, `(1, 2)`. Exactly one: a planar
+/// fan ([`EeenSurface::fan`], the pair first); none: a regulus
+/// ([`EeenSurface::decide`]); more: no fan of its own
+/// ([`EeenReject::CoplanarSceneEdges`]).
+pub fn coplanar_pairs(edges: &[[DVec3; 2]; 3], pred: &Predicates) -> [bool; 3] {
+    [(0, 1), (0, 2), (1, 2)].map(|(i, j)| pred.orient3d(edges[i][0], edges[i][1], edges[j][0], edges[j][1]).is_zero())
+}
+
+// The affine functions of a fan's parameter point `p = p(t)` on the parameter
+// edge, by index. `g(x) = orient(k₀, k₁, p, x)` is the side of `x` of the plane
+// through the apex edge and `p`, whose trace in `P` is the line `Y p`; `h` the
+// light plane; `X` the line's hit point on `edges[1] = (a, b)`; `Y = (α k₀ +
+// β k₁) / S` with `α = P(k₁)`, `β = −P(k₀)`, `S = α + β`, and `H_Y = α h(k₀) +
+// β h(k₁) = S h(Y)`.
+const FG_A: usize = 0; // g(a)
+const FG_B: usize = 1; // g(b)
+const FH_P: usize = 2; // h(p)
+const FM: usize = 3; // g(b) h(a) − g(a) h(b) = D h(X)
+const FD: usize = 4; // D = g(b) − g(a)
+const FY: usize = 5; // H_Y − S h(p) = S (h(Y) − h(p))
+const FOY: usize = 6; // M S − H_Y D = D S (h(X) − h(Y))
+const FLIGHT: usize = 7; // per light edge (lᵢ, lⱼ): S · orient(Y, p, lᵢ, lⱼ); then g(w) per wing w of the apex edge
+
+/// The fan's affine functions at the parameter point `p` (`c` spans `P`
+/// with the parameter edge).
+fn fan_at<T: Field>(inp: &EeenInput, c: DVec3, p: DVec3) -> Vec<T> {
+    let [ap, bp] = inp.edges[0];
+    let [a, b] = inp.edges[1];
+    let [k0, k1] = inp.edges[2];
+    let h = |x: DVec3| inp.light_plane.eval_in::<T>(x);
+    let g = |x: DVec3| orient3d_in::<T>(k0, k1, p, x);
+    let (ga, gb) = (g(a), g(b));
+    let hp = h(p);
+    let m = gb.mul(&h(a)).sub(&ga.mul(&h(b)));
+    let d = gb.sub(&ga);
+    let alpha = orient3d_in::<T>(ap, bp, c, k1);
+    let beta = orient3d_in::<T>(ap, bp, c, k0).neg();
+    let s = alpha.add(&beta);
+    let hy = alpha.mul(&h(k0)).add(&beta.mul(&h(k1)));
+    let fy = hy.sub(&s.mul(&hp));
+    let foy = m.mul(&s).sub(&hy.mul(&d));
+    let mut out = vec![ga, gb, hp, m, d, fy, foy];
+    let n = inp.light.len();
+    for i in 0..n {
+        let (li, lj) = (inp.light[i], inp.light[(i + 1) % n]);
+        // orient(Y, p, lᵢ, lⱼ) is affine in Y.
+        out.push(alpha.mul(&orient3d_in::<T>(k0, p, li, lj)).add(&beta.mul(&orient3d_in::<T>(k1, p, li, lj))));
+    }
+    for &w in inp.wings[2] {
+        out.push(g(w));
+    }
+    out
+}
+
+/// `H_Y = S h(Y)` of a fan (see [`fan_at`]).
+fn fan_hy<T: Field>(inp: &EeenInput, c: DVec3) -> T {
+    let [ap, bp] = inp.edges[0];
+    let [k0, k1] = inp.edges[2];
+    let h = |x: DVec3| inp.light_plane.eval_in::<T>(x);
+    let alpha = orient3d_in::<T>(ap, bp, c, k1);
+    let beta = orient3d_in::<T>(ap, bp, c, k0).neg();
+    alpha.mul(&h(k0)).add(&beta.mul(&h(k1)))
+}
+
+/// Every fan condition at the double `t` (see [`EeenSurface::fan`]), in the
+/// field `T`; `s` is the sign of `S`, `nl` the number of light edges.
+fn classify_fan<T: Field>(v: &(Vec<T>, Vec<T>), s: Sign, nl: usize, t: f64) -> Option<At> {
+    let a = |k: usize| at_t(&v.0[k], &v.1[k], t);
+    let strict = |x: Sign| match x {
+        Sign::Zero => Some(At::Zero),
+        Sign::Negative => Some(At::Invalid),
+        Sign::Positive => None,
+    };
+    // Through the open segment edges[1]: g(a), g(b) of opposite signs; then D has the sign of g(b).
+    let (sa, sb) = (a(FG_A).sign()?, a(FG_B).sign()?);
+    if sa.is_zero() || sb.is_zero() {
+        return Some(At::Zero);
+    }
+    if sa == sb {
+        return Some(At::Invalid);
+    }
+    let sd = sb;
+    // p(t) and X strictly in front of the light (Y is, checked once).
+    let (hp, m) = (a(FH_P), a(FM));
+    if let Some(r) = strict(hp.sign()?).or(strict(m.sign()?.times(sd))) {
+        return Some(r);
+    }
+    // Through the open light polygon: one strict side of every light edge.
+    let mut side = Sign::Zero;
+    for k in FLIGHT..FLIGHT + nl {
+        let x = a(k).sign()?;
+        if x.is_zero() {
+            return Some(At::Zero);
+        }
+        if side.is_zero() {
+            side = x;
+        } else if x != side {
+            return Some(At::Invalid);
+        }
+    }
+    // The apex edge tangent along the line.
+    let mut seen = Sign::Zero;
+    for k in FLIGHT + nl..v.0.len() {
+        let x = a(k).sign()?;
+        if x.is_zero() {
+            continue;
+        }
+        if seen.is_zero() {
+            seen = x;
+        } else if x != seen {
+            return Some(At::Invalid);
+        }
+    }
+    if seen.is_zero() {
+        return Some(At::Invalid);
+    }
+    // The farthest feature: the largest h of the three hit points.
+    let c_yp = a(FY).sign()?.times(s); // h(Y) − h(p)
+    let c_xp = m.sub(&hp.mul(&a(FD))).sign()?.times(sd); // h(X) − h(p)
+    let c_xy = a(FOY).sign()?.times(sd).times(s); // h(X) − h(Y)
+    use Sign::{Negative as N, Positive as P};
+    Some(match (c_yp, c_xp, c_xy) {
+        (_, P, P) => At::Valid(0),
+        (P, _, N) => At::Valid(1),
+        (N, N, _) => At::Valid(2),
+        _ => At::Zero,
+    })
 }
 
 /// The exact forms of a triple in one number type: the affine functions at
@@ -291,12 +442,7 @@ impl EeenSurface {
                 return reject(EeenReject::SharesVertex);
             }
         }
-        for (i, j) in [(0, 1), (0, 2), (1, 2)] {
-            let ([a, b], [c, d]) = (e[i], e[j]);
-            if pred.decide(|| parallel_in::<Interval>(a, b, c, d), || parallel_in::<Expansion>(a, b, c, d)) {
-                return reject(EeenReject::ParallelSceneEdges);
-            }
-        }
+        // (Parallel edges are coplanar: both are planar fans, decided by `fan`.)
         for (i, j) in [(0, 1), (0, 2), (1, 2)] {
             if pred.orient3d(e[i][0], e[i][1], e[j][0], e[j][1]).is_zero() {
                 return reject(EeenReject::CoplanarSceneEdges);
@@ -306,23 +452,8 @@ impl EeenSurface {
         let lay = Layout { nw: inp.wings.map(|w| w.len()) };
         // Floating-point roots of every condition: the candidate cuts.
         let fl: Forms<f64> = forms(inp, &eee);
-        let mut cuts = vec![0.0, 1.0];
-        for (&x0, &x1) in fl.v0.iter().zip(&fl.v1) {
-            let r = x0 / (x0 - x1);
-            if r > 0.0 && r < 1.0 {
-                cuts.push(r);
-            }
-        }
-        for q in &fl.quads {
-            for r in quadratic_roots(*q).into_iter().flatten() {
-                if r > 0.0 && r < 1.0 {
-                    cuts.push(r);
-                }
-            }
-        }
-        cuts.sort_by(f64::total_cmp);
-        cuts.dedup();
-        let gap = cuts.windows(2).map(|w| w[1] - w[0]).fold(f64::INFINITY, f64::min);
+        let roots = fl.quads.iter().flat_map(|q| quadratic_roots(*q).into_iter().flatten());
+        let (cuts, gap) = affine_cuts(&fl.v0, &fl.v1, roots);
         let fi: OnceCell<Forms<Interval>> = OnceCell::new();
         let fe: OnceCell<Forms<Expansion>> = OnceCell::new();
         let at = |t: f64| {
@@ -331,31 +462,151 @@ impl EeenSurface {
                 || classify(fe.get_or_init(|| forms(inp, &eee)), &lay, t),
             )
         };
-        let mut intervals: Vec<EeenInterval> = Vec::new();
-        for w in cuts.windows(2) {
-            let (lo, hi) = (w[0], w[1]);
-            let mut verdict = At::Zero;
-            for frac in [0.5, 0.25, 0.75] {
-                let t = lo + frac * (hi - lo);
-                if t <= lo || t >= hi {
-                    continue;
-                }
-                verdict = at(t);
-                if verdict != At::Zero {
-                    break;
-                }
-            }
-            let At::Valid(far) = verdict else { continue };
-            match intervals.last_mut() {
-                Some(last) if last.far == far && last.t[1] == lo => last.t[1] = hi,
-                _ => intervals.push(EeenInterval { t: [lo, hi], far }),
-            }
-        }
+        let intervals = valid_cells(&cuts, at);
         if intervals.is_empty() {
             return EeenDecision { surface: Err(EeenReject::NoValidLines), min_gap: gap, spreads: [0.0; 3] };
         }
         let spreads = spreads(&fl, &intervals);
-        EeenDecision { surface: Ok(EeenSurface { intervals }), min_gap: gap, spreads }
+        EeenDecision { surface: Ok(EeenSurface { intervals, fan: None }), min_gap: gap, spreads }
+    }
+}
+
+/// The valid cells between consecutive candidate cuts (sorted, with 0 and
+/// 1), each decided at its middle (or, where a condition vanishes there, at
+/// a quarter or three quarters), adjacent cells with the same farthest edge
+/// merged.
+fn valid_cells(cuts: &[f64], at: impl Fn(f64) -> At) -> Vec<EeenInterval> {
+    let mut intervals: Vec<EeenInterval> = Vec::new();
+    for w in cuts.windows(2) {
+        let (lo, hi) = (w[0], w[1]);
+        let mut verdict = At::Zero;
+        for frac in [0.5, 0.25, 0.75] {
+            let t = lo + frac * (hi - lo);
+            if t <= lo || t >= hi {
+                continue;
+            }
+            verdict = at(t);
+            if verdict != At::Zero {
+                break;
+            }
+        }
+        let At::Valid(far) = verdict else { continue };
+        match intervals.last_mut() {
+            Some(last) if last.far == far && last.t[1] == lo => last.t[1] = hi,
+            _ => intervals.push(EeenInterval { t: [lo, hi], far }),
+        }
+    }
+    intervals
+}
+
+/// The sorted, de-duplicated candidate cuts in `(0, 1)` of affine functions
+/// given by their values at 0 and 1, with 0 and 1, and the smallest gap
+/// between two of them.
+fn affine_cuts(v0: &[f64], v1: &[f64], extra: impl IntoIterator<Item = f64>) -> (Vec<f64>, f64) {
+    let mut cuts = vec![0.0, 1.0];
+    for (&x0, &x1) in v0.iter().zip(v1) {
+        let r = x0 / (x0 - x1);
+        if r > 0.0 && r < 1.0 {
+            cuts.push(r);
+        }
+    }
+    cuts.extend(extra.into_iter().filter(|&r| r > 0.0 && r < 1.0));
+    cuts.sort_by(f64::total_cmp);
+    cuts.dedup();
+    let gap = cuts.windows(2).map(|w| w[1] - w[0]).fold(f64::INFINITY, f64::min);
+    (cuts, gap)
+}
+
+impl EeenSurface {
+    /// The planar fan of a triple whose parameter edge `edges[0]` and
+    /// `edges[1]` are coplanar (parallel or crossing) and whose `edges[2]` is
+    /// coplanar with neither (Appendix B; for a triple without that pair, the
+    /// same as [`EeenSurface::decide`]). Every line meeting the three lies in
+    /// their plane `P` and passes through `Y = edges[2] ∩ P`: it is the trace in
+    /// `P` of the plane through `edges[2]` and its point `p(t)` of the
+    /// parameter edge, so every condition is a sign of an affine function of
+    /// `t` (the farthest feature is decided by signs of products of two): `Y`
+    /// strictly inside `edges[2]`, in front of the light, and the edges of the
+    /// pair tangent to `P` (once); the line through the open segment
+    /// `edges[1]`, its hit points there and at `p(t)` strictly in front of the
+    /// light, through the open light polygon, and `edges[2]` tangent along it
+    /// (per parameter). The cells between the floating-point roots are decided
+    /// exactly at their middles, as in [`EeenSurface::decide`]. Intervals and
+    /// far indices are those of a regulus; the surface's [`EeenFan`] has the
+    /// apex and the plane.
+    pub fn fan(inp: &EeenInput, pred: &Predicates) -> EeenDecision {
+        let reject = |r| EeenDecision { surface: Err(r), min_gap: f64::INFINITY, spreads: [0.0; 3] };
+        let e = inp.edges;
+        for (i, j) in [(0, 1), (0, 2), (1, 2)] {
+            if e[i].iter().any(|p| e[j].contains(p)) {
+                return reject(EeenReject::SharesVertex);
+            }
+        }
+        match coplanar_pairs(&e, pred) {
+            [true, false, false] => {}
+            [false, false, false] => return Self::decide(inp, pred),
+            _ => return reject(EeenReject::CoplanarSceneEdges),
+        }
+        let [[ap, bp], [a, b], [k0, k1]] = e;
+        let collinear = |x: DVec3| {
+            pred.decide(|| parallel_in::<Interval>(ap, bp, ap, x), || parallel_in::<Expansion>(ap, bp, ap, x))
+        };
+        let c = match (collinear(a), collinear(b)) {
+            (false, _) => a,
+            (true, false) => b,
+            (true, true) => return reject(EeenReject::CoplanarSceneEdges),
+        };
+        // Y strictly inside edges[2]; S has the sign of P(k₁) then.
+        let (s0, s1) = (pred.orient3d(ap, bp, c, k0), pred.orient3d(ap, bp, c, k1));
+        if s0.is_zero() || s1.is_zero() || s0 == s1 {
+            return reject(EeenReject::NoValidLines);
+        }
+        let s = s1;
+        let hy = pred.sign_of_expr(|| fan_hy(inp, c), || fan_hy(inp, c));
+        if hy.times(s) != Sign::Positive {
+            return reject(EeenReject::NoValidLines);
+        }
+        // The pair tangent to P: each edge's wings on one side.
+        for w in &inp.wings[..2] {
+            let signs: Vec<Sign> = w.iter().map(|&x| pred.orient3d(ap, bp, c, x)).collect();
+            if !crate::eee::tangent(&|k| signs[k], 0..signs.len(), Sign::Positive) {
+                return reject(EeenReject::NoValidLines);
+            }
+        }
+        let fl: (Vec<f64>, Vec<f64>) = (fan_at(inp, c, ap), fan_at(inp, c, bp));
+        // h(X) − h(p) changes sign at roots of M − h(p) D (a quadratic).
+        let lin = |k: usize| (fl.0[k], fl.1[k] - fl.0[k]);
+        let ((m0, m1), (h0, h1), (d0, d1)) = (lin(FM), lin(FH_P), lin(FD));
+        let quad = [m0 - h0 * d0, m1 - (h0 * d1 + h1 * d0), -h1 * d1];
+        let (cuts, gap) = affine_cuts(&fl.0, &fl.1, quadratic_roots(quad).into_iter().flatten());
+        let nl = inp.light.len();
+        let fi: OnceCell<(Vec<Interval>, Vec<Interval>)> = OnceCell::new();
+        let fe: OnceCell<(Vec<Expansion>, Vec<Expansion>)> = OnceCell::new();
+        let at = |t: f64| {
+            pred.decide(
+                || classify_fan(fi.get_or_init(|| (fan_at(inp, c, ap), fan_at(inp, c, bp))), s, nl, t),
+                || classify_fan(fe.get_or_init(|| (fan_at(inp, c, ap), fan_at(inp, c, bp))), s, nl, t),
+            )
+        };
+        let intervals = valid_cells(&cuts, at);
+        if intervals.is_empty() {
+            return EeenDecision { surface: Err(EeenReject::NoValidLines), min_gap: gap, spreads: [0.0; 3] };
+        }
+        // Spreads: along the parameter edge, and of the hit point on edges[1]
+        // (its parameter g(a) / (g(a) − g(b)) is linear-fractional in t); Y is fixed.
+        let mut spreads = [0.0; 3];
+        let u = |t: f64| {
+            let (ga, gb) = (at_t(&fl.0[FG_A], &fl.1[FG_A], t), at_t(&fl.0[FG_B], &fl.1[FG_B], t));
+            let u = ga / (ga - gb);
+            if u.is_nan() { 0.0 } else { u.clamp(0.0, 1.0) }
+        };
+        for iv in &intervals {
+            spreads[0] += iv.t[1] - iv.t[0];
+            spreads[1] += (u(iv.t[1]) - u(iv.t[0])).abs();
+        }
+        let apex = crate::exact::Pt::cross_known(k0, k1, Lin::plane(ap, bp, c), s0, s1).approx();
+        let fan = EeenFan { apex, plane: [ap, bp, c] };
+        EeenDecision { surface: Ok(EeenSurface { intervals, fan: Some(fan) }), min_gap: gap, spreads }
     }
 }
 
@@ -570,7 +821,8 @@ mod tests {
         let shares = [e0[1], DVec3::new(2.0, 2.0, 3.0)];
         assert_eq!(EeenSurface::new(&mk(skew, shares), &p), Err(EeenReject::SharesVertex));
         let parallel = [DVec3::new(0.5, -1.0, 3.0), DVec3::new(0.5, 1.0, 3.0)];
-        assert_eq!(EeenSurface::new(&mk(skew, parallel), &p), Err(EeenReject::ParallelSceneEdges));
+        // Parallel (or crossing) pairs are coplanar: not a regulus, a fan.
+        assert_eq!(EeenSurface::new(&mk(skew, parallel), &p), Err(EeenReject::CoplanarSceneEdges));
         // In the plane z = 2 with `skew`, crossing it.
         let coplanar = [DVec3::new(-1.0, -1.0, 2.0), DVec3::new(1.0, 1.0, 2.0)];
         assert_eq!(EeenSurface::new(&mk(skew, coplanar), &p), Err(EeenReject::CoplanarSceneEdges));
@@ -640,7 +892,41 @@ mod tests {
         assert!(iv.t[0] > 0.55 - 1e-9 && iv.t[1] < 0.55 + 1e-9 && iv.t[1] > iv.t[0], "{iv:?}");
         // e2 is higher, hence farther.
         assert_eq!(iv.far, 1);
-        let par = EeenInput { edges: [e0, e1, [a2, a2 + 3.0 * DVec3::X]], ..inp };
-        assert_eq!(EeenSurface::new(&par, &Predicates::new(Mode::Fast)), Err(EeenReject::ParallelSceneEdges));
+        let e2p = [a2, a2 + 3.0 * DVec3::X];
+        let par = EeenInput { edges: [e0, e1, e2p], ..inp };
+        assert_eq!(EeenSurface::new(&par, &Predicates::new(Mode::Fast)), Err(EeenReject::CoplanarSceneEdges));
+        // Exactly parallel, the fan through Y = (0, 0.55, 0.5) in the plane
+        // y = 0.5 + 0.1 z: the line through Y and (x, 0.6, 1) on e1 runs to
+        // (3x, 0.7, 2) on e2 and (−x, 0.5, 0) on the light (inside it), so e2
+        // (highest) is farthest and the lines are valid while 3x is inside e2,
+        // x ∈ (−1/3, 2/3): t = (x + 1) / 3 ∈ (2/9, 5/9). (Each edge has one
+        // wing, so each is tangent along every line.)
+        let fan_in = EeenInput { edges: [e1, e2p, e0], wings: [&w1, &w2, &w0], ..inp };
+        for mode in [Mode::Fast, Mode::Exact] {
+            let d = EeenSurface::fan(&fan_in, &Predicates::new(mode));
+            let s = d.surface.expect("a planar fan");
+            let fan = s.fan.expect("the fan's apex and plane");
+            assert!((fan.apex - v(0.0, 0.55, 0.5)).length() < 1e-15, "{fan:?}");
+            assert_eq!(fan.plane, [e1[0], e1[1], e2p[0]]);
+            assert_eq!(s.intervals.len(), 1, "{:?}", s.intervals);
+            let iv = s.intervals[0];
+            assert!((iv.t[0] - 2.0 / 9.0).abs() < 1e-12 && (iv.t[1] - 5.0 / 9.0).abs() < 1e-12, "{iv:?}");
+            // Far index 0: edges[1] = e2.
+            assert_eq!(iv.far, 0);
+            assert!((d.spreads[0] - (iv.t[1] - iv.t[0])).abs() < 1e-15);
+            // The fan's geometry: light point, hit points, arc on z = 4.
+            let quad = Quadric::eeen_fan(&fan_in, fan.apex);
+            let arc = quad.arc_on(&quad.local_plane(&FacePlane { n: DVec3::Z, delta: -4.0 }));
+            for k in 0..=8 {
+                let t = iv.t[0] + (iv.t[1] - iv.t[0]) * k as f64 / 8.0;
+                let x = 3.0 * t - 1.0;
+                let near = |p: DVec3, q: DVec3| (p - q).length() < 1e-12;
+                assert!(near(quad.light_point(t), v(-x, 0.5, 0.0)), "{t}: {}", quad.light_point(t));
+                assert!(near(quad.edge_point(2, t), v(x, 0.6, 1.0)));
+                assert!(near(quad.edge_point(1, t), fan.apex));
+                assert!(near(quad.edge_point(0, t), v(3.0 * x, 0.7, 2.0)), "{t}: {}", quad.edge_point(0, t));
+                assert!(near(arc.point(t), v(7.0 * x, 0.9, 4.0)), "{t}: {}", arc.point(t));
+            }
+        }
     }
 }

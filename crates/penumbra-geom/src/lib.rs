@@ -30,7 +30,7 @@ pub mod wedge_triangle;
 pub type Real = f64;
 
 pub use eee::{EeeInput, EeeInterval, EeeReject, EeeSurface, FacePlane, Hit, Quadric, RationalArc};
-pub use eeen::{EeenDecision, EeenInput, EeenInterval, EeenReject, EeenSurface};
+pub use eeen::{EeenDecision, EeenFan, EeenInput, EeenInterval, EeenReject, EeenSurface};
 pub use exact::{Constraint, Lin, Pt};
 pub use plane::{Plane, Side};
 pub use predicates::{Expansion, Field, Interval, Mode, Predicates, Sign};

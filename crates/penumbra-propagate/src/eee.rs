@@ -86,8 +86,12 @@ pub(crate) fn run_eeen(
     progress: Option<&(dyn Fn(Progress) + Sync)>,
 ) -> (ClassStats, Vec<Curve>) {
     let en = enumerate_eeen(scene, accel, pred);
-    let st =
-        ClassStats { events: en.events.len() as u64, pyramid_faces: Some(en.pyramid_faces), ..ClassStats::default() };
+    let st = ClassStats {
+        events: en.events.len() as u64,
+        pyramid_faces: Some(en.pyramid_faces),
+        degenerate: en.degenerate,
+        ..ClassStats::default()
+    };
     let faces = FaceTable::new(scene, faces_away);
     run_events(EventClass::Eeen, st, &en.skipped, &en.events, cfg, progress, |ev, i, scratch, cands| {
         propagate_eeen_one(scene, accel, pred, &faces, cfg, i, ev, scratch, cands)
@@ -139,9 +143,7 @@ fn run_events<E: Sync>(
     }
     st.skipped.insert("adjacent_to_feature".into(), adjacent);
     st.skipped.insert("interval_below_tolerance".into(), narrow);
-    if class == EventClass::Eee {
-        st.skipped.insert("in_fan_plane".into(), in_plane);
-    }
+    st.skipped.insert("in_fan_plane".into(), in_plane);
     if cfg.receivers == Receivers::Facing {
         st.skipped.insert("receiver_faces_away".into(), away);
     }
@@ -175,13 +177,16 @@ fn propagate_eeen_one(
     let surface = Surface {
         class: EventClass::Eeen,
         event_index,
-        quad: Quadric::eeen(&inp),
+        quad: match &ev.surface.fan {
+            None => Quadric::eeen(&inp),
+            Some(fan) => Quadric::eeen_fan(&inp, fan.apex),
+        },
         intervals: ev.surface.intervals.clone(),
         shaft: ConvexVolume { planes: shaft },
         occluders,
         edges: ev.edges.to_vec(),
         edge_ends: inp.edges.to_vec(),
-        fan_plane: None,
+        fan_plane: ev.surface.fan.map(|f| f.plane),
     };
     propagate_surface(scene, accel, pred, faces, cfg, &surface, scratch, cands)
 }
