@@ -928,5 +928,27 @@ mod tests {
                 assert!(near(arc.point(t), v(7.0 * x, 0.9, 4.0)), "{t}: {}", arc.point(t));
             }
         }
+        // A crossing (not parallel) pair in the plane y = 0.6 of e1: e2c from
+        // (−1, 0.6, 1.5) along (3, 0, 1), whose line meets e1's at x = −2.5,
+        // outside both; the fan's apex is Y = (0, 0.6, 0.5) on e0. The line
+        // through Y and (x, 0.6, 1) meets e2c at its parameter
+        // u = (1 + 2x) / (3 − 2x), inside for x ∈ (−1/2, 1/2): t ∈ (1/6, 1/2),
+        // e2c (higher) farthest.
+        let e2c = [v(-1.0, 0.6, 1.5), v(2.0, 0.6, 2.5)];
+        let cross_in = EeenInput { edges: [e1, e2c, e0], ..fan_in };
+        assert_eq!(coplanar_pairs(&cross_in.edges, &Predicates::new(Mode::Fast)), [true, false, false]);
+        for mode in [Mode::Fast, Mode::Exact] {
+            let s = EeenSurface::fan(&cross_in, &Predicates::new(mode)).surface.expect("a crossing-pair fan");
+            assert!((s.fan.unwrap().apex - v(0.0, 0.6, 0.5)).length() < 1e-15);
+            assert_eq!(s.intervals.len(), 1, "{:?}", s.intervals);
+            let iv = s.intervals[0];
+            assert!((iv.t[0] - 1.0 / 6.0).abs() < 1e-12 && (iv.t[1] - 0.5).abs() < 1e-12, "{iv:?}");
+            assert_eq!(iv.far, 0);
+        }
+        // Two coplanar pairs (e0c starts on e1's line, e2 is parallel to e1):
+        // no fan of its own.
+        let e0c = [v(0.5, 0.6, 1.0), v(0.5, 0.0, 3.0)];
+        let two = EeenInput { edges: [e1, e2p, e0c], ..fan_in };
+        assert_eq!(EeenSurface::fan(&two, &Predicates::new(Mode::Fast)).surface, Err(EeenReject::CoplanarSceneEdges));
     }
 }
