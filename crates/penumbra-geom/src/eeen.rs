@@ -155,7 +155,6 @@ const FLIGHT: usize = 7; // per light edge (lᵢ, lⱼ): S · orient(Y, p, lᵢ,
 /// The fan's affine functions at the parameter point `p` (`c` spans `P`
 /// with the parameter edge).
 fn fan_at<T: Field>(inp: &EeenInput, c: DVec3, p: DVec3) -> Vec<T> {
-    let [ap, bp] = inp.edges[0];
     let [a, b] = inp.edges[1];
     let [k0, k1] = inp.edges[2];
     let h = |x: DVec3| inp.light_plane.eval_in::<T>(x);
@@ -164,10 +163,9 @@ fn fan_at<T: Field>(inp: &EeenInput, c: DVec3, p: DVec3) -> Vec<T> {
     let hp = h(p);
     let m = gb.mul(&h(a)).sub(&ga.mul(&h(b)));
     let d = gb.sub(&ga);
-    let alpha = orient3d_in::<T>(ap, bp, c, k1);
-    let beta = orient3d_in::<T>(ap, bp, c, k0).neg();
+    let [alpha, beta] = fan_apex_weights::<T>(inp, c);
     let s = alpha.add(&beta);
-    let hy = alpha.mul(&h(k0)).add(&beta.mul(&h(k1)));
+    let hy = fan_hy::<T>(inp, c);
     let fy = hy.sub(&s.mul(&hp));
     let foy = m.mul(&s).sub(&hy.mul(&d));
     let mut out = vec![ga, gb, hp, m, d, fy, foy];
@@ -183,13 +181,18 @@ fn fan_at<T: Field>(inp: &EeenInput, c: DVec3, p: DVec3) -> Vec<T> {
     out
 }
 
-/// `H_Y = S h(Y)` of a fan (see [`fan_at`]).
-fn fan_hy<T: Field>(inp: &EeenInput, c: DVec3) -> T {
+/// The weights `α = P(k₁)`, `β = −P(k₀)` of a fan's apex `Y = (α k₀ + β k₁) / (α + β)`.
+fn fan_apex_weights<T: Field>(inp: &EeenInput, c: DVec3) -> [T; 2] {
     let [ap, bp] = inp.edges[0];
     let [k0, k1] = inp.edges[2];
+    [orient3d_in::<T>(ap, bp, c, k1), orient3d_in::<T>(ap, bp, c, k0).neg()]
+}
+
+/// `H_Y = S h(Y)` of a fan (see [`fan_at`]).
+fn fan_hy<T: Field>(inp: &EeenInput, c: DVec3) -> T {
+    let [k0, k1] = inp.edges[2];
     let h = |x: DVec3| inp.light_plane.eval_in::<T>(x);
-    let alpha = orient3d_in::<T>(ap, bp, c, k1);
-    let beta = orient3d_in::<T>(ap, bp, c, k0).neg();
+    let [alpha, beta] = fan_apex_weights::<T>(inp, c);
     alpha.mul(&h(k0)).add(&beta.mul(&h(k1)))
 }
 
@@ -217,32 +220,12 @@ fn classify_fan<T: Field>(v: &(Vec<T>, Vec<T>), s: Sign, nl: usize, t: f64) -> O
         return Some(r);
     }
     // Through the open light polygon: one strict side of every light edge.
-    let mut side = Sign::Zero;
-    for k in FLIGHT..FLIGHT + nl {
-        let x = a(k).sign()?;
-        if x.is_zero() {
-            return Some(At::Zero);
-        }
-        if side.is_zero() {
-            side = x;
-        } else if x != side {
-            return Some(At::Invalid);
-        }
+    if let Some(r) = same_strict_side((FLIGHT..FLIGHT + nl).map(|k| a(k).sign()))? {
+        return Some(r);
     }
     // The apex edge tangent along the line.
-    let mut seen = Sign::Zero;
-    for k in FLIGHT + nl..v.0.len() {
-        let x = a(k).sign()?;
-        if x.is_zero() {
-            continue;
-        }
-        if seen.is_zero() {
-            seen = x;
-        } else if x != seen {
-            return Some(At::Invalid);
-        }
-    }
-    if seen.is_zero() {
+    let wings = (FLIGHT + nl..v.0.len()).map(|k| a(k).sign()).collect::<Option<Vec<Sign>>>()?;
+    if !crate::eee::tangent(&|k| wings[k], 0..wings.len(), Sign::Positive) {
         return Some(At::Invalid);
     }
     // The farthest feature: the largest h of the three hit points.
@@ -338,6 +321,25 @@ fn forms<T: Field>(inp: &EeenInput, e: &EeeInput) -> Forms<T> {
     Forms { v0, v1, quads: light_quadratics(inp) }
 }
 
+/// Whether every sign is the same strict one: `Some(None)` when so,
+/// `Some(Some(At::Zero))` at a zero, `Some(Some(At::Invalid))` at two
+/// different ones, `None` when a sign is undecided.
+fn same_strict_side(signs: impl IntoIterator<Item = Option<Sign>>) -> Option<Option<At>> {
+    let mut side = Sign::Zero;
+    for s in signs {
+        let s = s?;
+        if s.is_zero() {
+            return Some(Some(At::Zero));
+        }
+        if side.is_zero() {
+            side = s;
+        } else if s != side {
+            return Some(Some(At::Invalid));
+        }
+    }
+    Some(None)
+}
+
 /// The outcome at one parameter.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum At {
@@ -378,17 +380,8 @@ fn classify<T: Field>(f: &Forms<T>, lay: &Layout, t: f64) -> Option<At> {
     }
     // Through the open light polygon: the same strict side for every light edge.
     let tv = T::from_f64(t);
-    let mut side = Sign::Zero;
-    for q in &f.quads {
-        let s = q[0].add(&tv.mul(&q[1].add(&tv.mul(&q[2])))).sign()?;
-        if s.is_zero() {
-            return Some(At::Zero);
-        }
-        if side.is_zero() {
-            side = s;
-        } else if s != side {
-            return Some(At::Invalid);
-        }
+    if let Some(r) = same_strict_side(f.quads.iter().map(|q| q[0].add(&tv.mul(&q[1].add(&tv.mul(&q[2])))).sign()))? {
+        return Some(r);
     }
     // Tangency of each edge along the line.
     let tangent = |range: std::ops::Range<usize>, times: Sign| -> Option<bool> {
