@@ -178,6 +178,13 @@ fn a_parallel_edge_fan_lands_on_the_floor_where_derived() {
                 e == want
             })
             .unwrap_or_else(|| panic!("{mode:?}: the fan of e_p, e_o, e_k is cast: {:?} {:?}", en.events, en.skipped));
+        // Every triple decided exactly finds the same events, fans included,
+        // and so does the selection through every structure.
+        assert_eq!(enumerate_eeen_brute(&s, &pred, false).events, en.events, "{mode:?}");
+        for spec in penumbra::structures::ALL {
+            let a = penumbra::structures::build(spec, &tris).unwrap();
+            assert_eq!(enumerate_eeen(&s, a.as_ref(), &pred).events, en.events, "{spec} {mode:?}");
+        }
         let ev = &en.events[i];
         assert_eq!(ev.edges[2], ek, "the apex edge is last");
         let fan = ev.surface.fan.unwrap();
