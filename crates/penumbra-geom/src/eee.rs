@@ -249,11 +249,21 @@ pub(crate) fn affine_cells<T: Field, R>(
 /// The exact analysis in the field `T`; `None` when some sign is undecided.
 /// Returns, per valid elementary interval, the indices of its end roots in
 /// `roots` (`usize::MAX` for 0 and `usize::MAX - 1` for 1) and the far edge.
-fn analyze<T: Field>(inp: &EeeInput, h: &Lin, approx_roots: &[f64]) -> Option<Vec<(usize, usize, usize)>> {
+fn analyze<T: Field>(
+    inp: &EeeInput,
+    h: &Lin,
+    approx_roots: &[f64],
+) -> Option<Result<Vec<(usize, usize, usize)>, EeeReject>> {
     let mut v0: Vec<T> = Vec::new();
     let mut v1: Vec<T> = Vec::new();
     values_at(inp, h, inp.light_edge[0], &mut v0);
     values_at(inp, h, inp.light_edge[1], &mut v1);
+    // Identically vanishing D: no one-parameter family.
+    for k in [D1, D2] {
+        if v0[k].sign()?.is_zero() && v1[k].sign()?.is_zero() {
+            return Some(Err(EeeReject::NoLineFamily));
+        }
+    }
     let n = v0.len();
     let polygon = inp.light_plane.is_some();
     let nw1 = inp.wings[0].len();
@@ -290,6 +300,7 @@ fn analyze<T: Field>(inp: &EeeInput, h: &Lin, approx_roots: &[f64]) -> Option<Ve
         let s = sgn(&q)?.times(sd1).times(sd2).times(hs1);
         Some(Some(if s == Sign::Negative { 1 } else { 0 }))
     })
+    .map(Ok)
 }
 
 /// Whether the non-zero signs of the wing functions `range` (times `times`)
@@ -336,12 +347,7 @@ impl EeeSurface {
                 if r.is_finite() { r.clamp(0.0, 1.0) } else { 0.5 }
             })
             .collect();
-        // Identically vanishing D: no one-parameter family.
-        let dzero = |k: usize| pred.decide(|| both_zero::<Interval>(inp, &h, k), || both_zero::<Expansion>(inp, &h, k));
-        if dzero(D1) || dzero(D2) {
-            return Err(EeeReject::NoLineFamily);
-        }
-        let raw = pred.decide(|| analyze::<Interval>(inp, &h, &approx), || analyze::<Expansion>(inp, &h, &approx));
+        let raw = pred.decide(|| analyze::<Interval>(inp, &h, &approx), || analyze::<Expansion>(inp, &h, &approx))?;
         let t_of = |k: usize| match k {
             usize::MAX => 0.0,
             k if k == usize::MAX - 1 => 1.0,
@@ -487,14 +493,6 @@ pub(crate) fn parallel_in<T: Field>(a1: DVec3, b1: DVec3, a2: DVec3, b2: DVec3) 
         all &= x.sign()?.is_zero();
     }
     Some(all)
-}
-
-fn both_zero<T: Field>(inp: &EeeInput, h: &Lin, k: usize) -> Option<bool> {
-    let mut v: Vec<T> = Vec::new();
-    values_at(inp, h, inp.light_edge[0], &mut v);
-    let z0 = v[k].sign()?.is_zero();
-    values_at(inp, h, inp.light_edge[1], &mut v);
-    Some(z0 && v[k].sign()?.is_zero())
 }
 
 /// `c0 + c1 t + c2 t²`.
