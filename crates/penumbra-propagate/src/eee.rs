@@ -29,8 +29,8 @@ use penumbra_events::{
     enumerate_eeen,
 };
 use penumbra_geom::eee::{shaft_planes, tetrahedron_planes};
-use penumbra_geom::eeen::beyond_planes;
-use penumbra_geom::{EeeInterval, FacePlane, Hit, Predicates, Quadric, Sign};
+use penumbra_geom::eeen::{beyond_planes, hull_planes};
+use penumbra_geom::{EeeInterval, FacePlane, Hit, Plane, Predicates, Quadric, Sign};
 use penumbra_scene::{Receivers, Scene};
 use rayon::prelude::*;
 
@@ -187,6 +187,7 @@ fn propagate_eeen_one(
         edges: ev.edges.to_vec(),
         edge_ends: inp.edges.to_vec(),
         fan_plane: ev.surface.fan.map(|f| f.plane),
+        light: Some(light.to_vec()),
     };
     propagate_surface(scene, accel, pred, faces, cfg, &surface, scratch, cands)
 }
@@ -275,6 +276,7 @@ fn propagate_eee_one(
         edges: ev.edges.to_vec(),
         edge_ends: inp.edges.to_vec(),
         fan_plane: ev.surface.fan.map(|_| [inp.edges[0][0], inp.edges[0][1], inp.edges[1][0]]),
+        light: None,
     };
     propagate_surface(scene, accel, pred, faces, cfg, &surface, scratch, cands)
 }
@@ -306,6 +308,49 @@ struct Surface {
     /// A fan's plane (three input points): faces lying in it contain the
     /// lines they meet, so they neither occlude nor receive (decided exactly).
     fan_plane: Option<[DVec3; 3]>,
+    /// EEEn: the light polygon the lines start from (EEE: `None`, the lines
+    /// start on the light edge or at a fan's apex).
+    light: Option<Vec<DVec3>>,
+}
+
+/// Floating-point volumes that contain every critical line of `sf` over the
+/// valid interval `[ta, tb]` with farthest edge `far`: the part between the
+/// light and the farthest edge (occluders) and the part beyond it
+/// (receivers), each as outward planes inflated by the margin of the
+/// volume builders. Inside a valid interval every line meets the farthest
+/// edge inside, at a point moving monotonically between its hits at `ta`
+/// and `tb` (linear-fractional in `t`); the light points lie on the light
+/// edge between those at `ta` and `tb` (EEE), at the fan's apex, or in the
+/// light polygon (EEEn). `None` when an end is not finite.
+fn interval_volumes(sf: &Surface, ta: f64, tb: f64, far: usize, pred: &Predicates) -> Option<[Vec<Plane>; 2]> {
+    let q = &sf.quad;
+    let f = [q.edge_point(far, ta), q.edge_point(far, tb)];
+    if !f.iter().all(|p| p.is_finite()) {
+        return None;
+    }
+    match &sf.light {
+        Some(light) => {
+            let mut beyond = Vec::new();
+            beyond_planes(light, f, pred, &mut beyond);
+            let pts: Vec<DVec3> = light.iter().chain(f.iter()).copied().collect();
+            Some([hull_planes(&pts, pred), beyond])
+        }
+        None => {
+            let l = [q.light_point(ta), q.light_point(tb)];
+            if !l.iter().all(|p| p.is_finite()) {
+                return None;
+            }
+            let mut beyond = Vec::new();
+            shaft_planes(l, f, pred, &mut beyond);
+            Some([tetrahedron_planes([l[0], l[1], f[0], f[1]], pred), beyond])
+        }
+    }
+}
+
+/// Whether a triangle lies strictly outside one of the planes (so outside
+/// the convex volume they bound).
+fn outside_volume(tri: &[DVec3; 3], planes: &[Plane]) -> bool {
+    planes.iter().any(|p| tri.iter().all(|&x| p.distance(x) > 0.0))
 }
 
 /// Lexicographic order of positions (x, then y, then z).
@@ -481,15 +526,23 @@ fn propagate_surface(
             out.narrow += 1;
             continue;
         }
-        // Per face: its own breakpoints; keep the faces hit somewhere.
+        // Per face: its own breakpoints; keep the faces hit somewhere. Faces
+        // outside both volumes of this interval's lines are not hit at all.
         let mut kept: Vec<Kept> = Vec::new();
         global.clear();
         global.extend([ta, tb]);
+        let cull = interval_volumes(sf, ta, tb, far, pred);
         for c in faces.iter_mut() {
             let (f, seg) = (c.face, c.seg);
             if let Some((recv, occ)) = c.filter
                 && !recv
                 && !occ[far]
+            {
+                continue;
+            }
+            if let Some([near, beyond]) = &cull
+                && outside_volume(&c.tri, near)
+                && outside_volume(&c.tri, beyond)
             {
                 continue;
             }
