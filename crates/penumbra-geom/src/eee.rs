@@ -246,14 +246,13 @@ pub(crate) fn affine_cells<T: Field, R>(
     Some(out)
 }
 
+/// A valid elementary interval of [`analyze`]: its end roots and far edge.
+type Cell = (usize, usize, usize);
+
 /// The exact analysis in the field `T`; `None` when some sign is undecided.
 /// Returns, per valid elementary interval, the indices of its end roots in
 /// `roots` (`usize::MAX` for 0 and `usize::MAX - 1` for 1) and the far edge.
-fn analyze<T: Field>(
-    inp: &EeeInput,
-    h: &Lin,
-    approx_roots: &[f64],
-) -> Option<Result<Vec<(usize, usize, usize)>, EeeReject>> {
+fn analyze<T: Field>(inp: &EeeInput, h: &Lin, approx_roots: &[f64]) -> Option<Result<Vec<Cell>, EeeReject>> {
     let mut v0: Vec<T> = Vec::new();
     let mut v1: Vec<T> = Vec::new();
     values_at(inp, h, inp.light_edge[0], &mut v0);
