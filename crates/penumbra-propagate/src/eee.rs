@@ -432,10 +432,15 @@ fn propagate_surface(
     for vol in tets.iter().flatten() {
         accel.query_volume(vol, scratch, cands, &mut qs);
     }
-    // Each face once (the order does not matter: the kept faces are put in
-    // position order below).
+    // Each face once.
     scratch.begin(scene.triangles.len());
     cands.retain(|&f| scratch.first_visit(f));
+    // In position order, then by number (duplicate triangles): the faces kept
+    // per interval, hence receivers, inherit it, so the crossings of receiver
+    // pairs and the choice between receivers at equal depth (coplanar
+    // overlapping faces) do not depend on face numbering. (Sorted as numbers,
+    // before the candidates' triangles are copied in.)
+    cands.sort_unstable_by_key(|&f| table.rank[f as usize]);
     let mut adjacent: Vec<u32> =
         sf.edges.iter().flat_map(|&e| scene.adjacency.edges[e as usize].faces.iter().copied()).collect();
     adjacent.sort_unstable();
@@ -510,11 +515,6 @@ fn propagate_surface(
         }
         faces.retain(|c| c.filter.is_none_or(|(recv, occ)| recv || occ.contains(&true)));
     }
-    // In position order, then by number (duplicate triangles): the faces kept
-    // per interval, hence receivers, inherit it, so the crossings of receiver
-    // pairs and the choice between receivers at equal depth (coplanar
-    // overlapping faces) do not depend on face numbering.
-    faces.sort_unstable_by_key(|c| table.rank[c.face as usize]);
     let mut hits: Vec<Hit> = Vec::new();
     let mut intersected: Vec<u32> = Vec::new();
     let mut own: Vec<f64> = Vec::new();
