@@ -219,6 +219,19 @@ pub fn triangle_may_touch_wedge(t: &[DVec3; 3], q: &crate::WedgeQuery, eps: f64)
         return false;
     }
     q.regions.iter().any(|reg| {
+        // Quick decisions on the triangle's corners (the slab part lies in
+        // the triangle): all outside one plane, or all inside every plane.
+        let mut all_inside = true;
+        for pl in reg {
+            let d = t.map(|p| pl.distance(p) - eps);
+            if d.iter().all(|&x| x > 0.0) {
+                return false;
+            }
+            all_inside &= d.iter().all(|&x| x <= 0.0);
+        }
+        if all_inside {
+            return true;
+        }
         let mut p = slab.clone();
         reg.iter().all(|pl| p.clip(pl, eps))
     })
@@ -249,11 +262,30 @@ impl StackPoly {
     fn clip(&mut self, pl: &Plane, eps: f64) -> bool {
         match self {
             StackPoly::Stack(a, n) if *n < Self::CAP => {
+                let n0 = *n;
+                if n0 == 0 {
+                    return false;
+                }
+                let mut d = [0.0f64; Self::CAP];
+                let (mut inside, mut outside) = (true, true);
+                for i in 0..n0 {
+                    d[i] = pl.distance(a[i]) - eps;
+                    inside &= d[i] <= 0.0;
+                    outside &= d[i] > 0.0;
+                }
+                // Wholly inside: unchanged; wholly outside: empty.
+                if inside {
+                    return true;
+                }
+                if outside {
+                    *n = 0;
+                    return false;
+                }
                 let mut b = [DVec3::ZERO; Self::CAP];
                 let mut m = 0;
-                for i in 0..*n {
-                    let (p, q) = (a[i], a[(i + 1) % *n]);
-                    let (dp, dq) = (pl.distance(p) - eps, pl.distance(q) - eps);
+                for i in 0..n0 {
+                    let j = if i + 1 == n0 { 0 } else { i + 1 };
+                    let (p, q, dp, dq) = (a[i], a[j], d[i], d[j]);
                     if dp <= 0.0 {
                         b[m] = p;
                         m += 1;
@@ -263,7 +295,7 @@ impl StackPoly {
                         m += 1;
                     }
                 }
-                *a = b;
+                a[..m].copy_from_slice(&b[..m]);
                 *n = m;
                 m > 0
             }
