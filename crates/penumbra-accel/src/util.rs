@@ -355,18 +355,26 @@ pub fn traverse_bvh(
     if nodes.is_empty() {
         return;
     }
+    // Children are tested when their parent is expanded, and only kept ones
+    // are stacked (the same tests in the same order as testing on pop).
+    stats.nodes_visited += 1;
+    if !keep(0) {
+        return;
+    }
     scratch.stack.clear();
     scratch.stack.push(0);
     while let Some(n) = scratch.stack.pop() {
-        let n = n as usize;
-        stats.nodes_visited += 1;
-        if !keep(n) {
-            continue;
-        }
-        let node = nodes[n];
+        let node = nodes[n as usize];
         if node.count == 0 {
-            scratch.stack.push(node.first + 1);
-            scratch.stack.push(node.first);
+            let (l, r) = (node.first, node.first + 1);
+            stats.nodes_visited += 2;
+            let keep_l = keep(l as usize);
+            if keep(r as usize) {
+                scratch.stack.push(r);
+            }
+            if keep_l {
+                scratch.stack.push(l);
+            }
         } else {
             let ps = &prims[node.first as usize..(node.first + node.count) as usize];
             out.extend_from_slice(ps);
