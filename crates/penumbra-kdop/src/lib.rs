@@ -125,14 +125,15 @@ impl BoxPlane {
     #[inline]
     fn min(&self, b: &[[f64; 2]; 3]) -> f64 {
         let (n, c) = (self.n, self.lo);
-        n[0] * b[0][c[0]] + n[1] * b[1][c[1]] + n[2] * b[2][c[2]]
+        // (`& 1`: the corner indices are 0 or 1, which spares the bounds checks.)
+        n[0] * b[0][c[0] & 1] + n[1] * b[1][c[1] & 1] + n[2] * b[2][c[2] & 1]
     }
 
     /// The largest `n · x` over the box `b`.
     #[inline]
     fn max(&self, b: &[[f64; 2]; 3]) -> f64 {
         let (n, c) = (self.n, self.lo);
-        n[0] * b[0][1 - c[0]] + n[1] * b[1][1 - c[1]] + n[2] * b[2][1 - c[2]]
+        n[0] * b[0][(1 - c[0]) & 1] + n[1] * b[1][(1 - c[1]) & 1] + n[2] * b[2][(1 - c[2]) & 1]
     }
 }
 
