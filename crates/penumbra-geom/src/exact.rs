@@ -67,8 +67,12 @@ impl Lin {
         self.eval_with(&n, x)
     }
 
-    /// The exact sign of `h(x)`.
+    /// The exact sign of `h(x)` (through [`Lin::sign_fast`]'s `orient3d` path
+    /// when the form is an orientation of input points).
     pub fn sign(&self, x: DVec3, pred: &Predicates) -> Sign {
+        if self.is_orient() {
+            return self.sign_fast(x, pred);
+        }
         pred.sign_of_expr(|| self.eval_in(x), || self.eval_in(x))
     }
 
@@ -81,7 +85,7 @@ impl Lin {
         } else if self.u[0] == self.p && self.w[1] == self.p {
             pred.orient3d(self.p, self.u[1], self.w[0], x).flip()
         } else {
-            self.sign(x, pred)
+            pred.sign_of_expr(|| self.eval_in(x), || self.eval_in(x))
         }
     }
 
