@@ -94,8 +94,8 @@ fn point_box(pt: &Pt, w: &Weights<Interval>) -> (DVec3, f64) {
                 let n = if sign == Sign::Negative { n.neg() } else { n };
                 // n / den with den > 0.
                 let qs = [n.lo / den.lo, n.lo / den.hi, n.hi / den.lo, n.hi / den.hi];
-                let lo = qs.iter().copied().fold(f64::INFINITY, f64::min).next_down();
-                let hi = qs.iter().copied().fold(f64::NEG_INFINITY, f64::max).next_up();
+                let lo = crate::predicates::interval::down(qs.iter().copied().fold(f64::INFINITY, f64::min));
+                let hi = crate::predicates::interval::up(qs.iter().copied().fold(f64::NEG_INFINITY, f64::max));
                 c[k] = 0.5 * (lo + hi);
                 let h = 0.5 * (hi - lo) * (1.0 + 1e-12);
                 r2 += h * h;

@@ -6,6 +6,30 @@
 use super::expansion::{two_product, two_sum};
 use super::{Field, Sign};
 
+/// `2⁻⁵²`: for a normal double `x`, one unit in the last place is at most `|x| · EPS`.
+const EPS: f64 = f64::EPSILON;
+/// The smallest normal double, which is at least one unit in the last place
+/// of every double whose `|x| · EPS` would be subnormal.
+const TINY: f64 = f64::MIN_POSITIVE;
+
+/// A double at or below `x.next_down()`: `x − (|x| · 2⁻⁵² + 2⁻¹⁰²²)`. The
+/// subtracted amount is at least one unit in the last place of `x` (exact
+/// product for `|x| ≥ 2⁻⁹⁷⁰`, else `2⁻¹⁰²²` alone covers it), so the exact
+/// difference is at most the next double below `x`, and rounding to nearest
+/// cannot lift it above that representable double. Cheaper than
+/// [`f64::next_down`] (no bit manipulation, no branches); a non-finite `x`
+/// gives a non-finite bound, which decides no sign.
+#[inline]
+pub(crate) fn down(x: f64) -> f64 {
+    x - (x.abs() * EPS + TINY)
+}
+
+/// A double at or above `x.next_up()` (see [`down`]).
+#[inline]
+pub(crate) fn up(x: f64) -> f64 {
+    x + (x.abs() * EPS + TINY)
+}
+
 /// A closed interval `[lo, hi]` guaranteed to contain the exact value.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Interval {
@@ -32,9 +56,9 @@ impl Interval {
         if err == 0.0 {
             Interval::point(s)
         } else if err > 0.0 {
-            Interval { lo: s, hi: s.next_up() }
+            Interval { lo: s, hi: up(s) }
         } else {
-            Interval { lo: s.next_down(), hi: s }
+            Interval { lo: down(s), hi: s }
         }
     }
 }
@@ -49,7 +73,7 @@ impl Field for Interval {
             let (s, e) = two_sum(self.lo, o.lo);
             return Interval::rounded(s, e);
         }
-        Interval { lo: (self.lo + o.lo).next_down(), hi: (self.hi + o.hi).next_up() }
+        Interval { lo: down(self.lo + o.lo), hi: up(self.hi + o.hi) }
     }
     #[inline]
     fn sub(&self, o: &Self) -> Self {
@@ -68,7 +92,7 @@ impl Field for Interval {
         let b = self.lo * o.hi;
         let c = self.hi * o.lo;
         let d = self.hi * o.hi;
-        Interval { lo: a.min(b).min(c).min(d).next_down(), hi: a.max(b).max(c).max(d).next_up() }
+        Interval { lo: down(a.min(b).min(c).min(d)), hi: up(a.max(b).max(c).max(d)) }
     }
     #[inline]
     fn neg(&self) -> Self {
@@ -111,7 +135,7 @@ impl Field for Interval {
             return Interval::point(v);
         }
         // Widen by one more ulp each side for the rounding of the bound itself.
-        let fast = Interval { lo: (v - err).next_down(), hi: (v + err).next_up() };
+        let fast = Interval { lo: down(v - err), hi: up(v + err) };
         if fast.sign().is_some() {
             return fast;
         }
@@ -130,6 +154,19 @@ mod tests {
     fn exact_points_stay_exact() {
         let a = Interval::point(3.0).mul(&Interval::point(4.0)).sub(&Interval::point(12.0));
         assert_eq!(a.sign(), Some(Sign::Zero));
+    }
+
+    #[test]
+    fn outward_steps_pass_the_neighbouring_doubles() {
+        let mut xs = vec![0.0, -0.0, 1.0, -1.0, 2.0, -2.0, 0.1, -0.3, 1e300, -1e300, 1e-300, 5e-324, -5e-324];
+        xs.extend([f64::MIN_POSITIVE, -f64::MIN_POSITIVE, 2f64.powi(-970), 2f64.powi(-971), 3f64.powi(-600)]);
+        xs.extend([1.0f64.next_down(), 2.0f64.next_down(), -(2.0f64.next_down()), f64::MIN_POSITIVE.next_down()]);
+        for x in xs {
+            assert!(down(x) <= x.next_down(), "{x:e}: {:e} > {:e}", down(x), x.next_down());
+            assert!(up(x) >= x.next_up(), "{x:e}: {:e} < {:e}", up(x), x.next_up());
+        }
+        // Non-finite bounds decide nothing.
+        assert_eq!(Interval { lo: down(f64::MAX), hi: up(f64::MAX) }.sign(), None);
     }
 
     #[test]

@@ -23,7 +23,7 @@
 //! `robust::orient3d`, which is negated internally.
 
 mod expansion;
-mod interval;
+pub(crate) mod interval;
 
 pub use expansion::Expansion;
 pub use interval::Interval;
