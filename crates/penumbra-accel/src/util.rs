@@ -219,22 +219,27 @@ pub fn triangle_may_touch_wedge(t: &[DVec3; 3], q: &crate::WedgeQuery, eps: f64)
         return false;
     }
     q.regions.iter().any(|reg| {
-        // Quick decisions on the triangle's corners (the slab part lies in
-        // the triangle): all outside one plane, or all inside every plane.
-        let mut all_inside = true;
-        for pl in reg {
-            let d = t.map(|p| pl.distance(p) - eps);
-            if d.iter().all(|&x| x > 0.0) {
-                return false;
-            }
-            all_inside &= d.iter().all(|&x| x <= 0.0);
-        }
-        if all_inside {
-            return true;
-        }
-        let mut p = slab.clone();
-        reg.iter().all(|pl| p.clip(pl, eps))
+        // (The slab part lies in the triangle, so its corners can decide.)
+        corner_decision(t, reg, eps).unwrap_or_else(|| {
+            let mut p = slab.clone();
+            reg.iter().all(|pl| p.clip(pl, eps))
+        })
     })
+}
+
+/// What a triangle's corners alone decide against the convex set below
+/// `planes` (grown by `eps`): `Some(false)` when all lie outside one plane,
+/// `Some(true)` when all lie inside every plane, `None` otherwise.
+fn corner_decision(t: &[DVec3; 3], planes: &[Plane], eps: f64) -> Option<bool> {
+    let mut all_inside = true;
+    for pl in planes {
+        let d = t.map(|p| pl.distance(p) - eps);
+        if d.iter().all(|&x| x > 0.0) {
+            return Some(false);
+        }
+        all_inside &= d.iter().all(|&x| x <= 0.0);
+    }
+    all_inside.then_some(true)
 }
 
 /// A convex polygon clipped on the stack (Sutherland–Hodgman, the same
@@ -315,20 +320,10 @@ impl StackPoly {
 
 /// Conservative test of one triangle against a convex volume.
 pub fn triangle_may_touch_volume(t: &[DVec3; 3], v: &crate::ConvexVolume, eps: f64) -> bool {
-    // Quick decisions: all corners inside every plane, or all outside one.
-    let mut all_inside = true;
-    for pl in &v.planes {
-        let d = t.map(|p| pl.distance(p) - eps);
-        if d.iter().all(|&x| x > 0.0) {
-            return false;
-        }
-        all_inside &= d.iter().all(|&x| x <= 0.0);
-    }
-    if all_inside {
-        return true;
-    }
-    let mut p = StackPoly::of(t);
-    v.planes.iter().all(|pl| p.clip(pl, eps))
+    corner_decision(t, &v.planes, eps).unwrap_or_else(|| {
+        let mut p = StackPoly::of(t);
+        v.planes.iter().all(|pl| p.clip(pl, eps))
+    })
 }
 
 /// A node of a flat binary BVH: `count == 0` is an inner node with children at
