@@ -169,6 +169,19 @@ mod tests {
         assert_eq!(Interval { lo: down(f64::MAX), hi: up(f64::MAX) }.sign(), None);
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(4096))]
+        /// Every finite double, drawn by its bit pattern (all binades,
+        /// subnormals, both signs): the outward steps pass its neighbours.
+        #[test]
+        fn outward_steps_pass_the_neighbours_of_any_double(bits in proptest::prelude::any::<u64>()) {
+            let x = f64::from_bits(bits);
+            proptest::prop_assume!(x.is_finite());
+            proptest::prop_assert!(down(x) <= x.next_down(), "{:e}", x);
+            proptest::prop_assert!(up(x) >= x.next_up(), "{:e}", x);
+        }
+    }
+
     #[test]
     fn rounding_is_enclosed() {
         let a = Interval::point(0.1).add(&Interval::point(0.2));
