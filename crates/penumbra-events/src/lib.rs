@@ -783,7 +783,8 @@ fn eeen_fan_event(scene: &Scene, pair: [u32; 2], apex: u32, pred: &Predicates) -
     let build = |p: u32, o: u32| {
         let e = [p, o, apex];
         let wings = e.map(|x| edge_wings(scene, x));
-        (e, EeenSurface::fan(&eeen_input(scene, e, &wings), pred))
+        // (The caller found exactly this pair coplanar.)
+        (e, EeenSurface::fan_of_pair(&eeen_input(scene, e, &wings), pred))
     };
     let (e, first) = build(pair[0], pair[1]);
     let surface = match first.surface {

@@ -165,7 +165,7 @@ fn fan_at<T: Field>(inp: &EeenInput, c: DVec3, p: DVec3) -> Vec<T> {
     let d = gb.sub(&ga);
     let [alpha, beta] = fan_apex_weights::<T>(inp, c);
     let s = alpha.add(&beta);
-    let hy = fan_hy::<T>(inp, c);
+    let hy = fan_hy::<T>(inp, [&alpha, &beta]);
     let fy = hy.sub(&s.mul(&hp));
     let foy = m.mul(&s).sub(&hy.mul(&d));
     let mut out = vec![ga, gb, hp, m, d, fy, foy];
@@ -188,11 +188,10 @@ fn fan_apex_weights<T: Field>(inp: &EeenInput, c: DVec3) -> [T; 2] {
     [orient3d_in::<T>(ap, bp, c, k1), orient3d_in::<T>(ap, bp, c, k0).neg()]
 }
 
-/// `H_Y = S h(Y)` of a fan (see [`fan_at`]).
-fn fan_hy<T: Field>(inp: &EeenInput, c: DVec3) -> T {
+/// `H_Y = S h(Y)` of a fan from its apex weights (see [`fan_at`]).
+fn fan_hy<T: Field>(inp: &EeenInput, [alpha, beta]: [&T; 2]) -> T {
     let [k0, k1] = inp.edges[2];
     let h = |x: DVec3| inp.light_plane.eval_in::<T>(x);
-    let [alpha, beta] = fan_apex_weights::<T>(inp, c);
     alpha.mul(&h(k0)).add(&beta.mul(&h(k1)))
 }
 
@@ -340,6 +339,19 @@ fn same_strict_side(signs: impl IntoIterator<Item = Option<Sign>>) -> Option<Opt
     Some(None)
 }
 
+/// Whether two edges of a triple share an endpoint (by position).
+fn shares_vertex(e: &[[DVec3; 2]; 3]) -> bool {
+    [(0, 1), (0, 2), (1, 2)].iter().any(|&(i, j)| e[i].iter().any(|p| e[j].contains(p)))
+}
+
+impl EeenDecision {
+    /// A rejection, with the smallest cut gap of the parameter (infinity
+    /// when rejected before any cut was computed).
+    fn rejected(r: EeenReject, min_gap: f64) -> EeenDecision {
+        EeenDecision { surface: Err(r), min_gap, spreads: [0.0; 3] }
+    }
+}
+
 /// The outcome at one parameter.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum At {
@@ -428,18 +440,12 @@ impl EeenSurface {
     /// [`EeenSurface::new`] with what tells how well the parameter edge
     /// conditions the decision ([`EeenDecision`]).
     pub fn decide(inp: &EeenInput, pred: &Predicates) -> EeenDecision {
-        let reject = |r| EeenDecision { surface: Err(r), min_gap: f64::INFINITY, spreads: [0.0; 3] };
-        let e = inp.edges;
-        for (i, j) in [(0, 1), (0, 2), (1, 2)] {
-            if e[i].iter().any(|p| e[j].contains(p)) {
-                return reject(EeenReject::SharesVertex);
-            }
+        if shares_vertex(&inp.edges) {
+            return EeenDecision::rejected(EeenReject::SharesVertex, f64::INFINITY);
         }
         // (Parallel edges are coplanar: both are planar fans, decided by `fan`.)
-        for (i, j) in [(0, 1), (0, 2), (1, 2)] {
-            if pred.orient3d(e[i][0], e[i][1], e[j][0], e[j][1]).is_zero() {
-                return reject(EeenReject::CoplanarSceneEdges);
-            }
+        if coplanar_pairs(&inp.edges, pred).contains(&true) {
+            return EeenDecision::rejected(EeenReject::CoplanarSceneEdges, f64::INFINITY);
         }
         let eee = inp.as_eee();
         let lay = Layout { nw: inp.wings.map(|w| w.len()) };
@@ -457,7 +463,7 @@ impl EeenSurface {
         };
         let intervals = valid_cells(&cuts, at);
         if intervals.is_empty() {
-            return EeenDecision { surface: Err(EeenReject::NoValidLines), min_gap: gap, spreads: [0.0; 3] };
+            return EeenDecision::rejected(EeenReject::NoValidLines, gap);
         }
         let spreads = spreads(&fl, &intervals);
         EeenDecision { surface: Ok(EeenSurface { intervals, fan: None }), min_gap: gap, spreads }
@@ -528,19 +534,22 @@ impl EeenSurface {
     /// far indices are those of a regulus; the surface's [`EeenFan`] has the
     /// apex and the plane.
     pub fn fan(inp: &EeenInput, pred: &Predicates) -> EeenDecision {
-        let reject = |r| EeenDecision { surface: Err(r), min_gap: f64::INFINITY, spreads: [0.0; 3] };
-        let e = inp.edges;
-        for (i, j) in [(0, 1), (0, 2), (1, 2)] {
-            if e[i].iter().any(|p| e[j].contains(p)) {
-                return reject(EeenReject::SharesVertex);
-            }
+        match coplanar_pairs(&inp.edges, pred) {
+            [true, false, false] => Self::fan_of_pair(inp, pred),
+            [false, false, false] => Self::decide(inp, pred),
+            _ if shares_vertex(&inp.edges) => EeenDecision::rejected(EeenReject::SharesVertex, f64::INFINITY),
+            _ => EeenDecision::rejected(EeenReject::CoplanarSceneEdges, f64::INFINITY),
         }
-        match coplanar_pairs(&e, pred) {
-            [true, false, false] => {}
-            [false, false, false] => return Self::decide(inp, pred),
-            _ => return reject(EeenReject::CoplanarSceneEdges),
+    }
+
+    /// [`EeenSurface::fan`] for a triple whose [`coplanar_pairs`] the caller
+    /// has found to be `[true, false, false]` (so they are not tested again).
+    pub fn fan_of_pair(inp: &EeenInput, pred: &Predicates) -> EeenDecision {
+        let reject = |r| EeenDecision::rejected(r, f64::INFINITY);
+        if shares_vertex(&inp.edges) {
+            return reject(EeenReject::SharesVertex);
         }
-        let [[ap, bp], [a, b], [k0, k1]] = e;
+        let [[ap, bp], [a, b], [k0, k1]] = inp.edges;
         let collinear = |x: DVec3| {
             pred.decide(|| parallel_in::<Interval>(ap, bp, ap, x), || parallel_in::<Expansion>(ap, bp, ap, x))
         };
@@ -555,7 +564,11 @@ impl EeenSurface {
             return reject(EeenReject::NoValidLines);
         }
         let s = s1;
-        let hy = pred.sign_of_expr(|| fan_hy(inp, c), || fan_hy(inp, c));
+        fn hy_in<T: Field>(inp: &EeenInput, c: DVec3) -> T {
+            let [alpha, beta] = fan_apex_weights::<T>(inp, c);
+            fan_hy(inp, [&alpha, &beta])
+        }
+        let hy = pred.sign_of_expr(|| hy_in(inp, c), || hy_in(inp, c));
         if hy.times(s) != Sign::Positive {
             return reject(EeenReject::NoValidLines);
         }
@@ -583,7 +596,7 @@ impl EeenSurface {
         };
         let intervals = valid_cells(&cuts, at);
         if intervals.is_empty() {
-            return EeenDecision { surface: Err(EeenReject::NoValidLines), min_gap: gap, spreads: [0.0; 3] };
+            return EeenDecision::rejected(EeenReject::NoValidLines, gap);
         }
         // Spreads: along the parameter edge, and of the hit point on edges[1]
         // (its parameter g(a) / (g(a) − g(b)) is linear-fractional in t); Y is fixed.
