@@ -650,6 +650,12 @@ pub struct Quadric {
     source: Source,
 }
 
+/// The light plane in the local coordinates of origin `o`.
+fn local_light_plane(lp: &Lin, o: DVec3) -> FacePlane {
+    let n = (lp.u[1] - lp.u[0]).cross(lp.w[1] - lp.w[0]);
+    FacePlane { n, delta: -dot3(n, lp.p - o) }
+}
+
 /// Where the critical lines of a [`Quadric`] start (their light point).
 #[derive(Clone, Copy, Debug)]
 enum Source {
@@ -743,9 +749,7 @@ impl Quadric {
     /// starting at the light plane. Far index 2 is the parameter edge.
     pub fn eeen(inp: &crate::eeen::EeenInput) -> Quadric {
         let mut q = Quadric::new(&inp.as_eee());
-        let lp = &inp.light_plane;
-        let n = (lp.u[1] - lp.u[0]).cross(lp.w[1] - lp.w[0]);
-        q.source = Source::Plane(FacePlane { n, delta: -dot3(n, lp.p - q.o) });
+        q.source = Source::Plane(local_light_plane(&inp.light_plane, q.o));
         q
     }
 
@@ -759,8 +763,6 @@ impl Quadric {
         let o = a;
         let dq = b - a;
         let y = apex - o;
-        let lp = &inp.light_plane;
-        let n = (lp.u[1] - lp.u[0]).cross(lp.w[1] - lp.w[0]);
         let edges = [inp.edges[1], inp.edges[2]].map(|[a, b]| [a - o, b - o]);
         Quadric {
             o,
@@ -769,7 +771,7 @@ impl Quadric {
             n: [[DVec3::ZERO; 2]; 2],
             w: [-y, dq, DVec3::ZERO],
             m: [DVec3::ZERO, y.cross(dq), DVec3::ZERO],
-            source: Source::PlaneFan(FacePlane { n, delta: -dot3(n, lp.p - o) }, y),
+            source: Source::PlaneFan(local_light_plane(&inp.light_plane, o), y),
         }
     }
 

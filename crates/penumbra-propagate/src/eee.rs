@@ -29,7 +29,7 @@ use penumbra_events::{
     enumerate_eeen,
 };
 use penumbra_geom::eee::{shaft_planes, tetrahedron_planes};
-use penumbra_geom::eeen::{beyond_planes, hull_planes};
+use penumbra_geom::eeen::beyond_planes;
 use penumbra_geom::{EeeInterval, FacePlane, Hit, Plane, Predicates, Quadric, Sign};
 use penumbra_scene::{Receivers, Scene};
 use rayon::prelude::*;
@@ -187,7 +187,7 @@ fn propagate_eeen_one(
         edges: ev.edges.to_vec(),
         edge_ends: inp.edges.to_vec(),
         fan_plane: ev.surface.fan.map(|f| f.plane),
-        light: Some(light.to_vec()),
+        light: Some(light),
     };
     propagate_surface(scene, accel, pred, faces, cfg, &surface, scratch, cands)
 }
@@ -292,7 +292,7 @@ fn occluder_volumes(
 }
 
 /// A ruled quadric surface ready for propagation (EEE or EEEn).
-struct Surface {
+struct Surface<'a> {
     class: EventClass,
     event_index: u32,
     quad: Quadric,
@@ -310,7 +310,7 @@ struct Surface {
     fan_plane: Option<[DVec3; 3]>,
     /// EEEn: the light polygon the lines start from (EEE: `None`, the lines
     /// start on the light edge or at a fan's apex).
-    light: Option<Vec<DVec3>>,
+    light: Option<&'a [DVec3]>,
 }
 
 /// Floating-point volumes that contain every critical line of `sf` over the
@@ -332,8 +332,7 @@ fn interval_volumes(sf: &Surface, ta: f64, tb: f64, far: usize, pred: &Predicate
         Some(light) => {
             let mut beyond = Vec::new();
             beyond_planes(light, f, pred, &mut beyond);
-            let pts: Vec<DVec3> = light.iter().chain(f.iter()).copied().collect();
-            Some([hull_planes(&pts, pred), beyond])
+            Some([eeen_selection_volume(light, f, pred).planes, beyond])
         }
         None => {
             let l = [q.light_point(ta), q.light_point(tb)];
