@@ -110,30 +110,29 @@ struct Dual {
 /// same products added in the same order, so the same answers).
 struct BoxPlane {
     n: [f64; 3],
-    /// Per axis, 0 (low bound) or 1 (high bound): the corner of least `n · x`
+    /// Per axis, whether the corner of least `n · x` takes the high bound
     /// (the low bound where the component is `≥ 0`, as in `reaches_below`).
-    lo: [usize; 3],
+    high: [bool; 3],
 }
 
 impl BoxPlane {
     fn new(n: DVec3) -> Self {
-        let lo = |x: f64| usize::from(x.is_nan() || x < 0.0);
-        BoxPlane { n: [n.x, n.y, n.z], lo: [lo(n.x), lo(n.y), lo(n.z)] }
+        let high = |x: f64| x.is_nan() || x < 0.0;
+        BoxPlane { n: [n.x, n.y, n.z], high: [high(n.x), high(n.y), high(n.z)] }
     }
 
     /// The least `n · x` over the box `b` (per axis `[low, high]`).
     #[inline]
     fn min(&self, b: &[[f64; 2]; 3]) -> f64 {
-        let (n, c) = (self.n, self.lo);
-        // (`& 1`: the corner indices are 0 or 1, which spares the bounds checks.)
-        n[0] * b[0][c[0] & 1] + n[1] * b[1][c[1] & 1] + n[2] * b[2][c[2] & 1]
+        let (n, c) = (self.n, self.high);
+        n[0] * b[0][usize::from(c[0])] + n[1] * b[1][usize::from(c[1])] + n[2] * b[2][usize::from(c[2])]
     }
 
     /// The largest `n · x` over the box `b`.
     #[inline]
     fn max(&self, b: &[[f64; 2]; 3]) -> f64 {
-        let (n, c) = (self.n, self.lo);
-        n[0] * b[0][(1 - c[0]) & 1] + n[1] * b[1][(1 - c[1]) & 1] + n[2] * b[2][(1 - c[2]) & 1]
+        let (n, c) = (self.n, self.high);
+        n[0] * b[0][usize::from(!c[0])] + n[1] * b[1][usize::from(!c[1])] + n[2] * b[2][usize::from(!c[2])]
     }
 }
 
