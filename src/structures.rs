@@ -26,6 +26,7 @@ pub const ALL: &[&str] = &[
     "bsp",
     "kdop:k=6,refine=1",
     "obb:refine=1",
+    "kdop:k=6,refine=wedge",
 ];
 
 /// One configuration per structure crate and plane test, and the refined
@@ -42,6 +43,7 @@ pub const PER_CRATE: &[&str] = &[
     "obb",
     "bsp",
     "kdop:k=6,refine=1",
+    "kdop:k=6,refine=wedge",
 ];
 
 /// Expands a comma-free list: `all` gives [`ALL`], anything else itself.
@@ -65,21 +67,34 @@ fn num<T: std::str::FromStr>(spec: &str, k: &str, v: &str) -> Result<T, String> 
 
 /// Builds the structure named by `spec` over `tris`. Every structure also
 /// takes `refine=1`: a conservative floating-point test of each returned
-/// triangle against the query ([`penumbra_accel::Refined`]).
+/// triangle against the query ([`penumbra_accel::Refined`]), or
+/// `refine=wedge`: the same for wedge queries only
+/// ([`penumbra_accel::Refined::wedges_only`]).
 pub fn build(spec: &str, tris: &[[DVec3; 3]]) -> Result<Box<dyn Accelerator>, String> {
     let (name, mut params) = kv(spec)?;
-    let mut refine = false;
+    #[derive(PartialEq)]
+    enum Refine {
+        No,
+        All,
+        Wedges,
+    }
+    let mut refine = Refine::No;
     if let Some(i) = params.iter().position(|(k, _)| k == "refine") {
         refine = match params.remove(i).1.as_str() {
-            "1" | "true" => true,
-            "0" | "false" => false,
-            v => return Err(format!("`{spec}`: refine must be 0 or 1, got `{v}`")),
+            "1" | "true" => Refine::All,
+            "0" | "false" => Refine::No,
+            "wedge" => Refine::Wedges,
+            v => return Err(format!("`{spec}`: refine must be 0, 1 or wedge, got `{v}`")),
         };
     }
     macro_rules! wrap {
         ($e:expr) => {{
             let a = $e;
-            if refine { Box::new(Refined::new(a, tris)) as Box<dyn Accelerator> } else { Box::new(a) }
+            match refine {
+                Refine::No => Box::new(a) as Box<dyn Accelerator>,
+                Refine::All => Box::new(Refined::new(a, tris)),
+                Refine::Wedges => Box::new(Refined::wedges_only(a, tris)),
+            }
         }};
     }
     let unknown = |k: &str| Err(format!("`{spec}`: unknown parameter `{k}` for `{name}`"));

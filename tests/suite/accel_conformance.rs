@@ -48,6 +48,7 @@ fn all_structures(tris: &[[DVec3; 3]]) -> Vec<Box<dyn Accelerator>> {
     v.push(Box::new(Refined::new(BruteForce::build(tris), tris)));
     v.push(Box::new(Refined::new(KdopBvh::build(tris, KdopParams::default()), tris)));
     v.push(Box::new(Refined::new(VoxelGrid::build(tris, VoxelParams { resolution: 5 }), tris)));
+    v.push(Box::new(Refined::wedges_only(KdopBvh::build(tris, KdopParams::default()), tris)));
     v
 }
 

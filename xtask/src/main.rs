@@ -79,6 +79,7 @@ mod tests {
         assert_eq!(key("kdop:k=6"), key("kdop:k=6,leaf=1,test=exact"));
         assert_eq!(key("octree"), key("octree:max_faces=8"));
         assert_ne!(key("kdop:k=6"), key("kdop:k=6,refine=1"));
+        assert_ne!(key("kdop:k=6,refine=1"), key("kdop:k=6,refine=wedge"));
         assert_ne!(key("voxel:res=20"), key("voxel:res=30"));
         // The planar classes computed alone (as compare caches them) give the
         // same counts and tested faces as inside a run of every class.

@@ -166,13 +166,22 @@ pub struct Refined<A> {
     inner: A,
     tris: Vec<[DVec3; 3]>,
     eps: f64,
+    volumes: bool,
 }
 
 impl<A: Accelerator> Refined<A> {
     /// Wraps `inner`, built over the same `tris`.
     pub fn new(inner: A, tris: &[[DVec3; 3]]) -> Refined<A> {
         let b = util::Aabb::of_triangles(tris);
-        Refined { inner, tris: tris.to_vec(), eps: util::margin(&b) }
+        Refined { inner, tris: tris.to_vec(), eps: util::margin(&b), volumes: true }
+    }
+
+    /// Wraps `inner`, refining wedge queries only: volume queries return what
+    /// `inner` returns (for callers that test volume candidates against the
+    /// volume themselves, as EEE propagation does, the refinement of volume
+    /// queries repeats that work).
+    pub fn wedges_only(inner: A, tris: &[[DVec3; 3]]) -> Refined<A> {
+        Refined { volumes: false, ..Refined::new(inner, tris) }
     }
 
     /// The wrapped structure.
@@ -199,7 +208,8 @@ impl<A: Accelerator> Accelerator for Refined<A> {
     }
     fn params(&self) -> String {
         let p = self.inner.params();
-        if p.is_empty() { "refine=1".into() } else { format!("{p},refine=1") }
+        let r = if self.volumes { "refine=1" } else { "refine=wedge" };
+        if p.is_empty() { r.into() } else { format!("{p},{r}") }
     }
     fn memory_bytes(&self) -> usize {
         self.inner.memory_bytes() + self.tris.len() * std::mem::size_of::<[DVec3; 3]>()
@@ -212,6 +222,8 @@ impl<A: Accelerator> Accelerator for Refined<A> {
     fn query_volume(&self, v: &ConvexVolume, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
         let start = out.len();
         self.inner.query_volume(v, scratch, out, stats);
-        self.keep_from(start, out, stats, |t| util::triangle_may_touch_volume(t, v, self.eps));
+        if self.volumes {
+            self.keep_from(start, out, stats, |t| util::triangle_may_touch_volume(t, v, self.eps));
+        }
     }
 }

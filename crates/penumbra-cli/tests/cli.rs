@@ -82,6 +82,11 @@ fn errors_have_messages_and_distinct_exit_codes() {
             "unknown predicate mode",
         ),
         (vec!["run".into(), "scenes/tiny/box.toml".into(), "--accel".into(), "kd".into()], 2, "unknown accelerator"),
+        (
+            vec!["run".into(), "scenes/tiny/box.toml".into(), "--accel".into(), "kdop:refine=volume".into()],
+            2,
+            "refine must be 0, 1 or wedge, got `volume`",
+        ),
         (vec!["run".into(), "scenes/tiny/box.toml".into(), "--classes".into(), "vv".into()], 2, "unknown event class"),
         (vec!["run".into(), "scenes/tiny/box.toml".into(), "--threads".into(), "0".into()], 2, "at least 1"),
         (
