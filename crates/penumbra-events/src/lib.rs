@@ -274,7 +274,7 @@ fn lex(a: DVec3, b: DVec3) -> std::cmp::Ordering {
 /// The endpoints of scene edge `e`, lexicographically smaller first: the EEE
 /// geometry (floating point) then depends on positions only, not on the order
 /// of the vertices in the file.
-fn edge_by_position(scene: &Scene, e: u32) -> [DVec3; 2] {
+pub fn edge_by_position(scene: &Scene, e: u32) -> [DVec3; 2] {
     let ed = &scene.adjacency.edges[e as usize];
     let [a, b] = [scene.vertices[ed.v[0] as usize], scene.vertices[ed.v[1] as usize]];
     if lex(a, b).is_le() { [a, b] } else { [b, a] }

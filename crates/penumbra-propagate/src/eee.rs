@@ -25,8 +25,8 @@ use glam::DVec3;
 use penumbra_accel::util::triangle_may_touch_volume;
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
 use penumbra_events::{
-    EeeEvent, EeenEvent, EventClass, edge_wings, eee_input, eeen_input, eeen_selection_volume, enumerate_eee,
-    enumerate_eeen,
+    EeeEvent, EeenEvent, EventClass, edge_by_position, edge_wings, eee_input, eeen_input, eeen_selection_volume,
+    enumerate_eee, enumerate_eeen,
 };
 use penumbra_geom::eee::{shaft_planes, tetrahedron_planes};
 use penumbra_geom::eeen::beyond_planes;
@@ -71,9 +71,61 @@ pub(crate) fn run_eee(
         ..ClassStats::default()
     };
     let faces = FaceTable::new(scene, faces_away);
+    // Occluder tetrahedra by (light edge, farther scene edge).
+    let keys = en.events.iter().flat_map(|ev| eee_far_edges(ev).map(move |e| (ev.light_edge, e))).collect();
+    let occ = OccluderCache::build(keys, accel, |(li, e)| {
+        let [q0, q1] = scene.light.edges()[li as usize];
+        let [a, b] = edge_by_position(scene, e);
+        ConvexVolume { planes: tetrahedron_planes([q0, q1, a, b], pred) }
+    });
     run_events(EventClass::Eee, st, &en.skipped, &en.events, cfg, progress, |ev, i, scratch, cands| {
-        propagate_eee_one(scene, accel, pred, &faces, cfg, i, ev, scratch, cands)
+        propagate_eee_one(scene, accel, pred, &faces, &occ, cfg, i, ev, scratch, cands)
     })
+}
+
+/// The scene edges that are the farther edge of some valid interval of an EEE
+/// event (the fan's parameter edge for a planar fan).
+fn eee_far_edges(ev: &EeeEvent) -> impl Iterator<Item = u32> + '_ {
+    let far = |k: usize| ev.surface.intervals.iter().any(|iv| iv.far == k);
+    (0..2).filter(move |&k| far(k)).map(|k| ev.edges[k])
+}
+
+/// The occluder volumes of a class's events and the faces the structure
+/// returns for each, queried once per volume: the volume depends only on the
+/// light (edge) and the farther scene edge, which many events share (on the
+/// interior, EEE's occluder queries visited 9.0 M nodes per run against 5.3 M
+/// for the shafts). The same volume, built the same way, as each event would
+/// build; the same faces.
+struct OccluderCache {
+    keys: Vec<(u32, u32)>,
+    vols: Vec<(ConvexVolume, Vec<u32>)>,
+}
+
+impl OccluderCache {
+    fn build(
+        mut keys: Vec<(u32, u32)>,
+        accel: &dyn Accelerator,
+        make: impl Fn((u32, u32)) -> ConvexVolume + Sync,
+    ) -> Self {
+        keys.sort_unstable();
+        keys.dedup();
+        let vols = keys
+            .par_iter()
+            .map_init(Scratch::default, |scratch, &k| {
+                let v = make(k);
+                let mut faces = Vec::new();
+                accel.query_volume(&v, scratch, &mut faces, &mut QueryStats::default());
+                (v, faces)
+            })
+            .collect();
+        OccluderCache { keys, vols }
+    }
+
+    /// The volume of `key` and its faces.
+    fn get(&self, key: (u32, u32)) -> &(ConvexVolume, Vec<u32>) {
+        let i = self.keys.binary_search(&key).expect("every event's occluder volume is cached");
+        &self.vols[i]
+    }
 }
 
 /// Runs the EEEn class (polygon lights): statistics (without the time) and curves.
@@ -93,8 +145,19 @@ pub(crate) fn run_eeen(
         ..ClassStats::default()
     };
     let faces = FaceTable::new(scene, faces_away);
+    // Occluder hulls by farther scene edge (quadric numbering: 0, 1 = edges[1], edges[2]; 2 = edges[0]).
+    let light = scene.light.vertices();
+    let keys = en
+        .events
+        .iter()
+        .flat_map(|ev| {
+            (0..3).filter(|&k| ev.surface.intervals.iter().any(|iv| iv.far == k)).map(|k| (0, ev.edges[(k + 1) % 3]))
+        })
+        .collect();
+    let occ =
+        OccluderCache::build(keys, accel, |(_, e)| eeen_selection_volume(light, edge_by_position(scene, e), pred));
     run_events(EventClass::Eeen, st, &en.skipped, &en.events, cfg, progress, |ev, i, scratch, cands| {
-        propagate_eeen_one(scene, accel, pred, &faces, cfg, i, ev, scratch, cands)
+        propagate_eeen_one(scene, accel, pred, &faces, &occ, cfg, i, ev, scratch, cands)
     })
 }
 
@@ -158,6 +221,7 @@ fn propagate_eeen_one(
     accel: &dyn Accelerator,
     pred: &Predicates,
     faces: &FaceTable,
+    occ: &OccluderCache,
     cfg: &Config,
     event_index: u32,
     ev: &EeenEvent,
@@ -172,8 +236,7 @@ fn propagate_eeen_one(
         beyond_planes(light, e, pred, &mut shaft);
     }
     // Quadric numbering of the far edge: 0, 1 = edges[1], edges[2]; 2 = edges[0].
-    let occluders =
-        occluder_volumes(&ev.surface.intervals, 3, |far| eeen_selection_volume(light, inp.edges[(far + 1) % 3], pred));
+    let occluders = occluder_volumes(&ev.surface.intervals, 3, |far| occ.get((0, ev.edges[(far + 1) % 3])));
     let surface = Surface {
         class: EventClass::Eeen,
         event_index,
@@ -234,6 +297,7 @@ fn propagate_eee_one(
     accel: &dyn Accelerator,
     pred: &Predicates,
     faces: &FaceTable,
+    occ: &OccluderCache,
     cfg: &Config,
     event_index: u32,
     ev: &EeeEvent,
@@ -247,11 +311,7 @@ fn propagate_eee_one(
     let mut shaft = Vec::with_capacity(8);
     shaft_planes(inp.light_edge, inp.edges[0], pred, &mut shaft);
     shaft_planes(inp.light_edge, inp.edges[1], pred, &mut shaft);
-    let tetrahedron = |far: usize| {
-        let [q0, q1] = inp.light_edge;
-        let [a, b] = inp.edges[far];
-        ConvexVolume { planes: tetrahedron_planes([q0, q1, a, b], pred) }
-    };
+    let tetrahedron = |far: usize| occ.get((ev.light_edge, ev.edges[far]));
     let (quad, occluders, intervals) = match ev.surface.fan {
         None => {
             (Quadric::new(&inp), occluder_volumes(&ev.surface.intervals, 2, tetrahedron), ev.surface.intervals.clone())
@@ -283,11 +343,11 @@ fn propagate_eee_one(
 
 /// Per far-edge index `0..n`, the occluder volume `make(far)` when some
 /// interval has that far edge.
-fn occluder_volumes(
+fn occluder_volumes<'a>(
     intervals: &[EeeInterval],
     n: usize,
-    make: impl Fn(usize) -> ConvexVolume,
-) -> Vec<Option<ConvexVolume>> {
+    make: impl Fn(usize) -> &'a (ConvexVolume, Vec<u32>),
+) -> Vec<Option<&'a (ConvexVolume, Vec<u32>)>> {
     (0..n).map(|far| intervals.iter().any(|iv| iv.far == far).then(|| make(far))).collect()
 }
 
@@ -300,8 +360,9 @@ struct Surface<'a> {
     intervals: Vec<EeeInterval>,
     /// Contains the surface beyond the farthest edge (receivers).
     shaft: ConvexVolume,
-    /// Per farthest edge, the volume between the light and it (occluders).
-    occluders: Vec<Option<ConvexVolume>>,
+    /// Per farthest edge, the volume between the light and it (occluders)
+    /// and the faces the structure returned for it ([`OccluderCache`]).
+    occluders: Vec<Option<&'a (ConvexVolume, Vec<u32>)>>,
     /// The generating scene edges (indices, for adjacency) and their endpoints.
     edges: Vec<u32>,
     edge_ends: Vec<[DVec3; 2]>,
@@ -428,8 +489,8 @@ fn propagate_surface(
     let shaft = &sf.shaft;
     accel.query_volume(shaft, scratch, cands, &mut qs);
     let tets = &sf.occluders;
-    for vol in tets.iter().flatten() {
-        accel.query_volume(vol, scratch, cands, &mut qs);
+    for (_, faces) in tets.iter().flatten() {
+        cands.extend_from_slice(faces);
     }
     // Each face once.
     scratch.begin(scene.triangles.len());
@@ -501,7 +562,7 @@ fn propagate_surface(
     let filter = |tri: &[DVec3; 3]| {
         let recv = triangle_may_touch_volume(tri, shaft, 0.0);
         let occ = [0, 1, 2]
-            .map(|k| tets.get(k).and_then(|v| v.as_ref()).is_some_and(|v| triangle_may_touch_volume(tri, v, 0.0)));
+            .map(|k| tets.get(k).copied().flatten().is_some_and(|(v, _)| triangle_may_touch_volume(tri, v, 0.0)));
         (recv, occ)
     };
     // Evaluated lazily (only for faces the quadric hits) when the structure
