@@ -86,6 +86,12 @@ pub struct PlanarWedge {
     /// standing for the first and last critical line in the region whose
     /// traces are cut at the light plane (see [`Self::evn`]).
     evn: Option<EvnClip>,
+    /// The distinct linear forms of `hit`, `near`, `far` and `back` (the
+    /// regions share their bounding lines), and per constraint of each list
+    /// (in that order) the index of its form: [`Self::cut_triangle`]
+    /// evaluates each form once per triangle.
+    forms: Vec<Lin>,
+    form_of: [Vec<u8>; 4],
 }
 
 /// How EVn occluder traces are cut at the light plane (see [`PlanarWedge::evn`]).
@@ -216,7 +222,10 @@ impl PlanarWedge {
             far_border: Some(2),
             back: Vec::new(),
             evn: None,
-        })
+            forms: Vec::new(),
+            form_of: Default::default(),
+        }
+        .indexed())
     }
 
     /// The EV wedge of light edge `la lb` and scene vertex `v`; `z` is an input
@@ -252,7 +261,10 @@ impl PlanarWedge {
             far_border: None,
             back: Vec::new(),
             evn: None,
-        })
+            forms: Vec::new(),
+            form_of: Default::default(),
+        }
+        .indexed())
     }
 
     /// The EVn wedge of scene vertex `v` and scene edge `a b` under the convex
@@ -388,7 +400,27 @@ impl PlanarWedge {
         w.plane_points = [v, a, b];
         w.start = start;
         w.end = end;
-        Ok(Some(w))
+        Ok(Some(w.indexed()))
+    }
+
+    /// Fills [`Self::forms`] and [`Self::form_of`] from the constraint lists.
+    fn indexed(mut self) -> Self {
+        let mut forms: Vec<Lin> = Vec::new();
+        let lists = [&self.hit, &self.near, &self.far, &self.back];
+        let form_of = lists.map(|cons| {
+            cons.iter()
+                .map(|c| {
+                    let i = forms.iter().position(|f| *f == c.lin).unwrap_or_else(|| {
+                        forms.push(c.lin);
+                        forms.len() - 1
+                    });
+                    u8::try_from(i).expect("a wedge has few constraint forms")
+                })
+                .collect()
+        });
+        self.forms = forms;
+        self.form_of = form_of;
+        self
     }
 
     /// The plane `W` as an exact linear form.
@@ -409,9 +441,8 @@ impl PlanarWedge {
         let s = tri.map(|p| pred.orient3d(w0, w1, w2, p));
         let pos = s.contains(&Sign::Positive);
         let neg = s.contains(&Sign::Negative);
-        let excluded = |cons: &[Constraint]| cons.iter().any(|c| c.excludes_triangle(&tri, pred));
         if s.iter().all(|x| x.is_zero()) {
-            if excluded(&self.hit) {
+            if self.hit.iter().any(|c| c.excludes_triangle(&tri, pred)) {
                 return TriangleCut { intersects: false, coplanar: true, ..TriangleCut::default() };
             }
             let edges = [(0, 1), (1, 2), (2, 0)];
@@ -423,6 +454,7 @@ impl PlanarWedge {
         if !(s.iter().any(|x| x.is_zero()) || (pos && neg)) {
             return TriangleCut::default();
         }
+        let excluded = |cons: &[Constraint]| cons.iter().any(|c| c.excludes_triangle(&tri, pred));
         let (skip_hit, skip_near, skip_far) = (excluded(&self.hit), excluded(&self.near), excluded(&self.far));
         let skip_back = self.back.is_empty() || excluded(&self.back);
         if skip_hit && skip_near && skip_far && skip_back {
@@ -493,20 +525,24 @@ impl PlanarWedge {
             }
         };
         let tie = |x: DVec3| (!degenerate).then(|| tplane.eval_orient::<Interval>(x));
-        let fast_clip = |cons: &[Constraint]| -> Option<Option<Clip>> {
-            let ab = cons.iter().map(|c| {
-                let hv = tri.map(|t| c.lin.eval_orient::<Interval>(t));
-                (value(c, &hv, r0, &e0), value(c, &hv, r1, &e1))
+        // Interval values of each constraint form at the vertices, once per
+        // form (the constraint lists share their bounding lines).
+        let fv: smallvec::SmallVec<[std::cell::OnceCell<[Interval; 3]>; 8]> =
+            self.forms.iter().map(|_| std::cell::OnceCell::new()).collect();
+        let fast_clip = |list: usize, cons: &[Constraint]| -> Option<Option<Clip>> {
+            let ab = cons.iter().zip(&self.form_of[list]).map(|(c, &k)| {
+                let hv = fv[k as usize].get_or_init(|| tri.map(|t| c.lin.eval_orient::<Interval>(t)));
+                (value(c, hv, r0, &e0), value(c, hv, r1, &e1))
             });
             clip_values(ab, cons, tie)
         };
-        let clip_cut = |cons: &[Constraint]| -> Option<Clip> {
+        let clip_cut = |list: usize, cons: &[Constraint]| -> Option<Clip> {
             pred.decide(
-                || fast_clip(cons),
+                || fast_clip(list, cons),
                 || clip_segment::<Expansion>(&e0, &e1, cons, (!degenerate).then_some(&tplane)),
             )
         };
-        let intersects = !skip_hit && clip_cut(&self.hit).is_some();
+        let intersects = !skip_hit && clip_cut(0, &self.hit).is_some();
         // EVn: where an occluder trace crosses the light plane (constraint 2 of
         // the region), the stand-in of the first or last critical line.
         let light_cut = |ev: &EvnClip| -> Pt {
@@ -531,8 +567,8 @@ impl PlanarWedge {
                 panic!("a face crosses the open light polygon (excluded by PlanarWedge::evn's contract)")
             }
         };
-        let piece = |cons: &[Constraint], border: Option<usize>, cut: bool| -> Option<[Pt; 2]> {
-            let c = clip_cut(cons)?;
+        let piece = |list: usize, cons: &[Constraint], border: Option<usize>, cut: bool| -> Option<[Pt; 2]> {
+            let c = clip_cut(list, cons)?;
             if let Some(b) = border
                 && c.on_boundary & (1 << b) != 0
             {
@@ -546,9 +582,9 @@ impl PlanarWedge {
         let near_cut = self.kind == WedgeKind::EvnNear;
         let (near, far, back) = if ends.len() == 2 && !through_apex && !degenerate {
             (
-                if skip_near { None } else { piece(&self.near, self.near_border, near_cut) },
-                if skip_far { None } else { piece(&self.far, self.far_border, false) },
-                if skip_back { None } else { piece(&self.back, Some(2), true) },
+                if skip_near { None } else { piece(1, &self.near, self.near_border, near_cut) },
+                if skip_far { None } else { piece(2, &self.far, self.far_border, false) },
+                if skip_back { None } else { piece(3, &self.back, Some(2), true) },
             )
         } else {
             (None, None, None)
