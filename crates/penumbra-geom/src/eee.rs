@@ -147,6 +147,8 @@ pub(crate) fn values_at<T: Field>(inp: &EeeInput, h: &Lin, q: DVec3, out: &mut V
     let mm1 = ha1.mul(&dd1).add(&hb1.sub(&ha1).mul(&nn1));
     let mm2 = ha2.mul(&dd2).add(&hb2.sub(&ha2).mul(&nn2));
     out.clear();
+    // (Callers append a few more: room for them, so one allocation serves.)
+    out.reserve(WINGS + 8 + inp.wings.iter().map(|w| w.len()).sum::<usize>());
     out.push(dd1.clone());
     out.push(nn1.clone());
     out.push(dd1.sub(&nn1));

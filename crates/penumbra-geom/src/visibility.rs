@@ -21,7 +21,7 @@
 //! A set of parameters of measure zero never creates or splits a curve: a
 //! curve is a maximal run of parameter intervals with the same face first hit.
 
-use crate::exact::{Lin, Pt, Weights, orient_pts, orient_weights};
+use crate::exact::{Lin, Pt, Weights, lin_at, orient_pts, orient_weights};
 use crate::predicates::{Expansion, Interval};
 use crate::predicates::{Field, Predicates, Sign};
 use crate::wedge_triangle::PlanarWedge;
@@ -101,6 +101,20 @@ fn point_box(pt: &Pt, w: &Weights<Interval>) -> (DVec3, f64) {
                 r2 += h * h;
             }
             (c, r2.sqrt() * (1.0 + 1e-12))
+        }
+    }
+}
+
+/// `h(X) · |den(X)|` at an exact point from its interval weights: the value
+/// [`lin_at`] computes, without evaluating the weights again.
+fn lin_at_weights(h: &Lin, pt: &Pt, w: &Weights<Interval>) -> Interval {
+    match *pt {
+        Pt::At(p) => h.eval_orient::<Interval>(p),
+        Pt::Cross { p, q, .. } if h.vanishes_at(p) && h.vanishes_at(q) => Interval::point(0.0),
+        Pt::Cross { .. } => {
+            let ([(a, p), (b, q)], sign) = w.parts();
+            let v = a.mul(&h.eval_orient::<Interval>(p)).add(&b.mul(&h.eval_orient::<Interval>(q)));
+            if sign == Sign::Negative { v.neg() } else { v }
         }
     }
 }
@@ -277,18 +291,31 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
         collinear: bool,
         crossing: bool,
     }
+    let mut live_ix = vec![usize::MAX; pieces.len()];
+    for (li, &i) in live.iter().enumerate() {
+        live_ix[i] = li;
+    }
+    // The sign of piece `j`'s plane at the ends of piece `i` (from the ends'
+    // interval weights, computed once with their entries).
+    let ends_side = |i: usize, j: usize| -> [Sign; 2] {
+        let h = &pieces[j].plane;
+        [0, 1].map(|k| {
+            let pt = &pieces[i].ends[k];
+            let w = &entries[2 + 2 * live_ix[i] + k].w;
+            pred.sign_of_expr(|| lin_at_weights(h, pt, w), || lin_at::<Expansion>(h, pt))
+        })
+    };
     let mut rel_cache: BTreeMap<(usize, usize), Rel> = BTreeMap::new();
     let mut rel = |i: usize, j: usize| -> Rel {
         let key = (i.min(j), i.max(j));
         *rel_cache.entry(key).or_insert_with(|| {
-            let (pi, pj) = (&pieces[key.0], &pieces[key.1]);
-            let si = pi.ends.map(|e| pj.plane.sign_at(&e, pred));
+            let si = ends_side(key.0, key.1);
             if si[0].is_zero() && si[1].is_zero() {
                 return Rel { collinear: true, crossing: false };
             }
             let proper_i = si[0].as_i8() * si[1].as_i8() < 0;
             let crossing = proper_i && {
-                let sj = pj.ends.map(|e| pi.plane.sign_at(&e, pred));
+                let sj = ends_side(key.1, key.0);
                 sj[0].as_i8() * sj[1].as_i8() < 0
             };
             Rel { collinear: false, crossing }
