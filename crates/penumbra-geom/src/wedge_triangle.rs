@@ -520,6 +520,14 @@ impl PlanarWedge {
                 (i, j) => {
                     // (W(t_j) h(t_i) − W(t_i) h(t_j)), scaled by sign(W(t_j) − W(t_i)) = sign(s[j]).
                     let v = wv[j].mul(&hv[i]).sub(&wv[i].mul(&hv[j]));
+                    // Undecided mostly where the crossing lies on the constraint
+                    // line exactly (an edge crossing W where a bounding line does,
+                    // as faces at the light's height cross it on the light line).
+                    let v = pred.zero_refined(v, || {
+                        let w = |k: usize| Expansion::orient3d(w0, w1, w2, tri[k]);
+                        let h = |k: usize| c.lin.eval_orient::<Expansion>(tri[k]);
+                        w(j).mul(&h(i)).sub(&w(i).mul(&h(j)))
+                    });
                     if s[j] == Sign::Negative { v.neg() } else { v }
                 }
             }

@@ -324,6 +324,21 @@ impl Predicates {
         eval_exact().expect("exact expansion arithmetic always decides a sign")
     }
 
+    /// An interval the filter could not sign, made exact where its value is
+    /// zero: in fast mode, `exact()` (the same expression in [`Expansion`]) is
+    /// evaluated, counted as one fallback, and a zero returns the point 0, so
+    /// that a composite predicate built on it stays decidable; any other value
+    /// returns `v` unchanged (the composite then falls back as a whole). Signed
+    /// intervals and the other modes return `v`.
+    #[inline]
+    pub fn zero_refined(&self, v: Interval, exact: impl FnOnce() -> Expansion) -> Interval {
+        if self.mode != Mode::Fast || v.sign().is_some() {
+            return v;
+        }
+        self.count_fallback();
+        if exact().sign() == Some(Sign::Zero) { Interval::from_f64(0.0) } else { v }
+    }
+
     /// The exact sign of a generic expression; see [`Predicates::decide`].
     #[inline]
     pub fn sign_of_expr(
@@ -378,6 +393,30 @@ fn robust_orient3d(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> Sign {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn zero_refined_makes_exact_zeros_points_and_counts_them() {
+        let undecided = Interval { lo: -1e-20, hi: 1e-20 };
+        let fast = Predicates::new(Mode::Fast);
+        // An exact zero becomes the point 0, which is signed (and exact in products).
+        let z = fast.zero_refined(undecided, || Expansion::from_f64(3.0).sub(&Expansion::from_f64(3.0)));
+        assert_eq!(z, Interval::point(0.0));
+        assert_eq!(z.sign(), Some(Sign::Zero));
+        // A non-zero exact value leaves the interval undecided (the caller falls back).
+        let nz = fast.zero_refined(undecided, || Expansion::from_f64(1e-30));
+        assert_eq!(nz, undecided);
+        assert_eq!(fast.fallbacks(), 2);
+        // A signed interval is returned without exact work.
+        let signed = Interval { lo: 1.0, hi: 2.0 };
+        assert_eq!(fast.zero_refined(signed, || unreachable!("decided")), signed);
+        assert_eq!(fast.fallbacks(), 2);
+        // The other modes never refine (exact mode does not evaluate intervals;
+        // the unfiltered baseline takes rounded signs).
+        for mode in [Mode::Exact, Mode::UnfilteredF64] {
+            let p = Predicates::new(mode);
+            assert_eq!(p.zero_refined(undecided, || unreachable!("{mode:?} does not refine")), undecided);
+        }
+    }
 
     #[test]
     fn orient3d_convention_and_modes_agree() {
