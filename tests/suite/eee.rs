@@ -3,7 +3,9 @@
 //! tetrahedron as sound bounds of the quadric geometry, `auto` against
 //! computing everything and filtering afterwards, and the planar fans of
 //! parallel scene edges (derived ranges, a derived floor segment, and every
-//! fan curve of the interior checked by ray casting).
+//! fan curve of the interior checked by ray casting), and every regulus curve
+//! of the general scene and the interior checked by ray casting, with the
+//! valid intervals sampled for lines no curve covers.
 
 use crate::common::*;
 use glam::DVec3;
@@ -504,4 +506,127 @@ fn check_fans_by_ray_casting(name: &str, min_curves: usize) {
 #[test]
 fn fan_curves_agree_with_ray_casting() {
     check_fans_by_ray_casting("interior.toml", 300);
+}
+
+/// The critical line of an EEE regulus event at light-edge parameter `t`,
+/// computed independently of the library's quadric: the light point `q(t)`,
+/// the planes through it and each scene edge, and the line's points on both
+/// edges (nearer first); `None` when the line misses an edge's open segment or
+/// runs back towards the light.
+fn eee_critical_line(s: &Scene, ev: &penumbra::events::EeeEvent, t: f64) -> Option<(DVec3, [DVec3; 2])> {
+    let ends = |e: u32| {
+        let ed = &s.adjacency.edges[e as usize];
+        let [a, b] = [s.vertices[ed.v[0] as usize], s.vertices[ed.v[1] as usize]];
+        if (a.x, a.y, a.z) <= (b.x, b.y, b.z) { [a, b] } else { [b, a] }
+    };
+    let [q0, q1] = s.light.edges()[ev.light_edge as usize];
+    let q = q0 + t * (q1 - q0);
+    let n = |e: [DVec3; 2]| (e[1] - e[0]).cross(q - e[0]);
+    let (e1, e2) = (ends(ev.edges[0]), ends(ev.edges[1]));
+    // Where edge `e` crosses the plane of q and the other edge.
+    let on = |e: [DVec3; 2], other: [DVec3; 2]| {
+        let m = n(other);
+        let d = e[1] - e[0];
+        let u = -m.dot(e[0] - q) / m.dot(d);
+        (u > 1e-9 && u < 1.0 - 1e-9).then(|| e[0] + u * d)
+    };
+    let (x1, x2) = (on(e1, e2)?, on(e2, e1)?);
+    let (d1, d2) = (x1 - q, x2 - q);
+    // Both on the same side of q: the line leaves the light through both edges.
+    if d1.dot(d2) <= 0.0 {
+        return None;
+    }
+    Some(if d1.length() <= d2.length() { (q, [x1, x2]) } else { (q, [x2, x1]) })
+}
+
+/// Every EEE regulus curve of `name` checked by ray casting at its middle
+/// critical line (soundness: the line is free from the light edge to the
+/// farther edge and first hits the curve's face beyond), and every valid
+/// interval sampled at `samples` lines (completeness: where ray casting sees
+/// a free line reaching a receiving face, a curve of that event covers it).
+/// Fans are checked by `check_fans_by_ray_casting`.
+fn check_reguli_by_ray_casting(name: &str, samples: usize, min_curves: usize, min_sampled: usize) {
+    let s = scene(name);
+    let spec = "kdop:k=6,refine=wedge";
+    let r = run_classes(&s, spec, Mode::Fast, 2, ClassSpec::List(vec![EventClass::Eee]));
+    let pred = Predicates::new(Mode::Fast);
+    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    let en = enumerate_eee(&s, penumbra::structures::build(spec, &tris).unwrap().as_ref(), &pred);
+    let away = penumbra::propagate::faces_facing_away(&s, &pred);
+    let feature_faces = |ev: &penumbra::events::EeeEvent| -> Vec<u32> {
+        ev.edges.iter().flat_map(|&e| s.adjacency.edges[e as usize].faces.iter().copied()).collect()
+    };
+    let (mut checked, mut exact, mut ties, mut ambiguous) = (0, 0, 0, 0);
+    for c in &r.curves {
+        let ev = &en.events[c.event as usize];
+        if ev.surface.fan.is_some() {
+            continue;
+        }
+        checked += 1;
+        let tm = 0.5 * (c.u[0] + c.u[1]);
+        let (q, [xn, xf]) =
+            eee_critical_line(&s, ev, tm).unwrap_or_else(|| panic!("{name}: the middle line of {c:?} is not valid"));
+        let (ft, ff) = match cast(&s, q, &[xn, xn, xf], &feature_faces(ev)) {
+            Cast::Free(Some(h)) => h,
+            Cast::Ambiguous => {
+                ambiguous += 1;
+                continue;
+            }
+            _ => panic!("{name}: the middle critical line of {c:?} is blocked or hits nothing"),
+        };
+        if ff == c.face {
+            exact += 1;
+        } else {
+            let dir = (xf - q).normalize();
+            let t_face = ray_hit(q, dir, s.triangle(c.face)).expect("the line hits the curve's face");
+            assert!((t_face - ft).abs() < 1e-7 * ft, "{name}: {c:?} is behind face {ff} ({ft} < {t_face})");
+            ties += 1;
+        }
+    }
+    assert!(checked >= min_curves, "{name}: only {checked} regulus curves");
+    assert!(exact > checked / 2, "{name}: {exact} exact, {ties} ties, {ambiguous} ambiguous of {checked}");
+    let mut curves_of = vec![Vec::new(); en.events.len()];
+    for c in &r.curves {
+        curves_of[c.event as usize].push(c);
+    }
+    let mut sampled = 0;
+    for (ei, ev) in en.events.iter().enumerate() {
+        if ev.surface.fan.is_some() {
+            continue;
+        }
+        for iv in &ev.surface.intervals {
+            let [t0, t1] = iv.t;
+            for k in 0..samples {
+                let t = t0 + (t1 - t0) * (k as f64 + 0.5) / samples as f64;
+                let curves = &curves_of[ei];
+                if curves.iter().any(|c| (c.u[0] - t).abs().min((c.u[1] - t).abs()) < 1e-6) {
+                    continue;
+                }
+                let Some((q, [xn, xf])) = eee_critical_line(&s, ev, t) else { continue };
+                let Cast::Free(Some((_, f))) = cast(&s, q, &[xn, xn, xf], &feature_faces(ev)) else { continue };
+                if away[f as usize] {
+                    continue;
+                }
+                sampled += 1;
+                assert!(
+                    curves.iter().any(|c| c.u[0] <= t && t <= c.u[1]),
+                    "{name}: event {ei}: the free critical line at t = {t} reaches face {f}, but no curve covers it: {curves:?}"
+                );
+            }
+        }
+    }
+    assert!(sampled >= min_sampled, "{name}: only {sampled} samples reached a receiver");
+    eprintln!(
+        "{name}: {checked} regulus curves ({exact} exact, {ties} ties, {ambiguous} ambiguous), {sampled} samples reached a receiver"
+    );
+}
+
+#[test]
+fn regulus_curves_agree_with_ray_casting_general() {
+    check_reguli_by_ray_casting("general.toml", 16, 5, 20);
+}
+
+#[test]
+fn regulus_curves_agree_with_ray_casting_interior() {
+    check_reguli_by_ray_casting("interior.toml", 1, 1000, 500);
 }
