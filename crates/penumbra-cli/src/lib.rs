@@ -29,14 +29,19 @@ pub enum Command {
     Run(RunArgs),
 }
 
+/// The structure `penumbra run` uses without `--accel`.
+pub const DEFAULT_ACCEL: &str = "kdop:k=6,refine=wedge";
+
 /// Arguments of `penumbra run`.
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
     /// A scene manifest (.toml) or an OBJ file with an object or group named `light`.
     pub scene: PathBuf,
     /// Acceleration structure `NAME[:k=v,...]` (brute, voxel:res=N, octree:max_faces=N,min_size=F,test=conservative|tight,
-    /// kdop:k=6|14|18|26,leaf=N,test=exact|wrap, obb:leaf=N), or `all`.
-    #[arg(long, default_value = "brute")]
+    /// kdop:k=6|14|18|26,leaf=N,test=exact|wrap, obb:leaf=N, bsp; each also refine=0|1|wedge), or `all`. The default
+    /// is the fastest for all five classes on the generated interior (`cargo xtask compare`); every structure gives
+    /// the same events, curves and intersected faces as `brute`, the reference.
+    #[arg(long, default_value = DEFAULT_ACCEL)]
     pub accel: String,
     /// Event classes: `auto`, `all`, or a list such as `ve,ev` (default: the manifest's, else auto).
     #[arg(long)]

@@ -56,8 +56,35 @@ fn run_writes_json_and_curves() {
     let obj = std::fs::read_to_string(&curves).unwrap();
     assert_eq!(obj.lines().filter(|l| l.starts_with("l ")).count(), 32);
     assert_eq!(obj.lines().filter(|l| l.starts_with("v ")).count(), 64);
-    let _ = std::fs::remove_file(json);
-    let _ = std::fs::remove_file(curves);
+    // The default structure is the refined 6-DOP BVH, and it gives brute
+    // force's counts and curves.
+    assert_eq!(v["accel"]["name"], "kdop");
+    assert!(v["accel"]["params"].as_str().unwrap().contains("refine=wedge"), "{}", v["accel"]);
+    let (bjson, bcurves) = (tmp("b.json"), tmp("b.obj"));
+    let (code, _, err) = penumbra(&[
+        "run",
+        "scenes/tiny/box.toml",
+        "--accel",
+        "brute",
+        "--json",
+        bjson.to_str().unwrap(),
+        "--curves",
+        bcurves.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let b: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&bjson).unwrap()).unwrap();
+    assert_eq!(b["accel"]["name"], "brute");
+    let classes = v["classes"].as_object().unwrap();
+    assert_eq!(classes.len(), b["classes"].as_object().unwrap().len());
+    for (class, c) in classes {
+        for k in ["events", "curves", "faces_intersected"] {
+            assert_eq!(c[k], b["classes"][class][k], "{class}.{k}");
+        }
+    }
+    assert_eq!(std::fs::read_to_string(&bcurves).unwrap(), obj);
+    for f in [json, curves, bjson, bcurves] {
+        let _ = std::fs::remove_file(f);
+    }
 }
 
 #[test]
