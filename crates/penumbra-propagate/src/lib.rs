@@ -302,6 +302,10 @@ fn propagate_one(
             pieces.push(Piece { face: f, plane: planes[f as usize], near: false, back: false, ends });
         }
     }
+    // Curves come from far traces only: without one there is nothing to solve.
+    if !pieces.iter().any(|p| !p.near) {
+        return out;
+    }
     let vis = solve(&wedge, pieces, pred);
     for s in vis.spans {
         if cfg.receivers == Receivers::Facing && faces_away[s.face as usize] {
