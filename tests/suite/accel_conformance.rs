@@ -120,6 +120,14 @@ fn needed_faces(w: &PlanarWedge, tris: &[[DVec3; 3]], pred: &Predicates) -> Vec<
     (0..tris.len() as u32)
         .filter(|&f| {
             let cut = w.cut_triangle(tris[f as usize], pred);
+            // The two halves the driver computes separately make the whole.
+            let near = w.cut_triangle_near(tris[f as usize], pred);
+            assert_eq!(
+                (near.intersects, near.coplanar, near.near, near.back),
+                (cut.intersects, cut.coplanar, cut.near, cut.back)
+            );
+            assert!(near.far.is_none() && (cut.far.is_none() || near.far_pending));
+            assert_eq!(w.cut_triangle_far(tris[f as usize], pred), cut.far);
             cut.intersects
                 || cut.near.is_some_and(|e| in_range(e, false))
                 || cut.far.is_some_and(|e| in_range(e, w.kind == WedgeKind::EvnNear))

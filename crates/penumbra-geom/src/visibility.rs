@@ -64,6 +64,10 @@ pub struct Visibility {
     pub spans: Vec<Span>,
     /// Occluded ranges of the generator parameter, in order.
     pub occluded: Vec<[f64; 2]>,
+    /// Whether near traces cover every critical line (exact: every elementary
+    /// interval between the first and the last critical line is covered), so
+    /// that no far trace can receive a span, whatever the far traces are.
+    pub all_occluded: bool,
 }
 
 struct Entry {
@@ -432,7 +436,8 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
             k += 1;
         }
     }
-    Visibility { spans, occluded }
+    let all_occluded = occluded_k.iter().all(|&o| o);
+    Visibility { spans, occluded, all_occluded }
 }
 
 #[cfg(test)]
@@ -482,11 +487,23 @@ mod tests {
     }
 
     #[test]
+    fn occluders_covering_every_critical_line_leave_no_span() {
+        // Rays hit y = 2 at x = x_e / 2, x_e ∈ [−1, 1]: two occluders meeting at
+        // x = 0.1 cover x ∈ [−0.6, 0.6] ⊇ [−0.5, 0.5], every critical line.
+        let r = run(&[(-10.0, 0.0, 10.0, 0.0), (-0.6, 2.0, 0.1, 2.0), (0.1, 2.0, 0.6, 2.0)]);
+        assert!(r.all_occluded && r.spans.is_empty(), "{r:?}");
+        // A gap at the end of the range leaves it visible.
+        let r = run(&[(-10.0, 0.0, 10.0, 0.0), (-0.6, 2.0, 0.45, 2.0)]);
+        assert!(!r.all_occluded && !r.spans.is_empty(), "{r:?}");
+    }
+
+    #[test]
     fn near_occluder_splits_and_nearer_receiver_takes_over() {
         // Rays hit y = 2 at x = x_e / 2 and y = 0 at x = 1.5 x_e (x_e on the edge, u = (x_e + 1) / 2).
         // Occluder at y = 2 over x in [-0.2, 0.1]: blocks u in [0.3, 0.6].
         // A nearer receiver at y = 0.5 over x in [0.75, 1.5]: x_e in [0.6, 1.2], u in [0.8, 1].
         let r = run(&[(-10.0, 0.0, 10.0, 0.0), (-0.2, 2.0, 0.1, 2.0), (0.75, 0.5, 1.5, 0.5)]);
+        assert!(!r.all_occluded);
         assert_eq!(r.occluded.len(), 1, "{r:?}");
         let [o0, o1] = r.occluded[0];
         assert!((o0 - 0.3).abs() < 1e-12 && (o1 - 0.6).abs() < 1e-12, "{o0} {o1}");

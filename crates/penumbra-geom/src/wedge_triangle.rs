@@ -120,6 +120,9 @@ pub struct TriangleCut {
     /// EvnFar: the trace in the region between the light and the apex (a
     /// candidate occluder whose critical-line direction is reversed).
     pub back: Option<[Pt; 2]>,
+    /// [`PlanarWedge::cut_triangle_near`]: the far trace was not computed but
+    /// may be non-empty (`far` is `None` either way there).
+    pub far_pending: bool,
 }
 
 /// The exact point of a clip bound: an end of the segment, or where the
@@ -437,6 +440,25 @@ impl PlanarWedge {
 
     /// Exact test of a triangle against the wedge, and its visibility traces.
     pub fn cut_triangle(&self, tri: [DVec3; 3], pred: &Predicates) -> TriangleCut {
+        self.cut(tri, pred, true, true)
+    }
+
+    /// [`Self::cut_triangle`] without the far trace: `intersects`, `coplanar`,
+    /// `near` and `back` are the same, `far` is `None`, and `far_pending` tells
+    /// whether the far trace may be non-empty (so that a caller can first see
+    /// whether the occluders alone already hide every critical line, and then
+    /// ask [`Self::cut_triangle_far`] for it).
+    pub fn cut_triangle_near(&self, tri: [DVec3; 3], pred: &Predicates) -> TriangleCut {
+        self.cut(tri, pred, true, false)
+    }
+
+    /// The far trace of [`Self::cut_triangle`] alone (the other fields are
+    /// left at their defaults).
+    pub fn cut_triangle_far(&self, tri: [DVec3; 3], pred: &Predicates) -> Option<[Pt; 2]> {
+        self.cut(tri, pred, false, true).far
+    }
+
+    fn cut(&self, tri: [DVec3; 3], pred: &Predicates, with_near: bool, with_far: bool) -> TriangleCut {
         let [w0, w1, w2] = self.plane_points;
         let s = tri.map(|p| pred.orient3d(w0, w1, w2, p));
         let pos = s.contains(&Sign::Positive);
@@ -455,8 +477,9 @@ impl PlanarWedge {
             return TriangleCut::default();
         }
         let excluded = |cons: &[Constraint]| cons.iter().any(|c| c.excludes_triangle(&tri, pred));
-        let (skip_hit, skip_near, skip_far) = (excluded(&self.hit), excluded(&self.near), excluded(&self.far));
-        let skip_back = self.back.is_empty() || excluded(&self.back);
+        let (skip_hit, skip_near, skip_far) =
+            (!with_near || excluded(&self.hit), !with_near || excluded(&self.near), excluded(&self.far));
+        let skip_back = !with_near || self.back.is_empty() || excluded(&self.back);
         if skip_hit && skip_near && skip_far && skip_back {
             return TriangleCut::default();
         }
@@ -588,16 +611,17 @@ impl PlanarWedge {
             }))
         };
         let near_cut = self.kind == WedgeKind::EvnNear;
-        let (near, far, back) = if ends.len() == 2 && !through_apex && !degenerate {
+        let traces = ends.len() == 2 && !through_apex && !degenerate;
+        let (near, far, back) = if traces {
             (
                 if skip_near { None } else { piece(1, &self.near, self.near_border, near_cut) },
-                if skip_far { None } else { piece(2, &self.far, self.far_border, false) },
+                if skip_far || !with_far { None } else { piece(2, &self.far, self.far_border, false) },
                 if skip_back { None } else { piece(3, &self.back, Some(2), true) },
             )
         } else {
             (None, None, None)
         };
-        TriangleCut { intersects, coplanar: false, near, far, back }
+        TriangleCut { intersects, coplanar: false, near, far, back, far_pending: traces && !skip_far && !with_far }
     }
 
     /// Floating-point bounds for acceleration queries: the wedge plane and a
