@@ -123,3 +123,99 @@ pub fn assert_curve_on_hyperboloid(c: &penumbra::propagate::Curve, z0: f64, labe
         assert!((p.x * p.x + p.y * p.y - 1.0 - z0 * z0).abs() <= 1e-9 * (1.0 + 2.0 * z0 * z0));
     }
 }
+
+/// A critical line: the light point and the points on the edges, the farthest last.
+pub type CriticalLine = (DVec3, [DVec3; 3]);
+
+/// A quadric event (EEE, EEEn) as the ray-casting checks see it: its valid
+/// parameter intervals, the faces on its generating edges, and its critical
+/// line at a parameter computed independently of the library (the light point
+/// and the points on the edges, the farthest last), `None` where the line is
+/// not valid.
+pub struct CastEvent<'a> {
+    /// The valid parameter intervals.
+    pub intervals: Vec<[f64; 2]>,
+    /// Faces on the generating edges (left out of the casts at the edge points).
+    pub skip: Vec<u32>,
+    /// The critical line at a parameter.
+    pub line: Box<dyn Fn(f64) -> Option<CriticalLine> + 'a>,
+}
+
+/// What [`check_quadric_curves`] saw.
+#[derive(Debug, Default)]
+pub struct CastTally {
+    /// Curves checked.
+    pub checked: usize,
+    /// Curves whose face ray casting hits first.
+    pub exact: usize,
+    /// Curves whose face is hit at the same depth as the first hit (coplanar faces).
+    pub ties: usize,
+    /// Curves whose middle line passes within rounding of a T-junction.
+    pub ambiguous: usize,
+    /// Sampled free lines reaching a receiving face (each covered by a curve).
+    pub sampled: usize,
+}
+
+/// Checks the curves of a quadric class by ray casting. Soundness: the middle
+/// critical line of every curve of an event in `events` (`None`: not checked)
+/// is valid, free from the light to the farthest edge, and first hits the
+/// curve's face (or one at the same depth). Completeness: on `samples` lines
+/// of every valid interval, a free line reaching a face that does not face
+/// away (`away`) is covered by a curve of its event.
+pub fn check_quadric_curves(
+    s: &Scene,
+    name: &str,
+    curves: &[penumbra::propagate::Curve],
+    events: &[Option<CastEvent>],
+    samples: usize,
+    away: &[bool],
+) -> CastTally {
+    let mut tally = CastTally::default();
+    let mut curves_of = vec![Vec::new(); events.len()];
+    for c in curves {
+        let Some(ev) = &events[c.event as usize] else { continue };
+        curves_of[c.event as usize].push(c);
+        tally.checked += 1;
+        let tm = 0.5 * (c.u[0] + c.u[1]);
+        let (l, pts) = (ev.line)(tm).unwrap_or_else(|| panic!("{name}: the middle line of {c:?} is not valid"));
+        let (ft, ff) = match cast(s, l, &pts, &ev.skip) {
+            Cast::Free(Some(h)) => h,
+            Cast::Ambiguous => {
+                tally.ambiguous += 1;
+                continue;
+            }
+            _ => panic!("{name}: the middle critical line of {c:?} is blocked or hits nothing"),
+        };
+        if ff == c.face {
+            tally.exact += 1;
+        } else {
+            let dir = (pts[2] - l).normalize();
+            let t_face = ray_hit(l, dir, s.triangle(c.face)).expect("the line hits the curve's face");
+            assert!((t_face - ft).abs() < 1e-7 * ft, "{name}: {c:?} is behind face {ff} ({ft} < {t_face})");
+            tally.ties += 1;
+        }
+    }
+    for (ei, ev) in events.iter().enumerate() {
+        let Some(ev) = ev else { continue };
+        let curves = &curves_of[ei];
+        for &[t0, t1] in &ev.intervals {
+            for k in 0..samples {
+                let t = t0 + (t1 - t0) * (k as f64 + 0.5) / samples as f64;
+                if curves.iter().any(|c| (c.u[0] - t).abs().min((c.u[1] - t).abs()) < 1e-6) {
+                    continue;
+                }
+                let Some((l, pts)) = (ev.line)(t) else { continue };
+                let Cast::Free(Some((_, f))) = cast(s, l, &pts, &ev.skip) else { continue };
+                if away[f as usize] {
+                    continue;
+                }
+                tally.sampled += 1;
+                assert!(
+                    curves.iter().any(|c| c.u[0] <= t && t <= c.u[1]),
+                    "{name}: event {ei}: the free critical line at t = {t} reaches face {f}, but no curve covers it: {curves:?}"
+                );
+            }
+        }
+    }
+    tally
+}

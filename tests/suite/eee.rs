@@ -553,71 +553,24 @@ fn check_reguli_by_ray_casting(name: &str, samples: usize, min_curves: usize, mi
     let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
     let en = enumerate_eee(&s, penumbra::structures::build(spec, &tris).unwrap().as_ref(), &pred);
     let away = penumbra::propagate::faces_facing_away(&s, &pred);
-    let feature_faces = |ev: &penumbra::events::EeeEvent| -> Vec<u32> {
-        ev.edges.iter().flat_map(|&e| s.adjacency.edges[e as usize].faces.iter().copied()).collect()
-    };
-    let (mut checked, mut exact, mut ties, mut ambiguous) = (0, 0, 0, 0);
-    for c in &r.curves {
-        let ev = &en.events[c.event as usize];
-        if ev.surface.fan.is_some() {
-            continue;
-        }
-        checked += 1;
-        let tm = 0.5 * (c.u[0] + c.u[1]);
-        let (q, [xn, xf]) =
-            eee_critical_line(&s, ev, tm).unwrap_or_else(|| panic!("{name}: the middle line of {c:?} is not valid"));
-        let (ft, ff) = match cast(&s, q, &[xn, xn, xf], &feature_faces(ev)) {
-            Cast::Free(Some(h)) => h,
-            Cast::Ambiguous => {
-                ambiguous += 1;
-                continue;
-            }
-            _ => panic!("{name}: the middle critical line of {c:?} is blocked or hits nothing"),
-        };
-        if ff == c.face {
-            exact += 1;
-        } else {
-            let dir = (xf - q).normalize();
-            let t_face = ray_hit(q, dir, s.triangle(c.face)).expect("the line hits the curve's face");
-            assert!((t_face - ft).abs() < 1e-7 * ft, "{name}: {c:?} is behind face {ff} ({ft} < {t_face})");
-            ties += 1;
-        }
-    }
-    assert!(checked >= min_curves, "{name}: only {checked} regulus curves");
-    assert!(exact > checked / 2, "{name}: {exact} exact, {ties} ties, {ambiguous} ambiguous of {checked}");
-    let mut curves_of = vec![Vec::new(); en.events.len()];
-    for c in &r.curves {
-        curves_of[c.event as usize].push(c);
-    }
-    let mut sampled = 0;
-    for (ei, ev) in en.events.iter().enumerate() {
-        if ev.surface.fan.is_some() {
-            continue;
-        }
-        for iv in &ev.surface.intervals {
-            let [t0, t1] = iv.t;
-            for k in 0..samples {
-                let t = t0 + (t1 - t0) * (k as f64 + 0.5) / samples as f64;
-                let curves = &curves_of[ei];
-                if curves.iter().any(|c| (c.u[0] - t).abs().min((c.u[1] - t).abs()) < 1e-6) {
-                    continue;
-                }
-                let Some((q, [xn, xf])) = eee_critical_line(&s, ev, t) else { continue };
-                let Cast::Free(Some((_, f))) = cast(&s, q, &[xn, xn, xf], &feature_faces(ev)) else { continue };
-                if away[f as usize] {
-                    continue;
-                }
-                sampled += 1;
-                assert!(
-                    curves.iter().any(|c| c.u[0] <= t && t <= c.u[1]),
-                    "{name}: event {ei}: the free critical line at t = {t} reaches face {f}, but no curve covers it: {curves:?}"
-                );
-            }
-        }
-    }
-    assert!(sampled >= min_sampled, "{name}: only {sampled} samples reached a receiver");
+    let events: Vec<Option<CastEvent>> = en
+        .events
+        .iter()
+        .map(|ev| {
+            ev.surface.fan.is_none().then(|| CastEvent {
+                intervals: ev.surface.intervals.iter().map(|iv| iv.t).collect(),
+                skip: ev.edges.iter().flat_map(|&e| s.adjacency.edges[e as usize].faces.iter().copied()).collect(),
+                line: Box::new(|t| eee_critical_line(&s, ev, t).map(|(q, [xn, xf])| (q, [xn, xn, xf]))),
+            })
+        })
+        .collect();
+    let t = check_quadric_curves(&s, name, &r.curves, &events, samples, &away);
+    assert!(t.checked >= min_curves, "{name}: only {} regulus curves", t.checked);
+    assert!(t.exact > t.checked / 2, "{name}: {t:?}");
+    assert!(t.sampled >= min_sampled, "{name}: only {} samples reached a receiver", t.sampled);
     eprintln!(
-        "{name}: {checked} regulus curves ({exact} exact, {ties} ties, {ambiguous} ambiguous), {sampled} samples reached a receiver"
+        "{name}: {} regulus curves ({} exact, {} ties, {} ambiguous), {} samples reached a receiver",
+        t.checked, t.exact, t.ties, t.ambiguous, t.sampled
     );
 }
 
