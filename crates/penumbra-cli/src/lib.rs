@@ -39,8 +39,8 @@ pub struct RunArgs {
     pub scene: PathBuf,
     /// Acceleration structure `NAME[:k=v,...]` (brute, voxel:res=N, octree:max_faces=N,min_size=F,test=conservative|tight,
     /// kdop:k=6|14|18|26,leaf=N,test=exact|wrap, obb:leaf=N, bsp; each also refine=0|1|wedge), or `all`. The default
-    /// is the fastest for all five classes on the generated interior (`cargo xtask compare`); every structure gives
-    /// the same events, curves and intersected faces as `brute`, the reference.
+    /// takes the fewest instructions for all five classes on the generated interior; every structure gives the same
+    /// events, curves and intersected faces as `brute`, the reference.
     #[arg(long, default_value = DEFAULT_ACCEL)]
     pub accel: String,
     /// Event classes: `auto`, `all`, or a list such as `ve,ev` (default: the manifest's, else auto).
