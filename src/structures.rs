@@ -72,7 +72,6 @@ fn num<T: std::str::FromStr>(spec: &str, k: &str, v: &str) -> Result<T, String> 
 /// ([`penumbra_accel::Refined::wedges_only`]).
 pub fn build(spec: &str, tris: &[[DVec3; 3]]) -> Result<Box<dyn Accelerator>, String> {
     let (name, mut params) = kv(spec)?;
-    #[derive(PartialEq)]
     enum Refine {
         No,
         All,

@@ -70,10 +70,7 @@ impl Lin {
     /// The exact sign of `h(x)` (through [`Lin::sign_fast`]'s `orient3d` path
     /// when the form is an orientation of input points).
     pub fn sign(&self, x: DVec3, pred: &Predicates) -> Sign {
-        if self.is_orient() {
-            return self.sign_fast(x, pred);
-        }
-        pred.sign_of_expr(|| self.eval_in(x), || self.eval_in(x))
+        self.sign_fast(x, pred)
     }
 
     /// The exact sign of `h(x)`, through the `orient3d` fast path when the form
@@ -226,6 +223,14 @@ pub fn lin_at<T: Field>(h: &Lin, x: &Pt) -> T {
     Prepared::new(h).at(x)
 }
 
+/// [`lin_at`] from the point's weights computed beforehand ([`Weights::of`]).
+pub fn lin_at_weights<T: Field>(h: &Lin, x: &Pt, w: &Weights<T>) -> T {
+    Prepared::new(h).at_with(x, || {
+        let ([(a, p), (b, q)], sign) = w.parts();
+        ([(a.clone(), p), (b.clone(), q)], sign)
+    })
+}
+
 /// A form ready for repeated evaluation in `T`: orientation forms go through
 /// [`Field::orient3d`], other forms keep their normal, computed once.
 struct Prepared<'a, T> {
@@ -247,11 +252,17 @@ impl<'a, T: Field> Prepared<'a, T> {
 
     /// `h(X) · |den(X)|`.
     fn at(&self, x: &Pt) -> T {
+        self.at_with(x, || x.weights::<T>())
+    }
+
+    /// `h(X) · |den(X)|`, with the point's weights ([`Pt::weights`]) asked
+    /// for only where they are needed.
+    fn at_with(&self, x: &Pt, weights: impl FnOnce() -> ([(T, DVec3); 2], Sign)) -> T {
         match x {
             Pt::At(p) => self.eval(*p),
             Pt::Cross { p, q, .. } if self.h.vanishes_at(*p) && self.h.vanishes_at(*q) => T::from_f64(0.0),
             Pt::Cross { .. } => {
-                let ([(a, p), (b, q)], den) = x.weights::<T>();
+                let ([(a, p), (b, q)], den) = weights();
                 let v = a.mul(&self.eval(p)).add(&b.mul(&self.eval(q)));
                 if den == Sign::Negative { v.neg() } else { v }
             }

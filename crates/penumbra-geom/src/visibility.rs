@@ -21,7 +21,7 @@
 //! A set of parameters of measure zero never creates or splits a curve: a
 //! curve is a maximal run of parameter intervals with the same face first hit.
 
-use crate::exact::{Lin, Pt, Weights, lin_at, orient_pts, orient_weights};
+use crate::exact::{Lin, Pt, Weights, lin_at, lin_at_weights, orient_pts, orient_weights};
 use crate::predicates::{Expansion, Interval};
 use crate::predicates::{Field, Predicates, Sign};
 use crate::wedge_triangle::PlanarWedge;
@@ -105,20 +105,6 @@ fn point_box(pt: &Pt, w: &Weights<Interval>) -> (DVec3, f64) {
                 r2 += h * h;
             }
             (c, r2.sqrt() * (1.0 + 1e-12))
-        }
-    }
-}
-
-/// `h(X) · |den(X)|` at an exact point from its interval weights: the value
-/// [`lin_at`] computes, without evaluating the weights again.
-fn lin_at_weights(h: &Lin, pt: &Pt, w: &Weights<Interval>) -> Interval {
-    match *pt {
-        Pt::At(p) => h.eval_orient::<Interval>(p),
-        Pt::Cross { p, q, .. } if h.vanishes_at(p) && h.vanishes_at(q) => Interval::point(0.0),
-        Pt::Cross { .. } => {
-            let ([(a, p), (b, q)], sign) = w.parts();
-            let v = a.mul(&h.eval_orient::<Interval>(p)).add(&b.mul(&h.eval_orient::<Interval>(q)));
-            if sign == Sign::Negative { v.neg() } else { v }
         }
     }
 }

@@ -86,8 +86,13 @@ pub(crate) fn run_eee(
 /// The scene edges that are the farther edge of some valid interval of an EEE
 /// event (the fan's parameter edge for a planar fan).
 fn eee_far_edges(ev: &EeeEvent) -> impl Iterator<Item = u32> + '_ {
-    let far = |k: usize| ev.surface.intervals.iter().any(|iv| iv.far == k);
-    (0..2).filter(move |&k| far(k)).map(|k| ev.edges[k])
+    far_indices(&ev.surface.intervals, 2).map(|k| ev.edges[k])
+}
+
+/// The far-edge indices in `0..n` (the quadric's numbering) that some valid
+/// interval has.
+fn far_indices(intervals: &[EeeInterval], n: usize) -> impl Iterator<Item = usize> + '_ {
+    (0..n).filter(move |&k| intervals.iter().any(|iv| iv.far == k))
 }
 
 /// The occluder volumes of a class's events and the faces the structure
@@ -150,9 +155,7 @@ pub(crate) fn run_eeen(
     let keys = en
         .events
         .iter()
-        .flat_map(|ev| {
-            (0..3).filter(|&k| ev.surface.intervals.iter().any(|iv| iv.far == k)).map(|k| (0, ev.edges[(k + 1) % 3]))
-        })
+        .flat_map(|ev| far_indices(&ev.surface.intervals, 3).map(|k| (0, ev.edges[(k + 1) % 3])))
         .collect();
     let occ =
         OccluderCache::build(keys, accel, |(_, e)| eeen_selection_volume(light, edge_by_position(scene, e), pred));
@@ -348,7 +351,11 @@ fn occluder_volumes<'a>(
     n: usize,
     make: impl Fn(usize) -> &'a (ConvexVolume, Vec<u32>),
 ) -> Vec<Option<&'a (ConvexVolume, Vec<u32>)>> {
-    (0..n).map(|far| intervals.iter().any(|iv| iv.far == far).then(|| make(far))).collect()
+    let mut v = vec![None; n];
+    for far in far_indices(intervals, n) {
+        v[far] = Some(make(far));
+    }
+    v
 }
 
 /// A ruled quadric surface ready for propagation (EEE or EEEn).

@@ -190,8 +190,8 @@ pub fn run(
                 .par_iter()
                 .enumerate()
                 .map_init(
-                    || (Scratch::default(), Vec::<u32>::new(), Vec::<Piece>::new()),
-                    |(scratch, cands, pieces), (ei, ev)| {
+                    || (Scratch::default(), Vec::<u32>::new(), Vec::<Piece>::new(), Vec::<u32>::new()),
+                    |(scratch, cands, pieces, pending), (ei, ev)| {
                         let r = propagate_one(
                             scene,
                             accel,
@@ -205,6 +205,7 @@ pub fn run(
                             scratch,
                             cands,
                             pieces,
+                            pending,
                         );
                         if let Some(p) = progress {
                             p(Progress::Tick);
@@ -265,6 +266,7 @@ fn propagate_one(
     scratch: &mut Scratch,
     cands: &mut Vec<u32>,
     pieces: &mut Vec<Piece>,
+    pending: &mut Vec<u32>,
 ) -> EventOut {
     let mut out = EventOut { tested: 0, intersected: 0, faces_away: 0, adjacent: 0, curves: Vec::new() };
     let wedge = match ev.wedge(scene, pred) {
@@ -285,7 +287,7 @@ fn propagate_one(
     // The intersection test and the occluders first; the far traces only when
     // some could be non-empty and the occluders leave a critical line free
     // (on the interior, 41 % of VE events are wholly occluded).
-    let mut pending: Vec<u32> = Vec::new();
+    pending.clear();
     for &f in cands.iter() {
         if inert.binary_search(&f).is_ok() {
             out.adjacent += 1;
@@ -310,7 +312,7 @@ fn propagate_one(
     if pending.is_empty() || (!pieces.is_empty() && solve(&wedge, pieces, pred).all_occluded) {
         return out;
     }
-    for &f in &pending {
+    for &f in pending.iter() {
         if let Some(ends) = wedge.cut_triangle_far(scene.triangle(f), pred) {
             pieces.push(Piece { face: f, plane: planes[f as usize], near: false, back: false, ends });
         }
