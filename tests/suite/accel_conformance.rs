@@ -7,7 +7,8 @@ use glam::DVec3;
 use penumbra::accel::util::{Aabb, clip_polygon};
 use penumbra::accel::{Accelerator, BruteForce, ConvexVolume, QueryStats, Refined, Scratch, WedgeQuery};
 use penumbra::bsp::BspTree;
-use penumbra::geom::{Mode, PlanarWedge, Plane, Predicates, Pt, WedgeKind};
+use penumbra::geom::visibility::{Piece, occluders_may_cover, solve};
+use penumbra::geom::{Lin, Mode, PlanarWedge, Plane, Predicates, Pt, WedgeKind};
 use penumbra::kdop::{KdopBvh, KdopParams, PlaneTest};
 use penumbra::obb::{ObbParams, ObbTree};
 use penumbra::octree::{NodeTest, Octree, OctreeParams};
@@ -117,9 +118,18 @@ fn needed_faces(w: &PlanarWedge, tris: &[[DVec3; 3]], pred: &Predicates) -> Vec<
         let (t0, t1) = (theta(ends[0].approx(), reversed), theta(ends[1].approx(), reversed));
         t0.max(t1) >= -1e-9 && t0.min(t1) <= te + 1e-9
     };
-    (0..tris.len() as u32)
+    // The occluder pieces, for the driver's floating-point screen.
+    let mut occluders: Vec<Piece> = Vec::new();
+    let need = (0..tris.len() as u32)
         .filter(|&f| {
             let cut = w.cut_triangle(tris[f as usize], pred);
+            let t = tris[f as usize];
+            let plane = Lin::plane(t[0], t[1], t[2]);
+            for (ends, back) in [(cut.near, false), (cut.back, true)] {
+                if let Some(ends) = ends {
+                    occluders.push(Piece { face: f, plane, near: true, back, ends });
+                }
+            }
             // The two halves the driver computes separately make the whole.
             let near = w.cut_triangle_near(tris[f as usize], pred);
             assert_eq!(
@@ -133,7 +143,12 @@ fn needed_faces(w: &PlanarWedge, tris: &[[DVec3; 3]], pred: &Predicates) -> Vec<
                 || cut.far.is_some_and(|e| in_range(e, w.kind == WedgeKind::EvnNear))
                 || cut.back.is_some_and(|e| in_range(e, true))
         })
-        .collect()
+        .collect();
+    // The screen never rules out occluders that hide every critical line.
+    if !occluders.is_empty() && solve(w, &occluders, pred).all_occluded {
+        assert!(occluders_may_cover(w, &occluders));
+    }
+    need
 }
 
 /// Every structure returns every face of `need` for the wedge's query, once.

@@ -109,6 +109,56 @@ fn point_box(pt: &Pt, w: &Weights<Interval>) -> (DVec3, f64) {
     }
 }
 
+/// A floating-point screen for [`Visibility::all_occluded`]: `false` when the
+/// near traces among `pieces` visibly leave a gap between the first and the
+/// last critical line (wider than 1e-6 radians about the apex, far beyond
+/// rounding), `true` otherwise.
+///
+/// It decides nothing by itself: `false` only tells a caller that running
+/// [`solve`] on the occluders alone, to learn whether they hide every critical
+/// line, would almost certainly answer no, so it can go straight to the full
+/// solve. A wrong `false` costs time, never a result.
+pub fn occluders_may_cover(wedge: &PlanarWedge, pieces: &[Piece]) -> bool {
+    const GAP: f64 = 1e-6;
+    let a = wedge.apex;
+    let rev_near = wedge.near_reversed();
+    let dir = |x: DVec3, rev: bool| if rev { a - x } else { x - a };
+    let [w0, w1, w2] = wedge.plane_points;
+    let nw = (w1 - w0).cross(w2 - w0);
+    let e1 = dir(wedge.start.approx(), rev_near).normalize_or_zero();
+    let mut e2 = nw.cross(e1).normalize_or_zero();
+    let end = dir(wedge.end.approx(), rev_near);
+    if end.dot(e2) < 0.0 {
+        e2 = -e2;
+    }
+    let theta = |d: DVec3| d.dot(e2).atan2(d.dot(e1));
+    let t_end = theta(end);
+    if !(t_end.is_finite() && t_end > GAP) {
+        return true;
+    }
+    let mut spans: smallvec::SmallVec<[(f64, f64); 16]> = smallvec::SmallVec::new();
+    for p in pieces.iter().filter(|p| p.near) {
+        let rev = (p.near && rev_near) || p.back;
+        let [t0, t1] = p.ends.map(|e| theta(dir(e.approx(), rev)));
+        if !(t0.is_finite() && t1.is_finite()) {
+            return true;
+        }
+        spans.push((t0.min(t1), t0.max(t1)));
+    }
+    spans.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
+    let mut reach = 0.0f64;
+    for &(lo, hi) in &spans {
+        if lo > reach + GAP {
+            return false;
+        }
+        reach = reach.max(hi);
+        if reach >= t_end {
+            return true;
+        }
+    }
+    reach + GAP >= t_end
+}
+
 /// Solves visibility inside `wedge` for the given traces.
 pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibility {
     let a = wedge.apex;
@@ -438,6 +488,18 @@ mod tests {
     /// Wedge in the plane z = 0: light vertex (0,3,0), edge (-1,1,0)-(1,1,0).
     /// Faces are thin triangles crossing z = 0, given by their trace (x0, y0)-(x1, y1).
     fn run(traces: &[(f64, f64, f64, f64)]) -> Visibility {
+        let (w, pieces, pred) = pieces_of(traces);
+        // The floating-point screen never rules out occluders that hide every
+        // critical line.
+        let near: Vec<Piece> = pieces.iter().filter(|p| p.near).copied().collect();
+        if solve(&w, &near, &pred).all_occluded {
+            assert!(occluders_may_cover(&w, &pieces), "{traces:?}");
+        }
+        solve(&w, &pieces, &pred)
+    }
+
+    /// The wedge of [`run`] and the pieces of the traces.
+    fn pieces_of(traces: &[(f64, f64, f64, f64)]) -> (PlanarWedge, Vec<Piece>, Predicates) {
         let pred = Predicates::new(Mode::Exact);
         let w = PlanarWedge::ve(v(0.0, 3.0, 0.0), v(-1.0, 1.0, 0.0), v(1.0, 1.0, 0.0), v(0.0, 0.0, 1.0), None, &pred)
             .unwrap();
@@ -458,7 +520,7 @@ mod tests {
                 }
             }
         }
-        solve(&w, &pieces, &pred)
+        (w, pieces, pred)
     }
 
     #[test]
@@ -481,6 +543,16 @@ mod tests {
         // A gap at the end of the range leaves it visible.
         let r = run(&[(-10.0, 0.0, 10.0, 0.0), (-0.6, 2.0, 0.45, 2.0)]);
         assert!(!r.all_occluded && !r.spans.is_empty(), "{r:?}");
+        // The screen sees that gap (and a gap between two occluders), and
+        // lets the covering pair through.
+        for (traces, covers) in [
+            (&[(-10.0, 0.0, 10.0, 0.0), (-0.6, 2.0, 0.45, 2.0)][..], false),
+            (&[(-10.0, 0.0, 10.0, 0.0), (-0.6, 2.0, 0.0, 2.0), (0.1, 2.0, 0.6, 2.0)][..], false),
+            (&[(-10.0, 0.0, 10.0, 0.0), (-0.6, 2.0, 0.1, 2.0), (0.1, 2.0, 0.6, 2.0)][..], true),
+        ] {
+            let (w, pieces, _) = pieces_of(traces);
+            assert_eq!(occluders_may_cover(&w, &pieces), covers, "{traces:?}");
+        }
     }
 
     #[test]
