@@ -356,10 +356,13 @@ fn face_edges(scene: &Scene, f: u32) -> [u32; 3] {
 type Pair = (u32, u32, u32);
 
 fn finish_eee(scene: &Scene, pairs: &mut Vec<Pair>, pred: &Predicates, out: &mut EeeEnumeration) {
-    pairs.sort_unstable();
+    pairs.par_sort_unstable();
     pairs.dedup();
-    for &(li, a, b) in pairs.iter() {
-        match eee_event(scene, li, [a, b], pred) {
+    // Decided in parallel, kept in pair order (deterministic output).
+    let decided: Vec<Result<EeeEvent, EeeReject>> =
+        pairs.par_iter().map(|&(li, a, b)| eee_event(scene, li, [a, b], pred)).collect();
+    for d in decided {
+        match d {
             Ok(ev) => {
                 if ev.surface.degenerate {
                     out.degenerate += 1;
