@@ -706,7 +706,7 @@ pub fn hull_planes(pts: &[DVec3], pred: &Predicates) -> Vec<Plane> {
 /// on its outer side bounds that set (`π(p + s(p − x)) = π(p) + s(π(p) − π(x))`).
 /// Planes with `e` and the light on one side are left out, which is conservative.
 pub fn beyond_planes(light: &[DVec3], e: [DVec3; 2], pred: &Predicates, out: &mut Vec<Plane>) {
-    let pts: Vec<DVec3> = e.iter().chain(light.iter()).copied().collect();
+    let pts: smallvec::SmallVec<[DVec3; 10]> = e.iter().chain(light.iter()).copied().collect();
     let scale = pts.iter().fold(0.0f64, |m, x| m.max(x.abs().max_element()));
     let margin = 1e-9 * scale.max(f64::MIN_POSITIVE);
     let n = pts.len();
@@ -714,7 +714,7 @@ pub fn beyond_planes(light: &[DVec3], e: [DVec3; 2], pred: &Predicates, out: &mu
         for j in i + 1..n {
             for k in j + 1..n {
                 let side = |p: DVec3| pred.orient3d(pts[i], pts[j], pts[k], p);
-                let ls: Vec<Sign> = light.iter().map(|&x| side(x)).collect();
+                let ls: smallvec::SmallVec<[Sign; 8]> = light.iter().map(|&x| side(x)).collect();
                 let es = [side(e[0]), side(e[1])];
                 // Light ≤ 0 and edge ≥ 0 in one orientation, some point strictly off.
                 let fits = |s: i8| ls.iter().all(|x| x.as_i8() * s <= 0) && es.iter().all(|x| x.as_i8() * s >= 0);

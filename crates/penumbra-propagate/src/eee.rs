@@ -159,9 +159,42 @@ pub(crate) fn run_eeen(
         .collect();
     let occ =
         OccluderCache::build(keys, accel, |(_, e)| eeen_selection_volume(light, edge_by_position(scene, e), pred));
+    let beyond = BeyondCache::build(scene, &en.events, pred);
     run_events(EventClass::Eeen, st, &en.skipped, &en.events, cfg, progress, |ev, i, scratch, cands| {
-        propagate_eeen_one(scene, accel, pred, &faces, &occ, cfg, i, ev, scratch, cands)
+        propagate_eeen_one(scene, accel, pred, &faces, &occ, &beyond, cfg, i, ev, scratch, cands)
     })
+}
+
+/// Per scene edge of some EEEn event, its [`beyond_planes`] under the light
+/// (a function of the edge alone, as the edge is taken in position order;
+/// built once per run, in parallel, instead of three times per event).
+struct BeyondCache {
+    edges: Vec<u32>,
+    planes: Vec<Vec<Plane>>,
+}
+
+impl BeyondCache {
+    fn build(scene: &Scene, events: &[EeenEvent], pred: &Predicates) -> Self {
+        let mut edges: Vec<u32> = events.iter().flat_map(|ev| ev.edges).collect();
+        edges.par_sort_unstable();
+        edges.dedup();
+        let light = scene.light.vertices();
+        let planes = edges
+            .par_iter()
+            .map(|&e| {
+                let mut v = Vec::new();
+                beyond_planes(light, edge_by_position(scene, e), pred, &mut v);
+                v
+            })
+            .collect();
+        BeyondCache { edges, planes }
+    }
+
+    /// The planes of scene edge `e`.
+    fn get(&self, e: u32) -> &[Plane] {
+        let i = self.edges.binary_search(&e).expect("every event edge's planes are cached");
+        &self.planes[i]
+    }
 }
 
 /// Propagates every event in parallel (results in event order) and sums the statistics.
@@ -225,6 +258,7 @@ fn propagate_eeen_one(
     pred: &Predicates,
     faces: &FaceTable,
     occ: &OccluderCache,
+    beyond: &BeyondCache,
     cfg: &Config,
     event_index: u32,
     ev: &EeenEvent,
@@ -235,8 +269,8 @@ fn propagate_eeen_one(
     let inp = eeen_input(scene, ev.edges, &wings);
     let light = scene.light.vertices();
     let mut shaft = Vec::new();
-    for e in inp.edges {
-        beyond_planes(light, e, pred, &mut shaft);
+    for e in ev.edges {
+        shaft.extend_from_slice(beyond.get(e));
     }
     // Quadric numbering of the far edge: 0, 1 = edges[1], edges[2]; 2 = edges[0].
     let occluders = occluder_volumes(&ev.surface.intervals, 3, |far| occ.get((0, ev.edges[(far + 1) % 3])));
