@@ -377,3 +377,49 @@ pub fn traverse_bvh(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The corners of a [`StackPoly`] (empty when clipped away).
+    fn corners(p: &StackPoly) -> Vec<DVec3> {
+        match p {
+            StackPoly::Stack(a, n) => a[..*n].to_vec(),
+            StackPoly::Heap(v) => v.clone(),
+        }
+    }
+
+    /// The clip on the stack is [`clip_polygon`] bit for bit, past
+    /// the stack's capacity too (a triangle through up to 20 random planes,
+    /// some through its corners, some with a margin).
+    #[test]
+    fn stack_clip_is_the_general_clip() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut clipped = 0;
+        for case in 0..4000 {
+            let t = [0, 1, 2].map(|_| DVec3::new(rnd(), rnd(), rnd()));
+            let (mut stack, mut general) = (StackPoly::of(&t), t.to_vec());
+            for k in 0..(case % 21) {
+                let n = DVec3::new(rnd(), rnd(), rnd());
+                let d = if k % 3 == 0 { n.dot(t[k % 3]) } else { 0.3 * rnd() };
+                let (pl, eps) = (Plane { n, d }, if k % 4 == 0 { 1e-3 } else { 0.0 });
+                let ok = stack.clip(&pl, eps);
+                general = clip_polygon(&general, &pl, eps);
+                assert_eq!(ok, !general.is_empty(), "case {case}, plane {k}");
+                assert_eq!(corners(&stack), general, "case {case}, plane {k}");
+                if general.is_empty() {
+                    break;
+                }
+                clipped += 1;
+            }
+        }
+        assert!(clipped > 4000, "{clipped}");
+    }
+}
