@@ -241,11 +241,20 @@ fn classify_fan<T: Field>(v: &(Vec<T>, Vec<T>), s: Sign, nl: usize, t: f64) -> O
 }
 
 /// The exact forms of a triple in one number type: the affine functions at
-/// `t = 0` and `t = 1`, and the light quadratics' coefficients.
-struct Forms<T> {
+/// `t = 0` and `t = 1`, and the light quadratics' coefficients (computed
+/// when first asked for: most triples fail a condition tested before them).
+struct Forms<'a, T> {
     v0: Vec<T>,
     v1: Vec<T>,
-    quads: Vec<[T; 3]>,
+    inp: &'a EeenInput<'a>,
+    quads: OnceCell<Vec<[T; 3]>>,
+}
+
+impl<T: Field> Forms<'_, T> {
+    /// The light quadratics ([`light_quadratics`]).
+    fn quads(&self) -> &[[T; 3]] {
+        self.quads.get_or_init(|| light_quadratics(self.inp))
+    }
 }
 
 /// Index layout of the affine functions: EEE's (for the two scene edges),
@@ -313,11 +322,11 @@ fn light_quadratics<T: Field>(inp: &EeenInput) -> Vec<[T; 3]> {
         .collect()
 }
 
-fn forms<T: Field>(inp: &EeenInput, e: &EeeInput) -> Forms<T> {
+fn forms<'a, T: Field>(inp: &'a EeenInput<'a>, e: &EeeInput) -> Forms<'a, T> {
     let (mut v0, mut v1) = (Vec::new(), Vec::new());
     affine_at(inp, e, inp.edges[0][0], &mut v0);
     affine_at(inp, e, inp.edges[0][1], &mut v1);
-    Forms { v0, v1, quads: light_quadratics(inp) }
+    Forms { v0, v1, inp, quads: OnceCell::new() }
 }
 
 /// Whether every sign is the same strict one: `Some(None)` when so,
@@ -392,7 +401,7 @@ fn classify<T: Field>(f: &Forms<T>, lay: &Layout, t: f64) -> Option<At> {
     }
     // Through the open light polygon: the same strict side for every light edge.
     let tv = T::from_f64(t);
-    if let Some(r) = same_strict_side(f.quads.iter().map(|q| q[0].add(&tv.mul(&q[1].add(&tv.mul(&q[2])))).sign()))? {
+    if let Some(r) = same_strict_side(f.quads().iter().map(|q| q[0].add(&tv.mul(&q[1].add(&tv.mul(&q[2])))).sign()))? {
         return Some(r);
     }
     // Tangency of each edge along the line.
@@ -451,7 +460,7 @@ impl EeenSurface {
         let lay = Layout { nw: inp.wings.map(|w| w.len()) };
         // Floating-point roots of every condition: the candidate cuts.
         let fl: Forms<f64> = forms(inp, &eee);
-        let roots = fl.quads.iter().flat_map(|q| quadratic_roots(*q).into_iter().flatten());
+        let roots = fl.quads().iter().flat_map(|q| quadratic_roots(*q).into_iter().flatten());
         let (cuts, gap) = affine_cuts(&fl.v0, &fl.v1, roots);
         let fi: OnceCell<Forms<Interval>> = OnceCell::new();
         let fe: OnceCell<Forms<Expansion>> = OnceCell::new();
