@@ -856,6 +856,49 @@ impl Quadric {
         }
     }
 
+    /// Whether `L(t)` misses the local triangle `tri` for every `t` in
+    /// `[a, b]`, shown with a wide margin: the side products of two of its
+    /// edges keep strictly opposite signs over the whole range, each away
+    /// from zero by 10⁻⁹ of a bound on its terms (so [`Quadric::hit`], whose
+    /// side products are these times one common factor and whose noise
+    /// threshold is 10⁻¹² of the same terms, finds a miss at every `t`).
+    /// `false` decides nothing. A cheap screen before
+    /// [`Quadric::face_breakpoints`], for faces outside a fan's plane.
+    pub fn misses_face(&self, tri: &[DVec3; 3], (a, b): (f64, f64)) -> bool {
+        let big = a.abs().max(b.abs());
+        let bound = |c: &[DVec3; 3]| clen(c[0]) + big * (clen(c[1]) + big * clen(c[2]));
+        let (bw, bm) = (bound(&self.w), bound(&self.m));
+        // Per edge: +1 / −1 when the side product keeps that sign with the
+        // margin over [a, b], 0 otherwise.
+        let side = |k: usize| -> i8 {
+            let (r, s) = (tri[k], tri[(k + 1) % 3]);
+            let (me, we) = (r.cross(s), s - r);
+            let c = self.side_poly(we, me);
+            let margin = 1e-9 * (bw * clen(me) + clen(we) * bm);
+            let (mut lo, mut hi) = {
+                let (fa, fb) = (poly2(c, a), poly2(c, b));
+                (fa.min(fb), fa.max(fb))
+            };
+            if c[2] != 0.0 {
+                let tc = -c[1] / (2.0 * c[2]);
+                if tc > a && tc < b {
+                    let fc = poly2(c, tc);
+                    lo = lo.min(fc);
+                    hi = hi.max(fc);
+                }
+            }
+            if lo > margin {
+                1
+            } else if hi < -margin {
+                -1
+            } else {
+                0
+            }
+        };
+        let s = [side(0), side(1), side(2)];
+        s.contains(&1) && s.contains(&-1)
+    }
+
     /// The side product of `L(t)` with the line `(wE, mE)` (local), as a quadratic in `t`.
     pub fn side_poly(&self, we: DVec3, me: DVec3) -> [f64; 3] {
         [0, 1, 2].map(|k| dot3(self.w[k], me) + dot3(we, self.m[k]))
@@ -1118,6 +1161,43 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The screen before the breakpoint search: wherever it says a face is
+    /// missed, the hit test misses it at every sampled parameter (random
+    /// quadrics of random edges, random triangles and ranges); it does
+    /// screen out faces, and never one that some line hits.
+    #[test]
+    fn missed_faces_are_missed_by_every_line() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rnd = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut p = move |s: f64| DVec3::new(s * rnd(), s * rnd(), s * rnd());
+        let (mut screened, mut hit_somewhere) = (0, 0);
+        for case in 0..3000 {
+            let (light, e1, e2) = ([p(1.0), p(1.0)], [p(2.0), p(2.0)], [p(3.0), p(3.0)]);
+            let inp = EeeInput { light_edge: light, edges: [e1, e2], wings: [&[], &[]], light_plane: None };
+            let quad = Quadric::new(&inp);
+            let (tri, pl) = quad.local(&[p(4.0), p(4.0), p(4.0)]);
+            let (x, y) = ((1.0 + p(1.0).x) / 2.0, (1.0 + p(1.0).y) / 2.0);
+            let (a, b) = (x.min(y), x.max(y));
+            let missed = quad.misses_face(&tri, (a, b));
+            let mut hit = false;
+            for k in 0..=200 {
+                let t = a + (b - a) * k as f64 / 200.0;
+                for far in [0, 1] {
+                    hit |= quad.hit(t, far, &tri, &pl) != Hit::Miss;
+                }
+            }
+            assert!(!(missed && hit), "case {case}: a screened face is hit");
+            screened += usize::from(missed);
+            hit_somewhere += usize::from(hit);
+        }
+        assert!(screened > 500 && hit_somewhere > 100, "{screened} screened, {hit_somewhere} hit");
     }
 
     #[test]

@@ -648,6 +648,9 @@ fn propagate_surface(
                 continue;
             }
             let (tri, pl) = quad.local(&c.tri);
+            if seg.is_none() && quad.misses_face(&tri, (ta, tb)) {
+                continue;
+            }
             own.clear();
             out.steps += quad.face_breakpoints(&tri, &pl, far, (ta, tb), tol, &mut own);
             own.extend([ta, tb]);
