@@ -865,8 +865,10 @@ impl Quadric {
     /// `false` decides nothing. A cheap screen before
     /// [`Quadric::face_breakpoints`], for faces outside a fan's plane.
     pub fn misses_face(&self, tri: &[DVec3; 3], (a, b): (f64, f64)) -> bool {
+        // (L1 norms: upper bounds of the Euclidean ones, without roots.)
+        let l1 = |v: DVec3| v.x.abs() + v.y.abs() + v.z.abs();
         let big = a.abs().max(b.abs());
-        let bound = |c: &[DVec3; 3]| clen(c[0]) + big * (clen(c[1]) + big * clen(c[2]));
+        let bound = |c: &[DVec3; 3]| l1(c[0]) + big * (l1(c[1]) + big * l1(c[2]));
         let (bw, bm) = (bound(&self.w), bound(&self.m));
         // Per edge: +1 / −1 when the side product keeps that sign with the
         // margin over [a, b], 0 otherwise.
@@ -874,11 +876,9 @@ impl Quadric {
             let (r, s) = (tri[k], tri[(k + 1) % 3]);
             let (me, we) = (r.cross(s), s - r);
             let c = self.side_poly(we, me);
-            let margin = 1e-9 * (bw * clen(me) + clen(we) * bm);
-            let (mut lo, mut hi) = {
-                let (fa, fb) = (poly2(c, a), poly2(c, b));
-                (fa.min(fb), fa.max(fb))
-            };
+            let margin = 1e-9 * (bw * l1(me) + l1(we) * bm);
+            let (fa, fb) = (poly2(c, a), poly2(c, b));
+            let (mut lo, mut hi) = (fa.min(fb), fa.max(fb));
             if c[2] != 0.0 {
                 let tc = -c[1] / (2.0 * c[2]);
                 if tc > a && tc < b {
@@ -895,8 +895,13 @@ impl Quadric {
                 0
             }
         };
-        let s = [side(0), side(1), side(2)];
-        s.contains(&1) && s.contains(&-1)
+        let (s0, s1) = (side(0), side(1));
+        if s0 * s1 < 0 {
+            return true;
+        }
+        // The third edge must take the sign opposite to a strict one.
+        let strict = s0 + s1;
+        strict != 0 && side(2) * strict < 0
     }
 
     /// The side product of `L(t)` with the line `(wE, mE)` (local), as a quadratic in `t`.
