@@ -33,6 +33,6 @@ pub use eee::{EeeInput, EeeInterval, EeeReject, EeeSurface, FacePlane, Hit, Quad
 pub use eeen::{EeenDecision, EeenFan, EeenInput, EeenInterval, EeenReject, EeenSurface};
 pub use exact::{Constraint, Lin, Pt};
 pub use plane::{Plane, Side};
-pub use predicates::{Expansion, Field, Interval, Mode, Predicates, Sign};
+pub use predicates::{Expansion, Field, Interval, Mode, Predicates, PreparedPlane, Sign};
 pub use visibility::{Piece, Span, Visibility};
 pub use wedge_triangle::{PlanarWedge, TriangleCut, WedgeError, WedgeKind};

@@ -30,7 +30,7 @@ use penumbra_events::{
 };
 use penumbra_geom::eee::{shaft_planes, tetrahedron_planes};
 use penumbra_geom::eeen::beyond_planes;
-use penumbra_geom::{EeeInterval, FacePlane, Hit, Plane, Predicates, Quadric, Sign};
+use penumbra_geom::{EeeInterval, FacePlane, Hit, Plane, Predicates, PreparedPlane, Quadric, Sign};
 use penumbra_scene::{Receivers, Scene};
 use rayon::prelude::*;
 
@@ -477,6 +477,8 @@ struct FaceTable<'a> {
     rank: Vec<u32>,
     /// The face's [`canonical`] triangle.
     tri: Vec<[DVec3; 3]>,
+    /// Its plane, prepared for orientation tests.
+    plane: Vec<PreparedPlane>,
 }
 
 impl<'a> FaceTable<'a> {
@@ -491,7 +493,8 @@ impl<'a> FaceTable<'a> {
         for (r, &f) in order.iter().enumerate() {
             rank[f as usize] = r as u32;
         }
-        FaceTable { away, rank, tri: tris }
+        let plane = tris.iter().map(|t| PreparedPlane::new(t[0], t[1], t[2])).collect();
+        FaceTable { away, rank, tri: tris, plane }
     }
 }
 
@@ -550,10 +553,10 @@ fn propagate_surface(
     // edge runs along the face without sharing its vertices) meet every
     // critical line only at that edge, like the faces on it: decided exactly.
     let edge_ends = &sf.edge_ends;
-    let holds_an_edge = |tri: &[DVec3; 3]| {
-        edge_ends.iter().any(|[a, b]| {
-            pred.orient3d(tri[0], tri[1], tri[2], *a).is_zero() && pred.orient3d(tri[0], tri[1], tri[2], *b).is_zero()
-        })
+    let holds_an_edge = |pl: &PreparedPlane| {
+        edge_ends
+            .iter()
+            .any(|[a, b]| pred.orient3d_prepared(pl, *a).is_zero() && pred.orient3d_prepared(pl, *b).is_zero())
     };
     // A fan's lines lie in its plane: a face in the plane contains the lines
     // it meets, a face touching it at one vertex meets one line — neither
@@ -565,9 +568,10 @@ fn propagate_surface(
         Edge([DVec3; 2]),
         None,
     }
+    let fan_plane = sf.fan_plane.map(|[p, q, r]| PreparedPlane::new(p, q, r));
     let fan_contact = |tri: &[DVec3; 3]| {
-        let Some([p, q, r]) = sf.fan_plane else { return FanContact::Crosses };
-        let sides = tri.map(|x| pred.orient3d(p, q, r, x));
+        let Some(fp) = &fan_plane else { return FanContact::Crosses };
+        let sides = tri.map(|x| pred.orient3d_prepared(fp, x));
         let on: Vec<usize> = (0..3).filter(|&k| sides[k].is_zero()).collect();
         match on.len() {
             3 => FanContact::None,
@@ -581,7 +585,7 @@ fn propagate_surface(
     };
     for &f in cands.iter() {
         let tri = table.tri[f as usize];
-        if adjacent.binary_search(&f).is_ok() || holds_an_edge(&tri) {
+        if adjacent.binary_search(&f).is_ok() || holds_an_edge(&table.plane[f as usize]) {
             out.adjacent += 1;
             continue;
         }

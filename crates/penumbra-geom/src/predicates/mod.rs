@@ -230,6 +230,43 @@ pub struct Predicates {
     fallbacks: AtomicU64,
 }
 
+/// The plane of three points prepared for many [`Predicates::orient3d_prepared`]
+/// tests: the floating-point normal `(b − a) × (c − a)` and, per component,
+/// the sum of the magnitudes of its two products.
+#[derive(Clone, Copy, Debug)]
+pub struct PreparedPlane {
+    pts: [DVec3; 3],
+    n: DVec3,
+    perm: DVec3,
+}
+
+impl PreparedPlane {
+    /// The plane through `a`, `b`, `c` (in that order: the sign convention of
+    /// [`Predicates::orient3d`]).
+    pub fn new(a: DVec3, b: DVec3, c: DVec3) -> Self {
+        let (u, w) = (b - a, c - a);
+        let pr = [u.y * w.z, u.z * w.y, u.z * w.x, u.x * w.z, u.x * w.y, u.y * w.x];
+        PreparedPlane {
+            pts: [a, b, c],
+            n: DVec3::new(pr[0] - pr[1], pr[2] - pr[3], pr[4] - pr[5]),
+            perm: DVec3::new(pr[0].abs() + pr[1].abs(), pr[2].abs() + pr[3].abs(), pr[4].abs() + pr[5].abs()),
+        }
+    }
+}
+
+/// The relative error bound of [`Predicates::orient3d_prepared`]'s filter.
+/// Each of the six terms `±uᵢ wⱼ eₖ` of the determinant passes through at most
+/// eight roundings (three differences, two products, the subtraction in the
+/// normal, two additions), so the computed value is within `γ₈ P` of the
+/// exact one, `P` the sum of the terms' magnitudes and `γ₈ = 8ε / (1 − 8ε)`,
+/// ε = 2⁻⁵³; `P` computed from the rounded products and differences is at
+/// least `P (1 − γ₆)`. `16ε` covers both with room.
+const PREPARED_ERRBOUND: f64 = 8.0 * f64::EPSILON;
+
+/// An absolute floor under that bound: below normal magnitudes the relative
+/// bound fails (gradual underflow), and such points go to the full predicate.
+const PREPARED_ABS: f64 = 1e-290;
+
 /// Shewchuk's `o3derrboundA`: `(7 + 56ε)ε` with ε = 2⁻⁵³.
 const O3D_ERRBOUND_A: f64 = (7.0 + 56.0 * (f64::EPSILON / 2.0)) * (f64::EPSILON / 2.0);
 
@@ -253,6 +290,27 @@ impl Predicates {
     #[inline]
     fn count_fallback(&self) {
         self.fallbacks.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// [`Predicates::orient3d`] of the prepared plane's three points and `d`
+    /// (the same sign): in [`Mode::Fast`] a filter on the plane's normal,
+    /// computed once, settles most points with a dot product; the others, and
+    /// every point in the other modes, go to [`Predicates::orient3d`].
+    #[inline]
+    pub fn orient3d_prepared(&self, p: &PreparedPlane, d: DVec3) -> Sign {
+        if self.mode == Mode::Fast {
+            let e = d - p.pts[0];
+            let v = (p.n.x * e.x + p.n.y * e.y) + p.n.z * e.z;
+            let perm = (p.perm.x * e.x.abs() + p.perm.y * e.y.abs()) + p.perm.z * e.z.abs();
+            let bound = PREPARED_ERRBOUND * perm + PREPARED_ABS;
+            if v > bound {
+                return Sign::Positive;
+            } else if -v > bound {
+                return Sign::Negative;
+            }
+        }
+        let [a, b, c] = p.pts;
+        self.orient3d(a, b, c, d)
     }
 
     /// The sign of `det[b − a, c − a, d − a]`; see the module docs for the
@@ -393,6 +451,58 @@ fn robust_orient3d(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> Sign {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The prepared-plane filter gives the exact sign: random planes and
+    /// points, points exactly on the plane (integer lattice points of integer
+    /// planes, at several scales), their nearest neighbours off it, and a
+    /// degenerate triangle; its filter settles most of the random ones.
+    #[test]
+    fn prepared_plane_orientation_is_exact() {
+        let exact = Predicates::new(Mode::Exact);
+        let fast = Predicates::new(Mode::Fast);
+        let mut state = 0x1234_5678_9abc_def1u64;
+        let mut rnd = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut cases = 0;
+        for scale in [1e-200, 1e-3, 1.0, 7.0, 1e5, 1e200] {
+            for _ in 0..2000 {
+                let mut p = || DVec3::new(rnd(), rnd(), rnd()) * scale;
+                let (a, b, c) = (p(), p(), p());
+                let pl = PreparedPlane::new(a, b, c);
+                for d in [p(), a, b, c, (a + b) * 0.5, a.with_x(a.x.next_up())] {
+                    assert_eq!(fast.orient3d_prepared(&pl, d), exact.orient3d(a, b, c, d), "{a} {b} {c} {d}");
+                    assert_eq!(exact.orient3d_prepared(&pl, d), exact.orient3d(a, b, c, d));
+                    cases += 1;
+                }
+                // An integer plane x + 2y + 3z = k and lattice points on it.
+                let q = |x: f64, y: f64, k: f64| DVec3::new(x, y, (k - x - 2.0 * y) / 3.0);
+                let k = 3.0 * (rnd() * 100.0).round();
+                let mut r = |m: f64| (rnd() * m).round() * 3.0;
+                let (a, b, c, d) = (q(r(50.0), r(50.0), k), q(r(50.0), r(50.0), k), q(r(50.0), r(50.0), k), q(r(50.0), r(50.0), k));
+                let s = scale.max(1e-3).min(1e5);
+                let (a, b, c, d) = (a * s, b * s, c * s, d * s);
+                let pl = PreparedPlane::new(a, b, c);
+                for d in [d, d.with_z(d.z.next_up()), d.with_z(d.z.next_down())] {
+                    assert_eq!(fast.orient3d_prepared(&pl, d), exact.orient3d(a, b, c, d), "{a} {b} {c} {d}");
+                    cases += 1;
+                }
+            }
+        }
+        let (a, b) = (DVec3::ZERO, DVec3::X);
+        let flat = PreparedPlane::new(a, b, b * 2.0);
+        assert_eq!(fast.orient3d_prepared(&flat, DVec3::Y), Sign::Zero);
+        let before = fast.fallbacks();
+        let pl = PreparedPlane::new(DVec3::new(0.1, 0.2, 0.3), DVec3::new(1.1, 0.3, 0.2), DVec3::new(0.4, 1.5, 0.1));
+        for _ in 0..1000 {
+            fast.orient3d_prepared(&pl, DVec3::new(rnd(), rnd(), rnd()));
+        }
+        assert_eq!(fast.fallbacks(), before, "random points are settled by the filters");
+        assert!(cases > 40000, "{cases}");
+    }
 
     #[test]
     fn zero_refined_makes_exact_zeros_points_and_counts_them() {
