@@ -1174,13 +1174,7 @@ mod tests {
     /// screen out faces, and never one that some line hits.
     #[test]
     fn missed_faces_are_missed_by_every_line() {
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut rnd = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rnd = crate::test_uniform(0x9e37_79b9_7f4a_7c15u64);
         let mut p = move |s: f64| DVec3::new(s * rnd(), s * rnd(), s * rnd());
         let (mut screened, mut hit_somewhere) = (0, 0);
         for case in 0..3000 {

@@ -26,6 +26,18 @@ pub mod predicates;
 pub mod visibility;
 pub mod wedge_triangle;
 
+/// Deterministic uniform doubles in `[−1, 1)` for the unit tests (xorshift64).
+#[cfg(test)]
+pub(crate) fn test_uniform(seed: u64) -> impl FnMut() -> f64 {
+    let mut state = seed;
+    move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+}
+
 /// The one scalar type of the project.
 pub type Real = f64;
 

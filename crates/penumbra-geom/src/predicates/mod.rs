@@ -460,13 +460,7 @@ mod tests {
     fn prepared_plane_orientation_is_exact() {
         let exact = Predicates::new(Mode::Exact);
         let fast = Predicates::new(Mode::Fast);
-        let mut state = 0x1234_5678_9abc_def1u64;
-        let mut rnd = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rnd = crate::test_uniform(0x1234_5678_9abc_def1u64);
         let mut cases = 0;
         for scale in [1e-200, 1e-3, 1.0, 7.0, 1e5, 1e200] {
             for _ in 0..2000 {
@@ -482,8 +476,9 @@ mod tests {
                 let q = |x: f64, y: f64, k: f64| DVec3::new(x, y, (k - x - 2.0 * y) / 3.0);
                 let k = 3.0 * (rnd() * 100.0).round();
                 let mut r = |m: f64| (rnd() * m).round() * 3.0;
-                let (a, b, c, d) = (q(r(50.0), r(50.0), k), q(r(50.0), r(50.0), k), q(r(50.0), r(50.0), k), q(r(50.0), r(50.0), k));
-                let s = scale.max(1e-3).min(1e5);
+                let (a, b, c, d) =
+                    (q(r(50.0), r(50.0), k), q(r(50.0), r(50.0), k), q(r(50.0), r(50.0), k), q(r(50.0), r(50.0), k));
+                let s = scale.clamp(1e-3, 1e5);
                 let (a, b, c, d) = (a * s, b * s, c * s, d * s);
                 let pl = PreparedPlane::new(a, b, c);
                 for d in [d, d.with_z(d.z.next_up()), d.with_z(d.z.next_down())] {
