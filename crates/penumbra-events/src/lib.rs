@@ -259,6 +259,12 @@ pub struct EeeEnumeration {
     pub pyramid_faces: u64,
     /// Events cast under a degenerate rule (planar fans).
     pub degenerate: u64,
+    /// The faces each selection query returned, by (light edge, scene edge),
+    /// in key order; the query is [`eee_selection_volume`] of the light edge
+    /// and the scene edge in position order ([`edge_by_position`]), so a
+    /// caller that needs the same volume can reuse its faces. Empty from the
+    /// brute-force pairing.
+    pub selections: Vec<((u32, u32), Vec<u32>)>,
 }
 
 /// The wings (third vertices) of a scene edge, as positions.
@@ -396,16 +402,16 @@ pub fn enumerate_eee(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) 
     let jobs: Vec<(u32, u32)> = (0..lights.len() as u32)
         .flat_map(|li| (0..ok.len() as u32).filter(|&e| ok[e as usize]).map(move |e| (li, e)))
         .collect();
-    let per_job: Vec<(u64, Vec<Pair>)> = jobs
+    let per_job: Vec<(Vec<u32>, Vec<Pair>)> = jobs
         .par_iter()
         .map_init(
-            || (Scratch::default(), Vec::<u32>::new(), Scratch::default()),
-            |(scratch, faces, seen), &(li, e1)| {
+            || (Scratch::default(), Scratch::default()),
+            |(scratch, seen), &(li, e1)| {
                 let q = lights[li as usize];
-                let vol = eee_selection_volume(q, ends[e1 as usize], pred);
-                faces.clear();
+                let vol = eee_selection_volume(q, edge_by_position(scene, e1), pred);
+                let mut faces = Vec::new();
                 let mut qs = QueryStats::default();
-                accel.query_volume(&vol, scratch, faces, &mut qs);
+                accel.query_volume(&vol, scratch, &mut faces, &mut qs);
                 let mut pairs = Vec::new();
                 seen.begin(ends.len()); // (edges each tested once per query: faces share them)
                 for &f in faces.iter() {
@@ -416,14 +422,15 @@ pub fn enumerate_eee(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) 
                         }
                     }
                 }
-                (faces.len() as u64, pairs)
+                (faces, pairs)
             },
         )
         .collect();
     let mut pairs: Vec<Pair> = Vec::new();
-    for (n, p) in per_job {
-        out.pyramid_faces += n;
+    for (&key, (faces, p)) in jobs.iter().zip(per_job) {
+        out.pyramid_faces += faces.len() as u64;
         pairs.extend(p);
+        out.selections.push((key, faces));
     }
     finish_eee(scene, &mut pairs, pred, &mut out);
     out

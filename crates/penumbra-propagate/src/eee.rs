@@ -25,8 +25,8 @@ use glam::DVec3;
 use penumbra_accel::util::triangle_may_touch_volume;
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
 use penumbra_events::{
-    EeeEvent, EeenEvent, EventClass, edge_by_position, edge_wings, eee_input, eeen_input, eeen_selection_volume,
-    enumerate_eee, enumerate_eeen,
+    EeeEvent, EeenEvent, EventClass, edge_by_position, edge_wings, eee_input, eee_selection_volume, eeen_input,
+    eeen_selection_volume, enumerate_eee, enumerate_eeen,
 };
 use penumbra_geom::eee::{shaft_planes, tetrahedron_planes};
 use penumbra_geom::eeen::beyond_planes;
@@ -73,11 +73,16 @@ pub(crate) fn run_eee(
     let faces = FaceTable::new(scene, faces_away);
     // Occluder tetrahedra by (light edge, farther scene edge).
     let keys = en.events.iter().flat_map(|ev| eee_far_edges(ev).map(move |e| (ev.light_edge, e))).collect();
-    let occ = OccluderCache::build(keys, accel, |(li, e)| {
-        let [q0, q1] = scene.light.edges()[li as usize];
-        let [a, b] = edge_by_position(scene, e);
-        ConvexVolume { planes: tetrahedron_planes([q0, q1, a, b], pred) }
-    });
+    // (The same tetrahedra as the enumeration's selection queries, whose
+    // faces it kept.)
+    let sel = &en.selections;
+    let known = |k: (u32, u32)| sel.binary_search_by_key(&k, |(key, _)| *key).ok().map(|i| &sel[i].1[..]);
+    let occ = OccluderCache::build_with(
+        keys,
+        accel,
+        |(li, e)| eee_selection_volume(scene.light.edges()[li as usize], edge_by_position(scene, e), pred),
+        known,
+    );
     run_events(EventClass::Eee, st, &en.skipped, &en.events, cfg, progress, |ev, i, scratch, cands| {
         propagate_eee_one(scene, accel, pred, &faces, &occ, cfg, i, ev, scratch, cands)
     })
@@ -107,10 +112,17 @@ struct OccluderCache {
 }
 
 impl OccluderCache {
-    fn build(
+    fn build(keys: Vec<(u32, u32)>, accel: &dyn Accelerator, make: impl Fn((u32, u32)) -> ConvexVolume + Sync) -> Self {
+        Self::build_with(keys, accel, make, |_| None)
+    }
+
+    /// [`Self::build`], taking a key's faces from `known` where it has them
+    /// (the same structure's answer to the same volume, queried before).
+    fn build_with<'k>(
         mut keys: Vec<(u32, u32)>,
         accel: &dyn Accelerator,
         make: impl Fn((u32, u32)) -> ConvexVolume + Sync,
+        known: impl Fn((u32, u32)) -> Option<&'k [u32]> + Sync,
     ) -> Self {
         keys.sort_unstable();
         keys.dedup();
@@ -118,8 +130,11 @@ impl OccluderCache {
             .par_iter()
             .map_init(Scratch::default, |scratch, &k| {
                 let v = make(k);
-                let mut faces = Vec::new();
-                accel.query_volume(&v, scratch, &mut faces, &mut QueryStats::default());
+                let faces = known(k).map(<[u32]>::to_vec).unwrap_or_else(|| {
+                    let mut faces = Vec::new();
+                    accel.query_volume(&v, scratch, &mut faces, &mut QueryStats::default());
+                    faces
+                });
                 (v, faces)
             })
             .collect();
