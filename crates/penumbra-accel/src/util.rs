@@ -372,7 +372,12 @@ pub fn traverse_bvh(
             }
         } else {
             let ps = &prims[node.first as usize..(node.first + node.count) as usize];
-            out.extend_from_slice(ps);
+            // (One primitive, the usual leaf: a push, not a copy call.)
+            if let [p] = ps {
+                out.push(*p);
+            } else {
+                out.extend_from_slice(ps);
+            }
             stats.faces_returned += ps.len() as u64;
         }
     }
