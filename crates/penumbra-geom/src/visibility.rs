@@ -109,6 +109,33 @@ fn point_box(pt: &Pt, w: &Weights<Interval>) -> (DVec3, f64) {
     }
 }
 
+/// Whether a piece's critical-line direction is reversed about the apex:
+/// near traces of EV-like wedges and EvnFar's back traces.
+fn reversed(wedge: &PlanarWedge, p: &Piece) -> bool {
+    (p.near && wedge.near_reversed()) || p.back
+}
+
+/// The direction from the apex to `x`, reversed (through the apex) when `rev`.
+fn apex_dir(wedge: &PlanarWedge, x: DVec3, rev: bool) -> DVec3 {
+    let d = x - wedge.apex;
+    if rev { -d } else { d }
+}
+
+/// The floating-point frame of the wedge plane: `e1` along the first critical
+/// line, `e2` in the plane towards the last one (the generator endpoints lie
+/// on the reversed side for EV-like wedges).
+fn plane_frame(wedge: &PlanarWedge) -> (DVec3, DVec3) {
+    let [w0, w1, w2] = wedge.plane_points;
+    let nw = (w1 - w0).cross(w2 - w0).normalize_or_zero();
+    let rev = wedge.near_reversed();
+    let e1 = apex_dir(wedge, wedge.start.approx(), rev).normalize_or_zero();
+    let mut e2 = nw.cross(e1);
+    if apex_dir(wedge, wedge.end.approx(), rev).dot(e2) < 0.0 {
+        e2 = -e2;
+    }
+    (e1, e2)
+}
+
 /// A floating-point screen for [`Visibility::all_occluded`]: `false` when the
 /// near traces among `pieces` visibly leave a gap between the first and the
 /// last critical line (wider than 1e-6 radians about the apex, far beyond
@@ -120,26 +147,18 @@ fn point_box(pt: &Pt, w: &Weights<Interval>) -> (DVec3, f64) {
 /// solve. A wrong `false` costs time, never a result.
 pub fn occluders_may_cover(wedge: &PlanarWedge, pieces: &[Piece]) -> bool {
     const GAP: f64 = 1e-6;
-    let a = wedge.apex;
-    let rev_near = wedge.near_reversed();
-    let dir = |x: DVec3, rev: bool| if rev { a - x } else { x - a };
-    let [w0, w1, w2] = wedge.plane_points;
-    let nw = (w1 - w0).cross(w2 - w0);
-    let e1 = dir(wedge.start.approx(), rev_near).normalize_or_zero();
-    let mut e2 = nw.cross(e1).normalize_or_zero();
-    let end = dir(wedge.end.approx(), rev_near);
-    if end.dot(e2) < 0.0 {
-        e2 = -e2;
-    }
-    let theta = |d: DVec3| d.dot(e2).atan2(d.dot(e1));
-    let t_end = theta(end);
+    let (e1, e2) = plane_frame(wedge);
+    let theta = |x: DVec3, rev: bool| {
+        let d = apex_dir(wedge, x, rev);
+        d.dot(e2).atan2(d.dot(e1))
+    };
+    let t_end = theta(wedge.end.approx(), wedge.near_reversed());
     if !(t_end.is_finite() && t_end > GAP) {
         return true;
     }
     let mut spans: smallvec::SmallVec<[(f64, f64); 16]> = smallvec::SmallVec::new();
     for p in pieces.iter().filter(|p| p.near) {
-        let rev = (p.near && rev_near) || p.back;
-        let [t0, t1] = p.ends.map(|e| theta(dir(e.approx(), rev)));
+        let [t0, t1] = p.ends.map(|e| theta(e.approx(), reversed(wedge, p)));
         if !(t0.is_finite() && t1.is_finite()) {
             return true;
         }
@@ -163,10 +182,9 @@ pub fn occluders_may_cover(wedge: &PlanarWedge, pieces: &[Piece]) -> bool {
 pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibility {
     let a = wedge.apex;
     let z = wedge.reference;
-    let rev_near = wedge.near_reversed();
-    let rev_of = |p: &Piece| (p.near && rev_near) || p.back;
+    let rev_of = |p: &Piece| reversed(wedge, p);
     // The generator endpoints lie on the light side for EV (reversed direction).
-    let rev_ends = rev_near;
+    let rev_ends = wedge.near_reversed();
     let orient = |x: &Pt, rx: bool, y: &Pt, ry: bool| -> Sign {
         let s = pred.sign_of_expr(|| orient_pts(a, x, y, z), || orient_pts(a, x, y, z));
         if rx != ry { s.flip() } else { s }
@@ -191,17 +209,8 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
     // Floating-point frame of the wedge plane: e1 along the first critical
     // line, e2 in the plane towards the last one. Used for the angular keys
     // (with rigorous error bounds), sampling and output, never alone for a decision.
-    let [w0, w1, w2] = wedge.plane_points;
-    let nw = (w1 - w0).cross(w2 - w0).normalize_or_zero();
-    let dir_of = |pt: &Pt, rev: bool| -> DVec3 {
-        let d = pt.approx() - a;
-        if rev { -d } else { d }
-    };
-    let e1 = dir_of(&wedge.start, rev_ends).normalize_or_zero();
-    let mut e2 = nw.cross(e1);
-    if dir_of(&wedge.end, rev_ends).dot(e2) < 0.0 {
-        e2 = -e2;
-    }
+    let (e1, e2) = plane_frame(wedge);
+    let dir_of = |pt: &Pt, rev: bool| apex_dir(wedge, pt.approx(), rev);
     let entry = |pt: Pt, rev: bool| {
         let w = Weights::of(&pt);
         let (c, r) = point_box(&pt, &w);

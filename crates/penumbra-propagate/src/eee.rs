@@ -77,7 +77,7 @@ pub(crate) fn run_eee(
     // faces it kept.)
     let sel = &en.selections;
     let known = |k: (u32, u32)| sel.binary_search_by_key(&k, |(key, _)| *key).ok().map(|i| &sel[i].1[..]);
-    let occ = OccluderCache::build_with(
+    let occ = occluder_cache(
         keys,
         accel,
         |(li, e)| eee_selection_volume(scene.light.edges()[li as usize], edge_by_position(scene, e), pred),
@@ -100,52 +100,54 @@ fn far_indices(intervals: &[EeeInterval], n: usize) -> impl Iterator<Item = usiz
     (0..n).filter(move |&k| intervals.iter().any(|iv| iv.far == k))
 }
 
+/// Values computed once per run for a set of keys, in parallel (each worker
+/// with its own query scratch), and looked up by key.
+struct Keyed<K, V> {
+    keys: Vec<K>,
+    values: Vec<V>,
+}
+
+impl<K: Ord + Copy + Send + Sync, V: Send> Keyed<K, V> {
+    fn build(mut keys: Vec<K>, make: impl Fn(K, &mut Scratch) -> V + Sync) -> Self {
+        keys.par_sort_unstable();
+        keys.dedup();
+        let values = keys.par_iter().map_init(Scratch::default, |scratch, &k| make(k, scratch)).collect();
+        Keyed { keys, values }
+    }
+
+    /// The value of `key`, which must be one of the keys built.
+    fn get(&self, key: K) -> &V {
+        let i = self.keys.binary_search(&key).expect("every key of the run is cached");
+        &self.values[i]
+    }
+}
+
 /// The occluder volumes of a class's events and the faces the structure
 /// returns for each, queried once per volume: the volume depends only on the
 /// light (edge) and the farther scene edge, which many events share (on the
 /// interior, EEE's occluder queries visited 9.0 M nodes per run against 5.3 M
 /// for the shafts). The same volume, built the same way, as each event would
 /// build; the same faces.
-struct OccluderCache {
+type OccluderCache = Keyed<(u32, u32), (ConvexVolume, Vec<u32>)>;
+
+/// The [`OccluderCache`] of `keys`: each volume from `make`, its faces from
+/// `known` where it has them (the same structure's answer to the same
+/// volume, queried before), else from the structure.
+fn occluder_cache<'k>(
     keys: Vec<(u32, u32)>,
-    vols: Vec<(ConvexVolume, Vec<u32>)>,
-}
-
-impl OccluderCache {
-    fn build(keys: Vec<(u32, u32)>, accel: &dyn Accelerator, make: impl Fn((u32, u32)) -> ConvexVolume + Sync) -> Self {
-        Self::build_with(keys, accel, make, |_| None)
-    }
-
-    /// [`Self::build`], taking a key's faces from `known` where it has them
-    /// (the same structure's answer to the same volume, queried before).
-    fn build_with<'k>(
-        mut keys: Vec<(u32, u32)>,
-        accel: &dyn Accelerator,
-        make: impl Fn((u32, u32)) -> ConvexVolume + Sync,
-        known: impl Fn((u32, u32)) -> Option<&'k [u32]> + Sync,
-    ) -> Self {
-        keys.sort_unstable();
-        keys.dedup();
-        let vols = keys
-            .par_iter()
-            .map_init(Scratch::default, |scratch, &k| {
-                let v = make(k);
-                let faces = known(k).map(<[u32]>::to_vec).unwrap_or_else(|| {
-                    let mut faces = Vec::new();
-                    accel.query_volume(&v, scratch, &mut faces, &mut QueryStats::default());
-                    faces
-                });
-                (v, faces)
-            })
-            .collect();
-        OccluderCache { keys, vols }
-    }
-
-    /// The volume of `key` and its faces.
-    fn get(&self, key: (u32, u32)) -> &(ConvexVolume, Vec<u32>) {
-        let i = self.keys.binary_search(&key).expect("every event's occluder volume is cached");
-        &self.vols[i]
-    }
+    accel: &dyn Accelerator,
+    make: impl Fn((u32, u32)) -> ConvexVolume + Sync,
+    known: impl Fn((u32, u32)) -> Option<&'k [u32]> + Sync,
+) -> OccluderCache {
+    Keyed::build(keys, |k, scratch| {
+        let v = make(k);
+        let faces = known(k).map(<[u32]>::to_vec).unwrap_or_else(|| {
+            let mut faces = Vec::new();
+            accel.query_volume(&v, scratch, &mut faces, &mut QueryStats::default());
+            faces
+        });
+        (v, faces)
+    })
 }
 
 /// Runs the EEEn class (polygon lights): statistics (without the time) and curves.
@@ -173,8 +175,12 @@ pub(crate) fn run_eeen(
         .flat_map(|ev| far_indices(&ev.surface.intervals, 3).map(|k| (0, ev.edges[(k + 1) % 3])))
         .collect();
     let occ =
-        OccluderCache::build(keys, accel, |(_, e)| eeen_selection_volume(light, edge_by_position(scene, e), pred));
-    let beyond = BeyondCache::build(scene, &en.events, pred);
+        occluder_cache(keys, accel, |(_, e)| eeen_selection_volume(light, edge_by_position(scene, e), pred), |_| None);
+    let beyond: BeyondCache = Keyed::build(en.events.iter().flat_map(|ev| ev.edges).collect(), |e, _| {
+        let mut v = Vec::new();
+        beyond_planes(light, edge_by_position(scene, e), pred, &mut v);
+        v
+    });
     run_events(EventClass::Eeen, st, &en.skipped, &en.events, cfg, progress, |ev, i, scratch, cands| {
         propagate_eeen_one(scene, accel, pred, &faces, &occ, &beyond, cfg, i, ev, scratch, cands)
     })
@@ -182,35 +188,8 @@ pub(crate) fn run_eeen(
 
 /// Per scene edge of some EEEn event, its [`beyond_planes`] under the light
 /// (a function of the edge alone, as the edge is taken in position order;
-/// built once per run, in parallel, instead of three times per event).
-struct BeyondCache {
-    edges: Vec<u32>,
-    planes: Vec<Vec<Plane>>,
-}
-
-impl BeyondCache {
-    fn build(scene: &Scene, events: &[EeenEvent], pred: &Predicates) -> Self {
-        let mut edges: Vec<u32> = events.iter().flat_map(|ev| ev.edges).collect();
-        edges.par_sort_unstable();
-        edges.dedup();
-        let light = scene.light.vertices();
-        let planes = edges
-            .par_iter()
-            .map(|&e| {
-                let mut v = Vec::new();
-                beyond_planes(light, edge_by_position(scene, e), pred, &mut v);
-                v
-            })
-            .collect();
-        BeyondCache { edges, planes }
-    }
-
-    /// The planes of scene edge `e`.
-    fn get(&self, e: u32) -> &[Plane] {
-        let i = self.edges.binary_search(&e).expect("every event edge's planes are cached");
-        &self.planes[i]
-    }
-}
+/// built once per run instead of three times per event).
+type BeyondCache = Keyed<u32, Vec<Plane>>;
 
 /// Propagates every event in parallel (results in event order) and sums the statistics.
 fn run_events<E: Sync>(
