@@ -122,8 +122,8 @@ fn needed_faces(w: &PlanarWedge, tris: &[[DVec3; 3]], pred: &Predicates) -> Vec<
     let mut occluders: Vec<Piece> = Vec::new();
     let need = (0..tris.len() as u32)
         .filter(|&f| {
-            let cut = w.cut_triangle(tris[f as usize], pred);
             let t = tris[f as usize];
+            let cut = w.cut_triangle(t, pred);
             let plane = Lin::plane(t[0], t[1], t[2]);
             for (ends, back) in [(cut.near, false), (cut.back, true)] {
                 if let Some(ends) = ends {
@@ -131,13 +131,13 @@ fn needed_faces(w: &PlanarWedge, tris: &[[DVec3; 3]], pred: &Predicates) -> Vec<
                 }
             }
             // The two halves the driver computes separately make the whole.
-            let near = w.cut_triangle_near(tris[f as usize], pred);
+            let near = w.cut_triangle_near(t, pred);
             assert_eq!(
                 (near.intersects, near.coplanar, near.near, near.back),
                 (cut.intersects, cut.coplanar, cut.near, cut.back)
             );
             assert!(near.far.is_none() && (cut.far.is_none() || near.far_pending));
-            assert_eq!(w.cut_triangle_far(tris[f as usize], pred), cut.far);
+            assert_eq!(w.cut_triangle_far(t, pred), cut.far);
             cut.intersects
                 || cut.near.is_some_and(|e| in_range(e, false))
                 || cut.far.is_some_and(|e| in_range(e, w.kind == WedgeKind::EvnNear))
