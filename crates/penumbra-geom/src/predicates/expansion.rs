@@ -74,26 +74,6 @@ impl Expansion {
         self.0.iter().sum()
     }
 
-    /// Adds one double in place: Shewchuk's GROW-EXPANSION with zero
-    /// elimination (each output component is written at or before the input
-    /// component it comes from, so one buffer serves both).
-    fn grow(h: &mut Parts, b: f64) {
-        let mut q = b;
-        let mut k = 0;
-        for i in 0..h.len() {
-            let (s, err) = two_sum(q, h[i]);
-            if err != 0.0 {
-                h[k] = err;
-                k += 1;
-            }
-            q = s;
-        }
-        h.truncate(k);
-        if q != 0.0 {
-            h.push(q);
-        }
-    }
-
     /// Multiplies by one double: SCALE-EXPANSION with zero elimination.
     fn scale(&self, b: f64) -> Self {
         if self.0.is_empty() || b == 0.0 {
@@ -120,6 +100,63 @@ impl Expansion {
             h.push(q);
         }
         Expansion(h)
+    }
+
+    /// `e + f` (or `e − f` when `negate_f`): Shewchuk's
+    /// FAST-EXPANSION-SUM with zero elimination, a merge of the two component
+    /// lists by magnitude followed by one pass of exact two-sums (linear in the
+    /// lengths). Exact for the strongly nonoverlapping expansions every
+    /// operation here produces under round-to-nearest-even; long results are
+    /// compressed.
+    fn sum(e: &[f64], f: &[f64], negate_f: bool) -> Self {
+        let sf = if negate_f { -1.0 } else { 1.0 };
+        if f.is_empty() {
+            return Expansion(Parts::from_slice(e));
+        }
+        if e.is_empty() {
+            return Expansion(f.iter().map(|x| sf * x).collect());
+        }
+        let mut h = Parts::with_capacity(e.len() + f.len());
+        let (mut i, mut j) = (0, 0);
+        // The next component of the merge: the smaller in magnitude first
+        // (Shewchuk's `(fnow > enow) == (fnow > -enow)` takes `e`).
+        let next = |i: &mut usize, j: &mut usize| -> f64 {
+            if *j >= f.len()
+                || (*i < e.len() && {
+                    let (en, fnow) = (e[*i], sf * f[*j]);
+                    (fnow > en) == (fnow > -en)
+                })
+            {
+                *i += 1;
+                e[*i - 1]
+            } else {
+                *j += 1;
+                sf * f[*j - 1]
+            }
+        };
+        let mut q = next(&mut i, &mut j);
+        let n = e.len() + f.len();
+        if n > 1 {
+            let x = next(&mut i, &mut j);
+            let (qn, hh) = fast_two_sum(x, q);
+            if hh != 0.0 {
+                h.push(hh);
+            }
+            q = qn;
+            for _ in 2..n {
+                let x = next(&mut i, &mut j);
+                let (qn, hh) = two_sum(q, x);
+                if hh != 0.0 {
+                    h.push(hh);
+                }
+                q = qn;
+            }
+        }
+        if q != 0.0 {
+            h.push(q);
+        }
+        let acc = Expansion(h);
+        if acc.0.len() > 16 { acc.compress() } else { acc }
     }
 
     /// Shewchuk's COMPRESS: the same value with (usually far) fewer components.
@@ -162,17 +199,10 @@ impl Field for Expansion {
         Expansion::from_f64(x)
     }
     fn add(&self, o: &Self) -> Self {
-        let (big, small) = if self.0.len() >= o.0.len() { (self, o) } else { (o, self) };
-        let mut acc = Parts::with_capacity(big.0.len() + small.0.len());
-        acc.extend_from_slice(&big.0);
-        for &c in &small.0 {
-            Expansion::grow(&mut acc, c);
-        }
-        let acc = Expansion(acc);
-        if acc.0.len() > 16 { acc.compress() } else { acc }
+        Expansion::sum(&self.0, &o.0, false)
     }
     fn sub(&self, o: &Self) -> Self {
-        self.add(&o.neg())
+        Expansion::sum(&self.0, &o.0, true)
     }
     fn mul(&self, o: &Self) -> Self {
         let (big, small) = if self.0.len() >= o.0.len() { (self, o) } else { (o, self) };
@@ -203,6 +233,69 @@ mod tests {
 
     fn e(x: f64) -> Expansion {
         Expansion::from_f64(x)
+    }
+
+    /// Shewchuk's GROW-EXPANSION, the reference for [`Expansion::sum`]: adds
+    /// one double at a time (quadratic, independent of the merge).
+    fn grow(h: &mut Parts, b: f64) {
+        let mut q = b;
+        let mut k = 0;
+        for i in 0..h.len() {
+            let (s, err) = two_sum(q, h[i]);
+            if err != 0.0 {
+                h[k] = err;
+                k += 1;
+            }
+            q = s;
+        }
+        h.truncate(k);
+        if q != 0.0 {
+            h.push(q);
+        }
+    }
+
+    /// `a − b` by growing `a` with every component of `−b`.
+    fn grow_sub(a: &Expansion, b: &Expansion) -> Expansion {
+        let mut h = a.0.clone();
+        for &c in &b.0 {
+            grow(&mut h, -c);
+        }
+        Expansion(h)
+    }
+
+    /// The merge sum is exact: on products and sums of random doubles of
+    /// mixed scales (many of them cancelling), `(x + y) − x − y` and
+    /// `(x − y) − x + y`, taken apart by the one-double-at-a-time reference,
+    /// are zero, and signs of differences agree with the reference.
+    #[test]
+    fn merge_sum_matches_the_grow_reference() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            let m = (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            let k = ((seed >> 3) % 60) as i32 - 30;
+            m * 2f64.powi(k)
+        };
+        let mut checked = 0;
+        for _ in 0..3000 {
+            let terms: Vec<Expansion> = (0..4).map(|_| e(rnd()).mul(&e(rnd())).add(&e(rnd()))).collect();
+            let x = terms[0].mul(&terms[1]).add(&terms[2]);
+            // Near-cancelling partner: the same value up to one small term.
+            let y = if checked % 3 == 0 { x.neg().add(&e(rnd() * 1e-20)) } else { terms[3].mul(&terms[0]) };
+            let s = x.add(&y);
+            let d = x.sub(&y);
+            assert_eq!(grow_sub(&grow_sub(&s, &x), &y).sign(), Some(Sign::Zero));
+            assert_eq!(grow_sub(&grow_sub(&d, &x), &y.neg()).sign(), Some(Sign::Zero));
+            assert_eq!(d.sign(), grow_sub(&x, &y).sign());
+            for c in s.components().windows(2).chain(d.components().windows(2)) {
+                assert!(c[0].abs() < c[1].abs(), "components in increasing magnitude: {c:?}");
+            }
+            assert!(s.components().iter().chain(d.components()).all(|c| *c != 0.0));
+            checked += 1;
+        }
+        assert_eq!(checked, 3000);
     }
 
     #[test]
