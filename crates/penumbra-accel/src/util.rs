@@ -255,7 +255,7 @@ enum StackPoly {
 impl StackPoly {
     /// Corners held on the stack: a triangle clipped by k planes has at most
     /// 3 + k corners.
-    const CAP: usize = 16;
+    const CAP: usize = 12;
 
     fn of(t: &[DVec3; 3]) -> Self {
         let mut a = [DVec3::ZERO; Self::CAP];
