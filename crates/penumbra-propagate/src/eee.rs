@@ -469,6 +469,8 @@ struct FaceTable<'a> {
     /// The face's place in position order: by [`canonical`] triangle
     /// (lexicographically), then by number (duplicate triangles).
     rank: Vec<u32>,
+    /// The inverse of `rank`: the face at each place.
+    order: Vec<u32>,
     /// The face's [`canonical`] triangle.
     tri: Vec<[DVec3; 3]>,
     /// Its plane, prepared for orientation tests.
@@ -488,7 +490,7 @@ impl<'a> FaceTable<'a> {
             rank[f as usize] = r as u32;
         }
         let plane = tris.iter().map(|t| PreparedPlane::new(t[0], t[1], t[2])).collect();
-        FaceTable { away, rank, tri: tris, plane }
+        FaceTable { away, rank, order, tri: tris, plane }
     }
 }
 
@@ -538,7 +540,15 @@ fn propagate_surface(
     // pairs and the choice between receivers at equal depth (coplanar
     // overlapping faces) do not depend on face numbering. (Sorted as numbers,
     // before the candidates' triangles are copied in.)
-    cands.sort_unstable_by_key(|&f| table.rank[f as usize]);
+    // (As places: a plain integer sort, then back to faces — `rank` is a
+    // permutation.)
+    for f in cands.iter_mut() {
+        *f = table.rank[*f as usize];
+    }
+    cands.sort_unstable();
+    for r in cands.iter_mut() {
+        *r = table.order[*r as usize];
+    }
     let mut adjacent: Vec<u32> =
         sf.edges.iter().flat_map(|&e| scene.adjacency.edges[e as usize].faces.iter().copied()).collect();
     adjacent.sort_unstable();
