@@ -6,7 +6,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use penumbra::accel::BruteForce;
 use penumbra::geom::Mode;
 use penumbra::propagate::{Config, run};
-use penumbra::scene::{ClassSpec, Receivers};
+use penumbra::scene::{ClassSpec, EventClass, Receivers};
 use std::hint::black_box;
 use std::path::Path;
 
@@ -18,7 +18,7 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10);
     for (mode, threads) in [(Mode::Fast, 1), (Mode::Fast, 2)] {
         let cfg = Config {
-            classes: ClassSpec::Auto,
+            classes: ClassSpec::List(vec![EventClass::Ve, EventClass::Ev]),
             mode,
             receivers: Receivers::Facing,
             threads: Some(threads),

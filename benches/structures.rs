@@ -1,34 +1,50 @@
 //! VE + EV on the generated interior through every structure of `--accel all`
-//! (table 2 of the paper). Deterministic counters (tested faces) are printed
-//! next to the times. Run: `cargo bench --bench structures`.
+//! (table 2 of the paper), and all five classes through the default structure
+//! (issue 4's single-threaded target). Deterministic counters (tested faces)
+//! are printed next to the times. Run: `cargo bench --bench structures`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use penumbra::geom::Mode;
 use penumbra::propagate::{Config, run};
-use penumbra::scene::{ClassSpec, Receivers};
+use penumbra::scene::{ClassSpec, EventClass, Receivers};
 use std::hint::black_box;
 use std::path::Path;
+
+/// `penumbra run`'s default structure (`penumbra_cli::DEFAULT_ACCEL`).
+const DEFAULT_ACCEL: &str = "kdop:k=6,refine=wedge";
 
 fn bench(c: &mut Criterion) {
     let scene = penumbra::scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/interior.toml")).unwrap();
     let tris: Vec<_> = (0..scene.triangles.len() as u32).map(|f| scene.triangle(f)).collect();
-    let cfg = Config {
-        classes: ClassSpec::Auto,
+    let cfg = |classes: ClassSpec| Config {
+        classes,
         mode: Mode::Fast,
         receivers: Receivers::Facing,
         threads: Some(1),
         ..Config::default()
     };
+    let ve_ev = cfg(ClassSpec::List(vec![EventClass::Ve, EventClass::Ev]));
     let mut g = c.benchmark_group("ve_ev_interior");
     g.sample_size(10);
     for spec in penumbra::structures::ALL {
         let a = penumbra::structures::build(spec, &tris).unwrap();
-        let r = run(&scene, a.as_ref(), &cfg, None).unwrap();
+        let r = run(&scene, a.as_ref(), &ve_ev, None).unwrap();
         let tested: Vec<String> =
             r.classes.iter().map(|(c, s)| format!("{} tested {}", c.name(), s.faces_tested)).collect();
         eprintln!("{spec}: {}", tested.join(", "));
-        g.bench_function(*spec, |b| b.iter(|| black_box(run(&scene, a.as_ref(), &cfg, None).unwrap())));
+        g.bench_function(*spec, |b| b.iter(|| black_box(run(&scene, a.as_ref(), &ve_ev, None).unwrap())));
     }
+    g.finish();
+
+    // All five classes, one thread, the default structure (built once: its
+    // build time is a few milliseconds, reported by `penumbra run`).
+    let all = cfg(ClassSpec::List(EventClass::ALL.to_vec()));
+    let a = penumbra::structures::build(DEFAULT_ACCEL, &tris).unwrap();
+    let r = run(&scene, a.as_ref(), &all, None).unwrap();
+    assert_eq!(r.classes.len(), 5, "the interior's polygon light casts all five classes");
+    let mut g = c.benchmark_group("all_classes_interior_1thread");
+    g.sample_size(10);
+    g.bench_function(DEFAULT_ACCEL, |b| b.iter(|| black_box(run(&scene, a.as_ref(), &all, None).unwrap())));
     g.finish();
 }
 

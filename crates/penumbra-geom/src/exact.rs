@@ -379,7 +379,7 @@ pub fn clip_segment<T: Field>(e0: &Pt, e1: &Pt, cons: &[Constraint], seg_plane: 
         let h = Prepared::new(&c.lin);
         (h.at(e0), h.at(e1))
     });
-    clip_values(ab, cons, |x| seg_plane.map(|sp| sp.eval_in::<T>(x)))
+    clip_values(ab, cons, |x| seg_plane.map(|sp| sp.eval_in::<T>(x)), |_, _| None)
 }
 
 /// The clip of a segment from the values of every constraint's form at its two
@@ -387,18 +387,22 @@ pub fn clip_segment<T: Field>(e0: &Pt, e1: &Pt, cons: &[Constraint], seg_plane: 
 /// `flip`, one pair per constraint in order (evaluated lazily: the clip stops
 /// at the first constraint that empties it). `plane_at(x)`, when the segment
 /// lies in a known plane, evaluates that plane's form at an input point (see
-/// [`clip_segment`]).
+/// [`clip_segment`]). `order_exact(i, j)`, when the number type cannot sign
+/// the comparison of the crossings of constraints `i` and `j`, may settle it
+/// exactly: the sign of `Aj·Bi − Ai·Bj` of their raw values (before `flip`;
+/// any positive scale per end), or `None` to give up.
 pub fn clip_values<T: Field>(
     ab_raw: impl IntoIterator<Item = (T, T)>,
     cons: &[Constraint],
     plane_at: impl Fn(DVec3) -> Option<T>,
+    order_exact: impl Fn(usize, usize) -> Option<Sign>,
 ) -> Option<Option<Clip>> {
     debug_assert!(cons.len() <= 32);
     let mut ab: smallvec::SmallVec<[(T, T, Sign); 8]> = smallvec::SmallVec::with_capacity(cons.len());
     let mut lo = (Bound::Start, false);
     let mut hi = (Bound::End, false);
     let mut on_boundary = 0u32;
-    let ctx = (cons, &plane_at);
+    let ctx = (cons, &plane_at, &order_exact);
     for (i, (c, (a, b))) in cons.iter().zip(ab_raw).enumerate() {
         let (a, b) = if c.flip { (a.neg(), b.neg()) } else { (a, b) };
         let sa = a.sign()?;
@@ -456,11 +460,15 @@ fn common_point(a: &Constraint, b: &Constraint) -> Option<DVec3> {
     la.iter().copied().find(|p| lb.contains(p))
 }
 
-fn cmp_bound<T: Field, F: Fn(DVec3) -> Option<T>>(
+/// What [`clip_values`] passes down: the constraints, the segment plane's
+/// form at input points, the exact order of two crossings.
+type Ctx<'a, F, G> = (&'a [Constraint], &'a F, &'a G);
+
+fn cmp_bound<T: Field, F: Fn(DVec3) -> Option<T>, G: Fn(usize, usize) -> Option<Sign>>(
     ab: &[(T, T, Sign)],
     x: Bound,
     y: Bound,
-    ctx: (&[Constraint], &F),
+    ctx: Ctx<F, G>,
 ) -> Option<Ordering> {
     use Bound::*;
     Some(match (x, y) {
@@ -483,7 +491,15 @@ fn cmp_bound<T: Field, F: Fn(DVec3) -> Option<T>>(
             let (ai, bi, si) = &ab[i];
             let (aj, bj, sj) = &ab[j];
             let v = aj.mul(bi).sub(&ai.mul(bj));
-            match v.sign()?.times(*si).times(*sj) {
+            let sv = match v.sign() {
+                Some(sv) => sv,
+                None => {
+                    // (The values were negated where flipped: so is the product difference.)
+                    let raw = (ctx.2)(i, j)?;
+                    if ctx.0[i].flip != ctx.0[j].flip { raw.flip() } else { raw }
+                }
+            };
+            match sv.times(*si).times(*sj) {
                 Sign::Negative => Ordering::Less,
                 Sign::Zero => Ordering::Equal,
                 Sign::Positive => Ordering::Greater,
@@ -494,9 +510,9 @@ fn cmp_bound<T: Field, F: Fn(DVec3) -> Option<T>>(
 
 /// `new` if it is tighter than `cur` in the direction `tighter` (`Greater` for a
 /// lower bound, `Less` for an upper one); on a tie the open end wins.
-fn tighten<T: Field, F: Fn(DVec3) -> Option<T>>(
+fn tighten<T: Field, F: Fn(DVec3) -> Option<T>, G: Fn(usize, usize) -> Option<Sign>>(
     ab: &[(T, T, Sign)],
-    ctx: (&[Constraint], &F),
+    ctx: Ctx<F, G>,
     cur: (Bound, bool),
     new: (Bound, bool),
     tighter: Ordering,
@@ -522,7 +538,7 @@ pub fn clip(e0: &Pt, e1: &Pt, cons: &[Constraint], seg_plane: Option<&Lin>, pred
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::predicates::Mode;
+    use crate::predicates::{Expansion, Mode};
 
     fn v(x: f64, y: f64, z: f64) -> DVec3 {
         DVec3::new(x, y, z)
@@ -539,6 +555,80 @@ mod tests {
         assert_eq!(plane.sign_at(&a, &pred), Sign::Zero);
         let x = a.approx();
         assert!((x.z).abs() < 1e-15);
+    }
+
+    /// A number type whose sign is "undecided" for computed values near zero
+    /// (as the interval filter is at ties), so that [`clip_values`] must ask
+    /// `order_exact` for the order of crossings.
+    #[derive(Clone, Debug)]
+    struct Fuzzy(f64, bool);
+
+    impl Field for Fuzzy {
+        fn from_f64(x: f64) -> Self {
+            Fuzzy(x, false)
+        }
+        fn add(&self, o: &Self) -> Self {
+            Fuzzy(self.0 + o.0, true)
+        }
+        fn sub(&self, o: &Self) -> Self {
+            Fuzzy(self.0 - o.0, true)
+        }
+        fn mul(&self, o: &Self) -> Self {
+            Fuzzy(self.0 * o.0, true)
+        }
+        fn neg(&self) -> Self {
+            Fuzzy(-self.0, self.1)
+        }
+        fn sign(&self) -> Option<Sign> {
+            if self.1 && self.0.abs() <= 2.0 { None } else { f64::sign(&self.0) }
+        }
+        fn approx(&self) -> f64 {
+            self.0
+        }
+    }
+
+    /// The exact order of two crossings asked of `order_exact` (raw values,
+    /// before `flip`) settles every clip the filter cannot, to the exact
+    /// clip: random constraint values at the segment's ends (small integers,
+    /// so crossings often coincide), flipped and strict at random.
+    #[test]
+    fn exact_crossing_order_settles_the_clip() {
+        let mut rnd = crate::test_uniform(7);
+        let plane = Lin::plane(v(0.0, 0.0, 0.0), v(1.0, 0.0, 0.0), v(0.0, 1.0, 0.0));
+        let (mut asked, mut differ) = (0, 0);
+        for _ in 0..20000 {
+            // (`test_uniform` is uniform in [−1, 1).)
+            let n = 2 + ((rnd() + 1.0) * 2.0) as usize;
+            let mut small = || ((rnd() + 1.0) * 4.5).floor() - 4.0;
+            let raw: Vec<(f64, f64)> = (0..n).map(|_| (small(), small())).collect();
+            let cons: Vec<Constraint> = (0..n)
+                .map(|_| Constraint { lin: plane, flip: rnd() < 0.0, strict: rnd() < -0.4, line: None })
+                .collect();
+            let exact = clip_values::<Expansion>(
+                raw.iter().map(|&(a, b)| (Expansion::from_f64(a), Expansion::from_f64(b))),
+                &cons,
+                |_| None,
+                |_, _| None,
+            )
+            .expect("exact arithmetic decides");
+            let calls = std::cell::Cell::new(0);
+            let order_exact = |i: usize, j: usize| {
+                calls.set(calls.get() + 1);
+                let e = |x: f64| Expansion::from_f64(x);
+                let ((ai, bi), (aj, bj)) = (raw[i], raw[j]);
+                e(aj).mul(&e(bi)).sub(&e(ai).mul(&e(bj))).sign()
+            };
+            let fuzzy = || raw.iter().map(|&(a, b)| (Fuzzy::from_f64(a), Fuzzy::from_f64(b)));
+            let settled = clip_values::<Fuzzy>(fuzzy(), &cons, |_| None, order_exact);
+            assert_eq!(settled, Some(exact), "{raw:?} {cons:?}");
+            asked += calls.get();
+            // Without the exact order the filter gives up, or (had it guessed) would differ.
+            if calls.get() > 0 {
+                assert_eq!(clip_values::<Fuzzy>(fuzzy(), &cons, |_| None, |_, _| None), None);
+                differ += 1;
+            }
+        }
+        assert!(asked > 2000 && differ > 1000, "ties exercised: {asked} asks in {differ} clips");
     }
 
     #[test]

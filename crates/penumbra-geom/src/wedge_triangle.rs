@@ -19,7 +19,7 @@
 //! lines through input points, so clipping a triangle's trace in `W` to them is
 //! exact (see [`crate::exact`]).
 
-use crate::exact::{Bound, Clip, Constraint, Lin, Pt, clip_segment, clip_values, lin_at};
+use crate::exact::{Bound, Clip, Constraint, Lin, Pt, Weights, clip_segment, clip_values, lin_at, lin_at_weights};
 use crate::plane::Plane;
 use crate::predicates::{Expansion, Field, Interval};
 use crate::predicates::{Predicates, Sign};
@@ -565,7 +565,30 @@ impl PlanarWedge {
                 let hv = fv[k as usize].get_or_init(|| tri.map(|t| c.lin.eval_orient::<Interval>(t)));
                 (value(c, hv, r0, &e0), value(c, hv, r1, &e1))
             });
-            clip_values(ab, cons, tie)
+            // Two crossings the filter cannot order (nearly or exactly at one
+            // place): their order alone, exactly, rather than the whole clip.
+            // (Built on the first such pair only: the ends' exact weights, then
+            // each constraint's exact values at the ends as they are asked for.)
+            type Exact = (Weights<Expansion>, Weights<Expansion>, Vec<Option<(Expansion, Expansion)>>);
+            let exact: std::cell::OnceCell<std::cell::RefCell<Exact>> = std::cell::OnceCell::new();
+            let order_exact = |i: usize, j: usize| {
+                Some(pred.sign_refined(|| {
+                    let cell = exact.get_or_init(|| {
+                        std::cell::RefCell::new((Weights::of(&e0), Weights::of(&e1), vec![None; cons.len()]))
+                    });
+                    let mut ex = cell.borrow_mut();
+                    let (w0, w1, vals) = &mut *ex;
+                    for k in [i, j] {
+                        if vals[k].is_none() {
+                            let h = &cons[k].lin;
+                            vals[k] = Some((lin_at_weights(h, &e0, w0), lin_at_weights(h, &e1, w1)));
+                        }
+                    }
+                    let ((ai, bi), (aj, bj)) = (vals[i].as_ref().unwrap(), vals[j].as_ref().unwrap());
+                    aj.mul(bi).sub(&ai.mul(bj))
+                }))
+            };
+            clip_values(ab, cons, tie, order_exact)
         };
         let clip_cut = |list: usize, cons: &[Constraint]| -> Option<Clip> {
             pred.decide(

@@ -397,6 +397,13 @@ impl Predicates {
         if exact().sign() == Some(Sign::Zero) { Interval::from_f64(0.0) } else { v }
     }
 
+    /// The exact sign of `exact()`, for a value whose filtered sign was
+    /// undecided (counted as a fallback).
+    pub fn sign_refined(&self, exact: impl FnOnce() -> Expansion) -> Sign {
+        self.count_fallback();
+        exact().sign().expect("exact expansion arithmetic always decides a sign")
+    }
+
     /// The exact sign of a generic expression; see [`Predicates::decide`].
     #[inline]
     pub fn sign_of_expr(
