@@ -116,6 +116,12 @@ impl Expansion {
         if e.is_empty() {
             return Expansion(f.iter().map(|x| sf * x).collect());
         }
+        if let ([a], [b]) = (e, f) {
+            // Two doubles (differences of coordinates, the most common sum):
+            // one two-sum.
+            let (x, err) = two_sum(*a, sf * b);
+            return Expansion(Expansion::pair(err, x));
+        }
         let mut h = Parts::with_capacity(e.len() + f.len());
         let (mut i, mut j) = (0, 0);
         // The next component of the merge: the smaller in magnitude first
@@ -157,6 +163,20 @@ impl Expansion {
         }
         let acc = Expansion(h);
         if acc.0.len() > 16 { acc.compress() } else { acc }
+    }
+
+    /// The components of `lo + hi` for an exact pair (`|lo|` below half an
+    /// ulp of `hi`, as two-sum and two-product give them), zeros left out.
+    #[inline]
+    fn pair(lo: f64, hi: f64) -> Parts {
+        let mut p = Parts::new();
+        if lo != 0.0 {
+            p.push(lo);
+        }
+        if hi != 0.0 {
+            p.push(hi);
+        }
+        p
     }
 
     /// Shewchuk's COMPRESS: the same value with (usually far) fewer components.
@@ -205,6 +225,10 @@ impl Field for Expansion {
         Expansion::sum(&self.0, &o.0, true)
     }
     fn mul(&self, o: &Self) -> Self {
+        if let ([a], [b]) = (&self.0[..], &o.0[..]) {
+            let (x, y) = two_product(*a, *b);
+            return Expansion(Expansion::pair(y, x));
+        }
         let (big, small) = if self.0.len() >= o.0.len() { (self, o) } else { (o, self) };
         let mut acc = Expansion(Parts::new());
         for &c in &small.0 {
@@ -293,6 +317,11 @@ mod tests {
                 assert!(c[0].abs() < c[1].abs(), "components in increasing magnitude: {c:?}");
             }
             assert!(s.components().iter().chain(d.components()).all(|c| *c != 0.0));
+            // Two doubles: the one-two-sum and one-two-product paths.
+            let (a, b) = (rnd(), if checked % 5 == 0 { 0.0 } else { rnd() });
+            assert_eq!(grow_sub(&grow_sub(&e(a).add(&e(b)), &e(a)), &e(b)).sign(), Some(Sign::Zero));
+            assert_eq!(grow_sub(&grow_sub(&e(a).sub(&e(b)), &e(a)), &e(-b)).sign(), Some(Sign::Zero));
+            assert_eq!(grow_sub(&e(a).mul(&e(b)), &e(a).scale(b)).sign(), Some(Sign::Zero));
             checked += 1;
         }
         assert_eq!(checked, 3000);
