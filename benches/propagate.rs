@@ -10,6 +10,10 @@ use penumbra::scene::{ClassSpec, EventClass, Receivers};
 use std::hint::black_box;
 use std::path::Path;
 
+/// The allocator of the `penumbra` binary, so that the timings here are its.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn bench(c: &mut Criterion) {
     let scene = penumbra::scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/interior.toml")).unwrap();
     let tris: Vec<_> = (0..scene.triangles.len() as u32).map(|f| scene.triangle(f)).collect();

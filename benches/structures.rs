@@ -10,6 +10,10 @@ use penumbra::scene::{ClassSpec, EventClass, Receivers};
 use std::hint::black_box;
 use std::path::Path;
 
+/// The allocator of the `penumbra` binary, so that the timings here are its.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// `penumbra run`'s default structure (`penumbra_cli::DEFAULT_ACCEL`).
 const DEFAULT_ACCEL: &str = "kdop:k=6,refine=wedge";
 

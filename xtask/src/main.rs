@@ -8,6 +8,10 @@ mod sweeps;
 
 use std::path::PathBuf;
 
+/// The allocator of the `penumbra` binary, so that the timings here are its.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_path_buf()
 }

@@ -4,6 +4,11 @@ use clap::Parser;
 use penumbra_cli::{Cli, CliError, Command, accel_table, disagreements, run, table};
 use std::io::IsTerminal;
 
+/// The exact fallbacks and the visibility sweep allocate many small buffers:
+/// mimalloc serves them faster than the system allocator (see ARCHITECTURE).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     let cli = Cli::parse();
     match cli.command {
