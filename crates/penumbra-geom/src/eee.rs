@@ -27,7 +27,7 @@
 
 use crate::exact::{Lin, Pt};
 use crate::plane::Plane;
-use crate::predicates::{Expansion, Field, Interval, Predicates, Sign, cross, diff, dot, orient3d_in};
+use crate::predicates::{Expansion, Field, Interval, Predicates, Sign, V3, cross, diff, dot, orient3d_in};
 use glam::DVec3;
 
 /// The inputs of one EEE surface.
@@ -129,38 +129,72 @@ fn h_form(inp: &EeeInput) -> Lin {
 
 /// The values of every affine function at `q`.
 pub(crate) fn values_at<T: Field>(inp: &EeeInput, h: &Lin, q: DVec3, out: &mut Vec<T>) {
-    let [[a1, b1], [a2, b2]] = inp.edges;
-    let d1 = diff::<T>(b1, a1);
-    let d2 = diff::<T>(b2, a2);
-    let c12 = cross(&d1, &d2);
-    let qa1 = diff::<T>(q, a1);
-    let qa2 = diff::<T>(q, a2);
-    // u = N1 / D1: where line(e1) crosses plane(q, e2); likewise v = N2 / D2.
-    let dd1 = dot(&c12, &qa2);
-    let nn1 = dot(&cross(&diff::<T>(a1, a2), &d2), &qa2).neg();
-    let dd2 = dot(&c12, &qa1).neg();
-    let nn2 = dot(&cross(&diff::<T>(a2, a1), &d1), &qa1).neg();
-    let hn = h.normal_in::<T>();
-    let (ha1, hb1) = (h.eval_with(&hn, a1), h.eval_with(&hn, b1));
-    let (ha2, hb2) = (h.eval_with(&hn, a2), h.eval_with(&hn, b2));
-    // h(p_i) · D_i = h(a_i) D_i + (h(b_i) − h(a_i)) N_i.
-    let mm1 = ha1.mul(&dd1).add(&hb1.sub(&ha1).mul(&nn1));
-    let mm2 = ha2.mul(&dd2).add(&hb2.sub(&ha2).mul(&nn2));
-    out.clear();
-    // (Callers append a few more: room for them, so one allocation serves.)
-    out.reserve(WINGS + 8 + inp.wings.iter().map(|w| w.len()).sum::<usize>());
-    out.push(dd1.clone());
-    out.push(nn1.clone());
-    out.push(dd1.sub(&nn1));
-    out.push(dd2.clone());
-    out.push(nn2.clone());
-    out.push(dd2.sub(&nn2));
-    out.push(mm1);
-    out.push(mm2);
-    for (i, w) in inp.wings.iter().enumerate() {
-        let [a, b] = inp.edges[i];
-        for &x in w.iter() {
-            out.push(orient3d_in::<T>(q, a, b, x));
+    Fixed::new(inp, h).at(inp, q, out);
+}
+
+/// [`values_at`] at both ends of the light edge (the parts that do not depend
+/// on the point computed once: the same operations on the same operands, so
+/// the same values).
+pub(crate) fn values_at_ends<T: Field>(inp: &EeeInput, h: &Lin, v0: &mut Vec<T>, v1: &mut Vec<T>) {
+    let fixed = Fixed::new(inp, h);
+    fixed.at(inp, inp.light_edge[0], v0);
+    fixed.at(inp, inp.light_edge[1], v1);
+}
+
+/// The parts of [`values_at`] that do not depend on the point `q`.
+struct Fixed<T> {
+    c12: V3<T>,
+    x1: V3<T>,
+    x2: V3<T>,
+    ha: [T; 2],
+    dh: [T; 2],
+}
+
+impl<T: Field> Fixed<T> {
+    fn new(inp: &EeeInput, h: &Lin) -> Self {
+        let [[a1, b1], [a2, b2]] = inp.edges;
+        let d1 = diff::<T>(b1, a1);
+        let d2 = diff::<T>(b2, a2);
+        let hn = h.normal_in::<T>();
+        let (ha1, hb1) = (h.eval_with(&hn, a1), h.eval_with(&hn, b1));
+        let (ha2, hb2) = (h.eval_with(&hn, a2), h.eval_with(&hn, b2));
+        Fixed {
+            c12: cross(&d1, &d2),
+            x1: cross(&diff::<T>(a1, a2), &d2),
+            x2: cross(&diff::<T>(a2, a1), &d1),
+            dh: [hb1.sub(&ha1), hb2.sub(&ha2)],
+            ha: [ha1, ha2],
+        }
+    }
+
+    fn at(&self, inp: &EeeInput, q: DVec3, out: &mut Vec<T>) {
+        let [[a1, _], [a2, _]] = inp.edges;
+        let qa1 = diff::<T>(q, a1);
+        let qa2 = diff::<T>(q, a2);
+        // u = N1 / D1: where line(e1) crosses plane(q, e2); likewise v = N2 / D2.
+        let dd1 = dot(&self.c12, &qa2);
+        let nn1 = dot(&self.x1, &qa2).neg();
+        let dd2 = dot(&self.c12, &qa1).neg();
+        let nn2 = dot(&self.x2, &qa1).neg();
+        // h(p_i) · D_i = h(a_i) D_i + (h(b_i) − h(a_i)) N_i.
+        let mm1 = self.ha[0].mul(&dd1).add(&self.dh[0].mul(&nn1));
+        let mm2 = self.ha[1].mul(&dd2).add(&self.dh[1].mul(&nn2));
+        out.clear();
+        // (Callers append a few more: room for them, so one allocation serves.)
+        out.reserve(WINGS + 8 + inp.wings.iter().map(|w| w.len()).sum::<usize>());
+        out.push(dd1.clone());
+        out.push(nn1.clone());
+        out.push(dd1.sub(&nn1));
+        out.push(dd2.clone());
+        out.push(nn2.clone());
+        out.push(dd2.sub(&nn2));
+        out.push(mm1);
+        out.push(mm2);
+        for (i, w) in inp.wings.iter().enumerate() {
+            let [a, b] = inp.edges[i];
+            for &x in w.iter() {
+                out.push(orient3d_in::<T>(q, a, b, x));
+            }
         }
     }
 }
@@ -257,8 +291,7 @@ type Cell = (usize, usize, usize);
 fn analyze<T: Field>(inp: &EeeInput, h: &Lin, approx_roots: &[f64]) -> Option<Result<Vec<Cell>, EeeReject>> {
     let mut v0: Vec<T> = Vec::new();
     let mut v1: Vec<T> = Vec::new();
-    values_at(inp, h, inp.light_edge[0], &mut v0);
-    values_at(inp, h, inp.light_edge[1], &mut v1);
+    values_at_ends(inp, h, &mut v0, &mut v1);
     // Identically vanishing D: no one-parameter family.
     for k in [D1, D2] {
         if v0[k].sign()?.is_zero() && v1[k].sign()?.is_zero() {
@@ -338,8 +371,7 @@ impl EeeSurface {
         // f64 values for the parameter approximations (mode independent).
         let mut f0: Vec<f64> = Vec::new();
         let mut f1: Vec<f64> = Vec::new();
-        values_at(inp, &h, inp.light_edge[0], &mut f0);
-        values_at(inp, &h, inp.light_edge[1], &mut f1);
+        values_at_ends(inp, &h, &mut f0, &mut f1);
         let approx: Vec<f64> = f0
             .iter()
             .zip(&f1)
