@@ -127,21 +127,22 @@ fn h_form(inp: &EeeInput) -> Lin {
     }
 }
 
-/// The values of every affine function at `q`.
-pub(crate) fn values_at<T: Field>(inp: &EeeInput, h: &Lin, q: DVec3, out: &mut Vec<T>) {
-    Fixed::new(inp, h).at(inp, q, out);
-}
-
-/// [`values_at`] at both ends of the light edge (the parts that do not depend
-/// on the point computed once: the same operations on the same operands, so
-/// the same values).
+/// The values of every affine function at both ends of the light edge (the
+/// parts that do not depend on the point computed once: the same operations
+/// on the same operands, so the same values).
 pub(crate) fn values_at_ends<T: Field>(inp: &EeeInput, h: &Lin, v0: &mut Vec<T>, v1: &mut Vec<T>) {
-    let fixed = Fixed::new(inp, h);
-    fixed.at(inp, inp.light_edge[0], v0);
-    fixed.at(inp, inp.light_edge[1], v1);
+    values_at_pair(inp, h, inp.light_edge, v0, v1);
 }
 
-/// The parts of [`values_at`] that do not depend on the point `q`.
+/// The values of every affine function at two points `q`, sharing what does
+/// not depend on the point.
+pub(crate) fn values_at_pair<T: Field>(inp: &EeeInput, h: &Lin, q: [DVec3; 2], v0: &mut Vec<T>, v1: &mut Vec<T>) {
+    let fixed = Fixed::new(inp, h);
+    fixed.at(inp, q[0], v0);
+    fixed.at(inp, q[1], v1);
+}
+
+/// The parts of [`values_at_pair`] that do not depend on the point `q`.
 struct Fixed<T> {
     c12: V3<T>,
     x1: V3<T>,

@@ -38,7 +38,7 @@
 
 use crate::eee::{
     D1, D2, EeeInput, EeeInterval, M1, M2, N1, N2, R1, R2, WINGS, at_t, box_planes, parallel_in, quadratic_roots,
-    values_at,
+    values_at_pair,
 };
 use crate::exact::Lin;
 use crate::plane::Plane;
@@ -269,17 +269,30 @@ impl Layout {
     }
 }
 
-fn affine_at<T: Field>(inp: &EeenInput, e: &EeeInput, q: DVec3, out: &mut Vec<T>) {
-    values_at(e, &inp.light_plane, q, out);
-    out.push(inp.light_plane.eval_in::<T>(q));
+/// The affine functions at both ends of the parameter edge (what does not
+/// depend on the end computed once: the same operations on the same
+/// operands, so the same values).
+fn affine_at_ends<T: Field>(inp: &EeenInput, e: &EeeInput, v0: &mut Vec<T>, v1: &mut Vec<T>) {
+    let q = inp.edges[0];
+    values_at_pair(e, &inp.light_plane, q, v0, v1);
     let [ap, bp] = inp.edges[0];
     let [aj, bj] = inp.edges[1];
-    let (d1, n1) = (out[D1].clone(), out[N1].clone());
-    for &w in inp.wings[0] {
-        // orient(a₀, b₀, X₁, w) · D1 with X₁ = a₁ + (N1 / D1)(b₁ − a₁).
-        let oa = orient3d_in::<T>(ap, bp, aj, w);
-        let ob = orient3d_in::<T>(ap, bp, bj, w);
-        out.push(d1.mul(&oa).add(&n1.mul(&ob.sub(&oa))));
+    // orient(a₀, b₀, X₁, w) · D1 with X₁ = a₁ + (N1 / D1)(b₁ − a₁).
+    let wing: Vec<(T, T)> = inp.wings[0]
+        .iter()
+        .map(|&w| {
+            let oa = orient3d_in::<T>(ap, bp, aj, w);
+            let ob = orient3d_in::<T>(ap, bp, bj, w);
+            let dob = ob.sub(&oa);
+            (oa, dob)
+        })
+        .collect();
+    for (out, q) in [(v0, q[0]), (v1, q[1])] {
+        out.push(inp.light_plane.eval_in::<T>(q));
+        let (d1, n1) = (out[D1].clone(), out[N1].clone());
+        for (oa, dob) in &wing {
+            out.push(d1.mul(oa).add(&n1.mul(dob)));
+        }
     }
 }
 
@@ -324,8 +337,7 @@ fn light_quadratics<T: Field>(inp: &EeenInput) -> Vec<[T; 3]> {
 
 fn forms<'a, T: Field>(inp: &'a EeenInput<'a>, e: &EeeInput) -> Forms<'a, T> {
     let (mut v0, mut v1) = (Vec::new(), Vec::new());
-    affine_at(inp, e, inp.edges[0][0], &mut v0);
-    affine_at(inp, e, inp.edges[0][1], &mut v1);
+    affine_at_ends(inp, e, &mut v0, &mut v1);
     Forms { v0, v1, inp, quads: OnceCell::new() }
 }
 
