@@ -47,9 +47,18 @@ struct EeeOut {
     curves: Vec<Curve>,
 }
 
-/// A face's floating-point volume filter: (may receive: touches the shaft,
-/// may occlude per far edge: touches that tetrahedron).
-type VolumeFilter = (bool, [bool; 3]);
+/// A face's floating-point volume filter: may it receive (it touches the
+/// shaft), may it occlude per far edge (it touches that tetrahedron); each
+/// part computed when first asked for. `known`: the filter is in force for
+/// the face (from the start when it runs eagerly, else from the first
+/// interval where the quadric hits it), so that faces it rejects skip the
+/// breakpoint search of later intervals.
+#[derive(Default)]
+struct VolumeFilter {
+    known: bool,
+    recv: std::cell::OnceCell<bool>,
+    occ: [std::cell::OnceCell<bool>; 3],
+}
 
 /// Candidate count above which the volume filter runs before the quadric.
 const EAGER_FILTER: usize = 256;
@@ -288,19 +297,13 @@ fn propagate_eeen_one(
 
 /// A candidate face kept for one parameter interval.
 struct Kept {
+    /// Its place among the surface's candidates.
+    cand: usize,
     face: u32,
     tri: [DVec3; 3],
     plane: FacePlane,
     /// For a fan: the face's edge in the fan's plane, if it touches it so.
     seg: Option<[DVec3; 2]>,
-    recv: bool,
-    occ: bool,
-}
-
-impl Kept {
-    fn hit(&self, quad: &Quadric, t: f64, far: usize) -> Hit {
-        filtered(hit_of(quad, t, far, &self.tri, &self.plane, &self.seg), self.recv, self.occ)
-    }
 }
 
 /// The hit of the line at `t` on a face: through its edge in a fan's plane
@@ -313,11 +316,12 @@ fn hit_of(quad: &Quadric, t: f64, far: usize, tri: &[DVec3; 3], pl: &FacePlane, 
     }
 }
 
-/// A hit kept only where the face passed the volume filter for its role.
-fn filtered(h: Hit, recv: bool, occ: bool) -> Hit {
+/// A hit kept only where the face passed the volume filter for its role
+/// (each part of the filter asked for only by the role that needs it).
+fn filtered(h: Hit, recv: impl FnOnce() -> bool, occ: impl FnOnce() -> bool) -> Hit {
     match h {
-        Hit::Beyond(_) if !recv => Hit::Miss,
-        Hit::Near if !occ => Hit::Miss,
+        Hit::Beyond(_) if !recv() => Hit::Miss,
+        Hit::Near if !occ() => Hit::Miss,
         h => h,
     }
 }
@@ -501,8 +505,8 @@ struct Cand {
     tri: [DVec3; 3],
     /// For a fan: the face's edge in the fan's plane, if it touches it so.
     seg: Option<[DVec3; 2]>,
-    /// The volume filter, once it is needed.
-    filter: Option<VolumeFilter>,
+    /// The volume filter, as far as it was needed.
+    filter: VolumeFilter,
 }
 
 /// Candidates, exact skips, hit intervals and visibility of one quadric surface.
@@ -601,18 +605,18 @@ fn propagate_surface(
             FanContact::Edge(e) => Some(e),
             FanContact::Crosses => None,
         };
-        faces.push(Cand { face: f, tri, seg, filter: None });
+        faces.push(Cand { face: f, tri, seg, filter: VolumeFilter::default() });
     }
     out.tested = faces.len() as u64;
     // The same floating-point filter for every structure: a face counts as a
     // receiver only inside the shaft and as an occluder only inside the
     // occluder volume of the farthest edge, whatever else a structure returns
     // (so that the floating-point quadric geometry sees the same faces everywhere).
-    let filter = |tri: &[DVec3; 3]| {
-        let recv = triangle_may_touch_volume(tri, shaft, 0.0);
-        let occ = [0, 1, 2]
-            .map(|k| tets.get(k).copied().flatten().is_some_and(|(v, _)| triangle_may_touch_volume(tri, v, 0.0)));
-        (recv, occ)
+    let recv_of = |c: &Cand| *c.filter.recv.get_or_init(|| triangle_may_touch_volume(&c.tri, shaft, 0.0));
+    let occ_of = |c: &Cand, k: usize| {
+        *c.filter.occ[k].get_or_init(|| {
+            tets.get(k).copied().flatten().is_some_and(|(v, _)| triangle_may_touch_volume(&c.tri, v, 0.0))
+        })
     };
     // Evaluated lazily (only for faces the quadric hits) when the structure
     // culled well; eagerly when it returned many faces (brute force, BSP
@@ -620,9 +624,9 @@ fn propagate_surface(
     // either way: a face outside every volume contributes nothing.
     if faces.len() > EAGER_FILTER {
         for c in faces.iter_mut() {
-            c.filter = Some(filter(&c.tri));
+            c.filter.known = true;
         }
-        faces.retain(|c| c.filter.is_none_or(|(recv, occ)| recv || occ.contains(&true)));
+        faces.retain(|c| recv_of(c) || (0..3).any(|k| occ_of(c, k)));
     }
     let mut hits: Vec<Hit> = Vec::new();
     let mut intersected: Vec<u32> = Vec::new();
@@ -641,12 +645,9 @@ fn propagate_surface(
         global.clear();
         global.extend([ta, tb]);
         let cull = interval_volumes(sf, ta, tb, far, pred);
-        for c in faces.iter_mut() {
+        for (ci, c) in faces.iter_mut().enumerate() {
             let (f, seg) = (c.face, c.seg);
-            if let Some((recv, occ)) = c.filter
-                && !recv
-                && !occ[far]
-            {
+            if c.filter.known && !recv_of(c) && !occ_of(c, far) {
                 continue;
             }
             if let Some([near, beyond]) = &cull
@@ -673,11 +674,12 @@ fn propagate_surface(
             if hits.iter().all(|h| *h == Hit::Miss) {
                 continue;
             }
-            let (recv, occ) = *c.filter.get_or_insert_with(|| filter(&c.tri));
+            c.filter.known = true;
+            let c = &*c;
             let mut hit = false;
             let mut beyond = false;
             for h in &hits {
-                match filtered(*h, recv, occ[far]) {
+                match filtered(*h, || recv_of(c), || occ_of(c, far)) {
                     Hit::Miss => {}
                     Hit::Near => hit = true,
                     Hit::Beyond(_) => {
@@ -691,7 +693,7 @@ fn propagate_surface(
             }
             if hit {
                 global.extend_from_slice(&own);
-                kept.push(Kept { face: f, tri, plane: pl, seg, recv, occ: occ[far] });
+                kept.push(Kept { cand: ci, face: f, tri, plane: pl, seg });
             }
         }
         if kept.is_empty() {
@@ -699,6 +701,10 @@ fn propagate_surface(
         }
         global.sort_by(f64::total_cmp);
         global.dedup();
+        let kept_hit = |k: &Kept, t: f64| {
+            let c = &faces[k.cand];
+            filtered(hit_of(quad, t, far, &k.tri, &k.plane, &k.seg), || recv_of(c), || occ_of(c, far))
+        };
         // Runs of (t0, t1, visible face).
         let mut runs: Vec<(f64, f64, Option<u32>)> = Vec::new();
         let mut receivers: Vec<usize> = Vec::new();
@@ -711,7 +717,7 @@ fn propagate_surface(
             receivers.clear();
             let mut blocked = false;
             for (k, c) in kept.iter().enumerate() {
-                match c.hit(quad, tm, far) {
+                match kept_hit(c, tm) {
                     Hit::Miss => {}
                     Hit::Near => {
                         blocked = true;
@@ -746,7 +752,7 @@ fn propagate_surface(
                 // position order, see the sort of `faces`.)
                 let mut best: Option<(f64, u32)> = None;
                 for &k in &receivers {
-                    if let Hit::Beyond(d) = kept[k].hit(quad, tm, far)
+                    if let Hit::Beyond(d) = kept_hit(&kept[k], tm)
                         && best.is_none_or(|(bd, _)| d < bd)
                     {
                         best = Some((d, kept[k].face));
