@@ -327,6 +327,11 @@ impl Predicates {
                 } else if det.is_finite() && bound == 0.0 {
                     // Every product was exactly zero.
                     Sign::Zero
+                } else if d == a || d == b || d == c || a == b || a == c || b == c {
+                    // Two equal points: a zero or a repeated column, exactly
+                    // zero without arithmetic (a face's own vertex, edges
+                    // sharing an end — most of the undecided cases).
+                    Sign::Zero
                 } else {
                     self.count_fallback();
                     robust_orient3d(a, b, c, d)
@@ -553,6 +558,32 @@ mod tests {
         let s = p.orient3d(a, b, c, d);
         assert_eq!(s, Predicates::new(Mode::Exact).orient3d(a, b, c, d));
         assert!(p.fallbacks() >= 1);
+    }
+
+    /// Repeated points are zero without a fallback, where the static filter
+    /// cannot tell (two equal points of the triangle: the rounded terms
+    /// cancel to zero but the bound is not zero).
+    #[test]
+    fn repeated_points_are_zero_without_fallback() {
+        let fast = Predicates::new(Mode::Fast);
+        let exact = Predicates::new(Mode::Exact);
+        let mut rnd = crate::test_uniform(11);
+        let mut pt = || DVec3::new(rnd() * 1e3 + 0.1, rnd() * 7.0 - 3.3, rnd() * 0.01 + 5.0);
+        let mut unsettled = 0;
+        for _ in 0..2000 {
+            let (a, c, d, e) = (pt(), pt(), pt(), pt());
+            for (k, (p, q, r, s)) in [(a, a, c, d), (a, c, a, d), (c, a, a, d), (a, c, d, e)].into_iter().enumerate() {
+                let (det, bound) = orient3d_bounded(p, q, r, s);
+                if k < 3 && det.abs() <= bound && bound != 0.0 {
+                    unsettled += 1;
+                }
+                assert_eq!(fast.orient3d(p, q, r, s), exact.orient3d(p, q, r, s));
+            }
+        }
+        // The filter leaves the repeated points undecided; none of them falls
+        // back (only, rarely, a generic quadruple could).
+        assert!(unsettled > 1000, "{unsettled}");
+        assert!(fast.fallbacks() < 10, "{}", fast.fallbacks());
     }
 
     #[test]
