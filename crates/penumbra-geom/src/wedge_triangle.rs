@@ -22,7 +22,7 @@
 use crate::exact::{Bound, Clip, Constraint, Lin, Pt, Weights, clip_segment, clip_values, lin_at, lin_at_weights};
 use crate::plane::Plane;
 use crate::predicates::{Expansion, Field, Interval};
-use crate::predicates::{Predicates, Sign};
+use crate::predicates::{Predicates, PreparedPlane, Sign};
 use glam::DVec3;
 
 /// Which event class a planar wedge belongs to.
@@ -92,6 +92,10 @@ pub struct PlanarWedge {
     /// evaluates each form once per triangle.
     forms: Vec<Lin>,
     form_of: [Vec<u8>; 4],
+    /// Per constraint of each list (as `form_of`), its form prepared for the
+    /// exclusion test when it is an orientation of input points, with whether
+    /// the orientation is negated.
+    prepared: [Vec<Option<(PreparedPlane, bool)>>; 4],
 }
 
 /// How EVn occluder traces are cut at the light plane (see [`PlanarWedge::evn`]).
@@ -123,6 +127,34 @@ pub struct TriangleCut {
     /// [`PlanarWedge::cut_triangle_near`]: the far trace was not computed but
     /// may be non-empty (`far` is `None` either way there).
     pub far_pending: bool,
+}
+
+/// An orientation form prepared for [`excludes`], as [`Lin::sign_fast`] reads
+/// it: `orient3d(p, u₁, w₁, ·)`, or `orient3d(p, u₁, w₀, ·)` negated; `None`
+/// for other forms.
+fn prepare(l: &Lin) -> Option<(PreparedPlane, bool)> {
+    if l.u[0] == l.p && l.w[0] == l.p {
+        Some((PreparedPlane::new(l.p, l.u[1], l.w[1]), false))
+    } else if l.u[0] == l.p && l.w[1] == l.p {
+        Some((PreparedPlane::new(l.p, l.u[1], l.w[0]), true))
+    } else {
+        None
+    }
+}
+
+/// [`Constraint::excludes_triangle`], through the constraint's prepared
+/// orientation when it has one (the same signs: `sign_fast` of an
+/// orientation form is that orientation, negated where `negated`).
+#[inline]
+fn excludes(c: &Constraint, prep: &Option<(PreparedPlane, bool)>, tri: &[DVec3; 3], pred: &Predicates) -> bool {
+    match prep {
+        None => c.excludes_triangle(tri, pred),
+        Some((pp, negated)) => tri.iter().all(|&x| {
+            let s = pred.orient3d_prepared(pp, x);
+            let s = if *negated != c.flip { s.flip() } else { s };
+            s == Sign::Negative || (c.strict && s == Sign::Zero)
+        }),
+    }
 }
 
 /// The exact point of a clip bound: an end of the segment, or where the
@@ -227,6 +259,7 @@ impl PlanarWedge {
             evn: None,
             forms: Vec::new(),
             form_of: Default::default(),
+            prepared: Default::default(),
         }
         .indexed())
     }
@@ -266,6 +299,7 @@ impl PlanarWedge {
             evn: None,
             forms: Vec::new(),
             form_of: Default::default(),
+            prepared: Default::default(),
         }
         .indexed())
     }
@@ -423,6 +457,8 @@ impl PlanarWedge {
         });
         self.forms = forms;
         self.form_of = form_of;
+        self.prepared =
+            [&self.hit, &self.near, &self.far, &self.back].map(|cons| cons.iter().map(|c| prepare(&c.lin)).collect());
         self
     }
 
@@ -476,10 +512,12 @@ impl PlanarWedge {
         if !(s.iter().any(|x| x.is_zero()) || (pos && neg)) {
             return TriangleCut::default();
         }
-        let excluded = |cons: &[Constraint]| cons.iter().any(|c| c.excludes_triangle(&tri, pred));
+        let excluded = |list: usize, cons: &[Constraint]| {
+            cons.iter().zip(&self.prepared[list]).any(|(c, prep)| excludes(c, prep, &tri, pred))
+        };
         let (skip_hit, skip_near, skip_far) =
-            (!with_near || excluded(&self.hit), !with_near || excluded(&self.near), excluded(&self.far));
-        let skip_back = !with_near || self.back.is_empty() || excluded(&self.back);
+            (!with_near || excluded(0, &self.hit), !with_near || excluded(1, &self.near), excluded(2, &self.far));
+        let skip_back = !with_near || self.back.is_empty() || excluded(3, &self.back);
         if skip_hit && skip_near && skip_far && skip_back {
             return TriangleCut::default();
         }
@@ -689,5 +727,78 @@ impl PlanarWedge {
                 (plane, vec![fwd, back])
             }
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::predicates::Mode;
+
+    /// The prepared exclusion test is the constraint's own, constraint by
+    /// constraint, on VE and EV wedges (with and without a light plane) and
+    /// triangles of small lattice points (vertices on the constraint planes
+    /// are common), in both predicate modes.
+    #[test]
+    fn prepared_exclusion_is_the_constraints_own() {
+        let mut rnd = crate::test_uniform(5);
+        let mut lattice = || DVec3::new((rnd() * 3.5).round(), (rnd() * 3.5).round(), (rnd() * 3.5).round());
+        let (mut compared, mut excluded, mut prepared, mut negated) = (0, 0, 0, 0);
+        for mode in [Mode::Fast, Mode::Exact] {
+            let pred = Predicates::new(mode);
+            for i in 0..800 {
+                let p: Vec<DVec3> = (0..8).map(|_| lattice()).collect();
+                let light = (i % 2 == 0).then(|| Lin::plane(p[5], p[6], p[7]));
+                // (EVn: a light square at height 4 with the light plane facing down.)
+                let sq = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(x, y)| DVec3::new(x, y, 4.0));
+                let down = Lin::plane(sq[0], sq[2], sq[1]);
+                let wedge = match i % 4 {
+                    0 => PlanarWedge::ev(p[0], p[1], p[2], p[3], &pred),
+                    1 => PlanarWedge::ve(p[0], p[1], p[2], p[3], light, &pred),
+                    k => {
+                        let kind = if k == 2 { WedgeKind::EvnNear } else { WedgeKind::EvnFar };
+                        match PlanarWedge::evn(p[0], p[1], p[2], p[3], &sq, down, kind, &pred) {
+                            Ok(Some(w)) => Ok(w),
+                            _ => continue,
+                        }
+                    }
+                };
+                let Ok(w) = wedge else { continue };
+                for _ in 0..20 {
+                    let tri = [lattice(), lattice(), lattice()];
+                    for (list, cons) in [&w.hit, &w.near, &w.far, &w.back].into_iter().enumerate() {
+                        for (c, prep) in cons.iter().zip(&w.prepared[list]) {
+                            let own = c.excludes_triangle(&tri, &pred);
+                            assert_eq!(excludes(c, prep, &tri, &pred), own, "{c:?} {tri:?}");
+                            compared += 1;
+                            excluded += usize::from(own);
+                            prepared += usize::from(prep.is_some());
+                            negated += usize::from(prep.is_some_and(|(_, n)| n));
+                        }
+                    }
+                }
+            }
+        }
+        // The wedges' forms are all plain orientations; negated ones (a
+        // flipped form) directly.
+        let pred = Predicates::new(Mode::Fast);
+        for i in 0..4000 {
+            let (a, b, c) = (lattice(), lattice(), lattice());
+            if a == b || a == c || b == c {
+                continue;
+            }
+            let lin = if i % 2 == 0 { Lin::plane(a, b, c) } else { Lin::plane(a, b, c).flipped() };
+            let con = Constraint { lin, flip: i % 3 == 0, strict: i % 5 < 2, line: None };
+            let tri = [lattice(), lattice(), lattice()];
+            let p = prepare(&lin);
+            assert_eq!(p.map(|(_, n)| n), Some(i % 2 == 1));
+            let own = con.excludes_triangle(&tri, &pred);
+            assert_eq!(excludes(&con, &p, &tri, &pred), own, "{con:?} {tri:?}");
+            negated += usize::from(i % 2 == 1 && own);
+        }
+        assert!(
+            compared > 20000 && excluded > 3000 && prepared > compared / 2 && negated > 200,
+            "{compared} {excluded} {prepared} {negated}"
+        );
     }
 }
