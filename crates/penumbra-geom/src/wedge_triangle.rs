@@ -96,6 +96,8 @@ pub struct PlanarWedge {
     /// exclusion test when it is an orientation of input points, with whether
     /// the orientation is negated.
     prepared: [Vec<Option<(PreparedPlane, bool)>>; 4],
+    /// The plane `W` of `plane_points`, prepared.
+    w_prepared: Option<PreparedPlane>,
 }
 
 /// How EVn occluder traces are cut at the light plane (see [`PlanarWedge::evn`]).
@@ -260,6 +262,7 @@ impl PlanarWedge {
             forms: Vec::new(),
             form_of: Default::default(),
             prepared: Default::default(),
+            w_prepared: None,
         }
         .indexed())
     }
@@ -300,6 +303,7 @@ impl PlanarWedge {
             forms: Vec::new(),
             form_of: Default::default(),
             prepared: Default::default(),
+            w_prepared: None,
         }
         .indexed())
     }
@@ -457,6 +461,8 @@ impl PlanarWedge {
         });
         self.forms = forms;
         self.form_of = form_of;
+        let [w0, w1, w2] = self.plane_points;
+        self.w_prepared = Some(PreparedPlane::new(w0, w1, w2));
         self.prepared =
             [&self.hit, &self.near, &self.far, &self.back].map(|cons| cons.iter().map(|c| prepare(&c.lin)).collect());
         self
@@ -496,7 +502,10 @@ impl PlanarWedge {
 
     fn cut(&self, tri: [DVec3; 3], pred: &Predicates, with_near: bool, with_far: bool) -> TriangleCut {
         let [w0, w1, w2] = self.plane_points;
-        let s = tri.map(|p| pred.orient3d(w0, w1, w2, p));
+        let s = match &self.w_prepared {
+            Some(wp) => tri.map(|p| pred.orient3d_prepared(wp, p)),
+            None => tri.map(|p| pred.orient3d(w0, w1, w2, p)),
+        };
         let pos = s.contains(&Sign::Positive);
         let neg = s.contains(&Sign::Negative);
         if s.iter().all(|x| x.is_zero()) {
