@@ -98,6 +98,8 @@ pub struct PlanarWedge {
     prepared: [Vec<Option<(PreparedPlane, bool)>>; 4],
     /// The plane `W` of `plane_points`, prepared.
     w_prepared: Option<PreparedPlane>,
+    /// Per form of `forms`, its orientation prepared (as `prepared`).
+    forms_prepared: Vec<Option<(PreparedPlane, bool)>>,
 }
 
 /// How EVn occluder traces are cut at the light plane (see [`PlanarWedge::evn`]).
@@ -263,6 +265,7 @@ impl PlanarWedge {
             form_of: Default::default(),
             prepared: Default::default(),
             w_prepared: None,
+            forms_prepared: Vec::new(),
         }
         .indexed())
     }
@@ -304,6 +307,7 @@ impl PlanarWedge {
             form_of: Default::default(),
             prepared: Default::default(),
             w_prepared: None,
+            forms_prepared: Vec::new(),
         }
         .indexed())
     }
@@ -463,6 +467,7 @@ impl PlanarWedge {
         self.form_of = form_of;
         let [w0, w1, w2] = self.plane_points;
         self.w_prepared = Some(PreparedPlane::new(w0, w1, w2));
+        self.forms_prepared = self.forms.iter().map(prepare).collect();
         self.prepared =
             [&self.hit, &self.near, &self.far, &self.back].map(|cons| cons.iter().map(|c| prepare(&c.lin)).collect());
         self
@@ -579,7 +584,14 @@ impl PlanarWedge {
         };
         let tplane = Lin::plane(tri[0], tri[1], tri[2]);
         // Interval values of W and of every constraint form at the vertices, once.
-        let wv = tri.map(|t| Interval::orient3d(w0, w1, w2, t));
+        // (Through the prepared plane where its bound decides the sign: a
+        // narrower or wider interval around the same value, never a different sign.)
+        let wv = tri.map(|t| {
+            self.w_prepared
+                .as_ref()
+                .and_then(|wp| Predicates::orient3d_prepared_interval(wp, t))
+                .unwrap_or_else(|| Interval::orient3d(w0, w1, w2, t))
+        });
         let value = |c: &Constraint, hv: &[Interval; 3], r: (usize, usize), pt: &Pt| -> Interval {
             match r {
                 (usize::MAX, _) => c.lin.eval_orient::<Interval>(match pt {
@@ -609,7 +621,18 @@ impl PlanarWedge {
             self.forms.iter().map(|_| std::cell::OnceCell::new()).collect();
         let fast_clip = |list: usize, cons: &[Constraint]| -> Option<Option<Clip>> {
             let ab = cons.iter().zip(&self.form_of[list]).map(|(c, &k)| {
-                let hv = fv[k as usize].get_or_init(|| tri.map(|t| c.lin.eval_orient::<Interval>(t)));
+                let hv = fv[k as usize].get_or_init(|| {
+                    tri.map(|t| {
+                        let prepared = match &self.forms_prepared[k as usize] {
+                            Some((pp, negated)) if !c.lin.vanishes_at(t) => {
+                                Predicates::orient3d_prepared_interval(pp, t)
+                                    .map(|v| if *negated { v.neg() } else { v })
+                            }
+                            _ => None,
+                        };
+                        prepared.unwrap_or_else(|| c.lin.eval_orient::<Interval>(t))
+                    })
+                });
                 (value(c, hv, r0, &e0), value(c, hv, r1, &e1))
             });
             // Two crossings the filter cannot order (nearly or exactly at one

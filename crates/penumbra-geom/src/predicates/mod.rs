@@ -313,6 +313,21 @@ impl Predicates {
         self.orient3d(a, b, c, d)
     }
 
+    /// An interval around `det[b − a, c − a, d − a]` of the prepared plane's
+    /// points and `d`, from the bound of [`Predicates::orient3d_prepared`],
+    /// when it excludes zero (`None` otherwise: the caller evaluates
+    /// [`Field::orient3d`] for [`Interval`]). Mode-independent: an interval
+    /// filter value.
+    #[inline]
+    pub fn orient3d_prepared_interval(p: &PreparedPlane, d: DVec3) -> Option<Interval> {
+        let e = d - p.pts[0];
+        let v = (p.n.x * e.x + p.n.y * e.y) + p.n.z * e.z;
+        let perm = (p.perm.x * e.x.abs() + p.perm.y * e.y.abs()) + p.perm.z * e.z.abs();
+        let bound = PREPARED_ERRBOUND * perm + PREPARED_ABS;
+        let r = Interval { lo: interval::down(v - bound), hi: interval::up(v + bound) };
+        (r.lo > 0.0 || r.hi < 0.0).then_some(r)
+    }
+
     /// The sign of `det[b − a, c − a, d − a]`; see the module docs for the
     /// convention (positive: `d` in front of the counter-clockwise `a, b, c`).
     #[inline]
@@ -474,6 +489,17 @@ mod tests {
         let fast = Predicates::new(Mode::Fast);
         let mut rnd = crate::test_uniform(0x1234_5678_9abc_def1u64);
         let mut cases = 0;
+        // The prepared interval, where it is given, holds the exact value.
+        let mut intervals = 0;
+        let mut holds = |a: DVec3, b: DVec3, c: DVec3, d: DVec3, pl: &PreparedPlane| {
+            if let Some(iv) = Predicates::orient3d_prepared_interval(pl, d) {
+                let v: Expansion = orient3d_generic(a, b, c, d);
+                assert!(v.sub(&Expansion::from_f64(iv.lo)).sign() != Some(Sign::Negative), "{a} {b} {c} {d}");
+                assert!(Expansion::from_f64(iv.hi).sub(&v).sign() != Some(Sign::Negative), "{a} {b} {c} {d}");
+                assert!(iv.sign().is_some_and(|s| !s.is_zero()));
+                intervals += 1;
+            }
+        };
         for scale in [1e-200, 1e-3, 1.0, 7.0, 1e5, 1e200] {
             for _ in 0..2000 {
                 let mut p = || DVec3::new(rnd(), rnd(), rnd()) * scale;
@@ -482,6 +508,7 @@ mod tests {
                 for d in [p(), a, b, c, (a + b) * 0.5, a.with_x(a.x.next_up())] {
                     assert_eq!(fast.orient3d_prepared(&pl, d), exact.orient3d(a, b, c, d), "{a} {b} {c} {d}");
                     assert_eq!(exact.orient3d_prepared(&pl, d), exact.orient3d(a, b, c, d));
+                    holds(a, b, c, d, &pl);
                     cases += 1;
                 }
                 // An integer plane x + 2y + 3z = k and lattice points on it.
@@ -495,6 +522,7 @@ mod tests {
                 let pl = PreparedPlane::new(a, b, c);
                 for d in [d, d.with_z(d.z.next_up()), d.with_z(d.z.next_down())] {
                     assert_eq!(fast.orient3d_prepared(&pl, d), exact.orient3d(a, b, c, d), "{a} {b} {c} {d}");
+                    holds(a, b, c, d, &pl);
                     cases += 1;
                 }
             }
@@ -508,7 +536,7 @@ mod tests {
             fast.orient3d_prepared(&pl, DVec3::new(rnd(), rnd(), rnd()));
         }
         assert_eq!(fast.fallbacks(), before, "random points are settled by the filters");
-        assert!(cases > 40000, "{cases}");
+        assert!(cases > 40000 && intervals > 10000, "{cases} {intervals}");
     }
 
     #[test]
