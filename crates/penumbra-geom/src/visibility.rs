@@ -271,7 +271,8 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
         .collect();
 
     // Entries: 0 = start, 1 = end, then two per live piece.
-    let mut entries: Vec<Entry> = vec![entry(wedge.start, rev_ends), entry(wedge.end, rev_ends)];
+    let mut entries: Vec<Entry> = Vec::with_capacity(2 + 2 * live.len());
+    entries.extend([entry(wedge.start, rev_ends), entry(wedge.end, rev_ends)]);
     let mut piece_entries: Vec<Option<[Entry; 2]>> = piece_entries.into_iter().map(Some).collect();
     for &i in &live {
         let [k0, k1] = piece_entries[i].take().expect("each live piece once");

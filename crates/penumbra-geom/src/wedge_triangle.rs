@@ -577,9 +577,10 @@ impl PlanarWedge {
                 });
             }
         }
-        let ((e0, r0), (e1, r1)) = match ends.len() {
-            1 => (ends[0], ends[0]),
-            2 => (ends[0], ends[1]),
+        // (Borrowed, not copied: an exact point is 176 bytes.)
+        let (&(ref e0, r0), &(ref e1, r1)) = match ends.len() {
+            1 => (&ends[0], &ends[0]),
+            2 => (&ends[0], &ends[1]),
             _ => unreachable!("a non-coplanar triangle meets a plane in at most two trace points"),
         };
         let tplane = Lin::plane(tri[0], tri[1], tri[2]);
@@ -633,7 +634,7 @@ impl PlanarWedge {
                         prepared.unwrap_or_else(|| c.lin.eval_orient::<Interval>(t))
                     })
                 });
-                (value(c, hv, r0, &e0), value(c, hv, r1, &e1))
+                (value(c, hv, r0, e0), value(c, hv, r1, e1))
             });
             // Two crossings the filter cannot order (nearly or exactly at one
             // place): their order alone, exactly, rather than the whole clip.
@@ -644,14 +645,14 @@ impl PlanarWedge {
             let order_exact = |i: usize, j: usize| {
                 Some(pred.sign_refined(|| {
                     let cell = exact.get_or_init(|| {
-                        std::cell::RefCell::new((Weights::of(&e0), Weights::of(&e1), vec![None; cons.len()]))
+                        std::cell::RefCell::new((Weights::of(e0), Weights::of(e1), vec![None; cons.len()]))
                     });
                     let mut ex = cell.borrow_mut();
                     let (w0, w1, vals) = &mut *ex;
                     for k in [i, j] {
                         if vals[k].is_none() {
                             let h = &cons[k].lin;
-                            vals[k] = Some((lin_at_weights(h, &e0, w0), lin_at_weights(h, &e1, w1)));
+                            vals[k] = Some((lin_at_weights(h, e0, w0), lin_at_weights(h, e1, w1)));
                         }
                     }
                     let ((ai, bi), (aj, bj)) = (vals[i].as_ref().unwrap(), vals[j].as_ref().unwrap());
@@ -663,7 +664,7 @@ impl PlanarWedge {
         let clip_cut = |list: usize, cons: &[Constraint]| -> Option<Clip> {
             pred.decide(
                 || fast_clip(list, cons),
-                || clip_segment::<Expansion>(&e0, &e1, cons, (!degenerate).then_some(&tplane)),
+                || clip_segment::<Expansion>(e0, e1, cons, (!degenerate).then_some(&tplane)),
             )
         };
         let intersects = !skip_hit && clip_cut(0, &self.hit).is_some();
@@ -676,10 +677,10 @@ impl PlanarWedge {
             // that of L1 − L0, which is the sign of L1 (L0, L1 have opposite signs).
             let side_at = |c: &Constraint| -> Sign {
                 let s = pred.sign_of_expr(
-                    || cut_value::<Interval>(&c.lin, &ev.light, &e0, &e1),
-                    || cut_value::<Expansion>(&c.lin, &ev.light, &e0, &e1),
+                    || cut_value::<Interval>(&c.lin, &ev.light, e0, e1),
+                    || cut_value::<Expansion>(&c.lin, &ev.light, e0, e1),
                 );
-                let s = if ev.light.sign_at(&e1, pred) == Sign::Negative { s.flip() } else { s };
+                let s = if ev.light.sign_at(e1, pred) == Sign::Negative { s.flip() } else { s };
                 if c.flip { s.flip() } else { s }
             };
             let (lo, hi) = (side_at(&ev.range[0]), side_at(&ev.range[1]));
@@ -700,7 +701,7 @@ impl PlanarWedge {
             }
             Some([c.lo, c.hi].map(|b| match (&self.evn, b) {
                 (Some(ev), Bound::Cross(2)) if cut => light_cut(ev),
-                _ => bound_pt(b, &e0, &e1, cons, tplane, pred),
+                _ => bound_pt(b, e0, e1, cons, tplane, pred),
             }))
         };
         let near_cut = self.kind == WedgeKind::EvnNear;
