@@ -92,13 +92,10 @@ pub struct PlanarWedge {
     /// evaluates each form once per triangle.
     forms: Vec<Lin>,
     form_of: [Vec<u8>; 4],
-    /// Per constraint of each list (as `form_of`), its form prepared for the
-    /// exclusion test when it is an orientation of input points, with whether
-    /// the orientation is negated.
-    prepared: [Vec<Option<(PreparedPlane, bool)>>; 4],
     /// The plane `W` of `plane_points`, prepared.
-    w_prepared: Option<PreparedPlane>,
-    /// Per form of `forms`, its orientation prepared (as `prepared`).
+    w_prepared: PreparedPlane,
+    /// Per form of `forms`, its orientation prepared for the exclusion test
+    /// and the interval values ([`prepare`]), when it is one.
     forms_prepared: Vec<Option<(PreparedPlane, bool)>>,
 }
 
@@ -263,8 +260,7 @@ impl PlanarWedge {
             evn: None,
             forms: Vec::new(),
             form_of: Default::default(),
-            prepared: Default::default(),
-            w_prepared: None,
+            w_prepared: PreparedPlane::new(l, a, b),
             forms_prepared: Vec::new(),
         }
         .indexed())
@@ -305,8 +301,7 @@ impl PlanarWedge {
             evn: None,
             forms: Vec::new(),
             form_of: Default::default(),
-            prepared: Default::default(),
-            w_prepared: None,
+            w_prepared: PreparedPlane::new(la, lb, v),
             forms_prepared: Vec::new(),
         }
         .indexed())
@@ -465,11 +460,10 @@ impl PlanarWedge {
         });
         self.forms = forms;
         self.form_of = form_of;
+        // (EVn re-indexes after moving `plane_points`: W is prepared here too.)
         let [w0, w1, w2] = self.plane_points;
-        self.w_prepared = Some(PreparedPlane::new(w0, w1, w2));
+        self.w_prepared = PreparedPlane::new(w0, w1, w2);
         self.forms_prepared = self.forms.iter().map(prepare).collect();
-        self.prepared =
-            [&self.hit, &self.near, &self.far, &self.back].map(|cons| cons.iter().map(|c| prepare(&c.lin)).collect());
         self
     }
 
@@ -507,10 +501,7 @@ impl PlanarWedge {
 
     fn cut(&self, tri: [DVec3; 3], pred: &Predicates, with_near: bool, with_far: bool) -> TriangleCut {
         let [w0, w1, w2] = self.plane_points;
-        let s = match &self.w_prepared {
-            Some(wp) => tri.map(|p| pred.orient3d_prepared(wp, p)),
-            None => tri.map(|p| pred.orient3d(w0, w1, w2, p)),
-        };
+        let s = tri.map(|p| pred.orient3d_prepared(&self.w_prepared, p));
         let pos = s.contains(&Sign::Positive);
         let neg = s.contains(&Sign::Negative);
         if s.iter().all(|x| x.is_zero()) {
@@ -527,7 +518,9 @@ impl PlanarWedge {
             return TriangleCut::default();
         }
         let excluded = |list: usize, cons: &[Constraint]| {
-            cons.iter().zip(&self.prepared[list]).any(|(c, prep)| excludes(c, prep, &tri, pred))
+            cons.iter()
+                .zip(&self.form_of[list])
+                .any(|(c, &k)| excludes(c, &self.forms_prepared[k as usize], &tri, pred))
         };
         let (skip_hit, skip_near, skip_far) =
             (!with_near || excluded(0, &self.hit), !with_near || excluded(1, &self.near), excluded(2, &self.far));
@@ -588,9 +581,7 @@ impl PlanarWedge {
         // (Through the prepared plane where its bound decides the sign: a
         // narrower or wider interval around the same value, never a different sign.)
         let wv = tri.map(|t| {
-            self.w_prepared
-                .as_ref()
-                .and_then(|wp| Predicates::orient3d_prepared_interval(wp, t))
+            Predicates::orient3d_prepared_interval(&self.w_prepared, t)
                 .unwrap_or_else(|| Interval::orient3d(w0, w1, w2, t))
         });
         let value = |c: &Constraint, hv: &[Interval; 3], r: (usize, usize), pt: &Pt| -> Interval {
@@ -800,7 +791,8 @@ mod tests {
                 for _ in 0..20 {
                     let tri = [lattice(), lattice(), lattice()];
                     for (list, cons) in [&w.hit, &w.near, &w.far, &w.back].into_iter().enumerate() {
-                        for (c, prep) in cons.iter().zip(&w.prepared[list]) {
+                        for (c, &k) in cons.iter().zip(&w.form_of[list]) {
+                            let prep = &w.forms_prepared[k as usize];
                             let own = c.excludes_triangle(&tri, &pred);
                             assert_eq!(excludes(c, prep, &tri, &pred), own, "{c:?} {tri:?}");
                             compared += 1;
