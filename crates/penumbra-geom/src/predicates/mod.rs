@@ -252,6 +252,17 @@ impl PreparedPlane {
             perm: DVec3::new(pr[0].abs() + pr[1].abs(), pr[2].abs() + pr[3].abs(), pr[4].abs() + pr[5].abs()),
         }
     }
+
+    /// The floating-point determinant with `d` and its error bound
+    /// ([`PREPARED_ERRBOUND`], [`PREPARED_ABS`]): the exact value lies within
+    /// `bound` of `value`.
+    #[inline]
+    fn value_bound(&self, d: DVec3) -> (f64, f64) {
+        let e = d - self.pts[0];
+        let v = (self.n.x * e.x + self.n.y * e.y) + self.n.z * e.z;
+        let perm = (self.perm.x * e.x.abs() + self.perm.y * e.y.abs()) + self.perm.z * e.z.abs();
+        (v, PREPARED_ERRBOUND * perm + PREPARED_ABS)
+    }
 }
 
 /// The relative error bound of [`Predicates::orient3d_prepared`]'s filter.
@@ -299,10 +310,7 @@ impl Predicates {
     #[inline]
     pub fn orient3d_prepared(&self, p: &PreparedPlane, d: DVec3) -> Sign {
         if self.mode == Mode::Fast {
-            let e = d - p.pts[0];
-            let v = (p.n.x * e.x + p.n.y * e.y) + p.n.z * e.z;
-            let perm = (p.perm.x * e.x.abs() + p.perm.y * e.y.abs()) + p.perm.z * e.z.abs();
-            let bound = PREPARED_ERRBOUND * perm + PREPARED_ABS;
+            let (v, bound) = p.value_bound(d);
             if v > bound {
                 return Sign::Positive;
             } else if -v > bound {
@@ -320,10 +328,7 @@ impl Predicates {
     /// filter value.
     #[inline]
     pub fn orient3d_prepared_interval(p: &PreparedPlane, d: DVec3) -> Option<Interval> {
-        let e = d - p.pts[0];
-        let v = (p.n.x * e.x + p.n.y * e.y) + p.n.z * e.z;
-        let perm = (p.perm.x * e.x.abs() + p.perm.y * e.y.abs()) + p.perm.z * e.z.abs();
-        let bound = PREPARED_ERRBOUND * perm + PREPARED_ABS;
+        let (v, bound) = p.value_bound(d);
         let r = Interval { lo: interval::down(v - bound), hi: interval::up(v + bound) };
         (r.lo > 0.0 || r.hi < 0.0).then_some(r)
     }
