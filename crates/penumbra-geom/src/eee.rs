@@ -127,15 +127,10 @@ fn h_form(inp: &EeeInput) -> Lin {
     }
 }
 
-/// The values of every affine function at both ends of the light edge (the
-/// parts that do not depend on the point computed once: the same operations
-/// on the same operands, so the same values).
-pub(crate) fn values_at_ends<T: Field>(inp: &EeeInput, h: &Lin, v0: &mut Vec<T>, v1: &mut Vec<T>) {
-    values_at_pair(inp, h, inp.light_edge, v0, v1);
-}
-
-/// The values of every affine function at two points `q`, sharing what does
-/// not depend on the point.
+/// The values of every affine function at two points `q` (the ends of the
+/// light edge, or of EEEn's parameter edge), with the parts that do not
+/// depend on the point computed once: the same operations on the same
+/// operands, so the same values.
 pub(crate) fn values_at_pair<T: Field>(inp: &EeeInput, h: &Lin, q: [DVec3; 2], v0: &mut Vec<T>, v1: &mut Vec<T>) {
     let fixed = Fixed::new(inp, h);
     fixed.at(inp, q[0], v0);
@@ -292,7 +287,7 @@ type Cell = (usize, usize, usize);
 fn analyze<T: Field>(inp: &EeeInput, h: &Lin, approx_roots: &[f64]) -> Option<Result<Vec<Cell>, EeeReject>> {
     let mut v0: Vec<T> = Vec::new();
     let mut v1: Vec<T> = Vec::new();
-    values_at_ends(inp, h, &mut v0, &mut v1);
+    values_at_pair(inp, h, inp.light_edge, &mut v0, &mut v1);
     // Identically vanishing D: no one-parameter family.
     for k in [D1, D2] {
         if v0[k].sign()?.is_zero() && v1[k].sign()?.is_zero() {
@@ -372,7 +367,7 @@ impl EeeSurface {
         // f64 values for the parameter approximations (mode independent).
         let mut f0: Vec<f64> = Vec::new();
         let mut f1: Vec<f64> = Vec::new();
-        values_at_ends(inp, &h, &mut f0, &mut f1);
+        values_at_pair(inp, &h, inp.light_edge, &mut f0, &mut f1);
         let approx: Vec<f64> = f0
             .iter()
             .zip(&f1)

@@ -273,26 +273,20 @@ impl Layout {
 /// depend on the end computed once: the same operations on the same
 /// operands, so the same values).
 fn affine_at_ends<T: Field>(inp: &EeenInput, e: &EeeInput, v0: &mut Vec<T>, v1: &mut Vec<T>) {
-    let q = inp.edges[0];
-    values_at_pair(e, &inp.light_plane, q, v0, v1);
     let [ap, bp] = inp.edges[0];
     let [aj, bj] = inp.edges[1];
-    // orient(a₀, b₀, X₁, w) · D1 with X₁ = a₁ + (N1 / D1)(b₁ − a₁).
-    let wing: Vec<(T, T)> = inp.wings[0]
-        .iter()
-        .map(|&w| {
-            let oa = orient3d_in::<T>(ap, bp, aj, w);
-            let ob = orient3d_in::<T>(ap, bp, bj, w);
-            let dob = ob.sub(&oa);
-            (oa, dob)
-        })
-        .collect();
-    for (out, q) in [(v0, q[0]), (v1, q[1])] {
-        out.push(inp.light_plane.eval_in::<T>(q));
-        let (d1, n1) = (out[D1].clone(), out[N1].clone());
-        for (oa, dob) in &wing {
-            out.push(d1.mul(oa).add(&n1.mul(dob)));
-        }
+    values_at_pair(e, &inp.light_plane, [ap, bp], v0, v1);
+    v0.push(inp.light_plane.eval_in::<T>(ap));
+    v1.push(inp.light_plane.eval_in::<T>(bp));
+    let (d1_0, n1_0) = (v0[D1].clone(), v0[N1].clone());
+    let (d1_1, n1_1) = (v1[D1].clone(), v1[N1].clone());
+    for &w in inp.wings[0] {
+        // orient(a₀, b₀, X₁, w) · D1 with X₁ = a₁ + (N1 / D1)(b₁ − a₁).
+        let oa = orient3d_in::<T>(ap, bp, aj, w);
+        let ob = orient3d_in::<T>(ap, bp, bj, w);
+        let dob = ob.sub(&oa);
+        v0.push(d1_0.mul(&oa).add(&n1_0.mul(&dob)));
+        v1.push(d1_1.mul(&oa).add(&n1_1.mul(&dob)));
     }
 }
 
