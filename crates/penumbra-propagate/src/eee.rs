@@ -295,15 +295,13 @@ fn propagate_eeen_one(
     propagate_surface(scene, accel, pred, faces, cfg, &surface, scratch, cands)
 }
 
-/// A candidate face kept for one parameter interval.
+/// A candidate face kept for one parameter interval: its place among the
+/// surface's candidates, and its triangle and plane in the quadric's local
+/// coordinates.
 struct Kept {
-    /// Its place among the surface's candidates.
     cand: usize,
-    face: u32,
     tri: [DVec3; 3],
     plane: FacePlane,
-    /// For a fan: the face's edge in the fan's plane, if it touches it so.
-    seg: Option<[DVec3; 2]>,
 }
 
 /// The hit of the line at `t` on a face: through its edge in a fan's plane
@@ -693,7 +691,7 @@ fn propagate_surface(
             }
             if hit {
                 global.extend_from_slice(&own);
-                kept.push(Kept { cand: ci, face: f, tri, plane: pl, seg });
+                kept.push(Kept { cand: ci, tri, plane: pl });
             }
         }
         if kept.is_empty() {
@@ -703,7 +701,7 @@ fn propagate_surface(
         global.dedup();
         let kept_hit = |k: &Kept, t: f64| {
             let c = &faces[k.cand];
-            filtered(hit_of(quad, t, far, &k.tri, &k.plane, &k.seg), || recv_of(c), || occ_of(c, far))
+            filtered(hit_of(quad, t, far, &k.tri, &k.plane, &c.seg), || recv_of(c), || occ_of(c, far))
         };
         // Runs of (t0, t1, visible face).
         let mut runs: Vec<(f64, f64, Option<u32>)> = Vec::new();
@@ -731,7 +729,7 @@ fn propagate_surface(
                 continue;
             }
             if receivers.len() == 1 {
-                runs.push((a, b, Some(kept[receivers[0]].face)));
+                runs.push((a, b, Some(faces[kept[receivers[0]].cand].face)));
                 continue;
             }
             sub.clear();
@@ -755,7 +753,7 @@ fn propagate_surface(
                     if let Hit::Beyond(d) = kept_hit(&kept[k], tm)
                         && best.is_none_or(|(bd, _)| d < bd)
                     {
-                        best = Some((d, kept[k].face));
+                        best = Some((d, faces[kept[k].cand].face));
                     }
                 }
                 runs.push((s[0], s[1], best.map(|b| b.1)));
