@@ -14,9 +14,6 @@ use std::path::Path;
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
-/// `penumbra run`'s default structure (`penumbra_cli::DEFAULT_ACCEL`).
-const DEFAULT_ACCEL: &str = "kdop:k=6,refine=wedge";
-
 fn bench(c: &mut Criterion) {
     let scene = penumbra::scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/interior.toml")).unwrap();
     let tris: Vec<_> = (0..scene.triangles.len() as u32).map(|f| scene.triangle(f)).collect();
@@ -43,12 +40,14 @@ fn bench(c: &mut Criterion) {
     // All five classes, one thread, the default structure (built once: its
     // build time is a few milliseconds, reported by `penumbra run`).
     let all = cfg(ClassSpec::List(EventClass::ALL.to_vec()));
-    let a = penumbra::structures::build(DEFAULT_ACCEL, &tris).unwrap();
+    let a = penumbra::structures::build(penumbra::structures::DEFAULT, &tris).unwrap();
     let r = run(&scene, a.as_ref(), &all, None).unwrap();
     assert_eq!(r.classes.len(), 5, "the interior's polygon light casts all five classes");
     let mut g = c.benchmark_group("all_classes_interior_1thread");
     g.sample_size(10);
-    g.bench_function(DEFAULT_ACCEL, |b| b.iter(|| black_box(run(&scene, a.as_ref(), &all, None).unwrap())));
+    g.bench_function(penumbra::structures::DEFAULT, |b| {
+        b.iter(|| black_box(run(&scene, a.as_ref(), &all, None).unwrap()))
+    });
     g.finish();
 }
 

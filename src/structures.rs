@@ -9,6 +9,10 @@ use penumbra_obb::{ObbParams, ObbTree};
 use penumbra_octree::{NodeTest, Octree, OctreeParams};
 use penumbra_voxel::{VoxelGrid, VoxelParams};
 
+/// The structure `penumbra run` uses without `--accel`: the fewest
+/// instructions for all five classes on the generated interior.
+pub const DEFAULT: &str = "kdop:k=6,refine=wedge";
+
 /// The structures and parameter sets run by `--accel all`, in report order.
 pub const ALL: &[&str] = &[
     "brute",

@@ -30,7 +30,7 @@ pub enum Command {
 }
 
 /// The structure `penumbra run` uses without `--accel`.
-pub const DEFAULT_ACCEL: &str = "kdop:k=6,refine=wedge";
+pub const DEFAULT_ACCEL: &str = penumbra::structures::DEFAULT;
 
 /// Arguments of `penumbra run`.
 #[derive(clap::Args, Debug)]
