@@ -35,6 +35,15 @@ fn fast_two_sum(a: f64, b: f64) -> (f64, f64) {
     (x, b - bv)
 }
 
+/// Appends `x` unless it is zero: the zero elimination of every operation
+/// here (an expansion holds no zero components).
+#[inline]
+fn push_nonzero(h: &mut Parts, x: f64) {
+    if x != 0.0 {
+        h.push(x);
+    }
+}
+
 /// Veltkamp's split of a double into two halves of 26 bits.
 #[inline]
 fn split(a: f64) -> (f64, f64) {
@@ -58,9 +67,7 @@ impl Expansion {
     /// The expansion of a single double (exact).
     pub fn from_f64(x: f64) -> Self {
         let mut p = Parts::new();
-        if x != 0.0 {
-            p.push(x);
-        }
+        push_nonzero(&mut p, x);
         Expansion(p)
     }
 
@@ -81,24 +88,16 @@ impl Expansion {
         }
         let mut h = Parts::with_capacity(2 * self.0.len());
         let (mut q, hh) = two_product(self.0[0], b);
-        if hh != 0.0 {
-            h.push(hh);
-        }
+        push_nonzero(&mut h, hh);
         for &e in &self.0[1..] {
             let (p1, p0) = two_product(e, b);
             let (sum, hh) = two_sum(q, p0);
-            if hh != 0.0 {
-                h.push(hh);
-            }
+            push_nonzero(&mut h, hh);
             let (nq, hh) = fast_two_sum(p1, sum);
-            if hh != 0.0 {
-                h.push(hh);
-            }
+            push_nonzero(&mut h, hh);
             q = nq;
         }
-        if q != 0.0 {
-            h.push(q);
-        }
+        push_nonzero(&mut h, q);
         Expansion(h)
     }
 
@@ -145,22 +144,16 @@ impl Expansion {
         if n > 1 {
             let x = next(&mut i, &mut j);
             let (qn, hh) = fast_two_sum(x, q);
-            if hh != 0.0 {
-                h.push(hh);
-            }
+            push_nonzero(&mut h, hh);
             q = qn;
             for _ in 2..n {
                 let x = next(&mut i, &mut j);
                 let (qn, hh) = two_sum(q, x);
-                if hh != 0.0 {
-                    h.push(hh);
-                }
+                push_nonzero(&mut h, hh);
                 q = qn;
             }
         }
-        if q != 0.0 {
-            h.push(q);
-        }
+        push_nonzero(&mut h, q);
         let acc = Expansion(h);
         if acc.0.len() > 16 { acc.compress() } else { acc }
     }
@@ -170,12 +163,8 @@ impl Expansion {
     #[inline]
     fn pair(lo: f64, hi: f64) -> Parts {
         let mut p = Parts::new();
-        if lo != 0.0 {
-            p.push(lo);
-        }
-        if hi != 0.0 {
-            p.push(hi);
-        }
+        push_nonzero(&mut p, lo);
+        push_nonzero(&mut p, hi);
         p
     }
 
@@ -202,14 +191,10 @@ impl Expansion {
         let mut out = Parts::with_capacity(n - bottom);
         for &hv in &h[bottom + 1..] {
             let (qn, lo) = fast_two_sum(hv, q);
-            if lo != 0.0 {
-                out.push(lo);
-            }
+            push_nonzero(&mut out, lo);
             q = qn;
         }
-        if q != 0.0 {
-            out.push(q);
-        }
+        push_nonzero(&mut out, q);
         Expansion(out)
     }
 }
@@ -293,13 +278,11 @@ mod tests {
     /// are zero, and signs of differences agree with the reference.
     #[test]
     fn merge_sum_matches_the_grow_reference() {
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        // Mantissas in [−½, ½), exponents in [−30, 30).
+        let mut uniform = crate::test_uniform(0x9e37_79b9_7f4a_7c15u64);
         let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            let m = (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
-            let k = ((seed >> 3) % 60) as i32 - 30;
+            let m = 0.5 * uniform();
+            let k = ((uniform() + 1.0) * 30.0) as i32 - 30;
             m * 2f64.powi(k)
         };
         let mut checked = 0;
