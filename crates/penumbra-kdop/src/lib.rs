@@ -141,10 +141,59 @@ fn box_planes(planes: &[penumbra_geom::Plane], eps: f64) -> Vec<(BoxPlane, f64)>
     planes.iter().map(|p| (BoxPlane::new(p.n), p.d + eps)).collect()
 }
 
-/// Whether box `b` may reach below every plane of `planes` ([`box_planes`]).
+/// Whether box `b` may reach below every plane of `planes` ([`box_planes`]):
+/// one plane at a time (the few planes of a wedge's region, where stopping
+/// at the first that rejects beats [`BoxPlanes`]' blocks: VE +3 % with them).
 #[inline]
 fn box_below_all(planes: &[(BoxPlane, f64)], b: &[[f64; 2]; 3]) -> bool {
     planes.iter().all(|(p, thr)| p.min(b) <= *thr)
+}
+
+/// Planes `n · x ≤ d` for box (k = 6) tests, four to a block (structure of
+/// arrays, so the four sums of a block are one vector computation): per axis
+/// the least of `n · low` and `n · high` is the product [`BoxPlane::min`]
+/// picks (`n ≥ 0`: the low bound; `n < 0`: the high bound; NaN: NaN), added
+/// in the same order, so the same answers.
+struct BoxPlanes {
+    blocks: Vec<PlaneBlock>,
+}
+
+/// Four planes of [`BoxPlanes`]: normals per axis, thresholds.
+#[derive(Clone, Copy)]
+struct PlaneBlock {
+    n: [[f64; 4]; 3],
+    d: [f64; 4],
+}
+
+impl BoxPlanes {
+    /// The planes, thresholds grown by `eps`; a last block short of four is
+    /// filled with copies of its first plane (the same answer again).
+    fn new(planes: &[penumbra_geom::Plane], eps: f64) -> Self {
+        let blocks = planes
+            .chunks(4)
+            .map(|c| {
+                let p = |j: usize| c.get(j).unwrap_or(&c[0]);
+                PlaneBlock {
+                    n: [0, 1, 2].map(|k| [0, 1, 2, 3].map(|j| p(j).n[k])),
+                    d: [0, 1, 2, 3].map(|j| p(j).d + eps),
+                }
+            })
+            .collect();
+        BoxPlanes { blocks }
+    }
+
+    /// Whether box `b` (per axis `[low, high]`) may reach below every plane.
+    #[inline]
+    fn reach_below(&self, b: &[[f64; 2]; 3]) -> bool {
+        self.blocks.iter().all(|blk| {
+            let term = |k: usize, j: usize| {
+                let (lo, hi) = (blk.n[k][j] * b[k][0], blk.n[k][j] * b[k][1]);
+                if hi < lo { hi } else { lo }
+            };
+            let ok = [0, 1, 2, 3].map(|j| term(0, j) + term(1, j) + term(2, j) <= blk.d[j]);
+            ok[0] & ok[1] & ok[2] & ok[3]
+        })
+    }
 }
 
 /// The BVH.
@@ -511,8 +560,8 @@ impl Accelerator for KdopBvh {
         let eps = self.eps;
         if self.params.k == 6 {
             let (boxes, _) = self.bounds.as_chunks::<3>();
-            let planes = box_planes(&v.planes, eps);
-            let keep = |node: usize| box_below_all(&planes, &boxes[node]);
+            let planes = BoxPlanes::new(&v.planes, eps);
+            let keep = |node: usize| planes.reach_below(&boxes[node]);
             self.traverse(keep, scratch, out, stats);
             return;
         }
@@ -524,6 +573,32 @@ impl Accelerator for KdopBvh {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    proptest::proptest! {
+        /// The four-plane blocks give the plane-at-a-time answer, for any
+        /// number of planes (short last blocks), zero and negative normal
+        /// components, and boxes that touch a plane exactly.
+        #[test]
+        fn plane_blocks_agree_with_single_planes(
+            planes in proptest::collection::vec(
+                (proptest::array::uniform3(-2i32..=2), -4i32..=4), 0..10),
+            lo in proptest::array::uniform3(-3i32..=3),
+            ext in proptest::array::uniform3(0i32..=3),
+        ) {
+            let planes: Vec<penumbra_geom::Plane> = planes
+                .iter()
+                .map(|(n, d)| penumbra_geom::Plane {
+                    n: DVec3::new(n[0] as f64, n[1] as f64, n[2] as f64) * 0.5,
+                    d: *d as f64 * 0.25,
+                })
+                .collect();
+            let b = [0, 1, 2].map(|k| [lo[k] as f64 * 0.5, (lo[k] + ext[k]) as f64 * 0.5]);
+            for eps in [0.0, 1e-9] {
+                let single = box_below_all(&box_planes(&planes, eps), &b);
+                proptest::prop_assert_eq!(BoxPlanes::new(&planes, eps).reach_below(&b), single);
+            }
+        }
+    }
 
     #[test]
     fn exact_extent_of_a_14dop_is_tight() {
