@@ -350,26 +350,20 @@ pub fn traverse_bvh(
     if nodes.is_empty() {
         return;
     }
-    // Children are tested when their parent is expanded, and only kept ones
-    // are stacked (the same tests in the same order as testing on pop).
-    stats.nodes_visited += 1;
-    if !keep(0) {
-        return;
-    }
+    // Each node is tested when it is popped (one call site of `keep`, which
+    // the compiler then inlines); children are stacked right, left, so the
+    // traversal is depth-first, left to right.
     scratch.stack.clear();
     scratch.stack.push(0);
     while let Some(n) = scratch.stack.pop() {
+        stats.nodes_visited += 1;
+        if !keep(n as usize) {
+            continue;
+        }
         let node = nodes[n as usize];
         if node.count == 0 {
-            let (l, r) = (node.first, node.first + 1);
-            stats.nodes_visited += 2;
-            let keep_l = keep(l as usize);
-            if keep(r as usize) {
-                scratch.stack.push(r);
-            }
-            if keep_l {
-                scratch.stack.push(l);
-            }
+            scratch.stack.push(node.first + 1);
+            scratch.stack.push(node.first);
         } else {
             let ps = &prims[node.first as usize..(node.first + node.count) as usize];
             // (One primitive, the usual leaf: a push, not a copy call.)

@@ -190,8 +190,9 @@ impl BoxPlanes {
                 let (lo, hi) = (blk.n[k][j] * b[k][0], blk.n[k][j] * b[k][1]);
                 if hi < lo { hi } else { lo }
             };
-            let ok = [0, 1, 2, 3].map(|j| term(0, j) + term(1, j) + term(2, j) <= blk.d[j]);
-            ok[0] & ok[1] & ok[2] & ok[3]
+            // (As integers: `&` of four booleans compiles to one vector test.)
+            let within = |j: usize| u8::from(term(0, j) + term(1, j) + term(2, j) <= blk.d[j]);
+            (within(0) & within(1) & within(2) & within(3)) == 1
         })
     }
 }
