@@ -42,6 +42,7 @@
 use glam::DVec3;
 use penumbra_accel::util::{self, Aabb, BvhNode as Node};
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch, WedgeQuery};
+use penumbra_geom::Plane;
 
 /// How a node is classified against a query plane.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -104,54 +105,9 @@ struct Dual {
     terms: Vec<([usize; 3], [f64; 3])>,
 }
 
-/// A plane normal for box (k = 6) tests, with the corner of a box that
-/// minimises it chosen once per axis: [`BoxPlane::min`] and [`BoxPlane::max`]
-/// are `KdopBvh::reaches_below`'s and `reaches_above`'s sums for k = 6 (the
-/// same products added in the same order, so the same answers).
-struct BoxPlane {
-    n: [f64; 3],
-    /// Per axis, whether the corner of least `n · x` takes the high bound
-    /// (the low bound where the component is `≥ 0`, as in `reaches_below`).
-    high: [bool; 3],
-}
-
-impl BoxPlane {
-    fn new(n: DVec3) -> Self {
-        let high = |x: f64| x.is_nan() || x < 0.0;
-        BoxPlane { n: [n.x, n.y, n.z], high: [high(n.x), high(n.y), high(n.z)] }
-    }
-
-    /// The least `n · x` over the box `b` (per axis `[low, high]`).
-    #[inline]
-    fn min(&self, b: &[[f64; 2]; 3]) -> f64 {
-        let (n, c) = (self.n, self.high);
-        n[0] * b[0][usize::from(c[0])] + n[1] * b[1][usize::from(c[1])] + n[2] * b[2][usize::from(c[2])]
-    }
-
-    /// The largest `n · x` over the box `b`.
-    #[inline]
-    fn max(&self, b: &[[f64; 2]; 3]) -> f64 {
-        let (n, c) = (self.n, self.high);
-        n[0] * b[0][usize::from(!c[0])] + n[1] * b[1][usize::from(!c[1])] + n[2] * b[2][usize::from(!c[2])]
-    }
-}
-
-/// The box (k = 6) form of a set of planes `n · x ≤ d` (thresholds grown by `eps`).
-fn box_planes(planes: &[penumbra_geom::Plane], eps: f64) -> Vec<(BoxPlane, f64)> {
-    planes.iter().map(|p| (BoxPlane::new(p.n), p.d + eps)).collect()
-}
-
-/// Whether box `b` may reach below every plane of `planes` ([`box_planes`]):
-/// one plane at a time (the few planes of a wedge's region, where stopping
-/// at the first that rejects beats [`BoxPlanes`]' blocks: VE +3 % with them).
-#[inline]
-fn box_below_all(planes: &[(BoxPlane, f64)], b: &[[f64; 2]; 3]) -> bool {
-    planes.iter().all(|(p, thr)| p.min(b) <= *thr)
-}
-
 /// Planes `n · x ≤ d` for box (k = 6) tests, four to a block (structure of
 /// arrays, so the four sums of a block are one vector computation): per axis
-/// the least of `n · low` and `n · high` is the product [`BoxPlane::min`]
+/// the least of `n · low` and `n · high` is the product `reaches_below`
 /// picks (`n ≥ 0`: the low bound; `n < 0`: the high bound; NaN: NaN), added
 /// in the same order, so the same answers.
 struct BoxPlanes {
@@ -168,7 +124,7 @@ struct PlaneBlock {
 impl BoxPlanes {
     /// The planes, thresholds grown by `eps`; a last block short of four is
     /// filled with copies of its first plane (the same answer again).
-    fn new(planes: &[penumbra_geom::Plane], eps: f64) -> Self {
+    fn new(planes: &[Plane], eps: f64) -> Self {
         let blocks = planes
             .chunks(4)
             .map(|c| {
@@ -521,15 +477,20 @@ impl Accelerator for KdopBvh {
         match self.params.test {
             PlaneTest::Exact if self.params.k == 6 => {
                 let (boxes, _) = self.bounds.as_chunks::<3>();
-                let w = BoxPlane::new(q.plane.n);
-                let (above, below) = (q.plane.d - eps, q.plane.d + eps);
-                let regions: Vec<Vec<(BoxPlane, f64)>> = q.regions.iter().map(|r| box_planes(r, eps)).collect();
-                let keep = |n: usize| {
-                    let b = &boxes[n];
-                    // (As `reaches_above` and `reaches_below`: NaN sums reach nothing.)
-                    let reaches = w.max(b) >= above && w.min(b) <= below;
-                    reaches && (regions.is_empty() || regions.iter().any(|reg| box_below_all(reg, b)))
+                // The slab around the plane as two planes — `n · x ≤ d + eps`
+                // and `−n · x ≤ −d + eps` (the least `−n · x` over a box is
+                // minus the largest `n · x`, exactly) — in front of each
+                // region's planes: a node is kept when some region's blocks
+                // all reach below (the slab ∧ some region, the slab alone
+                // without regions).
+                let slab = [q.plane, Plane { n: -q.plane.n, d: -q.plane.d }];
+                let with_slab = |r: &[Plane]| BoxPlanes::new(&[&slab[..], r].concat(), eps);
+                let regions: Vec<BoxPlanes> = if q.regions.is_empty() {
+                    vec![with_slab(&[])]
+                } else {
+                    q.regions.iter().map(|r| with_slab(r)).collect()
                 };
+                let keep = |n: usize| regions.iter().any(|r| r.reach_below(&boxes[n]));
                 self.traverse(keep, scratch, out, stats);
             }
             PlaneTest::Exact => {
@@ -575,6 +536,51 @@ impl Accelerator for KdopBvh {
 mod tests {
     use super::*;
 
+    /// The plane-at-a-time box test (the queries' test before `BoxPlanes`,
+    /// kept as its reference): a plane normal with the corner of a box that
+    /// minimises it chosen once per axis; [`BoxPlane::min`] and
+    /// [`BoxPlane::max`] are `KdopBvh::reaches_below`'s and `reaches_above`'s
+    /// sums for k = 6 (the same products added in the same order).
+    struct BoxPlane {
+        n: [f64; 3],
+        /// Per axis, whether the corner of least `n · x` takes the high bound
+        /// (the low bound where the component is `≥ 0`, as in `reaches_below`).
+        high: [bool; 3],
+    }
+
+    impl BoxPlane {
+        fn new(n: DVec3) -> Self {
+            let high = |x: f64| x.is_nan() || x < 0.0;
+            BoxPlane { n: [n.x, n.y, n.z], high: [high(n.x), high(n.y), high(n.z)] }
+        }
+
+        /// The least `n · x` over the box `b` (per axis `[low, high]`).
+        #[inline]
+        fn min(&self, b: &[[f64; 2]; 3]) -> f64 {
+            let (n, c) = (self.n, self.high);
+            n[0] * b[0][usize::from(c[0])] + n[1] * b[1][usize::from(c[1])] + n[2] * b[2][usize::from(c[2])]
+        }
+
+        /// The largest `n · x` over the box `b`.
+        #[inline]
+        fn max(&self, b: &[[f64; 2]; 3]) -> f64 {
+            let (n, c) = (self.n, self.high);
+            n[0] * b[0][usize::from(!c[0])] + n[1] * b[1][usize::from(!c[1])] + n[2] * b[2][usize::from(!c[2])]
+        }
+    }
+
+    /// The box (k = 6) form of a set of planes `n · x ≤ d` (thresholds grown by `eps`).
+    fn box_planes(planes: &[Plane], eps: f64) -> Vec<(BoxPlane, f64)> {
+        planes.iter().map(|p| (BoxPlane::new(p.n), p.d + eps)).collect()
+    }
+
+    /// Whether box `b` may reach below every plane of `planes` ([`box_planes`]),
+    /// one plane at a time.
+    #[inline]
+    fn box_below_all(planes: &[(BoxPlane, f64)], b: &[[f64; 2]; 3]) -> bool {
+        planes.iter().all(|(p, thr)| p.min(b) <= *thr)
+    }
+
     proptest::proptest! {
         /// The four-plane blocks give the plane-at-a-time answer, for any
         /// number of planes (short last blocks), zero and negative normal
@@ -586,9 +592,9 @@ mod tests {
             lo in proptest::array::uniform3(-3i32..=3),
             ext in proptest::array::uniform3(0i32..=3),
         ) {
-            let planes: Vec<penumbra_geom::Plane> = planes
+            let planes: Vec<Plane> = planes
                 .iter()
-                .map(|(n, d)| penumbra_geom::Plane {
+                .map(|(n, d)| Plane {
                     n: DVec3::new(n[0] as f64, n[1] as f64, n[2] as f64) * 0.5,
                     d: *d as f64 * 0.25,
                 })
@@ -597,6 +603,13 @@ mod tests {
             for eps in [0.0, 1e-9] {
                 let single = box_below_all(&box_planes(&planes, eps), &b);
                 proptest::prop_assert_eq!(BoxPlanes::new(&planes, eps).reach_below(&b), single);
+                // A plane negated is the other side of the slab: the least
+                // `−n · x` is minus the largest `n · x`, exactly.
+                for p in &planes {
+                    let above = BoxPlane::new(p.n).max(&b) >= p.d - eps;
+                    let negated = [Plane { n: -p.n, d: -p.d }];
+                    proptest::prop_assert_eq!(BoxPlanes::new(&negated, eps).reach_below(&b), above);
+                }
             }
         }
     }
