@@ -352,18 +352,22 @@ pub fn traverse_bvh(
     }
     // Each node is tested when it is popped (one call site of `keep`, which
     // the compiler then inlines); children are stacked right, left, so the
-    // traversal is depth-first, left to right.
-    scratch.stack.clear();
-    scratch.stack.push(0);
-    while let Some(n) = scratch.stack.pop() {
-        stats.nodes_visited += 1;
+    // traversal is depth-first, left to right. (The stack and the counters
+    // are locals during the loop, so they live in registers rather than
+    // being written back through `scratch` and `stats` at every node.)
+    let mut stack = std::mem::take(&mut scratch.stack);
+    stack.clear();
+    stack.push(0u32);
+    let (mut visited, mut returned) = (0u64, 0u64);
+    while let Some(n) = stack.pop() {
+        visited += 1;
         if !keep(n as usize) {
             continue;
         }
         let node = nodes[n as usize];
         if node.count == 0 {
-            scratch.stack.push(node.first + 1);
-            scratch.stack.push(node.first);
+            stack.push(node.first + 1);
+            stack.push(node.first);
         } else {
             let ps = &prims[node.first as usize..(node.first + node.count) as usize];
             // (One primitive, the usual leaf: a push, not a copy call.)
@@ -372,9 +376,12 @@ pub fn traverse_bvh(
             } else {
                 out.extend_from_slice(ps);
             }
-            stats.faces_returned += ps.len() as u64;
+            returned += ps.len() as u64;
         }
     }
+    stats.nodes_visited += visited;
+    stats.faces_returned += returned;
+    scratch.stack = stack;
 }
 
 #[cfg(test)]
