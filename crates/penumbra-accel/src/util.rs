@@ -218,9 +218,14 @@ pub fn triangle_may_touch_wedge(t: &[DVec3; 3], q: &crate::WedgeQuery, eps: f64)
     if !slab.clip(&q.plane, eps) || !slab.clip(&below, eps) {
         return false;
     }
-    q.regions.iter().any(|reg| {
+    let last = q.regions.len() - 1;
+    q.regions.iter().enumerate().any(|(i, reg)| {
         // (The slab part lies in the triangle, so its corners can decide.)
         corner_decision(t, reg, eps).unwrap_or_else(|| {
+            // (The last region clips the slab itself: no copy.)
+            if i == last {
+                return reg.iter().all(|pl| slab.clip(pl, eps));
+            }
             let mut p = slab.clone();
             reg.iter().all(|pl| p.clip(pl, eps))
         })
