@@ -721,6 +721,25 @@ impl FacePlane {
     }
 }
 
+/// The edge lines of a local triangle as [`Quadric::hit`] reads them: per
+/// edge `(r, s)` its moment `r × s`, its direction `s − r`, and their lengths.
+#[derive(Clone, Copy, Debug)]
+pub struct TriangleEdges {
+    rs: [DVec3; 3],
+    sr: [DVec3; 3],
+    len: [[f64; 2]; 3],
+}
+
+impl TriangleEdges {
+    /// The edges `(tri[k], tri[k + 1])`, `k = 0, 1, 2` (cyclically).
+    pub fn of(tri: &[DVec3; 3]) -> TriangleEdges {
+        let rs = [0, 1, 2].map(|k| tri[k].cross(tri[(k + 1) % 3]));
+        let sr = [0, 1, 2].map(|k| tri[(k + 1) % 3] - tri[k]);
+        let len = [0, 1, 2].map(|k| [clen(rs[k]), clen(sr[k])]);
+        TriangleEdges { rs, sr, len }
+    }
+}
+
 /// Where a critical line meets a face.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Hit {
@@ -966,18 +985,24 @@ impl Quadric {
     /// `tri` (plane `pl`), with `far` the farther scene edge. The depth of a
     /// hit is its line parameter: 0 at the light point, 1 at the farther edge.
     pub fn hit(&self, t: f64, far: usize, tri: &[DVec3; 3], pl: &FacePlane) -> Hit {
+        self.hit_edges(t, far, &TriangleEdges::of(tri), pl)
+    }
+
+    /// [`Quadric::hit`] with the triangle's edge lines computed beforehand
+    /// (the same values: for one face tested at many `t`).
+    pub fn hit_edges(&self, t: f64, far: usize, edges: &TriangleEdges, pl: &FacePlane) -> Hit {
         let (q, dir) = self.line_local(t, far);
         let m = q.cross(dir);
+        let (ldir, lm) = (clen(dir), clen(m));
         // Side products with the edges; those within rounding noise of zero
         // count as zero. The line passes through the triangle when the others
         // agree and at least two are non-zero (a line in the plane, or through
         // a vertex only, does not hit).
         let (mut pos, mut neg) = (0, 0);
         for k in 0..3 {
-            let (r, s) = (tri[k], tri[(k + 1) % 3]);
-            let (rs, sr) = (r.cross(s), s - r);
+            let (rs, sr) = (edges.rs[k], edges.sr[k]);
             let v = dot3(dir, rs) + dot3(sr, m);
-            let noise = 1e-12 * (clen(dir) * clen(rs) + clen(sr) * clen(m));
+            let noise = 1e-12 * (ldir * edges.len[k][0] + edges.len[k][1] * lm);
             if v > noise {
                 pos += 1;
             } else if v < -noise {

@@ -41,7 +41,7 @@ pub(crate) fn test_uniform(seed: u64) -> impl FnMut() -> f64 {
 /// The one scalar type of the project.
 pub type Real = f64;
 
-pub use eee::{EeeInput, EeeInterval, EeeReject, EeeSurface, FacePlane, Hit, Quadric, RationalArc};
+pub use eee::{EeeInput, EeeInterval, EeeReject, EeeSurface, FacePlane, Hit, Quadric, RationalArc, TriangleEdges};
 pub use eeen::{EeenDecision, EeenFan, EeenInput, EeenInterval, EeenReject, EeenSurface};
 pub use exact::{Constraint, Lin, Pt};
 pub use plane::{Plane, Side};

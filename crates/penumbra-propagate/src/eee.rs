@@ -30,7 +30,7 @@ use penumbra_events::{
 };
 use penumbra_geom::eee::{shaft_planes, tetrahedron_planes};
 use penumbra_geom::eeen::beyond_planes;
-use penumbra_geom::{EeeInterval, FacePlane, Hit, Plane, Predicates, PreparedPlane, Quadric, Sign};
+use penumbra_geom::{EeeInterval, FacePlane, Hit, Plane, Predicates, PreparedPlane, Quadric, Sign, TriangleEdges};
 use penumbra_scene::{Receivers, Scene};
 use rayon::prelude::*;
 
@@ -300,17 +300,18 @@ fn propagate_eeen_one(
 /// coordinates.
 struct Kept {
     cand: usize,
-    tri: [DVec3; 3],
     plane: FacePlane,
+    /// The local triangle's edge lines, for the hits at every `t`.
+    edges: TriangleEdges,
 }
 
 /// The hit of the line at `t` on a face: through its edge in a fan's plane
 /// when it touches the plane so (decided on that segment, independent of the
 /// face's vertex order), else through the triangle.
-fn hit_of(quad: &Quadric, t: f64, far: usize, tri: &[DVec3; 3], pl: &FacePlane, seg: &Option<[DVec3; 2]>) -> Hit {
+fn hit_of(quad: &Quadric, t: f64, far: usize, edges: &TriangleEdges, pl: &FacePlane, seg: &Option<[DVec3; 2]>) -> Hit {
     match seg {
         Some([r, s]) => quad.hit_segment(t, far, *r, *s),
-        None => quad.hit(t, far, tri, pl),
+        None => quad.hit_edges(t, far, edges, pl),
     }
 }
 
@@ -658,6 +659,7 @@ fn propagate_surface(
             if seg.is_none() && quad.misses_face(&tri, (ta, tb)) {
                 continue;
             }
+            let edges = TriangleEdges::of(&tri);
             own.clear();
             out.steps += quad.face_breakpoints(&tri, &pl, far, (ta, tb), tol, &mut own);
             own.extend([ta, tb]);
@@ -666,7 +668,7 @@ fn propagate_surface(
             hits.clear();
             for w in own.windows(2) {
                 if w[1] - w[0] >= res {
-                    hits.push(hit_of(quad, 0.5 * (w[0] + w[1]), far, &tri, &pl, &seg));
+                    hits.push(hit_of(quad, 0.5 * (w[0] + w[1]), far, &edges, &pl, &seg));
                 }
             }
             if hits.iter().all(|h| *h == Hit::Miss) {
@@ -691,7 +693,7 @@ fn propagate_surface(
             }
             if hit {
                 global.extend_from_slice(&own);
-                kept.push(Kept { cand: ci, tri, plane: pl });
+                kept.push(Kept { cand: ci, plane: pl, edges });
             }
         }
         if kept.is_empty() {
@@ -701,7 +703,7 @@ fn propagate_surface(
         global.dedup();
         let kept_hit = |k: &Kept, t: f64| {
             let c = &faces[k.cand];
-            filtered(hit_of(quad, t, far, &k.tri, &k.plane, &c.seg), || recv_of(c), || occ_of(c, far))
+            filtered(hit_of(quad, t, far, &k.edges, &k.plane, &c.seg), || recv_of(c), || occ_of(c, far))
         };
         // Runs of (t0, t1, visible face).
         let mut runs: Vec<(f64, f64, Option<u32>)> = Vec::new();
