@@ -536,53 +536,8 @@ impl Accelerator for KdopBvh {
 mod tests {
     use super::*;
 
-    /// The plane-at-a-time box test (the queries' test before `BoxPlanes`,
-    /// kept as its reference): a plane normal with the corner of a box that
-    /// minimises it chosen once per axis; [`BoxPlane::min`] and
-    /// [`BoxPlane::max`] are `KdopBvh::reaches_below`'s and `reaches_above`'s
-    /// sums for k = 6 (the same products added in the same order).
-    struct BoxPlane {
-        n: [f64; 3],
-        /// Per axis, whether the corner of least `n · x` takes the high bound
-        /// (the low bound where the component is `≥ 0`, as in `reaches_below`).
-        high: [bool; 3],
-    }
-
-    impl BoxPlane {
-        fn new(n: DVec3) -> Self {
-            let high = |x: f64| x.is_nan() || x < 0.0;
-            BoxPlane { n: [n.x, n.y, n.z], high: [high(n.x), high(n.y), high(n.z)] }
-        }
-
-        /// The least `n · x` over the box `b` (per axis `[low, high]`).
-        #[inline]
-        fn min(&self, b: &[[f64; 2]; 3]) -> f64 {
-            let (n, c) = (self.n, self.high);
-            n[0] * b[0][usize::from(c[0])] + n[1] * b[1][usize::from(c[1])] + n[2] * b[2][usize::from(c[2])]
-        }
-
-        /// The largest `n · x` over the box `b`.
-        #[inline]
-        fn max(&self, b: &[[f64; 2]; 3]) -> f64 {
-            let (n, c) = (self.n, self.high);
-            n[0] * b[0][usize::from(!c[0])] + n[1] * b[1][usize::from(!c[1])] + n[2] * b[2][usize::from(!c[2])]
-        }
-    }
-
-    /// The box (k = 6) form of a set of planes `n · x ≤ d` (thresholds grown by `eps`).
-    fn box_planes(planes: &[Plane], eps: f64) -> Vec<(BoxPlane, f64)> {
-        planes.iter().map(|p| (BoxPlane::new(p.n), p.d + eps)).collect()
-    }
-
-    /// Whether box `b` may reach below every plane of `planes` ([`box_planes`]),
-    /// one plane at a time.
-    #[inline]
-    fn box_below_all(planes: &[(BoxPlane, f64)], b: &[[f64; 2]; 3]) -> bool {
-        planes.iter().all(|(p, thr)| p.min(b) <= *thr)
-    }
-
     proptest::proptest! {
-        /// The four-plane blocks give the plane-at-a-time answer, for any
+        /// The four-plane blocks give the general test's answer, for any
         /// number of planes (short last blocks), zero and negative normal
         /// components, and boxes that touch a plane exactly.
         #[test]
@@ -599,14 +554,21 @@ mod tests {
                     d: *d as f64 * 0.25,
                 })
                 .collect();
-            let b = [0, 1, 2].map(|k| [lo[k] as f64 * 0.5, (lo[k] + ext[k]) as f64 * 0.5]);
+            // The box as the root of a one-face k = 6 hierarchy, whose general
+            // plane test (`reaches_below` / `reaches_above`) is the reference.
+            let corner = |k: i32| [0, 1, 2].map(|a| (lo[a] + k * ext[a]) as f64 * 0.5);
+            let [l, h] = [0, 1].map(|k| DVec3::from(corner(k)));
+            let bvh = KdopBvh::build(&[[l, h, h]], KdopParams { k: 6, ..KdopParams::default() });
+            let (boxes, _) = bvh.bounds.as_chunks::<3>();
+            let b = boxes[0];
+            proptest::prop_assert_eq!(b, [0, 1, 2].map(|a| [l[a], h[a]]));
             for eps in [0.0, 1e-9] {
-                let single = box_below_all(&box_planes(&planes, eps), &b);
+                let single = planes.iter().all(|p| bvh.reaches_below(0, &bvh.dual(p.n), p.d + eps));
                 proptest::prop_assert_eq!(BoxPlanes::new(&planes, eps).reach_below(&b), single);
                 // A plane negated is the other side of the slab: the least
                 // `−n · x` is minus the largest `n · x`, exactly.
                 for p in &planes {
-                    let above = BoxPlane::new(p.n).max(&b) >= p.d - eps;
+                    let above = bvh.reaches_above(0, &bvh.dual(p.n), p.d - eps);
                     let negated = [Plane { n: -p.n, d: -p.d }];
                     proptest::prop_assert_eq!(BoxPlanes::new(&negated, eps).reach_below(&b), above);
                 }
