@@ -222,6 +222,19 @@ impl PlanarWedge {
         light: Option<Lin>,
         pred: &Predicates,
     ) -> Result<PlanarWedge, WedgeError> {
+        Ok(Self::ve_unindexed(l, a, b, z, light, pred)?.indexed())
+    }
+
+    /// [`Self::ve`] before [`Self::indexed`] (EVn builds on it, then indexes
+    /// once its own constraints are in).
+    fn ve_unindexed(
+        l: DVec3,
+        a: DVec3,
+        b: DVec3,
+        z: DVec3,
+        light: Option<Lin>,
+        pred: &Predicates,
+    ) -> Result<PlanarWedge, WedgeError> {
         if pred.orient3d(l, a, b, z).is_zero() {
             return Err(WedgeError::ReferenceInPlane);
         }
@@ -260,15 +273,19 @@ impl PlanarWedge {
             evn: None,
             forms: Vec::new(),
             form_of: Default::default(),
-            w_prepared: PreparedPlane::new(l, a, b),
+            w_prepared: PreparedPlane::default(), // (by `indexed`)
             forms_prepared: Vec::new(),
-        }
-        .indexed())
+        })
     }
 
     /// The EV wedge of light edge `la lb` and scene vertex `v`; `z` is an input
     /// point off the plane `(la, lb, v)`.
     pub fn ev(la: DVec3, lb: DVec3, v: DVec3, z: DVec3, pred: &Predicates) -> Result<PlanarWedge, WedgeError> {
+        Ok(Self::ev_unindexed(la, lb, v, z, pred)?.indexed())
+    }
+
+    /// [`Self::ev`] before [`Self::indexed`] (as [`Self::ve_unindexed`]).
+    fn ev_unindexed(la: DVec3, lb: DVec3, v: DVec3, z: DVec3, pred: &Predicates) -> Result<PlanarWedge, WedgeError> {
         if pred.orient3d(la, lb, v, z).is_zero() {
             return Err(WedgeError::ReferenceInPlane);
         }
@@ -301,10 +318,9 @@ impl PlanarWedge {
             evn: None,
             forms: Vec::new(),
             form_of: Default::default(),
-            w_prepared: PreparedPlane::new(la, lb, v),
+            w_prepared: PreparedPlane::default(), // (by `indexed`)
             forms_prepared: Vec::new(),
-        }
-        .indexed())
+        })
     }
 
     /// The EVn wedge of scene vertex `v` and scene edge `a b` under the convex
@@ -414,7 +430,7 @@ impl PlanarWedge {
         // same points, narrowed to the valid range and with the free region
         // reaching back to the light plane.
         let mut w = if near_side {
-            let mut w = Self::ev(a, b, v, z, pred)?;
+            let mut w = Self::ev_unindexed(a, b, v, z, pred)?;
             // Beyond v the range constraints (planes through v) change sign.
             // Ends at a or b are already bounded by the cone's sides (a
             // duplicate constraint would only make ties for the filter).
@@ -423,7 +439,7 @@ impl PlanarWedge {
             w.evn = Some(EvnClip { light: light_plane, range: [lo_c, hi_c], ends: [start, end] });
             w
         } else {
-            let mut w = Self::ve(v, a, b, z, None, pred)?;
+            let mut w = Self::ve_unindexed(v, a, b, z, None, pred)?;
             w.hit.extend(range_cross.iter().copied());
             w.back = vec![side(v, a, z, b, true, false, pred)?, side(v, b, z, a, true, false, pred)?, light_front];
             // The first and last critical line meet the light plane on the
@@ -460,7 +476,7 @@ impl PlanarWedge {
         });
         self.forms = forms;
         self.form_of = form_of;
-        // (EVn re-indexes after moving `plane_points`: W is prepared here too.)
+        // (Here, not in the constructors: EVn indexes after moving `plane_points`.)
         let [w0, w1, w2] = self.plane_points;
         self.w_prepared = PreparedPlane::new(w0, w1, w2);
         self.forms_prepared = self.forms.iter().map(prepare).collect();

@@ -232,8 +232,9 @@ pub struct Predicates {
 
 /// The plane of three points prepared for many [`Predicates::orient3d_prepared`]
 /// tests: the floating-point normal `(b − a) × (c − a)` and, per component,
-/// the sum of the magnitudes of its two products.
-#[derive(Clone, Copy, Debug)]
+/// the sum of the magnitudes of its two products. The default is the plane
+/// of three points at the origin (zero normal: every orientation zero).
+#[derive(Clone, Copy, Debug, Default)]
 pub struct PreparedPlane {
     pts: [DVec3; 3],
     n: DVec3,
