@@ -844,9 +844,14 @@ impl Quadric {
 
     /// A triangle (global coordinates) in local coordinates, with its plane.
     pub fn local(&self, tri: &[DVec3; 3]) -> ([DVec3; 3], FacePlane) {
-        let t = tri.map(|p| p - self.o);
+        let t = self.local_triangle(tri);
         let pl = FacePlane::of(&t);
         (t, pl)
+    }
+
+    /// A triangle in local coordinates (the first half of [`Quadric::local`]).
+    pub fn local_triangle(&self, tri: &[DVec3; 3]) -> [DVec3; 3] {
+        tri.map(|p| p - self.o)
     }
 
     /// A plane given in global coordinates, in local coordinates.

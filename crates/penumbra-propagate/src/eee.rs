@@ -535,9 +535,27 @@ fn propagate_surface(
     for (_, faces) in tets.iter().flatten() {
         cands.extend_from_slice(faces);
     }
-    // Each face once.
+    // Each face once; and only faces inside the occluder or the receiver
+    // volume of some interval wide enough to resolve (the floating-point
+    // filter every structure gets, before any per-face preparation).
+    let culls: Vec<Option<[Vec<Plane>; 2]>> = sf
+        .intervals
+        .iter()
+        .map(
+            |&EeeInterval { t: [ta, tb], far }| {
+                if tb - ta < res { None } else { interval_volumes(sf, ta, tb, far, pred) }
+            },
+        )
+        .collect();
+    let wide = |iv: &EeeInterval| iv.t[1] - iv.t[0] >= res;
+    let culled_at = |k: usize, tri: &[DVec3; 3]| {
+        culls[k].as_ref().is_some_and(|[near, beyond]| outside_volume(tri, near) && outside_volume(tri, beyond))
+    };
     scratch.begin(scene.triangles.len());
-    cands.retain(|&f| scratch.first_visit(f));
+    cands.retain(|&f| {
+        scratch.first_visit(f)
+            && sf.intervals.iter().enumerate().any(|(k, iv)| wide(iv) && !culled_at(k, &table.tri[f as usize]))
+    });
     // In position order, then by number (duplicate triangles): the faces kept
     // per interval, hence receivers, inherit it, so the crossings of receiver
     // pairs and the choice between receivers at equal depth (coplanar
@@ -632,7 +650,9 @@ fn propagate_surface(
     let mut own: Vec<f64> = Vec::new();
     let mut global: Vec<f64> = Vec::new();
     let mut sub: Vec<f64> = Vec::new();
-    for &EeeInterval { t: [ta, tb], far } in &sf.intervals {
+    // (One interval: the filter above was its cull.)
+    let single = sf.intervals.len() == 1;
+    for (k, &EeeInterval { t: [ta, tb], far }) in sf.intervals.iter().enumerate() {
         if tb - ta < res {
             // Narrower than the refinement can resolve: no curves (counted).
             out.narrow += 1;
@@ -643,22 +663,19 @@ fn propagate_surface(
         let mut kept: Vec<Kept> = Vec::new();
         global.clear();
         global.extend([ta, tb]);
-        let cull = interval_volumes(sf, ta, tb, far, pred);
         for (ci, c) in faces.iter_mut().enumerate() {
             let (f, seg) = (c.face, c.seg);
             if c.filter.known && !recv_of(c) && !occ_of(c, far) {
                 continue;
             }
-            if let Some([near, beyond]) = &cull
-                && outside_volume(&c.tri, near)
-                && outside_volume(&c.tri, beyond)
-            {
+            if !single && culled_at(k, &c.tri) {
                 continue;
             }
-            let (tri, pl) = quad.local(&c.tri);
+            let tri = quad.local_triangle(&c.tri);
             if seg.is_none() && quad.misses_face(&tri, (ta, tb)) {
                 continue;
             }
+            let pl = FacePlane::of(&tri);
             let edges = TriangleEdges::of(&tri);
             own.clear();
             out.steps += quad.face_breakpoints(&tri, &pl, far, (ta, tb), tol, &mut own);
