@@ -353,6 +353,9 @@ impl Predicates {
                     // zero without arithmetic (a face's own vertex, edges
                     // sharing an end — most of the undecided cases).
                     Sign::Zero
+                } else if let Some(s) = axis_edge_orient3d(a, b, c, d) {
+                    // (An edge parallel to an axis: exact without expansions.)
+                    s
                 } else {
                     self.count_fallback();
                     robust_orient3d(a, b, c, d)
@@ -474,6 +477,42 @@ fn sign_of(v: f64) -> Sign {
     }
 }
 
+/// The exact sign of `det[b − a, c − a, d − a]` when two of the four points
+/// differ in one coordinate `k` only (an edge parallel to an axis: the
+/// vertical edges of extruded walls and furniture, where most undecided
+/// cases of architectural scenes lie). With the points permuted to
+/// `(p, q, r, s)`, `q − p = Δ e_k` (the permutation's sign applied), the
+/// determinant is `Δ · orient2d(p, r, s)` in the next two coordinates,
+/// cyclically (`(y, z)` for `x`, `(z, x)` for `y`, `(x, y)` for `z`); the
+/// sign of a rounded difference is the sign of the difference, and `orient2d`
+/// is exact. `None` when no two points are so placed.
+fn axis_edge_orient3d(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> Option<Sign> {
+    // The pairs, each with the other two points in the order that makes the
+    // permutation (pair, others) of (a, b, c, d) even, or odd (`true`).
+    let arrangements = [
+        ([a, b, c, d], false),
+        ([a, c, b, d], true),
+        ([a, d, b, c], false),
+        ([b, c, a, d], false),
+        ([b, d, a, c], true),
+        ([c, d, a, b], false),
+    ];
+    for ([p, q, r, s], odd) in arrangements {
+        let same = [p.x == q.x, p.y == q.y, p.z == q.z];
+        let k = match same {
+            [false, true, true] => 0,
+            [true, false, true] => 1,
+            [true, true, false] => 2,
+            _ => continue,
+        };
+        let (i, j) = ((k + 1) % 3, (k + 2) % 3);
+        let pt = |x: DVec3| robust::Coord { x: x[i], y: x[j] };
+        let s = sign_of(q[k] - p[k]).times(sign_of(robust::orient2d(pt(p), pt(r), pt(s))));
+        return Some(if odd { s.flip() } else { s });
+    }
+    None
+}
+
 #[inline]
 fn robust_orient3d(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> Sign {
     let c3 = |p: DVec3| robust::Coord3D { x: p.x, y: p.y, z: p.z };
@@ -484,6 +523,40 @@ fn robust_orient3d(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> Sign {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The axis-edge shortcut is the exact sign: lattice points where some
+    /// pair differs in one coordinate only (every pair and axis in turn, the
+    /// others random, coplanar configurations among them), scaled so that
+    /// rounding happens, against the expansion predicate; `None` when no
+    /// pair is axis-parallel.
+    #[test]
+    fn axis_edge_orientation_is_exact() {
+        let mut rnd = crate::test_uniform(11);
+        let mut lattice = || (rnd() * 4.0).round() - 2.0;
+        let pairs = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)];
+        let (mut decided, mut zero) = (0, 0);
+        for i in 0..30000 {
+            let mut p: Vec<DVec3> = (0..4).map(|_| DVec3::new(lattice(), lattice(), lattice())).collect();
+            let (u, v) = pairs[i % 6];
+            let k = (i / 6) % 3;
+            let mut q = p[u];
+            q[k] = lattice();
+            if q[k] == p[u][k] {
+                q[k] += 1.0;
+            }
+            p[v] = q;
+            let s = 1.0 + 1e-3 * (i % 7) as f64;
+            let [a, b, c, d] = [p[0] * s, p[1] * s, p[2] * s, p[3] * s];
+            if let Some(got) = axis_edge_orient3d(a, b, c, d) {
+                assert_eq!(got, robust_orient3d(a, b, c, d), "{a} {b} {c} {d}");
+                decided += 1;
+                zero += usize::from(got.is_zero());
+            }
+        }
+        assert!(decided > 29000 && zero > 1500 && decided - zero > 3000, "{zero} zero of {decided}");
+        let (a, b, c) = (DVec3::new(0.0, 0.0, 1.0), DVec3::new(1.0, 2.0, 2.0), DVec3::new(3.0, 1.0, 3.0));
+        assert_eq!(axis_edge_orient3d(a, b, c, DVec3::new(2.0, 3.0, 5.0)), None);
+    }
 
     /// The prepared-plane filter gives the exact sign: random planes and
     /// points, points exactly on the plane (integer lattice points of integer
