@@ -42,7 +42,9 @@ use crate::eee::{
 };
 use crate::exact::Lin;
 use crate::plane::Plane;
-use crate::predicates::{Expansion, Field, Interval, Predicates, Sign, V3, cross, diff, dot, orient3d_in};
+use crate::predicates::{
+    Expansion, Field, Interval, Predicates, PreparedPlane, Sign, V3, cross, diff, dot, orient3d_in,
+};
 use glam::DVec3;
 use std::cell::OnceCell;
 
@@ -685,9 +687,11 @@ pub fn hull_planes(pts: &[DVec3], pred: &Predicates) -> Vec<Plane> {
         for j in i + 1..n {
             for k in j + 1..n {
                 let (mut pos, mut neg) = (false, false);
+                // (The plane's normal once, then a dot product per point.)
+                let pp = PreparedPlane::new(pts[i], pts[j], pts[k]);
                 for (l, &p) in pts.iter().enumerate() {
                     if l != i && l != j && l != k {
-                        match pred.orient3d(pts[i], pts[j], pts[k], p) {
+                        match pred.orient3d_prepared(&pp, p) {
                             Sign::Positive => pos = true,
                             Sign::Negative => neg = true,
                             Sign::Zero => {}
@@ -728,7 +732,8 @@ pub fn beyond_planes(light: &[DVec3], e: [DVec3; 2], pred: &Predicates, out: &mu
     for i in 0..2 {
         for j in i + 1..n {
             for k in j + 1..n {
-                let side = |p: DVec3| pred.orient3d(pts[i], pts[j], pts[k], p);
+                let pp = PreparedPlane::new(pts[i], pts[j], pts[k]);
+                let side = |p: DVec3| pred.orient3d_prepared(&pp, p);
                 let ls: smallvec::SmallVec<[Sign; 8]> = light.iter().map(|&x| side(x)).collect();
                 let es = [side(e[0]), side(e[1])];
                 // Light ≤ 0 and edge ≥ 0 in one orientation, some point strictly off.
