@@ -355,25 +355,25 @@ pub fn traverse_bvh(
     if nodes.is_empty() {
         return;
     }
-    // Each node is tested when it is popped (one call site of `keep`, which
-    // the compiler then inlines); children are stacked right, left, so the
-    // traversal is depth-first, left to right. (The stack and the counters
-    // are locals during the loop, so they live in registers rather than
-    // being written back through `scratch` and `stats` at every node.)
+    // Each node is tested when it is reached (one call site of `keep`, which
+    // the compiler then inlines); a kept inner node stacks its right child
+    // and goes on with its left, so the traversal is depth-first, left to
+    // right. (The stack and the counters are locals during the loop, so they
+    // live in registers rather than being written back through `scratch` and
+    // `stats` at every node.)
     let mut stack = std::mem::take(&mut scratch.stack);
     stack.clear();
-    stack.push(0u32);
     let (mut visited, mut returned) = (0u64, 0u64);
-    while let Some(n) = stack.pop() {
+    let mut n = 0u32;
+    loop {
         visited += 1;
-        if !keep(n as usize) {
-            continue;
-        }
-        let node = nodes[n as usize];
-        if node.count == 0 {
-            stack.push(node.first + 1);
-            stack.push(node.first);
-        } else {
+        if keep(n as usize) {
+            let node = nodes[n as usize];
+            if node.count == 0 {
+                stack.push(node.first + 1);
+                n = node.first;
+                continue;
+            }
             let ps = &prims[node.first as usize..(node.first + node.count) as usize];
             // (One primitive, the usual leaf: a push, not a copy call.)
             if let [p] = ps {
@@ -382,6 +382,10 @@ pub fn traverse_bvh(
                 out.extend_from_slice(ps);
             }
             returned += ps.len() as u64;
+        }
+        match stack.pop() {
+            Some(m) => n = m,
+            None => break,
         }
     }
     stats.nodes_visited += visited;
