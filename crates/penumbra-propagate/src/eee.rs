@@ -22,7 +22,6 @@
 use crate::report::ClassStats;
 use crate::{Config, Curve, Progress};
 use glam::DVec3;
-use penumbra_accel::util::triangle_may_touch_volume;
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
 use penumbra_events::{
     EeeEvent, EeenEvent, EventClass, edge_by_position, edge_wings, eee_input, eee_selection_volume, eeen_input,
@@ -47,8 +46,9 @@ struct EeeOut {
     curves: Vec<Curve>,
 }
 
-/// A face's floating-point volume filter: may it receive (it touches the
-/// shaft), may it occlude per far edge (it touches that tetrahedron); each
+/// A face's floating-point volume filter: may it receive (no plane of the
+/// shaft has it wholly outside), may it occlude per far edge (likewise for
+/// that tetrahedron); each
 /// part computed when first asked for. `known`: the filter is in force for
 /// the face (from the start when it runs eagerly, else from the first
 /// interval where the quadric hits it), so that faces it rejects skip the
@@ -626,14 +626,17 @@ fn propagate_surface(
     }
     out.tested = faces.len() as u64;
     // The same floating-point filter for every structure: a face counts as a
-    // receiver only inside the shaft and as an occluder only inside the
-    // occluder volume of the farthest edge, whatever else a structure returns
-    // (so that the floating-point quadric geometry sees the same faces everywhere).
-    let recv_of = |c: &Cand| *c.filter.recv.get_or_init(|| triangle_may_touch_volume(&c.tri, shaft, 0.0));
+    // receiver only where no plane of the shaft has it wholly outside, and as
+    // an occluder only where no plane of the farthest edge's occluder volume
+    // does, whatever else a structure returns (so that the floating-point
+    // quadric geometry sees the same faces everywhere). A function of the face
+    // and the volume alone, and conservative: every face the lines meet passes.
+    // (Plane by plane rather than the triangle clipped to the volume: the hits
+    // decide the rest, and the clips cost 4 % of all five classes.)
+    let recv_of = |c: &Cand| *c.filter.recv.get_or_init(|| !outside_volume(&c.tri, &shaft.planes));
     let occ_of = |c: &Cand, k: usize| {
-        *c.filter.occ[k].get_or_init(|| {
-            tets.get(k).copied().flatten().is_some_and(|(v, _)| triangle_may_touch_volume(&c.tri, v, 0.0))
-        })
+        *c.filter.occ[k]
+            .get_or_init(|| tets.get(k).copied().flatten().is_some_and(|(v, _)| !outside_volume(&c.tri, &v.planes)))
     };
     // Evaluated lazily (only for faces the quadric hits) when the structure
     // culled well; eagerly when it returned many faces (brute force, BSP
