@@ -11,7 +11,10 @@
 //! adjacent to either scene edge meet every critical line only on that edge
 //! (the edge is tangent from the line's light point) and are skipped as
 //! `adjacent_to_feature`, as are faces whose plane holds a whole scene edge of
-//! the event (T-junctions, decided exactly). For each valid parameter interval, every candidate's
+//! the event (T-junctions, decided exactly). Candidates outside both volumes
+//! of every valid interval's lines (the occluder tetrahedron of its light
+//! sub-segment and far-edge hits, the receiver shaft beyond them) are dropped
+//! before any per-face work. For each valid parameter interval, every candidate's
 //! hit changes only at roots of its own quadratic and affine functions
 //! ([`Quadric::face_breakpoints`]); between consecutive roots of all faces hit,
 //! the visible face changes only where two receivers' planes cross on the line
@@ -48,11 +51,10 @@ struct EeeOut {
 
 /// A face's floating-point volume filter: may it receive (no plane of the
 /// shaft has it wholly outside), may it occlude per far edge (likewise for
-/// that tetrahedron); each
-/// part computed when first asked for. `known`: the filter is in force for
-/// the face (from the start when it runs eagerly, else from the first
-/// interval where the quadric hits it), so that faces it rejects skip the
-/// breakpoint search of later intervals.
+/// that tetrahedron); each part computed when first asked for. `known`: the
+/// filter is in force for the face (from the start when it runs eagerly, else
+/// from the first interval where the quadric hits it), so that faces it
+/// rejects skip the breakpoint search of later intervals.
 #[derive(Default)]
 struct VolumeFilter {
     known: bool,
