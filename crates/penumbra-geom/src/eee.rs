@@ -1045,10 +1045,11 @@ impl Quadric {
     /// The parameters in `(a, b)` where the hit of a local face may change: the
     /// line crosses a triangle edge, becomes parallel to the plane, passes
     /// through the far edge's crossing with the plane, or through the plane at
-    /// the light.
+    /// the light. The face is given by its edge lines ([`TriangleEdges`]) and
+    /// plane.
     pub fn face_breakpoints(
         &self,
-        tri: &[DVec3; 3],
+        edges: &TriangleEdges,
         pl: &FacePlane,
         far: usize,
         (a, b): (f64, f64),
@@ -1057,8 +1058,7 @@ impl Quadric {
     ) -> u64 {
         let mut steps = 0;
         for k in 0..3 {
-            let (r, s) = (tri[k], tri[(k + 1) % 3]);
-            steps += roots_in(self.side_poly(s - r, r.cross(s)), a, b, tol, out);
+            steps += roots_in(self.side_poly(edges.sr[k], edges.rs[k]), a, b, tol, out);
         }
         steps += roots_in([0, 1, 2].map(|k| dot3(pl.n, self.w[k])), a, b, tol, out);
         // q(t) on the plane (q(0) is the local origin).

@@ -540,16 +540,12 @@ fn propagate_surface(
     // Each face once; and only faces inside the occluder or the receiver
     // volume of some interval wide enough to resolve (the floating-point
     // filter every structure gets, before any per-face preparation).
+    let wide = |iv: &EeeInterval| iv.t[1] - iv.t[0] >= res;
     let culls: Vec<Option<[Vec<Plane>; 2]>> = sf
         .intervals
         .iter()
-        .map(
-            |&EeeInterval { t: [ta, tb], far }| {
-                if tb - ta < res { None } else { interval_volumes(sf, ta, tb, far, pred) }
-            },
-        )
+        .map(|iv| if wide(iv) { interval_volumes(sf, iv.t[0], iv.t[1], iv.far, pred) } else { None })
         .collect();
-    let wide = |iv: &EeeInterval| iv.t[1] - iv.t[0] >= res;
     let culled_at = |k: usize, tri: &[DVec3; 3]| {
         culls[k].as_ref().is_some_and(|[near, beyond]| outside_volume(tri, near) && outside_volume(tri, beyond))
     };
@@ -657,8 +653,9 @@ fn propagate_surface(
     let mut sub: Vec<f64> = Vec::new();
     // (One interval: the filter above was its cull.)
     let single = sf.intervals.len() == 1;
-    for (k, &EeeInterval { t: [ta, tb], far }) in sf.intervals.iter().enumerate() {
-        if tb - ta < res {
+    for (k, iv) in sf.intervals.iter().enumerate() {
+        let EeeInterval { t: [ta, tb], far } = *iv;
+        if !wide(iv) {
             // Narrower than the refinement can resolve: no curves (counted).
             out.narrow += 1;
             continue;
@@ -683,7 +680,7 @@ fn propagate_surface(
             let pl = FacePlane::of(&tri);
             let edges = TriangleEdges::of(&tri);
             own.clear();
-            out.steps += quad.face_breakpoints(&tri, &pl, far, (ta, tb), tol, &mut own);
+            out.steps += quad.face_breakpoints(&edges, &pl, far, (ta, tb), tol, &mut own);
             own.extend([ta, tb]);
             own.sort_by(f64::total_cmp);
             own.dedup();
