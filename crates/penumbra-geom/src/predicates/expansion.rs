@@ -45,6 +45,7 @@ fn push_nonzero(h: &mut Parts, x: f64) {
 }
 
 /// Veltkamp's split of a double into two halves of 26 bits.
+#[cfg(not(target_feature = "fma"))]
 #[inline]
 fn split(a: f64) -> (f64, f64) {
     let c = 134_217_729.0 * a; // 2^27 + 1
@@ -52,15 +53,26 @@ fn split(a: f64) -> (f64, f64) {
     (hi, a - hi)
 }
 
-/// Dekker's exact product `a·b = x + y` (no fused multiply-add: the x86-64
-/// baseline has none, and `f64::mul_add` would become a slow library call).
+/// The exact product `a·b = x + y`: with a fused multiply-add, `y` is
+/// `fma(a, b, −x)` (one rounding of the exact `a·b − x`, which is
+/// representable, so exact); without one (the x86-64 baseline, where
+/// `f64::mul_add` would become a slow library call), Dekker's product of
+/// Veltkamp halves. Both give the same `y` wherever Dekker's is exact (no
+/// overflow or underflow in the halves).
 #[inline]
 pub(crate) fn two_product(a: f64, b: f64) -> (f64, f64) {
     let x = a * b;
-    let (ah, al) = split(a);
-    let (bh, bl) = split(b);
-    let err = x - ah * bh - al * bh - ah * bl;
-    (x, al * bl - err)
+    #[cfg(target_feature = "fma")]
+    {
+        (x, a.mul_add(b, -x))
+    }
+    #[cfg(not(target_feature = "fma"))]
+    {
+        let (ah, al) = split(a);
+        let (bh, bl) = split(b);
+        let err = x - ah * bh - al * bh - ah * bl;
+        (x, al * bl - err)
+    }
 }
 
 impl Expansion {
