@@ -212,16 +212,13 @@ pub fn triangle_may_touch_wedge(t: &[DVec3; 3], q: &crate::WedgeQuery, eps: f64)
     if q.regions.is_empty() {
         return true;
     }
-    // The part of the triangle within eps of the plane: clip to the slab.
-    let below = Plane { n: -q.plane.n, d: -q.plane.d };
-    let mut slab = StackPoly::of(t);
-    if !slab.clip(&q.plane, eps) || !slab.clip(&below, eps) {
-        return false;
-    }
+    // The part of the triangle within eps of the plane.
+    let mut slab = StackPoly::slab(t, d, eps);
     let last = q.regions.len() - 1;
     q.regions.iter().enumerate().any(|(i, reg)| {
-        // (The slab part lies in the triangle, so its corners can decide.)
-        corner_decision(t, reg, eps).unwrap_or_else(|| {
+        // (The slab part is convex, so its own corners can decide: all outside
+        // one plane, or all inside every plane.)
+        corner_decision(slab.corners(), reg, eps).unwrap_or_else(|| {
             // (The last region clips the slab itself: no copy.)
             if i == last {
                 return reg.iter().all(|pl| slab.clip(pl, eps));
@@ -235,14 +232,19 @@ pub fn triangle_may_touch_wedge(t: &[DVec3; 3], q: &crate::WedgeQuery, eps: f64)
 /// What a triangle's corners alone decide against the convex set below
 /// `planes` (grown by `eps`): `Some(false)` when all lie outside one plane,
 /// `Some(true)` when all lie inside every plane, `None` otherwise.
-fn corner_decision(t: &[DVec3; 3], planes: &[Plane], eps: f64) -> Option<bool> {
+fn corner_decision(t: &[DVec3], planes: &[Plane], eps: f64) -> Option<bool> {
     let mut all_inside = true;
     for pl in planes {
-        let d = t.map(|p| pl.distance(p) - eps);
-        if d.iter().all(|&x| x > 0.0) {
+        let (mut outside, mut inside) = (true, true);
+        for &p in t {
+            let d = pl.distance(p) - eps;
+            outside &= d > 0.0;
+            inside &= d <= 0.0;
+        }
+        if outside {
             return Some(false);
         }
-        all_inside &= d.iter().all(|&x| x <= 0.0);
+        all_inside &= inside;
     }
     all_inside.then_some(true)
 }
@@ -266,6 +268,41 @@ impl StackPoly {
         let mut a = [DVec3::ZERO; Self::CAP];
         a[..3].copy_from_slice(t);
         StackPoly::Stack(a, 3)
+    }
+
+    /// The part of triangle `t` where `-eps ≤ d ≤ eps`, `d` being an affine
+    /// function with values `d` at the corners (the triangle clipped to both
+    /// sides of a slab in one walk: each edge contributes its start when inside
+    /// and its crossings of the two levels, in the order met). Not empty when
+    /// the corners' values do not all lie on one side of the slab.
+    fn slab(t: &[DVec3; 3], d: [f64; 3], eps: f64) -> Self {
+        let mut a = [DVec3::ZERO; Self::CAP];
+        let mut m = 0;
+        for i in 0..3 {
+            let j = if i == 2 { 0 } else { i + 1 };
+            let (p, q, dp, dq) = (t[i], t[j], d[i], d[j]);
+            if -eps <= dp && dp <= eps {
+                a[m] = p;
+                m += 1;
+            }
+            let levels = if dp < dq { [-eps, eps] } else { [eps, -eps] };
+            for l in levels {
+                let (ep, eq) = (dp - l, dq - l);
+                if (ep < 0.0 && eq > 0.0) || (ep > 0.0 && eq < 0.0) {
+                    a[m] = p + (q - p) * (ep / (ep - eq));
+                    m += 1;
+                }
+            }
+        }
+        StackPoly::Stack(a, m)
+    }
+
+    /// The corners left.
+    fn corners(&self) -> &[DVec3] {
+        match self {
+            StackPoly::Stack(a, n) => &a[..*n],
+            StackPoly::Heap(v) => v,
+        }
     }
 
     /// Clips to `n · x ≤ d + eps`; `false` when nothing is left.
@@ -399,10 +436,7 @@ mod tests {
 
     /// The corners of a [`StackPoly`] (empty when clipped away).
     fn corners(p: &StackPoly) -> Vec<DVec3> {
-        match p {
-            StackPoly::Stack(a, n) => a[..*n].to_vec(),
-            StackPoly::Heap(v) => v.clone(),
-        }
+        p.corners().to_vec()
     }
 
     /// The clip on the stack is [`clip_polygon`] bit for bit, past
@@ -436,5 +470,50 @@ mod tests {
             }
         }
         assert!(clipped > 4000, "{clipped}");
+    }
+
+    /// The one-walk slab part is the triangle clipped to both sides of the
+    /// slab in turn: the same corners in the same cyclic order (up to
+    /// rounding: crossings are taken on the original edges), including
+    /// corners on a level and slabs wider than the triangle.
+    #[test]
+    fn slab_part_is_the_two_clips() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rnd = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut shapes = std::collections::BTreeSet::new();
+        for case in 0..4000 {
+            let t = [0, 1, 2].map(|_| DVec3::new(rnd(), rnd(), rnd()));
+            let n = DVec3::new(rnd(), rnd(), rnd()).normalize();
+            let eps = [1e-3, 0.05, 0.3, 2.0][case % 4];
+            // Some planes through a corner, some a level's width from one.
+            let d = match case % 5 {
+                0 => n.dot(t[0]),
+                1 => n.dot(t[1]) + eps,
+                _ => 0.5 * rnd(),
+            };
+            let pl = Plane { n, d };
+            let vals = t.map(|p| pl.distance(p));
+            if vals.iter().all(|&x| x > eps) || vals.iter().all(|&x| x < -eps) {
+                continue;
+            }
+            let below = Plane { n: -n, d: -d };
+            let mut two = StackPoly::of(&t);
+            let kept = two.clip(&pl, eps) && two.clip(&below, eps);
+            let one = StackPoly::slab(&t, vals, eps);
+            let (a, b) = (corners(&one), corners(&two));
+            assert_eq!(!a.is_empty(), kept, "case {case}");
+            assert_eq!(a.len(), b.len(), "case {case}: {a:?} vs {b:?}");
+            for (x, y) in a.iter().zip(&b) {
+                assert!(x.distance(*y) < 1e-12, "case {case}: {a:?} vs {b:?}");
+            }
+            shapes.insert(a.len());
+        }
+        // Triangles wholly inside, cut on one side, on both sides, through corners.
+        assert!(shapes.len() >= 4, "{shapes:?}");
     }
 }
