@@ -143,19 +143,28 @@ fn prepare(l: &Lin) -> Option<(PreparedPlane, bool)> {
     }
 }
 
-/// [`Constraint::excludes_triangle`], through the constraint's prepared
-/// orientation when it has one (the same signs: `sign_fast` of an
+/// The sign of the linear form of `c` (before its `flip`) at `x`, as
+/// [`Constraint::excludes_triangle`] finds it: through the form's prepared
+/// orientation when it has one (the same sign: `sign_fast` of an
 /// orientation form is that orientation, negated where `negated`).
 #[inline]
-fn excludes(c: &Constraint, prep: &Option<(PreparedPlane, bool)>, tri: &[DVec3; 3], pred: &Predicates) -> bool {
+fn form_sign(c: &Constraint, prep: &Option<(PreparedPlane, bool)>, x: DVec3, pred: &Predicates) -> Sign {
     match prep {
-        None => c.excludes_triangle(tri, pred),
-        Some((pp, negated)) => tri.iter().all(|&x| {
+        None => c.lin.sign_fast(x, pred),
+        Some((pp, negated)) => {
             let s = pred.orient3d_prepared(pp, x);
-            let s = if *negated != c.flip { s.flip() } else { s };
-            s == Sign::Negative || (c.strict && s == Sign::Zero)
-        }),
+            if *negated { s.flip() } else { s }
+        }
     }
+}
+
+/// Whether a point where the form of `c` has sign `s` lies outside `c`
+/// (strictly, or on the boundary of a strict constraint): a triangle all of
+/// whose vertices do is excluded ([`Constraint::excludes_triangle`]).
+#[inline]
+fn excluded_by(c: &Constraint, s: Sign) -> bool {
+    let s = if c.flip { s.flip() } else { s };
+    s == Sign::Negative || (c.strict && s == Sign::Zero)
 }
 
 /// The exact point of a clip bound: an end of the segment, or where the
@@ -533,10 +542,20 @@ impl PlanarWedge {
         if !(s.iter().any(|x| x.is_zero()) || (pos && neg)) {
             return TriangleCut::default();
         }
-        let excluded = |list: usize, cons: &[Constraint]| {
-            cons.iter()
-                .zip(&self.form_of[list])
-                .any(|(c, &k)| excludes(c, &self.forms_prepared[k as usize], &tri, pred))
+        // The constraint lists share their forms (VE: the two side lines in
+        // all three, the edge line in `near` and `far` with opposite sides):
+        // each form's sign at each vertex is found once, when first asked.
+        let mut form_signs: smallvec::SmallVec<[[Option<Sign>; 3]; 8]> =
+            smallvec::smallvec![[None; 3]; self.forms.len()];
+        let mut excluded = |list: usize, cons: &[Constraint]| {
+            cons.iter().zip(&self.form_of[list]).any(|(c, &k)| {
+                let signs = &mut form_signs[k as usize];
+                (0..3).all(|m| {
+                    let s =
+                        *signs[m].get_or_insert_with(|| form_sign(c, &self.forms_prepared[k as usize], tri[m], pred));
+                    excluded_by(c, s)
+                })
+            })
         };
         let (skip_hit, skip_near, skip_far) =
             (!with_near || excluded(0, &self.hit), !with_near || excluded(1, &self.near), excluded(2, &self.far));
@@ -779,6 +798,11 @@ mod tests {
     /// constraint, on VE and EV wedges (with and without a light plane) and
     /// triangles of small lattice points (vertices on the constraint planes
     /// are common), in both predicate modes.
+    /// The exclusion test of [`PlanarWedge::cut`] for one constraint.
+    fn excludes(c: &Constraint, prep: &Option<(PreparedPlane, bool)>, tri: &[DVec3; 3], pred: &Predicates) -> bool {
+        tri.iter().all(|&x| excluded_by(c, form_sign(c, prep, x, pred)))
+    }
+
     #[test]
     fn prepared_exclusion_is_the_constraints_own() {
         let mut rnd = crate::test_uniform(5);
