@@ -27,6 +27,20 @@ pub struct Lin {
 }
 
 impl Lin {
+    /// The form as a prepared orientation when it is one: `orient3d(p, u₁,
+    /// w₁, ·)` (`false`), or `orient3d(p, u₁, w₀, ·)` negated (`true`), as
+    /// [`Lin::sign_fast`] reads it; `None` for other forms.
+    pub(crate) fn prepared(&self) -> Option<(crate::predicates::PreparedPlane, bool)> {
+        use crate::predicates::PreparedPlane;
+        if self.u[0] == self.p && self.w[0] == self.p {
+            Some((PreparedPlane::new(self.p, self.u[1], self.w[1]), false))
+        } else if self.u[0] == self.p && self.w[1] == self.p {
+            Some((PreparedPlane::new(self.p, self.u[1], self.w[0]), true))
+        } else {
+            None
+        }
+    }
+
     /// `h(x) = det[b − a, c − a, x − a]`, i.e. `orient3d(a, b, c, x)`: positive in
     /// front of the counter-clockwise triangle `a, b, c`.
     pub fn plane(a: DVec3, b: DVec3, c: DVec3) -> Lin {

@@ -23,7 +23,7 @@
 
 use crate::exact::{Lin, Pt, Weights, lin_at, lin_at_weights, orient_pts, orient_weights};
 use crate::predicates::{Expansion, Interval};
-use crate::predicates::{Field, Predicates, Sign};
+use crate::predicates::{Field, Predicates, PreparedPlane, Sign};
 use crate::wedge_triangle::PlanarWedge;
 use glam::{DVec2, DVec3};
 use std::cmp::Ordering;
@@ -74,6 +74,10 @@ struct Entry {
     pt: Pt,
     rev: bool,
     w: Weights<Interval>,
+    /// A ball around the exact point: centre and radius ([`point_box`],
+    /// grown by the rounding of the centre's coordinates).
+    c: DVec3,
+    r: f64,
     /// Angle of the critical line in the floating-point frame of the wedge,
     /// and a rigorous bound on its error (infinite when unknown).
     theta: f64,
@@ -223,7 +227,8 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
         } else {
             f64::INFINITY
         };
-        Entry { pt, rev, w, theta, delta }
+        let r = (r + 2.0 * f64::EPSILON * (c.x.abs() + c.y.abs() + c.z.abs())) * (1.0 + 1e-12);
+        Entry { pt, rev, w, c, r, theta, delta }
     };
     let cmp = |x: &Entry, y: &Entry| -> Ordering {
         if x.pt == y.pt && x.rev == y.rev {
@@ -345,14 +350,24 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
     for (li, &i) in live.iter().enumerate() {
         live_ix[i] = li;
     }
-    // The sign of piece `j`'s plane at the ends of piece `i` (from the ends'
-    // interval weights, computed once with their entries).
+    // The sign of piece `j`'s plane at the ends of piece `i`: from the plane
+    // prepared (once per piece, on demand) and the end's ball where that
+    // proves it, else from the ends' interval weights (computed once with
+    // their entries), else exactly.
+    let prepared: Vec<std::cell::OnceCell<Option<(PreparedPlane, bool)>>> =
+        pieces.iter().map(|_| std::cell::OnceCell::new()).collect();
     let ends_side = |i: usize, j: usize| -> [Sign; 2] {
         let h = &pieces[j].plane;
+        let pp = prepared[j].get_or_init(|| h.prepared());
         [0, 1].map(|k| {
             let pt = &pieces[i].ends[k];
-            let w = &entries[2 + 2 * live_ix[i] + k].w;
-            pred.sign_of_expr(|| lin_at_weights(h, pt, w), || lin_at::<Expansion>(h, pt))
+            let e = &entries[2 + 2 * live_ix[i] + k];
+            if let Some((pp, negated)) = pp
+                && let Some(s) = pred.orient3d_prepared_ball(pp, e.c, e.r)
+            {
+                return if *negated { s.flip() } else { s };
+            }
+            pred.sign_of_expr(|| lin_at_weights(h, pt, &e.w), || lin_at::<Expansion>(h, pt))
         })
     };
     let mut rel_cache: BTreeMap<(usize, usize), Rel> = BTreeMap::new();

@@ -134,13 +134,7 @@ pub struct TriangleCut {
 /// it: `orient3d(p, u₁, w₁, ·)`, or `orient3d(p, u₁, w₀, ·)` negated; `None`
 /// for other forms.
 fn prepare(l: &Lin) -> Option<(PreparedPlane, bool)> {
-    if l.u[0] == l.p && l.w[0] == l.p {
-        Some((PreparedPlane::new(l.p, l.u[1], l.w[1]), false))
-    } else if l.u[0] == l.p && l.w[1] == l.p {
-        Some((PreparedPlane::new(l.p, l.u[1], l.w[0]), true))
-    } else {
-        None
-    }
+    l.prepared()
 }
 
 /// The sign of the linear form of `c` (before its `flip`) at `x`, as

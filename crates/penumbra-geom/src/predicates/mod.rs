@@ -322,6 +322,31 @@ impl Predicates {
         self.orient3d(a, b, c, d)
     }
 
+    /// The sign of [`Predicates::orient3d`] of the prepared plane's points and
+    /// every point within distance `r` of `c`, when the fast filter proves it
+    /// ([`Mode::Fast`] only; `None` otherwise, and in the other modes, so the
+    /// caller decides as it would without this filter). The determinant is
+    /// affine in its last point with gradient the exact normal, so its value
+    /// anywhere in the ball is that at `c` (within the prepared bound) plus at
+    /// most `|n| r`; the computed normal is within `8ε` of its terms'
+    /// magnitudes of the exact one.
+    #[inline]
+    pub fn orient3d_prepared_ball(&self, p: &PreparedPlane, c: DVec3, r: f64) -> Option<Sign> {
+        if self.mode != Mode::Fast || r.is_nan() || r < 0.0 {
+            return None;
+        }
+        let (v, bound) = p.value_bound(c);
+        let grow = (p.n.length() + PREPARED_ERRBOUND * p.perm.length()) * r;
+        let total = (bound + grow) * (1.0 + 1e-12);
+        if v > total {
+            Some(Sign::Positive)
+        } else if -v > total {
+            Some(Sign::Negative)
+        } else {
+            None
+        }
+    }
+
     /// An interval around `det[b − a, c − a, d − a]` of the prepared plane's
     /// points and `d`, from the bound of [`Predicates::orient3d_prepared`],
     /// when it excludes zero (`None` otherwise: the caller evaluates
@@ -523,6 +548,45 @@ fn robust_orient3d(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> Sign {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The ball filter's sign is the exact sign at every point of the ball:
+    /// planes through rounded points, balls near and across them (radii up to
+    /// past the distance to the plane), checked at the centre and at points
+    /// of the ball towards and away from the plane and in random directions;
+    /// undecided across the plane, and always undecided outside the fast mode.
+    #[test]
+    fn ball_filter_sign_holds_in_the_whole_ball() {
+        let mut rnd = crate::test_uniform(23);
+        let exact = Predicates::new(Mode::Exact);
+        let fast = Predicates::new(Mode::Fast);
+        let (mut decided, mut across) = (0, 0);
+        for i in 0..20000 {
+            let scale = [1.0, 1e-3, 1e3][i % 3];
+            let mut pt = || DVec3::new(rnd(), rnd(), rnd()) * scale + DVec3::splat(0.1 * scale);
+            let (a, b, c) = (pt(), pt(), pt());
+            let pp = PreparedPlane::new(a, b, c);
+            let Some(n) = (b - a).cross(c - a).try_normalize() else { continue };
+            // A centre at distance t from the plane, a radius around t.
+            let t = rnd() * scale * [1e-1, 1e-6, 1e-12][i % 5 % 3];
+            let centre = a + (b - a) * rnd().abs() + (c - a) * rnd().abs() * 0.5 + n * t;
+            let r = t.abs() * (1.0 + rnd()) * [1.0, 0.5, 1.1][i % 7 % 3];
+            assert_eq!(exact.orient3d_prepared_ball(&pp, centre, r), None);
+            let got = fast.orient3d_prepared_ball(&pp, centre, r);
+            let mut probes = vec![centre, centre + n * (r * 0.999_999), centre - n * (r * 0.999_999)];
+            for _ in 0..4 {
+                let d = DVec3::new(rnd(), rnd(), rnd()).normalize_or_zero();
+                probes.push(centre + d * (r * rnd().abs() * 0.999_999));
+            }
+            let signs: Vec<Sign> = probes.iter().map(|&x| exact.orient3d(a, b, c, x)).collect();
+            if let Some(s) = got {
+                decided += 1;
+                assert!(signs.iter().all(|&e| e == s), "{a:?} {b:?} {c:?} {centre:?} {r:e}: {s:?} vs {signs:?}");
+            } else if signs.iter().any(|&e| e != signs[0]) {
+                across += 1;
+            }
+        }
+        assert!(decided > 5000 && across > 1000, "{decided} {across}");
+    }
 
     /// The axis-edge shortcut is the exact sign: lattice points where some
     /// pair differs in one coordinate only (every pair and axis in turn, the
