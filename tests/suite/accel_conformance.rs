@@ -136,8 +136,8 @@ fn needed_faces(w: &PlanarWedge, tris: &[[DVec3; 3]], pred: &Predicates) -> Vec<
                 (near.intersects, near.coplanar, near.near, near.back),
                 (cut.intersects, cut.coplanar, cut.near, cut.back)
             );
-            assert!(near.far.is_none() && (cut.far.is_none() || near.far_pending));
-            assert_eq!(w.cut_triangle_far(t, pred), cut.far);
+            assert!(near.far.is_none());
+            assert_eq!(near.far_pending.map(|p| w.cut_triangle_far(t, &p, pred)), cut.far);
             cut.intersects
                 || cut.near.is_some_and(|e| in_range(e, false))
                 || cut.far.is_some_and(|e| in_range(e, w.kind == WedgeKind::EvnNear))

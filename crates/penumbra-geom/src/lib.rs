@@ -47,4 +47,4 @@ pub use exact::{Constraint, Lin, Pt};
 pub use plane::{Plane, Side};
 pub use predicates::{Expansion, Field, Interval, Mode, Predicates, PreparedPlane, Sign};
 pub use visibility::{Piece, Span, Visibility};
-pub use wedge_triangle::{PlanarWedge, TriangleCut, WedgeError, WedgeKind};
+pub use wedge_triangle::{PendingFar, PlanarWedge, TriangleCut, WedgeError, WedgeKind};

@@ -125,9 +125,28 @@ pub struct TriangleCut {
     /// EvnFar: the trace in the region between the light and the apex (a
     /// candidate occluder whose critical-line direction is reversed).
     pub back: Option<[Pt; 2]>,
-    /// [`PlanarWedge::cut_triangle_near`]: the far trace was not computed but
-    /// may be non-empty (`far` is `None` either way there).
-    pub far_pending: bool,
+    /// [`PlanarWedge::cut_triangle_near`]: the far trace is not empty; its
+    /// points were not built (`far` is `None` there), and
+    /// [`PlanarWedge::cut_triangle_far`] builds them from this.
+    pub far_pending: Option<PendingFar>,
+}
+
+/// A far trace decided but not built: its exact clip of the triangle's trace
+/// and how to rebuild the trace's two ends (see [`PlanarWedge::cut_triangle_far`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PendingFar {
+    clip: Clip,
+    ends: [TraceEnd; 2],
+}
+
+/// One end of a triangle's trace in the wedge plane.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum TraceEnd {
+    /// A vertex of the triangle, or an input point of the wedge on an edge.
+    At(DVec3),
+    /// The crossing of the edge from vertex `i` to vertex `j` with the wedge
+    /// plane, where the plane's signs are `si`, `sj`.
+    Edge { i: u8, j: u8, si: Sign, sj: Sign },
 }
 
 /// An orientation form prepared for [`excludes`], as [`Lin::sign_fast`] reads
@@ -500,25 +519,33 @@ impl PlanarWedge {
 
     /// Exact test of a triangle against the wedge, and its visibility traces.
     pub fn cut_triangle(&self, tri: [DVec3; 3], pred: &Predicates) -> TriangleCut {
-        self.cut(tri, pred, true, true)
+        self.cut(tri, pred, true)
     }
 
-    /// [`Self::cut_triangle`] without the far trace: `intersects`, `coplanar`,
-    /// `near` and `back` are the same, `far` is `None`, and `far_pending` tells
-    /// whether the far trace may be non-empty (so that a caller can first see
-    /// whether the occluders alone already hide every critical line, and then
-    /// ask [`Self::cut_triangle_far`] for it).
+    /// [`Self::cut_triangle`] without building the far trace's points:
+    /// `intersects`, `coplanar`, `near` and `back` are the same, `far` is
+    /// `None`, and `far_pending` is set exactly when the far trace is not
+    /// empty (so that a caller can first see whether the occluders alone
+    /// already hide every critical line, and then ask
+    /// [`Self::cut_triangle_far`] for its points).
     pub fn cut_triangle_near(&self, tri: [DVec3; 3], pred: &Predicates) -> TriangleCut {
-        self.cut(tri, pred, true, false)
+        self.cut(tri, pred, false)
     }
 
-    /// The far trace of [`Self::cut_triangle`] alone (the other fields are
-    /// left at their defaults).
-    pub fn cut_triangle_far(&self, tri: [DVec3; 3], pred: &Predicates) -> Option<[Pt; 2]> {
-        self.cut(tri, pred, false, true).far
+    /// The far trace of [`Self::cut_triangle`], from the `far_pending` that
+    /// [`Self::cut_triangle_near`] gave for the same triangle.
+    pub fn cut_triangle_far(&self, tri: [DVec3; 3], pending: &PendingFar, pred: &Predicates) -> [Pt; 2] {
+        let wl = self.lin();
+        let [e0, e1] = pending.ends.map(|e| match e {
+            TraceEnd::At(x) => Pt::At(x),
+            TraceEnd::Edge { i, j, si, sj } => Pt::cross_known(tri[i as usize], tri[j as usize], wl, si, sj),
+        });
+        let tplane = Lin::plane(tri[0], tri[1], tri[2]);
+        let c = pending.clip;
+        [c.lo, c.hi].map(|b| bound_pt(b, &e0, &e1, &self.far, tplane, pred))
     }
 
-    fn cut(&self, tri: [DVec3; 3], pred: &Predicates, with_near: bool, with_far: bool) -> TriangleCut {
+    fn cut(&self, tri: [DVec3; 3], pred: &Predicates, with_far: bool) -> TriangleCut {
         let [w0, w1, w2] = self.plane_points;
         let s = tri.map(|p| pred.orient3d_prepared(&self.w_prepared, p));
         let pos = s.contains(&Sign::Positive);
@@ -551,9 +578,8 @@ impl PlanarWedge {
                 })
             })
         };
-        let (skip_hit, skip_near, skip_far) =
-            (!with_near || excluded(0, &self.hit), !with_near || excluded(1, &self.near), excluded(2, &self.far));
-        let skip_back = !with_near || self.back.is_empty() || excluded(3, &self.back);
+        let (skip_hit, skip_near, skip_far) = (excluded(0, &self.hit), excluded(1, &self.near), excluded(2, &self.far));
+        let skip_back = self.back.is_empty() || excluded(3, &self.back);
         if skip_hit && skip_near && skip_far && skip_back {
             return TriangleCut::default();
         }
@@ -582,9 +608,11 @@ impl PlanarWedge {
         let wl = self.lin();
         // Trace endpoints, with their recipe from the triangle's vertices.
         let mut ends: smallvec::SmallVec<[(Pt, (usize, usize)); 3]> = smallvec::SmallVec::new();
+        let mut recipes: smallvec::SmallVec<[TraceEnd; 3]> = smallvec::SmallVec::new();
         for i in 0..3 {
             if s[i].is_zero() {
                 ends.push((Pt::At(tri[i]), (i, i)));
+                recipes.push(TraceEnd::At(tri[i]));
             }
         }
         for (i, j) in [(0, 1), (1, 2), (2, 0)] {
@@ -596,6 +624,10 @@ impl PlanarWedge {
                 ends.push(match hit {
                     Some(x) => (Pt::At(x), (usize::MAX, 0)),
                     None => (Pt::cross_known(tri[i], tri[j], wl, s[i], s[j]), (i, j)),
+                });
+                recipes.push(match hit {
+                    Some(x) => TraceEnd::At(x),
+                    None => TraceEnd::Edge { i: i as u8, j: j as u8, si: s[i], sj: s[j] },
                 });
             }
         }
@@ -640,21 +672,26 @@ impl PlanarWedge {
         // form (the constraint lists share their bounding lines).
         let fv: smallvec::SmallVec<[std::cell::OnceCell<[Interval; 3]>; 8]> =
             self.forms.iter().map(|_| std::cell::OnceCell::new()).collect();
+        // And at the two trace ends (the far list repeats the hit list's forms).
+        let fe: smallvec::SmallVec<[std::cell::OnceCell<(Interval, Interval)>; 8]> =
+            self.forms.iter().map(|_| std::cell::OnceCell::new()).collect();
         let fast_clip = |list: usize, cons: &[Constraint]| -> Option<Option<Clip>> {
             let ab = cons.iter().zip(&self.form_of[list]).map(|(c, &k)| {
-                let hv = fv[k as usize].get_or_init(|| {
-                    tri.map(|t| {
-                        let prepared = match &self.forms_prepared[k as usize] {
-                            Some((pp, negated)) if !c.lin.vanishes_at(t) => {
-                                Predicates::orient3d_prepared_interval(pp, t)
-                                    .map(|v| if *negated { v.neg() } else { v })
-                            }
-                            _ => None,
-                        };
-                        prepared.unwrap_or_else(|| c.lin.eval_orient::<Interval>(t))
-                    })
-                });
-                (value(c, hv, r0, e0), value(c, hv, r1, e1))
+                *fe[k as usize].get_or_init(|| {
+                    let hv = fv[k as usize].get_or_init(|| {
+                        tri.map(|t| {
+                            let prepared = match &self.forms_prepared[k as usize] {
+                                Some((pp, negated)) if !c.lin.vanishes_at(t) => {
+                                    Predicates::orient3d_prepared_interval(pp, t)
+                                        .map(|v| if *negated { v.neg() } else { v })
+                                }
+                                _ => None,
+                            };
+                            prepared.unwrap_or_else(|| c.lin.eval_orient::<Interval>(t))
+                        })
+                    });
+                    (value(c, hv, r0, e0), value(c, hv, r1, e1))
+                })
             });
             // Two crossings the filter cannot order (nearly or exactly at one
             // place): their order alone, exactly, rather than the whole clip.
@@ -712,13 +749,16 @@ impl PlanarWedge {
                 panic!("a face crosses the open light polygon (excluded by PlanarWedge::evn's contract)")
             }
         };
-        let piece = |list: usize, cons: &[Constraint], border: Option<usize>, cut: bool| -> Option<[Pt; 2]> {
+        // A trace's clip by one list, unless it lies on the list's border line.
+        let piece_clip = |list: usize, cons: &[Constraint], border: Option<usize>| -> Option<Clip> {
             let c = clip_cut(list, cons)?;
-            if let Some(b) = border
-                && c.on_boundary & (1 << b) != 0
-            {
-                return None;
+            match border {
+                Some(b) if c.on_boundary & (1 << b) != 0 => None,
+                _ => Some(c),
             }
+        };
+        let piece = |list: usize, cons: &[Constraint], border: Option<usize>, cut: bool| -> Option<[Pt; 2]> {
+            let c = piece_clip(list, cons, border)?;
             Some([c.lo, c.hi].map(|b| match (&self.evn, b) {
                 (Some(ev), Bound::Cross(2)) if cut => light_cut(ev),
                 _ => bound_pt(b, e0, e1, cons, tplane, pred),
@@ -726,16 +766,18 @@ impl PlanarWedge {
         };
         let near_cut = self.kind == WedgeKind::EvnNear;
         let traces = ends.len() == 2 && !through_apex && !degenerate;
-        let (near, far, back) = if traces {
-            (
-                if skip_near { None } else { piece(1, &self.near, self.near_border, near_cut) },
-                if skip_far || !with_far { None } else { piece(2, &self.far, self.far_border, false) },
-                if skip_back { None } else { piece(3, &self.back, Some(2), true) },
-            )
-        } else {
-            (None, None, None)
+        if !traces {
+            return TriangleCut { intersects, ..TriangleCut::default() };
+        }
+        let near = if skip_near { None } else { piece(1, &self.near, self.near_border, near_cut) };
+        let back = if skip_back { None } else { piece(3, &self.back, Some(2), true) };
+        let far_clip = if skip_far { None } else { piece_clip(2, &self.far, self.far_border) };
+        let (far, far_pending) = match far_clip {
+            Some(c) if with_far => (Some([c.lo, c.hi].map(|b| bound_pt(b, e0, e1, &self.far, tplane, pred))), None),
+            Some(clip) => (None, Some(PendingFar { clip, ends: [recipes[0], recipes[1]] })),
+            None => (None, None),
         };
-        TriangleCut { intersects, coplanar: false, near, far, back, far_pending: traces && !skip_far && !with_far }
+        TriangleCut { intersects, coplanar: false, near, far, back, far_pending }
     }
 
     /// Floating-point bounds for acceleration queries: the wedge plane and a

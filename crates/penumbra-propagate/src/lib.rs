@@ -20,7 +20,7 @@ use glam::DVec3;
 use penumbra_accel::{Accelerator, QueryStats, Scratch, WedgeQuery};
 use penumbra_events::{EventClass, PlanarEvent, enumerate_ev, enumerate_evn, enumerate_ve};
 use penumbra_geom::visibility::{Piece, occluders_may_cover, solve};
-use penumbra_geom::{Lin, Mode, Predicates, RationalArc, Sign};
+use penumbra_geom::{Lin, Mode, PendingFar, Predicates, RationalArc, Sign};
 use penumbra_scene::{ClassSpec, LightKind, Receivers, Scene};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
@@ -190,7 +190,7 @@ pub fn run(
                 .par_iter()
                 .enumerate()
                 .map_init(
-                    || (Scratch::default(), Vec::<u32>::new(), Vec::<Piece>::new(), Vec::<u32>::new()),
+                    || (Scratch::default(), Vec::<u32>::new(), Vec::<Piece>::new(), Vec::<(u32, PendingFar)>::new()),
                     |(scratch, cands, pieces, pending), (ei, ev)| {
                         let r = propagate_one(
                             scene,
@@ -266,7 +266,7 @@ fn propagate_one(
     scratch: &mut Scratch,
     cands: &mut Vec<u32>,
     pieces: &mut Vec<Piece>,
-    pending: &mut Vec<u32>,
+    pending: &mut Vec<(u32, PendingFar)>,
 ) -> EventOut {
     let mut out = EventOut { tested: 0, intersected: 0, faces_away: 0, adjacent: 0, curves: Vec::new() };
     let wedge = match ev.wedge(scene, pred) {
@@ -284,9 +284,10 @@ fn propagate_one(
     // prove inert: they meet the wedge plane only in the feature itself.
     let inert = inert_faces(scene, ev, &wedge, pred);
     pieces.clear();
-    // The intersection test and the occluders first; the far traces only when
-    // some could be non-empty and the occluders leave a critical line free
-    // (on the interior, 41 % of VE events are wholly occluded).
+    // The intersection test, the occluders and the far clips first; the far
+    // traces' points only when some are non-empty and the occluders leave a
+    // critical line free (on the interior, 41 % of VE events are wholly
+    // occluded).
     pending.clear();
     for &f in cands.iter() {
         if inert.binary_search(&f).is_ok() {
@@ -304,8 +305,8 @@ fn propagate_one(
         if let Some(ends) = cut.back {
             pieces.push(Piece { face: f, plane: planes[f as usize], near: true, back: true, ends });
         }
-        if cut.far_pending {
-            pending.push(f);
+        if let Some(far) = cut.far_pending {
+            pending.push((f, far));
         }
     }
     // Curves come from far traces only.
@@ -316,10 +317,9 @@ fn propagate_one(
     {
         return out;
     }
-    for &f in pending.iter() {
-        if let Some(ends) = wedge.cut_triangle_far(scene.triangle(f), pred) {
-            pieces.push(Piece { face: f, plane: planes[f as usize], near: false, back: false, ends });
-        }
+    for (f, far) in pending.iter() {
+        let ends = wedge.cut_triangle_far(scene.triangle(*f), far, pred);
+        pieces.push(Piece { face: *f, plane: planes[*f as usize], near: false, back: false, ends });
     }
     // Pieces in the order of one pass over the candidates: by face, then
     // near, back, far.
