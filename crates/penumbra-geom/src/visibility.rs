@@ -73,7 +73,9 @@ pub struct Visibility {
 struct Entry {
     pt: Pt,
     rev: bool,
-    w: Weights<Interval>,
+    /// The point's interval weights, for the rare decisions its ball leaves
+    /// open (computed on first use).
+    w: std::cell::OnceCell<Weights<Interval>>,
     /// A ball around the exact point: centre and radius ([`point_box`],
     /// grown by the rounding of the centre's coordinates).
     c: DVec3,
@@ -111,6 +113,51 @@ fn point_box(pt: &Pt, w: &Weights<Interval>) -> (DVec3, f64) {
             (c, r2.sqrt() * (1.0 + 1e-12))
         }
     }
+}
+
+impl Entry {
+    fn weights(&self) -> &Weights<Interval> {
+        self.w.get_or_init(|| Weights::of(&self.pt))
+    }
+}
+
+/// A ball around an exact point: the point itself for an input point; for
+/// the crossing of a line `p q` with an orientation plane (the usual case),
+/// `c = p + (q − p) t` with `t = h(p) / (h(p) − h(q))` from the plane's
+/// prepared values and a radius from their error bounds; otherwise `None`.
+///
+/// With `|h(p) − ĥp| ≤ ep`, `|h(q) − ĥq| ≤ eq` and `d = ĥp − ĥq`, the exact
+/// parameter differs from `ĥp / d` by at most `(|ĥp| (ep + eq) + ep |d|) /
+/// (|d| (|d| − ep − eq))`; the rounding of `t` (two operations) and of `c`
+/// (three per coordinate) add `2.5 ε |t|` and `2 ε (|p| + |q − p| |t|)`.
+fn point_ball(pt: &Pt) -> Option<(DVec3, f64)> {
+    match *pt {
+        Pt::At(x) => Some((x, 0.0)),
+        Pt::Cross { p, q, plane, .. } => {
+            let (pp, false) = plane.prepared()? else { return None };
+            let (t, dt) = crossing_parameter(&pp, p, q)?;
+            let pq = q - p;
+            let c = p + pq * t;
+            let l1 = |v: DVec3| v.x.abs() + v.y.abs() + v.z.abs();
+            let r = (pq.length() * dt + 2.0 * f64::EPSILON * (l1(p) + l1(pq) * t.abs())) * (1.0 + 1e-10);
+            r.is_finite().then_some((c, r))
+        }
+    }
+}
+
+/// The parameter `t` of the crossing of the line `p + (q − p) t` with the
+/// prepared plane, and a bound on its error (see [`point_ball`]); `None` when
+/// the bounds cannot separate `h(p)` from `h(q)`.
+fn crossing_parameter(pp: &PreparedPlane, p: DVec3, q: DVec3) -> Option<(f64, f64)> {
+    let ((hp, ep), (hq, eq)) = (pp.value_bound(p), pp.value_bound(q));
+    let d = hp - hq;
+    let t = hp / d;
+    let (dl, du) = (d.abs() * (1.0 - 2.0 * f64::EPSILON), d.abs() * (1.0 + 2.0 * f64::EPSILON));
+    if !(t.is_finite() && dl > ep + eq) {
+        return None;
+    }
+    let dt = (hp.abs() * (ep + eq) + ep * du) / (dl * (dl - ep - eq)) + 2.5 * f64::EPSILON * t.abs();
+    dt.is_finite().then_some((t, dt))
 }
 
 /// Whether a piece's critical-line direction is reversed about the apex:
@@ -206,8 +253,10 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
         }
     };
     let orient_e = |x: &Entry, y: &Entry| -> Sign {
-        let s = pred
-            .decide(|| orient_weights(a, &x.w, &y.w, z).sign(), || orient_pts::<Expansion>(a, &x.pt, &y.pt, z).sign());
+        let s = pred.decide(
+            || orient_weights(a, x.weights(), y.weights(), z).sign(),
+            || orient_pts::<Expansion>(a, &x.pt, &y.pt, z).sign(),
+        );
         if x.rev != y.rev { s.flip() } else { s }
     };
     // Floating-point frame of the wedge plane: e1 along the first critical
@@ -216,8 +265,8 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
     let (e1, e2) = plane_frame(wedge);
     let dir_of = |pt: &Pt, rev: bool| apex_dir(wedge, pt.approx(), rev);
     let entry = |pt: Pt, rev: bool| {
-        let w = Weights::of(&pt);
-        let (c, r) = point_box(&pt, &w);
+        let w = std::cell::OnceCell::new();
+        let (c, r) = point_ball(&pt).unwrap_or_else(|| point_box(&pt, w.get_or_init(|| Weights::of(&pt))));
         let d = if rev { a - c } else { c - a };
         let (x, y) = (d.dot(e1), d.dot(e2));
         let theta = y.atan2(x);
@@ -255,14 +304,18 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
         }
     };
 
-    // Entries of every piece end, built once.
-    let piece_entries: Vec<[Entry; 2]> =
-        pieces.iter().map(|p| [entry(p.ends[0], rev_of(p)), entry(p.ends[1], rev_of(p))]).collect();
+    // Entries: 0 = start, 1 = end, then the two ends of every piece
+    // (`2 + 2 i + k` for end `k` of piece `i`), built once.
+    let mut entries: Vec<Entry> = Vec::with_capacity(2 + 2 * pieces.len());
+    entries.extend([entry(wedge.start, rev_ends), entry(wedge.end, rev_ends)]);
+    for p in pieces {
+        entries.extend([entry(p.ends[0], rev_of(p)), entry(p.ends[1], rev_of(p))]);
+    }
     // Traces covering a single critical line are dropped (measure zero).
     let live: Vec<usize> = (0..pieces.len())
         .filter(|&i| {
             let p = &pieces[i];
-            let [k0, k1] = &piece_entries[i];
+            let (k0, k1) = (&entries[2 + 2 * i], &entries[3 + 2 * i]);
             if let (Some(r0), Some(r1)) = (ray_of(&p.ends[0]), ray_of(&p.ends[1]))
                 && r0 == r1
             {
@@ -275,16 +328,8 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
         })
         .collect();
 
-    // Entries: 0 = start, 1 = end, then two per live piece.
-    let mut entries: Vec<Entry> = Vec::with_capacity(2 + 2 * live.len());
-    entries.extend([entry(wedge.start, rev_ends), entry(wedge.end, rev_ends)]);
-    let mut piece_entries: Vec<Option<[Entry; 2]>> = piece_entries.into_iter().map(Some).collect();
-    for &i in &live {
-        let [k0, k1] = piece_entries[i].take().expect("each live piece once");
-        entries.push(k0);
-        entries.push(k1);
-    }
-    let mut order: Vec<usize> = (0..entries.len()).collect();
+    // The ends and the live pieces' entries, in that order, sorted.
+    let mut order: Vec<usize> = [0, 1].into_iter().chain(live.iter().flat_map(|&i| [2 + 2 * i, 3 + 2 * i])).collect();
     order.sort_by(|&i, &j| cmp(&entries[i], &entries[j]));
     let mut rank = vec![0usize; entries.len()];
     let mut group_first: Vec<usize> = Vec::with_capacity(entries.len());
@@ -310,9 +355,9 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
     let n_int = re.saturating_sub(rs);
     let mut near_cover = vec![0i32; n_int + 1];
     let mut far_at: Vec<Vec<usize>> = vec![Vec::new(); n_int];
-    for (li, &i) in live.iter().enumerate() {
+    for &i in &live {
         let (r0, r1) = {
-            let (x, y) = (rank[2 + 2 * li], rank[3 + 2 * li]);
+            let (x, y) = (rank[2 + 2 * i], rank[3 + 2 * i]);
             if x <= y { (x, y) } else { (y, x) }
         };
         let (lo, hi) = (r0.max(rs), r1.min(re));
@@ -346,10 +391,6 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
         collinear: bool,
         crossing: bool,
     }
-    let mut live_ix = vec![usize::MAX; pieces.len()];
-    for (li, &i) in live.iter().enumerate() {
-        live_ix[i] = li;
-    }
     // The sign of piece `j`'s plane at the ends of piece `i`: from the plane
     // prepared (once per piece, on demand) and the end's ball where that
     // proves it, else from the ends' interval weights (computed once with
@@ -361,13 +402,13 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
         let pp = prepared[j].get_or_init(|| h.prepared());
         [0, 1].map(|k| {
             let pt = &pieces[i].ends[k];
-            let e = &entries[2 + 2 * live_ix[i] + k];
+            let e = &entries[2 + 2 * i + k];
             if let Some((pp, negated)) = pp
                 && let Some(s) = pred.orient3d_prepared_ball(pp, e.c, e.r)
             {
                 return if *negated { s.flip() } else { s };
             }
-            pred.sign_of_expr(|| lin_at_weights(h, pt, &e.w), || lin_at::<Expansion>(h, pt))
+            pred.sign_of_expr(|| lin_at_weights(h, pt, e.weights()), || lin_at::<Expansion>(h, pt))
         })
     };
     let mut rel_cache: BTreeMap<(usize, usize), Rel> = BTreeMap::new();
@@ -508,6 +549,52 @@ mod tests {
 
     fn v(x: f64, y: f64, z: f64) -> DVec3 {
         DVec3::new(x, y, z)
+    }
+
+    /// The crossing parameter's bound holds exactly: `t − dt ≤ t* ≤ t + dt`
+    /// for the exact `t* = h(p) / (h(p) − h(q))`, checked in expansion
+    /// arithmetic, for lines crossing the plane inside and outside `[p, q]`,
+    /// nearly parallel ones and rounded coordinates at several scales; and
+    /// the ball holds [`point_box`]'s box centre within the two radii.
+    #[test]
+    fn crossing_parameter_bound_holds_exactly() {
+        let mut rnd = crate::test_uniform(31);
+        let (mut checked, mut outside, mut refused) = (0, 0, 0);
+        for i in 0..20000 {
+            let scale = [1.0, 1e-4, 1e5][i % 3];
+            let mut pt = || DVec3::new(rnd(), rnd(), rnd()) * scale + DVec3::splat(0.3 * scale);
+            let (a, b, c) = (pt(), pt(), pt());
+            let (p, mut q) = (pt(), pt());
+            if i % 4 == 0 {
+                // Nearly parallel to the plane.
+                let n = (b - a).cross(c - a).normalize_or_zero();
+                q = p + ((q - p) - n * n.dot(q - p)) + n * (scale * 1e-9 * rnd());
+            }
+            let pp = PreparedPlane::new(a, b, c);
+            let Some((t, dt)) = crossing_parameter(&pp, p, q) else {
+                refused += 1;
+                continue;
+            };
+            let (hp, hq) = (Expansion::orient3d(a, b, c, p), Expansion::orient3d(a, b, c, q));
+            let d = hp.sub(&hq);
+            // sign(h(p) − τ d) · sign(d) is the sign of t* − τ.
+            let side = |tau: f64| {
+                let s = hp.sub(&Expansion::from_f64(tau).mul(&d)).sign().unwrap();
+                if d.sign() == Some(Sign::Negative) { s.flip() } else { s }
+            };
+            assert_ne!(side(t - dt), Sign::Negative, "{a:?} {b:?} {c:?} {p:?} {q:?}: {t} {dt:e}");
+            assert_ne!(side(t + dt), Sign::Positive, "{a:?} {b:?} {c:?} {p:?} {q:?}: {t} {dt:e}");
+            checked += 1;
+            outside += usize::from(!(0.0..=1.0).contains(&t));
+            // Against the interval box of the same point.
+            let lin = Lin::plane(a, b, c);
+            if let Some(pt) = Pt::cross_line(p, q, lin, &Predicates::new(Mode::Fast))
+                && let (Some((bc, br)), (xc, xr)) = (point_ball(&pt), point_box(&pt, &Weights::of(&pt)))
+            {
+                assert!(bc.distance(xc) <= br + xr, "{pt:?}: {bc:?} {br:e} vs {xc:?} {xr:e}");
+            }
+        }
+        assert!(checked > 15000 && outside > 5000 && refused < 2000, "{checked} {outside} {refused}");
     }
 
     /// Wedge in the plane z = 0: light vertex (0,3,0), edge (-1,1,0)-(1,1,0).

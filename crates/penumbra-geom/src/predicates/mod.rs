@@ -258,7 +258,7 @@ impl PreparedPlane {
     /// ([`PREPARED_ERRBOUND`], [`PREPARED_ABS`]): the exact value lies within
     /// `bound` of `value`.
     #[inline]
-    fn value_bound(&self, d: DVec3) -> (f64, f64) {
+    pub(crate) fn value_bound(&self, d: DVec3) -> (f64, f64) {
         let e = d - self.pts[0];
         let v = (self.n.x * e.x + self.n.y * e.y) + self.n.z * e.z;
         let perm = (self.perm.x * e.x.abs() + self.perm.y * e.y.abs()) + self.perm.z * e.z.abs();
