@@ -21,7 +21,7 @@
 
 use crate::exact::{Bound, Clip, Constraint, Lin, Pt, Weights, clip_segment, clip_values, lin_at, lin_at_weights};
 use crate::plane::Plane;
-use crate::predicates::{Expansion, Field, Interval};
+use crate::predicates::{Ball, Expansion, Field, Interval};
 use crate::predicates::{Predicates, PreparedPlane, Sign};
 use glam::DVec3;
 
@@ -638,16 +638,15 @@ impl PlanarWedge {
             _ => unreachable!("a non-coplanar triangle meets a plane in at most two trace points"),
         };
         let tplane = Lin::plane(tri[0], tri[1], tri[2]);
-        // Interval values of W and of every constraint form at the vertices, once.
-        // (Through the prepared plane where its bound decides the sign: a
-        // narrower or wider interval around the same value, never a different sign.)
-        let wv = tri.map(|t| {
-            Predicates::orient3d_prepared_interval(&self.w_prepared, t)
-                .unwrap_or_else(|| Interval::orient3d(w0, w1, w2, t))
-        });
-        let value = |c: &Constraint, hv: &[Interval; 3], r: (usize, usize), pt: &Pt| -> Interval {
+        // Filter values (balls: value and error bound) of W and of every
+        // constraint form at the vertices, once. (Through the prepared plane
+        // where its bound decides the sign: a narrower or wider ball around
+        // the same value, never a different sign.)
+        let wv =
+            tri.map(|t| Ball::orient3d_prepared(&self.w_prepared, t).unwrap_or_else(|| Ball::orient3d(w0, w1, w2, t)));
+        let value = |c: &Constraint, hv: &[Ball; 3], r: (usize, usize), pt: &Pt| -> Ball {
             match r {
-                (usize::MAX, _) => c.lin.eval_orient::<Interval>(match pt {
+                (usize::MAX, _) => c.lin.eval_orient::<Ball>(match pt {
                     Pt::At(x) => *x,
                     _ => unreachable!(),
                 }),
@@ -658,7 +657,7 @@ impl PlanarWedge {
                     // Undecided mostly where the crossing lies on the constraint
                     // line exactly (an edge crossing W where a bounding line does,
                     // as faces at the light's height cross it on the light line).
-                    let v = pred.zero_refined(v, || {
+                    let v = pred.zero_refined_in(v, || {
                         let w = |k: usize| Expansion::orient3d(w0, w1, w2, tri[k]);
                         let h = |k: usize| c.lin.eval_orient::<Expansion>(tri[k]);
                         w(j).mul(&h(i)).sub(&w(i).mul(&h(j)))
@@ -667,13 +666,13 @@ impl PlanarWedge {
                 }
             }
         };
-        let tie = |x: DVec3| (!degenerate).then(|| tplane.eval_orient::<Interval>(x));
-        // Interval values of each constraint form at the vertices, once per
+        let tie = |x: DVec3| (!degenerate).then(|| tplane.eval_orient::<Ball>(x));
+        // Filter values of each constraint form at the vertices, once per
         // form (the constraint lists share their bounding lines).
-        let fv: smallvec::SmallVec<[std::cell::OnceCell<[Interval; 3]>; 8]> =
+        let fv: smallvec::SmallVec<[std::cell::OnceCell<[Ball; 3]>; 8]> =
             self.forms.iter().map(|_| std::cell::OnceCell::new()).collect();
         // And at the two trace ends (the far list repeats the hit list's forms).
-        let fe: smallvec::SmallVec<[std::cell::OnceCell<(Interval, Interval)>; 8]> =
+        let fe: smallvec::SmallVec<[std::cell::OnceCell<(Ball, Ball)>; 8]> =
             self.forms.iter().map(|_| std::cell::OnceCell::new()).collect();
         let fast_clip = |list: usize, cons: &[Constraint]| -> Option<Option<Clip>> {
             let ab = cons.iter().zip(&self.form_of[list]).map(|(c, &k)| {
@@ -682,12 +681,11 @@ impl PlanarWedge {
                         tri.map(|t| {
                             let prepared = match &self.forms_prepared[k as usize] {
                                 Some((pp, negated)) if !c.lin.vanishes_at(t) => {
-                                    Predicates::orient3d_prepared_interval(pp, t)
-                                        .map(|v| if *negated { v.neg() } else { v })
+                                    Ball::orient3d_prepared(pp, t).map(|v| if *negated { v.neg() } else { v })
                                 }
                                 _ => None,
                             };
-                            prepared.unwrap_or_else(|| c.lin.eval_orient::<Interval>(t))
+                            prepared.unwrap_or_else(|| c.lin.eval_orient::<Ball>(t))
                         })
                     });
                     (value(c, hv, r0, e0), value(c, hv, r1, e1))

@@ -22,9 +22,11 @@
 //! points to** ("in front of" it). This is the opposite sign of
 //! `robust::orient3d`, which is negated internally.
 
+mod ball;
 mod expansion;
 pub(crate) mod interval;
 
+pub use ball::Ball;
 pub use expansion::Expansion;
 pub use interval::Interval;
 
@@ -449,6 +451,16 @@ impl Predicates {
         }
         self.count_fallback();
         if exact().sign() == Some(Sign::Zero) { Interval::from_f64(0.0) } else { v }
+    }
+
+    /// [`Predicates::zero_refined`] for any filter number type.
+    #[inline]
+    pub fn zero_refined_in<T: Field>(&self, v: T, exact: impl FnOnce() -> Expansion) -> T {
+        if self.mode != Mode::Fast || v.sign().is_some() {
+            return v;
+        }
+        self.count_fallback();
+        if exact().sign() == Some(Sign::Zero) { T::from_f64(0.0) } else { v }
     }
 
     /// The exact sign of `exact()`, for a value whose filtered sign was
