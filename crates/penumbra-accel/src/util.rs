@@ -276,25 +276,26 @@ impl StackPoly {
     /// and its crossings of the two levels, in the order met). Not empty when
     /// the corners' values do not all lie on one side of the slab.
     fn slab(t: &[DVec3; 3], d: [f64; 3], eps: f64) -> Self {
-        let mut a = [DVec3::ZERO; Self::CAP];
-        let mut m = 0;
+        // (Filled in place: the polygon is 296 bytes.)
+        let mut poly = StackPoly::Stack([DVec3::ZERO; Self::CAP], 0);
+        let StackPoly::Stack(a, m) = &mut poly else { unreachable!() };
         for i in 0..3 {
             let j = if i == 2 { 0 } else { i + 1 };
             let (p, q, dp, dq) = (t[i], t[j], d[i], d[j]);
             if -eps <= dp && dp <= eps {
-                a[m] = p;
-                m += 1;
+                a[*m] = p;
+                *m += 1;
             }
             let levels = if dp < dq { [-eps, eps] } else { [eps, -eps] };
             for l in levels {
                 let (ep, eq) = (dp - l, dq - l);
                 if (ep < 0.0 && eq > 0.0) || (ep > 0.0 && eq < 0.0) {
-                    a[m] = p + (q - p) * (ep / (ep - eq));
-                    m += 1;
+                    a[*m] = p + (q - p) * (ep / (ep - eq));
+                    *m += 1;
                 }
             }
         }
-        StackPoly::Stack(a, m)
+        poly
     }
 
     /// The corners left.

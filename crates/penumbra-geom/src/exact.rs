@@ -412,7 +412,7 @@ pub fn clip_values<T: Field>(
     order_exact: impl Fn(usize, usize) -> Option<Sign>,
 ) -> Option<Option<Clip>> {
     debug_assert!(cons.len() <= 32);
-    let mut ab: smallvec::SmallVec<[(T, T, Sign); 8]> = smallvec::SmallVec::with_capacity(cons.len());
+    let mut ab: smallvec::SmallVec<[(T, T, Sign); 8]> = smallvec::SmallVec::new();
     let mut lo = (Bound::Start, false);
     let mut hi = (Bound::End, false);
     let mut on_boundary = 0u32;

@@ -99,6 +99,12 @@ pub struct PlanarWedge {
     forms_prepared: Vec<Option<(PreparedPlane, bool)>>,
 }
 
+/// The most distinct constraint forms a wedge has (EVn: its VE or EV
+/// wedge's four, the two range planes and the light plane, the back
+/// region's sides being the VE sides), with room: the cut keeps per-form
+/// values in arrays of this length.
+const MAX_FORMS: usize = 10;
+
 /// How EVn occluder traces are cut at the light plane (see [`PlanarWedge::evn`]).
 #[derive(Clone, Debug)]
 struct EvnClip {
@@ -496,6 +502,7 @@ impl PlanarWedge {
                 })
                 .collect()
         });
+        assert!(forms.len() <= MAX_FORMS, "a wedge has at most {MAX_FORMS} constraint forms");
         self.forms = forms;
         self.form_of = form_of;
         // (Here, not in the constructors: EVn indexes after moving `plane_points`.)
@@ -566,8 +573,7 @@ impl PlanarWedge {
         // The constraint lists share their forms (VE: the two side lines in
         // all three, the edge line in `near` and `far` with opposite sides):
         // each form's sign at each vertex is found once, when first asked.
-        let mut form_signs: smallvec::SmallVec<[[Option<Sign>; 3]; 8]> =
-            smallvec::smallvec![[None; 3]; self.forms.len()];
+        let mut form_signs = [[None::<Sign>; 3]; MAX_FORMS];
         let mut excluded = |list: usize, cons: &[Constraint]| {
             cons.iter().zip(&self.form_of[list]).any(|(c, &k)| {
                 let signs = &mut form_signs[k as usize];
@@ -606,13 +612,14 @@ impl PlanarWedge {
         let through_apex = on_t(self.apex);
         // The trace: vertices on W and crossings of edges with a sign change.
         let wl = self.lin();
-        // Trace endpoints, with their recipe from the triangle's vertices.
-        let mut ends: smallvec::SmallVec<[(Pt, (usize, usize)); 3]> = smallvec::SmallVec::new();
-        let mut recipes: smallvec::SmallVec<[TraceEnd; 3]> = smallvec::SmallVec::new();
+        // Trace endpoints: how to build each, and its recipe from the
+        // triangle's vertices for the filter values.
+        let mut recipes = [(TraceEnd::At(DVec3::ZERO), (0usize, 0usize)); 3];
+        let mut n_ends = 0;
         for i in 0..3 {
             if s[i].is_zero() {
-                ends.push((Pt::At(tri[i]), (i, i)));
-                recipes.push(TraceEnd::At(tri[i]));
+                recipes[n_ends] = (TraceEnd::At(tri[i]), (i, i));
+                n_ends += 1;
             }
         }
         for (i, j) in [(0, 1), (1, 2), (2, 0)] {
@@ -621,22 +628,23 @@ impl PlanarWedge {
                 // name the crossing by that input point, so every later test on
                 // it is structural rather than an exact-arithmetic tie.
                 let hit = [self.apex, g0, g1].into_iter().find(|&x| on_open_segment(pred, tri[i], tri[j], x));
-                ends.push(match hit {
-                    Some(x) => (Pt::At(x), (usize::MAX, 0)),
-                    None => (Pt::cross_known(tri[i], tri[j], wl, s[i], s[j]), (i, j)),
-                });
-                recipes.push(match hit {
-                    Some(x) => TraceEnd::At(x),
-                    None => TraceEnd::Edge { i: i as u8, j: j as u8, si: s[i], sj: s[j] },
-                });
+                recipes[n_ends] = match hit {
+                    Some(x) => (TraceEnd::At(x), (usize::MAX, 0)),
+                    None => (TraceEnd::Edge { i: i as u8, j: j as u8, si: s[i], sj: s[j] }, (i, j)),
+                };
+                n_ends += 1;
             }
         }
-        // (Borrowed, not copied: an exact point is 176 bytes.)
-        let (&(ref e0, r0), &(ref e1, r1)) = match ends.len() {
-            1 => (&ends[0], &ends[0]),
-            2 => (&ends[0], &ends[1]),
+        let ((end0, r0), (end1, r1)) = match n_ends {
+            1 => (recipes[0], recipes[0]),
+            2 => (recipes[0], recipes[1]),
             _ => unreachable!("a non-coplanar triangle meets a plane in at most two trace points"),
         };
+        let build = |e: TraceEnd| match e {
+            TraceEnd::At(x) => Pt::At(x),
+            TraceEnd::Edge { i, j, si, sj } => Pt::cross_known(tri[i as usize], tri[j as usize], wl, si, sj),
+        };
+        let (e0, e1) = (&build(end0), &build(end1));
         let tplane = Lin::plane(tri[0], tri[1], tri[2]);
         // Filter values (balls: value and error bound) of W and of every
         // constraint form at the vertices, once. (Through the prepared plane
@@ -669,11 +677,9 @@ impl PlanarWedge {
         let tie = |x: DVec3| (!degenerate).then(|| tplane.eval_orient::<Ball>(x));
         // Filter values of each constraint form at the vertices, once per
         // form (the constraint lists share their bounding lines).
-        let fv: smallvec::SmallVec<[std::cell::OnceCell<[Ball; 3]>; 8]> =
-            self.forms.iter().map(|_| std::cell::OnceCell::new()).collect();
+        let fv: [std::cell::OnceCell<[Ball; 3]>; MAX_FORMS] = Default::default();
         // And at the two trace ends (the far list repeats the hit list's forms).
-        let fe: smallvec::SmallVec<[std::cell::OnceCell<(Ball, Ball)>; 8]> =
-            self.forms.iter().map(|_| std::cell::OnceCell::new()).collect();
+        let fe: [std::cell::OnceCell<(Ball, Ball)>; MAX_FORMS] = Default::default();
         let fast_clip = |list: usize, cons: &[Constraint]| -> Option<Option<Clip>> {
             let ab = cons.iter().zip(&self.form_of[list]).map(|(c, &k)| {
                 *fe[k as usize].get_or_init(|| {
@@ -763,7 +769,7 @@ impl PlanarWedge {
             }))
         };
         let near_cut = self.kind == WedgeKind::EvnNear;
-        let traces = ends.len() == 2 && !through_apex && !degenerate;
+        let traces = n_ends == 2 && !through_apex && !degenerate;
         if !traces {
             return TriangleCut { intersects, ..TriangleCut::default() };
         }
@@ -772,7 +778,7 @@ impl PlanarWedge {
         let far_clip = if skip_far { None } else { piece_clip(2, &self.far, self.far_border) };
         let (far, far_pending) = match far_clip {
             Some(c) if with_far => (Some([c.lo, c.hi].map(|b| bound_pt(b, e0, e1, &self.far, tplane, pred))), None),
-            Some(clip) => (None, Some(PendingFar { clip, ends: [recipes[0], recipes[1]] })),
+            Some(clip) => (None, Some(PendingFar { clip, ends: [end0, end1] })),
             None => (None, None),
         };
         TriangleCut { intersects, coplanar: false, near, far, back, far_pending }
