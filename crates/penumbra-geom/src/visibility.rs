@@ -80,6 +80,10 @@ struct Entry {
     /// grown by the rounding of the centre's coordinates).
     c: DVec3,
     r: f64,
+    /// Whether `theta` is also the output angle of the point (`c` is the
+    /// point's [`Pt::approx`] and the direction is not reversed), so that
+    /// the sweep need not compute it again.
+    theta_out: bool,
     /// Angle of the critical line in the floating-point frame of the wedge,
     /// and a rigorous bound on its error (infinite when unknown).
     theta: f64,
@@ -124,7 +128,9 @@ impl Entry {
 /// A ball around an exact point: the point itself for an input point; for
 /// the crossing of a line `p q` with an orientation plane (the usual case),
 /// `c = p + (q − p) t` with `t = h(p) / (h(p) − h(q))` from the plane's
-/// prepared values and a radius from their error bounds; otherwise `None`.
+/// prepared values and a radius from their error bounds (`c` is then the
+/// point's [`Pt::approx`], the same operations on the same values);
+/// otherwise `None`.
 ///
 /// With `|h(p) − ĥp| ≤ ep`, `|h(q) − ĥq| ≤ eq` and `d = ĥp − ĥq`, the exact
 /// parameter differs from `ĥp / d` by at most `(|ĥp| (ep + eq) + ep |d|) /
@@ -266,7 +272,9 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
     let dir_of = |pt: &Pt, rev: bool| apex_dir(wedge, pt.approx(), rev);
     let entry = |pt: Pt, rev: bool| {
         let w = std::cell::OnceCell::new();
-        let (c, r) = point_ball(&pt).unwrap_or_else(|| point_box(&pt, w.get_or_init(|| Weights::of(&pt))));
+        let ball = point_ball(&pt);
+        let theta_out = ball.is_some() && !rev;
+        let (c, r) = ball.unwrap_or_else(|| point_box(&pt, w.get_or_init(|| Weights::of(&pt))));
         let d = if rev { a - c } else { c - a };
         let (x, y) = (d.dot(e1), d.dot(e2));
         let theta = y.atan2(x);
@@ -277,7 +285,7 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
             f64::INFINITY
         };
         let r = (r + 2.0 * f64::EPSILON * (c.x.abs() + c.y.abs() + c.z.abs())) * (1.0 + 1e-12);
-        Entry { pt, rev, w, c, r, theta, delta }
+        Entry { pt, rev, w, c, r, theta_out, theta, delta }
     };
     let cmp = |x: &Entry, y: &Entry| -> Ordering {
         if x.pt == y.pt && x.rev == y.rev {
@@ -344,7 +352,10 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
     let to_dir = |e: &Entry| dir_of(&e.pt, e.rev);
     let to2 = |x: DVec3| DVec2::new((x - a).dot(e1), (x - a).dot(e2));
     let theta_of = |d: DVec3| d.dot(e2).atan2(d.dot(e1));
-    let mut theta: Vec<f64> = group_first.iter().map(|&e| theta_of(to_dir(&entries[e]))).collect();
+    let mut theta: Vec<f64> = group_first
+        .iter()
+        .map(|&e| if entries[e].theta_out { entries[e].theta } else { theta_of(to_dir(&entries[e])) })
+        .collect();
     for k in 1..theta.len() {
         if theta[k] < theta[k - 1] {
             theta[k] = theta[k - 1];
@@ -411,21 +422,31 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
             pred.sign_of_expr(|| lin_at_weights(h, pt, e.weights()), || lin_at::<Expansion>(h, pt))
         })
     };
-    let mut rel_cache: BTreeMap<(usize, usize), Rel> = BTreeMap::new();
+    let compute_rel = |i: usize, j: usize| -> Rel {
+        let si = ends_side(i, j);
+        if si[0].is_zero() && si[1].is_zero() {
+            return Rel { collinear: true, crossing: false };
+        }
+        let proper_i = si[0].as_i8() * si[1].as_i8() < 0;
+        let crossing = proper_i && {
+            let sj = ends_side(j, i);
+            sj[0].as_i8() * sj[1].as_i8() < 0
+        };
+        Rel { collinear: false, crossing }
+    };
+    // The relations asked for, by unordered pair: a dense table over the
+    // pieces when there are few (the usual case), a map otherwise.
+    const DENSE: usize = 96;
+    let n_p = pieces.len();
+    let mut dense: Vec<Option<Rel>> = if n_p <= DENSE { vec![None; n_p * n_p] } else { Vec::new() };
+    let mut sparse: BTreeMap<(usize, usize), Rel> = BTreeMap::new();
     let mut rel = |i: usize, j: usize| -> Rel {
         let key = (i.min(j), i.max(j));
-        *rel_cache.entry(key).or_insert_with(|| {
-            let si = ends_side(key.0, key.1);
-            if si[0].is_zero() && si[1].is_zero() {
-                return Rel { collinear: true, crossing: false };
-            }
-            let proper_i = si[0].as_i8() * si[1].as_i8() < 0;
-            let crossing = proper_i && {
-                let sj = ends_side(key.1, key.0);
-                sj[0].as_i8() * sj[1].as_i8() < 0
-            };
-            Rel { collinear: false, crossing }
-        })
+        if n_p <= DENSE {
+            *dense[key.0 * n_p + key.1].get_or_insert_with(|| compute_rel(key.0, key.1))
+        } else {
+            *sparse.entry(key).or_insert_with(|| compute_rel(key.0, key.1))
+        }
     };
 
     // Sub-intervals in order with their winners.
@@ -592,6 +613,9 @@ mod tests {
                 && let (Some((bc, br)), (xc, xr)) = (point_ball(&pt), point_box(&pt, &Weights::of(&pt)))
             {
                 assert!(bc.distance(xc) <= br + xr, "{pt:?}: {bc:?} {br:e} vs {xc:?} {xr:e}");
+                // The centre is the point's approximation, bit for bit (the
+                // sweep reuses its angle as the output angle).
+                assert_eq!(bc.to_array().map(f64::to_bits), pt.approx().to_array().map(f64::to_bits), "{pt:?}");
             }
         }
         assert!(checked > 15000 && outside > 5000 && refused < 2000, "{checked} {outside} {refused}");
