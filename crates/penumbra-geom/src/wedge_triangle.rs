@@ -22,7 +22,7 @@
 use crate::exact::{Bound, Clip, Constraint, Lin, Pt, Weights, clip_segment, clip_values, lin_at, lin_at_weights};
 use crate::plane::Plane;
 use crate::predicates::{Ball, Expansion, Field, Interval};
-use crate::predicates::{Predicates, PreparedPlane, Sign};
+use crate::predicates::{FormFilter, Predicates, PreparedPlane, Sign};
 use glam::DVec3;
 
 /// Which event class a planar wedge belongs to.
@@ -94,9 +94,20 @@ pub struct PlanarWedge {
     form_of: [Vec<u8>; 4],
     /// The plane `W` of `plane_points`, prepared.
     w_prepared: PreparedPlane,
-    /// Per form of `forms`, its orientation prepared for the exclusion test
-    /// and the interval values ([`prepare`]), when it is one.
-    forms_prepared: Vec<Option<(PreparedPlane, bool)>>,
+    /// Per form of `forms`, its filter for the exclusion test and the filter
+    /// values ([`prepare`]).
+    forms_prepared: Vec<FormPrep>,
+}
+
+/// A constraint form prepared for the cut's filters ([`prepare`]).
+#[derive(Clone, Copy, Debug)]
+enum FormPrep {
+    /// An orientation of input points, as [`Lin::sign_fast`] reads it:
+    /// `orient3d(p, u₁, w₁, ·)`, or `orient3d(p, u₁, w₀, ·)` negated (`true`).
+    Orient(PreparedPlane, bool),
+    /// Any other form: its floating-point filter (exact signs through
+    /// [`Lin::sign_fast`]).
+    General(FormFilter),
 }
 
 /// The most distinct constraint forms a wedge has (EVn: its VE or EV
@@ -155,25 +166,27 @@ enum TraceEnd {
     Edge { i: u8, j: u8, si: Sign, sj: Sign },
 }
 
-/// An orientation form prepared for [`excludes`], as [`Lin::sign_fast`] reads
-/// it: `orient3d(p, u₁, w₁, ·)`, or `orient3d(p, u₁, w₀, ·)` negated; `None`
-/// for other forms.
-fn prepare(l: &Lin) -> Option<(PreparedPlane, bool)> {
-    l.prepared()
+/// A form prepared for the cut's filters.
+fn prepare(l: &Lin) -> FormPrep {
+    match l.prepared() {
+        Some((pp, negated)) => FormPrep::Orient(pp, negated),
+        None => FormPrep::General(FormFilter::new(l.p, l.u, l.w)),
+    }
 }
 
 /// The sign of the linear form of `c` (before its `flip`) at `x`, as
 /// [`Constraint::excludes_triangle`] finds it: through the form's prepared
 /// orientation when it has one (the same sign: `sign_fast` of an
-/// orientation form is that orientation, negated where `negated`).
+/// orientation form is that orientation, negated where `negated`), else
+/// through its filter where that proves the sign.
 #[inline]
-fn form_sign(c: &Constraint, prep: &Option<(PreparedPlane, bool)>, x: DVec3, pred: &Predicates) -> Sign {
+fn form_sign(c: &Constraint, prep: &FormPrep, x: DVec3, pred: &Predicates) -> Sign {
     match prep {
-        None => c.lin.sign_fast(x, pred),
-        Some((pp, negated)) => {
+        FormPrep::Orient(pp, negated) => {
             let s = pred.orient3d_prepared(pp, x);
             if *negated { s.flip() } else { s }
         }
+        FormPrep::General(f) => f.sign(pred, x).unwrap_or_else(|| c.lin.sign_fast(x, pred)),
     }
 }
 
@@ -686,10 +699,11 @@ impl PlanarWedge {
                     let hv = fv[k as usize].get_or_init(|| {
                         tri.map(|t| {
                             let prepared = match &self.forms_prepared[k as usize] {
-                                Some((pp, negated)) if !c.lin.vanishes_at(t) => {
+                                _ if c.lin.vanishes_at(t) => None,
+                                FormPrep::Orient(pp, negated) => {
                                     Ball::orient3d_prepared(pp, t).map(|v| if *negated { v.neg() } else { v })
                                 }
-                                _ => None,
+                                FormPrep::General(f) => f.ball(t),
                             };
                             prepared.unwrap_or_else(|| c.lin.eval_orient::<Ball>(t))
                         })
@@ -839,7 +853,7 @@ mod tests {
     /// triangles of small lattice points (vertices on the constraint planes
     /// are common), in both predicate modes.
     /// The exclusion test of [`PlanarWedge::cut`] for one constraint.
-    fn excludes(c: &Constraint, prep: &Option<(PreparedPlane, bool)>, tri: &[DVec3; 3], pred: &Predicates) -> bool {
+    fn excludes(c: &Constraint, prep: &FormPrep, tri: &[DVec3; 3], pred: &Predicates) -> bool {
         tri.iter().all(|&x| excluded_by(c, form_sign(c, prep, x, pred)))
     }
 
@@ -847,7 +861,7 @@ mod tests {
     fn prepared_exclusion_is_the_constraints_own() {
         let mut rnd = crate::test_uniform(5);
         let mut lattice = || DVec3::new((rnd() * 3.5).round(), (rnd() * 3.5).round(), (rnd() * 3.5).round());
-        let (mut compared, mut excluded, mut prepared, mut negated) = (0, 0, 0, 0);
+        let (mut compared, mut excluded, mut prepared, mut negated, mut filtered) = (0, 0, 0, 0, 0);
         for mode in [Mode::Fast, Mode::Exact] {
             let pred = Predicates::new(mode);
             for i in 0..800 {
@@ -875,10 +889,11 @@ mod tests {
                             let prep = &w.forms_prepared[k as usize];
                             let own = c.excludes_triangle(&tri, &pred);
                             assert_eq!(excludes(c, prep, &tri, &pred), own, "{c:?} {tri:?}");
+                            filtered += usize::from(matches!(prep, FormPrep::General(_)));
                             compared += 1;
                             excluded += usize::from(own);
-                            prepared += usize::from(prep.is_some());
-                            negated += usize::from(prep.is_some_and(|(_, n)| n));
+                            prepared += usize::from(matches!(prep, FormPrep::Orient(..)));
+                            negated += usize::from(matches!(prep, FormPrep::Orient(_, true)));
                         }
                     }
                 }
@@ -896,14 +911,14 @@ mod tests {
             let con = Constraint { lin, flip: i % 3 == 0, strict: i % 5 < 2, line: None };
             let tri = [lattice(), lattice(), lattice()];
             let p = prepare(&lin);
-            assert_eq!(p.map(|(_, n)| n), Some(i % 2 == 1));
+            assert!(matches!(p, FormPrep::Orient(_, n) if n == (i % 2 == 1)));
             let own = con.excludes_triangle(&tri, &pred);
             assert_eq!(excludes(&con, &p, &tri, &pred), own, "{con:?} {tri:?}");
             negated += usize::from(i % 2 == 1 && own);
         }
         assert!(
-            compared > 20000 && excluded > 3000 && prepared > compared / 2 && negated > 200,
-            "{compared} {excluded} {prepared} {negated}"
+            compared > 20000 && excluded > 3000 && prepared > compared / 2 && negated > 200 && filtered > 1000,
+            "{compared} {excluded} {prepared} {negated} {filtered}"
         );
     }
 }

@@ -27,6 +27,7 @@ mod expansion;
 pub(crate) mod interval;
 
 pub use ball::Ball;
+
 pub use expansion::Expansion;
 pub use interval::Interval;
 
@@ -247,10 +248,15 @@ impl PreparedPlane {
     /// The plane through `a`, `b`, `c` (in that order: the sign convention of
     /// [`Predicates::orient3d`]).
     pub fn new(a: DVec3, b: DVec3, c: DVec3) -> Self {
-        let (u, w) = (b - a, c - a);
+        Self::with_directions([a, b, c], b - a, c - a)
+    }
+
+    /// The filter of `(u × w) · (d − pts[0])` for directions `u`, `w`
+    /// computed by one rounded difference per coordinate.
+    fn with_directions(pts: [DVec3; 3], u: DVec3, w: DVec3) -> Self {
         let pr = [u.y * w.z, u.z * w.y, u.z * w.x, u.x * w.z, u.x * w.y, u.y * w.x];
         PreparedPlane {
-            pts: [a, b, c],
+            pts,
             n: DVec3::new(pr[0] - pr[1], pr[2] - pr[3], pr[4] - pr[5]),
             perm: DVec3::new(pr[0].abs() + pr[1].abs(), pr[2].abs() + pr[3].abs(), pr[4].abs() + pr[5].abs()),
         }
@@ -265,6 +271,46 @@ impl PreparedPlane {
         let v = (self.n.x * e.x + self.n.y * e.y) + self.n.z * e.z;
         let perm = (self.perm.x * e.x.abs() + self.perm.y * e.y.abs()) + self.perm.z * e.z.abs();
         (v, PREPARED_ERRBOUND * perm + PREPARED_ABS)
+    }
+}
+
+/// The floating-point filter of a general linear form `h(x) = ((u₁ − u₀) ×
+/// (w₁ − w₀)) · (x − p)` (the forms of [`crate::exact::Lin`] that are not
+/// orientations of input points): the same arithmetic and error bound as
+/// [`PreparedPlane`]'s (three rounded differences, the normal's products and
+/// difference, the dot product), with no exact fallback of its own.
+#[derive(Clone, Copy, Debug)]
+pub struct FormFilter(PreparedPlane);
+
+impl FormFilter {
+    /// The filter of the form through `p` spanned by `u[1] − u[0]` and `w[1] − w[0]`.
+    pub fn new(p: DVec3, u: [DVec3; 2], w: [DVec3; 2]) -> Self {
+        FormFilter(PreparedPlane::with_directions([p; 3], u[1] - u[0], w[1] - w[0]))
+    }
+
+    /// The sign of `h(x)` when the filter proves it, in [`Mode::Fast`] only
+    /// (`None` otherwise: the caller decides exactly, as without the filter).
+    #[inline]
+    pub fn sign(&self, pred: &Predicates, x: DVec3) -> Option<Sign> {
+        if pred.mode != Mode::Fast {
+            return None;
+        }
+        let (v, bound) = self.0.value_bound(x);
+        if v > bound {
+            Some(Sign::Positive)
+        } else if -v > bound {
+            Some(Sign::Negative)
+        } else {
+            None
+        }
+    }
+
+    /// `h(x)` as a ball, when the filter proves its sign (mode-independent:
+    /// a filter value).
+    #[inline]
+    pub fn ball(&self, x: DVec3) -> Option<Ball> {
+        let (v, bound) = self.0.value_bound(x);
+        (v.abs() > bound).then_some(Ball { m: v, r: bound })
     }
 }
 
