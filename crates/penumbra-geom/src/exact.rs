@@ -197,6 +197,33 @@ impl Pt {
         Some(Pt::Cross { p, q, plane, den })
     }
 
+    /// [`Pt::cross_line`] with `plane`'s orientation prepared as `pp` (the
+    /// same plane, an orientation of the same points): the same point, its
+    /// signs through the prepared filter and the denominator's sign
+    /// `h(q) − h(p)` from the two prepared values where their bounds prove it.
+    pub fn cross_line_prepared(
+        p: DVec3,
+        q: DVec3,
+        plane: Lin,
+        pp: &crate::predicates::PreparedPlane,
+        pred: &Predicates,
+    ) -> Option<Pt> {
+        if pred.orient3d_prepared(pp, p).is_zero() {
+            return (!pred.orient3d_prepared(pp, q).is_zero()).then_some(Pt::At(p));
+        }
+        if pred.orient3d_prepared(pp, q).is_zero() {
+            return Some(Pt::At(q));
+        }
+        let (p, q) = if lex(p, q) == Ordering::Greater { (q, p) } else { (p, q) };
+        let den = pred
+            .prepared_difference_sign(pp, p, q)
+            .unwrap_or_else(|| pred.sign_of_expr(|| den_in(&plane, p, q), || den_in(&plane, p, q)));
+        if den.is_zero() {
+            return None;
+        }
+        Some(Pt::Cross { p, q, plane, den })
+    }
+
     /// The weights `(α, p), (β, q)` with `X · (α + β) = α p + β q`, and the exact
     /// sign of `α + β`.
     #[inline]
@@ -556,6 +583,39 @@ mod tests {
 
     fn v(x: f64, y: f64, z: f64) -> DVec3 {
         DVec3::new(x, y, z)
+    }
+
+    /// The prepared crossing is the plain one (the same point, the same
+    /// denominator sign, the same refusals), in both modes: lattice lines
+    /// and planes at three scales, through the plane's points, in the plane,
+    /// parallel to it, crossing inside and outside the segment.
+    #[test]
+    fn prepared_crossing_is_the_plain_one() {
+        let mut rnd = crate::test_uniform(53);
+        let (mut crosses, mut ats, mut nones) = (0, 0, 0);
+        for mode in [Mode::Fast, Mode::Exact] {
+            let pred = Predicates::new(mode);
+            for i in 0..6000 {
+                let s = [1.0, 0.1, 1e5][i % 3];
+                let mut pt = || v((rnd() * 3.0).round(), (rnd() * 3.0).round(), (rnd() * 3.0).round()) * s;
+                let (a, b, c) = (pt(), pt(), pt());
+                let (p, q) = match i % 4 {
+                    0 => (a, pt()),
+                    1 => (pt(), pt() + (b - a)),
+                    _ => (pt(), pt()),
+                };
+                let plane = Lin::plane(a, b, c);
+                let pp = crate::predicates::PreparedPlane::new(a, b, c);
+                let want = Pt::cross_line(p, q, plane, &pred);
+                assert_eq!(Pt::cross_line_prepared(p, q, plane, &pp, &pred), want, "{a:?} {b:?} {c:?} {p:?} {q:?}");
+                match want {
+                    Some(Pt::Cross { .. }) => crosses += 1,
+                    Some(Pt::At(_)) => ats += 1,
+                    None => nones += 1,
+                }
+            }
+        }
+        assert!(crosses > 5000 && ats > 500 && nones > 100, "{crosses} {ats} {nones}");
     }
 
     #[test]

@@ -201,13 +201,21 @@ fn excluded_by(c: &Constraint, s: Sign) -> bool {
 
 /// The exact point of a clip bound: an end of the segment, or where the
 /// segment's plane `tplane` crosses the constraint's line.
-fn bound_pt(b: Bound, e0: &Pt, e1: &Pt, cons: &[Constraint], tplane: Lin, pred: &Predicates) -> Pt {
+fn bound_pt(
+    b: Bound,
+    e0: &Pt,
+    e1: &Pt,
+    cons: &[Constraint],
+    tplane: Lin,
+    tprep: &PreparedPlane,
+    pred: &Predicates,
+) -> Pt {
     match b {
         Bound::Start => *e0,
         Bound::End => *e1,
         Bound::Cross(i) => {
             let [p, q] = cons[i].line.expect("visibility constraints are lines through input points");
-            Pt::cross_line(p, q, tplane, pred).expect("a clipped crossing is transversal")
+            Pt::cross_line_prepared(p, q, tplane, tprep, pred).expect("a clipped crossing is transversal")
         }
     }
 }
@@ -560,9 +568,9 @@ impl PlanarWedge {
             TraceEnd::At(x) => Pt::At(x),
             TraceEnd::Edge { i, j, si, sj } => Pt::cross_known(tri[i as usize], tri[j as usize], wl, si, sj),
         });
-        let tplane = Lin::plane(tri[0], tri[1], tri[2]);
+        let (tplane, tprep) = (Lin::plane(tri[0], tri[1], tri[2]), PreparedPlane::new(tri[0], tri[1], tri[2]));
         let c = pending.clip;
-        [c.lo, c.hi].map(|b| bound_pt(b, &e0, &e1, &self.far, tplane, pred))
+        [c.lo, c.hi].map(|b| bound_pt(b, &e0, &e1, &self.far, tplane, &tprep, pred))
     }
 
     fn cut(&self, tri: [DVec3; 3], pred: &Predicates, with_far: bool) -> TriangleCut {
@@ -613,7 +621,10 @@ impl PlanarWedge {
         };
         // Exact shortcuts for the configurations architectural scenes are full of
         // (T-junctions: vertices of one object lying in the faces of another).
-        let on_t = |x: DVec3| !degenerate && pred.orient3d(tri[0], tri[1], tri[2], x).is_zero();
+        // (The triangle's plane prepared: the same exact signs as orient3d of
+        // its vertices.)
+        let tprep = PreparedPlane::new(tri[0], tri[1], tri[2]);
+        let on_t = |x: DVec3| !degenerate && pred.orient3d_prepared(&tprep, x).is_zero();
         let [g0, g1] = self.generator;
         let line_in_t = on_t(g0) && on_t(g1);
         if line_in_t {
@@ -779,7 +790,7 @@ impl PlanarWedge {
             let c = piece_clip(list, cons, border)?;
             Some([c.lo, c.hi].map(|b| match (&self.evn, b) {
                 (Some(ev), Bound::Cross(2)) if cut => light_cut(ev),
-                _ => bound_pt(b, e0, e1, cons, tplane, pred),
+                _ => bound_pt(b, e0, e1, cons, tplane, &tprep, pred),
             }))
         };
         let near_cut = self.kind == WedgeKind::EvnNear;
@@ -791,7 +802,9 @@ impl PlanarWedge {
         let back = if skip_back { None } else { piece(3, &self.back, Some(2), true) };
         let far_clip = if skip_far { None } else { piece_clip(2, &self.far, self.far_border) };
         let (far, far_pending) = match far_clip {
-            Some(c) if with_far => (Some([c.lo, c.hi].map(|b| bound_pt(b, e0, e1, &self.far, tplane, pred))), None),
+            Some(c) if with_far => {
+                (Some([c.lo, c.hi].map(|b| bound_pt(b, e0, e1, &self.far, tplane, &tprep, pred))), None)
+            }
             Some(clip) => (None, Some(PendingFar { clip, ends: [end0, end1] })),
             None => (None, None),
         };

@@ -395,6 +395,27 @@ impl Predicates {
         }
     }
 
+    /// The sign of `orient(q) − orient(p)` for the prepared plane (the form's
+    /// change from `p` to `q`), when the two prepared values' bounds prove
+    /// it ([`Mode::Fast`] only; `None` otherwise).
+    #[inline]
+    pub fn prepared_difference_sign(&self, pp: &PreparedPlane, p: DVec3, q: DVec3) -> Option<Sign> {
+        if self.mode != Mode::Fast {
+            return None;
+        }
+        let ((vp, bp), (vq, bq)) = (pp.value_bound(p), pp.value_bound(q));
+        let d = vq - vp;
+        // The exact difference is within bp + bq of vq − vp, which d rounds.
+        let err = (bp + bq + d.abs() * f64::EPSILON) * (1.0 + 2.0 * f64::EPSILON);
+        if d > err {
+            Some(Sign::Positive)
+        } else if -d > err {
+            Some(Sign::Negative)
+        } else {
+            None
+        }
+    }
+
     /// An interval around `det[b − a, c − a, d − a]` of the prepared plane's
     /// points and `d`, from the bound of [`Predicates::orient3d_prepared`],
     /// when it excludes zero (`None` otherwise: the caller evaluates
