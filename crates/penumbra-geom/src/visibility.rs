@@ -288,12 +288,15 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
         Entry { pt, rev, w, c, r, theta_out, theta, delta }
     };
     let cmp = |x: &Entry, y: &Entry| -> Ordering {
-        if x.pt == y.pt && x.rev == y.rev {
-            return Ordering::Equal;
-        }
+        // (The angles first: they are a function of the point and the
+        // direction, so equal entries never pass this test, and comparing
+        // two exact points costs more.)
         let gap = x.theta - y.theta;
         if gap.abs() > x.delta + y.delta {
             return if gap < 0.0 { Ordering::Less } else { Ordering::Greater };
+        }
+        if x.pt == y.pt && x.rev == y.rev {
+            return Ordering::Equal;
         }
         if let (Some(rx), Some(ry)) = (ray_of(&x.pt), ray_of(&y.pt))
             && rx == ry
