@@ -830,7 +830,9 @@ impl PlanarWedge {
                 let far_in = a + (a - g0) + (a - g1);
                 let near = vec![perp(g0, a, g1)?, perp(g1, a, g0)?, perp(g0, g1, a)?];
                 let far = vec![perp(g0, a, far_in)?, perp(g1, a, far_in)?];
-                (plane, vec![near, far])
+                // (The far cone first: most candidates lie there, and a
+                // query keeps a face at the first region it may touch.)
+                (plane, vec![far, near])
             }
             WedgeKind::EvnNear | WedgeKind::EvnFar => {
                 // The two sectors of the double cone through the apex and the
