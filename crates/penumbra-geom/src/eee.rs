@@ -27,7 +27,7 @@
 
 use crate::exact::{Lin, Pt};
 use crate::plane::Plane;
-use crate::predicates::{Expansion, Field, Interval, Predicates, Sign, V3, cross, diff, dot, orient3d_in};
+use crate::predicates::{Ball, Expansion, Field, Predicates, Sign, V3, cross, diff, dot, orient3d_in};
 use glam::DVec3;
 
 /// The inputs of one EEE surface.
@@ -358,8 +358,7 @@ impl EeeSurface {
         if a1 == a2 || a1 == b2 || b1 == a2 || b1 == b2 {
             return Err(EeeReject::SharesVertex);
         }
-        let parallel =
-            pred.decide(|| parallel_in::<Interval>(a1, b1, a2, b2), || parallel_in::<Expansion>(a1, b1, a2, b2));
+        let parallel = pred.decide(|| parallel_in::<Ball>(a1, b1, a2, b2), || parallel_in::<Expansion>(a1, b1, a2, b2));
         if parallel {
             return fan_surface(inp, pred);
         }
@@ -376,7 +375,7 @@ impl EeeSurface {
                 if r.is_finite() { r.clamp(0.0, 1.0) } else { 0.5 }
             })
             .collect();
-        let raw = pred.decide(|| analyze::<Interval>(inp, &h, &approx), || analyze::<Expansion>(inp, &h, &approx))?;
+        let raw = pred.decide(|| analyze::<Ball>(inp, &h, &approx), || analyze::<Expansion>(inp, &h, &approx))?;
         let t_of = |k: usize| match k {
             usize::MAX => 0.0,
             k if k == usize::MAX - 1 => 1.0,
@@ -447,7 +446,7 @@ fn fan_surface(inp: &EeeInput, pred: &Predicates) -> Result<EeeSurface, EeeRejec
     let [[a1, b1], [a2, _]] = inp.edges;
     let [q0, q1] = inp.light_edge;
     // Both edges on one line: no one-parameter family.
-    if pred.decide(|| parallel_in::<Interval>(a1, b1, a1, a2), || parallel_in::<Expansion>(a1, b1, a1, a2)) {
+    if pred.decide(|| parallel_in::<Ball>(a1, b1, a1, a2), || parallel_in::<Expansion>(a1, b1, a1, a2)) {
         return Err(EeeReject::NoLineFamily);
     }
     let pl = Lin::plane(a1, b1, a2);
@@ -488,7 +487,7 @@ fn fan_surface(inp: &EeeInput, pred: &Predicates) -> Result<EeeSurface, EeeRejec
     let values = |p: DVec3| FanValues { q: inp.light_edge, near: [an, bn], h, p };
     let polygon = inp.light_plane.is_some();
     let raw = pred.decide(
-        || fan_cells::<Interval>(&values(af).eval(), &values(bf).eval(), polygon),
+        || fan_cells::<Ball>(&values(af).eval(), &values(bf).eval(), polygon),
         || fan_cells::<Expansion>(&values(af).eval(), &values(bf).eval(), polygon),
     );
     let (f0, f1) = (values(af).eval::<f64>(), values(bf).eval::<f64>());

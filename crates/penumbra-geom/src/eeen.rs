@@ -42,9 +42,7 @@ use crate::eee::{
 };
 use crate::exact::Lin;
 use crate::plane::Plane;
-use crate::predicates::{
-    Expansion, Field, Interval, Predicates, PreparedPlane, Sign, V3, cross, diff, dot, orient3d_in,
-};
+use crate::predicates::{Ball, Expansion, Field, Predicates, PreparedPlane, Sign, V3, cross, diff, dot, orient3d_in};
 use glam::DVec3;
 use std::cell::OnceCell;
 
@@ -470,7 +468,7 @@ impl EeenSurface {
         let fl: Forms<f64> = forms(inp, &eee);
         let roots = fl.quads().iter().flat_map(|q| quadratic_roots(*q).into_iter().flatten());
         let (cuts, gap) = affine_cuts(&fl.v0, &fl.v1, roots);
-        let fi: OnceCell<Forms<Interval>> = OnceCell::new();
+        let fi: OnceCell<Forms<Ball>> = OnceCell::new();
         let fe: OnceCell<Forms<Expansion>> = OnceCell::new();
         let at = |t: f64| {
             pred.decide(
@@ -567,9 +565,8 @@ impl EeenSurface {
             return reject(EeenReject::SharesVertex);
         }
         let [[ap, bp], [a, b], [k0, k1]] = inp.edges;
-        let collinear = |x: DVec3| {
-            pred.decide(|| parallel_in::<Interval>(ap, bp, ap, x), || parallel_in::<Expansion>(ap, bp, ap, x))
-        };
+        let collinear =
+            |x: DVec3| pred.decide(|| parallel_in::<Ball>(ap, bp, ap, x), || parallel_in::<Expansion>(ap, bp, ap, x));
         let c = match (collinear(a), collinear(b)) {
             (false, _) => a,
             (true, false) => b,
@@ -603,7 +600,7 @@ impl EeenSurface {
         let quad = [m0 - h0 * d0, m1 - (h0 * d1 + h1 * d0), -h1 * d1];
         let (cuts, gap) = affine_cuts(&fl.0, &fl.1, quadratic_roots(quad).into_iter().flatten());
         let nl = inp.light.len();
-        let fi: OnceCell<(Vec<Interval>, Vec<Interval>)> = OnceCell::new();
+        let fi: OnceCell<(Vec<Ball>, Vec<Ball>)> = OnceCell::new();
         let fe: OnceCell<(Vec<Expansion>, Vec<Expansion>)> = OnceCell::new();
         let at = |t: f64| {
             pred.decide(
