@@ -21,8 +21,8 @@
 //! A set of parameters of measure zero never creates or splits a curve: a
 //! curve is a maximal run of parameter intervals with the same face first hit.
 
-use crate::exact::{Lin, Pt, Weights, lin_at, lin_at_weights, orient_pts, orient_weights};
-use crate::predicates::{Expansion, Interval};
+use crate::exact::{Lin, Pt, Weights, lin_at, orient_pts, orient_weights};
+use crate::predicates::{Ball, Expansion, Interval};
 use crate::predicates::{Field, Predicates, PreparedPlane, Sign};
 use crate::wedge_triangle::PlanarWedge;
 use glam::{DVec2, DVec3};
@@ -422,7 +422,7 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
             {
                 return if *negated { s.flip() } else { s };
             }
-            pred.sign_of_expr(|| lin_at_weights(h, pt, e.weights()), || lin_at::<Expansion>(h, pt))
+            pred.sign_of_expr(|| lin_at::<Ball>(h, pt), || lin_at::<Expansion>(h, pt))
         })
     };
     let compute_rel = |i: usize, j: usize| -> Rel {

@@ -21,7 +21,7 @@
 
 use crate::exact::{Bound, Clip, Constraint, Lin, Pt, Weights, clip_segment, clip_values, lin_at, lin_at_weights};
 use crate::plane::Plane;
-use crate::predicates::{Ball, Expansion, Field, Interval};
+use crate::predicates::{Ball, Expansion, Field};
 use crate::predicates::{FormFilter, Predicates, PreparedPlane, Sign};
 use glam::DVec3;
 
@@ -763,7 +763,7 @@ impl PlanarWedge {
             // that of L1 − L0, which is the sign of L1 (L0, L1 have opposite signs).
             let side_at = |c: &Constraint| -> Sign {
                 let s = pred.sign_of_expr(
-                    || cut_value::<Interval>(&c.lin, &ev.light, e0, e1),
+                    || cut_value::<Ball>(&c.lin, &ev.light, e0, e1),
                     || cut_value::<Expansion>(&c.lin, &ev.light, e0, e1),
                 );
                 let s = if ev.light.sign_at(e1, pred) == Sign::Negative { s.flip() } else { s };

@@ -539,11 +539,7 @@ impl Predicates {
 
     /// The exact sign of a generic expression; see [`Predicates::decide`].
     #[inline]
-    pub fn sign_of_expr(
-        &self,
-        eval_interval: impl FnOnce() -> Interval,
-        eval_exact: impl FnOnce() -> Expansion,
-    ) -> Sign {
+    pub fn sign_of_expr(&self, eval_interval: impl FnOnce() -> Ball, eval_exact: impl FnOnce() -> Expansion) -> Sign {
         self.decide(|| eval_interval().sign(), || eval_exact().sign())
     }
 }
