@@ -689,7 +689,7 @@ impl PlanarWedge {
                     // Undecided mostly where the crossing lies on the constraint
                     // line exactly (an edge crossing W where a bounding line does,
                     // as faces at the light's height cross it on the light line).
-                    let v = pred.zero_refined_in(v, || {
+                    let v = pred.zero_refined(v, || {
                         let w = |k: usize| Expansion::orient3d(w0, w1, w2, tri[k]);
                         let h = |k: usize| c.lin.eval_orient::<Expansion>(tri[k]);
                         w(j).mul(&h(i)).sub(&w(i).mul(&h(j)))

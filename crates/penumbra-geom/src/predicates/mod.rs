@@ -416,18 +416,6 @@ impl Predicates {
         }
     }
 
-    /// An interval around `det[b − a, c − a, d − a]` of the prepared plane's
-    /// points and `d`, from the bound of [`Predicates::orient3d_prepared`],
-    /// when it excludes zero (`None` otherwise: the caller evaluates
-    /// [`Field::orient3d`] for [`Interval`]). Mode-independent: an interval
-    /// filter value.
-    #[inline]
-    pub fn orient3d_prepared_interval(p: &PreparedPlane, d: DVec3) -> Option<Interval> {
-        let (v, bound) = p.value_bound(d);
-        let r = Interval { lo: interval::down(v - bound), hi: interval::up(v + bound) };
-        (r.lo > 0.0 || r.hi < 0.0).then_some(r)
-    }
-
     /// The sign of `det[b − a, c − a, d − a]`; see the module docs for the
     /// convention (positive: `d` in front of the counter-clockwise `a, b, c`).
     #[inline]
@@ -505,24 +493,14 @@ impl Predicates {
         eval_exact().expect("exact expansion arithmetic always decides a sign")
     }
 
-    /// An interval the filter could not sign, made exact where its value is
-    /// zero: in fast mode, `exact()` (the same expression in [`Expansion`]) is
+    /// A filter value (an interval or a ball) the filter could not sign, made
+    /// exact where its value is zero: in fast mode, `exact()` (the same expression in [`Expansion`]) is
     /// evaluated, counted as one fallback, and a zero returns the point 0, so
     /// that a composite predicate built on it stays decidable; any other value
     /// returns `v` unchanged (the composite then falls back as a whole). Signed
-    /// intervals and the other modes return `v`.
+    /// values and the other modes return `v`.
     #[inline]
-    pub fn zero_refined(&self, v: Interval, exact: impl FnOnce() -> Expansion) -> Interval {
-        if self.mode != Mode::Fast || v.sign().is_some() {
-            return v;
-        }
-        self.count_fallback();
-        if exact().sign() == Some(Sign::Zero) { Interval::from_f64(0.0) } else { v }
-    }
-
-    /// [`Predicates::zero_refined`] for any filter number type.
-    #[inline]
-    pub fn zero_refined_in<T: Field>(&self, v: T, exact: impl FnOnce() -> Expansion) -> T {
+    pub fn zero_refined<T: Field>(&self, v: T, exact: impl FnOnce() -> Expansion) -> T {
         if self.mode != Mode::Fast || v.sign().is_some() {
             return v;
         }
@@ -707,13 +685,14 @@ mod tests {
         let fast = Predicates::new(Mode::Fast);
         let mut rnd = crate::test_uniform(0x1234_5678_9abc_def1u64);
         let mut cases = 0;
-        // The prepared interval, where it is given, holds the exact value.
+        // The prepared ball, where it is given, holds the exact value.
         let mut intervals = 0;
         let mut holds = |a: DVec3, b: DVec3, c: DVec3, d: DVec3, pl: &PreparedPlane| {
-            if let Some(iv) = Predicates::orient3d_prepared_interval(pl, d) {
+            if let Some(iv) = Ball::orient3d_prepared(pl, d) {
                 let v: Expansion = orient3d_generic(a, b, c, d);
-                assert!(v.sub(&Expansion::from_f64(iv.lo)).sign() != Some(Sign::Negative), "{a} {b} {c} {d}");
-                assert!(Expansion::from_f64(iv.hi).sub(&v).sign() != Some(Sign::Negative), "{a} {b} {c} {d}");
+                let (m, r) = (Expansion::from_f64(iv.m), Expansion::from_f64(iv.r));
+                assert!(v.sub(&m.sub(&r)).sign() != Some(Sign::Negative), "{a} {b} {c} {d}");
+                assert!(m.add(&r).sub(&v).sign() != Some(Sign::Negative), "{a} {b} {c} {d}");
                 assert!(iv.sign().is_some_and(|s| !s.is_zero()));
                 intervals += 1;
             }
