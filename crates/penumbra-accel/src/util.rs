@@ -435,6 +435,17 @@ pub fn traverse_bvh(
 mod tests {
     use super::*;
 
+    /// A xorshift generator of uniform doubles in [-1, 1).
+    fn uniform(seed: u64) -> impl FnMut() -> f64 {
+        let mut state = seed;
+        move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        }
+    }
+
     /// The corners of a [`StackPoly`] (empty when clipped away).
     fn corners(p: &StackPoly) -> Vec<DVec3> {
         p.corners().to_vec()
@@ -445,13 +456,7 @@ mod tests {
     /// some through its corners, some with a margin).
     #[test]
     fn stack_clip_is_the_general_clip() {
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut rnd = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rnd = uniform(0x2545_f491_4f6c_dd1du64);
         let mut clipped = 0;
         for case in 0..4000 {
             let t = [0, 1, 2].map(|_| DVec3::new(rnd(), rnd(), rnd()));
@@ -479,13 +484,7 @@ mod tests {
     /// corners on a level and slabs wider than the triangle.
     #[test]
     fn slab_part_is_the_two_clips() {
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut rnd = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rnd = uniform(0x9e37_79b9_7f4a_7c15u64);
         let mut shapes = std::collections::BTreeSet::new();
         for case in 0..4000 {
             let t = [0, 1, 2].map(|_| DVec3::new(rnd(), rnd(), rnd()));

@@ -166,6 +166,16 @@ enum TraceEnd {
     Edge { i: u8, j: u8, si: Sign, sj: Sign },
 }
 
+impl TraceEnd {
+    /// The exact point, for triangle `tri` and the wedge plane `w`.
+    fn pt(self, tri: &[DVec3; 3], w: Lin) -> Pt {
+        match self {
+            TraceEnd::At(x) => Pt::At(x),
+            TraceEnd::Edge { i, j, si, sj } => Pt::cross_known(tri[i as usize], tri[j as usize], w, si, sj),
+        }
+    }
+}
+
 /// A form prepared for the cut's filters.
 fn prepare(l: &Lin) -> FormPrep {
     match l.prepared() {
@@ -564,10 +574,7 @@ impl PlanarWedge {
     /// [`Self::cut_triangle_near`] gave for the same triangle.
     pub fn cut_triangle_far(&self, tri: [DVec3; 3], pending: &PendingFar, pred: &Predicates) -> [Pt; 2] {
         let wl = self.lin();
-        let [e0, e1] = pending.ends.map(|e| match e {
-            TraceEnd::At(x) => Pt::At(x),
-            TraceEnd::Edge { i, j, si, sj } => Pt::cross_known(tri[i as usize], tri[j as usize], wl, si, sj),
-        });
+        let [e0, e1] = pending.ends.map(|e| e.pt(&tri, wl));
         let (tplane, tprep) = (Lin::plane(tri[0], tri[1], tri[2]), PreparedPlane::new(tri[0], tri[1], tri[2]));
         let c = pending.clip;
         [c.lo, c.hi].map(|b| bound_pt(b, &e0, &e1, &self.far, tplane, &tprep, pred))
@@ -664,11 +671,7 @@ impl PlanarWedge {
             2 => (recipes[0], recipes[1]),
             _ => unreachable!("a non-coplanar triangle meets a plane in at most two trace points"),
         };
-        let build = |e: TraceEnd| match e {
-            TraceEnd::At(x) => Pt::At(x),
-            TraceEnd::Edge { i, j, si, sj } => Pt::cross_known(tri[i as usize], tri[j as usize], wl, si, sj),
-        };
-        let (e0, e1) = (&build(end0), &build(end1));
+        let (e0, e1) = (&end0.pt(&tri, wl), &end1.pt(&tri, wl));
         let tplane = Lin::plane(tri[0], tri[1], tri[2]);
         // Filter values (balls: value and error bound) of W and of every
         // constraint form at the vertices, once. (Through the prepared plane

@@ -296,13 +296,7 @@ impl FormFilter {
             return None;
         }
         let (v, bound) = self.0.value_bound(x);
-        if v > bound {
-            Some(Sign::Positive)
-        } else if -v > bound {
-            Some(Sign::Negative)
-        } else {
-            None
-        }
+        sign_beyond(v, bound)
     }
 
     /// `h(x)` as a ball, when the filter proves its sign (mode-independent:
@@ -311,6 +305,19 @@ impl FormFilter {
     pub fn ball(&self, x: DVec3) -> Option<Ball> {
         let (v, bound) = self.0.value_bound(x);
         (v.abs() > bound).then_some(Ball { m: v, r: bound })
+    }
+}
+
+/// The sign of a value known within `bound` of `v`, when the bound excludes
+/// zero (`None` for a NaN).
+#[inline]
+fn sign_beyond(v: f64, bound: f64) -> Option<Sign> {
+    if v > bound {
+        Some(Sign::Positive)
+    } else if -v > bound {
+        Some(Sign::Negative)
+    } else {
+        None
     }
 }
 
@@ -385,14 +392,7 @@ impl Predicates {
         }
         let (v, bound) = p.value_bound(c);
         let grow = (p.n.length() + PREPARED_ERRBOUND * p.perm.length()) * r;
-        let total = (bound + grow) * (1.0 + 1e-12);
-        if v > total {
-            Some(Sign::Positive)
-        } else if -v > total {
-            Some(Sign::Negative)
-        } else {
-            None
-        }
+        sign_beyond(v, (bound + grow) * (1.0 + 1e-12))
     }
 
     /// The sign of `orient(q) − orient(p)` for the prepared plane (the form's
@@ -406,14 +406,7 @@ impl Predicates {
         let ((vp, bp), (vq, bq)) = (pp.value_bound(p), pp.value_bound(q));
         let d = vq - vp;
         // The exact difference is within bp + bq of vq − vp, which d rounds.
-        let err = (bp + bq + d.abs() * f64::EPSILON) * (1.0 + 2.0 * f64::EPSILON);
-        if d > err {
-            Some(Sign::Positive)
-        } else if -d > err {
-            Some(Sign::Negative)
-        } else {
-            None
-        }
+        sign_beyond(d, (bp + bq + d.abs() * f64::EPSILON) * (1.0 + 2.0 * f64::EPSILON))
     }
 
     /// The sign of `det[b − a, c − a, d − a]`; see the module docs for the
