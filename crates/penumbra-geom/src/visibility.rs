@@ -76,8 +76,9 @@ struct Entry {
     /// The point's interval weights, for the rare decisions its ball leaves
     /// open (computed on first use).
     w: std::cell::OnceCell<Weights<Interval>>,
-    /// A ball around the exact point: centre and radius ([`point_box`],
-    /// grown by the rounding of the centre's coordinates).
+    /// A ball around the exact point: centre and radius ([`point_ball`], or
+    /// [`point_box`]'s box; the radius grown by the rounding of the centre's
+    /// coordinates, which the box's midpoint does not cover).
     c: DVec3,
     r: f64,
     /// Whether `theta` is also the output angle of the point (`c` is the
