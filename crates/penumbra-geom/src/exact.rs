@@ -181,20 +181,7 @@ impl Pt {
     /// The crossing of the line through `p` and `q` (not parallel to the plane)
     /// with `plane`, wherever it lies on the line.
     pub fn cross_line(p: DVec3, q: DVec3, plane: Lin, pred: &Predicates) -> Option<Pt> {
-        // A line through a point of the plane crosses it there: name the
-        // crossing by that input point (T-junctions make this common).
-        if plane.sign_fast(p, pred).is_zero() {
-            return (!plane.sign_fast(q, pred).is_zero()).then_some(Pt::At(p));
-        }
-        if plane.sign_fast(q, pred).is_zero() {
-            return Some(Pt::At(q));
-        }
-        let (p, q) = if lex(p, q) == Ordering::Greater { (q, p) } else { (p, q) };
-        let den = pred.sign_of_expr(|| den_in(&plane, p, q), || den_in(&plane, p, q));
-        if den.is_zero() {
-            return None;
-        }
-        Some(Pt::Cross { p, q, plane, den })
+        Self::cross_line_with(p, q, plane, |x| plane.sign_fast(x, pred), |_, _| None, pred)
     }
 
     /// [`Pt::cross_line`] with `plane`'s orientation prepared as `pp` (the
@@ -208,16 +195,37 @@ impl Pt {
         pp: &crate::predicates::PreparedPlane,
         pred: &Predicates,
     ) -> Option<Pt> {
-        if pred.orient3d_prepared(pp, p).is_zero() {
-            return (!pred.orient3d_prepared(pp, q).is_zero()).then_some(Pt::At(p));
+        Self::cross_line_with(
+            p,
+            q,
+            plane,
+            |x| pred.orient3d_prepared(pp, x),
+            |p, q| pred.prepared_difference_sign(pp, p, q),
+            pred,
+        )
+    }
+
+    /// [`Pt::cross_line`] given the plane's exact sign at a point (`side`) and
+    /// a filter for the denominator's sign (`den_fast`, `None` when it cannot
+    /// tell; exact arithmetic then decides).
+    fn cross_line_with(
+        p: DVec3,
+        q: DVec3,
+        plane: Lin,
+        side: impl Fn(DVec3) -> Sign,
+        den_fast: impl FnOnce(DVec3, DVec3) -> Option<Sign>,
+        pred: &Predicates,
+    ) -> Option<Pt> {
+        // A line through a point of the plane crosses it there: name the
+        // crossing by that input point (T-junctions make this common).
+        if side(p).is_zero() {
+            return (!side(q).is_zero()).then_some(Pt::At(p));
         }
-        if pred.orient3d_prepared(pp, q).is_zero() {
+        if side(q).is_zero() {
             return Some(Pt::At(q));
         }
         let (p, q) = if lex(p, q) == Ordering::Greater { (q, p) } else { (p, q) };
-        let den = pred
-            .prepared_difference_sign(pp, p, q)
-            .unwrap_or_else(|| pred.sign_of_expr(|| den_in(&plane, p, q), || den_in(&plane, p, q)));
+        let den = den_fast(p, q).unwrap_or_else(|| pred.sign_of_expr(|| den_in(&plane, p, q), || den_in(&plane, p, q)));
         if den.is_zero() {
             return None;
         }

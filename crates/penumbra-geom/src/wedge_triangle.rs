@@ -209,6 +209,12 @@ fn excluded_by(c: &Constraint, s: Sign) -> bool {
     s == Sign::Negative || (c.strict && s == Sign::Zero)
 }
 
+/// A triangle's plane as an exact form and prepared (the same exact signs as
+/// `orient3d` of its vertices).
+fn triangle_planes(tri: &[DVec3; 3]) -> (Lin, PreparedPlane) {
+    (Lin::plane(tri[0], tri[1], tri[2]), PreparedPlane::new(tri[0], tri[1], tri[2]))
+}
+
 /// The exact point of a clip bound: an end of the segment, or where the
 /// segment's plane `tplane` crosses the constraint's line.
 fn bound_pt(
@@ -575,9 +581,13 @@ impl PlanarWedge {
     pub fn cut_triangle_far(&self, tri: [DVec3; 3], pending: &PendingFar, pred: &Predicates) -> [Pt; 2] {
         let wl = self.lin();
         let [e0, e1] = pending.ends.map(|e| e.pt(&tri, wl));
-        let (tplane, tprep) = (Lin::plane(tri[0], tri[1], tri[2]), PreparedPlane::new(tri[0], tri[1], tri[2]));
-        let c = pending.clip;
-        [c.lo, c.hi].map(|b| bound_pt(b, &e0, &e1, &self.far, tplane, &tprep, pred))
+        let (tplane, tprep) = triangle_planes(&tri);
+        self.far_points(&pending.clip, &e0, &e1, tplane, &tprep, pred)
+    }
+
+    /// The far trace's points from its clip.
+    fn far_points(&self, c: &Clip, e0: &Pt, e1: &Pt, tplane: Lin, tprep: &PreparedPlane, pred: &Predicates) -> [Pt; 2] {
+        [c.lo, c.hi].map(|b| bound_pt(b, e0, e1, &self.far, tplane, tprep, pred))
     }
 
     fn cut(&self, tri: [DVec3; 3], pred: &Predicates, with_far: bool) -> TriangleCut {
@@ -628,9 +638,7 @@ impl PlanarWedge {
         };
         // Exact shortcuts for the configurations architectural scenes are full of
         // (T-junctions: vertices of one object lying in the faces of another).
-        // (The triangle's plane prepared: the same exact signs as orient3d of
-        // its vertices.)
-        let tprep = PreparedPlane::new(tri[0], tri[1], tri[2]);
+        let (tplane, tprep) = triangle_planes(&tri);
         let on_t = |x: DVec3| !degenerate && pred.orient3d_prepared(&tprep, x).is_zero();
         let [g0, g1] = self.generator;
         let line_in_t = on_t(g0) && on_t(g1);
@@ -672,7 +680,6 @@ impl PlanarWedge {
             _ => unreachable!("a non-coplanar triangle meets a plane in at most two trace points"),
         };
         let (e0, e1) = (&end0.pt(&tri, wl), &end1.pt(&tri, wl));
-        let tplane = Lin::plane(tri[0], tri[1], tri[2]);
         // Filter values (balls: value and error bound) of W and of every
         // constraint form at the vertices, once. (Through the prepared plane
         // where its bound decides the sign: a narrower or wider ball around
@@ -805,9 +812,7 @@ impl PlanarWedge {
         let back = if skip_back { None } else { piece(3, &self.back, Some(2), true) };
         let far_clip = if skip_far { None } else { piece_clip(2, &self.far, self.far_border) };
         let (far, far_pending) = match far_clip {
-            Some(c) if with_far => {
-                (Some([c.lo, c.hi].map(|b| bound_pt(b, e0, e1, &self.far, tplane, &tprep, pred))), None)
-            }
+            Some(c) if with_far => (Some(self.far_points(&c, e0, e1, tplane, &tprep, pred)), None),
             Some(clip) => (None, Some(PendingFar { clip, ends: [end0, end1] })),
             None => (None, None),
         };
@@ -866,15 +871,15 @@ mod tests {
     use super::*;
     use crate::predicates::Mode;
 
-    /// The prepared exclusion test is the constraint's own, constraint by
-    /// constraint, on VE and EV wedges (with and without a light plane) and
-    /// triangles of small lattice points (vertices on the constraint planes
-    /// are common), in both predicate modes.
     /// The exclusion test of [`PlanarWedge::cut`] for one constraint.
     fn excludes(c: &Constraint, prep: &FormPrep, tri: &[DVec3; 3], pred: &Predicates) -> bool {
         tri.iter().all(|&x| excluded_by(c, form_sign(c, prep, x, pred)))
     }
 
+    /// The prepared exclusion test is the constraint's own, constraint by
+    /// constraint, on VE and EV wedges (with and without a light plane) and
+    /// triangles of small lattice points (vertices on the constraint planes
+    /// are common), in both predicate modes.
     #[test]
     fn prepared_exclusion_is_the_constraints_own() {
         let mut rnd = crate::test_uniform(5);

@@ -92,35 +92,14 @@ impl Field for Ball {
             }
         }
         // Undecided; the unfiltered baseline takes the centre's sign.
-        if super::UNFILTERED.with(|u| u.get()) {
-            return Some(if self.m > 0.0 {
-                Sign::Positive
-            } else if self.m < 0.0 {
-                Sign::Negative
-            } else {
-                Sign::Zero
-            });
-        }
-        None
+        super::unfiltered_sign(self.m)
     }
     fn approx(&self) -> f64 {
         self.m
     }
     #[inline]
     fn orient3d(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> Self {
-        let (v, err) = super::orient3d_bounded(a, b, c, d);
-        if err == 0.0 {
-            // Every product was exactly zero: the value is exactly zero.
-            return Ball::point(v);
-        }
-        let fast = Ball { m: v, r: err * (1.0 + 4.0 * EPS) + TINY };
-        if fast.sign().is_some() {
-            return fast;
-        }
-        // Undecided: ball arithmetic over the exact differences can still
-        // prove an exact zero (products that cancel exactly).
-        let slow: Ball = super::orient3d_generic(a, b, c, d);
-        if slow.sign().is_some() { slow } else { fast }
+        super::orient3d_filtered(a, b, c, d, |v, err| Ball { m: v, r: err * (1.0 + 4.0 * EPS) + TINY })
     }
 }
 

@@ -111,38 +111,15 @@ impl Field for Interval {
         }
         // Undecided. (A decided sign is also the sign of the midpoint, so the
         // unfiltered baseline needs looking at only here.)
-        if super::UNFILTERED.with(|u| u.get()) {
-            // The unfiltered baseline: the sign of the rounded value, unproven.
-            let m = 0.5 * (self.lo + self.hi);
-            return Some(if m > 0.0 {
-                Sign::Positive
-            } else if m < 0.0 {
-                Sign::Negative
-            } else {
-                Sign::Zero
-            });
-        }
-        None
+        super::unfiltered_sign(0.5 * (self.lo + self.hi))
     }
     fn approx(&self) -> f64 {
         0.5 * (self.lo + self.hi)
     }
     #[inline]
     fn orient3d(a: glam::DVec3, b: glam::DVec3, c: glam::DVec3, d: glam::DVec3) -> Self {
-        let (v, err) = super::orient3d_bounded(a, b, c, d);
-        if err == 0.0 {
-            // Every product was exactly zero: the value is exactly zero.
-            return Interval::point(v);
-        }
-        // Widen by one more ulp each side for the rounding of the bound itself.
-        let fast = Interval { lo: down(v - err), hi: up(v + err) };
-        if fast.sign().is_some() {
-            return fast;
-        }
-        // Undecided: interval arithmetic over the exact differences can still
-        // prove an exact zero (products that cancel exactly).
-        let slow: Interval = super::orient3d_generic(a, b, c, d);
-        if slow.sign().is_some() { slow } else { fast }
+        // (The bound widened by one more ulp each side for its own rounding.)
+        super::orient3d_filtered(a, b, c, d, |v, err| Interval { lo: down(v - err), hi: up(v + err) })
     }
 }
 

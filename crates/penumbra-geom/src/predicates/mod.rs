@@ -292,19 +292,15 @@ impl FormFilter {
     /// (`None` otherwise: the caller decides exactly, as without the filter).
     #[inline]
     pub fn sign(&self, pred: &Predicates, x: DVec3) -> Option<Sign> {
-        if pred.mode != Mode::Fast {
-            return None;
-        }
         let (v, bound) = self.0.value_bound(x);
-        sign_beyond(v, bound)
+        pred.filter_sign(v, bound)
     }
 
     /// `h(x)` as a ball, when the filter proves its sign (mode-independent:
-    /// a filter value).
+    /// a filter value; [`Ball::orient3d_prepared`] over the form's directions).
     #[inline]
     pub fn ball(&self, x: DVec3) -> Option<Ball> {
-        let (v, bound) = self.0.value_bound(x);
-        (v.abs() > bound).then_some(Ball { m: v, r: bound })
+        Ball::orient3d_prepared(&self.0, x)
     }
 }
 
@@ -367,14 +363,20 @@ impl Predicates {
     pub fn orient3d_prepared(&self, p: &PreparedPlane, d: DVec3) -> Sign {
         if self.mode == Mode::Fast {
             let (v, bound) = p.value_bound(d);
-            if v > bound {
-                return Sign::Positive;
-            } else if -v > bound {
-                return Sign::Negative;
+            if let Some(s) = sign_beyond(v, bound) {
+                return s;
             }
         }
         let [a, b, c] = p.pts;
         self.orient3d(a, b, c, d)
+    }
+
+    /// The sign of a value known within `bound` of `v`, in [`Mode::Fast`]
+    /// when the bound excludes zero; `None` otherwise (the caller decides
+    /// exactly, as without the filter).
+    #[inline]
+    fn filter_sign(&self, v: f64, bound: f64) -> Option<Sign> {
+        if self.mode == Mode::Fast { sign_beyond(v, bound) } else { None }
     }
 
     /// The sign of [`Predicates::orient3d`] of the prepared plane's points and
@@ -387,12 +389,12 @@ impl Predicates {
     /// magnitudes of the exact one.
     #[inline]
     pub fn orient3d_prepared_ball(&self, p: &PreparedPlane, c: DVec3, r: f64) -> Option<Sign> {
-        if self.mode != Mode::Fast || r.is_nan() || r < 0.0 {
+        if r.is_nan() || r < 0.0 {
             return None;
         }
         let (v, bound) = p.value_bound(c);
         let grow = (p.n.length() + PREPARED_ERRBOUND * p.perm.length()) * r;
-        sign_beyond(v, (bound + grow) * (1.0 + 1e-12))
+        self.filter_sign(v, (bound + grow) * (1.0 + 1e-12))
     }
 
     /// The sign of `orient(q) − orient(p)` for the prepared plane (the form's
@@ -400,13 +402,10 @@ impl Predicates {
     /// it ([`Mode::Fast`] only; `None` otherwise).
     #[inline]
     pub fn prepared_difference_sign(&self, pp: &PreparedPlane, p: DVec3, q: DVec3) -> Option<Sign> {
-        if self.mode != Mode::Fast {
-            return None;
-        }
         let ((vp, bp), (vq, bq)) = (pp.value_bound(p), pp.value_bound(q));
         let d = vq - vp;
         // The exact difference is within bp + bq of vq − vp, which d rounds.
-        sign_beyond(d, (bp + bq + d.abs() * f64::EPSILON) * (1.0 + 2.0 * f64::EPSILON))
+        self.filter_sign(d, (bp + bq + d.abs() * f64::EPSILON) * (1.0 + 2.0 * f64::EPSILON))
     }
 
     /// The sign of `det[b − a, c − a, d − a]`; see the module docs for the
@@ -487,8 +486,9 @@ impl Predicates {
     }
 
     /// A filter value (an interval or a ball) the filter could not sign, made
-    /// exact where its value is zero: in fast mode, `exact()` (the same expression in [`Expansion`]) is
-    /// evaluated, counted as one fallback, and a zero returns the point 0, so
+    /// exact where its value is zero: in fast mode, `exact()` (the same
+    /// expression in [`Expansion`]) is evaluated, counted as one fallback,
+    /// and a zero returns the point 0, so
     /// that a composite predicate built on it stays decidable; any other value
     /// returns `v` unchanged (the composite then falls back as a whole). Signed
     /// values and the other modes return `v`.
@@ -513,6 +513,39 @@ impl Predicates {
     pub fn sign_of_expr(&self, eval_interval: impl FnOnce() -> Ball, eval_exact: impl FnOnce() -> Expansion) -> Sign {
         self.decide(|| eval_interval().sign(), || eval_exact().sign())
     }
+}
+
+/// `det[b − a, c − a, d − a]` in a filter number type: the exact zero when
+/// every product of the floating-point determinant is zero, else `around(v,
+/// err)` (the value and Shewchuk's bound) when that signs it, else the
+/// generic evaluation over the exact differences when that signs it (it can
+/// prove a zero of products that cancel exactly), else `around(v, err)`.
+#[inline]
+pub(crate) fn orient3d_filtered<T: Field>(
+    a: DVec3,
+    b: DVec3,
+    c: DVec3,
+    d: DVec3,
+    around: impl FnOnce(f64, f64) -> T,
+) -> T {
+    let (v, err) = orient3d_bounded(a, b, c, d);
+    if err == 0.0 {
+        return T::from_f64(v);
+    }
+    let fast = around(v, err);
+    if fast.sign().is_some() {
+        return fast;
+    }
+    let slow: T = orient3d_generic(a, b, c, d);
+    if slow.sign().is_some() { slow } else { fast }
+}
+
+/// The sign a filter number type gives an undecided value `m` (its
+/// midpoint): the rounded value's sign, unproven, in the unfiltered
+/// baseline ([`Mode::UnfilteredF64`]); `None` otherwise.
+#[inline]
+pub(crate) fn unfiltered_sign(m: f64) -> Option<Sign> {
+    UNFILTERED.with(|u| u.get()).then(|| sign_of(m))
 }
 
 /// `det[b − a, c − a, d − a]` in floating point with Shewchuk's absolute error
