@@ -169,7 +169,7 @@ fn assert_wedge_conservative(w: &PlanarWedge, tris: &[[DVec3; 3]], need: &[u32])
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 160, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: crate::common::cases(160), ..ProptestConfig::default() })]
 
     #[test]
     fn wedge_queries_are_conservative(

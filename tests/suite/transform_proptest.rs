@@ -84,7 +84,7 @@ fn counts_of(s: &Scene, spec: &str, classes: ClassSpec) -> Vec<(String, u64, u64
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 36, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: crate::common::cases(36), ..ProptestConfig::default() })]
 
     #[test]
     fn counts_are_invariant(
@@ -112,7 +112,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 6, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: crate::common::cases(6), ..ProptestConfig::default() })]
 
     /// The generated interior (coordinates multiples of 2^-12) under random exact
     /// transforms: power-of-two scales, translations by multiples of 2^-12 up to
@@ -163,7 +163,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: crate::common::cases(32), ..ProptestConfig::default() })]
 
     /// The general-position scene, every `auto` class, under random exact
     /// transforms: power-of-two scales, axis permutations and reflections (its
@@ -192,7 +192,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: crate::common::cases(48), ..ProptestConfig::default() })]
 
     /// The strict general-position scene (`tetra`: no parallel edges, no
     /// coplanar faces), every class, under random rotations with scales

@@ -1,7 +1,10 @@
-//! Project tasks. `cargo xtask compare [--quick] [--scene S] [--out DIR]` and
-//! `cargo xtask scenes [--check]`. One module per subcommand, few dependencies.
+//! Project tasks. `cargo xtask compare [--quick] [--scene S] [--out DIR]`,
+//! `cargo xtask scenes [--check]` and `cargo xtask long [--scale N]` (the
+//! property tests with more cases). One module per subcommand, few
+//! dependencies.
 
 mod compare;
+mod long;
 mod rng;
 mod scenes;
 mod sweeps;
@@ -48,8 +51,15 @@ fn main() {
                 2
             }
         },
+        Some("long") => match long::Options::parse(&args[1..]) {
+            Ok(opts) => long::run(&root(), &opts),
+            Err(e) => {
+                eprintln!("error: {e}\n{}", long::USAGE);
+                2
+            }
+        },
         _ => {
-            eprintln!("usage: cargo xtask <compare|scenes> [options]\n{}", compare::USAGE);
+            eprintln!("usage: cargo xtask <compare|scenes|long> [options]\n{}\n{}", compare::USAGE, long::USAGE);
             2
         }
     };

@@ -147,7 +147,7 @@ mod tests {
     }
 
     proptest::proptest! {
-        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(4096))]
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(crate::test_cases(4096)))]
         /// Every finite double, drawn by its bit pattern (all binades,
         /// subnormals, both signs): the outward steps pass its neighbours.
         #[test]
