@@ -7,7 +7,7 @@ use glam::DVec3;
 use penumbra::accel::util::{Aabb, clip_polygon};
 use penumbra::accel::{Accelerator, BruteForce, ConvexVolume, QueryStats, Refined, Scratch, WedgeQuery};
 use penumbra::bsp::BspTree;
-use penumbra::geom::visibility::{Piece, occluders_may_cover, solve};
+use penumbra::geom::visibility::{Piece, all_occluded, occluders_may_cover, solve};
 use penumbra::geom::{Lin, Mode, PlanarWedge, Plane, Predicates, Pt, WedgeKind};
 use penumbra::kdop::{KdopBvh, KdopParams, PlaneTest};
 use penumbra::obb::{ObbParams, ObbTree};
@@ -144,8 +144,11 @@ fn needed_faces(w: &PlanarWedge, tris: &[[DVec3; 3]], pred: &Predicates) -> Vec<
                 || cut.back.is_some_and(|e| in_range(e, true))
         })
         .collect();
-    // The screen never rules out occluders that hide every critical line.
-    if !occluders.is_empty() && solve(w, &occluders, pred).all_occluded {
+    // The screen never rules out occluders that hide every critical line, and
+    // the occlusion-only sweep answers as the whole one.
+    let covered = solve(w, &occluders, pred).all_occluded;
+    assert_eq!(all_occluded(w, &occluders, pred), covered);
+    if !occluders.is_empty() && covered {
         assert!(occluders_may_cover(w, &occluders));
     }
     need

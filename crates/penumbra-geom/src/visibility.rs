@@ -238,6 +238,18 @@ pub fn occluders_may_cover(wedge: &PlanarWedge, pieces: &[Piece]) -> bool {
 
 /// Solves visibility inside `wedge` for the given traces.
 pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibility {
+    sweep(wedge, pieces, pred, false)
+}
+
+/// [`Visibility::all_occluded`] of [`solve`] for the same traces, without the
+/// spans and occluded ranges (the same exact ordering and coverage; the
+/// floating-point angles, sub-intervals and outputs are not computed).
+pub fn all_occluded(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> bool {
+    sweep(wedge, pieces, pred, true).all_occluded
+}
+
+/// [`solve`]; with `cover_only`, only `all_occluded` is filled in.
+fn sweep(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates, cover_only: bool) -> Visibility {
     let a = wedge.apex;
     let z = wedge.reference;
     let rev_of = |p: &Piece| reversed(wedge, p);
@@ -352,6 +364,24 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
         rank[e] = group_first.len() - 1;
     }
     let (rs, re) = (rank[0], rank[1]);
+    if cover_only {
+        // Every elementary interval k ∈ [rs, re) covered by a near trace.
+        let mut cover = vec![0i32; rank.len() + 1];
+        for &i in live.iter().filter(|&&i| pieces[i].near) {
+            let (x, y) = (rank[2 + 2 * i], rank[3 + 2 * i]);
+            let (lo, hi) = (x.min(y).max(rs), x.max(y).min(re));
+            if lo < hi {
+                cover[lo] += 1;
+                cover[hi] -= 1;
+            }
+        }
+        let mut c = 0;
+        let all_occluded = (rs..re).all(|k| {
+            c += cover[k];
+            c > 0
+        });
+        return Visibility { all_occluded, ..Visibility::default() };
+    }
 
     let to_dir = |e: &Entry| dir_of(&e.pt, e.rev);
     let to2 = |x: DVec3| DVec2::new((x - a).dot(e1), (x - a).dot(e2));
@@ -635,7 +665,12 @@ mod tests {
         if solve(&w, &near, &pred).all_occluded {
             assert!(occluders_may_cover(&w, &pieces), "{traces:?}");
         }
-        solve(&w, &pieces, &pred)
+        // The occlusion-only sweep answers as the whole one, on the
+        // occluders and on every trace.
+        let vis = solve(&w, &pieces, &pred);
+        assert_eq!(all_occluded(&w, &near, &pred), solve(&w, &near, &pred).all_occluded, "{traces:?}");
+        assert_eq!(all_occluded(&w, &pieces, &pred), vis.all_occluded, "{traces:?}");
+        vis
     }
 
     /// The wedge of [`run`] and the pieces of the traces.

@@ -19,7 +19,7 @@ pub use report::{AccelInfo, ClassStats, Report, SceneInfo};
 use glam::DVec3;
 use penumbra_accel::{Accelerator, QueryStats, Scratch, WedgeQuery};
 use penumbra_events::{EventClass, PlanarEvent, enumerate_ev, enumerate_evn, enumerate_ve};
-use penumbra_geom::visibility::{Piece, occluders_may_cover, solve};
+use penumbra_geom::visibility::{Piece, all_occluded, occluders_may_cover, solve};
 use penumbra_geom::{Lin, Mode, PendingFar, Predicates, RationalArc, Sign};
 use penumbra_scene::{ClassSpec, LightKind, Receivers, Scene};
 use rayon::prelude::*;
@@ -313,7 +313,7 @@ fn propagate_one(
     // (A floating-point screen first: where the occluders visibly leave a gap,
     // their exact solve alone would not end the event.)
     if pending.is_empty()
-        || (!pieces.is_empty() && occluders_may_cover(&wedge, pieces) && solve(&wedge, pieces, pred).all_occluded)
+        || (!pieces.is_empty() && occluders_may_cover(&wedge, pieces) && all_occluded(&wedge, pieces, pred))
     {
         return out;
     }
