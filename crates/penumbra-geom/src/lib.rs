@@ -38,8 +38,8 @@ pub(crate) fn test_uniform(seed: u64) -> impl FnMut() -> f64 {
     }
 }
 
-#[cfg(test)]
 /// `n` property-test cases, times `PENUMBRA_TEST_SCALE` in the long run (`cargo xtask long`).
+#[cfg(test)]
 pub(crate) fn test_cases(n: u32) -> u32 {
     let k = std::env::var("PENUMBRA_TEST_SCALE").map_or(1, |s| s.parse().expect("PENUMBRA_TEST_SCALE"));
     n.saturating_mul(k).max(1)

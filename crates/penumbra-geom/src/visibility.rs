@@ -364,22 +364,29 @@ fn sweep(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates, cover_only: b
         rank[e] = group_first.len() - 1;
     }
     let (rs, re) = (rank[0], rank[1]);
+    // The elementary intervals k ∈ [rs, re) between consecutive entries, and
+    // the part of it (rank range, clamped to [rs, re)) each live piece covers.
+    let n_int = re.saturating_sub(rs);
+    let span_of = |i: usize| {
+        let (x, y) = (rank[2 + 2 * i], rank[3 + 2 * i]);
+        let (lo, hi) = (x.min(y).max(rs), x.max(y).min(re));
+        (lo < hi).then(|| (lo - rs, hi - rs))
+    };
+    // Which intervals a near trace covers.
+    let mut near_cover = vec![0i32; n_int + 1];
+    for (lo, hi) in live.iter().filter(|&&i| pieces[i].near).filter_map(|&i| span_of(i)) {
+        near_cover[lo] += 1;
+        near_cover[hi] -= 1;
+    }
+    let occluded_k: Vec<bool> = near_cover[..n_int]
+        .iter()
+        .scan(0, |cover, &d| {
+            *cover += d;
+            Some(*cover > 0)
+        })
+        .collect();
+    let all_occluded = occluded_k.iter().all(|&o| o);
     if cover_only {
-        // Every elementary interval k ∈ [rs, re) covered by a near trace.
-        let mut cover = vec![0i32; rank.len() + 1];
-        for &i in live.iter().filter(|&&i| pieces[i].near) {
-            let (x, y) = (rank[2 + 2 * i], rank[3 + 2 * i]);
-            let (lo, hi) = (x.min(y).max(rs), x.max(y).min(re));
-            if lo < hi {
-                cover[lo] += 1;
-                cover[hi] -= 1;
-            }
-        }
-        let mut c = 0;
-        let all_occluded = (rs..re).all(|k| {
-            c += cover[k];
-            c > 0
-        });
         return Visibility { all_occluded, ..Visibility::default() };
     }
 
@@ -396,24 +403,11 @@ fn sweep(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates, cover_only: b
         }
     }
 
-    // Coverage of each elementary interval k ∈ [rs, re).
-    let n_int = re.saturating_sub(rs);
-    let mut near_cover = vec![0i32; n_int + 1];
+    // The far traces over each interval.
     let mut far_at: Vec<Vec<usize>> = vec![Vec::new(); n_int];
-    for &i in &live {
-        let (r0, r1) = {
-            let (x, y) = (rank[2 + 2 * i], rank[3 + 2 * i]);
-            if x <= y { (x, y) } else { (y, x) }
-        };
-        let (lo, hi) = (r0.max(rs), r1.min(re));
-        if lo >= hi {
-            continue;
-        }
-        if pieces[i].near {
-            near_cover[lo - rs] += 1;
-            near_cover[hi - rs] -= 1;
-        } else {
-            for slot in &mut far_at[lo - rs..hi - rs] {
+    for &i in live.iter().filter(|&&i| !pieces[i].near) {
+        if let Some((lo, hi)) = span_of(i) {
+            for slot in &mut far_at[lo..hi] {
                 slot.push(i);
             }
         }
@@ -485,13 +479,9 @@ fn sweep(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates, cover_only: b
 
     // Sub-intervals in order with their winners.
     let mut subs: Vec<(f64, f64, Vec<u32>)> = Vec::new();
-    let mut occluded_k = vec![false; n_int];
-    let mut cover = 0i32;
     for k in 0..n_int {
-        cover += near_cover[k];
         let (t0, t1) = (theta[rs + k], theta[rs + k + 1]);
-        if cover > 0 {
-            occluded_k[k] = true;
+        if occluded_k[k] {
             subs.push((t0, t1, Vec::new()));
             continue;
         }
@@ -593,7 +583,6 @@ fn sweep(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates, cover_only: b
             k += 1;
         }
     }
-    let all_occluded = occluded_k.iter().all(|&o| o);
     Visibility { spans, occluded, all_occluded }
 }
 

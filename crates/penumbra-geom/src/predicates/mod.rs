@@ -712,15 +712,15 @@ mod tests {
         let mut rnd = crate::test_uniform(0x1234_5678_9abc_def1u64);
         let mut cases = 0;
         // The prepared ball, where it is given, holds the exact value.
-        let mut intervals = 0;
+        let mut balls = 0;
         let mut holds = |a: DVec3, b: DVec3, c: DVec3, d: DVec3, pl: &PreparedPlane| {
-            if let Some(iv) = Ball::orient3d_prepared(pl, d) {
+            if let Some(ball) = Ball::orient3d_prepared(pl, d) {
                 let v: Expansion = orient3d_generic(a, b, c, d);
-                let (m, r) = (Expansion::from_f64(iv.m), Expansion::from_f64(iv.r));
+                let (m, r) = (Expansion::from_f64(ball.m), Expansion::from_f64(ball.r));
                 assert!(v.sub(&m.sub(&r)).sign() != Some(Sign::Negative), "{a} {b} {c} {d}");
                 assert!(m.add(&r).sub(&v).sign() != Some(Sign::Negative), "{a} {b} {c} {d}");
-                assert!(iv.sign().is_some_and(|s| !s.is_zero()));
-                intervals += 1;
+                assert!(ball.sign().is_some_and(|s| !s.is_zero()));
+                balls += 1;
             }
         };
         for scale in [1e-200, 1e-3, 1.0, 7.0, 1e5, 1e200] {
@@ -759,7 +759,7 @@ mod tests {
             fast.orient3d_prepared(&pl, DVec3::new(rnd(), rnd(), rnd()));
         }
         assert_eq!(fast.fallbacks(), before, "random points are settled by the filters");
-        assert!(cases > 40000 && intervals > 10000, "{cases} {intervals}");
+        assert!(cases > 40000 && balls > 10000, "{cases} {balls}");
     }
 
     #[test]
