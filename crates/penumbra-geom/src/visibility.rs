@@ -403,13 +403,25 @@ fn sweep(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates, cover_only: b
         }
     }
 
-    // The far traces over each interval.
-    let mut far_at: Vec<Vec<usize>> = vec![Vec::new(); n_int];
-    for &i in live.iter().filter(|&&i| !pieces[i].near) {
-        if let Some((lo, hi)) = span_of(i) {
-            for slot in &mut far_at[lo..hi] {
-                slot.push(i);
-            }
+    // The far traces over each interval, in piece order, flat:
+    // `far_ids[far_start[k]..far_start[k + 1]]` for interval `k`.
+    let far_spans: Vec<(usize, usize, usize)> =
+        live.iter().filter(|&&i| !pieces[i].near).filter_map(|&i| span_of(i).map(|(lo, hi)| (i, lo, hi))).collect();
+    let mut far_start = vec![0usize; n_int + 1];
+    for &(_, lo, hi) in &far_spans {
+        for n in &mut far_start[lo + 1..=hi] {
+            *n += 1;
+        }
+    }
+    for k in 0..n_int {
+        far_start[k + 1] += far_start[k];
+    }
+    let mut far_ids = vec![0usize; far_start[n_int]];
+    let mut fill = far_start.clone();
+    for &(i, lo, hi) in &far_spans {
+        for f in &mut fill[lo..hi] {
+            far_ids[*f] = i;
+            *f += 1;
         }
     }
 
@@ -477,20 +489,20 @@ fn sweep(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates, cover_only: b
         }
     };
 
-    // Sub-intervals in order with their winners.
-    let mut subs: Vec<(f64, f64, Vec<u32>)> = Vec::new();
+    // Sub-intervals in order with their winners (`win_faces[w0..w1]`,
+    // ascending and distinct).
+    let mut subs: Vec<(f64, f64, usize, usize)> = Vec::new();
+    let mut win_faces: Vec<u32> = Vec::new();
+    let (mut cuts, mut ds): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
     for k in 0..n_int {
         let (t0, t1) = (theta[rs + k], theta[rs + k + 1]);
-        if occluded_k[k] {
-            subs.push((t0, t1, Vec::new()));
+        let act = &far_ids[far_start[k]..far_start[k + 1]];
+        if occluded_k[k] || act.is_empty() {
+            subs.push((t0, t1, win_faces.len(), win_faces.len()));
             continue;
         }
-        let act = &far_at[k];
-        if act.is_empty() {
-            subs.push((t0, t1, Vec::new()));
-            continue;
-        }
-        let mut cuts = vec![t0, t1];
+        cuts.clear();
+        cuts.extend([t0, t1]);
         for x in 0..act.len() {
             for y in x + 1..act.len() {
                 if rel(act[x], act[y]).crossing {
@@ -513,28 +525,40 @@ fn sweep(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates, cover_only: b
         for w in cuts.windows(2) {
             let mid = 0.5 * (w[0] + w[1]);
             let m = DVec2::new(mid.cos(), mid.sin());
-            let ds: Vec<f64> = act.iter().map(|&i| depth(i, m)).collect();
+            ds.clear();
+            ds.extend(act.iter().map(|&i| depth(i, m)));
             let mut best = 0;
             for x in 1..act.len() {
                 if ds[x] < ds[best] {
                     best = x;
                 }
             }
-            let mut win: Vec<u32> = Vec::new();
+            let first = win_faces.len();
             for x in 0..act.len() {
                 if x == best || ds[x] == ds[best] || rel(act[x], act[best]).collinear {
-                    win.push(pieces[act[x]].face);
+                    win_faces.push(pieces[act[x]].face);
                 }
             }
-            win.sort_unstable();
-            win.dedup();
-            subs.push((w[0], w[1], win));
+            win_faces[first..].sort_unstable();
+            // (Distinct: the run's faces moved down over their repeats.)
+            let mut end = first;
+            for r in first..win_faces.len() {
+                if r == first || win_faces[r] != win_faces[end - 1] {
+                    win_faces[end] = win_faces[r];
+                    end += 1;
+                }
+            }
+            win_faces.truncate(end);
+            subs.push((w[0], w[1], first, end));
         }
     }
 
     // Runs of the same face over consecutive sub-intervals.
-    let face_piece: BTreeMap<u32, usize> =
+    // (Each face's far piece, by face; of repeats the last, as a map built
+    // in piece order would keep.)
+    let mut face_piece: Vec<(u32, usize)> =
         pieces.iter().enumerate().filter(|(_, p)| !p.near).map(|(i, p)| (p.face, i)).collect();
+    face_piece.sort_by_key(|&(f, _)| f);
     let g0 = to2(wedge.generator[0]);
     let g1 = to2(wedge.generator[1]);
     let u_of = |th: f64| -> f64 {
@@ -545,19 +569,29 @@ fn sweep(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates, cover_only: b
     };
     let point_on = |face: u32, th: f64| -> DVec3 {
         let m = DVec2::new(th.cos(), th.sin());
-        let t = face_piece.get(&face).map(|&i| depth(i, m)).unwrap_or(f64::NAN);
+        let n = face_piece.partition_point(|&(f, _)| f <= face);
+        let t = match n.checked_sub(1).map(|n| face_piece[n]) {
+            Some((f, i)) if f == face => depth(i, m),
+            _ => f64::NAN,
+        };
         a + (e1 * m.x + e2 * m.y) * t
     };
     let mut spans: Vec<(f64, u32, f64)> = Vec::new();
-    let mut open: BTreeMap<u32, f64> = BTreeMap::new();
-    for (lo, _hi, win) in &subs {
-        let closing: Vec<u32> = open.keys().copied().filter(|f| win.binary_search(f).is_err()).collect();
-        for f in closing {
-            let s = open.remove(&f).unwrap();
-            spans.push((s, f, *lo));
-        }
-        for f in win {
-            open.entry(*f).or_insert(*lo);
+    // The faces of the runs open so far, ascending, with their starts.
+    let mut open: Vec<(u32, f64)> = Vec::new();
+    for &(lo, _hi, w0, w1) in &subs {
+        let win = &win_faces[w0..w1];
+        open.retain(|&(f, s)| {
+            let keep = win.binary_search(&f).is_ok();
+            if !keep {
+                spans.push((s, f, lo));
+            }
+            keep
+        });
+        for &f in win {
+            if let Err(n) = open.binary_search_by_key(&f, |&(g, _)| g) {
+                open.insert(n, (f, lo));
+            }
         }
     }
     let t_end = theta[re];
