@@ -13,6 +13,10 @@
 //!   EEEn): pyramid faces, tested faces and time per structure, with the same
 //!   extra columns;
 //! * the sweeps (on VE + EV) and the EEE tolerance sweep, and scaling.
+//!
+//! Each structure's VE + EV run (brute force's too) runs [`PLANAR_REPEATS`]
+//! times (`--repeats N`) and its fastest run is the one reported; repeats that
+//! differ in curves or counts are reported as a disagreement.
 
 use penumbra::propagate::{Config, Report, RunResult, invariant_counts};
 use penumbra::scene::{ClassSpec, EventClass};
@@ -20,7 +24,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Usage text.
-pub const USAGE: &str = "cargo xtask compare [--scene FILE] [--accel SPEC|all] [--classes LIST] [--quick] [--large] [--out DIR] [--threads N]";
+pub const USAGE: &str = "cargo xtask compare [--scene FILE] [--accel SPEC|all] [--classes LIST] [--quick] [--large] [--out DIR] [--threads N] [--repeats N]";
 
 /// Options of the compare task.
 #[derive(Debug)]
@@ -39,7 +43,17 @@ pub struct Options {
     pub threads: Option<usize>,
     /// Scaling up to 16 copies.
     pub large: bool,
+    /// How many times each structure's planar run (VE, EV) is repeated; the
+    /// fastest counts (default [`PLANAR_REPEATS`], 1 with `--quick`).
+    pub repeats: Option<usize>,
 }
+
+/// How many times each structure's planar run (VE, EV) runs by default, brute
+/// force's as every other: the run with the least VE + EV time is the one
+/// reported (on this shared 2-core machine one wall time of a fifth of a second
+/// moves by a third between runs a minute apart), and every repeat must give
+/// the same curves and counts.
+pub const PLANAR_REPEATS: usize = 3;
 
 impl Options {
     /// Parses the arguments after `compare`.
@@ -52,6 +66,7 @@ impl Options {
             out: None,
             threads: None,
             large: false,
+            repeats: None,
         };
         let mut it = args.iter();
         while let Some(a) = it.next() {
@@ -67,6 +82,15 @@ impl Options {
                     let v = val("--threads")?;
                     o.threads =
                         Some(v.parse().ok().filter(|&n: &usize| n > 0).ok_or(format!("--threads: invalid `{v}`"))?);
+                }
+                "--repeats" => {
+                    let v = val("--repeats")?;
+                    o.repeats = Some(
+                        v.parse()
+                            .ok()
+                            .filter(|n: &usize| (1..=100).contains(n))
+                            .ok_or(format!("--repeats: invalid `{v}` (1 to 100)"))?,
+                    );
                 }
                 other => return Err(format!("unknown option `{other}`")),
             }
@@ -166,6 +190,8 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     let (planar, selection): (Vec<EventClass>, Vec<EventClass>) =
         resolved.iter().partition(|c| matches!(c, EventClass::Ve | EventClass::Ev));
     let mut rows = Vec::new();
+    // Structures whose repeated planar runs differed (a determinism defect).
+    let mut unrepeatable: Vec<String> = Vec::new();
     for spec in &specs {
         let (accel, build) = match penumbra_cli::build_accel(spec, &scene) {
             Ok(x) => x,
@@ -181,8 +207,23 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
             penumbra::propagate::run(&scene, accel.as_ref(), &c, Some(&tick))
         };
         let with_selection = opts.large || opts.accel != "all" || in_table3(spec);
+        let repeats = opts.repeats.unwrap_or(if opts.quick { 1 } else { PLANAR_REPEATS });
         let runs = (|| {
-            let planar_run = (!planar.is_empty()).then(|| run_of(&planar)).transpose()?;
+            let mut planar_run = None;
+            if !planar.is_empty() {
+                let mut best = run_of(&planar)?;
+                for _ in 1..repeats {
+                    let r = run_of(&planar)?;
+                    let same = r.curves == best.curves && invariant_counts(&r) == invariant_counts(&best);
+                    if !same && !unrepeatable.contains(spec) {
+                        unrepeatable.push(spec.clone());
+                    }
+                    if planar_seconds(&r) < planar_seconds(&best) {
+                        best = r;
+                    }
+                }
+                planar_run = Some(best);
+            }
             let selection_run = (with_selection && !selection.is_empty()).then(|| run_of(&selection)).transpose()?;
             Ok::<_, penumbra::propagate::PropagateError>((planar_run, selection_run))
         })();
@@ -203,7 +244,9 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     let base = invariant_counts(&rows[0].run);
     let bad: Vec<&str> = rows
         .iter()
-        .filter(|r| invariant_counts(&r.run).iter().any(|(c, v)| base.get(c) != Some(v)))
+        .filter(|r| {
+            invariant_counts(&r.run).iter().any(|(c, v)| base.get(c) != Some(v)) || unrepeatable.contains(&r.spec)
+        })
         .map(|r| r.spec.as_str())
         .collect();
     let cache: std::collections::HashMap<&str, &RunResult> =
@@ -247,7 +290,8 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     };
     lap("scaling", &mut phases);
     bar.finish_and_clear();
-    let mut md = markdown(&scene.name, &rows, &bad);
+    let repeats = opts.repeats.unwrap_or(if opts.quick { 1 } else { PLANAR_REPEATS });
+    let mut md = markdown(&scene.name, &rows, &bad, repeats);
     md.push_str(&crate::sweeps::sweep_tables(&sweep));
     md.push('\n');
     md.push_str(&crate::sweeps::tolerance_table(&tolerance));
@@ -283,6 +327,9 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
             return 8;
         }
     }
+    if !unrepeatable.is_empty() {
+        eprintln!("\n*** NONDETERMINISM: repeated VE + EV runs differ for {} ***", unrepeatable.join(", "));
+    }
     if !bad.is_empty() {
         eprintln!(
             "\n*** DISAGREEMENT: {} differ from brute force on events / curves / faces_intersected ***",
@@ -291,6 +338,11 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         return 1;
     }
     0
+}
+
+/// The VE + EV wall time of a planar run.
+fn planar_seconds(r: &RunResult) -> f64 {
+    r.classes.iter().map(|(_, s)| s.seconds).sum()
 }
 
 /// `x / n` with `digits` decimals, `-` when `n` is 0 (a class with no
@@ -304,7 +356,7 @@ fn class<'a>(r: &'a Report, name: &str) -> Option<&'a penumbra::propagate::Class
 }
 
 /// The Markdown report.
-pub fn markdown(scene: &str, rows: &[Row], bad: &[&str]) -> String {
+pub fn markdown(scene: &str, rows: &[Row], bad: &[&str], repeats: usize) -> String {
     let mut s = String::new();
     let r0 = &rows[0].report;
     let _ = writeln!(
@@ -334,6 +386,12 @@ pub fn markdown(scene: &str, rows: &[Row], bad: &[&str]) -> String {
     }
     let brute: Vec<f64> = ["VE", "EV"].iter().map(|c| class(r0, c).map(|x| x.seconds).unwrap_or(f64::NAN)).collect();
     let _ = writeln!(s, "\n## Table 2: VE and EV events\n");
+    if repeats > 1 {
+        let _ = writeln!(
+            s,
+            "Each structure's VE + EV run ran {repeats} times (brute force's too); the times are those of its fastest run.\n"
+        );
+    }
     for (ci, cname) in ["VE", "EV"].iter().enumerate() {
         if class(r0, cname).is_none() {
             continue;
@@ -417,4 +475,26 @@ pub fn markdown(scene: &str, rows: &[Row], bad: &[&str]) -> String {
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(args: &[&str]) -> Result<Options, String> {
+        Options::parse(&args.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+    }
+
+    #[test]
+    fn repeats_are_parsed_and_bad_values_named() {
+        assert_eq!(parse(&[]).unwrap().repeats, None);
+        assert_eq!(parse(&["--repeats", "5"]).unwrap().repeats, Some(5));
+        for bad in ["0", "101", "x", "-1"] {
+            let e = parse(&["--repeats", bad]).unwrap_err();
+            assert!(e.contains("--repeats") && e.contains(&format!("`{bad}`")), "{e}");
+        }
+        assert_eq!(parse(&["--repeats"]).unwrap_err(), "--repeats needs a value");
+        assert!(parse(&["--threads", "0"]).unwrap_err().contains("--threads"));
+        assert!(parse(&["--fast"]).unwrap_err().contains("`--fast`"));
+    }
 }

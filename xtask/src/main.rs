@@ -71,8 +71,10 @@ mod tests {
     #[test]
     fn quick_compare_runs_agrees_and_writes_a_parseable_report() {
         let out = std::env::temp_dir().join(format!("penumbra-compare-{}", std::process::id()));
-        let args: Vec<String> =
-            ["--quick", "--threads", "2", "--out", out.to_str().unwrap()].iter().map(|s| s.to_string()).collect();
+        let args: Vec<String> = ["--quick", "--threads", "2", "--repeats", "2", "--out", out.to_str().unwrap()]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
         let opts = crate::compare::Options::parse(&args).unwrap();
         assert_eq!(crate::compare::run(&super::root(), &opts), 0);
         let json: serde_json::Value =
@@ -81,6 +83,7 @@ mod tests {
         assert_eq!(json["runs"].as_array().unwrap().len(), penumbra::structures::ALL.len());
         let md = std::fs::read_to_string(out.join("report.md")).unwrap();
         assert!(md.contains("Table 1") && md.contains("Table 2") && md.contains("all structures agree"));
+        assert!(md.contains("ran 2 times (brute force's too)"), "{md}");
         let _ = std::fs::remove_dir_all(out);
     }
 
