@@ -22,7 +22,7 @@
 use crate::exact::{Bound, Clip, Constraint, Lin, Pt, Weights, clip_segment, clip_values, lin_at, lin_at_weights};
 use crate::plane::Plane;
 use crate::predicates::{Ball, Expansion, Field};
-use crate::predicates::{FormFilter, Predicates, PreparedPlane, Sign};
+use crate::predicates::{FormFilter, Mode, Predicates, PreparedBatch, PreparedPlane, Sign};
 use glam::DVec3;
 
 /// Which event class a planar wedge belongs to.
@@ -97,6 +97,9 @@ pub struct PlanarWedge {
     /// Per form of `forms`, its filter for the exclusion test and the filter
     /// values ([`prepare`]).
     forms_prepared: Vec<FormPrep>,
+    /// The prepared planes of `forms_prepared` side by side, evaluated
+    /// together at each vertex by [`Self::cut_triangle`].
+    forms_batch: PreparedBatch,
 }
 
 /// A constraint form prepared for the cut's filters ([`prepare`]).
@@ -184,19 +187,19 @@ fn prepare(l: &Lin) -> FormPrep {
     }
 }
 
-/// The sign of the linear form of `c` (before its `flip`) at `x`, as
-/// [`Constraint::excludes_triangle`] finds it: through the form's prepared
+/// The sign of the constraint form `lin` (before a constraint's `flip`) at
+/// `x`, as [`Constraint::excludes_triangle`] finds it: through the form's prepared
 /// orientation when it has one (the same sign: `sign_fast` of an
 /// orientation form is that orientation, negated where `negated`), else
 /// through its filter where that proves the sign.
 #[inline]
-fn form_sign(c: &Constraint, prep: &FormPrep, x: DVec3, pred: &Predicates) -> Sign {
+fn form_sign(lin: &Lin, prep: &FormPrep, x: DVec3, pred: &Predicates) -> Sign {
     match prep {
         FormPrep::Orient(pp, negated) => {
             let s = pred.orient3d_prepared(pp, x);
             if *negated { s.flip() } else { s }
         }
-        FormPrep::General(f) => f.sign(pred, x).unwrap_or_else(|| c.lin.sign_fast(x, pred)),
+        FormPrep::General(f) => f.sign(pred, x).unwrap_or_else(|| lin.sign_fast(x, pred)),
     }
 }
 
@@ -340,6 +343,7 @@ impl PlanarWedge {
             form_of: Default::default(),
             w_prepared: PreparedPlane::default(), // (by `indexed`)
             forms_prepared: Vec::new(),
+            forms_batch: PreparedBatch::default(),
         })
     }
 
@@ -385,6 +389,7 @@ impl PlanarWedge {
             form_of: Default::default(),
             w_prepared: PreparedPlane::default(), // (by `indexed`)
             forms_prepared: Vec::new(),
+            forms_batch: PreparedBatch::default(),
         })
     }
 
@@ -546,6 +551,10 @@ impl PlanarWedge {
         let [w0, w1, w2] = self.plane_points;
         self.w_prepared = PreparedPlane::new(w0, w1, w2);
         self.forms_prepared = self.forms.iter().map(prepare).collect();
+        self.forms_batch = PreparedBatch::new(self.forms_prepared.iter().map(|p| match p {
+            FormPrep::Orient(pp, _) => pp,
+            FormPrep::General(f) => f.plane(),
+        }));
         self
     }
 
@@ -590,6 +599,41 @@ impl PlanarWedge {
         [c.lo, c.hi].map(|b| bound_pt(b, e0, e1, &self.far, tplane, tprep, pred))
     }
 
+    /// Every constraint form at the three vertices of `tri`, at once (the
+    /// lists share their forms — VE: the two side lines in all three, the
+    /// edge line in `near` and `far` with opposite sides): the forms'
+    /// prepared values side by side ([`PreparedBatch`]) as balls where their
+    /// bound decides the sign, elsewhere the exact zero at a point the form
+    /// vanishes at, or the form's own filter (as `eval_orient` finds it).
+    /// Their signs serve the exclusion tests (from the ball where it decides,
+    /// in fast mode: the same sign as [`form_sign`]'s; else [`form_sign`]),
+    /// the balls the clips.
+    #[inline(always)]
+    #[allow(clippy::type_complexity)]
+    fn vertex_values(&self, tri: &[DVec3; 3], pred: &Predicates) -> ([[Ball; 3]; MAX_FORMS], [[Sign; 3]; MAX_FORMS]) {
+        let fast = pred.mode() == Mode::Fast;
+        let mut balls = [[Ball::point(0.0); 3]; MAX_FORMS];
+        let mut signs = [[Sign::Zero; 3]; MAX_FORMS];
+        for (m, &t) in tri.iter().enumerate() {
+            let (v, b) = self.forms_batch.values_bounds(t);
+            for (k, (lin, prep)) in self.forms.iter().zip(&self.forms_prepared).enumerate() {
+                let ball = if v[k].abs() > b[k] {
+                    let negated = matches!(prep, FormPrep::Orient(_, true));
+                    Ball { m: if negated { -v[k] } else { v[k] }, r: b[k] }
+                } else {
+                    // (`eval_orient` is the exact zero where the form vanishes.)
+                    lin.eval_orient::<Ball>(t)
+                };
+                balls[k][m] = ball;
+                signs[k][m] = match ball.sign() {
+                    Some(s) if fast => s,
+                    _ => form_sign(lin, prep, t, pred),
+                };
+            }
+        }
+        (balls, signs)
+    }
+
     fn cut(&self, tri: [DVec3; 3], pred: &Predicates, with_far: bool) -> TriangleCut {
         let [w0, w1, w2] = self.plane_points;
         let s = tri.map(|p| pred.orient3d_prepared(&self.w_prepared, p));
@@ -608,19 +652,9 @@ impl PlanarWedge {
         if !(s.iter().any(|x| x.is_zero()) || (pos && neg)) {
             return TriangleCut::default();
         }
-        // The constraint lists share their forms (VE: the two side lines in
-        // all three, the edge line in `near` and `far` with opposite sides):
-        // each form's sign at each vertex is found once, when first asked.
-        let mut form_signs = [[None::<Sign>; 3]; MAX_FORMS];
-        let mut excluded = |list: usize, cons: &[Constraint]| {
-            cons.iter().zip(&self.form_of[list]).any(|(c, &k)| {
-                let signs = &mut form_signs[k as usize];
-                (0..3).all(|m| {
-                    let s =
-                        *signs[m].get_or_insert_with(|| form_sign(c, &self.forms_prepared[k as usize], tri[m], pred));
-                    excluded_by(c, s)
-                })
-            })
+        let (fv, fs) = self.vertex_values(&tri, pred);
+        let excluded = |list: usize, cons: &[Constraint]| {
+            cons.iter().zip(&self.form_of[list]).any(|(c, &k)| fs[k as usize].iter().all(|&s| excluded_by(c, s)))
         };
         let (skip_hit, skip_near, skip_far) = (excluded(0, &self.hit), excluded(1, &self.near), excluded(2, &self.far));
         let skip_back = self.back.is_empty() || excluded(3, &self.back);
@@ -709,26 +743,12 @@ impl PlanarWedge {
             }
         };
         let tie = |x: DVec3| (!degenerate).then(|| tplane.eval_orient::<Ball>(x));
-        // Filter values of each constraint form at the vertices, once per
-        // form (the constraint lists share their bounding lines).
-        let fv: [std::cell::OnceCell<[Ball; 3]>; MAX_FORMS] = Default::default();
         // And at the two trace ends (the far list repeats the hit list's forms).
         let fe: [std::cell::OnceCell<(Ball, Ball)>; MAX_FORMS] = Default::default();
         let fast_clip = |list: usize, cons: &[Constraint]| -> Option<Option<Clip>> {
             let ab = cons.iter().zip(&self.form_of[list]).map(|(c, &k)| {
                 *fe[k as usize].get_or_init(|| {
-                    let hv = fv[k as usize].get_or_init(|| {
-                        tri.map(|t| {
-                            let prepared = match &self.forms_prepared[k as usize] {
-                                _ if c.lin.vanishes_at(t) => None,
-                                FormPrep::Orient(pp, negated) => {
-                                    Ball::orient3d_prepared(pp, t).map(|v| if *negated { v.neg() } else { v })
-                                }
-                                FormPrep::General(f) => f.ball(t),
-                            };
-                            prepared.unwrap_or_else(|| c.lin.eval_orient::<Ball>(t))
-                        })
-                    });
+                    let hv = &fv[k as usize];
                     (value(c, hv, r0, e0), value(c, hv, r1, e1))
                 })
             });
@@ -873,11 +893,13 @@ mod tests {
 
     /// The exclusion test of [`PlanarWedge::cut`] for one constraint.
     fn excludes(c: &Constraint, prep: &FormPrep, tri: &[DVec3; 3], pred: &Predicates) -> bool {
-        tri.iter().all(|&x| excluded_by(c, form_sign(c, prep, x, pred)))
+        tri.iter().all(|&x| excluded_by(c, form_sign(&c.lin, prep, x, pred)))
     }
 
-    /// The prepared exclusion test is the constraint's own, constraint by
-    /// constraint, on VE and EV wedges (with and without a light plane) and
+    /// The prepared exclusion test, and the batched vertex values the cut
+    /// reads it from (their balls hold the exact values, their signs are the
+    /// exact ones), are the constraint's own, constraint by constraint, on VE
+    /// and EV wedges (with and without a light plane) and
     /// triangles of small lattice points (vertices on the constraint planes
     /// are common), in both predicate modes.
     #[test]
@@ -885,6 +907,7 @@ mod tests {
         let mut rnd = crate::test_uniform(5);
         let mut lattice = || DVec3::new((rnd() * 3.5).round(), (rnd() * 3.5).round(), (rnd() * 3.5).round());
         let (mut compared, mut excluded, mut prepared, mut negated, mut filtered) = (0, 0, 0, 0, 0);
+        let mut batched = 0;
         for mode in [Mode::Fast, Mode::Exact] {
             let pred = Predicates::new(mode);
             for i in 0..800 {
@@ -907,11 +930,30 @@ mod tests {
                 let Ok(w) = wedge else { continue };
                 for _ in 0..20 {
                     let tri = [lattice(), lattice(), lattice()];
+                    // The batched vertex values: every ball holds the exact
+                    // value, every sign is the exact one.
+                    let (balls, signs) = w.vertex_values(&tri, &pred);
+                    for (k, lin) in w.forms.iter().enumerate() {
+                        for m in 0..3 {
+                            let exact = lin.eval_orient::<Expansion>(tri[m]);
+                            let (b, d) = (balls[k][m], exact.sub(&Expansion::from_f64(balls[k][m].m)));
+                            let r = Expansion::from_f64(b.r);
+                            assert!(
+                                r.sub(&d).sign() != Some(Sign::Negative) && r.add(&d).sign() != Some(Sign::Negative),
+                                "{lin:?} at {:?}: {b:?}",
+                                tri[m]
+                            );
+                            assert_eq!(Some(signs[k][m]), exact.sign(), "{lin:?} at {:?}", tri[m]);
+                            batched += 1;
+                        }
+                    }
                     for (list, cons) in [&w.hit, &w.near, &w.far, &w.back].into_iter().enumerate() {
                         for (c, &k) in cons.iter().zip(&w.form_of[list]) {
                             let prep = &w.forms_prepared[k as usize];
                             let own = c.excludes_triangle(&tri, &pred);
                             assert_eq!(excludes(c, prep, &tri, &pred), own, "{c:?} {tri:?}");
+                            let batch = signs[k as usize].iter().all(|&s| excluded_by(c, s));
+                            assert_eq!(batch, own, "{c:?} {tri:?}");
                             filtered += usize::from(matches!(prep, FormPrep::General(_)));
                             compared += 1;
                             excluded += usize::from(own);
@@ -940,8 +982,13 @@ mod tests {
             negated += usize::from(i % 2 == 1 && own);
         }
         assert!(
-            compared > 20000 && excluded > 3000 && prepared > compared / 2 && negated > 200 && filtered > 1000,
-            "{compared} {excluded} {prepared} {negated} {filtered}"
+            compared > 20000
+                && excluded > 3000
+                && prepared > compared / 2
+                && negated > 200
+                && filtered > 1000
+                && batched > 20000,
+            "{compared} {excluded} {prepared} {negated} {filtered} {batched}"
         );
     }
 }

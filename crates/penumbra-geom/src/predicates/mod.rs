@@ -274,6 +274,50 @@ impl PreparedPlane {
     }
 }
 
+/// Up to [`PreparedBatch::LANES`] prepared planes laid out coordinate by
+/// coordinate, so that their values at one point are found together (the
+/// loops vectorise): each lane's value and bound are bit for bit those of
+/// [`PreparedPlane::value_bound`] (the same operations in the same order).
+/// Unused lanes hold the zero plane (value 0, bound [`PREPARED_ABS`]).
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct PreparedBatch {
+    base: [[f64; Self::LANES]; 3],
+    n: [[f64; Self::LANES]; 3],
+    perm: [[f64; Self::LANES]; 3],
+}
+
+impl PreparedBatch {
+    /// Lanes: three 256-bit vectors of doubles.
+    pub(crate) const LANES: usize = 12;
+
+    /// The batch of `planes` (at most [`Self::LANES`]).
+    pub(crate) fn new<'a>(planes: impl IntoIterator<Item = &'a PreparedPlane>) -> Self {
+        let mut b = PreparedBatch::default();
+        for (i, p) in planes.into_iter().enumerate() {
+            assert!(i < Self::LANES, "a prepared batch holds at most {} planes", Self::LANES);
+            for c in 0..3 {
+                b.base[c][i] = p.pts[0][c];
+                b.n[c][i] = p.n[c];
+                b.perm[c][i] = p.perm[c];
+            }
+        }
+        b
+    }
+
+    /// Every lane's [`PreparedPlane::value_bound`] at `d`.
+    #[inline]
+    pub(crate) fn values_bounds(&self, d: DVec3) -> ([f64; Self::LANES], [f64; Self::LANES]) {
+        let (mut v, mut bound) = ([0.0; Self::LANES], [0.0; Self::LANES]);
+        for i in 0..Self::LANES {
+            let (ex, ey, ez) = (d.x - self.base[0][i], d.y - self.base[1][i], d.z - self.base[2][i]);
+            v[i] = (self.n[0][i] * ex + self.n[1][i] * ey) + self.n[2][i] * ez;
+            let perm = (self.perm[0][i] * ex.abs() + self.perm[1][i] * ey.abs()) + self.perm[2][i] * ez.abs();
+            bound[i] = PREPARED_ERRBOUND * perm + PREPARED_ABS;
+        }
+        (v, bound)
+    }
+}
+
 /// The floating-point filter of a general linear form `h(x) = ((u₁ − u₀) ×
 /// (w₁ − w₀)) · (x − p)` (the forms of [`crate::exact::Lin`] that are not
 /// orientations of input points): the same arithmetic and error bound as
@@ -294,6 +338,11 @@ impl FormFilter {
     pub fn sign(&self, pred: &Predicates, x: DVec3) -> Option<Sign> {
         let (v, bound) = self.0.value_bound(x);
         pred.filter_sign(v, bound)
+    }
+
+    /// The prepared plane whose value is `h` (for [`PreparedBatch`]).
+    pub(crate) fn plane(&self) -> &PreparedPlane {
+        &self.0
     }
 
     /// `h(x)` as a ball, when the filter proves its sign (mode-independent:
@@ -783,6 +832,39 @@ mod tests {
         for mode in [Mode::Exact, Mode::UnfilteredF64] {
             let p = Predicates::new(mode);
             assert_eq!(p.zero_refined(undecided, || unreachable!("{mode:?} does not refine")), undecided);
+        }
+    }
+
+    /// Each lane of a batch gives bit for bit its plane's value and bound
+    /// (orientation planes and general forms, at random points of several
+    /// scales); unused lanes are the zero plane.
+    #[test]
+    fn prepared_batch_lanes_are_their_planes() {
+        let mut rnd = crate::test_uniform(77);
+        for i in 0..2000 {
+            let scale = [1.0, 1e-3, 1e4][i % 3];
+            let mut pt = || DVec3::new(rnd(), rnd(), rnd()) * scale;
+            let n = 1 + i % PreparedBatch::LANES;
+            let planes: Vec<PreparedPlane> = (0..n)
+                .map(|j| {
+                    let (a, b, c) = (pt(), pt(), pt());
+                    if j % 2 == 0 {
+                        PreparedPlane::new(a, b, c)
+                    } else {
+                        *FormFilter::new(a, [b, c], [pt(), a]).plane()
+                    }
+                })
+                .collect();
+            let batch = PreparedBatch::new(&planes);
+            let d = pt();
+            let (v, b) = batch.values_bounds(d);
+            for (k, p) in planes.iter().enumerate() {
+                let (pv, pb) = p.value_bound(d);
+                assert_eq!((v[k].to_bits(), b[k].to_bits()), (pv.to_bits(), pb.to_bits()), "lane {k} of {n}");
+            }
+            for k in n..PreparedBatch::LANES {
+                assert_eq!((v[k], b[k]), (0.0, PREPARED_ABS));
+            }
         }
     }
 
