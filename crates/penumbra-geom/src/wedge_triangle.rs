@@ -22,7 +22,7 @@
 use crate::exact::{Bound, Clip, Constraint, Lin, Pt, Weights, clip_segment, clip_values, lin_at, lin_at_weights};
 use crate::plane::Plane;
 use crate::predicates::{Ball, Expansion, Field};
-use crate::predicates::{FormFilter, Mode, Predicates, PreparedBatch, PreparedPlane, Sign};
+use crate::predicates::{FormFilter, Predicates, PreparedBatch, PreparedPlane, Sign};
 use glam::DVec3;
 
 /// Which event class a planar wedge belongs to.
@@ -112,6 +112,9 @@ enum FormPrep {
     /// [`Lin::sign_fast`]).
     General(FormFilter),
 }
+
+/// A [`PreparedBatch`]'s values and bounds at one point.
+type Batch = ([f64; PreparedBatch::LANES], [f64; PreparedBatch::LANES]);
 
 /// The most distinct constraint forms a wedge has (EVn: its VE or EV
 /// wedge's four, the two range planes and the light plane, the back
@@ -599,43 +602,22 @@ impl PlanarWedge {
         [c.lo, c.hi].map(|b| bound_pt(b, e0, e1, &self.far, tplane, tprep, pred))
     }
 
-    /// Every constraint form at the three vertices of `tri`, at once (the
-    /// lists share their forms — VE: the two side lines in all three, the
-    /// edge line in `near` and `far` with opposite sides): the forms'
-    /// prepared values side by side ([`PreparedBatch`]) as balls where their
-    /// bound decides the sign, elsewhere the exact zero at a point the form
-    /// vanishes at, or the form's own filter (as `eval_orient` finds it).
-    /// Their signs serve the exclusion tests (from the ball where it decides,
-    /// in fast mode: the same sign as [`form_sign`]'s; else [`form_sign`]),
-    /// the balls the clips.
-    #[inline(always)]
-    #[allow(clippy::type_complexity)]
-    fn vertex_values(&self, tri: &[DVec3; 3], pred: &Predicates) -> ([[Ball; 3]; MAX_FORMS], [[Sign; 3]; MAX_FORMS]) {
-        let fast = pred.mode() == Mode::Fast;
-        let mut balls = [[Ball::point(0.0); 3]; MAX_FORMS];
-        let mut signs = [[Sign::Zero; 3]; MAX_FORMS];
-        for (m, &t) in tri.iter().enumerate() {
-            let (v, b) = self.forms_batch.values_bounds(t);
-            for (k, (lin, prep)) in self.forms.iter().zip(&self.forms_prepared).enumerate() {
-                let ball = if v[k].abs() > b[k] {
-                    let negated = matches!(prep, FormPrep::Orient(_, true));
-                    Ball { m: if negated { -v[k] } else { v[k] }, r: b[k] }
-                } else {
-                    // (`eval_orient` is the exact zero where the form vanishes.)
-                    lin.eval_orient::<Ball>(t)
-                };
-                balls[k][m] = ball;
-                signs[k][m] = match ball.sign() {
-                    Some(s) if fast => s,
-                    _ => form_sign(lin, prep, t, pred),
-                };
-            }
+    /// Form `k`'s filter ball at a vertex from the batch's value and bound
+    /// there (see [`PreparedBatch`]): where the bound decides the sign, the
+    /// prepared ball (negated for a negated orientation), elsewhere the
+    /// form's own filter (`eval_orient`: the exact zero where the form
+    /// vanishes, which the bound never decides).
+    #[inline]
+    fn vertex_ball(&self, k: usize, t: DVec3, (v, b): (f64, f64)) -> Ball {
+        if v.abs() > b {
+            let negated = matches!(self.forms_prepared[k], FormPrep::Orient(_, true));
+            Ball { m: if negated { -v } else { v }, r: b }
+        } else {
+            self.forms[k].eval_orient::<Ball>(t)
         }
-        (balls, signs)
     }
 
     fn cut(&self, tri: [DVec3; 3], pred: &Predicates, with_far: bool) -> TriangleCut {
-        let [w0, w1, w2] = self.plane_points;
         let s = tri.map(|p| pred.orient3d_prepared(&self.w_prepared, p));
         let pos = s.contains(&Sign::Positive);
         let neg = s.contains(&Sign::Negative);
@@ -652,15 +634,41 @@ impl PlanarWedge {
         if !(s.iter().any(|x| x.is_zero()) || (pos && neg)) {
             return TriangleCut::default();
         }
-        let (fv, fs) = self.vertex_values(&tri, pred);
-        let excluded = |list: usize, cons: &[Constraint]| {
-            cons.iter().zip(&self.form_of[list]).any(|(c, &k)| fs[k as usize].iter().all(|&s| excluded_by(c, s)))
+        self.cut_crossing(tri, s, pred, with_far)
+    }
+
+    /// [`Self::cut`] of a triangle that crosses or touches `W` without
+    /// lying in it (`s`: its vertices' signs). Out of line: most triangles
+    /// a query returns (all of them for brute force) end before it, and
+    /// the early part stays small.
+    #[inline(never)]
+    fn cut_crossing(&self, tri: [DVec3; 3], s: [Sign; 3], pred: &Predicates, with_far: bool) -> TriangleCut {
+        let [w0, w1, w2] = self.plane_points;
+        // The constraint lists share their forms (VE: the two side lines in
+        // all three, the edge line in `near` and `far` with opposite sides):
+        // each form's sign at each vertex is found once, when first asked
+        // (most faces a query returns in no structure are excluded here by
+        // one or two evaluations).
+        let mut form_signs = [[None::<Sign>; 3]; MAX_FORMS];
+        let mut excluded = |list: usize, cons: &[Constraint]| {
+            cons.iter().zip(&self.form_of[list]).any(|(c, &k)| {
+                let signs = &mut form_signs[k as usize];
+                (0..3).all(|m| {
+                    let s = *signs[m]
+                        .get_or_insert_with(|| form_sign(&c.lin, &self.forms_prepared[k as usize], tri[m], pred));
+                    excluded_by(c, s)
+                })
+            })
         };
         let (skip_hit, skip_near, skip_far) = (excluded(0, &self.hit), excluded(1, &self.near), excluded(2, &self.far));
         let skip_back = self.back.is_empty() || excluded(3, &self.back);
         if skip_hit && skip_near && skip_far && skip_back {
             return TriangleCut::default();
         }
+        // For the clips' filter values, every constraint form at the three
+        // vertices at once, when first asked: the forms' prepared values side
+        // by side ([`PreparedBatch`]).
+        let batches: std::cell::OnceCell<[Batch; 3]> = std::cell::OnceCell::new();
         // A zero-area triangle (the loader drops them, the API accepts them) has
         // no plane: it is tested for intersection, but gives no visibility pieces
         // (it has no area to occlude or receive) and takes no plane shortcut.
@@ -748,8 +756,11 @@ impl PlanarWedge {
         let fast_clip = |list: usize, cons: &[Constraint]| -> Option<Option<Clip>> {
             let ab = cons.iter().zip(&self.form_of[list]).map(|(c, &k)| {
                 *fe[k as usize].get_or_init(|| {
-                    let hv = &fv[k as usize];
-                    (value(c, hv, r0, e0), value(c, hv, r1, e1))
+                    let k = k as usize;
+                    let batches = batches.get_or_init(|| tri.map(|t| self.forms_batch.values_bounds(t)));
+                    let hv: [Ball; 3] =
+                        std::array::from_fn(|m| self.vertex_ball(k, tri[m], (batches[m].0[k], batches[m].1[k])));
+                    (value(c, &hv, r0, e0), value(c, &hv, r1, e1))
                 })
             });
             // Two crossings the filter cannot order (nearly or exactly at one
@@ -896,10 +907,9 @@ mod tests {
         tri.iter().all(|&x| excluded_by(c, form_sign(&c.lin, prep, x, pred)))
     }
 
-    /// The prepared exclusion test, and the batched vertex values the cut
-    /// reads it from (their balls hold the exact values, their signs are the
-    /// exact ones), are the constraint's own, constraint by constraint, on VE
-    /// and EV wedges (with and without a light plane) and
+    /// The prepared exclusion test is the constraint's own, and the batched
+    /// vertex values of the clips hold the exact values, constraint by
+    /// constraint, on VE and EV wedges (with and without a light plane) and
     /// triangles of small lattice points (vertices on the constraint planes
     /// are common), in both predicate modes.
     #[test]
@@ -931,19 +941,20 @@ mod tests {
                 for _ in 0..20 {
                     let tri = [lattice(), lattice(), lattice()];
                     // The batched vertex values: every ball holds the exact
-                    // value, every sign is the exact one.
-                    let (balls, signs) = w.vertex_values(&tri, &pred);
-                    for (k, lin) in w.forms.iter().enumerate() {
-                        for m in 0..3 {
-                            let exact = lin.eval_orient::<Expansion>(tri[m]);
-                            let (b, d) = (balls[k][m], exact.sub(&Expansion::from_f64(balls[k][m].m)));
-                            let r = Expansion::from_f64(b.r);
+                    // value (so its sign, where it decides one, is the exact one).
+                    for (m, &t) in tri.iter().enumerate() {
+                        let (v, b) = w.forms_batch.values_bounds(t);
+                        for (k, lin) in w.forms.iter().enumerate() {
+                            let exact = lin.eval_orient::<Expansion>(t);
+                            let ball = w.vertex_ball(k, t, (v[k], b[k]));
+                            let (d, r) = (exact.sub(&Expansion::from_f64(ball.m)), Expansion::from_f64(ball.r));
                             assert!(
                                 r.sub(&d).sign() != Some(Sign::Negative) && r.add(&d).sign() != Some(Sign::Negative),
-                                "{lin:?} at {:?}: {b:?}",
-                                tri[m]
+                                "{lin:?} at {t:?} (vertex {m}): {ball:?}"
                             );
-                            assert_eq!(Some(signs[k][m]), exact.sign(), "{lin:?} at {:?}", tri[m]);
+                            if let Some(s) = ball.sign() {
+                                assert_eq!(Some(s), exact.sign(), "{lin:?} at {t:?}");
+                            }
                             batched += 1;
                         }
                     }
@@ -952,8 +963,6 @@ mod tests {
                             let prep = &w.forms_prepared[k as usize];
                             let own = c.excludes_triangle(&tri, &pred);
                             assert_eq!(excludes(c, prep, &tri, &pred), own, "{c:?} {tri:?}");
-                            let batch = signs[k as usize].iter().all(|&s| excluded_by(c, s));
-                            assert_eq!(batch, own, "{c:?} {tri:?}");
                             filtered += usize::from(matches!(prep, FormPrep::General(_)));
                             compared += 1;
                             excluded += usize::from(own);
