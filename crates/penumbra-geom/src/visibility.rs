@@ -336,24 +336,24 @@ fn sweep(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates, cover_only: b
         entries.extend([entry(p.ends[0], rev_of(p)), entry(p.ends[1], rev_of(p))]);
     }
     // Traces covering a single critical line are dropped (measure zero).
-    let live: Vec<usize> = (0..pieces.len())
-        .filter(|&i| {
-            let p = &pieces[i];
-            let (k0, k1) = (&entries[2 + 2 * i], &entries[3 + 2 * i]);
-            if let (Some(r0), Some(r1)) = (ray_of(&p.ends[0]), ray_of(&p.ends[1]))
-                && r0 == r1
-            {
-                return false;
-            }
-            if (k0.theta - k1.theta).abs() > k0.delta + k1.delta {
-                return true;
-            }
-            !orient(&p.ends[0], rev_of(p), &p.ends[1], rev_of(p)).is_zero()
-        })
-        .collect();
+    let mut live: Vec<usize> = Vec::with_capacity(pieces.len());
+    live.extend((0..pieces.len()).filter(|&i| {
+        let p = &pieces[i];
+        let (k0, k1) = (&entries[2 + 2 * i], &entries[3 + 2 * i]);
+        if let (Some(r0), Some(r1)) = (ray_of(&p.ends[0]), ray_of(&p.ends[1]))
+            && r0 == r1
+        {
+            return false;
+        }
+        if (k0.theta - k1.theta).abs() > k0.delta + k1.delta {
+            return true;
+        }
+        !orient(&p.ends[0], rev_of(p), &p.ends[1], rev_of(p)).is_zero()
+    }));
 
     // The ends and the live pieces' entries, in that order, sorted.
-    let mut order: Vec<usize> = [0, 1].into_iter().chain(live.iter().flat_map(|&i| [2 + 2 * i, 3 + 2 * i])).collect();
+    let mut order: Vec<usize> = Vec::with_capacity(2 + 2 * live.len());
+    order.extend([0, 1].into_iter().chain(live.iter().flat_map(|&i| [2 + 2 * i, 3 + 2 * i])));
     order.sort_by(|&i, &j| cmp(&entries[i], &entries[j]));
     let mut rank = vec![0usize; entries.len()];
     let mut group_first: Vec<usize> = Vec::with_capacity(entries.len());
@@ -405,8 +405,8 @@ fn sweep(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates, cover_only: b
 
     // The far traces over each interval, in piece order, flat:
     // `far_ids[far_start[k]..far_start[k + 1]]` for interval `k`.
-    let far_spans: Vec<(usize, usize, usize)> =
-        live.iter().filter(|&&i| !pieces[i].near).filter_map(|&i| span_of(i).map(|(lo, hi)| (i, lo, hi))).collect();
+    let mut far_spans: Vec<(usize, usize, usize)> = Vec::with_capacity(live.len());
+    far_spans.extend(live.iter().filter(|&&i| !pieces[i].near).filter_map(|&i| span_of(i).map(|(lo, hi)| (i, lo, hi))));
     let mut far_start = vec![0usize; n_int + 1];
     for &(_, lo, hi) in &far_spans {
         for n in &mut far_start[lo + 1..=hi] {
@@ -491,8 +491,8 @@ fn sweep(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates, cover_only: b
 
     // Sub-intervals in order with their winners (`win_faces[w0..w1]`,
     // ascending and distinct).
-    let mut subs: Vec<(f64, f64, usize, usize)> = Vec::new();
-    let mut win_faces: Vec<u32> = Vec::new();
+    let mut subs: Vec<(f64, f64, usize, usize)> = Vec::with_capacity(n_int);
+    let mut win_faces: Vec<u32> = Vec::with_capacity(n_int);
     let (mut cuts, mut ds): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
     for k in 0..n_int {
         let (t0, t1) = (theta[rs + k], theta[rs + k + 1]);
