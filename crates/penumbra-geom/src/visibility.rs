@@ -378,13 +378,11 @@ fn sweep(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates, cover_only: b
         near_cover[lo] += 1;
         near_cover[hi] -= 1;
     }
-    let occluded_k: Vec<bool> = near_cover[..n_int]
-        .iter()
-        .scan(0, |cover, &d| {
-            *cover += d;
-            Some(*cover > 0)
-        })
-        .collect();
+    let mut occluded_k: Vec<bool> = Vec::with_capacity(n_int);
+    occluded_k.extend(near_cover[..n_int].iter().scan(0, |cover, &d| {
+        *cover += d;
+        Some(*cover > 0)
+    }));
     let all_occluded = occluded_k.iter().all(|&o| o);
     if cover_only {
         return Visibility { all_occluded, ..Visibility::default() };

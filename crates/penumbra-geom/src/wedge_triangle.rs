@@ -323,7 +323,8 @@ impl PlanarWedge {
         let lb = side(l, b, z, a, false, false, pred)?;
         let ab_far = side(a, b, z, l, true, false, pred)?;
         let ab_near = side(a, b, z, l, false, false, pred)?;
-        let mut hit = vec![la, lb, Constraint { strict: true, ..ab_far }];
+        let mut hit = Vec::with_capacity(4);
+        hit.extend([la, lb, Constraint { strict: true, ..ab_far }]);
         if let Some(lp) = light {
             hit.push(Constraint { lin: lp, flip: false, strict: true, line: None });
         }
