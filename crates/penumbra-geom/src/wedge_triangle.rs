@@ -535,6 +535,13 @@ impl PlanarWedge {
 
     /// Fills [`Self::forms`] and [`Self::form_of`] from the constraint lists.
     fn indexed(mut self) -> Self {
+        // (The cut skips the hit clip where the far clip is empty.)
+        debug_assert!(
+            self.far
+                .iter()
+                .all(|f| self.hit.iter().any(|h| h.lin == f.lin && h.flip == f.flip && (h.strict || !f.strict))),
+            "a wedge's hit list holds its far list's constraints, as strict or stricter"
+        );
         let mut forms: Vec<Lin> = Vec::new();
         let lists = [&self.hit, &self.near, &self.far, &self.back];
         let form_of = lists.map(|cons| {
@@ -795,7 +802,13 @@ impl PlanarWedge {
                 || clip_segment::<Expansion>(e0, e1, cons, (!degenerate).then_some(&tplane)),
             )
         };
-        let intersects = !skip_hit && clip_cut(0, &self.hit).is_some();
+        // Where the far clip is needed anyway (a trace that gives pieces),
+        // it comes first: every wedge's hit list is its far list with more
+        // constraints, or stricter ones, so an empty far clip (the
+        // occluders') leaves the hit clip empty without computing it.
+        let traces = n_ends == 2 && !through_apex && !degenerate;
+        let far_raw = if skip_far || !traces { None } else { clip_cut(2, &self.far) };
+        let intersects = !skip_hit && (!traces || far_raw.is_some()) && clip_cut(0, &self.hit).is_some();
         // EVn: where an occluder trace crosses the light plane (constraint 2 of
         // the region), the stand-in of the first or last critical line.
         let light_cut = |ev: &EvnClip| -> Pt {
@@ -836,13 +849,13 @@ impl PlanarWedge {
             }))
         };
         let near_cut = self.kind == WedgeKind::EvnNear;
-        let traces = n_ends == 2 && !through_apex && !degenerate;
         if !traces {
             return TriangleCut { intersects, ..TriangleCut::default() };
         }
         let near = if skip_near { None } else { piece(1, &self.near, self.near_border, near_cut) };
         let back = if skip_back { None } else { piece(3, &self.back, Some(2), true) };
-        let far_clip = if skip_far { None } else { piece_clip(2, &self.far, self.far_border) };
+        // (A trace on the far list's border line is no receiver piece.)
+        let far_clip = far_raw.filter(|c| !matches!(self.far_border, Some(b) if c.on_boundary & (1 << b) != 0));
         let (far, far_pending) = match far_clip {
             Some(c) if with_far => (Some(self.far_points(&c, e0, e1, tplane, &tprep, pred)), None),
             Some(clip) => (None, Some(PendingFar { clip, ends: [end0, end1] })),
