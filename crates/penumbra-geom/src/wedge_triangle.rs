@@ -533,7 +533,8 @@ impl PlanarWedge {
         Ok(Some(w.indexed()))
     }
 
-    /// Fills [`Self::forms`] and [`Self::form_of`] from the constraint lists.
+    /// Fills [`Self::forms`] and [`Self::form_of`] from the constraint lists,
+    /// and prepares `W` and the forms (one by one and as a batch).
     fn indexed(mut self) -> Self {
         // (The cut skips the hit clip where the far clip is empty.)
         debug_assert!(
@@ -646,17 +647,17 @@ impl PlanarWedge {
     }
 
     /// [`Self::cut`] of a triangle that crosses or touches `W` without
-    /// lying in it (`s`: its vertices' signs). Out of line: most triangles
-    /// a query returns (all of them for brute force) end before it, and
-    /// the early part stays small.
+    /// lying in it (`s`: its vertices' signs). Out of line, so that the
+    /// part above, which brute force runs for every face and most of its
+    /// faces end in, stays small.
     #[inline(never)]
     fn cut_crossing(&self, tri: [DVec3; 3], s: [Sign; 3], pred: &Predicates, with_far: bool) -> TriangleCut {
         let [w0, w1, w2] = self.plane_points;
         // The constraint lists share their forms (VE: the two side lines in
         // all three, the edge line in `near` and `far` with opposite sides):
         // each form's sign at each vertex is found once, when first asked
-        // (most faces a query returns in no structure are excluded here by
-        // one or two evaluations).
+        // (most of the crossing faces brute force tests are excluded here
+        // after one or two evaluations).
         let mut form_signs = [[None::<Sign>; 3]; MAX_FORMS];
         let mut excluded = |list: usize, cons: &[Constraint]| {
             cons.iter().zip(&self.form_of[list]).any(|(c, &k)| {
