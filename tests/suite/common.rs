@@ -7,10 +7,7 @@ use penumbra::scene::{ClassSpec, Receivers, Scene};
 use std::path::PathBuf;
 
 /// `n` property-test cases, times `PENUMBRA_TEST_SCALE` in the long run (`cargo xtask long`).
-pub fn cases(n: u32) -> u32 {
-    let k = std::env::var("PENUMBRA_TEST_SCALE").map_or(1, |s| s.parse().expect("PENUMBRA_TEST_SCALE"));
-    n.saturating_mul(k).max(1)
-}
+pub use penumbra::geom::testing::cases;
 
 /// The repository root.
 pub fn root() -> PathBuf {

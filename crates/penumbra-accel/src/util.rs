@@ -435,16 +435,7 @@ pub fn traverse_bvh(
 mod tests {
     use super::*;
 
-    /// A xorshift generator of uniform doubles in [-1, 1).
-    fn uniform(seed: u64) -> impl FnMut() -> f64 {
-        let mut state = seed;
-        move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        }
-    }
+    use penumbra_geom::testing::uniform;
 
     /// The corners of a [`StackPoly`] (empty when clipped away).
     fn corners(p: &StackPoly) -> Vec<DVec3> {

@@ -26,24 +26,32 @@ pub mod predicates;
 pub mod visibility;
 pub mod wedge_triangle;
 
-/// Deterministic uniform doubles in `[−1, 1)` for the unit tests (xorshift64).
-#[cfg(test)]
-pub(crate) fn test_uniform(seed: u64) -> impl FnMut() -> f64 {
-    let mut state = seed;
-    move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+/// Helpers for this workspace's tests (deterministic random numbers and the
+/// property tests' case counts), shared by every crate's tests; not part of
+/// the library's API.
+#[doc(hidden)]
+pub mod testing {
+    /// Deterministic uniform doubles in `[−1, 1)` (xorshift64).
+    pub fn uniform(seed: u64) -> impl FnMut() -> f64 {
+        let mut state = seed;
+        move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        }
+    }
+
+    /// `n` property-test cases, times `PENUMBRA_TEST_SCALE` in the long run
+    /// (`cargo xtask long`).
+    pub fn cases(n: u32) -> u32 {
+        let k = std::env::var("PENUMBRA_TEST_SCALE").map_or(1, |s| s.parse().expect("PENUMBRA_TEST_SCALE"));
+        n.saturating_mul(k).max(1)
     }
 }
 
-/// `n` property-test cases, times `PENUMBRA_TEST_SCALE` in the long run (`cargo xtask long`).
 #[cfg(test)]
-pub(crate) fn test_cases(n: u32) -> u32 {
-    let k = std::env::var("PENUMBRA_TEST_SCALE").map_or(1, |s| s.parse().expect("PENUMBRA_TEST_SCALE"));
-    n.saturating_mul(k).max(1)
-}
+pub(crate) use testing::{cases as test_cases, uniform as test_uniform};
 
 /// The one scalar type of the project.
 pub type Real = f64;

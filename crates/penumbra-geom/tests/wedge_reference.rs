@@ -124,14 +124,8 @@ fn modes() -> [Predicates; 2] {
     [Predicates::new(Mode::Fast), Predicates::new(Mode::Exact)]
 }
 
-/// `n` property-test cases, times `PENUMBRA_TEST_SCALE` in the long run (`cargo xtask long`).
-fn cases(n: u32) -> u32 {
-    let k = std::env::var("PENUMBRA_TEST_SCALE").map_or(1, |s| s.parse().expect("PENUMBRA_TEST_SCALE"));
-    n.saturating_mul(k).max(1)
-}
-
 proptest! {
-    #![proptest_config(ProptestConfig { cases: cases(1500), max_global_rejects: 100_000, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: penumbra_geom::testing::cases(1500), max_global_rejects: 100_000, ..ProptestConfig::default() })]
 
     #[test]
     fn ve_wedge_matches_rational_reference(

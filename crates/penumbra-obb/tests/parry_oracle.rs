@@ -23,14 +23,8 @@ fn classify((lo, hi): (f64, f64), d: f64) -> Side {
     Plane { n: DVec3::X, d }.classify_interval(lo, hi, 0.0)
 }
 
-/// `n` property-test cases, times `PENUMBRA_TEST_SCALE` in the long run (`cargo xtask long`).
-fn cases(n: u32) -> u32 {
-    let k = std::env::var("PENUMBRA_TEST_SCALE").map_or(1, |s| s.parse().expect("PENUMBRA_TEST_SCALE"));
-    n.saturating_mul(k).max(1)
-}
-
 proptest! {
-    #![proptest_config(ProptestConfig { cases: cases(2000), ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: penumbra_geom::testing::cases(2000), ..ProptestConfig::default() })]
 
     #[test]
     fn aabb_projection_matches_parry(a in point(), b in point(), n in unit(), t in -1.5f64..1.5) {

@@ -64,14 +64,8 @@ fn mutate(base: &str, muts: &[(f64, u8, usize)]) -> Vec<u8> {
     b
 }
 
-/// `n` property-test cases, times `PENUMBRA_TEST_SCALE` in the long run (`cargo xtask long`).
-fn cases(n: u32) -> u32 {
-    let k = std::env::var("PENUMBRA_TEST_SCALE").map_or(1, |s| s.parse().expect("PENUMBRA_TEST_SCALE"));
-    n.saturating_mul(k).max(1)
-}
-
 proptest! {
-    #![proptest_config(ProptestConfig { cases: cases(3000), ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: penumbra_geom::testing::cases(3000), ..ProptestConfig::default() })]
 
     #[test]
     fn mutated_obj_never_panics(muts in prop::collection::vec((0.0f64..1.0, any::<u8>(), any::<usize>()), 1..6)) {
