@@ -189,6 +189,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     };
     let (planar, selection): (Vec<EventClass>, Vec<EventClass>) =
         resolved.iter().partition(|c| matches!(c, EventClass::Ve | EventClass::Ev));
+    let repeats = opts.repeats.unwrap_or(if opts.quick { 1 } else { PLANAR_REPEATS });
     let mut rows = Vec::new();
     // Structures whose repeated planar runs differed (a determinism defect).
     let mut unrepeatable: Vec<String> = Vec::new();
@@ -207,7 +208,6 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
             penumbra::propagate::run(&scene, accel.as_ref(), &c, Some(&tick))
         };
         let with_selection = opts.large || opts.accel != "all" || in_table3(spec);
-        let repeats = opts.repeats.unwrap_or(if opts.quick { 1 } else { PLANAR_REPEATS });
         let runs = (|| {
             let mut planar_run = None;
             if !planar.is_empty() {
@@ -290,7 +290,6 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     };
     lap("scaling", &mut phases);
     bar.finish_and_clear();
-    let repeats = opts.repeats.unwrap_or(if opts.quick { 1 } else { PLANAR_REPEATS });
     let mut md = markdown(&scene.name, &rows, &bad, repeats);
     md.push_str(&crate::sweeps::sweep_tables(&sweep));
     md.push('\n');

@@ -491,7 +491,7 @@ fn sweep(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates, cover_only: b
     // ascending and distinct).
     let mut subs: Vec<(f64, f64, usize, usize)> = Vec::with_capacity(n_int);
     let mut win_faces: Vec<u32> = Vec::with_capacity(n_int);
-    let (mut cuts, mut ds): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
+    let (mut cuts, mut ds, mut win): (Vec<f64>, Vec<f64>, Vec<u32>) = (Vec::new(), Vec::new(), Vec::new());
     for k in 0..n_int {
         let (t0, t1) = (theta[rs + k], theta[rs + k + 1]);
         let act = &far_ids[far_start[k]..far_start[k + 1]];
@@ -531,23 +531,17 @@ fn sweep(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates, cover_only: b
                     best = x;
                 }
             }
-            let first = win_faces.len();
+            win.clear();
             for x in 0..act.len() {
                 if x == best || ds[x] == ds[best] || rel(act[x], act[best]).collinear {
-                    win_faces.push(pieces[act[x]].face);
+                    win.push(pieces[act[x]].face);
                 }
             }
-            win_faces[first..].sort_unstable();
-            // (Distinct: the run's faces moved down over their repeats.)
-            let mut end = first;
-            for r in first..win_faces.len() {
-                if r == first || win_faces[r] != win_faces[end - 1] {
-                    win_faces[end] = win_faces[r];
-                    end += 1;
-                }
-            }
-            win_faces.truncate(end);
-            subs.push((w[0], w[1], first, end));
+            win.sort_unstable();
+            win.dedup();
+            let first = win_faces.len();
+            win_faces.extend_from_slice(&win);
+            subs.push((w[0], w[1], first, win_faces.len()));
         }
     }
 
@@ -683,13 +677,14 @@ mod tests {
         // The floating-point screen never rules out occluders that hide every
         // critical line.
         let near: Vec<Piece> = pieces.iter().filter(|p| p.near).copied().collect();
-        if solve(&w, &near, &pred).all_occluded {
+        let near_covered = solve(&w, &near, &pred).all_occluded;
+        if near_covered {
             assert!(occluders_may_cover(&w, &pieces), "{traces:?}");
         }
         // The occlusion-only sweep answers as the whole one, on the
         // occluders and on every trace.
         let vis = solve(&w, &pieces, &pred);
-        assert_eq!(all_occluded(&w, &near, &pred), solve(&w, &near, &pred).all_occluded, "{traces:?}");
+        assert_eq!(all_occluded(&w, &near, &pred), near_covered, "{traces:?}");
         assert_eq!(all_occluded(&w, &pieces, &pred), vis.all_occluded, "{traces:?}");
         vis
     }

@@ -618,11 +618,10 @@ impl PlanarWedge {
     /// vanishes, which the bound never decides).
     #[inline]
     fn vertex_ball(&self, k: usize, t: DVec3, (v, b): (f64, f64)) -> Ball {
-        if v.abs() > b {
-            let negated = matches!(self.forms_prepared[k], FormPrep::Orient(_, true));
-            Ball { m: if negated { -v } else { v }, r: b }
-        } else {
-            self.forms[k].eval_orient::<Ball>(t)
+        match Ball::signed(v, b) {
+            Some(ball) if matches!(self.forms_prepared[k], FormPrep::Orient(_, true)) => ball.neg(),
+            Some(ball) => ball,
+            None => self.forms[k].eval_orient::<Ball>(t),
         }
     }
 
@@ -835,12 +834,10 @@ impl PlanarWedge {
             }
         };
         // A trace's clip by one list, unless it lies on the list's border line.
+        // A trace on a list's border line (between near and far) is no piece.
+        let off_border = |c: &Clip, border: Option<usize>| !matches!(border, Some(b) if c.on_boundary & (1 << b) != 0);
         let piece_clip = |list: usize, cons: &[Constraint], border: Option<usize>| -> Option<Clip> {
-            let c = clip_cut(list, cons)?;
-            match border {
-                Some(b) if c.on_boundary & (1 << b) != 0 => None,
-                _ => Some(c),
-            }
+            clip_cut(list, cons).filter(|c| off_border(c, border))
         };
         let piece = |list: usize, cons: &[Constraint], border: Option<usize>, cut: bool| -> Option<[Pt; 2]> {
             let c = piece_clip(list, cons, border)?;
@@ -855,8 +852,7 @@ impl PlanarWedge {
         }
         let near = if skip_near { None } else { piece(1, &self.near, self.near_border, near_cut) };
         let back = if skip_back { None } else { piece(3, &self.back, Some(2), true) };
-        // (A trace on the far list's border line is no receiver piece.)
-        let far_clip = far_raw.filter(|c| !matches!(self.far_border, Some(b) if c.on_boundary & (1 << b) != 0));
+        let far_clip = far_raw.filter(|c| off_border(c, self.far_border));
         let (far, far_pending) = match far_clip {
             Some(c) if with_far => (Some(self.far_points(&c, e0, e1, tplane, &tprep, pred)), None),
             Some(clip) => (None, Some(PendingFar { clip, ends: [end0, end1] })),

@@ -39,6 +39,13 @@ impl Ball {
     #[inline]
     pub fn orient3d_prepared(p: &PreparedPlane, d: DVec3) -> Option<Self> {
         let (v, bound) = p.value_bound(d);
+        Self::signed(v, bound)
+    }
+
+    /// The ball `v ± bound` of a value known within `bound` of `v`, when that
+    /// proves its sign; `None` otherwise.
+    #[inline]
+    pub fn signed(v: f64, bound: f64) -> Option<Self> {
         (v.abs() > bound).then_some(Ball { m: v, r: bound })
     }
 }

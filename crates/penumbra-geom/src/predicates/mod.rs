@@ -559,8 +559,8 @@ impl Predicates {
 
     /// The exact sign of a generic expression; see [`Predicates::decide`].
     #[inline]
-    pub fn sign_of_expr(&self, eval_interval: impl FnOnce() -> Ball, eval_exact: impl FnOnce() -> Expansion) -> Sign {
-        self.decide(|| eval_interval().sign(), || eval_exact().sign())
+    pub fn sign_of_expr(&self, eval_filter: impl FnOnce() -> Ball, eval_exact: impl FnOnce() -> Expansion) -> Sign {
+        self.decide(|| eval_filter().sign(), || eval_exact().sign())
     }
 }
 
