@@ -503,11 +503,11 @@ impl Predicates {
         sign_of(v)
     }
 
-    /// Runs a composite predicate: in fast mode first with [`Interval`]
-    /// arithmetic and, when some sign it needed was undecided, again with
-    /// [`Expansion`] (counted as one fallback); in exact mode with [`Expansion`]
-    /// directly. `eval_interval` and `eval_exact` must be the same generic
-    /// function instantiated at the two types.
+    /// Runs a composite predicate: in fast mode first with a filter number
+    /// type ([`Ball`] or [`Interval`]) and, when some sign it needed was
+    /// undecided, again with [`Expansion`] (counted as one fallback); in exact
+    /// mode with [`Expansion`] directly. `eval_interval` and `eval_exact` must
+    /// be the same generic function instantiated at the two types.
     #[inline]
     pub fn decide<R>(&self, eval_interval: impl FnOnce() -> Option<R>, eval_exact: impl FnOnce() -> Option<R>) -> R {
         match self.mode {
