@@ -8,7 +8,9 @@
 //! * Table 1: build time and memory per structure;
 //! * Table 2: VE and EV tested faces and time per structure, with the rows the
 //!   paper lacked: faces intersected, curves, tested/intersected, time per
-//!   tested face and speed-up over brute force measured in the same run;
+//!   tested face and speed-up over brute force measured in the same run,
+//!   and the perfect-culling row ([`crate::perfect`]): the bound on what any
+//!   structure can gain;
 //! * Table 3: the classes with constrained feature selection (EEE, EVn,
 //!   EEEn): pyramid faces, tested faces and time per structure, with the same
 //!   extra columns;
@@ -211,16 +213,9 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         let runs = (|| {
             let mut planar_run = None;
             if !planar.is_empty() {
-                let mut best = run_of(&planar)?;
-                for _ in 1..repeats {
-                    let r = run_of(&planar)?;
-                    let same = r.curves == best.curves && invariant_counts(&r) == invariant_counts(&best);
-                    if !same && !unrepeatable.contains(spec) {
-                        unrepeatable.push(spec.clone());
-                    }
-                    if planar_seconds(&r) < planar_seconds(&best) {
-                        best = r;
-                    }
+                let (best, same) = fastest(repeats, || run_of(&planar))?;
+                if !same {
+                    unrepeatable.push(spec.clone());
                 }
                 planar_run = Some(best);
             }
@@ -239,11 +234,52 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         rows.push(Row { spec: spec.clone(), report, run: result, planar: planar_run, key: key(accel.as_ref()) });
     }
     lap("structures × classes (tables 1–3)", &mut phases);
+    // The bound on culling: the planar classes through each event's exact
+    // candidates, recorded by brute force (not timed as a structure's build).
+    let perfect = if planar.is_empty() {
+        None
+    } else {
+        bar.set_prefix(PERFECT);
+        let t0 = std::time::Instant::now();
+        let pred = penumbra::geom::Predicates::new(cfg.mode);
+        let recorded: Result<Vec<_>, _> =
+            planar.iter().map(|&c| penumbra::propagate::exact_candidates(&scene, c, &pred)).collect();
+        let recorded = match recorded {
+            Ok(r) => r.into_iter().flatten(),
+            Err(e) => {
+                eprintln!("error: {e}");
+                return 7;
+            }
+        };
+        let accel = crate::perfect::Recorded::new(scene.triangles.len() as u32, recorded);
+        let build = t0.elapsed().as_secs_f64();
+        let tick = penumbra_cli::progress_to(&bar);
+        let c = Config { classes: ClassSpec::List(planar.clone()), ..cfg.clone() };
+        let (run, same) = match fastest(repeats, || penumbra::propagate::run(&scene, &accel, &c, Some(&tick))) {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("error: {e}");
+                return 7;
+            }
+        };
+        // (Every query is recorded: a miss would have cost a brute-force pass.)
+        let misses = accel.take_misses();
+        if !same || misses > 0 {
+            unrepeatable.push(PERFECT.into());
+        }
+        if misses > 0 {
+            eprintln!("*** {PERFECT}: {misses} queries were not recorded ***");
+        }
+        let report = Report::new(&scene, &accel, build, cfg.mode, cfg.receivers, &run);
+        Some(Row { spec: PERFECT.into(), report, run: run.clone(), planar: Some(run), key: key(&accel) })
+    };
+    lap("perfect culling (recording and runs)", &mut phases);
     // Every class a structure computed must agree with brute force (which
     // computes them all).
     let base = invariant_counts(&rows[0].run);
     let bad: Vec<&str> = rows
         .iter()
+        .chain(&perfect)
         .filter(|r| {
             invariant_counts(&r.run).iter().any(|(c, v)| base.get(c) != Some(v)) || unrepeatable.contains(&r.spec)
         })
@@ -290,7 +326,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     };
     lap("scaling", &mut phases);
     bar.finish_and_clear();
-    let mut md = markdown(&scene.name, &rows, &bad, repeats);
+    let mut md = markdown(&scene.name, &rows, perfect.as_ref(), &bad, repeats);
     md.push_str(&crate::sweeps::sweep_tables(&sweep));
     md.push('\n');
     md.push_str(&crate::sweeps::tolerance_table(&tolerance));
@@ -307,6 +343,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         "agreement": bad.is_empty(),
         "disagreeing": bad,
         "runs": rows.iter().map(|r| serde_json::json!({"spec": r.spec, "report": r.report})).collect::<Vec<_>>(),
+        "perfect": perfect.as_ref().map(|r| &r.report),
         "sweeps": sweep,
         "eee_tolerance": tolerance,
         "scaling": scale,
@@ -344,6 +381,27 @@ fn planar_seconds(r: &RunResult) -> f64 {
     r.classes.iter().map(|(_, s)| s.seconds).sum()
 }
 
+/// The fastest of `repeats` runs, and whether all gave the same curves and
+/// counts.
+fn fastest(
+    repeats: usize,
+    run: impl Fn() -> Result<RunResult, penumbra::propagate::PropagateError>,
+) -> Result<(RunResult, bool), penumbra::propagate::PropagateError> {
+    let mut best = run()?;
+    let mut same = true;
+    for _ in 1..repeats {
+        let r = run()?;
+        same &= r.curves == best.curves && invariant_counts(&r) == invariant_counts(&best);
+        if planar_seconds(&r) < planar_seconds(&best) {
+            best = r;
+        }
+    }
+    Ok((best, same))
+}
+
+/// The perfect-culling row's name ([`crate::perfect`]).
+pub const PERFECT: &str = "perfect culling";
+
 /// `x / n` with `digits` decimals, `-` when `n` is 0 (a class with no
 /// intersected or no tested face has no such ratio).
 fn per(x: f64, n: u64, digits: usize) -> String {
@@ -355,7 +413,7 @@ fn class<'a>(r: &'a Report, name: &str) -> Option<&'a penumbra::propagate::Class
 }
 
 /// The Markdown report.
-pub fn markdown(scene: &str, rows: &[Row], bad: &[&str], repeats: usize) -> String {
+pub fn markdown(scene: &str, rows: &[Row], perfect: Option<&Row>, bad: &[&str], repeats: usize) -> String {
     let mut s = String::new();
     let r0 = &rows[0].report;
     let _ = writeln!(
@@ -399,7 +457,7 @@ pub fn markdown(scene: &str, rows: &[Row], bad: &[&str], repeats: usize) -> Stri
             s,
             "### {cname}\n\n| method | tested faces | time [s] | tested / intersected | time per tested face [µs] | speed-up over brute |\n|---|---:|---:|---:|---:|---:|"
         );
-        for r in rows {
+        for r in rows.iter().chain(perfect) {
             if let Some(c) = class(&r.report, cname) {
                 let _ = writeln!(
                     s,
@@ -471,6 +529,18 @@ pub fn markdown(scene: &str, rows: &[Row], bad: &[&str], repeats: usize) -> Stri
             total(&b.report),
             total(r0) / total(&b.report),
             total(r0)
+        );
+    }
+    if let Some(p) = perfect {
+        let _ = writeln!(
+            s,
+            "Perfect culling — the driver through each event's exact candidates, recorded by brute force beforehand \
+             (no structure tests fewer faces or spends less on its query): VE + EV {:.3} s, {:.1}× brute force. \
+             That is the most any structure can gain with this exact test and visibility sweep{}.\n",
+            total(&p.report),
+            total(r0) / total(&p.report),
+            best.map(|b| format!("; the fastest structure takes {:.2}× its time", total(&b.report) / total(&p.report)))
+                .unwrap_or_default()
         );
     }
     s

@@ -5,6 +5,7 @@
 
 mod compare;
 mod long;
+mod perfect;
 mod rng;
 mod scenes;
 mod sweeps;
@@ -84,6 +85,17 @@ mod tests {
         let md = std::fs::read_to_string(out.join("report.md")).unwrap();
         assert!(md.contains("Table 1") && md.contains("Table 2") && md.contains("all structures agree"));
         assert!(md.contains("ran 2 times (brute force's too)"), "{md}");
+        // The perfect-culling row agrees (it is in the agreement above) and
+        // tests no more faces than any structure.
+        assert!(md.contains("Perfect culling") && md.contains("| perfect culling |"), "{md}");
+        for class in ["VE", "EV"] {
+            let tested = |report: &serde_json::Value| report["classes"][class]["faces_tested"].as_u64().unwrap();
+            let perfect = tested(&json["perfect"]);
+            assert!(perfect >= json["perfect"]["classes"][class]["faces_intersected"].as_u64().unwrap());
+            for run in json["runs"].as_array().unwrap() {
+                assert!(perfect <= tested(&run["report"]), "{class}: {}", run["spec"]);
+            }
+        }
         let _ = std::fs::remove_dir_all(out);
     }
 

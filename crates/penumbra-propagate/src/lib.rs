@@ -17,10 +17,10 @@ pub mod report;
 pub use report::{AccelInfo, ClassStats, Report, SceneInfo};
 
 use glam::DVec3;
-use penumbra_accel::{Accelerator, QueryStats, Scratch, WedgeQuery};
+use penumbra_accel::{Accelerator, BruteForce, QueryStats, Scratch, WedgeQuery};
 use penumbra_events::{EventClass, PlanarEvent, enumerate_ev, enumerate_evn, enumerate_ve};
 use penumbra_geom::visibility::{Piece, all_occluded, occluders_may_cover, solve};
-use penumbra_geom::{Lin, Mode, PendingFar, Predicates, RationalArc, Sign};
+use penumbra_geom::{Lin, Mode, PendingFar, PlanarWedge, Predicates, RationalArc, Sign};
 use penumbra_scene::{ClassSpec, LightKind, Receivers, Scene};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
@@ -40,6 +40,9 @@ pub enum PropagateError {
     /// `threads = 0`.
     #[error("--threads must be at least 1")]
     ZeroThreads,
+    /// [`exact_candidates`] of a class without planar wedges.
+    #[error("{0:?} events are not planar wedges: exact candidates are for VE, EV and EVn")]
+    NotPlanar(EventClass),
 }
 
 /// What to compute.
@@ -269,12 +272,7 @@ fn propagate_one(
     pending: &mut Vec<(u32, PendingFar)>,
 ) -> EventOut {
     let mut out = EventOut { tested: 0, intersected: 0, faces_away: 0, adjacent: 0, curves: Vec::new() };
-    let wedge = match ev.wedge(scene, pred) {
-        Ok(w) => w,
-        Err(e) => unreachable!("enumerated events have valid wedges: {e:?}"),
-    };
-    let Some((plane, regions)) = wedge.bounding_regions() else { unreachable!("a cast wedge has a plane") };
-    let q = WedgeQuery { plane, regions };
+    let (wedge, q) = event_wedge(scene, ev, pred);
     cands.clear();
     let mut qs = QueryStats::default();
     accel.query_wedge(&q, scratch, cands, &mut qs);
@@ -335,6 +333,70 @@ fn propagate_one(
     out
 }
 
+/// An enumerated planar event's exact wedge and the query the driver sends
+/// the structure for it.
+fn event_wedge(scene: &Scene, ev: &PlanarEvent, pred: &Predicates) -> (PlanarWedge, WedgeQuery) {
+    let wedge = match ev.wedge(scene, pred) {
+        Ok(w) => w,
+        Err(e) => unreachable!("enumerated events have valid wedges: {e:?}"),
+    };
+    let Some((plane, regions)) = wedge.bounding_regions() else { unreachable!("a cast wedge has a plane") };
+    (wedge, WedgeQuery { plane, regions })
+}
+
+/// One planar event's query and the faces its exact test needs
+/// ([`exact_candidates`]).
+#[derive(Clone, Debug)]
+pub struct ExactCandidates {
+    /// The query [`run`] sends the structure for the event.
+    pub query: WedgeQuery,
+    /// The faces whose exact cut with the event's wedge is not empty: they
+    /// intersect the surface or give a near, back or far trace (an occluder
+    /// or a receiver). Ascending; without the faces adjacent to the feature
+    /// that [`inert_faces`] rules out.
+    pub faces: Vec<u32>,
+}
+
+/// For every event of a planar class (VE, EV, EVn), in enumeration order, the
+/// faces a perfect structure would return: those [`run`]'s exact test does
+/// not discard (see [`ExactCandidates::faces`]), found by testing every face.
+/// A structure returning fewer for some query would change the result; one
+/// returning exactly these costs nothing beyond the exact test and the
+/// visibility sweep, which bounds what any structure can gain over brute
+/// force (`cargo xtask compare` runs the driver through them). Runs on
+/// rayon's current pool.
+pub fn exact_candidates(
+    scene: &Scene,
+    class: EventClass,
+    pred: &Predicates,
+) -> Result<Vec<ExactCandidates>, PropagateError> {
+    let en = match class {
+        EventClass::Ve => enumerate_ve(scene, pred),
+        EventClass::Ev => enumerate_ev(scene, pred),
+        EventClass::Evn => {
+            let tris: Vec<[DVec3; 3]> = (0..scene.triangles.len() as u32).map(|f| scene.triangle(f)).collect();
+            enumerate_evn(scene, &BruteForce::build(&tris), pred)
+        }
+        EventClass::Eee | EventClass::Eeen => return Err(PropagateError::NotPlanar(class)),
+    };
+    Ok(en
+        .events
+        .par_iter()
+        .map(|ev| {
+            let (wedge, query) = event_wedge(scene, ev, pred);
+            let inert = inert_faces(scene, ev, &wedge, pred);
+            let faces = (0..scene.triangles.len() as u32)
+                .filter(|f| inert.binary_search(f).is_err())
+                .filter(|&f| {
+                    let cut = wedge.cut_triangle_near(scene.triangle(f), pred);
+                    cut.intersects || cut.near.is_some() || cut.back.is_some() || cut.far_pending.is_some()
+                })
+                .collect();
+            ExactCandidates { query, faces }
+        })
+        .collect())
+}
+
 /// The faces adjacent to an event's generating scene feature whose only
 /// contact with the wedge plane is that feature (exact, from adjacency):
 /// * VE, edge `e`: faces on `e` whose wing lies strictly off the plane — their
@@ -345,7 +407,7 @@ fn propagate_one(
 ///
 /// They can neither intersect the surface nor occlude it, so the exact test
 /// need not run on them; they are counted as `adjacent_to_feature`.
-pub fn inert_faces(scene: &Scene, ev: &PlanarEvent, wedge: &penumbra_geom::PlanarWedge, pred: &Predicates) -> Vec<u32> {
+pub fn inert_faces(scene: &Scene, ev: &PlanarEvent, wedge: &PlanarWedge, pred: &Predicates) -> Vec<u32> {
     let [w0, w1, w2] = wedge.plane_points;
     let off = |i: u32| !pred.orient3d(w0, w1, w2, scene.vertices[i as usize]).is_zero();
     let on_edge = |e: u32| {
