@@ -7,6 +7,8 @@
 //! * `eee`, `evn`, `eeen` — the quadric and non-emitter classes: closed forms,
 //!   selection = brute-force pairing, ray-casting soundness and completeness;
 //! * `hard_cases` — named degenerate configurations with hand-derived counts;
+//! * `inert` — the faces the driver skips as touching only a generating
+//!   feature have empty exact cuts;
 //! * `invariance`, `transform_proptest` — exact transforms, renumbering,
 //!   predicate mode, thread count, determinism of the JSON report;
 //! * `tiny_scenes` — the hand-derived tiny scenes, `auto` = all then filtered.
@@ -19,6 +21,7 @@ mod eee;
 mod eeen;
 mod evn;
 mod hard_cases;
+mod inert;
 mod invariance;
 mod tiny_scenes;
 mod transform_proptest;

@@ -287,8 +287,11 @@ fn propagate_one(
     // critical line free (on the interior, 41 % of VE events are wholly
     // occluded).
     pending.clear();
+    // (Both ascending: the inert faces are passed in step with the candidates.)
+    let mut inert = inert.iter().copied().peekable();
     for &f in cands.iter() {
-        if inert.binary_search(&f).is_ok() {
+        while inert.next_if(|&i| i < f).is_some() {}
+        if inert.next_if_eq(&f).is_some() {
             out.adjacent += 1;
             continue;
         }
@@ -399,35 +402,50 @@ pub fn exact_candidates(
 
 /// The faces adjacent to an event's generating scene feature whose only
 /// contact with the wedge plane is that feature (exact, from adjacency):
-/// * VE, edge `e`: faces on `e` whose wing lies strictly off the plane — their
-///   trace is `e` itself, which the surface excludes;
-/// * EV, vertex `v`: faces at `v` whose other two vertices lie strictly off the
-///   plane — their trace is the point `v`;
-/// * EVn: both of the above, for its edge and its vertex.
+/// * an edge `e` (VE, EVn): faces on `e` whose wing lies strictly off the
+///   plane — their trace is `e` itself, which the surface excludes;
+/// * a vertex `v` (EV and EVn: the vertex; VE and EVn: the edge's two
+///   endpoints): faces at `v` whose other two vertices lie strictly on one
+///   side of the plane — their trace is the point `v`.
 ///
-/// They can neither intersect the surface nor occlude it, so the exact test
-/// need not run on them; they are counted as `adjacent_to_feature`.
+/// The surface excludes its generating features (DESIGN §9: a face that only
+/// touches a generating edge or vertex is not counted), and a trace of a
+/// point or of the feature itself occludes nothing, so the exact test need
+/// not run on them; they are counted as `adjacent_to_feature`. Ascending.
 pub fn inert_faces(scene: &Scene, ev: &PlanarEvent, wedge: &PlanarWedge, pred: &Predicates) -> Vec<u32> {
     let [w0, w1, w2] = wedge.plane_points;
-    let off = |i: u32| !pred.orient3d(w0, w1, w2, scene.vertices[i as usize]).is_zero();
-    let on_edge = |e: u32| {
+    let side = |i: u32| pred.orient3d(w0, w1, w2, scene.vertices[i as usize]);
+    let mut v: Vec<u32> = Vec::new();
+    let on_edge = |e: u32, v: &mut Vec<u32>| {
         let edge = &scene.adjacency.edges[e as usize];
-        edge.faces.iter().zip(&edge.wings).filter(|&(_, &w)| off(w)).map(|(&f, _)| f).collect::<Vec<u32>>()
+        v.extend(edge.faces.iter().zip(&edge.wings).filter(|&(_, &w)| !side(w).is_zero()).map(|(&f, _)| f));
+        edge.v
     };
-    let at_vertex = |v: u32| {
-        scene.adjacency.vertex_faces[v as usize]
-            .iter()
-            .copied()
-            .filter(|&f| scene.triangles[f as usize].iter().all(|&i| i == v || off(i)))
-            .collect::<Vec<u32>>()
+    let at_vertex = |u: u32, v: &mut Vec<u32>| {
+        v.extend(scene.adjacency.vertex_faces[u as usize].iter().copied().filter(|&f| {
+            let mut others = scene.triangles[f as usize].iter().filter(|&&i| i != u).map(|&i| side(i));
+            let (a, b) = (others.next(), others.next());
+            a == b && a.is_some_and(|s| !s.is_zero())
+        }))
     };
-    let mut v: Vec<u32> = match ev {
-        PlanarEvent::Ve(e) => on_edge(e.edge),
-        PlanarEvent::Ev(e) => at_vertex(e.vertex),
-        // (No face is in both: the vertex is not a wing of the edge.)
-        PlanarEvent::Evn(e) => [on_edge(e.edge), at_vertex(e.vertex)].concat(),
-    };
+    match ev {
+        PlanarEvent::Ve(e) => {
+            let [a, b] = on_edge(e.edge, &mut v);
+            at_vertex(a, &mut v);
+            at_vertex(b, &mut v);
+        }
+        PlanarEvent::Ev(e) => at_vertex(e.vertex, &mut v),
+        PlanarEvent::Evn(e) => {
+            let [a, b] = on_edge(e.edge, &mut v);
+            for u in [a, b, e.vertex] {
+                at_vertex(u, &mut v);
+            }
+        }
+    }
+    // (A face at two of these features holds the edge, or an endpoint and
+    // the vertex: one of its other vertices lies in the plane.)
     v.sort_unstable();
+    v.dedup();
     v
 }
 
