@@ -20,7 +20,7 @@ use glam::DVec3;
 use penumbra_accel::{Accelerator, BruteForce, QueryStats, Scratch, WedgeQuery};
 use penumbra_events::{EventClass, PlanarEvent, enumerate_ev, enumerate_evn, enumerate_ve};
 use penumbra_geom::visibility::{Piece, all_occluded, occluders_may_cover, solve};
-use penumbra_geom::{Lin, Mode, PendingFar, PlanarWedge, Predicates, RationalArc, Sign};
+use penumbra_geom::{Lin, Mode, PendingFar, PlanarWedge, Predicates, PreparedPlane, RationalArc, Sign};
 use penumbra_scene::{ClassSpec, LightKind, Receivers, Scene};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
@@ -414,7 +414,8 @@ pub fn exact_candidates(
 /// not run on them; they are counted as `adjacent_to_feature`. Ascending.
 pub fn inert_faces(scene: &Scene, ev: &PlanarEvent, wedge: &PlanarWedge, pred: &Predicates) -> Vec<u32> {
     let [w0, w1, w2] = wedge.plane_points;
-    let side = |i: u32| pred.orient3d(w0, w1, w2, scene.vertices[i as usize]);
+    let w = PreparedPlane::new(w0, w1, w2);
+    let side = |i: u32| pred.orient3d_prepared(&w, scene.vertices[i as usize]);
     let mut v: Vec<u32> = Vec::new();
     let on_edge = |e: u32, v: &mut Vec<u32>| {
         let edge = &scene.adjacency.edges[e as usize];
