@@ -423,11 +423,10 @@ fn sweep(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates, cover_only: b
         }
     }
 
-    // 2D lines of far pieces.
-    let seg2 = |i: usize| -> (DVec2, DVec2) {
-        let p = &pieces[i];
-        (to2(p.ends[0].approx()), to2(p.ends[1].approx()))
-    };
+    // 2D lines of far pieces, each found once.
+    let segs: Vec<Option<(DVec2, DVec2)>> =
+        pieces.iter().map(|p| (!p.near).then(|| (to2(p.ends[0].approx()), to2(p.ends[1].approx())))).collect();
+    let seg2 = |i: usize| -> (DVec2, DVec2) { segs[i].expect("far pieces have 2D lines") };
     let depth = |i: usize, m: DVec2| -> f64 {
         let (p0, p1) = seg2(i);
         let d = p1 - p0;
