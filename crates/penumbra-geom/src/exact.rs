@@ -414,6 +414,8 @@ pub struct Clip {
     pub hi_open: bool,
     /// Constraints whose boundary contains the whole clipped part (bit i).
     pub on_boundary: u32,
+    /// The part is a single point (`lo` and `hi` coincide, both closed).
+    pub point: bool,
 }
 
 /// Clips the segment `[e0, e1]` by the constraints, exactly. `None`: the number
@@ -500,7 +502,8 @@ pub fn clip_values<T: Field>(
         Ordering::Equal => !lo.1 && !hi.1,
         Ordering::Greater => false,
     };
-    Some(nonempty.then_some(Clip { lo: lo.0, lo_open: lo.1, hi: hi.0, hi_open: hi.1, on_boundary }))
+    let point = ord == Ordering::Equal;
+    Some(nonempty.then_some(Clip { lo: lo.0, lo_open: lo.1, hi: hi.0, hi_open: hi.1, on_boundary, point }))
 }
 
 /// The input point two constraint lines share, if any.
@@ -731,6 +734,7 @@ mod tests {
         ];
         let c = clip(&e0, &e1, &cons, None, &pred).unwrap();
         assert_eq!((c.lo, c.lo_open, c.hi, c.hi_open), (Bound::Cross(0), false, Bound::Cross(1), true));
+        assert!(!c.point);
         // x ≥ 3 (closed) and x < 3 (open): empty.
         let cons2 = [
             Constraint { lin: lt3, flip: false, strict: false, line: None },
@@ -742,6 +746,12 @@ mod tests {
             Constraint { lin: lt3, flip: false, strict: false, line: None },
             Constraint { lin: lt3, flip: true, strict: false, line: None },
         ];
-        assert!(clip(&e0, &e1, &cons3, None, &pred).is_some());
+        assert!(clip(&e0, &e1, &cons3, None, &pred).is_some_and(|c| c.point));
+        // x ≤ 0: the segment's first end alone; x ≤ 4: the whole segment.
+        let at = |x: f64| Lin { p: v(x, 0.0, 0.0), u: ge1.u, w: ge1.w };
+        let le = |x: f64| [Constraint { lin: at(x), flip: true, strict: false, line: None }];
+        let c = clip(&e0, &e1, &le(0.0), None, &pred).unwrap();
+        assert_eq!((c.lo, c.hi, c.point), (Bound::Start, Bound::Start, true));
+        assert!(clip(&e0, &e1, &le(4.0), None, &pred).is_some_and(|c| !c.point));
     }
 }

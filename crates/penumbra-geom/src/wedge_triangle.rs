@@ -78,6 +78,13 @@ pub struct PlanarWedge {
     /// line), whose pieces lying on it are not visibility pieces.
     near_border: Option<usize>,
     far_border: Option<usize>,
+    /// The far clip decides the hit clip where it is more than a point and
+    /// off the far border line: `hit` is `far` with the border constraint
+    /// strict, plus constraints that hold strictly on the closed far region
+    /// but for its apex (VE whose edge lies wholly in front of the light
+    /// plane, or without one; EV: the depth line meets the far cone in its
+    /// apex alone), so such a part keeps all but at most one point in `hit`.
+    hit_from_far: bool,
     /// EVn: the region behind the apex on the light side (EvnFar) that must be
     /// free as well; empty otherwise.
     back: Vec<Constraint>,
@@ -310,8 +317,12 @@ impl PlanarWedge {
             return Err(WedgeError::ReferenceInPlane);
         }
         let (mut start, mut end) = (Pt::At(a), Pt::At(b));
+        // (The light plane is positive on the whole far region, but for the
+        // apex on it, when it is positive at a and b: see `hit_from_far`.)
+        let mut edge_in_front = true;
         if let Some(lp) = light {
             let (sa, sb) = (lp.sign(a, pred), lp.sign(b, pred));
+            edge_in_front = sa == Sign::Positive && sb == Sign::Positive;
             match (sa == Sign::Positive, sb == Sign::Positive) {
                 (false, false) => return Err(WedgeError::BehindLight),
                 (true, true) => {}
@@ -341,6 +352,7 @@ impl PlanarWedge {
             far: vec![la, lb, ab_far],
             near_border: Some(2),
             far_border: Some(2),
+            hit_from_far: edge_in_front,
             back: Vec::new(),
             evn: None,
             forms: Vec::new(),
@@ -387,6 +399,7 @@ impl PlanarWedge {
             far: vec![a_far, b_far],
             near_border: Some(2),
             far_border: None,
+            hit_from_far: true,
             back: Vec::new(),
             evn: None,
             forms: Vec::new(),
@@ -526,6 +539,8 @@ impl PlanarWedge {
             w.evn = Some(EvnClip { light: light_plane, range: back_range, ends: [lo_back, hi_back] });
             w
         };
+        // (Its hit list also holds the range constraints.)
+        w.hit_from_far = false;
         w.kind = kind;
         w.plane_points = [v, a, b];
         w.start = start;
@@ -808,7 +823,14 @@ impl PlanarWedge {
         // occluders') leaves the hit clip empty without computing it.
         let traces = n_ends == 2 && !through_apex && !degenerate;
         let far_raw = if skip_far || !traces { None } else { clip_cut(2, &self.far) };
-        let intersects = !skip_hit && (!traces || far_raw.is_some()) && clip_cut(0, &self.hit).is_some();
+        // A trace on a list's border line (between near and far) is no piece.
+        let off_border = |c: &Clip, border: Option<usize>| !matches!(border, Some(b) if c.on_boundary & (1 << b) != 0);
+        // (The far part of a trace decides the hit clip where it can.)
+        let far_decides =
+            self.hit_from_far && far_raw.as_ref().is_some_and(|c| !c.point && off_border(c, self.far_border));
+        debug_assert!(!far_decides || clip_cut(0, &self.hit).is_some(), "hit_from_far: the hit clip is not empty");
+        let intersects =
+            !skip_hit && (!traces || far_raw.is_some()) && (far_decides || clip_cut(0, &self.hit).is_some());
         // EVn: where an occluder trace crosses the light plane (constraint 2 of
         // the region), the stand-in of the first or last critical line.
         let light_cut = |ev: &EvnClip| -> Pt {
@@ -834,8 +856,6 @@ impl PlanarWedge {
             }
         };
         // A trace's clip by one list, unless it lies on the list's border line.
-        // A trace on a list's border line (between near and far) is no piece.
-        let off_border = |c: &Clip, border: Option<usize>| !matches!(border, Some(b) if c.on_boundary & (1 << b) != 0);
         let piece_clip = |list: usize, cons: &[Constraint], border: Option<usize>| -> Option<Clip> {
             clip_cut(list, cons).filter(|c| off_border(c, border))
         };
