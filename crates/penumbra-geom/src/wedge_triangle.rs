@@ -783,6 +783,16 @@ impl PlanarWedge {
                     let batches = batches.get_or_init(|| tri.map(|t| self.forms_batch.values_bounds(t)));
                     let hv: [Ball; 3] =
                         std::array::from_fn(|m| self.vertex_ball(k, tri[m], (batches[m].0[k], batches[m].1[k])));
+                    // A form of one proven sign at all three vertices has it on
+                    // the whole triangle (it is affine), the trace's ends
+                    // included, and the clip reads no more of a constraint
+                    // that neither end violates or meets.
+                    let proven = |b: &Ball, s: f64| b.r.is_finite() && s * b.m > b.r;
+                    for s in [1.0, -1.0] {
+                        if hv.iter().all(|b| proven(b, s)) {
+                            return (Ball::point(s), Ball::point(s));
+                        }
+                    }
                     (value(c, &hv, r0, e0), value(c, &hv, r1, e1))
                 })
             });
