@@ -9,14 +9,7 @@ use penumbra::scene::{ClassSpec, Receivers};
 
 #[test]
 fn every_structure_agrees_with_brute_force_on_every_scene() {
-    let mut scenes: Vec<String> = std::fs::read_dir(root().join("scenes/tiny"))
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .map(|e| format!("tiny/{}", e.file_name().to_string_lossy()))
-        .filter(|n| n.ends_with(".toml"))
-        .collect();
-    scenes.sort();
-    scenes.extend(["cornell_box.toml", "general.toml", "tetra.toml", "interior.toml"].map(String::from));
+    let scenes = every_scene_name();
     use penumbra::scene::EventClass::{Eee, Eeen, Ev, Evn, Ve};
     // The interior's EEE and EEEn run through one configuration of every
     // structure crate and plane test (CI time: they cost 4-8 s per structure

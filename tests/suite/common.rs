@@ -14,6 +14,20 @@ pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// Every scene of `scenes/`: the tiny ones (`tiny/NAME.toml`, sorted), then
+/// the Cornell box, the general scene, the tetrahedra and the interior.
+pub fn every_scene_name() -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(root().join("scenes/tiny"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| format!("tiny/{}", e.file_name().to_string_lossy()))
+        .filter(|n| n.ends_with(".toml"))
+        .collect();
+    names.sort();
+    names.extend(["cornell_box.toml", "general.toml", "tetra.toml", "interior.toml"].map(String::from));
+    names
+}
+
 /// Loads `scenes/NAME`.
 pub fn scene(name: &str) -> Scene {
     penumbra::scene::load(&root().join("scenes").join(name)).unwrap_or_else(|e| panic!("{e}"))

@@ -11,14 +11,7 @@ use penumbra::propagate::inert_faces;
 
 #[test]
 fn inert_faces_have_empty_cuts_on_every_scene() {
-    let mut names: Vec<String> = std::fs::read_dir(root().join("scenes/tiny"))
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .map(|e| format!("tiny/{}", e.file_name().to_string_lossy()))
-        .filter(|n| n.ends_with(".toml"))
-        .collect();
-    names.sort();
-    names.extend(["cornell_box.toml", "general.toml", "tetra.toml", "interior.toml"].map(String::from));
+    let names = every_scene_name();
     // Inert faces that hold no generating edge (found at a vertex) over all
     // scenes, per class: the vertex rule must have been exercised.
     let mut at_vertices = [0u64; 3];
