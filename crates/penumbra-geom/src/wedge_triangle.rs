@@ -585,6 +585,24 @@ impl PlanarWedge {
         self
     }
 
+    /// Whether the crossing of the segment `t_i t_j` (strictly on both sides
+    /// of `W`) with `W` lies in the zero set of the form `l`, decided by one
+    /// exact determinant where the form's zero set meets `W` in a known line
+    /// (`None` elsewhere): when `l` is `det(u₁ − u₀, r − q, x − p)` with `p`,
+    /// `u₀`, `u₁`, `q` among the points spanning `W` and `r` the reference
+    /// point (off `W`), that line `L` runs through `p` along `u₁ − u₀`, and
+    /// the crossing lies on it exactly when the segment's line and `L` are
+    /// coplanar (their plane is not `W`, which the segment crosses, so it
+    /// meets `W` in `L`, and it holds the crossing).
+    fn crossing_on_line(&self, l: &Lin, ti: DVec3, tj: DVec3) -> Option<bool> {
+        let in_w = |x: DVec3| self.plane_points.contains(&x);
+        let known = in_w(l.p) && in_w(l.u[0]) && in_w(l.u[1]) && l.u[0] != l.u[1] && in_w(l.w[0]);
+        (known && l.w[1] == self.reference).then(|| {
+            let coplanar = Lin { p: ti, u: [ti, tj], w: l.u };
+            coplanar.eval_orient::<Expansion>(l.p).sign() == Some(Sign::Zero)
+        })
+    }
+
     /// The plane `W` as an exact linear form.
     pub fn lin(&self) -> Lin {
         let [a, b, c] = self.plane_points;
@@ -765,9 +783,11 @@ impl PlanarWedge {
                     // line exactly (an edge crossing W where a bounding line does,
                     // as faces at the light's height cross it on the light line).
                     let v = pred.zero_refined(v, || {
-                        let w = |k: usize| Expansion::orient3d(w0, w1, w2, tri[k]);
-                        let h = |k: usize| c.lin.eval_orient::<Expansion>(tri[k]);
-                        w(j).mul(&h(i)).sub(&w(i).mul(&h(j)))
+                        self.crossing_on_line(&c.lin, tri[i], tri[j]).unwrap_or_else(|| {
+                            let w = |k: usize| Expansion::orient3d(w0, w1, w2, tri[k]);
+                            let h = |k: usize| c.lin.eval_orient::<Expansion>(tri[k]);
+                            w(j).mul(&h(i)).sub(&w(i).mul(&h(j))).sign() == Some(Sign::Zero)
+                        })
                     });
                     if s[j] == Sign::Negative { v.neg() } else { v }
                 }
@@ -1040,5 +1060,58 @@ mod tests {
                 && batched > 20000,
             "{compared} {excluded} {prepared} {negated} {filtered} {batched}"
         );
+    }
+
+    /// Where a form's zero set meets `W` in a known line, the one-determinant
+    /// test of [`PlanarWedge::crossing_on_line`] says whether a crossing of
+    /// `W` lies on it exactly as the form's exact value there does, on VE, EV
+    /// and EVn wedges and segments of small lattice points (exact zeros are
+    /// common there).
+    #[test]
+    fn crossing_on_a_constraint_line_is_the_exact_zero() {
+        let mut rnd = crate::test_uniform(7);
+        let mut lattice = || DVec3::new((rnd() * 3.5).round(), (rnd() * 3.5).round(), (rnd() * 3.5).round());
+        let pred = Predicates::new(Mode::Exact);
+        let sq = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(x, y)| DVec3::new(x, y, 4.0));
+        let down = Lin::plane(sq[0], sq[2], sq[1]);
+        let (mut known, mut zeros, mut unknown) = (0, 0, 0);
+        for i in 0..1500 {
+            let p: Vec<DVec3> = (0..8).map(|_| lattice()).collect();
+            let light = (i % 2 == 0).then(|| Lin::plane(p[5], p[6], p[7]));
+            let wedge = match i % 4 {
+                0 => PlanarWedge::ev(p[0], p[1], p[2], p[3], &pred),
+                1 => PlanarWedge::ve(p[0], p[1], p[2], p[3], light, &pred),
+                k => {
+                    let kind = if k == 2 { WedgeKind::EvnNear } else { WedgeKind::EvnFar };
+                    match PlanarWedge::evn(p[0], p[1], p[2], p[3], &sq, down, kind, &pred) {
+                        Ok(Some(w)) => Ok(w),
+                        _ => continue,
+                    }
+                }
+            };
+            let Ok(w) = wedge else { continue };
+            let [w0, w1, w2] = w.plane_points;
+            for _ in 0..30 {
+                let (ti, tj) = (lattice(), lattice());
+                let (si, sj) = (pred.orient3d(w0, w1, w2, ti), pred.orient3d(w0, w1, w2, tj));
+                if si.as_i8() * sj.as_i8() >= 0 {
+                    continue;
+                }
+                for lin in &w.forms {
+                    let ws = |t: DVec3| Expansion::orient3d(w0, w1, w2, t);
+                    let h = |t: DVec3| lin.eval_orient::<Expansion>(t);
+                    let zero = ws(tj).mul(&h(ti)).sub(&ws(ti).mul(&h(tj))).sign() == Some(Sign::Zero);
+                    match w.crossing_on_line(lin, ti, tj) {
+                        Some(z) => {
+                            assert_eq!(z, zero, "{lin:?} on {ti:?} {tj:?}");
+                            known += 1;
+                            zeros += usize::from(z);
+                        }
+                        None => unknown += 1,
+                    }
+                }
+            }
+        }
+        assert!(known > 20000 && zeros > 500 && unknown > 500, "{known} {zeros} {unknown}");
     }
 }

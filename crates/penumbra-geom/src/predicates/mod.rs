@@ -535,19 +535,20 @@ impl Predicates {
     }
 
     /// A filter value (an interval or a ball) the filter could not sign, made
-    /// exact where its value is zero: in fast mode, `exact()` (the same
+    /// exact where its value is zero: in fast mode, `is_zero()` (an exact
+    /// test of whether the value is zero, e.g. the sign of the same
     /// expression in [`Expansion`]) is evaluated, counted as one fallback,
     /// and a zero returns the point 0, so
     /// that a composite predicate built on it stays decidable; any other value
     /// returns `v` unchanged (the composite then falls back as a whole). Signed
     /// values and the other modes return `v`.
     #[inline]
-    pub fn zero_refined<T: Field>(&self, v: T, exact: impl FnOnce() -> Expansion) -> T {
+    pub fn zero_refined<T: Field>(&self, v: T, is_zero: impl FnOnce() -> bool) -> T {
         if self.mode != Mode::Fast || v.sign().is_some() {
             return v;
         }
         self.count_fallback();
-        if exact().sign() == Some(Sign::Zero) { T::from_f64(0.0) } else { v }
+        if is_zero() { T::from_f64(0.0) } else { v }
     }
 
     /// The exact sign of `exact()`, for a value whose filtered sign was
@@ -816,11 +817,13 @@ mod tests {
         let undecided = Interval { lo: -1e-20, hi: 1e-20 };
         let fast = Predicates::new(Mode::Fast);
         // An exact zero becomes the point 0, which is signed (and exact in products).
-        let z = fast.zero_refined(undecided, || Expansion::from_f64(3.0).sub(&Expansion::from_f64(3.0)));
+        let z = fast.zero_refined(undecided, || {
+            Expansion::from_f64(3.0).sub(&Expansion::from_f64(3.0)).sign() == Some(Sign::Zero)
+        });
         assert_eq!(z, Interval::point(0.0));
         assert_eq!(z.sign(), Some(Sign::Zero));
         // A non-zero exact value leaves the interval undecided (the caller falls back).
-        let nz = fast.zero_refined(undecided, || Expansion::from_f64(1e-30));
+        let nz = fast.zero_refined(undecided, || Expansion::from_f64(1e-30).sign() == Some(Sign::Zero));
         assert_eq!(nz, undecided);
         assert_eq!(fast.fallbacks(), 2);
         // A signed interval is returned without exact work.
