@@ -963,6 +963,24 @@ mod tests {
     use super::*;
     use crate::predicates::Mode;
 
+    /// Wedge `i` of the lattice tests from eight points `p`: EV, VE (with a
+    /// light plane for every other one), EvnNear, EvnFar in turn, the EVn ones
+    /// under a light square at height 4 facing down; `None` where the points
+    /// make none.
+    fn lattice_wedge(i: usize, p: &[DVec3], pred: &Predicates) -> Option<PlanarWedge> {
+        let light = i.is_multiple_of(2).then(|| Lin::plane(p[5], p[6], p[7]));
+        let sq = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(x, y)| DVec3::new(x, y, 4.0));
+        let down = Lin::plane(sq[0], sq[2], sq[1]);
+        match i % 4 {
+            0 => PlanarWedge::ev(p[0], p[1], p[2], p[3], pred).ok(),
+            1 => PlanarWedge::ve(p[0], p[1], p[2], p[3], light, pred).ok(),
+            k => {
+                let kind = if k == 2 { WedgeKind::EvnNear } else { WedgeKind::EvnFar };
+                PlanarWedge::evn(p[0], p[1], p[2], p[3], &sq, down, kind, pred).ok().flatten()
+            }
+        }
+    }
+
     /// The exclusion test of [`PlanarWedge::cut`] for one constraint.
     fn excludes(c: &Constraint, prep: &FormPrep, tri: &[DVec3; 3], pred: &Predicates) -> bool {
         tri.iter().all(|&x| excluded_by(c, form_sign(&c.lin, prep, x, pred)))
@@ -983,22 +1001,7 @@ mod tests {
             let pred = Predicates::new(mode);
             for i in 0..800 {
                 let p: Vec<DVec3> = (0..8).map(|_| lattice()).collect();
-                let light = (i % 2 == 0).then(|| Lin::plane(p[5], p[6], p[7]));
-                // (EVn: a light square at height 4 with the light plane facing down.)
-                let sq = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(x, y)| DVec3::new(x, y, 4.0));
-                let down = Lin::plane(sq[0], sq[2], sq[1]);
-                let wedge = match i % 4 {
-                    0 => PlanarWedge::ev(p[0], p[1], p[2], p[3], &pred),
-                    1 => PlanarWedge::ve(p[0], p[1], p[2], p[3], light, &pred),
-                    k => {
-                        let kind = if k == 2 { WedgeKind::EvnNear } else { WedgeKind::EvnFar };
-                        match PlanarWedge::evn(p[0], p[1], p[2], p[3], &sq, down, kind, &pred) {
-                            Ok(Some(w)) => Ok(w),
-                            _ => continue,
-                        }
-                    }
-                };
-                let Ok(w) = wedge else { continue };
+                let Some(w) = lattice_wedge(i, &p, &pred) else { continue };
                 for _ in 0..20 {
                     let tri = [lattice(), lattice(), lattice()];
                     // The batched vertex values: every ball holds the exact
@@ -1072,24 +1075,10 @@ mod tests {
         let mut rnd = crate::test_uniform(7);
         let mut lattice = || DVec3::new((rnd() * 3.5).round(), (rnd() * 3.5).round(), (rnd() * 3.5).round());
         let pred = Predicates::new(Mode::Exact);
-        let sq = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(x, y)| DVec3::new(x, y, 4.0));
-        let down = Lin::plane(sq[0], sq[2], sq[1]);
         let (mut known, mut zeros, mut unknown) = (0, 0, 0);
         for i in 0..1500 {
             let p: Vec<DVec3> = (0..8).map(|_| lattice()).collect();
-            let light = (i % 2 == 0).then(|| Lin::plane(p[5], p[6], p[7]));
-            let wedge = match i % 4 {
-                0 => PlanarWedge::ev(p[0], p[1], p[2], p[3], &pred),
-                1 => PlanarWedge::ve(p[0], p[1], p[2], p[3], light, &pred),
-                k => {
-                    let kind = if k == 2 { WedgeKind::EvnNear } else { WedgeKind::EvnFar };
-                    match PlanarWedge::evn(p[0], p[1], p[2], p[3], &sq, down, kind, &pred) {
-                        Ok(Some(w)) => Ok(w),
-                        _ => continue,
-                    }
-                }
-            };
-            let Ok(w) = wedge else { continue };
+            let Some(w) = lattice_wedge(i, &p, &pred) else { continue };
             let [w0, w1, w2] = w.plane_points;
             for _ in 0..30 {
                 let (ti, tj) = (lattice(), lattice());
