@@ -25,7 +25,7 @@ fn every_structure_agrees_with_brute_force_on_every_scene() {
     }
     for (name, classes, specs) in runs {
         let s = scene(&name);
-        let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+        let tris = s.triangle_positions();
         let cfg =
             Config { classes, mode: Mode::Fast, receivers: Receivers::Facing, threads: Some(2), ..Config::default() };
         let mut base = None;

@@ -45,7 +45,7 @@ pub fn run_with(s: &Scene, spec: &str, mode: Mode, threads: usize) -> RunResult 
 
 /// Runs `classes` with the structure `spec` (as `--accel`).
 pub fn run_classes(s: &Scene, spec: &str, mode: Mode, threads: usize, classes: ClassSpec) -> RunResult {
-    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    let tris = s.triangle_positions();
     let a = penumbra::structures::build(spec, &tris).unwrap();
     let cfg = Config { classes, mode, receivers: Receivers::Facing, threads: Some(threads), ..Config::default() };
     run(s, a.as_ref(), &cfg, None).unwrap()

@@ -73,7 +73,7 @@ fn hyperboloid_arc_lies_on_the_analytic_conic() {
     let li = s.light.edges().iter().position(|x| *x == l || *x == [l[1], l[0]]).unwrap() as u32;
     let mut ids = [edge_index(&s, e1), edge_index(&s, e2)];
     ids.sort();
-    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    let tris = s.triangle_positions();
     for mode in [Mode::Fast, Mode::Exact] {
         let pred = Predicates::new(mode);
         let en = enumerate_eee(&s, &BruteForce::build(&tris), &pred);
@@ -293,7 +293,7 @@ fn small_scenes() -> Vec<(String, Scene)> {
 #[test]
 fn selection_enumeration_equals_brute_force_pairing() {
     for (name, s) in small_scenes() {
-        let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+        let tris = s.triangle_positions();
         for mode in [Mode::Fast, Mode::Exact] {
             let pred = Predicates::new(mode);
             let brute = enumerate_eee_brute(&s, &pred, true);
@@ -383,7 +383,7 @@ fn auto_equals_everything_filtered_afterwards() {
     // `facing` skips curves on faces that face away from every light point;
     // computing all receivers and dropping those afterwards gives the same.
     for (name, s) in small_scenes() {
-        let bf = BruteForce::build(&(0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect::<Vec<_>>());
+        let bf = BruteForce::build(&s.triangle_positions());
         let pred = Predicates::new(Mode::Fast);
         let away = penumbra::propagate::faces_facing_away(&s, &pred);
         let base = Config { classes: ClassSpec::Auto, threads: Some(1), ..Config::default() };
@@ -448,7 +448,7 @@ fn a_parallel_edge_fan_lands_on_the_floor_where_derived() {
 fn check_fans_by_ray_casting(name: &str, min_curves: usize) {
     let s = scene(name);
     let r = run_classes(&s, "kdop:k=6", Mode::Fast, 2, ClassSpec::List(vec![EventClass::Eee]));
-    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    let tris = s.triangle_positions();
     let acc = penumbra::structures::build("kdop:k=6", &tris).unwrap();
     let en = enumerate_eee(&s, acc.as_ref(), &Predicates::new(Mode::Fast));
     let ends = |e: u32| {
@@ -550,7 +550,7 @@ fn check_reguli_by_ray_casting(name: &str, samples: usize, min_curves: usize, mi
     let spec = "kdop:k=6,refine=wedge";
     let r = run_classes(&s, spec, Mode::Fast, 2, ClassSpec::List(vec![EventClass::Eee]));
     let pred = Predicates::new(Mode::Fast);
-    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    let tris = s.triangle_positions();
     let en = enumerate_eee(&s, penumbra::structures::build(spec, &tris).unwrap().as_ref(), &pred);
     let away = penumbra::propagate::faces_facing_away(&s, &pred);
     let events: Vec<Option<CastEvent>> = en

@@ -51,7 +51,7 @@ fn hyperboloid_scene() -> (Scene, [[DVec3; 2]; 3]) {
 #[test]
 fn hyperboloid_arc_lies_on_the_analytic_conic_and_the_light_limits_it() {
     let (s, edges) = hyperboloid_scene();
-    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    let tris = s.triangle_positions();
     for mode in [Mode::Fast, Mode::Exact] {
         let pred = Predicates::new(mode);
         let en = enumerate_eeen(&s, &penumbra::accel::BruteForce::build(&tris), &pred);
@@ -97,10 +97,10 @@ fn an_occluder_in_front_of_the_light_splits_the_arc() {
         let b = phi + (-z).atan();
         DVec3::new(r * b.cos(), r * b.sin(), z)
     };
-    let mut tris: Vec<[DVec3; 3]> = (0..s0.triangles.len() as u32).map(|f| s0.triangle(f)).collect();
+    let mut tris = s0.triangle_positions();
     tris.push([DVec3::new(0.0, 0.0, z), at(1.0), at(1.1)]);
     let s = Scene::build("hyperboloid_occ", Path::new("hyperboloid_occ"), &tris, s0.light.clone(), None).unwrap();
-    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    let tris = s.triangle_positions();
     let pred = Predicates::new(Mode::Fast);
     let en = enumerate_eeen(&s, &penumbra::accel::BruteForce::build(&tris), &pred);
     let is_edge = |e: u32| {
@@ -220,7 +220,7 @@ fn small_scenes() -> Vec<(String, Scene)> {
 fn selection_enumeration_equals_brute_force_triples() {
     let mut total = 0;
     for (name, s) in small_scenes() {
-        let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+        let tris = s.triangle_positions();
         for mode in [Mode::Fast, Mode::Exact] {
             let pred = Predicates::new(mode);
             let brute = enumerate_eeen_brute(&s, &pred, true);
@@ -293,7 +293,7 @@ fn check_curves_by_ray_casting(name: &str, samples: usize, min_curves: usize, mi
     let spec = "kdop:k=6";
     let r = run_classes(&s, spec, Mode::Fast, 2, ClassSpec::List(vec![EventClass::Eeen]));
     let pred = Predicates::new(Mode::Fast);
-    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    let tris = s.triangle_positions();
     let en = enumerate_eeen(&s, penumbra::structures::build(spec, &tris).unwrap().as_ref(), &pred);
     let away = penumbra::propagate::faces_facing_away(&s, &pred);
     assert!(r.curves.len() >= min_curves, "{name}: {} EEEn curves", r.curves.len());

@@ -54,7 +54,7 @@ fn vertex_nearer_the_light() {
 /// `x = x_floor`) after adding `extra` triangles, as sorted z ranges.
 fn floor_ranges(base: &str, extra: &[[DVec3; 3]], x_floor: f64, mode: Mode) -> Vec<[f64; 2]> {
     let b = scene(base);
-    let mut tris: Vec<[DVec3; 3]> = (0..b.triangles.len() as u32).map(|f| b.triangle(f)).collect();
+    let mut tris = b.triangle_positions();
     tris.extend_from_slice(extra);
     let s = Scene::build("with_occluder", std::path::Path::new("with_occluder"), &tris, b.light.clone(), None).unwrap();
     let r = run_evn(&s, "brute", mode);
@@ -148,7 +148,7 @@ fn small_scenes() -> Vec<(String, Scene)> {
 #[test]
 fn selection_enumeration_equals_brute_force_pairing() {
     for (name, s) in small_scenes() {
-        let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+        let tris = s.triangle_positions();
         for mode in [Mode::Fast, Mode::Exact] {
             let pred = Predicates::new(mode);
             let brute = enumerate_evn_brute(&s, &pred);
@@ -203,7 +203,7 @@ fn check_curves_by_ray_casting(name: &str, spec: &str, samples: usize, min_sampl
     let s = scene(name);
     let r = run_evn(&s, spec, Mode::Fast);
     let pred = Predicates::new(Mode::Fast);
-    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    let tris = s.triangle_positions();
     let en = enumerate_evn(&s, penumbra::structures::build(spec, &tris).unwrap().as_ref(), &pred);
     let away = penumbra::propagate::faces_facing_away(&s, &pred);
     let light = s.light.vertices();

@@ -17,7 +17,7 @@ fn inert_faces_have_empty_cuts_on_every_scene() {
     let mut at_vertices = [0u64; 3];
     for name in &names {
         let s = scene(name);
-        let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+        let tris = s.triangle_positions();
         for mode in [Mode::Fast, Mode::Exact] {
             let pred = Predicates::new(mode);
             let classes =

@@ -147,7 +147,7 @@ fn general_position_scene_is_invariant_under_rotation_and_scale() {
     // its exactly parallel edges (the halves of split quads): rotated, the
     // edges are no longer parallel and the fan becomes a regulus a few ulps wide.
     let wide = |sc: &Scene| {
-        let tris: Vec<_> = (0..sc.triangles.len() as u32).map(|f| sc.triangle(f)).collect();
+        let tris = sc.triangle_positions();
         let en = penumbra::events::enumerate_eee(
             sc,
             &penumbra::accel::BruteForce::build(&tris),
@@ -162,7 +162,7 @@ fn general_position_scene_is_invariant_under_rotation_and_scale() {
     // The fans' own events and curves, which a rotation replaces by narrow
     // reguli: allowed on top of the 2 % below.
     let fan_slack = {
-        let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+        let tris = s.triangle_positions();
         let en = penumbra::events::enumerate_eee(
             &s,
             penumbra::structures::build("kdop:k=6", &tris).unwrap().as_ref(),
@@ -207,7 +207,7 @@ fn general_position_scene_is_invariant_under_rotation_and_scale() {
 /// EVn planes that nearly contain a face, where rounding decides tangency.
 fn resolvable_evn(sc: &Scene) -> (usize, usize) {
     use penumbra::events::{PlanarEvent, enumerate_evn};
-    let tris: Vec<_> = (0..sc.triangles.len() as u32).map(|f| sc.triangle(f)).collect();
+    let tris = sc.triangle_positions();
     let pred = Predicates::new(Mode::Fast);
     let en = enumerate_evn(sc, &penumbra::accel::BruteForce::build(&tris), &pred);
     let (lo, hi) = sc.bounds();
@@ -237,7 +237,7 @@ fn json_report_is_byte_identical_across_runs_and_thread_counts() {
     // (The general scene has every class; the interior's curves are shown
     // bit-identical for 1 and 2 threads above.)
     let s = scene("general.toml");
-    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    let tris = s.triangle_positions();
     let accel = penumbra::structures::build("kdop:k=6,refine=1", &tris).unwrap();
     let json = |threads: usize| {
         let cfg = Config {

@@ -77,7 +77,7 @@ fn planar_counts(s: &Scene, spec: &str) -> Vec<(String, u64, u64, u64)> {
 }
 
 fn counts_of(s: &Scene, spec: &str, classes: ClassSpec) -> Vec<(String, u64, u64, u64)> {
-    let tris: Vec<_> = (0..s.triangles.len() as u32).map(|f| s.triangle(f)).collect();
+    let tris = s.triangle_positions();
     let a = penumbra::structures::build(spec, &tris).unwrap();
     let cfg = Config { classes, mode: Mode::Fast, receivers: Receivers::Facing, threads: Some(1), ..Config::default() };
     counts(&run(s, a.as_ref(), &cfg, None).unwrap())

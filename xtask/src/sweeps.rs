@@ -330,7 +330,7 @@ pub struct ScalePoint {
 /// The scene mirrored `copies` times (a power of two): reflections across the
 /// faces of its bounding box, alternating axes x and z.
 pub fn mirrored(scene: &Scene, copies: usize) -> Result<Scene, String> {
-    let mut tris: Vec<[glam::DVec3; 3]> = (0..scene.triangles.len() as u32).map(|f| scene.triangle(f)).collect();
+    let mut tris = scene.triangle_positions();
     let (mut lo, mut hi) = scene.bounds();
     let mut n = 1;
     let mut axis = 0;

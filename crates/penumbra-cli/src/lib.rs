@@ -119,7 +119,7 @@ impl std::fmt::Display for CliError {
 
 /// Builds the accelerator named by `spec` (`NAME[:k=v,...]`) over the scene's triangles.
 pub fn build_accel(spec: &str, scene: &Scene) -> Result<(Box<dyn Accelerator>, f64), CliError> {
-    let tris: Vec<_> = (0..scene.triangles.len() as u32).map(|f| scene.triangle(f)).collect();
+    let tris = scene.triangle_positions();
     let t0 = Instant::now();
     let a = penumbra::structures::build(spec, &tris).map_err(CliError::Usage)?;
     Ok((a, t0.elapsed().as_secs_f64()))

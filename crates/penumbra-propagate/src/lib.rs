@@ -377,7 +377,7 @@ pub fn exact_candidates(
         EventClass::Ve => enumerate_ve(scene, pred),
         EventClass::Ev => enumerate_ev(scene, pred),
         EventClass::Evn => {
-            let tris: Vec<[DVec3; 3]> = (0..scene.triangles.len() as u32).map(|f| scene.triangle(f)).collect();
+            let tris = scene.triangle_positions();
             enumerate_evn(scene, &BruteForce::build(&tris), pred)
         }
         EventClass::Eee | EventClass::Eeen => return Err(PropagateError::NotPlanar(class)),

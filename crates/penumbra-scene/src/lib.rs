@@ -185,6 +185,12 @@ impl Scene {
         self.triangles[f as usize].map(|i| self.vertices[i as usize])
     }
 
+    /// The positions of every triangle, in order (what the acceleration
+    /// structures are built from).
+    pub fn triangle_positions(&self) -> Vec<[DVec3; 3]> {
+        (0..self.triangles.len() as u32).map(|f| self.triangle(f)).collect()
+    }
+
     /// The number of silhouette edges.
     pub fn silhouette_edges(&self) -> usize {
         self.silhouette.iter().filter(|s| **s).count()
