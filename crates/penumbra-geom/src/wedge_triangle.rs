@@ -322,8 +322,9 @@ impl PlanarWedge {
         let mut edge_in_front = true;
         if let Some(lp) = light {
             let (sa, sb) = (lp.sign(a, pred), lp.sign(b, pred));
-            edge_in_front = sa == Sign::Positive && sb == Sign::Positive;
-            match (sa == Sign::Positive, sb == Sign::Positive) {
+            let front = (sa == Sign::Positive, sb == Sign::Positive);
+            edge_in_front = front == (true, true);
+            match front {
                 (false, false) => return Err(WedgeError::BehindLight),
                 (true, true) => {}
                 (false, true) => start = Pt::cross_known(a, b, lp, sa, sb),
@@ -807,11 +808,9 @@ impl PlanarWedge {
                     // the whole triangle (it is affine), the trace's ends
                     // included, and the clip reads no more of a constraint
                     // that neither end violates or meets.
-                    let proven = |b: &Ball, s: f64| b.r.is_finite() && s * b.m > b.r;
-                    for s in [1.0, -1.0] {
-                        if hv.iter().all(|b| proven(b, s)) {
-                            return (Ball::point(s), Ball::point(s));
-                        }
+                    if let Some(s) = hv[0].proven_sign().filter(|&s| hv.iter().all(|b| b.proven_sign() == Some(s))) {
+                        let one = Ball::point(f64::from(s.as_i8()));
+                        return (one, one);
                     }
                     (value(c, &hv, r0, e0), value(c, &hv, r1, e1))
                 })

@@ -443,10 +443,10 @@ pub fn inert_faces(scene: &Scene, ev: &PlanarEvent, wedge: &PlanarWedge, pred: &
             }
         }
     }
+    v.sort_unstable();
     // (A face at two of these features holds the edge, or an endpoint and
     // the vertex: one of its other vertices lies in the plane.)
-    v.sort_unstable();
-    v.dedup();
+    debug_assert!(v.windows(2).all(|w| w[0] < w[1]), "an inert face is found once");
     v
 }
 

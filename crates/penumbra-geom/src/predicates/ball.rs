@@ -42,6 +42,21 @@ impl Ball {
         Self::signed(v, bound)
     }
 
+    /// The sign the ball proves (`|m| > r`, finite), whatever the predicate
+    /// mode; `None` when it proves none (exact zeros included).
+    #[inline]
+    pub fn proven_sign(&self) -> Option<Sign> {
+        if !(self.m.is_finite() && self.r.is_finite()) {
+            None
+        } else if self.m > self.r {
+            Some(Sign::Positive)
+        } else if -self.m > self.r {
+            Some(Sign::Negative)
+        } else {
+            None
+        }
+    }
+
     /// The ball `v ± bound` of a value known within `bound` of `v`, when that
     /// proves its sign; `None` otherwise.
     #[inline]
@@ -89,14 +104,11 @@ impl Field for Ball {
     }
     #[inline]
     fn sign(&self) -> Option<Sign> {
-        if self.m.is_finite() && self.r.is_finite() {
-            if self.m > self.r {
-                return Some(Sign::Positive);
-            } else if -self.m > self.r {
-                return Some(Sign::Negative);
-            } else if self.m == 0.0 && self.r == 0.0 {
-                return Some(Sign::Zero);
-            }
+        if let Some(s) = self.proven_sign() {
+            return Some(s);
+        }
+        if self.m == 0.0 && self.r == 0.0 {
+            return Some(Sign::Zero);
         }
         // Undecided; the unfiltered baseline takes the centre's sign.
         super::unfiltered_sign(self.m)
