@@ -236,6 +236,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     lap("structures × classes (tables 1–3)", &mut phases);
     // The bound on culling: the planar classes through each event's exact
     // candidates, recorded by brute force (not timed as a structure's build).
+    let mut perfect_misses = 0;
     let perfect = if planar.is_empty() {
         None
     } else {
@@ -262,13 +263,14 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
                 return 7;
             }
         };
-        // (Every query is recorded: a miss would have cost a brute-force pass.)
-        let misses = accel.take_misses();
-        if !same || misses > 0 {
+        if !same {
             unrepeatable.push(PERFECT.into());
         }
-        if misses > 0 {
-            eprintln!("*** {PERFECT}: {misses} queries were not recorded ***");
+        // (Every query is recorded: a miss would have cost a brute-force pass,
+        // so the row would not be the bound it claims to be.)
+        perfect_misses = accel.take_misses();
+        if perfect_misses > 0 {
+            eprintln!("*** {PERFECT}: {perfect_misses} queries were not recorded ***");
         }
         let report = Report::new(&scene, &accel, build, cfg.mode, cfg.receivers, &run);
         Some(Row { spec: PERFECT.into(), report, run: run.clone(), planar: Some(run), key: key(&accel) })
@@ -281,7 +283,9 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         .iter()
         .chain(&perfect)
         .filter(|r| {
-            invariant_counts(&r.run).iter().any(|(c, v)| base.get(c) != Some(v)) || unrepeatable.contains(&r.spec)
+            invariant_counts(&r.run).iter().any(|(c, v)| base.get(c) != Some(v))
+                || unrepeatable.contains(&r.spec)
+                || (r.spec == PERFECT && perfect_misses > 0)
         })
         .map(|r| r.spec.as_str())
         .collect();
