@@ -91,12 +91,30 @@ impl BspTree {
         let frags: Vec<Fragment> =
             tris.iter().enumerate().map(|(f, tr)| Fragment { face: f as u32, pts: tr.to_vec() }).collect();
         if !frags.is_empty() {
-            t.build_node(frags);
+            t.build_node(tris, frags);
         }
         t
     }
 
-    fn build_node(&mut self, mut frags: Vec<Fragment>) -> u32 {
+    /// The plane of face `f`: a splitter's plane is its original triangle's,
+    /// not one through three points of its fragment (after clipping those can
+    /// be nearly collinear, or repeat a point that lay on an earlier splitter,
+    /// and give a plane the fragment does not lie in). A degenerate triangle
+    /// gets a plane through its longest side, which holds all three points.
+    fn face_plane(tris: &[[DVec3; 3]], f: u32) -> Plane {
+        let [a, b, c] = tris[f as usize];
+        Plane::from_points(a, b, c).unwrap_or_else(|| {
+            let (p, q) = [(a, b), (b, c), (c, a)]
+                .into_iter()
+                .max_by(|x, y| (x.1 - x.0).length_squared().total_cmp(&(y.1 - y.0).length_squared()))
+                .expect("three sides");
+            let d = q - p;
+            let axis = [DVec3::X, DVec3::Y, DVec3::Z][d.abs().min_position()];
+            Plane::try_new(d.cross(axis), p).unwrap_or(Plane { n: DVec3::Z, d: p.z })
+        })
+    }
+
+    fn build_node(&mut self, tris: &[[DVec3; 3]], mut frags: Vec<Fragment>) -> u32 {
         // Largest area first; ties by face id for determinism.
         let best = (0..frags.len())
             .max_by(|&a, &b| {
@@ -104,8 +122,7 @@ impl BspTree {
             })
             .expect("non-empty");
         let sp = frags.swap_remove(best);
-        let n = (sp.pts[1] - sp.pts[0]).cross(sp.pts[2] - sp.pts[0]);
-        let plane = Plane::try_new(n, sp.pts[0]).unwrap_or(Plane { n: DVec3::Z, d: sp.pts[0].z });
+        let plane = Self::face_plane(tris, sp.face);
         let mut bounds = Aabb::of_triangles(std::iter::empty());
         let grow = |b: &mut Aabb, pts: &[DVec3]| {
             for p in pts {
@@ -145,11 +162,11 @@ impl BspTree {
         let id = self.nodes.len() as u32;
         self.nodes.push(Node { plane, faces: on, front: NONE, back: NONE, bounds });
         if !front.is_empty() {
-            let c = self.build_node(front);
+            let c = self.build_node(tris, front);
             self.nodes[id as usize].front = c;
         }
         if !back.is_empty() {
-            let c = self.build_node(back);
+            let c = self.build_node(tris, back);
             self.nodes[id as usize].back = c;
         }
         // Subtree bounds include the children's.
@@ -176,7 +193,8 @@ impl BspTree {
     }
 
     /// Checks the invariants: every face appears in some node, every node's
-    /// bounds contain its children's, every node reachable once.
+    /// plane holds one of its faces (its splitter), every node's bounds
+    /// contain its children's, every node reachable once.
     pub fn validate(&self, tris: &[[DVec3; 3]]) -> Result<(), String> {
         if tris.len() != self.nfaces {
             return Err("triangle count differs from the build".into());
@@ -210,6 +228,14 @@ impl BspTree {
         }
         if let Some(n) = reached.iter().position(|r| !r) {
             return Err(format!("node {n} unreachable"));
+        }
+        // Every node's plane is the plane of one of its faces (its splitter):
+        // that face's three vertices lie in it.
+        for (n, node) in self.nodes.iter().enumerate() {
+            let in_plane = |f: &u32| tris[*f as usize].iter().all(|p| node.plane.distance(*p).abs() <= self.eps);
+            if !node.faces.iter().any(in_plane) {
+                return Err(format!("node {n}: no face of {:?} lies in its plane", node.faces));
+            }
         }
         // Every face ends, as a whole or as fragments, in the plane of some node.
         if let Some(f) = seen.iter().position(|x| !x) {
@@ -365,5 +391,59 @@ mod tests {
         assert_eq!(order(DVec3::new(0.0, 0.0, -10.0), 99), vec![1, 2, 0]);
         assert_eq!(order(DVec3::new(0.0, 0.0, 10.0), 99), vec![0, 2, 1]);
         assert_eq!(order(DVec3::new(0.0, 0.0, -10.0), 1), vec![1]);
+    }
+
+    /// CI found this soup (stop 23): face 2's fragment left after the splits
+    /// by faces 0 and 1 starts with a vertex that lay on face 1's plane, and
+    /// the node's plane taken through its first three points was face 1's
+    /// plane reversed. A sliver wedge query in z = 0 along the line through
+    /// (2, 0) and (0, 4.5) crosses face 2 but straddles no plane of the node
+    /// holding it: the face was dropped.
+    #[test]
+    fn splitter_planes_are_their_faces_planes() {
+        let tris = vec![
+            [
+                DVec3::new(0.0, 3.0, 4.0),
+                DVec3::new(3.0, -3.280017217892483, 3.549915985759614),
+                DVec3::new(-4.0, -1.0, -4.0),
+            ],
+            [DVec3::new(1.0, -2.0, 2.0), DVec3::new(-3.0, 4.0, -2.0), DVec3::new(3.0, 2.0, 4.0)],
+            [DVec3::new(3.0, 2.0, 4.0), DVec3::new(0.0, 0.0, 2.0), DVec3::new(0.0, 1.0, -4.0)],
+        ];
+        let bsp = BspTree::build(&tris);
+        bsp.validate(&tris).unwrap();
+        assert!(bsp.fragments() > tris.len(), "the soup is split");
+        // The wedge's plane z = 0 and its slab |n · x − d| ≤ 0 around the line.
+        let n = DVec3::new(0.9138115486202572, 0.4061384660534477, 0.0);
+        let side = |n: DVec3, d: f64| Plane { n, d };
+        let q = WedgeQuery {
+            plane: Plane { n: DVec3::NEG_Z, d: 0.0 },
+            regions: vec![vec![side(n, 1.8276230972405143), side(-n, -1.8276230972405143)]],
+        };
+        let (mut out, mut s, mut st) = (Vec::new(), Scratch::default(), QueryStats::default());
+        bsp.query_wedge(&q, &mut s, &mut out, &mut st);
+        // Face 2 meets the line at about (1.376, 1.404, 0).
+        assert!(out.contains(&2), "face 2 dropped: {out:?}");
+    }
+
+    #[test]
+    fn validate_finds_a_plane_that_holds_none_of_its_faces() {
+        let tris = layers();
+        let mut bsp = BspTree::build(&tris);
+        bsp.validate(&tris).unwrap();
+        bsp.nodes[0].plane = Plane { n: DVec3::X, d: 0.5 };
+        let err = bsp.validate(&tris).unwrap_err();
+        assert!(err.contains("no face of"), "{err}");
+    }
+
+    #[test]
+    fn a_degenerate_face_gets_a_plane_through_its_points() {
+        let tris = vec![
+            [DVec3::new(0.0, 0.0, 1.0), DVec3::new(1.0, 1.0, 2.0), DVec3::new(2.0, 2.0, 3.0)],
+            [DVec3::new(-1.0, -1.0, 0.0), DVec3::new(3.0, -1.0, 0.0), DVec3::new(-1.0, 3.0, 0.0)],
+        ];
+        let p = BspTree::face_plane(&tris, 0);
+        assert!(tris[0].iter().all(|x| p.distance(*x).abs() < 1e-12), "{p:?}");
+        BspTree::build(&tris).validate(&tris).unwrap();
     }
 }
