@@ -218,14 +218,19 @@ proptest! {
         ta in 0.1f64..0.9, tb in 0.1f64..0.9,
         z in point(),
         snap in any::<bool>(),
+        sliver in prop::bool::weighted(0.25),
     ) {
         // EVn wedges whose lines do meet the light: the edge between two
         // points on the lines from v to two light points (nearer), or on
         // their continuations beyond v (farther); snapped to a quarter grid
-        // half of the time (degenerate contacts with the soup).
+        // half of the time (degenerate contacts with the soup). A quarter of
+        // them take both points on one line (the vertex and the edge nearly
+        // collinear: a sliver wedge, whose query regions are slabs of about
+        // zero width — CI's case of stop 23).
         let pred = Predicates::new(Mode::Fast);
         let light = square_light();
         prop_assume!(light.in_front(v, &pred));
+        let s2 = if sliver { s1 } else { s2 };
         let (l1, l2) = (DVec3::new(s1.0, 4.5, s1.1), DVec3::new(s2.0, 4.5, s2.1));
         let q = |x: DVec3| if snap { (x * 4.0).round() / 4.0 } else { x };
         let (a, b) = if near {
@@ -239,6 +244,29 @@ proptest! {
         let Ok(Some(w)) = PlanarWedge::evn(v, a, b, z, light.vertices(), light.plane().unwrap(), kind, &pred) else {
             return Ok(());
         };
+        let need = needed_faces(&w, &tris, &pred);
+        assert_wedge_conservative(&w, &tris, &need)?;
+    }
+
+    #[test]
+    fn sliver_wedge_queries_are_conservative(
+        tris in soup(),
+        ev in any::<bool>(),
+        s0 in (0usize..64, 0usize..3, any::<bool>()), s1 in (0usize..64, 0usize..3, any::<bool>()),
+        p0 in point(), p1 in point(), z in point(),
+        t in prop_oneof![0.05f64..0.95, 1.05f64..3.0],
+        off in (point(), 4i32..16),
+    ) {
+        // VE and EV wedges whose three plane points are nearly collinear: the
+        // third on the line through the first two, rounded, or moved off it
+        // by 10^-4 to 10^-15 (the direction of their cross product is then
+        // mostly rounding; the query's plane must still hold the wedge).
+        let pred = Predicates::new(Mode::Fast);
+        let (a, b) = (pick(&tris, s0, p0), pick(&tris, s1, p1));
+        prop_assume!(a != b);
+        let c = a + (b - a) * t + off.0 * 10f64.powi(-off.1);
+        let w = if ev { PlanarWedge::ev(a, b, c, z, &pred) } else { PlanarWedge::ve(a, b, c, z, None, &pred) };
+        let Ok(w) = w else { return Ok(()) };
         let need = needed_faces(&w, &tris, &pred);
         assert_wedge_conservative(&w, &tris, &need)?;
     }

@@ -99,19 +99,12 @@ impl BspTree {
     /// The plane of face `f`: a splitter's plane is its original triangle's,
     /// not one through three points of its fragment (after clipping those can
     /// be nearly collinear, or repeat a point that lay on an earlier splitter,
-    /// and give a plane the fragment does not lie in). A degenerate triangle
-    /// gets a plane through its longest side, which holds all three points.
+    /// and give a plane the fragment does not lie in). It is
+    /// [`Plane::spanning`] the triangle, which holds a needle or a degenerate
+    /// triangle's three points too.
     fn face_plane(tris: &[[DVec3; 3]], f: u32) -> Plane {
         let [a, b, c] = tris[f as usize];
-        Plane::from_points(a, b, c).unwrap_or_else(|| {
-            let (p, q) = [(a, b), (b, c), (c, a)]
-                .into_iter()
-                .max_by(|x, y| (x.1 - x.0).length_squared().total_cmp(&(y.1 - y.0).length_squared()))
-                .expect("three sides");
-            let d = q - p;
-            let axis = [DVec3::X, DVec3::Y, DVec3::Z][d.abs().min_position()];
-            Plane::try_new(d.cross(axis), p).unwrap_or(Plane { n: DVec3::Z, d: p.z })
-        })
+        Plane::spanning(a, b, c).unwrap_or(Plane { n: DVec3::Z, d: a.z })
     }
 
     fn build_node(&mut self, tris: &[[DVec3; 3]], mut frags: Vec<Fragment>) -> u32 {

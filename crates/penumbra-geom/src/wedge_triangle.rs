@@ -913,22 +913,40 @@ impl PlanarWedge {
     /// Floating-point bounds for acceleration queries: the wedge plane and a
     /// union of convex regions of it (each a list of planes it lies below) that
     /// contains every point where a face can intersect or occlude the wedge.
+    ///
+    /// Sliver wedges (apex and generator nearly collinear) are bounded as
+    /// tightly as any: the plane is [`Plane::spanning`] the plane points (its
+    /// normal is the exact one, rounded, where the floating-point cross
+    /// product would be mostly rounding), and each region plane, through a
+    /// boundary line of the wedge and perpendicular to the plane, is turned
+    /// by the exact orientation of the apex and the generator (the plane
+    /// points are that triple or a cyclic shift of it, so `(apex, g0, g1)`
+    /// turns positively about the normal) instead of by the side of an
+    /// inside point, which for a sliver lies within rounding of the line.
+    /// `None` only when the plane points coincide, which no constructor
+    /// allows.
     pub fn bounding_regions(&self) -> Option<(Plane, Vec<Vec<Plane>>)> {
         let [w0, w1, w2] = self.plane_points;
-        let nw = (w1 - w0).cross(w2 - w0).try_normalize()?;
-        let plane = Plane { n: nw, d: nw.dot(w0) };
-        let perp = |p: DVec3, q: DVec3, inside: DVec3| -> Option<Plane> {
+        let plane = Plane::spanning(w0, w1, w2)?;
+        let nw = plane.n;
+        // The plane through p and q perpendicular to W, with the side where
+        // (p, q, x) turns positively about nw above it when `positive_out`
+        // (the region keeps the other side), below it otherwise.
+        let perp = |p: DVec3, q: DVec3, positive_out: bool| -> Option<Plane> {
             let pl = Plane::try_new(nw.cross(q - p), p)?;
-            Some(if pl.distance(inside) > 0.0 { Plane { n: -pl.n, d: -pl.d } } else { pl })
+            Some(if positive_out { pl } else { Plane { n: -pl.n, d: -pl.d } })
         };
         let [g0, g1] = self.generator;
         let a = self.apex;
         Some(match self.kind {
-            WedgeKind::Ve => (plane, vec![vec![perp(a, g0, g1)?, perp(a, g1, g0)?]]),
+            // (a, g0, g1) turns positively: the sector keeps g1's side of
+            // a g0 and g0's side of a g1.
+            WedgeKind::Ve => (plane, vec![vec![perp(a, g0, false)?, perp(a, g1, true)?]]),
             WedgeKind::Ev => {
-                let far_in = a + (a - g0) + (a - g1);
-                let near = vec![perp(g0, a, g1)?, perp(g1, a, g0)?, perp(g0, g1, a)?];
-                let far = vec![perp(g0, a, far_in)?, perp(g1, a, far_in)?];
+                // The near triangle (g0, g1, a) and the far cone beyond a,
+                // on the side of g0 a away from g1 and of g1 a away from g0.
+                let near = vec![perp(g0, a, true)?, perp(g1, a, false)?, perp(g0, g1, false)?];
+                let far = vec![perp(g0, a, false)?, perp(g1, a, true)?];
                 // (The far cone first: most candidates lie there, and a
                 // query keeps a face at the first region it may touch.)
                 (plane, vec![far, near])
@@ -937,13 +955,14 @@ impl PlanarWedge {
                 // The two sectors of the double cone through the apex and the
                 // valid range [start, end] of the edge (the visibility sweep
                 // ignores everything outside it); the sector on the light's
-                // side stops at the light plane.
+                // side stops at the light plane. (a, s, e) turns as (a, g0,
+                // g1) when s comes before e from g0 to g1.
                 let (s, e) = (self.start.approx(), self.end.approx());
                 let (s, e) =
                     if (s - e).length() > 1e-6 * (s - a).length().min((e - a).length()) { (s, e) } else { (g0, g1) };
-                let back_in = a + (a - s) + (a - e);
-                let mut fwd = vec![perp(a, s, e)?, perp(a, e, s)?];
-                let mut back = vec![perp(a, s, back_in)?, perp(a, e, back_in)?];
+                let forward = (e - s).dot(g1 - g0) > 0.0;
+                let mut fwd = vec![perp(a, s, !forward)?, perp(a, e, forward)?];
+                let mut back = vec![perp(a, s, forward)?, perp(a, e, !forward)?];
                 if let Some(ev) = &self.evn {
                     let l = ev.light;
                     let n = (l.u[1] - l.u[0]).cross(l.w[1] - l.w[0]).try_normalize()?;
@@ -1101,5 +1120,32 @@ mod tests {
             }
         }
         assert!(known > 20000 && zeros > 500 && unknown > 500, "{known} {zeros} {unknown}");
+    }
+
+    /// The sliver EVn wedge CI's conformance test found (its vertex and edge
+    /// on one line to rounding): the triangle's exact near trace ends lie in
+    /// the query's plane and inside a region, to rounding. The plane from
+    /// the floating-point cross product of the plane points missed them by
+    /// about 0.1 and a structure refining by it dropped the face.
+    #[test]
+    fn sliver_wedge_regions_hold_its_traces() {
+        let pred = Predicates::new(Mode::Fast);
+        let light = [(-3.0, -3.0), (3.0, -3.0), (3.0, 3.0), (-3.0, 3.0)].map(|(x, z)| DVec3::new(x, 4.5, z));
+        let v = DVec3::new(4.0, 0.0, 4.0);
+        let l = DVec3::new(1.2604712926080084, 4.5, 0.0);
+        let (a, b) = (v + (l - v) * 0.5669810750078286, v + (l - v) * 0.1);
+        let lp = Lin::plane(light[0], light[1], light[2]);
+        let w = PlanarWedge::evn(v, a, b, DVec3::ZERO, &light, lp, WedgeKind::EvnNear, &pred).unwrap().unwrap();
+        let tri = [DVec3::new(0.0, 0.0, -1.0), DVec3::ZERO, DVec3::new(4.0, 4.0, 3.0)];
+        let ends = w.cut_triangle(tri, &pred).near.expect("a near trace");
+        let (plane, regions) = w.bounding_regions().unwrap();
+        for x in ends.map(|e| e.approx()).into_iter().chain(w.plane_points) {
+            assert!(plane.distance(x).abs() < 1e-13, "{x}: {}", plane.distance(x));
+            let inside = |r: &Vec<Plane>| r.iter().all(|p| p.distance(x) < 1e-13);
+            assert!(regions.iter().any(inside), "{x} outside every region");
+        }
+        let [w0, w1, w2] = w.plane_points;
+        let cross = Plane::from_points(w0, w1, w2).unwrap();
+        assert!(ends.iter().any(|e| cross.distance(e.approx()).abs() > 1e-3), "the cross product's plane holds them");
     }
 }
