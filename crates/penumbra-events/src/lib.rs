@@ -487,13 +487,13 @@ pub fn evn_selection_volumes(light: &[DVec3], v: DVec3) -> [ConvexVolume; 2] {
     let (mut pyramid, mut back) = (Vec::with_capacity(n + 1), Vec::with_capacity(n));
     for i in 0..n {
         let (li, lj, lk) = (light[i], light[(i + 1) % n], light[(i + 2) % n]);
-        if let Some(pl) = Plane::from_points(v, li, lj) {
+        if let Some(pl) = Plane::spanning(v, li, lj) {
             let out = if pl.distance(lk) > 0.0 { Plane { n: -pl.n, d: -pl.d } } else { pl };
             pyramid.push(out.inflated(margin));
             back.push(Plane { n: -out.n, d: -out.d }.inflated(margin));
         }
     }
-    if let Some(pl) = Plane::from_points(light[0], light[1], light[2]) {
+    if let Some(pl) = Plane::spanning(light[0], light[1], light[2]) {
         let out = if pl.distance(v) > 0.0 { Plane { n: -pl.n, d: -pl.d } } else { pl };
         pyramid.push(out.inflated(margin));
     }

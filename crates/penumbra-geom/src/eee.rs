@@ -1161,7 +1161,7 @@ pub fn shaft_planes(q: [DVec3; 2], e: [DVec3; 2], pred: &Predicates, out: &mut V
         if s.is_zero() {
             continue;
         }
-        if let Some(pl) = Plane::from_points(tri[0], tri[1], tri[2]) {
+        if let Some(pl) = Plane::spanning(tri[0], tri[1], tri[2]) {
             // Orient so that `r` is below (inside) or above (outside).
             let below = s == Sign::Negative;
             let pl = if below == inside { pl } else { Plane { n: -pl.n, d: -pl.d } };

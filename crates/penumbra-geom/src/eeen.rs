@@ -699,7 +699,7 @@ pub fn hull_planes(pts: &[DVec3], pred: &Predicates) -> Vec<Plane> {
                 if pos == neg {
                     continue;
                 }
-                let Some(pl) = Plane::from_points(pts[i], pts[j], pts[k]) else { continue };
+                let Some(pl) = Plane::spanning(pts[i], pts[j], pts[k]) else { continue };
                 // orient > 0 is the side the normal points to: outward is away from the points.
                 let pl = if pos { Plane { n: -pl.n, d: -pl.d } } else { pl };
                 let pl = pl.inflated(margin);
@@ -746,7 +746,7 @@ pub fn beyond_planes(light: &[DVec3], e: [DVec3; 2], pred: &Predicates, out: &mu
                 if !any_off {
                     continue;
                 }
-                let Some(pl) = Plane::from_points(pts[i], pts[j], pts[k]) else { continue };
+                let Some(pl) = Plane::spanning(pts[i], pts[j], pts[k]) else { continue };
                 // The set is on the positive side of orient · sgn: the outward normal points the other way.
                 let pl = if sgn > 0 { Plane { n: -pl.n, d: -pl.d } } else { pl };
                 out.push(pl.inflated(margin));
@@ -886,6 +886,39 @@ mod tests {
         assert!(far_out > 300, "the beyond set is not bounding: {far_out}");
         // Points outside the hull are rejected.
         assert!(!inside(&hull, DVec3::new(0.0, 0.0, -0.1)) && !inside(&hull, DVec3::new(3.0, 0.0, 1.0)));
+    }
+
+    /// The hull of the general scene's light and a needle edge (endpoints
+    /// 4e-16 apart, as the EEEn run on that scene meets): the planes through
+    /// a light vertex and the needle are nearly degenerate, and the ones
+    /// from the floating-point cross product were off by up to 0.4 rad,
+    /// cutting light vertices off the hull by far more than the margin.
+    #[test]
+    fn hull_planes_of_a_needle_edge_contain_the_hull() {
+        let p = Predicates::new(Mode::Fast);
+        let light = [DVec3::new(0.1, 6.03, -0.2), DVec3::new(1.07, 5.91, 0.13), DVec3::new(0.31, 6.11, 0.97)];
+        let e = [
+            DVec3::new(-1.904948599472005, 1.1795318589109776, 0.5205612196419211),
+            DVec3::new(-1.9049485994720048, 1.1795318589109776, 0.5205612196419207),
+        ];
+        let pts: Vec<DVec3> = light.iter().chain(e.iter()).copied().collect();
+        let hull = hull_planes(&pts, &p);
+        assert!(hull.len() >= 4, "{}", hull.len());
+        for pl in &hull {
+            for x in &pts {
+                assert!(pl.distance(*x) <= 0.0, "{pl:?} cuts {x} off by {}", pl.distance(*x));
+            }
+        }
+        let mut beyond = Vec::new();
+        beyond_planes(&light, e, &p, &mut beyond);
+        for l in light {
+            for q in e {
+                for s in [0.0, 0.5, 3.0] {
+                    let x = q + s * (q - l);
+                    assert!(beyond.iter().all(|pl| pl.distance(x) <= 0.0), "beyond misses {x}");
+                }
+            }
+        }
     }
 
     #[test]
