@@ -100,7 +100,10 @@ fn square_light() -> penumbra::scene::Light {
 fn needed_faces(w: &PlanarWedge, tris: &[[DVec3; 3]], pred: &Predicates) -> Vec<u32> {
     let evn = matches!(w.kind, WedgeKind::EvnNear | WedgeKind::EvnFar);
     let apex = w.apex;
-    let n = (w.plane_points[1] - w.plane_points[0]).cross(w.plane_points[2] - w.plane_points[0]);
+    // (The spanning plane's normal: for a sliver wedge the floating-point
+    // cross product of the plane points is mostly rounding.)
+    let [w0, w1, w2] = w.plane_points;
+    let n = Plane::spanning(w0, w1, w2).expect("a wedge's plane points do not coincide").n;
     let e1 = (w.start.approx() - apex).normalize();
     let mut e2 = n.cross(e1).normalize();
     if (w.end.approx() - apex).dot(e2) < 0.0 {
