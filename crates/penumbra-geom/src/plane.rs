@@ -69,7 +69,9 @@ impl Plane {
         if n != DVec3::ZERO && 5.0 * f64::EPSILON * terms.length() <= n.length() * 2f64.powi(-40) {
             return Plane::try_new(n, a);
         }
-        let n = Self::exact_normal(a, b, c);
+        // (Exact, each component then rounded.)
+        use crate::predicates::{Expansion, Field};
+        let n = DVec3::from_array(crate::exact::Lin::plane(a, b, c).normal_in::<Expansion>().map(|x| x.approx()));
         if n != DVec3::ZERO {
             return Plane::try_new(n, a);
         }
@@ -78,16 +80,6 @@ impl Plane {
         let mut axis = DVec3::ZERO;
         axis[dir.abs().min_position()] = 1.0;
         Plane::try_new(dir.cross(axis), a)
-    }
-
-    /// `(b − a) × (c − a)` evaluated exactly, each component then rounded.
-    fn exact_normal(a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
-        use crate::predicates::{Expansion, Field};
-        let e = |p: DVec3| [p.x, p.y, p.z].map(Expansion::from_f64);
-        let (a, b, c) = (e(a), e(b), e(c));
-        let (u, v) = ([0, 1, 2].map(|i| b[i].sub(&a[i])), [0, 1, 2].map(|i| c[i].sub(&a[i])));
-        let comp = |i: usize, j: usize| u[i].mul(&v[j]).sub(&u[j].mul(&v[i])).approx();
-        DVec3::new(comp(1, 2), comp(2, 0), comp(0, 1))
     }
 
     /// Signed distance `n · x − d`.
