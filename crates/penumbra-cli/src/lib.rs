@@ -66,6 +66,111 @@ pub struct RunArgs {
     /// Write the curves as OBJ polylines (`l` elements) to this file.
     #[arg(long)]
     pub curves: Option<PathBuf>,
+    /// Write the discontinuity mesh of every face, lit at its vertices, to this
+    /// file: `.ply` (schema in the README) or `.obj` (vertex colours).
+    #[arg(long)]
+    pub mesh: Option<PathBuf>,
+    /// PLY encoding of `--mesh`.
+    #[arg(long, value_enum, default_value_t = MeshFormat::Binary)]
+    pub mesh_format: MeshFormat,
+    /// Render the lit mesh to this PNG file (camera: the manifest's `[camera]`,
+    /// else one framing the scene).
+    #[arg(long)]
+    pub image: Option<PathBuf>,
+    /// Draw the curves over the picture, a colour per class (VE red, EV green,
+    /// EEE blue, EVn orange, EEEn magenta).
+    #[arg(long)]
+    pub image_curves: bool,
+    /// Lighting of the mesh vertices: `exact` (the backprojection), `none`, or
+    /// `mc:N` (Monte Carlo with N light samples per vertex, the reference).
+    #[arg(long, default_value = "exact")]
+    pub shading: String,
+    /// Refine the mesh so no edge is longer than this fraction of the scene
+    /// diagonal (with `--min-angle`); off by default.
+    #[arg(long)]
+    pub max_edge: Option<f64>,
+    /// Smallest angle of refined triangles, in degrees (with `--max-edge`).
+    #[arg(long, default_value_t = 20.0)]
+    pub min_angle: f64,
+    /// Conic arcs (EEE, EEEn) are flattened within this fraction of the scene
+    /// diagonal, in `--curves` and `--mesh`.
+    #[arg(long, default_value_t = OBJ_ARC_TOLERANCE)]
+    pub arc_tolerance: f64,
+}
+
+/// PLY encodings of `--mesh`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MeshFormat {
+    /// Binary little-endian.
+    Binary,
+    /// ASCII.
+    Ascii,
+}
+
+/// How mesh vertices are lit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Shading {
+    /// The exactly visible part of the light (backprojection).
+    Exact,
+    /// Not lit.
+    None,
+    /// Monte Carlo with this many light samples per vertex.
+    MonteCarlo(usize),
+}
+
+impl std::str::FromStr for Shading {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Shading, String> {
+        match s {
+            "exact" => Ok(Shading::Exact),
+            "none" => Ok(Shading::None),
+            _ => match s.strip_prefix("mc:").map(str::parse::<usize>) {
+                Some(Ok(n)) if n >= 1 => Ok(Shading::MonteCarlo(n)),
+                _ => Err(format!("--shading: expected `exact`, `none` or `mc:N` with N ≥ 1, got `{s}`")),
+            },
+        }
+    }
+}
+
+/// What `--mesh` / `--image` built, for the summary line.
+#[derive(Clone, Debug)]
+pub struct MeshSummary {
+    /// Vertices.
+    pub vertices: usize,
+    /// Triangles.
+    pub triangles: usize,
+    /// What the triangulation did.
+    pub stats: penumbra_mesh::MeshStats,
+    /// Seconds to build the mesh.
+    pub mesh_seconds: f64,
+    /// Seconds to light it (0 without shading).
+    pub shading_seconds: f64,
+    /// Lighting evaluations (vertices and triangle centroids).
+    pub evaluations: u64,
+    /// Occluder candidates over all evaluations.
+    pub candidates: u64,
+}
+
+impl MeshSummary {
+    /// One line for the terminal.
+    pub fn line(&self) -> String {
+        let rate = if self.shading_seconds > 0.0 { self.evaluations as f64 / self.shading_seconds } else { 0.0 };
+        let per = if self.evaluations > 0 { self.candidates as f64 / self.evaluations as f64 } else { 0.0 };
+        format!(
+            "mesh: {} vertices, {} triangles ({} faces with curves, {} crossings, {} refinement vertices) in {:.3} s; \
+             shading: {} evaluations in {:.3} s ({:.0} per second, {:.1} occluder candidates each)\n",
+            self.vertices,
+            self.triangles,
+            self.stats.faces_with_curves,
+            self.stats.crossings,
+            self.stats.refinement_vertices,
+            self.mesh_seconds,
+            self.evaluations,
+            self.shading_seconds,
+            rate,
+            per
+        )
+    }
 }
 
 /// Everything that ends a CLI run unsuccessfully, with its exit code.
@@ -81,6 +186,8 @@ pub enum CliError {
     Disagree(Vec<String>),
     /// An output file could not be written.
     Output(PathBuf, std::io::Error),
+    /// The mesh could not be built or lit.
+    Mesh(penumbra_mesh::MeshError),
 }
 
 impl CliError {
@@ -96,7 +203,7 @@ impl CliError {
                 SceneError::NoLight { .. } | SceneError::Light { .. } => 5,
                 SceneError::NonFinite { .. } | SceneError::OutOfRange { .. } | SceneError::EmptyScene { .. } => 6,
             },
-            CliError::Run(_) => 7,
+            CliError::Run(_) | CliError::Mesh(_) => 7,
             CliError::Disagree(_) => 9,
             CliError::Output(..) => 8,
         }
@@ -113,6 +220,7 @@ impl std::fmt::Display for CliError {
                 write!(f, "DISAGREEMENT with the first structure on events/curves/faces_intersected: {}", v.join(", "))
             }
             CliError::Output(p, e) => write!(f, "{}: cannot write: {e}", p.display()),
+            CliError::Mesh(e) => write!(f, "mesh: {e}"),
         }
     }
 }
@@ -173,11 +281,11 @@ pub const OBJ_ARC_TOLERANCE: f64 = 1e-4;
 
 /// The curves as an OBJ file of polylines, one group per class. Segments are
 /// written as two points; conic arcs (EEE) as polylines whose chords stay
-/// within [`OBJ_ARC_TOLERANCE`] × the scene diagonal of the exact arc (at most
-/// 65 points each).
-pub fn curves_obj(scene: &Scene, curves: &[Curve]) -> String {
+/// within `arc_tolerance` × the scene diagonal of the exact arc (at most
+/// 65 points each; [`OBJ_ARC_TOLERANCE`] by default).
+pub fn curves_obj(scene: &Scene, curves: &[Curve], arc_tolerance: f64) -> String {
     let (lo, hi) = scene.bounds();
-    let tol = OBJ_ARC_TOLERANCE * (hi - lo).length();
+    let tol = arc_tolerance * (hi - lo).length();
     let mut s = format!(
         "# penumbra discontinuity curves of {}\n# {} curves; conic arcs as polylines within {:e} of the exact arc\n",
         scene.name,
@@ -331,9 +439,112 @@ pub fn disagreements(outcomes: &[Outcome]) -> Vec<String> {
         .collect()
 }
 
+/// What `penumbra run` produced.
+pub struct RunOutput {
+    /// One run per structure.
+    pub outcomes: Vec<Outcome>,
+    /// The scene.
+    pub scene: Scene,
+    /// The mesh built for `--mesh` / `--image`, if asked for.
+    pub mesh: Option<MeshSummary>,
+}
+
+/// The extension of an output file, lower case.
+fn extension(p: &Path) -> String {
+    p.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase()
+}
+
+/// Builds, lights and writes the mesh and the picture of `--mesh` / `--image`.
+fn mesh_outputs(
+    args: &RunArgs,
+    scene: &Scene,
+    accel: &dyn Accelerator,
+    result: &RunResult,
+    shading: Shading,
+) -> Result<MeshSummary, CliError> {
+    let opt = penumbra_mesh::MeshOptions {
+        arc_tolerance: args.arc_tolerance,
+        max_edge: args.max_edge,
+        min_angle_deg: args.min_angle,
+        ..penumbra_mesh::MeshOptions::default()
+    };
+    let t0 = Instant::now();
+    let mesh = penumbra_mesh::build_mesh(scene, &result.curves, &opt).map_err(CliError::Mesh)?;
+    let mesh_seconds = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let lit = match shading {
+        Shading::None => None,
+        Shading::Exact => {
+            let sh = penumbra_mesh::shade::Shader::new(scene, accel).map_err(CliError::Mesh)?;
+            Some(sh.shade_mesh(&mesh))
+        }
+        Shading::MonteCarlo(n) => {
+            let sh = penumbra_mesh::shade::Shader::new(scene, accel).map_err(CliError::Mesh)?;
+            let mut l = sh.shade_mesh(&mesh);
+            l.irradiance = sh.monte_carlo_mesh(&mesh, n);
+            Some(l)
+        }
+    };
+    let shading_seconds = if lit.is_some() { t1.elapsed().as_secs_f64() } else { 0.0 };
+    if let Some(p) = &args.mesh {
+        let bytes = match extension(p).as_str() {
+            "obj" => penumbra_mesh::io::obj(&mesh, lit.as_ref()).into_bytes(),
+            _ => {
+                let f = match args.mesh_format {
+                    MeshFormat::Binary => penumbra_mesh::io::PlyFormat::Binary,
+                    MeshFormat::Ascii => penumbra_mesh::io::PlyFormat::Ascii,
+                };
+                penumbra_mesh::io::ply(&mesh, lit.as_ref(), f)
+            }
+        };
+        write_atomic(p, &bytes)?;
+    }
+    if let Some(p) = &args.image {
+        let view = match &scene.camera {
+            Some(c) => penumbra_mesh::render::View::from_camera(c),
+            None => penumbra_mesh::render::View::auto(scene, 960, 720),
+        };
+        let img = penumbra_mesh::render::render(&mesh, lit.as_ref(), &view, args.image_curves);
+        let mut bytes = Vec::new();
+        img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+            .map_err(|e| CliError::Output(p.clone(), std::io::Error::other(e.to_string())))?;
+        write_atomic(p, &bytes)?;
+    }
+    Ok(MeshSummary {
+        vertices: mesh.vertices.len(),
+        triangles: mesh.triangles.len(),
+        stats: mesh.stats,
+        mesh_seconds,
+        shading_seconds,
+        evaluations: lit.as_ref().map_or(0, |l| l.evaluations),
+        candidates: lit.as_ref().map_or(0, |l| l.candidates),
+    })
+}
+
 /// Runs `penumbra run` for every structure named by `--accel`.
-pub fn run(args: &RunArgs, show_progress: bool) -> Result<(Vec<Outcome>, Scene), CliError> {
+pub fn run(args: &RunArgs, show_progress: bool) -> Result<RunOutput, CliError> {
     let mode: Mode = args.predicates.parse().map_err(CliError::Usage)?;
+    let shading: Shading = args.shading.parse().map_err(CliError::Usage)?;
+    if let Some(p) = &args.mesh
+        && !matches!(extension(p).as_str(), "ply" | "obj")
+    {
+        return Err(CliError::Usage(format!("--mesh: expected a .ply or .obj file, got {}", p.display())));
+    }
+    if let Some(p) = &args.image
+        && extension(p) != "png"
+    {
+        return Err(CliError::Usage(format!("--image: expected a .png file, got {}", p.display())));
+    }
+    if !(args.arc_tolerance.is_finite() && args.arc_tolerance > 0.0 && args.arc_tolerance <= 0.1) {
+        return Err(CliError::Usage(format!("--arc-tolerance must be in (0, 0.1], got {}", args.arc_tolerance)));
+    }
+    let mesh_opt = penumbra_mesh::MeshOptions {
+        arc_tolerance: args.arc_tolerance,
+        max_edge: args.max_edge,
+        min_angle_deg: args.min_angle,
+        ..penumbra_mesh::MeshOptions::default()
+    };
+    mesh_opt.check().map_err(|e| CliError::Usage(e.to_string()))?;
     let scene = penumbra_scene::load(&args.scene).map_err(CliError::Scene)?;
     let classes: ClassSpec = match &args.classes {
         Some(c) => c.parse().map_err(|e| CliError::Usage(format!("--classes: {e}")))?,
@@ -356,6 +567,8 @@ pub fn run(args: &RunArgs, show_progress: bool) -> Result<(Vec<Outcome>, Scene),
     let cfg = Config { classes, mode, receivers, threads: args.threads, eee_tolerance: args.eee_tolerance };
     let bar = progress_bar(show_progress);
     let mut outcomes = Vec::new();
+    let mut mesh = None;
+    let want_mesh = args.mesh.is_some() || args.image.is_some();
     for spec in &specs {
         let (accel, build_seconds) = build_accel(spec, &scene)?;
         bar.set_prefix(spec.clone());
@@ -363,6 +576,14 @@ pub fn run(args: &RunArgs, show_progress: bool) -> Result<(Vec<Outcome>, Scene),
         let result = penumbra_propagate::run(&scene, accel.as_ref(), &cfg, Some(&on_progress))
             .map_err(|e| CliError::Run(e.to_string()))?;
         let report = Report::new(&scene, accel.as_ref(), build_seconds, mode, receivers, &result);
+        if want_mesh && mesh.is_none() {
+            bar.set_message("mesh");
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(result.threads)
+                .build()
+                .map_err(|e| CliError::Run(e.to_string()))?;
+            mesh = Some(pool.install(|| mesh_outputs(args, &scene, accel.as_ref(), &result, shading))?);
+        }
         outcomes.push(Outcome { report, result });
     }
     bar.finish_and_clear();
@@ -376,7 +597,7 @@ pub fn run(args: &RunArgs, show_progress: bool) -> Result<(Vec<Outcome>, Scene),
         write_atomic(p, text.as_bytes())?;
     }
     if let Some(p) = &args.curves {
-        write_atomic(p, curves_obj(&scene, &outcomes[0].result.curves).as_bytes())?;
+        write_atomic(p, curves_obj(&scene, &outcomes[0].result.curves, args.arc_tolerance).as_bytes())?;
     }
-    Ok((outcomes, scene))
+    Ok(RunOutput { outcomes, scene, mesh })
 }

@@ -13,7 +13,7 @@ fn main() {
     let cli = Cli::parse();
     match cli.command {
         Command::Run(args) => match run(&args, std::io::stderr().is_terminal()) {
-            Ok((outcomes, scene)) => {
+            Ok(penumbra_cli::RunOutput { outcomes, scene, mesh }) => {
                 for w in &scene.warnings {
                     eprintln!("warning: {}: {w}", scene.source.display());
                 }
@@ -21,6 +21,9 @@ fn main() {
                     print!("{}", table(&outcomes[0].report));
                 } else {
                     print!("{}", accel_table(&outcomes));
+                }
+                if let Some(m) = &mesh {
+                    print!("\n{}", m.line());
                 }
                 let bad = disagreements(&outcomes);
                 if !bad.is_empty() {

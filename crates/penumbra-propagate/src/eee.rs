@@ -23,7 +23,7 @@
 //! nothing between the light and that edge, receives the curve.
 
 use crate::report::ClassStats;
-use crate::{Config, Curve, Progress};
+use crate::{Config, Curve, Generators, Progress};
 use glam::DVec3;
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
 use penumbra_events::{
@@ -282,6 +282,7 @@ fn propagate_eeen_one(
     let surface = Surface {
         class: EventClass::Eeen,
         event_index,
+        generators: Generators::Eeen { edges: ev.edges },
         quad: match &ev.surface.fan {
             None => Quadric::eeen(&inp),
             Some(fan) => Quadric::eeen_fan(&inp, fan.apex),
@@ -365,6 +366,7 @@ fn propagate_eee_one(
     let surface = Surface {
         class: EventClass::Eee,
         event_index,
+        generators: Generators::Eee { light_edge: ev.light_edge, edges: ev.edges },
         quad,
         intervals,
         shaft: ConvexVolume { planes: shaft },
@@ -395,6 +397,7 @@ fn occluder_volumes<'a>(
 struct Surface<'a> {
     class: EventClass,
     event_index: u32,
+    generators: Generators,
     quad: Quadric,
     /// Valid parameter intervals with their farthest edge (the quadric's numbering).
     intervals: Vec<EeeInterval>,
@@ -818,6 +821,7 @@ fn propagate_surface(
             out.curves.push(Curve {
                 class: sf.class,
                 event: sf.event_index,
+                generators: sf.generators,
                 face,
                 u: [t0, t1],
                 points: [end(t0, tol), end(t1, -tol)],

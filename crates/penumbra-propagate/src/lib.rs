@@ -77,6 +77,58 @@ impl Default for Config {
     }
 }
 
+/// The features that generate an event (light vertices and edges index the
+/// light's vertex list; scene edges index `scene.adjacency.edges`, scene
+/// vertices `scene.vertices`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Generators {
+    /// A light vertex and a scene edge.
+    Ve {
+        /// Light vertex.
+        light_vertex: u32,
+        /// Scene edge.
+        edge: u32,
+    },
+    /// A light edge and a scene vertex.
+    Ev {
+        /// Light edge (from light vertex `i` to `i + 1`).
+        light_edge: u32,
+        /// Scene vertex.
+        vertex: u32,
+    },
+    /// A scene vertex and a scene edge (non-emitter).
+    Evn {
+        /// Scene vertex.
+        vertex: u32,
+        /// Scene edge.
+        edge: u32,
+    },
+    /// A light edge and two scene edges.
+    Eee {
+        /// Light edge.
+        light_edge: u32,
+        /// Scene edges.
+        edges: [u32; 2],
+    },
+    /// Three scene edges (non-emitter).
+    Eeen {
+        /// Scene edges, the parameter edge first.
+        edges: [u32; 3],
+    },
+}
+
+impl Generators {
+    /// The generators of a planar event.
+    pub fn of_planar(ev: &PlanarEvent) -> Generators {
+        match *ev {
+            PlanarEvent::Ve(e) => Generators::Ve { light_vertex: e.light_vertex, edge: e.edge },
+            PlanarEvent::Ev(e) => Generators::Ev { light_edge: e.light_edge, vertex: e.vertex },
+            PlanarEvent::Evn(e) => Generators::Evn { vertex: e.vertex, edge: e.edge },
+        }
+    }
+}
+
 /// One discontinuity curve on one face.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Curve {
@@ -84,6 +136,8 @@ pub struct Curve {
     pub class: EventClass,
     /// Index of the event within its class (enumeration order).
     pub event: u32,
+    /// The features that generate the event.
+    pub generators: Generators,
     /// The receiving face.
     pub face: u32,
     /// Generator parameters of its end critical lines.
@@ -331,7 +385,15 @@ fn propagate_one(
             out.faces_away += 1;
             continue;
         }
-        out.curves.push(Curve { class, event: event_index, face: s.face, u: s.u, points: s.points, arc: None });
+        out.curves.push(Curve {
+            class,
+            event: event_index,
+            generators: Generators::of_planar(ev),
+            face: s.face,
+            u: s.u,
+            points: s.points,
+            arc: None,
+        });
     }
     out
 }

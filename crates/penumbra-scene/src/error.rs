@@ -89,6 +89,18 @@ pub enum SceneError {
 /// Why a light polygon is rejected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LightError {
+    /// A radiance that is not a finite positive number.
+    #[error("the light's radiance must be a finite positive number, got {value}")]
+    Radiance {
+        /// The value given.
+        value: String,
+    },
+    /// Several separate emissive objects where one light is expected.
+    #[error("several emissive objects ({names}): one light per scene is supported")]
+    SeveralEmissive {
+        /// Their names.
+        names: String,
+    },
     /// No vertices.
     #[error("the light has no vertices")]
     Empty,

@@ -29,7 +29,7 @@ pub mod silhouette;
 pub use adjacency::{Adjacency, Edge};
 pub use error::{LightError, SceneError};
 pub use light::{Light, LightKind};
-pub use manifest::{ClassSpec, EventClass, Receivers};
+pub use manifest::{Camera, ClassSpec, EventClass, Receivers};
 
 use glam::DVec3;
 use penumbra_geom::{Mode, Predicates};
@@ -48,6 +48,11 @@ pub struct Scene {
     pub vertices: Vec<DVec3>,
     /// Non-light triangles (counter-clockwise = front), indices into `vertices`.
     pub triangles: Vec<[u32; 3]>,
+    /// Per triangle: its index in the input (for an OBJ file, among all the
+    /// file's triangles in file order after fan triangulation, light triangles
+    /// counted; for [`Scene::build`], in the list given), so outputs can name
+    /// the input face.
+    pub source_faces: Vec<u32>,
     /// The light.
     pub light: Light,
     /// Edges, wings, neighbours.
@@ -62,6 +67,8 @@ pub struct Scene {
     pub classes: ClassSpec,
     /// Receivers requested by the manifest.
     pub receivers: Receivers,
+    /// The manifest's camera for pictures, if any.
+    pub camera: Option<Camera>,
 }
 
 fn key(p: DVec3) -> [u64; 3] {
@@ -130,13 +137,15 @@ impl Scene {
             }
         }
         let mut triangles = Vec::with_capacity(raw.len());
+        let mut source_faces = Vec::with_capacity(raw.len());
         let mut dropped = 0usize;
-        for t in raw {
+        for (k, t) in raw.into_iter().enumerate() {
             let [a, b, c] = t.map(|i| vertices[i as usize]);
             if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] || light::collinear(&pred, a, b, c) {
                 dropped += 1;
             } else {
                 triangles.push(t);
+                source_faces.push(k as u32);
             }
         }
         if dropped > 0 {
@@ -169,6 +178,7 @@ impl Scene {
             source: source.to_path_buf(),
             vertices,
             triangles,
+            source_faces,
             light,
             adjacency,
             silhouette,
@@ -176,6 +186,7 @@ impl Scene {
             warnings,
             classes: ClassSpec::Auto,
             receivers: Receivers::Facing,
+            camera: None,
         })
     }
 
@@ -218,8 +229,10 @@ impl Scene {
         let light =
             self.light.mapped(&f, mirror).map_err(|source| SceneError::Light { path: self.source.clone(), source })?;
         let mut s = Scene::build(&self.name, &self.source, &tris, light, None)?;
+        s.source_faces = s.source_faces.iter().map(|&k| self.source_faces[k as usize]).collect();
         s.classes = self.classes.clone();
         s.receivers = self.receivers;
+        s.camera = self.camera;
         Ok(s)
     }
 }
@@ -330,7 +343,7 @@ pub fn light_from_triangles(tris: &[[DVec3; 3]]) -> Result<Light, LightError> {
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
     match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()) {
         Some(e) if e == "toml" => load_manifest(path),
-        Some(e) if e == "obj" => load_obj_scene(path, None, "light", None),
+        Some(e) if e == "obj" => load_obj_scene(path, None, "light", None, None),
         _ => Err(SceneError::UnsupportedFile { path: path.to_path_buf() }),
     }
 }
@@ -339,15 +352,35 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
 /// [`load`] does for a bare `.obj`); `label` names the source in messages.
 pub fn load_obj_bytes(label: &Path, bytes: &[u8]) -> Result<Scene, SceneError> {
     let mesh = obj::parse_obj(label, bytes, "light")?;
+    scene_of_mesh(label, stem(label), mesh, "light", None, None)
+}
+
+/// The scene of a parsed OBJ: its light is the `light_name` group, else the
+/// faces of emissive materials; `radiance` (the manifest's) overrides the
+/// material's. Source faces are the file's triangle indices.
+fn scene_of_mesh(
+    path: &Path,
+    name: String,
+    mut mesh: obj::ObjMesh,
+    light_name: &str,
+    weld: Option<f64>,
+    radiance: Option<f64>,
+) -> Result<Scene, SceneError> {
+    let light_err = |source| SceneError::Light { path: path.into(), source };
+    if mesh.light_triangles.is_empty() {
+        mesh.take_emissive_as_light().map_err(|names| light_err(LightError::SeveralEmissive { names }))?;
+    }
     if mesh.light_triangles.is_empty() {
         return Err(SceneError::NoLight {
-            path: label.into(),
-            message: "no object or group named `light` with faces".into(),
+            path: path.to_path_buf(),
+            message: format!("no object or group named `{light_name}` with faces, and no emissive (`Ke`) material"),
         });
     }
-    let light = light_from_triangles(&mesh.light_triangles)
-        .map_err(|source| SceneError::Light { path: label.into(), source })?;
-    Scene::build(&stem(label), label, &mesh.triangles, light, None)
+    let light = light_from_triangles(&mesh.light_triangles).map_err(light_err)?;
+    let light = light.with_radiance(radiance.or(mesh.light_emission).unwrap_or(1.0)).map_err(light_err)?;
+    let mut scene = Scene::build(&name, path, &mesh.triangles, light, weld)?;
+    scene.source_faces = scene.source_faces.iter().map(|&k| mesh.file_index[k as usize]).collect();
+    Ok(scene)
 }
 
 /// Parses manifest text (as [`load`] does for a `.toml`) without loading its OBJ:
@@ -376,6 +409,14 @@ pub fn check_manifest(label: &Path, text: &str) -> Result<(), SceneError> {
             }
             _ => {}
         }
+        if let Some(r) = l.radiance {
+            Light::new(vec![DVec3::ZERO])
+                .and_then(|p| p.with_radiance(r))
+                .map_err(|source| SceneError::Light { path: label.into(), source })?;
+        }
+    }
+    if let Some(c) = &raw.camera {
+        c.check().map_err(merr)?;
     }
     Ok(())
 }
@@ -384,17 +425,15 @@ fn stem(path: &Path) -> String {
     path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string()
 }
 
-fn load_obj_scene(path: &Path, name: Option<String>, light_name: &str, weld: Option<f64>) -> Result<Scene, SceneError> {
+fn load_obj_scene(
+    path: &Path,
+    name: Option<String>,
+    light_name: &str,
+    weld: Option<f64>,
+    radiance: Option<f64>,
+) -> Result<Scene, SceneError> {
     let mesh = obj::read_obj(path, light_name)?;
-    if mesh.light_triangles.is_empty() {
-        return Err(SceneError::NoLight {
-            path: path.to_path_buf(),
-            message: format!("no object or group named `{light_name}` with faces"),
-        });
-    }
-    let light = light_from_triangles(&mesh.light_triangles)
-        .map_err(|source| SceneError::Light { path: path.into(), source })?;
-    Scene::build(&name.unwrap_or_else(|| stem(path)), path, &mesh.triangles, light, weld)
+    scene_of_mesh(path, name.unwrap_or_else(|| stem(path)), mesh, light_name, weld, radiance)
 }
 
 fn load_manifest(path: &Path) -> Result<Scene, SceneError> {
@@ -416,22 +455,31 @@ fn load_manifest(path: &Path) -> Result<Scene, SceneError> {
     }
     let obj_path = path.parent().unwrap_or(Path::new(".")).join(&raw.obj);
     let name = Some(raw.name.clone().unwrap_or_else(|| stem(path)));
+    if let Some(c) = &raw.camera {
+        c.check().map_err(merr)?;
+    }
+    let radiance = raw.light.as_ref().and_then(|l| l.radiance);
     let mut scene = match &raw.light {
-        None => load_obj_scene(&obj_path, name, "light", raw.weld)?,
+        None => load_obj_scene(&obj_path, name, "light", raw.weld, None)?,
         Some(l) => match (&l.object, &l.vertices) {
             (Some(_), Some(_)) => return Err(merr("`light` takes either `object` or `vertices`, not both".into())),
             (None, None) => return Err(merr("`light` needs `object` or `vertices`".into())),
-            (Some(obj_name), None) => load_obj_scene(&obj_path, name, obj_name, raw.weld)?,
+            (Some(obj_name), None) => load_obj_scene(&obj_path, name, obj_name, raw.weld, radiance)?,
             (None, Some(vs)) => {
                 let vs: Vec<DVec3> = vs.iter().map(|v| DVec3::from_array(*v)).collect();
-                let light = Light::new(vs).map_err(|source| SceneError::Light { path: path.into(), source })?;
+                let light_err = |source| SceneError::Light { path: path.into(), source };
+                let light = Light::new(vs).and_then(|l| l.with_radiance(radiance.unwrap_or(1.0))).map_err(light_err)?;
                 let mesh = obj::read_obj(&obj_path, "\u{0}no-light")?;
-                Scene::build(name.as_deref().unwrap_or("scene"), &obj_path, &mesh.triangles, light, raw.weld)?
+                let mut s =
+                    Scene::build(name.as_deref().unwrap_or("scene"), &obj_path, &mesh.triangles, light, raw.weld)?;
+                s.source_faces = s.source_faces.iter().map(|&k| mesh.file_index[k as usize]).collect();
+                s
             }
         },
     };
     scene.classes = classes;
     scene.receivers = receivers;
+    scene.camera = raw.camera;
     scene.source = path.to_path_buf();
     Ok(scene)
 }

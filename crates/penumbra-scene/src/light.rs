@@ -10,6 +10,8 @@ use penumbra_geom::{Lin, Mode, Predicates, Pt, Sign};
 #[derive(Clone, Debug, PartialEq)]
 pub struct Light {
     vertices: Vec<DVec3>,
+    /// Emitted radiance (uniform over the light, the same in every direction).
+    radiance: f64,
 }
 
 /// The three kinds of light.
@@ -48,14 +50,14 @@ impl Light {
             }
         }
         match vertices.len() {
-            1 => return Ok(Light { vertices }),
+            1 => return Ok(Light { vertices, radiance: 1.0 }),
             2 => {
                 if vertices[0] == vertices[1] {
                     return Err(LightError::Degenerate {
                         reason: "the two vertices of the segment light coincide".into(),
                     });
                 }
-                return Ok(Light { vertices });
+                return Ok(Light { vertices, radiance: 1.0 });
             }
             _ => {}
         }
@@ -114,7 +116,21 @@ impl Light {
                 }
             }
         }
-        Ok(Light { vertices: vs })
+        Ok(Light { vertices: vs, radiance: 1.0 })
+    }
+
+    /// The light with radiance `radiance` (default 1): finite and positive.
+    pub fn with_radiance(mut self, radiance: f64) -> Result<Light, LightError> {
+        if !(radiance.is_finite() && radiance > 0.0) {
+            return Err(LightError::Radiance { value: radiance.to_string() });
+        }
+        self.radiance = radiance;
+        Ok(self)
+    }
+
+    /// The emitted radiance (1 unless set by the manifest or an MTL `Ke`).
+    pub fn radiance(&self) -> f64 {
+        self.radiance
     }
 
     /// The vertices, counter-clockwise seen from the emitting side.
@@ -203,7 +219,7 @@ impl Light {
         if flip {
             v.reverse();
         }
-        Light::new(v)
+        Light::new(v)?.with_radiance(self.radiance)
     }
 }
 

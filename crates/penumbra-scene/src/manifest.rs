@@ -9,6 +9,11 @@
 //! [light]
 //! object = "light"             # an OBJ `o`/`g` name ...
 //! # vertices = [[x, y, z], …]  # ... or explicit vertices, counter-clockwise seen from the emitting side
+//! radiance = 1.0               # optional; default: the MTL `Ke` mean of the light's faces, else 1
+//! [camera]                     # optional: the camera of rendered pictures
+//! eye = [0, 1, 5]
+//! target = [0, 1, 0]
+//! # up = [0, 1, 0], fov_deg = 50, width = 960, height = 720
 //! ```
 
 use serde::Deserialize;
@@ -139,6 +144,74 @@ pub(crate) struct RawManifest {
     pub classes: Option<RawClasses>,
     pub receivers: Option<String>,
     pub weld: Option<f64>,
+    pub camera: Option<Camera>,
+}
+
+/// A camera for rendered pictures (`[camera]` in a manifest).
+#[derive(Deserialize, Debug, Clone, Copy, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Camera {
+    /// Eye position.
+    pub eye: [f64; 3],
+    /// The point looked at.
+    pub target: [f64; 3],
+    /// The up direction (default +y).
+    #[serde(default = "Camera::default_up")]
+    pub up: [f64; 3],
+    /// Vertical field of view in degrees (default 50).
+    #[serde(default = "Camera::default_fov")]
+    pub fov_deg: f64,
+    /// Picture width in pixels (default 960).
+    #[serde(default = "Camera::default_width")]
+    pub width: u32,
+    /// Picture height in pixels (default 720).
+    #[serde(default = "Camera::default_height")]
+    pub height: u32,
+}
+
+impl Camera {
+    fn default_up() -> [f64; 3] {
+        [0.0, 1.0, 0.0]
+    }
+    fn default_fov() -> f64 {
+        50.0
+    }
+    fn default_width() -> u32 {
+        960
+    }
+    fn default_height() -> u32 {
+        720
+    }
+
+    /// Checks the values: finite, eye ≠ target, up not along the view, the
+    /// field of view in (0°, 180°), a picture of 1 … 16384 pixels a side.
+    pub fn check(&self) -> Result<(), String> {
+        let all = self.eye.iter().chain(&self.target).chain(&self.up).chain(std::iter::once(&self.fov_deg));
+        if let Some(x) = all.into_iter().find(|x| !x.is_finite()) {
+            return Err(format!("`camera` values must be finite, got {x}"));
+        }
+        let d: Vec<f64> = (0..3).map(|i| self.target[i] - self.eye[i]).collect();
+        let cross = [
+            d[1] * self.up[2] - d[2] * self.up[1],
+            d[2] * self.up[0] - d[0] * self.up[2],
+            d[0] * self.up[1] - d[1] * self.up[0],
+        ];
+        if d.iter().all(|x| *x == 0.0) {
+            return Err("`camera.eye` and `camera.target` coincide".into());
+        }
+        if cross.iter().all(|x| *x == 0.0) {
+            return Err("`camera.up` is parallel to the view direction".into());
+        }
+        if !(self.fov_deg > 0.0 && self.fov_deg < 180.0) {
+            return Err(format!("`camera.fov_deg` must be in (0, 180), got {}", self.fov_deg));
+        }
+        for (name, v) in [("width", self.width), ("height", self.height)] {
+            if !(1..=16384).contains(&v) {
+                return Err(format!("`camera.{name}` must be in 1 … 16384, got {v}"));
+            }
+        }
+        Ok(())
+    }
 }
 
 #[derive(Deserialize, Debug)]
@@ -153,6 +226,7 @@ pub(crate) enum RawClasses {
 pub(crate) struct RawLight {
     pub object: Option<String>,
     pub vertices: Option<Vec<[f64; 3]>>,
+    pub radiance: Option<f64>,
 }
 
 impl RawClasses {

@@ -22,10 +22,57 @@ pub fn coordinate_ok(x: f64) -> bool {
 pub struct ObjMesh {
     /// Non-light triangles, in file order.
     pub triangles: Vec<[DVec3; 3]>,
+    /// Per non-light triangle: its index among all the file's triangles
+    /// (file order after fan triangulation of polygons, light triangles counted).
+    pub file_index: Vec<u32>,
+    /// Per non-light triangle: its emissive material's radiance (the mean of
+    /// the MTL `Ke`), when its material emits.
+    pub emission: Vec<Option<f64>>,
+    /// Per non-light triangle: the name of its `o`/`g` model.
+    pub model: Vec<u32>,
+    /// The model names `model` indexes.
+    pub model_names: Vec<String>,
     /// Light triangles (faces under an `o` or `g` named `light`).
     pub light_triangles: Vec<[DVec3; 3]>,
-    /// Total number of faces (`f` lines) in the file.
+    /// The radiance of the light triangles' emissive material, if any.
+    pub light_emission: Option<f64>,
+    /// Total number of triangles in the file.
     pub faces: usize,
+}
+
+impl ObjMesh {
+    /// Moves every emissive non-light triangle into `light_triangles` (for a
+    /// file without a light group, whose emissive faces are the light), with
+    /// their radiance. Errors naming the models when the emissive faces belong
+    /// to more than one of them.
+    pub fn take_emissive_as_light(&mut self) -> Result<(), String> {
+        let mut names: Vec<&str> = Vec::new();
+        let mut keep = Vec::with_capacity(self.triangles.len());
+        let mut radiance = None;
+        for i in 0..self.triangles.len() {
+            match self.emission[i] {
+                Some(r) => {
+                    self.light_triangles.push(self.triangles[i]);
+                    radiance.get_or_insert(r);
+                    let n = self.model_names[self.model[i] as usize].as_str();
+                    if !names.contains(&n) {
+                        names.push(n);
+                    }
+                }
+                None => keep.push(i),
+            }
+        }
+        if names.len() > 1 {
+            return Err(names.join(", "));
+        }
+        self.light_emission = radiance;
+        let pick = |v: &[u32]| keep.iter().map(|&i| v[i]).collect::<Vec<u32>>();
+        self.triangles = keep.iter().map(|&i| self.triangles[i]).collect();
+        self.file_index = pick(&self.file_index);
+        self.model = pick(&self.model);
+        self.emission = keep.iter().map(|_| None).collect();
+        Ok(())
+    }
 }
 
 struct Prescan {
@@ -136,12 +183,29 @@ pub fn parse_obj(path: &Path, bytes: &[u8], light_name: &str) -> Result<ObjMesh,
     let scan = prescan(path, bytes, light_name)?;
     let opts = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
     let mut reader = std::io::Cursor::new(bytes);
-    let (models, _materials) = tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
+    // Material libraries are looked up beside the OBJ file; a missing or
+    // unreadable one only means no emissive faces.
+    let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+    let (models, materials) = tobj::load_obj_buf(&mut reader, &opts, |p| tobj::load_mtl(dir.join(p)))
         .map_err(|e| parse_err(path, 0, format!("OBJ parse error: {e}")))?;
+    let materials = materials.unwrap_or_default();
+    let emission = |id: Option<usize>| -> Option<f64> {
+        let ke = materials.get(id?)?.emissive?;
+        let r = (ke[0] + ke[1] + ke[2]) / 3.0;
+        (r.is_finite() && r > 0.0).then_some(r)
+    };
     let by_index = models.len() == scan.model_is_light.len();
     let mut mesh = ObjMesh::default();
     for (mi, m) in models.iter().enumerate() {
         let is_light = if by_index { scan.model_is_light[mi] } else { m.name == light_name };
+        let emits = emission(m.mesh.material_id);
+        let model = match mesh.model_names.iter().position(|n| *n == m.name) {
+            Some(k) => k as u32,
+            None => {
+                mesh.model_names.push(m.name.clone());
+                (mesh.model_names.len() - 1) as u32
+            }
+        };
         let pos = &m.mesh.positions;
         let p = |i: u32| -> Option<DVec3> {
             let i = i as usize * 3;
@@ -155,12 +219,18 @@ pub fn parse_obj(path: &Path, bytes: &[u8], light_name: &str) -> Result<ObjMesh,
                 (Some(a), Some(b), Some(c)) => [a, b, c],
                 _ => return Err(parse_err(path, 0, "face refers to a missing vertex")),
             };
-            mesh.faces += 1;
             if is_light {
                 mesh.light_triangles.push(tri);
+                if mesh.light_emission.is_none() {
+                    mesh.light_emission = emits;
+                }
             } else {
                 mesh.triangles.push(tri);
+                mesh.file_index.push(mesh.faces as u32);
+                mesh.emission.push(emits);
+                mesh.model.push(model);
             }
+            mesh.faces += 1;
         }
     }
     Ok(mesh)

@@ -1,0 +1,144 @@
+//! Mesh files: PLY (binary little-endian or ASCII) and OBJ with vertex
+//! colours, and the tone mapping of irradiance to grey levels.
+//!
+//! PLY schema:
+//!
+//! ```text
+//! element vertex N: double x, y, z; double irradiance; uchar red, green, blue
+//! element face M:   list uchar int vertex_indices; int source_face; uchar region
+//! ```
+//!
+//! `source_face` is the triangle's face in the input (see
+//! `Scene::source_faces`); `region` is 0 umbra, 1 penumbra, 2 lit (at the
+//! triangle's centroid; 255 when the mesh was not shaded).
+
+use crate::Mesh;
+use crate::shade::Lighting;
+
+/// PLY encodings.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PlyFormat {
+    /// Binary little-endian (compact, exact doubles).
+    Binary,
+    /// ASCII (readable; doubles printed to round-trip).
+    Ascii,
+}
+
+/// Maps irradiance to display grey levels: linear up to `white`, then the
+/// sRGB-like gamma 1/2.2, clamped.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ToneMap {
+    /// The irradiance shown white.
+    pub white: f64,
+}
+
+impl ToneMap {
+    /// White at the 99th percentile of the values (so a few vertices next to
+    /// the light do not darken everything else); 1 when every value is 0.
+    pub fn auto(values: &[f64]) -> ToneMap {
+        let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite() && *x > 0.0).collect();
+        if v.is_empty() {
+            return ToneMap { white: 1.0 };
+        }
+        v.sort_by(f64::total_cmp);
+        let white = v[((v.len() - 1) as f64 * 0.99) as usize];
+        ToneMap { white: if white > 0.0 { white } else { 1.0 } }
+    }
+
+    /// The grey level of `e` in [0, 1].
+    pub fn level(&self, e: f64) -> f64 {
+        (e / self.white).clamp(0.0, 1.0).powf(1.0 / 2.2)
+    }
+
+    /// The grey level of `e` as a byte.
+    pub fn byte(&self, e: f64) -> u8 {
+        (self.level(e) * 255.0).round() as u8
+    }
+}
+
+fn irradiance_of(mesh: &Mesh, lit: Option<&Lighting>) -> Vec<f64> {
+    match lit {
+        Some(l) => l.irradiance.clone(),
+        None => vec![0.0; mesh.vertices.len()],
+    }
+}
+
+/// The mesh as a PLY file.
+pub fn ply(mesh: &Mesh, lit: Option<&Lighting>, format: PlyFormat) -> Vec<u8> {
+    let e = irradiance_of(mesh, lit);
+    let tone = ToneMap::auto(&e);
+    let region = |t: usize| lit.map_or(255u8, |l| l.region[t] as u8);
+    let mut out = Vec::new();
+    let enc = match format {
+        PlyFormat::Binary => "binary_little_endian",
+        PlyFormat::Ascii => "ascii",
+    };
+    out.extend_from_slice(
+        format!(
+            "ply\nformat {enc} 1.0\ncomment penumbra discontinuity mesh; region 0 umbra, 1 penumbra, 2 lit, 255 unshaded\n\
+             element vertex {}\nproperty double x\nproperty double y\nproperty double z\nproperty double irradiance\n\
+             property uchar red\nproperty uchar green\nproperty uchar blue\nelement face {}\n\
+             property list uchar int vertex_indices\nproperty int source_face\nproperty uchar region\nend_header\n",
+            mesh.vertices.len(),
+            mesh.triangles.len()
+        )
+        .as_bytes(),
+    );
+    match format {
+        PlyFormat::Binary => {
+            for (i, p) in mesh.vertices.iter().enumerate() {
+                for x in [p.x, p.y, p.z, e[i]] {
+                    out.extend_from_slice(&x.to_le_bytes());
+                }
+                let g = tone.byte(e[i]);
+                out.extend_from_slice(&[g, g, g]);
+            }
+            for (t, tri) in mesh.triangles.iter().enumerate() {
+                out.push(3);
+                for &i in tri {
+                    out.extend_from_slice(&(i as i32).to_le_bytes());
+                }
+                out.extend_from_slice(&(mesh.source_face[t] as i32).to_le_bytes());
+                out.push(region(t));
+            }
+        }
+        PlyFormat::Ascii => {
+            let mut s = String::new();
+            for (i, p) in mesh.vertices.iter().enumerate() {
+                let g = tone.byte(e[i]);
+                s.push_str(&format!("{:?} {:?} {:?} {:?} {g} {g} {g}\n", p.x, p.y, p.z, e[i]));
+            }
+            for (t, tri) in mesh.triangles.iter().enumerate() {
+                s.push_str(&format!("3 {} {} {} {} {}\n", tri[0], tri[1], tri[2], mesh.source_face[t], region(t)));
+            }
+            out.extend_from_slice(s.as_bytes());
+        }
+    }
+    out
+}
+
+/// The mesh as an OBJ file with vertex colours (`v x y z r g b`, r g b the
+/// tone-mapped irradiance in [0, 1]); a comment `# source_face K` before
+/// each run of triangles names their input face.
+pub fn obj(mesh: &Mesh, lit: Option<&Lighting>) -> String {
+    let e = irradiance_of(mesh, lit);
+    let tone = ToneMap::auto(&e);
+    let mut s = format!(
+        "# penumbra discontinuity mesh: {} vertices, {} triangles; vertex colour = tone-mapped irradiance\n",
+        mesh.vertices.len(),
+        mesh.triangles.len()
+    );
+    for (i, p) in mesh.vertices.iter().enumerate() {
+        let g = tone.level(e[i]);
+        s.push_str(&format!("v {:?} {:?} {:?} {g:.6} {g:.6} {g:.6}\n", p.x, p.y, p.z));
+    }
+    let mut last = None;
+    for (t, tri) in mesh.triangles.iter().enumerate() {
+        if last != Some(mesh.source_face[t]) {
+            s.push_str(&format!("# source_face {}\n", mesh.source_face[t]));
+            last = Some(mesh.source_face[t]);
+        }
+        s.push_str(&format!("f {} {} {}\n", tri[0] + 1, tri[1] + 1, tri[2] + 1));
+    }
+    s
+}

@@ -1,0 +1,452 @@
+//! Lighting at a point: the irradiance of the part of the light it sees.
+//!
+//! For a polygon light the visible part is found by **backprojection**: the
+//! light polygon, clipped to the receiver's front half-space, minus the
+//! central projections from the point onto the light plane of every occluder
+//! between the point and the light. Candidate occluders come from the
+//! acceleration structure through one convex-volume query (the pyramid of
+//! the point and the light); each is clipped to the pyramid in floating
+//! point and projected. The difference is a polygon boolean done by
+//! `i_overlay` on a 64-bit integer grid fitted to the light (relative
+//! precision about 2⁻⁵⁰ of the light's size). The irradiance is then
+//! Lambert's closed form over the visible polygons:
+//!
+//! `E(x) = L ∫ V(x, y) cos θx cos θy / |x − y|² dA_y = (L / 2) Σ_i β_i (γ_i · n)`
+//!
+//! summed over each visible contour (holes subtracted), with `β_i` the angle
+//! the contour's edge `i` subtends at `x` and `γ_i` the unit normal of the
+//! plane through `x` and that edge.
+//!
+//! A point on a face is lit as the limit from inside its face: it is moved
+//! by 10⁻⁹ of the scene diagonal along the normal and towards the face's
+//! interior, so a wall standing on a floor shadows the floor's corner
+//! vertices as it shadows the floor next to them.
+//!
+//! [`Shader::monte_carlo`] estimates the same integral by sampling the light
+//! and casting shadow segments against the same candidate occluders: the
+//! independent reference of the tests and of `cargo xtask compare`.
+
+use crate::{Mesh, MeshError};
+use glam::DVec3;
+use i_overlay::core::fill_rule::FillRule;
+use i_overlay::core::overlay_rule::OverlayRule;
+use i_overlay::float::overlay::FloatOverlay;
+use penumbra_accel::util::clip_polygon;
+use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
+use penumbra_geom::Plane;
+use penumbra_scene::{LightKind, Scene};
+use rayon::prelude::*;
+
+/// Which part of the light a point sees.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[repr(u8)]
+pub enum Region {
+    /// None of it (including a light wholly behind the receiver).
+    Umbra = 0,
+    /// Part of it.
+    Penumbra = 1,
+    /// All of it that lies in front of the receiver.
+    Lit = 2,
+}
+
+/// The lighting at one point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Shade {
+    /// Irradiance on the receiver's front side.
+    pub irradiance: f64,
+    /// Umbra, penumbra or lit.
+    pub region: Region,
+    /// Occluder candidates the structure returned.
+    pub candidates: u32,
+}
+
+/// A Monte Carlo estimate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate {
+    /// The mean of the samples.
+    pub mean: f64,
+    /// The standard error of the mean.
+    pub std_error: f64,
+}
+
+/// The lighting of a mesh.
+#[derive(Clone, Debug, Default)]
+pub struct Lighting {
+    /// Per mesh vertex: irradiance.
+    pub irradiance: Vec<f64>,
+    /// Per mesh triangle: the region at its centroid.
+    pub region: Vec<Region>,
+    /// Occluder candidates over all evaluations (vertices and centroids).
+    pub candidates: u64,
+    /// Evaluations (vertices and centroids).
+    pub evaluations: u64,
+}
+
+enum LightGeom {
+    Polygon {
+        vertices: Vec<DVec3>,
+        /// Unit normal towards the emitting side; the plane is `n · y = d`.
+        n: DVec3,
+        d: f64,
+        /// In-plane frame, counter-clockwise seen from the emitting side.
+        e1: DVec3,
+        e2: DVec3,
+        area: f64,
+    },
+    Point(DVec3),
+}
+
+/// Per-thread buffers of a shader.
+#[derive(Default)]
+pub struct ShadeScratch {
+    scratch: Scratch,
+    cands: Vec<u32>,
+}
+
+/// Lights points of a scene; occluders through `accel` (built over the
+/// scene's triangles in order).
+pub struct Shader<'a> {
+    scene: &'a Scene,
+    accel: &'a dyn Accelerator,
+    light: LightGeom,
+    radiance: f64,
+    nudge: f64,
+    margin: f64,
+}
+
+/// Lambert's form for one closed contour seen from `x` with normal `n`:
+/// `½ |Σ β_i (γ_i · n)|` (the contour lies in front of `x`'s plane).
+fn contour_factor(x: DVec3, n: DVec3, pts: &[DVec3]) -> f64 {
+    let m = pts.len();
+    let mut s = 0.0;
+    for i in 0..m {
+        let (a, b) = (pts[i] - x, pts[(i + 1) % m] - x);
+        let c = a.cross(b);
+        let cl = c.length();
+        if cl == 0.0 {
+            continue;
+        }
+        let beta = cl.atan2(a.dot(b));
+        s += beta * c.dot(n) / cl;
+    }
+    0.5 * s.abs()
+}
+
+fn signed_area(p: &[[f64; 2]]) -> f64 {
+    let m = p.len();
+    (0..m).map(|i| p[i][0] * p[(i + 1) % m][1] - p[(i + 1) % m][0] * p[i][1]).sum::<f64>() * 0.5
+}
+
+/// Whether the open segment `p → q` (endpoints excluded by a relative
+/// `1e-9`) passes through triangle `t` (Möller–Trumbore).
+fn segment_hits(p: DVec3, q: DVec3, t: &[DVec3; 3]) -> bool {
+    let d = q - p;
+    let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
+    let h = d.cross(e2);
+    let a = e1.dot(h);
+    if a.abs() < 1e-300 {
+        return false;
+    }
+    let f = 1.0 / a;
+    let s = p - t[0];
+    let u = f * s.dot(h);
+    if !(0.0..=1.0).contains(&u) {
+        return false;
+    }
+    let qv = s.cross(e1);
+    let v = f * d.dot(qv);
+    if v < 0.0 || u + v > 1.0 {
+        return false;
+    }
+    let tt = f * e2.dot(qv);
+    tt > 1e-9 && tt < 1.0 - 1e-9
+}
+
+/// A small deterministic generator (SplitMix64) for the Monte Carlo samples.
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn next_f64(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+}
+
+impl<'a> Shader<'a> {
+    /// A shader of `scene`'s light. Segment lights have no area and are refused.
+    pub fn new(scene: &'a Scene, accel: &'a dyn Accelerator) -> Result<Shader<'a>, MeshError> {
+        let vs = scene.light.vertices();
+        let light = match scene.light.kind() {
+            LightKind::Segment => return Err(MeshError::SegmentLight),
+            LightKind::Point => LightGeom::Point(vs[0]),
+            LightKind::Polygon => {
+                let mut nrm = DVec3::ZERO;
+                for i in 1..vs.len() - 1 {
+                    nrm += (vs[i] - vs[0]).cross(vs[i + 1] - vs[0]);
+                }
+                let area = 0.5 * nrm.length();
+                let n = nrm.normalize();
+                let e1 = (vs[1] - vs[0]).normalize();
+                LightGeom::Polygon { vertices: vs.to_vec(), n, d: n.dot(vs[0]), e1, e2: n.cross(e1), area }
+            }
+        };
+        let (lo, hi) = scene.bounds();
+        let diag = (hi - lo).length();
+        Ok(Shader { scene, accel, light, radiance: scene.light.radiance(), nudge: 1e-9 * diag, margin: 1e-9 * diag })
+    }
+
+    /// The evaluation point for `x` on a receiver with normal `n`: moved off
+    /// the surface and towards `inward` (a point inside the receiving face).
+    fn evaluation_point(&self, x: DVec3, n: DVec3, inward: Option<DVec3>) -> DVec3 {
+        let towards = inward.and_then(|c| (c - x).try_normalize()).unwrap_or(DVec3::ZERO);
+        x + self.nudge * (n + towards)
+    }
+
+    /// The pyramid of `x` and `poly` (counter-clockwise seen from `x`),
+    /// capped by the light plane and by a plane just in front of `x`.
+    fn pyramid(&self, x: DVec3, poly: &[DVec3], ln: DVec3, ld: f64) -> Vec<Plane> {
+        let c = poly.iter().copied().sum::<DVec3>() / poly.len() as f64;
+        let mut planes = Vec::with_capacity(poly.len() + 2);
+        for i in 0..poly.len() {
+            let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+            let mut nn = (a - x).cross(b - x);
+            if nn.dot(c - x) > 0.0 {
+                nn = -nn;
+            }
+            if let Some(p) = Plane::try_new(nn, x) {
+                planes.push(p);
+            }
+        }
+        planes.push(Plane { n: -ln, d: -ld });
+        let h = ln.dot(x) - ld;
+        planes.push(Plane { n: ln, d: ld + h * (1.0 - 1e-9) });
+        planes
+    }
+
+    fn candidates(&self, planes: &[Plane], s: &mut ShadeScratch) {
+        let q = ConvexVolume { planes: planes.iter().map(|p| Plane { n: p.n, d: p.d + self.margin }).collect() };
+        s.cands.clear();
+        let mut qs = QueryStats::default();
+        self.accel.query_volume(&q, &mut s.scratch, &mut s.cands, &mut qs);
+        s.cands.sort_unstable();
+        s.cands.dedup();
+    }
+
+    /// The lighting at `x` on the front of a receiver with unit normal `n`:
+    /// `face`, when given, is the receiving scene face (it does not occlude
+    /// its own points) and `inward` a point inside it.
+    pub fn at(&self, x: DVec3, n: DVec3, face: Option<u32>, inward: Option<DVec3>, s: &mut ShadeScratch) -> Shade {
+        let xe = self.evaluation_point(x, n, inward);
+        let dark = Shade { irradiance: 0.0, region: Region::Umbra, candidates: 0 };
+        match &self.light {
+            LightGeom::Point(p) => {
+                let d = *p - xe;
+                let cos = n.dot(d);
+                if cos <= 0.0 {
+                    return dark;
+                }
+                let r = d.length();
+                // A thin box around the shadow segment.
+                let mut planes = Vec::new();
+                let dir = d / r;
+                let side = dir.any_orthonormal_pair();
+                for a in [side.0, -side.0, side.1, -side.1] {
+                    planes.push(Plane { n: a, d: a.dot(xe) + self.margin });
+                }
+                planes.push(Plane { n: dir, d: dir.dot(*p) });
+                planes.push(Plane { n: -dir, d: -dir.dot(xe) });
+                self.candidates(&planes, s);
+                let blocked = s.cands.iter().any(|&g| Some(g) != face && segment_hits(xe, *p, &self.scene.triangle(g)));
+                let candidates = s.cands.len() as u32;
+                if blocked {
+                    return Shade { candidates, ..dark };
+                }
+                Shade { irradiance: self.radiance * cos / (r * r * r), region: Region::Lit, candidates }
+            }
+            LightGeom::Polygon { vertices, n: ln, d: ld, e1, e2, area } => {
+                if ln.dot(xe) <= *ld {
+                    return dark;
+                }
+                // The light in front of the receiver.
+                let front = Plane { n: -n, d: -n.dot(xe) };
+                let poly = clip_polygon(vertices, &front, 0.0);
+                if poly.len() < 3 {
+                    return dark;
+                }
+                let origin = vertices[0];
+                let to2d = |y: DVec3| [(y - origin).dot(*e1), (y - origin).dot(*e2)];
+                let to3d = |p: &[f64; 2]| origin + p[0] * *e1 + p[1] * *e2;
+                let poly2: Vec<[f64; 2]> = poly.iter().map(|&y| to2d(y)).collect();
+                let parea = signed_area(&poly2);
+                if parea <= 1e-14 * area {
+                    return dark;
+                }
+                let planes = self.pyramid(xe, &poly, *ln, *ld);
+                self.candidates(&planes, s);
+                let candidates = s.cands.len() as u32;
+                let mut occluders: Vec<Vec<[f64; 2]>> = Vec::new();
+                for &g in &s.cands {
+                    if Some(g) == face {
+                        continue;
+                    }
+                    let mut part: Vec<DVec3> = self.scene.triangle(g).to_vec();
+                    for p in &planes {
+                        part = clip_polygon(&part, p, 0.0);
+                        if part.len() < 3 {
+                            break;
+                        }
+                    }
+                    if part.len() < 3 {
+                        continue;
+                    }
+                    let mut proj: Vec<[f64; 2]> = part
+                        .iter()
+                        .map(|&y| {
+                            let t = (*ld - ln.dot(xe)) / ln.dot(y - xe);
+                            to2d(xe + (y - xe) * t)
+                        })
+                        .collect();
+                    let a = signed_area(&proj);
+                    if a.abs() <= 1e-14 * parea {
+                        continue;
+                    }
+                    if a >= parea * (1.0 - 1e-12) {
+                        return Shade { candidates, ..dark };
+                    }
+                    if a < 0.0 {
+                        proj.reverse();
+                    }
+                    occluders.push(proj);
+                }
+                if occluders.is_empty() {
+                    let e = self.radiance * contour_factor(xe, n, &poly);
+                    return Shade { irradiance: e, region: Region::Lit, candidates };
+                }
+                let shapes = FloatOverlay::<[f64; 2], i64>::from_subj_and_clip(&poly2, &occluders)
+                    .overlay(OverlayRule::Difference, FillRule::NonZero);
+                let (mut total, mut visible) = (0.0, 0.0);
+                for shape in &shapes {
+                    for (k, contour) in shape.iter().enumerate() {
+                        let pts: Vec<DVec3> = contour.iter().map(to3d).collect();
+                        let (f, a) = (contour_factor(xe, n, &pts), signed_area(contour).abs());
+                        let sign = if k == 0 { 1.0 } else { -1.0 };
+                        total += sign * f;
+                        visible += sign * a;
+                    }
+                }
+                let region = if visible <= 1e-12 * parea { Region::Umbra } else { Region::Penumbra };
+                let irradiance = if region == Region::Umbra { 0.0 } else { (self.radiance * total).max(0.0) };
+                Shade { irradiance, region, candidates }
+            }
+        }
+    }
+
+    /// A Monte Carlo estimate of [`Shader::at`]'s irradiance from `samples`
+    /// uniform points of the light (a point light: its one visibility test),
+    /// each tested for a shadow against the same candidate occluders.
+    pub fn monte_carlo(
+        &self,
+        x: DVec3,
+        n: DVec3,
+        face: Option<u32>,
+        inward: Option<DVec3>,
+        samples: usize,
+        seed: u64,
+    ) -> Estimate {
+        let LightGeom::Polygon { vertices, n: ln, d: ld, area, .. } = &self.light else {
+            let e = self.at(x, n, face, inward, &mut ShadeScratch::default()).irradiance;
+            return Estimate { mean: e, std_error: 0.0 };
+        };
+        let xe = self.evaluation_point(x, n, inward);
+        if ln.dot(xe) <= *ld || samples == 0 {
+            return Estimate { mean: 0.0, std_error: 0.0 };
+        }
+        let mut s = ShadeScratch::default();
+        let planes = self.pyramid(xe, vertices, *ln, *ld);
+        self.candidates(&planes, &mut s);
+        // The light's fan triangles, chosen by area.
+        let fan: Vec<[DVec3; 3]> =
+            (1..vertices.len() - 1).map(|i| [vertices[0], vertices[i], vertices[i + 1]]).collect();
+        let mut cum = Vec::with_capacity(fan.len());
+        let mut acc = 0.0;
+        for t in &fan {
+            acc += 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length();
+            cum.push(acc);
+        }
+        let mut rng = SplitMix(seed);
+        let (mut sum, mut sum2) = (0.0, 0.0);
+        for _ in 0..samples {
+            let pick = rng.next_f64() * acc;
+            let t = &fan[cum.partition_point(|&c| c < pick).min(fan.len() - 1)];
+            let (r1, r2) = (rng.next_f64().sqrt(), rng.next_f64());
+            let y = t[0] * (1.0 - r1) + t[1] * (r1 * (1.0 - r2)) + t[2] * (r1 * r2);
+            let d = y - xe;
+            let r2len = d.length_squared();
+            let cx = n.dot(d);
+            let cy = -ln.dot(d);
+            if cx <= 0.0 || cy <= 0.0 {
+                continue;
+            }
+            if s.cands.iter().any(|&g| Some(g) != face && segment_hits(xe, y, &self.scene.triangle(g))) {
+                continue;
+            }
+            let v = self.radiance * area * cx * cy / (r2len * r2len);
+            sum += v;
+            sum2 += v * v;
+        }
+        let m = samples as f64;
+        let mean = sum / m;
+        let var = (sum2 / m - mean * mean).max(0.0);
+        Estimate { mean, std_error: (var / m).sqrt() }
+    }
+
+    /// Per vertex, the Monte Carlo estimate of its irradiance with `samples`
+    /// light samples (seeded by the vertex index), in parallel.
+    pub fn monte_carlo_mesh(&self, mesh: &Mesh, samples: usize) -> Vec<f64> {
+        (0..mesh.vertices.len())
+            .into_par_iter()
+            .map(|i| {
+                let f = mesh.vertex_face[i];
+                let [a, b, c] = self.scene.triangle(f);
+                let n = mesh.group_normals[mesh.vertex_group[i] as usize];
+                self.monte_carlo(mesh.vertices[i], n, Some(f), Some((a + b + c) / 3.0), samples, i as u64).mean
+            })
+            .collect()
+    }
+
+    /// The lighting of every vertex (as the limit from inside its face) and
+    /// the region of every triangle (at its centroid), in parallel.
+    pub fn shade_mesh(&self, mesh: &Mesh) -> Lighting {
+        let centroid = |f: u32| {
+            let [a, b, c] = self.scene.triangle(f);
+            (a + b + c) / 3.0
+        };
+        let verts: Vec<Shade> = (0..mesh.vertices.len())
+            .into_par_iter()
+            .map_init(ShadeScratch::default, |s, i| {
+                let f = mesh.vertex_face[i];
+                let n = mesh.group_normals[mesh.vertex_group[i] as usize];
+                self.at(mesh.vertices[i], n, Some(f), Some(centroid(f)), s)
+            })
+            .collect();
+        let tris: Vec<Shade> = (0..mesh.triangles.len())
+            .into_par_iter()
+            .map_init(ShadeScratch::default, |s, t| {
+                let [a, b, c] = mesh.triangle(t);
+                let f = mesh.triangle_face[t];
+                let n = mesh.group_normals[mesh.vertex_group[mesh.triangles[t][0] as usize] as usize];
+                self.at((a + b + c) / 3.0, n, Some(f), None, s)
+            })
+            .collect();
+        Lighting {
+            irradiance: verts.iter().map(|s| s.irradiance).collect(),
+            region: tris.iter().map(|s| s.region).collect(),
+            candidates: verts.iter().chain(&tris).map(|s| s.candidates as u64).sum(),
+            evaluations: (verts.len() + tris.len()) as u64,
+        }
+    }
+}
