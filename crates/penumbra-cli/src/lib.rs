@@ -476,7 +476,8 @@ fn mesh_outputs(
         Shading::None => None,
         Shading::Exact => {
             let sh = penumbra_mesh::shade::Shader::new(scene, accel).map_err(CliError::Mesh)?;
-            Some(sh.shade_mesh(&mesh))
+            let l = sh.shade_mesh(&mesh);
+            Some(l)
         }
         Shading::MonteCarlo(n) => {
             let sh = penumbra_mesh::shade::Shader::new(scene, accel).map_err(CliError::Mesh)?;

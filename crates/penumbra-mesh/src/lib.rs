@@ -157,8 +157,29 @@ pub struct MeshStats {
     /// Face borders split by a crossing constraint (each a point only one
     /// side of the scene edge has; 0 on every committed scene).
     pub border_splits: usize,
-    /// Curve pieces whose mesh edges could not be traced after later splits.
+    /// Curve pieces left out of the mesh edges: constraints that still
+    /// crossed another after the arrangement was resolved, or pieces whose
+    /// chain of mesh edges could not be traced (0 on every committed scene).
     pub untraced: usize,
+    /// Faces whose constrained triangulation failed and that were meshed as
+    /// a fan of their border points around the centroid, without their
+    /// curves (0 on every committed scene).
+    pub fallback_faces: usize,
+}
+
+impl MeshStats {
+    /// Adds `o`'s counts to these.
+    pub fn add(&mut self, o: &MeshStats) {
+        self.faces_with_curves += o.faces_with_curves;
+        self.faces_with_edge_points += o.faces_with_edge_points;
+        self.segments += o.segments;
+        self.crossings += o.crossings;
+        self.refinement_vertices += o.refinement_vertices;
+        self.snapped += o.snapped;
+        self.border_splits += o.border_splits;
+        self.untraced += o.untraced;
+        self.fallback_faces += o.fallback_faces;
+    }
 }
 
 /// A discontinuity mesh of every face of a scene.

@@ -30,7 +30,8 @@ use crate::{Mesh, MeshError};
 use glam::DVec3;
 use i_overlay::core::fill_rule::FillRule;
 use i_overlay::core::overlay_rule::OverlayRule;
-use i_overlay::float::overlay::FloatOverlay;
+use i_overlay::core::solver::{Precision, Solver, Strategy};
+use i_overlay::float::overlay::{FloatOverlay, OverlayOptions};
 use penumbra_accel::util::clip_polygon;
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
 use penumbra_geom::Plane;
@@ -162,6 +163,132 @@ fn segment_hits(p: DVec3, q: DVec3, t: &[DVec3; 3]) -> bool {
     tt > 1e-9 && tt < 1.0 - 1e-9
 }
 
+/// `poly` clipped to `p`'s inside (`n · x ≤ d`), each cut point computed
+/// from its edge's end points in a fixed order, so two occluders that share
+/// an edge cut it at bit-identical points (and their outlines cancel there).
+fn clip_shared(poly: &[DVec3], p: &Plane) -> Vec<DVec3> {
+    let mut out = Vec::with_capacity(poly.len() + 2);
+    let n = poly.len();
+    for i in 0..n {
+        let (a, b) = (poly[i], poly[(i + 1) % n]);
+        let (da, db) = (p.distance(a), p.distance(b));
+        if da <= 0.0 {
+            out.push(a);
+        }
+        if (da < 0.0 && db > 0.0) || (da > 0.0 && db < 0.0) {
+            let (a, b, da, db) = if a.to_array().map(f64::to_bits) < b.to_array().map(f64::to_bits) {
+                (a, b, da, db)
+            } else {
+                (b, a, db, da)
+            };
+            out.push(a + (b - a) * (da / (da - db)));
+        }
+    }
+    out
+}
+
+/// Closed contour `c` clipped to the box `lo..hi` (Sutherland–Hodgman,
+/// which keeps the winding number of every point inside the box); `None`
+/// when nothing is left.
+fn clip_box(mut c: Vec<[f64; 2]>, lo: [f64; 2], hi: [f64; 2]) -> Option<Vec<[f64; 2]>> {
+    for (k, bound, keep_below) in [(0, hi[0], true), (0, lo[0], false), (1, hi[1], true), (1, lo[1], false)] {
+        let dist = |p: &[f64; 2]| if keep_below { p[k] - bound } else { bound - p[k] };
+        let mut out = Vec::with_capacity(c.len() + 4);
+        for i in 0..c.len() {
+            let (a, b) = (c[i], c[(i + 1) % c.len()]);
+            let (da, db) = (dist(&a), dist(&b));
+            if da <= 0.0 {
+                out.push(a);
+            }
+            if (da < 0.0 && db > 0.0) || (da > 0.0 && db < 0.0) {
+                let t = da / (da - db);
+                let mut q = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+                q[k] = bound;
+                out.push(q);
+            }
+        }
+        if out.len() < 3 {
+            return None;
+        }
+        c = out;
+    }
+    Some(c)
+}
+
+/// The counter-clockwise polygons `polys` as closed contours with the same
+/// winding number everywhere: each directed edge that some other polygon
+/// traverses exactly backwards (a scene edge shared by two occluders whose
+/// projections lie on either side of it) is cancelled with that edge, and
+/// what remains is chained into cycles. The union under the non-zero rule
+/// is unchanged; a connected patch of occluders becomes its outline, which
+/// is what keeps the boolean small.
+fn outlines(polys: &[Vec<[f64; 2]>]) -> Vec<Vec<[f64; 2]>> {
+    let key = |p: [f64; 2]| [p[0].to_bits(), p[1].to_bits()];
+    // Each edge once, by its end points in key order, with +1 or -1 for its
+    // direction; sums per edge are the edges that remain.
+    let mut edges: Vec<([u64; 2], [u64; 2], i32, [f64; 2], [f64; 2])> = Vec::new();
+    for poly in polys {
+        for i in 0..poly.len() {
+            let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+            let (ka, kb) = (key(a), key(b));
+            match ka.cmp(&kb) {
+                std::cmp::Ordering::Less => edges.push((ka, kb, 1, a, b)),
+                std::cmp::Ordering::Greater => edges.push((kb, ka, -1, b, a)),
+                std::cmp::Ordering::Equal => {}
+            }
+        }
+    }
+    edges.sort_unstable_by(|x, y| (x.0, x.1).cmp(&(y.0, y.1)));
+    // Remaining directed edges (from, to), sorted by their start.
+    let mut directed: Vec<([u64; 2], [u64; 2], [f64; 2], [f64; 2])> = Vec::new();
+    let mut i = 0;
+    while i < edges.len() {
+        let mut j = i;
+        let mut sum = 0;
+        while j < edges.len() && (edges[j].0, edges[j].1) == (edges[i].0, edges[i].1) {
+            sum += edges[j].2;
+            j += 1;
+        }
+        let (ka, kb, _, a, b) = edges[i];
+        for _ in 0..sum.unsigned_abs() {
+            directed.push(if sum > 0 { (ka, kb, a, b) } else { (kb, ka, b, a) });
+        }
+        i = j;
+    }
+    directed.sort_unstable_by(|x, y| (x.0, x.1).cmp(&(y.0, y.1)));
+    let mut used = vec![false; directed.len()];
+    // The first unused edge out of `k`.
+    let next_out = |k: [u64; 2], used: &[bool]| {
+        let lo = directed.partition_point(|e| e.0 < k);
+        (lo..directed.len()).take_while(|&i| directed[i].0 == k).find(|&i| !used[i])
+    };
+    let mut contours = Vec::new();
+    for s0 in 0..directed.len() {
+        if used[s0] {
+            continue;
+        }
+        used[s0] = true;
+        let start = directed[s0].0;
+        let mut contour = vec![directed[s0].2];
+        let mut cur = s0;
+        // Every vertex has as many edges in as out, so the walk returns.
+        while directed[cur].1 != start {
+            contour.push(directed[cur].3);
+            match next_out(directed[cur].1, &used) {
+                Some(n) => {
+                    used[n] = true;
+                    cur = n;
+                }
+                None => break,
+            }
+        }
+        if contour.len() >= 3 {
+            contours.push(contour);
+        }
+    }
+    contours
+}
+
 /// A small deterministic generator (SplitMix64) for the Monte Carlo samples.
 struct SplitMix(u64);
 
@@ -288,36 +415,47 @@ impl<'a> Shader<'a> {
                 let planes = self.pyramid(xe, &poly, *ln, *ld);
                 self.candidates(&planes, s);
                 let candidates = s.cands.len() as u32;
+                // Each occluder that meets the pyramid, clipped only by its
+                // two caps and projected whole: neighbouring occluders then
+                // share their projected edges exactly and cancel there.
+                let project = |part: &[DVec3]| -> Vec<[f64; 2]> {
+                    part.iter()
+                        .map(|&y| {
+                            let t = (*ld - ln.dot(xe)) / ln.dot(y - xe);
+                            to2d(xe + (y - xe) * t)
+                        })
+                        .collect()
+                };
+                let caps = &planes[planes.len() - 2..];
                 let mut occluders: Vec<Vec<[f64; 2]>> = Vec::new();
                 for &g in &s.cands {
                     if Some(g) == face {
                         continue;
                     }
-                    let mut part: Vec<DVec3> = self.scene.triangle(g).to_vec();
+                    let tri = self.scene.triangle(g);
+                    let mut inside: Vec<DVec3> = tri.to_vec();
                     for p in &planes {
-                        part = clip_polygon(&part, p, 0.0);
-                        if part.len() < 3 {
+                        inside = clip_shared(&inside, p);
+                        if inside.len() < 3 {
                             break;
                         }
                     }
-                    if part.len() < 3 {
+                    if inside.len() < 3 {
                         continue;
                     }
-                    let mut proj: Vec<[f64; 2]> = part
-                        .iter()
-                        .map(|&y| {
-                            let t = (*ld - ln.dot(xe)) / ln.dot(y - xe);
-                            to2d(xe + (y - xe) * t)
-                        })
-                        .collect();
-                    let a = signed_area(&proj);
+                    let a = signed_area(&project(&inside));
                     if a.abs() <= 1e-14 * parea {
                         continue;
                     }
-                    if a >= parea * (1.0 - 1e-12) {
+                    if a.abs() >= parea * (1.0 - 1e-12) {
                         return Shade { candidates, ..dark };
                     }
-                    if a < 0.0 {
+                    let mut part = tri.to_vec();
+                    for p in caps {
+                        part = clip_shared(&part, p);
+                    }
+                    let mut proj = project(&part);
+                    if signed_area(&proj) < 0.0 {
                         proj.reverse();
                     }
                     occluders.push(proj);
@@ -326,8 +464,29 @@ impl<'a> Shader<'a> {
                     let e = self.radiance * contour_factor(xe, n, &poly);
                     return Shade { irradiance: e, region: Region::Lit, candidates };
                 }
-                let shapes = FloatOverlay::<[f64; 2], i64>::from_subj_and_clip(&poly2, &occluders)
-                    .overlay(OverlayRule::Difference, FillRule::NonZero);
+                // Outlines clipped to a box around the light (winding
+                // numbers inside the box are kept; the box's own edges lie
+                // off the light).
+                let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+                for p in &poly2 {
+                    for k in 0..2 {
+                        lo[k] = lo[k].min(p[k]);
+                        hi[k] = hi[k].max(p[k]);
+                    }
+                }
+                let m = 0.25 * (hi[0] - lo[0]).max(hi[1] - lo[1]);
+                let occluders: Vec<Vec<[f64; 2]>> = outlines(&occluders)
+                    .into_iter()
+                    .filter_map(|c| clip_box(c, [lo[0] - m, lo[1] - m], [hi[0] + m, hi[1] + m]))
+                    .collect();
+                let solver = Solver { strategy: Strategy::List, precision: Precision::HIGH, multithreading: None };
+                let shapes = FloatOverlay::<[f64; 2], i32>::from_subj_and_clip_custom(
+                    &poly2,
+                    &occluders,
+                    OverlayOptions::default(),
+                    solver,
+                )
+                .overlay(OverlayRule::Difference, FillRule::NonZero);
                 let (mut total, mut visible) = (0.0, 0.0);
                 for shape in &shapes {
                     for (k, contour) in shape.iter().enumerate() {

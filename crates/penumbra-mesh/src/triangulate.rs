@@ -312,23 +312,208 @@ pub fn build_mesh(scene: &Scene, curves: &[Curve], opt: &MeshOptions) -> Result<
             let [a, b] = e.map(|i| ids[i as usize]);
             mesh.curve_edges.push(CurveEdge { vertices: [a.min(b), a.max(b)], curve: c });
         }
-        let s = &mut mesh.stats;
-        let fs = fm.stats;
-        s.faces_with_curves += fs.faces_with_curves;
-        s.faces_with_edge_points += fs.faces_with_edge_points;
-        s.segments += fs.segments;
-        s.crossings += fs.crossings;
-        s.refinement_vertices += fs.refinement_vertices;
-        s.snapped += fs.snapped;
-        s.border_splits += fs.border_splits;
-        s.untraced += fs.untraced;
+        mesh.stats.add(&fm.stats);
     }
     mesh.curve_edges.sort_unstable_by_key(|c| (c.curve, c.vertices));
     mesh.curve_edges.dedup();
     Ok(mesh)
 }
 
-/// The constrained triangulation of one face.
+/// A point of one face's arrangement: what it is (`None` for a crossing the
+/// arrangement created), where in 3D, and where in the face's frame.
+#[derive(Clone, Copy)]
+struct Pt {
+    key: Option<Key>,
+    p3: DVec3,
+    p2: [f64; 2],
+}
+
+/// A segment of one face's arrangement between two of its points: a piece
+/// of the border, or of one or more curves.
+#[derive(Clone)]
+struct Seg {
+    a: u32,
+    b: u32,
+    border: bool,
+    curves: Vec<u32>,
+}
+
+/// The points of a face, merged closer than `snap` through a grid of cells
+/// of that size.
+struct Points {
+    pts: Vec<Pt>,
+    grid: HashMap<[i64; 2], Vec<u32>>,
+    cell: f64,
+    snap: f64,
+}
+
+impl Points {
+    fn cell_of(&self, q: [f64; 2]) -> [i64; 2] {
+        [(q[0] / self.cell).floor() as i64, (q[1] / self.cell).floor() as i64]
+    }
+    /// A point at `q`: an existing one within `snap` if `merge`, else new.
+    fn add(&mut self, pt: Pt, merge: bool) -> (u32, bool) {
+        let c = self.cell_of(pt.p2);
+        if merge {
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    for &i in self.grid.get(&[c[0] + dx, c[1] + dy]).into_iter().flatten() {
+                        let o = self.pts[i as usize].p2;
+                        if (o[0] - pt.p2[0]).hypot(o[1] - pt.p2[1]) <= self.snap {
+                            return (i, false);
+                        }
+                    }
+                }
+            }
+        }
+        self.pts.push(pt);
+        let i = (self.pts.len() - 1) as u32;
+        self.grid.entry(c).or_default().push(i);
+        (i, true)
+    }
+}
+
+fn orient(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
+    let co = |p: [f64; 2]| robust::Coord { x: p[0], y: p[1] };
+    robust::orient2d(co(a), co(b), co(c))
+}
+
+/// Resolves the arrangement of `segs`: splits segments where they cross
+/// (creating the crossing point, merged with any point within `snap`) and
+/// where a point lies within `snap` of a segment's interior, until no two
+/// segments cross properly and no point lies on a segment's interior (or a
+/// round limit is reached; what still crosses is left to the triangulation's
+/// check). Returns the segments, deduplicated, and counts.
+fn resolve_arrangement(points: &mut Points, mut segs: Vec<Seg>, stats: &mut MeshStats) -> Vec<Seg> {
+    let snap = points.snap;
+    for _round in 0..8 {
+        let mut splits: Vec<Vec<(f64, u32)>> = vec![Vec::new(); segs.len()];
+        // Proper crossings, by a sweep over the segments' x ranges.
+        let bbox = |s: &Seg, pts: &[Pt]| {
+            let (p, q) = (pts[s.a as usize].p2, pts[s.b as usize].p2);
+            [p[0].min(q[0]), p[0].max(q[0]), p[1].min(q[1]), p[1].max(q[1])]
+        };
+        let boxes: Vec<[f64; 4]> = segs.iter().map(|s| bbox(s, &points.pts)).collect();
+        let mut order: Vec<usize> = (0..segs.len()).collect();
+        order.sort_by(|&i, &j| boxes[i][0].total_cmp(&boxes[j][0]));
+        for (k, &i) in order.iter().enumerate() {
+            for &j in &order[k + 1..] {
+                if boxes[j][0] > boxes[i][1] {
+                    break;
+                }
+                if boxes[j][2] > boxes[i][3] || boxes[j][3] < boxes[i][2] {
+                    continue;
+                }
+                let (si, sj) = (&segs[i], &segs[j]);
+                if si.a == sj.a || si.a == sj.b || si.b == sj.a || si.b == sj.b {
+                    continue;
+                }
+                let p = |v: u32| points.pts[v as usize].p2;
+                let (a, b, c, d) = (p(si.a), p(si.b), p(sj.a), p(sj.b));
+                let (o1, o2) = (orient(a, b, c), orient(a, b, d));
+                let (o3, o4) = (orient(c, d, a), orient(c, d, b));
+                if !(o1 * o2 < 0.0 && o3 * o4 < 0.0) {
+                    continue;
+                }
+                let ti = o3 / (o3 - o4);
+                let tj = o1 / (o1 - o2);
+                let q = [a[0] + ti * (b[0] - a[0]), a[1] + ti * (b[1] - a[1])];
+                let p3 = |v: u32| points.pts[v as usize].p3;
+                let x3 = p3(si.a).lerp(p3(si.b), ti);
+                let (id, created) = points.add(Pt { key: None, p3: x3, p2: q }, true);
+                stats.crossings += usize::from(created);
+                splits[i].push((ti, id));
+                splits[j].push((tj, id));
+            }
+        }
+        // Points on (within `snap` of) a segment's interior.
+        let mut by_x: Vec<u32> = (0..points.pts.len() as u32).collect();
+        by_x.sort_by(|&i, &j| points.pts[i as usize].p2[0].total_cmp(&points.pts[j as usize].p2[0]));
+        let xs: Vec<f64> = by_x.iter().map(|&i| points.pts[i as usize].p2[0]).collect();
+        for (i, s) in segs.iter().enumerate() {
+            let bx = boxes[i];
+            let (a, b) = (points.pts[s.a as usize].p2, points.pts[s.b as usize].p2);
+            let d = [b[0] - a[0], b[1] - a[1]];
+            let l2 = d[0] * d[0] + d[1] * d[1];
+            if l2 == 0.0 {
+                continue;
+            }
+            let lo = xs.partition_point(|&x| x < bx[0] - snap);
+            let hi = xs.partition_point(|&x| x <= bx[1] + snap);
+            for &v in &by_x[lo..hi] {
+                if v == s.a || v == s.b {
+                    continue;
+                }
+                let q = points.pts[v as usize].p2;
+                if q[1] < bx[2] - snap || q[1] > bx[3] + snap {
+                    continue;
+                }
+                let t = ((q[0] - a[0]) * d[0] + (q[1] - a[1]) * d[1]) / l2;
+                if t <= 0.0 || t >= 1.0 {
+                    continue;
+                }
+                let f = [a[0] + t * d[0] - q[0], a[1] + t * d[1] - q[1]];
+                if f[0].hypot(f[1]) <= snap {
+                    splits[i].push((t, v));
+                }
+            }
+        }
+        if splits.iter().all(Vec::is_empty) {
+            break;
+        }
+        let mut out: Vec<Seg> = Vec::with_capacity(segs.len());
+        for (s, mut sp) in segs.into_iter().zip(splits) {
+            if sp.is_empty() {
+                out.push(s);
+                continue;
+            }
+            sp.sort_by(|x, y| x.0.total_cmp(&y.0));
+            if s.border {
+                stats.border_splits += sp
+                    .iter()
+                    .filter(|&&(_, v)| points.pts[v as usize].key.is_none_or(|k| matches!(k, Key::Interior(..))))
+                    .count();
+            }
+            let mut prev = s.a;
+            for v in sp.into_iter().map(|x| x.1).chain([s.b]) {
+                if v != prev && v != s.a {
+                    out.push(Seg { a: prev, b: v, border: s.border, curves: s.curves.clone() });
+                    prev = v;
+                }
+            }
+        }
+        segs = dedup_segments(out);
+    }
+    segs
+}
+
+/// Segments with the same two end points merged into one (border if either
+/// is, carrying every curve on either).
+fn dedup_segments(mut segs: Vec<Seg>) -> Vec<Seg> {
+    segs.sort_by_key(|s| (s.a.min(s.b), s.a.max(s.b), !s.border));
+    let mut out: Vec<Seg> = Vec::with_capacity(segs.len());
+    for s in segs {
+        if s.a == s.b {
+            continue;
+        }
+        match out.last_mut() {
+            Some(l) if (l.a.min(l.b), l.a.max(l.b)) == (s.a.min(s.b), s.a.max(s.b)) => {
+                l.border |= s.border;
+                l.curves.extend(s.curves);
+            }
+            _ => out.push(s),
+        }
+    }
+    for s in &mut out {
+        s.curves.sort_unstable();
+        s.curves.dedup();
+    }
+    out
+}
+
+/// The constrained triangulation of one face; a fan around the centroid of
+/// its border points (its curves left out, counted) if the triangulation
+/// cannot be built.
 fn triangulate_face(
     scene: &Scene,
     f: u32,
@@ -338,108 +523,150 @@ fn triangulate_face(
     opt: &MeshOptions,
     diag: f64,
 ) -> Result<FaceMesh, MeshError> {
+    let attempt = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        constrained_face(scene, f, segments, edge_points, snap, opt, diag)
+    }));
+    match attempt {
+        Ok(Ok(Some(m))) => Ok(m),
+        Ok(Err(e)) => Err(e),
+        Ok(Ok(None)) | Err(_) => Ok(fan_face(scene, f, segments, edge_points)),
+    }
+}
+
+/// The border of face `f` as keyed points in order (counter-clockwise seen
+/// from its front): each corner followed by its side's edge points.
+fn border_chain(scene: &Scene, f: u32, edge_points: &[EdgePoints]) -> Vec<(Key, DVec3)> {
     let ids = scene.triangles[f as usize];
+    let mut chain = Vec::new();
+    for (k, &e) in scene.adjacency.face_edges[f as usize].iter().enumerate() {
+        let a = ids[k];
+        chain.push((Key::Corner(a), scene.vertices[a as usize]));
+        let pts = &edge_points[e as usize];
+        let side: Vec<(Key, DVec3)> =
+            pts.p.iter().enumerate().map(|(i, &p)| (Key::EdgePoint(e, i as u32), p)).collect();
+        if scene.adjacency.edges[e as usize].v[0] == a {
+            chain.extend(side);
+        } else {
+            chain.extend(side.into_iter().rev());
+        }
+    }
+    chain
+}
+
+/// A face meshed as triangles from each border piece to the centroid.
+fn fan_face(scene: &Scene, f: u32, segments: &[(Place, Place, u32)], edge_points: &[EdgePoints]) -> FaceMesh {
+    let mut vertices = border_chain(scene, f, edge_points);
+    let [a, b, c] = scene.triangle(f);
+    vertices.push((Key::Created(f, 0), (a + b + c) / 3.0));
+    let g = (vertices.len() - 1) as u32;
+    let triangles = (0..g).map(|i| [i, (i + 1) % g, g]).collect();
+    let stats = MeshStats {
+        faces_with_curves: usize::from(!segments.is_empty()),
+        faces_with_edge_points: usize::from(segments.is_empty()),
+        untraced: segments.len(),
+        fallback_faces: 1,
+        ..MeshStats::default()
+    };
+    FaceMesh { vertices, triangles, curve_edges: Vec::new(), stats }
+}
+
+/// The constrained Delaunay triangulation of one face; `None` if a border
+/// constraint could not be inserted (a sliver whose sides cross in floating
+/// point).
+fn constrained_face(
+    scene: &Scene,
+    f: u32,
+    segments: &[(Place, Place, u32)],
+    edge_points: &[EdgePoints],
+    snap: f64,
+    opt: &MeshOptions,
+    diag: f64,
+) -> Result<Option<FaceMesh>, MeshError> {
     let frame = Frame::of(scene.triangle(f));
-    let mut cdt = Cdt::new();
     let mut stats = MeshStats {
         faces_with_curves: usize::from(!segments.is_empty()),
         faces_with_edge_points: usize::from(segments.is_empty()),
         ..MeshStats::default()
     };
-    // Per spade vertex index: what it is and where (the first point inserted
-    // at a 2D position keeps it).
+    let mut points = Points { pts: Vec::new(), grid: HashMap::new(), cell: snap.max(diag * 1e-15), snap };
+    let add_keyed = |points: &mut Points, key: Key, p: DVec3| {
+        let q = frame.to2d(p);
+        points.add(Pt { key: Some(key), p3: p, p2: [q.x, q.y] }, false).0
+    };
+    // The border chain, and the id of each corner and edge point.
+    let chain = border_chain(scene, f, edge_points);
+    let mut id_of: HashMap<Key, u32> = HashMap::new();
+    let chain_ids: Vec<u32> = chain
+        .iter()
+        .map(|&(k, p)| {
+            let id = add_keyed(&mut points, k, p);
+            id_of.insert(k, id);
+            id
+        })
+        .collect();
+    let mut segs: Vec<Seg> = (0..chain_ids.len())
+        .map(|i| Seg { a: chain_ids[i], b: chain_ids[(i + 1) % chain_ids.len()], border: true, curves: Vec::new() })
+        .collect();
+    // Curve points: corners and edge points by key; interior points merged
+    // closer than `snap`.
+    let mut n_interior = 0u32;
+    let mut id_of_place = |points: &mut Points, pl: Place, stats: &mut MeshStats| match pl {
+        Place::Corner(v) => id_of[&Key::Corner(v)],
+        Place::Edge(e, t) => id_of[&Key::EdgePoint(e, edge_points[e as usize].nearest(t))],
+        Place::Interior(p) => {
+            let q = frame.to2d(p);
+            let (id, created) = points.add(Pt { key: Some(Key::Interior(f, n_interior)), p3: p, p2: [q.x, q.y] }, true);
+            if created {
+                n_interior += 1;
+            } else {
+                stats.snapped += usize::from(points.pts[id as usize].p3 != p);
+            }
+            id
+        }
+    };
+    for &(a, b, c) in segments {
+        let (ia, ib) = (id_of_place(&mut points, a, &mut stats), id_of_place(&mut points, b, &mut stats));
+        if ia != ib {
+            stats.segments += 1;
+            segs.push(Seg { a: ia, b: ib, border: false, curves: vec![c] });
+        }
+    }
+    let segs = resolve_arrangement(&mut points, dedup_segments(segs), &mut stats);
+
+    // The triangulation: every point, then the border constraints, then the
+    // curve constraints that do not cross one already in.
+    let mut cdt = Cdt::new();
     let mut keys: Vec<Option<(Key, DVec3)>> = Vec::new();
-    let insert = |cdt: &mut Cdt, keys: &mut Vec<Option<(Key, DVec3)>>, key: Key, p: DVec3| {
-        let h = cdt.insert(frame.to2d(p)).map_err(|_| MeshError::NonFinite { face: f, point: p.to_array() })?;
+    let mut handle = Vec::with_capacity(points.pts.len());
+    for pt in &points.pts {
+        let h = cdt
+            .insert(Point2::new(pt.p2[0], pt.p2[1]))
+            .map_err(|_| MeshError::NonFinite { face: f, point: pt.p3.to_array() })?;
         if keys.len() <= h.index() {
             keys.resize(h.index() + 1, None);
         }
-        keys[h.index()].get_or_insert((key, p));
-        Ok::<FixedVertexHandle, MeshError>(h)
-    };
-    // The border: each side from its first corner to its second, through
-    // the scene edge's points in order.
-    let mut corner = HashMap::new();
-    for &v in &ids {
-        corner.insert(v, insert(&mut cdt, &mut keys, Key::Corner(v), scene.vertices[v as usize])?);
+        if let Some(k) = pt.key {
+            keys[h.index()].get_or_insert((k, pt.p3));
+        }
+        handle.push(h);
     }
-    let mut edge_handles: HashMap<u32, Vec<FixedVertexHandle>> = HashMap::new();
-    for (k, &e) in scene.adjacency.face_edges[f as usize].iter().enumerate() {
-        let (a, b) = (ids[k], ids[(k + 1) % 3]);
-        let pts = &edge_points[e as usize];
-        let mut hs = Vec::with_capacity(pts.t.len());
-        for (i, p) in pts.p.iter().enumerate() {
-            hs.push(insert(&mut cdt, &mut keys, Key::EdgePoint(e, i as u32), *p)?);
-        }
-        let mut chain = vec![corner[&a]];
-        if scene.adjacency.edges[e as usize].v[0] == a {
-            chain.extend(hs.iter().copied());
-        } else {
-            chain.extend(hs.iter().rev().copied());
-        }
-        chain.push(corner[&b]);
-        for w in chain.windows(2) {
-            if w[0] != w[1] {
-                let made = cdt.add_constraint_and_split(w[0], w[1], |p| p);
-                stats.border_splits += made.len().saturating_sub(1);
-            }
-        }
-        edge_handles.insert(e, hs);
-    }
-    // Interior points, nearer than `snap` merged.
-    let mut interior: Vec<DVec3> = Vec::new();
-    let mut grid: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
-    let cell = |p: DVec3| (p / snap).floor().as_i64vec3().to_array();
-    let mut handle_of = |cdt: &mut Cdt, keys: &mut Vec<Option<(Key, DVec3)>>, pl: Place, stats: &mut MeshStats| {
-        Ok::<FixedVertexHandle, MeshError>(match pl {
-            Place::Corner(v) => corner[&v],
-            Place::Edge(e, t) => edge_handles[&e][edge_points[e as usize].nearest(t) as usize],
-            Place::Interior(p) => {
-                let c = cell(p);
-                let mut found = None;
-                'search: for dx in -1..=1 {
-                    for dy in -1..=1 {
-                        for dz in -1..=1 {
-                            if let Some(list) = grid.get(&[c[0] + dx, c[1] + dy, c[2] + dz]) {
-                                for &i in list {
-                                    if interior[i as usize].distance(p) <= snap {
-                                        found = Some(i);
-                                        break 'search;
-                                    }
-                                }
-                            }
-                        }
-                    }
-                }
-                let i = match found {
-                    Some(i) => {
-                        stats.snapped += usize::from(interior[i as usize] != p);
-                        i
-                    }
-                    None => {
-                        interior.push(p);
-                        grid.entry(c).or_default().push((interior.len() - 1) as u32);
-                        (interior.len() - 1) as u32
-                    }
-                };
-                insert(cdt, keys, Key::Interior(f, i), interior[i as usize])?
-            }
-        })
-    };
-    let mut pieces: Vec<(FixedVertexHandle, FixedVertexHandle, u32)> = Vec::new();
-    for &(a, b, c) in segments {
-        let ha = handle_of(&mut cdt, &mut keys, a, &mut stats)?;
-        let hb = handle_of(&mut cdt, &mut keys, b, &mut stats)?;
+    let mut added: Vec<(FixedVertexHandle, FixedVertexHandle, &[u32])> = Vec::new();
+    for s in segs.iter().filter(|s| s.border).chain(segs.iter().filter(|s| !s.border)) {
+        let (ha, hb) = (handle[s.a as usize], handle[s.b as usize]);
         if ha == hb {
             continue;
         }
-        stats.segments += 1;
-        let n0 = cdt.num_vertices();
-        for e in cdt.add_constraint_and_split(ha, hb, |p| p) {
-            let e = cdt.directed_edge(e);
-            pieces.push((e.from().fix(), e.to().fix(), c));
+        if !cdt.can_add_constraint(ha, hb) {
+            if s.border {
+                return Ok(None);
+            }
+            stats.untraced += s.curves.len();
+            continue;
         }
-        stats.crossings += cdt.num_vertices() - n0;
+        cdt.add_constraint(ha, hb);
+        if !s.curves.is_empty() {
+            added.push((ha, hb, &s.curves));
+        }
     }
     if let Some(m) = opt.max_edge {
         let h = m * diag;
@@ -496,17 +723,19 @@ fn triangulate_face(
     // Each constraint piece as mesh edges: itself, or the chain of
     // constraint edges later crossings split it into.
     let mut curve_edges = Vec::new();
-    for (a, b, c) in pieces {
+    for (a, b, cs) in added {
         match trace(&cdt, a, b) {
             Some(chain) => {
                 for w in chain.windows(2) {
-                    curve_edges.push(([w[0].index() as u32, w[1].index() as u32], c));
+                    for &c in cs {
+                        curve_edges.push(([w[0].index() as u32, w[1].index() as u32], c));
+                    }
                 }
             }
-            None => stats.untraced += 1,
+            None => stats.untraced += cs.len(),
         }
     }
-    Ok(FaceMesh { vertices, triangles, curve_edges, stats })
+    Ok(Some(FaceMesh { vertices, triangles, curve_edges, stats }))
 }
 
 /// The vertices of the constraint edges from `a` to `b` along the segment
