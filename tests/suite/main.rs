@@ -9,6 +9,8 @@
 //! * `hard_cases` — named degenerate configurations with hand-derived counts;
 //! * `inert` — the faces the driver skips as touching only a generating
 //!   feature have empty exact cuts;
+//! * `mesh` — the discontinuity mesh (curve coverage, tiling, watertightness)
+//!   and its lighting (closed forms, Monte Carlo, continuity, bad input);
 //! * `invariance`, `transform_proptest` — exact transforms, renumbering,
 //!   predicate mode, thread count, determinism of the JSON report;
 //! * `tiny_scenes` — the hand-derived tiny scenes, `auto` = all then filtered.
@@ -23,5 +25,6 @@ mod evn;
 mod hard_cases;
 mod inert;
 mod invariance;
+mod mesh;
 mod tiny_scenes;
 mod transform_proptest;

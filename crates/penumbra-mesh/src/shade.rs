@@ -18,7 +18,7 @@
 //! plane through `x` and that edge.
 //!
 //! A point on a face is lit as the limit from inside its face: it is moved
-//! by 10⁻⁹ of the scene diagonal along the normal and towards the face's
+//! by 10⁻¹⁰ of the scene diagonal along the normal and towards the face's
 //! interior, so a wall standing on a floor shadows the floor's corner
 //! vertices as it shadows the floor next to them.
 //!
@@ -102,6 +102,8 @@ enum LightGeom {
 pub struct ShadeScratch {
     scratch: Scratch,
     cands: Vec<u32>,
+    clip: [Vec<DVec3>; 2],
+    occluders: Vec<Vec<[f64; 2]>>,
 }
 
 /// Lights points of a scene; occluders through `accel` (built over the
@@ -138,8 +140,10 @@ fn signed_area(p: &[[f64; 2]]) -> f64 {
     (0..m).map(|i| p[i][0] * p[(i + 1) % m][1] - p[(i + 1) % m][0] * p[i][1]).sum::<f64>() * 0.5
 }
 
-/// Whether the open segment `p → q` (endpoints excluded by a relative
-/// `1e-9`) passes through triangle `t` (Möller–Trumbore).
+/// Whether the segment `p → q` passes through triangle `t`
+/// (Möller–Trumbore), hits within a relative 1e-13 of `p` (nearer than an
+/// evaluation point's nudge) or 1e-9 of `q` (geometry in the light's plane,
+/// as the exact pyramid's light cap) not counted.
 fn segment_hits(p: DVec3, q: DVec3, t: &[DVec3; 3]) -> bool {
     let d = q - p;
     let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
@@ -160,14 +164,36 @@ fn segment_hits(p: DVec3, q: DVec3, t: &[DVec3; 3]) -> bool {
         return false;
     }
     let tt = f * e2.dot(qv);
-    tt > 1e-9 && tt < 1.0 - 1e-9
+    tt > 1e-13 && tt < 1.0 - 1e-9
 }
 
-/// `poly` clipped to `p`'s inside (`n · x ≤ d`), each cut point computed
+/// Triangle `tri` clipped to the inside of every plane of `planes` (see
+/// [`clip_shared`]) in the buffers `buf`; empty when less than a polygon
+/// is left.
+fn clip_chain<'b>(tri: &[DVec3; 3], planes: &[Plane], buf: &'b mut [Vec<DVec3>; 2]) -> &'b [DVec3] {
+    buf[0].clear();
+    buf[0].extend_from_slice(tri);
+    let mut cur = 0;
+    for p in planes {
+        if buf[cur].iter().all(|&v| p.distance(v) <= 0.0) {
+            continue;
+        }
+        let [a, b] = buf;
+        let (src, dst) = if cur == 0 { (&*a, b) } else { (&*b, a) };
+        clip_shared(src, p, dst);
+        cur = 1 - cur;
+        if buf[cur].len() < 3 {
+            return &[];
+        }
+    }
+    &buf[cur]
+}
+
+/// `poly` clipped to `p`'s inside (`n · x ≤ d`) into `out`, each cut point computed
 /// from its edge's end points in a fixed order, so two occluders that share
 /// an edge cut it at bit-identical points (and their outlines cancel there).
-fn clip_shared(poly: &[DVec3], p: &Plane) -> Vec<DVec3> {
-    let mut out = Vec::with_capacity(poly.len() + 2);
+fn clip_shared(poly: &[DVec3], p: &Plane, out: &mut Vec<DVec3>) {
+    out.clear();
     let n = poly.len();
     for i in 0..n {
         let (a, b) = (poly[i], poly[(i + 1) % n]);
@@ -184,7 +210,6 @@ fn clip_shared(poly: &[DVec3], p: &Plane) -> Vec<DVec3> {
             out.push(a + (b - a) * (da / (da - db)));
         }
     }
-    out
 }
 
 /// Closed contour `c` clipped to the box `lo..hi` (Sutherland–Hodgman,
@@ -223,10 +248,14 @@ fn clip_box(mut c: Vec<[f64; 2]>, lo: [f64; 2], hi: [f64; 2]) -> Option<Vec<[f64
 /// is unchanged; a connected patch of occluders becomes its outline, which
 /// is what keeps the boolean small.
 fn outlines(polys: &[Vec<[f64; 2]>]) -> Vec<Vec<[f64; 2]>> {
+    /// A point by its bits.
+    type Key = [u64; 2];
+    /// An edge's end points (by key, then by position) and its direction.
+    type Edge = (Key, Key, i32, [f64; 2], [f64; 2]);
     let key = |p: [f64; 2]| [p[0].to_bits(), p[1].to_bits()];
     // Each edge once, by its end points in key order, with +1 or -1 for its
     // direction; sums per edge are the edges that remain.
-    let mut edges: Vec<([u64; 2], [u64; 2], i32, [f64; 2], [f64; 2])> = Vec::new();
+    let mut edges: Vec<Edge> = Vec::new();
     for poly in polys {
         for i in 0..poly.len() {
             let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
@@ -238,9 +267,9 @@ fn outlines(polys: &[Vec<[f64; 2]>]) -> Vec<Vec<[f64; 2]>> {
             }
         }
     }
-    edges.sort_unstable_by(|x, y| (x.0, x.1).cmp(&(y.0, y.1)));
+    edges.sort_unstable_by_key(|e| (e.0, e.1));
     // Remaining directed edges (from, to), sorted by their start.
-    let mut directed: Vec<([u64; 2], [u64; 2], [f64; 2], [f64; 2])> = Vec::new();
+    let mut directed: Vec<(Key, Key, [f64; 2], [f64; 2])> = Vec::new();
     let mut i = 0;
     while i < edges.len() {
         let mut j = i;
@@ -255,7 +284,7 @@ fn outlines(polys: &[Vec<[f64; 2]>]) -> Vec<Vec<[f64; 2]>> {
         }
         i = j;
     }
-    directed.sort_unstable_by(|x, y| (x.0, x.1).cmp(&(y.0, y.1)));
+    directed.sort_unstable_by_key(|e| (e.0, e.1));
     let mut used = vec![false; directed.len()];
     // The first unused edge out of `k`.
     let next_out = |k: [u64; 2], used: &[bool]| {
@@ -323,7 +352,7 @@ impl<'a> Shader<'a> {
         };
         let (lo, hi) = scene.bounds();
         let diag = (hi - lo).length();
-        Ok(Shader { scene, accel, light, radiance: scene.light.radiance(), nudge: 1e-9 * diag, margin: 1e-9 * diag })
+        Ok(Shader { scene, accel, light, radiance: scene.light.radiance(), nudge: 1e-10 * diag, margin: 1e-9 * diag })
     }
 
     /// The evaluation point for `x` on a receiver with normal `n`: moved off
@@ -334,7 +363,7 @@ impl<'a> Shader<'a> {
     }
 
     /// The pyramid of `x` and `poly` (counter-clockwise seen from `x`),
-    /// capped by the light plane and by a plane just in front of `x`.
+    /// capped just in front of the light plane and just in front of `x`.
     fn pyramid(&self, x: DVec3, poly: &[DVec3], ln: DVec3, ld: f64) -> Vec<Plane> {
         let c = poly.iter().copied().sum::<DVec3>() / poly.len() as f64;
         let mut planes = Vec::with_capacity(poly.len() + 2);
@@ -348,9 +377,14 @@ impl<'a> Shader<'a> {
                 planes.push(p);
             }
         }
-        planes.push(Plane { n: -ln, d: -ld });
+        // The light cap a relative 1e-9 of the height inside: what lies in
+        // the light's plane (a ceiling around a light set into it) does not
+        // occlude, as a segment from the point to the light meets it only at
+        // its end. The near cap a relative 1e-12 from `x`, far nearer than
+        // the 1e-10 nudge of an evaluation point off its surface.
         let h = ln.dot(x) - ld;
-        planes.push(Plane { n: ln, d: ld + h * (1.0 - 1e-9) });
+        planes.push(Plane { n: -ln, d: -ld - h * 1e-9 });
+        planes.push(Plane { n: ln, d: ld + h * (1.0 - 1e-12) });
         planes
     }
 
@@ -415,58 +449,17 @@ impl<'a> Shader<'a> {
                 let planes = self.pyramid(xe, &poly, *ln, *ld);
                 self.candidates(&planes, s);
                 let candidates = s.cands.len() as u32;
-                // Each occluder that meets the pyramid, clipped only by its
-                // two caps and projected whole: neighbouring occluders then
-                // share their projected edges exactly and cancel there.
-                let project = |part: &[DVec3]| -> Vec<[f64; 2]> {
-                    part.iter()
-                        .map(|&y| {
-                            let t = (*ld - ln.dot(xe)) / ln.dot(y - xe);
-                            to2d(xe + (y - xe) * t)
-                        })
-                        .collect()
+                // Each occluder that meets the pyramid, projected whole (up to
+                // the wide pyramid below): neighbouring occluders then share
+                // their projected edges exactly and cancel there.
+                let project = |y: DVec3| {
+                    let t = (*ld - ln.dot(xe)) / ln.dot(y - xe);
+                    to2d(xe + (y - xe) * t)
                 };
-                let caps = &planes[planes.len() - 2..];
-                let mut occluders: Vec<Vec<[f64; 2]>> = Vec::new();
-                for &g in &s.cands {
-                    if Some(g) == face {
-                        continue;
-                    }
-                    let tri = self.scene.triangle(g);
-                    let mut inside: Vec<DVec3> = tri.to_vec();
-                    for p in &planes {
-                        inside = clip_shared(&inside, p);
-                        if inside.len() < 3 {
-                            break;
-                        }
-                    }
-                    if inside.len() < 3 {
-                        continue;
-                    }
-                    let a = signed_area(&project(&inside));
-                    if a.abs() <= 1e-14 * parea {
-                        continue;
-                    }
-                    if a.abs() >= parea * (1.0 - 1e-12) {
-                        return Shade { candidates, ..dark };
-                    }
-                    let mut part = tri.to_vec();
-                    for p in caps {
-                        part = clip_shared(&part, p);
-                    }
-                    let mut proj = project(&part);
-                    if signed_area(&proj) < 0.0 {
-                        proj.reverse();
-                    }
-                    occluders.push(proj);
-                }
-                if occluders.is_empty() {
-                    let e = self.radiance * contour_factor(xe, n, &poly);
-                    return Shade { irradiance: e, region: Region::Lit, candidates };
-                }
-                // Outlines clipped to a box around the light (winding
-                // numbers inside the box are kept; the box's own edges lie
-                // off the light).
+                // A box around the light, 25% larger each way; occluders are
+                // clipped to the wide pyramid of `xe` and that box (so their
+                // projections are bounded and the box's sides lie off the
+                // light), and to the light's side of `xe`.
                 let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
                 for p in &poly2 {
                     for k in 0..2 {
@@ -475,10 +468,56 @@ impl<'a> Shader<'a> {
                     }
                 }
                 let m = 0.25 * (hi[0] - lo[0]).max(hi[1] - lo[1]);
-                let occluders: Vec<Vec<[f64; 2]>> = outlines(&occluders)
-                    .into_iter()
-                    .filter_map(|c| clip_box(c, [lo[0] - m, lo[1] - m], [hi[0] + m, hi[1] + m]))
-                    .collect();
+                let (lo, hi) = ([lo[0] - m, lo[1] - m], [hi[0] + m, hi[1] + m]);
+                let corners = [[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]].map(|p| to3d(&p));
+                let wide = self.pyramid(xe, &corners, *ln, *ld);
+                let mut k = 0;
+                let ShadeScratch { cands, clip, occluders, .. } = s;
+                for &g in cands.iter() {
+                    if Some(g) == face {
+                        continue;
+                    }
+                    let tri = self.scene.triangle(g);
+                    // The wide part first (it contains the tight one).
+                    let part = clip_chain(&tri, &wide, clip);
+                    if part.is_empty() {
+                        continue;
+                    }
+                    if k == occluders.len() {
+                        occluders.push(Vec::new());
+                    }
+                    let proj = &mut occluders[k];
+                    proj.clear();
+                    proj.extend(part.iter().map(|&y| project(y)));
+                    let inside = clip_chain(&tri, &planes, clip);
+                    if inside.is_empty() {
+                        continue;
+                    }
+                    let m = inside.len();
+                    let a = 0.5
+                        * (0..m)
+                            .map(|i| {
+                                let (p, q) = (project(inside[i]), project(inside[(i + 1) % m]));
+                                p[0] * q[1] - q[0] * p[1]
+                            })
+                            .sum::<f64>();
+                    if a.abs() <= 1e-14 * parea {
+                        continue;
+                    }
+                    if a.abs() >= parea * (1.0 - 1e-12) {
+                        return Shade { candidates, ..dark };
+                    }
+                    if signed_area(proj) < 0.0 {
+                        proj.reverse();
+                    }
+                    k += 1;
+                }
+                if k == 0 {
+                    let e = self.radiance * contour_factor(x, n, &poly);
+                    return Shade { irradiance: e, region: Region::Lit, candidates };
+                }
+                let occluders: Vec<Vec<[f64; 2]>> =
+                    outlines(&occluders[..k]).into_iter().filter_map(|c| clip_box(c, lo, hi)).collect();
                 let solver = Solver { strategy: Strategy::List, precision: Precision::HIGH, multithreading: None };
                 let shapes = FloatOverlay::<[f64; 2], i32>::from_subj_and_clip_custom(
                     &poly2,
@@ -491,7 +530,7 @@ impl<'a> Shader<'a> {
                 for shape in &shapes {
                     for (k, contour) in shape.iter().enumerate() {
                         let pts: Vec<DVec3> = contour.iter().map(to3d).collect();
-                        let (f, a) = (contour_factor(xe, n, &pts), signed_area(contour).abs());
+                        let (f, a) = (contour_factor(x, n, &pts), signed_area(contour).abs());
                         let sign = if k == 0 { 1.0 } else { -1.0 };
                         total += sign * f;
                         visible += sign * a;
@@ -500,6 +539,26 @@ impl<'a> Shader<'a> {
                 let region = if visible <= 1e-12 * parea { Region::Umbra } else { Region::Penumbra };
                 let irradiance = if region == Region::Umbra { 0.0 } else { (self.radiance * total).max(0.0) };
                 Shade { irradiance, region, candidates }
+            }
+        }
+    }
+
+    /// The irradiance at `x` (normal `n`) with nothing in the way: the whole
+    /// light in front of the receiver (the upper bound of [`Shader::at`]).
+    pub fn unoccluded(&self, x: DVec3, n: DVec3, inward: Option<DVec3>) -> f64 {
+        let xe = self.evaluation_point(x, n, inward);
+        match &self.light {
+            LightGeom::Point(p) => {
+                let d = *p - xe;
+                let cos = n.dot(d);
+                if cos <= 0.0 { 0.0 } else { self.radiance * cos / d.length().powi(3) }
+            }
+            LightGeom::Polygon { vertices, n: ln, d: ld, .. } => {
+                if ln.dot(xe) <= *ld {
+                    return 0.0;
+                }
+                let poly = clip_polygon(vertices, &Plane { n: -n, d: -n.dot(xe) }, 0.0);
+                if poly.len() < 3 { 0.0 } else { self.radiance * contour_factor(x, n, &poly) }
             }
         }
     }

@@ -720,6 +720,18 @@ fn constrained_face(
         .filter(|fc| !outside[fc.fix().index()])
         .map(|fc| fc.vertices().map(|v| v.fix().index() as u32))
         .collect();
+    // The kept triangles must tile the face (a border that leaked in the
+    // flood fill, on a sliver narrower than the snap distance, would not).
+    let area2 =
+        |p: [Point2<f64>; 3]| 0.5 * ((p[1].x - p[0].x) * (p[2].y - p[0].y) - (p[2].x - p[0].x) * (p[1].y - p[0].y));
+    let face_area = area2(scene.triangle(f).map(|p| frame.to2d(p)));
+    let tiled: f64 = triangles
+        .iter()
+        .map(|t| area2(t.map(|i| cdt.vertex(FixedVertexHandle::from_index(i as usize)).position())))
+        .sum();
+    if (tiled - face_area).abs().partial_cmp(&(1e-9 * face_area)) != Some(std::cmp::Ordering::Less) {
+        return Ok(None);
+    }
     // Each constraint piece as mesh edges: itself, or the chain of
     // constraint edges later crossings split it into.
     let mut curve_edges = Vec::new();
