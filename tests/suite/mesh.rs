@@ -162,10 +162,10 @@ fn check_tiling(s: &Scene, mesh: &Mesh) {
         assert!(cr.dot(n) > 0.0, "triangle {t} of face {f} is not counter-clockwise");
         area[f as usize] += 0.5 * cr.length();
     }
-    for f in 0..s.triangles.len() {
+    for (f, got) in area.iter().enumerate() {
         let [p, q, r] = s.triangle(f as u32);
         let want = 0.5 * (q - p).cross(r - p).length();
-        assert!((area[f] - want).abs() <= 1e-9 * want, "face {f}: mesh area {} vs {want}", area[f]);
+        assert!((got - want).abs() <= 1e-9 * want, "face {f}: mesh area {got} vs {want}");
     }
 }
 
