@@ -106,6 +106,7 @@ fn check_curves_covered(s: &Scene, mesh: &Mesh, opt: &MeshOptions) {
     let tol = (opt.arc_tolerance + 10.0 * opt.snap_tolerance) * diag;
     assert_eq!(mesh.stats.untraced, 0, "{:?}", mesh.stats);
     assert_eq!(mesh.stats.fallback_faces, 0, "{:?}", mesh.stats);
+    assert_eq!(mesh.stats.border_splits, 0, "{:?}", mesh.stats);
     let mut by_curve: HashMap<u32, Vec<[u32; 2]>> = HashMap::new();
     for e in &mesh.curve_edges {
         by_curve.entry(e.curve).or_default().push(e.vertices);
@@ -122,16 +123,31 @@ fn check_curves_covered(s: &Scene, mesh: &Mesh, opt: &MeshOptions) {
                 assert!(d <= tol, "curve {ci}: mesh vertex {i} is {d} off the curve");
             }
         }
-        // The ends are vertices of the chain, and the chain connects them.
-        let near = |p: DVec3| {
-            edges
-                .iter()
-                .flatten()
-                .copied()
-                .find(|&i| mesh.vertices[i as usize].distance(p) <= 2.0 * opt.snap_tolerance * diag)
+        // The ends are vertices of the chain, and the chain connects them;
+        // an end computed past its face's border (an EEE end located to its
+        // parameter tolerance) is cut at the border, by less than 1e-5 of
+        // the diagonal.
+        let [p, q, r] = s.triangle(c.face);
+        let nrm = (q - p).cross(r - p).normalize();
+        let outside = |x: DVec3| {
+            (0..3)
+                .map(|k| {
+                    let (u, w) = ([p, q, r][k], [p, q, r][(k + 1) % 3]);
+                    -nrm.cross(w - u).normalize().dot(x - u)
+                })
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
+        let near = |x: DVec3| {
+            let out = outside(x);
+            assert!(out <= 1e-5 * diag, "curve {ci}: end {x} is {out} outside its face");
+            let at = |i: u32| mesh.vertices[i as usize].distance(x);
+            let best = edges.iter().flatten().copied().min_by(|&i, &j| at(i).total_cmp(&at(j))).unwrap();
+            if out <= 0.5 * opt.snap_tolerance * diag {
+                assert!(at(best) <= 2.0 * opt.snap_tolerance * diag, "curve {ci}: no vertex at its end {x}");
+            }
+            best
         };
         let (a, b) = (near(c.points[0]), near(c.points[1]));
-        let (a, b) = (a.unwrap_or_else(|| panic!("curve {ci}: no vertex at its start")), b.expect("end vertex"));
         let mut seen = vec![a];
         let mut stack = vec![a];
         while let Some(x) = stack.pop() {

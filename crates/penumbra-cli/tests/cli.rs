@@ -131,3 +131,141 @@ fn errors_have_messages_and_distinct_exit_codes() {
     }
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// The header of a PLY file and the offset of its body.
+fn ply_header(bytes: &[u8]) -> (Vec<String>, usize) {
+    let end = bytes.windows(11).position(|w| w == b"end_header\n").expect("a PLY header") + 11;
+    (String::from_utf8_lossy(&bytes[..end]).lines().map(String::from).collect(), end)
+}
+
+#[test]
+fn mesh_and_image_outputs() {
+    let (ply, png, obj, ascii) = (tmp("m.ply"), tmp("m.png"), tmp("m.obj"), tmp("a.ply"));
+    let (code, out, err) = penumbra(&[
+        "run",
+        "scenes/cornell_box.toml",
+        "--classes",
+        "all",
+        "--mesh",
+        ply.to_str().unwrap(),
+        "--image",
+        png.to_str().unwrap(),
+        "--image-curves",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("mesh:") && out.contains("vertices"), "{out}");
+    // Binary PLY: the documented schema, and a body of exactly the declared size.
+    let bytes = std::fs::read(&ply).unwrap();
+    let (header, body) = ply_header(&bytes);
+    assert_eq!(header[1], "format binary_little_endian 1.0");
+    let count = |what: &str| {
+        header.iter().find_map(|l| l.strip_prefix(&format!("element {what} "))).unwrap().parse::<usize>().unwrap()
+    };
+    let (nv, nf) = (count("vertex"), count("face"));
+    for p in ["double x", "double y", "double z", "double irradiance", "uchar red", "uchar green", "uchar blue"] {
+        assert!(header.contains(&format!("property {p}")), "{p}");
+    }
+    assert!(header.contains(&"property list uchar int vertex_indices".to_string()));
+    assert!(header.contains(&"property int source_face".to_string()));
+    assert!(header.contains(&"property uchar region".to_string()));
+    assert_eq!(bytes.len() - body, nv * (4 * 8 + 3) + nf * (1 + 3 * 4 + 4 + 1));
+    // Faces: indices in range, source faces in range of the 34-triangle
+    // input (light triangles included), regions 0..=2, every input triangle
+    // but the light's named at least once.
+    let mut sources = std::collections::BTreeSet::new();
+    let mut regions = [0usize; 3];
+    let mut at = body + nv * 35;
+    for _ in 0..nf {
+        assert_eq!(bytes[at], 3);
+        for k in 0..3 {
+            let i = i32::from_le_bytes(bytes[at + 1 + 4 * k..at + 5 + 4 * k].try_into().unwrap());
+            assert!((0..nv as i32).contains(&i));
+        }
+        sources.insert(i32::from_le_bytes(bytes[at + 13..at + 17].try_into().unwrap()));
+        regions[bytes[at + 17] as usize] += 1;
+        at += 18;
+    }
+    assert!(regions.iter().all(|&r| r > 0), "umbra, penumbra and lit all present: {regions:?}");
+    let obj_tris = std::fs::read_to_string(root().join("scenes/cornell_box.obj"))
+        .unwrap()
+        .lines()
+        .filter(|l| l.starts_with("f "))
+        .map(|l| l.split_whitespace().count() - 3)
+        .sum::<usize>();
+    assert!(sources.len() < obj_tris && sources.len() >= obj_tris - 2, "{} of {obj_tris}", sources.len());
+    assert!(*sources.iter().next_back().unwrap() < obj_tris as i32);
+    // PNG: the signature and the default 960 × 720 size.
+    let img = std::fs::read(&png).unwrap();
+    assert_eq!(&img[..8], b"\x89PNG\r\n\x1a\n");
+    assert_eq!(u32::from_be_bytes(img[16..20].try_into().unwrap()), 960);
+    assert_eq!(u32::from_be_bytes(img[20..24].try_into().unwrap()), 720);
+
+    // ASCII PLY and OBJ agree with the binary one on the counts.
+    let (code, _, err) = penumbra(&[
+        "run",
+        "scenes/cornell_box.toml",
+        "--classes",
+        "all",
+        "--mesh",
+        ascii.to_str().unwrap(),
+        "--mesh-format",
+        "ascii",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let text = std::fs::read_to_string(&ascii).unwrap();
+    let (header, _) = ply_header(text.as_bytes());
+    assert_eq!(header[1], "format ascii 1.0");
+    assert_eq!(text.lines().count(), header.len() + nv + nf);
+    let (code, _, err) =
+        penumbra(&["run", "scenes/cornell_box.toml", "--classes", "all", "--mesh", obj.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let text = std::fs::read_to_string(&obj).unwrap();
+    assert_eq!(text.lines().filter(|l| l.starts_with("v ") && l.split_whitespace().count() == 7).count(), nv);
+    assert_eq!(text.lines().filter(|l| l.starts_with("f ")).count(), nf);
+    for p in [ply, png, obj, ascii] {
+        let _ = std::fs::remove_file(p);
+    }
+}
+
+#[test]
+fn mesh_flag_errors_leave_no_file() {
+    let cases: [(&[&str], i32, &str); 7] = [
+        (&["--mesh", "OUT.stl"], 2, "--mesh: expected a .ply or .obj file"),
+        (&["--image", "OUT.jpg"], 2, "--image: expected a .png file"),
+        (&["--mesh", "OUT.ply", "--shading", "mc:0"], 2, "mc:N"),
+        (&["--mesh", "OUT.ply", "--shading", "fast"], 2, "--shading"),
+        (&["--mesh", "OUT.ply", "--max-edge=-1"], 2, "--max-edge"),
+        (&["--mesh", "OUT.ply", "--min-angle", "45"], 2, "--min-angle"),
+        (&["--mesh", "OUT.ply", "--mesh-format", "text"], 2, "text"),
+    ];
+    for (k, (flags, want, msg)) in cases.iter().enumerate() {
+        let out = tmp(&format!("bad{k}"));
+        let args: Vec<String> = flags.iter().map(|f| f.replace("OUT", out.to_str().unwrap())).collect();
+        let mut all = vec!["run", "scenes/tiny/box.toml"];
+        all.extend(args.iter().map(String::as_str));
+        let (code, _, err) = penumbra(&all);
+        assert_eq!(code, *want, "{flags:?}: {err}");
+        assert!(err.contains(msg), "{flags:?}: {err}");
+        for ext in ["stl", "jpg", "ply", "png"] {
+            assert!(!out.with_extension(ext).exists() && !out.exists(), "{flags:?} left a file");
+        }
+    }
+    // A segment light has no area to shade with: a clear error, no file.
+    let dir = tmp("seg");
+    std::fs::create_dir_all(&dir).unwrap();
+    let manifest = dir.join("seg.toml");
+    let obj = root().join("scenes/tiny/touch.obj");
+    std::fs::write(&manifest, format!("obj = {:?}\n[light]\nvertices = [[0.0, 4.0, 0.0], [1.0, 4.0, 0.0]]\n", obj))
+        .unwrap();
+    let ply = dir.join("m.ply");
+    let (code, _, err) = penumbra(&["run", manifest.to_str().unwrap(), "--mesh", ply.to_str().unwrap()]);
+    assert_eq!(code, 7, "{err}");
+    assert!(err.contains("segment"), "{err}");
+    assert!(!ply.exists());
+    // Unshaded, the same scene meshes.
+    let (code, _, err) =
+        penumbra(&["run", manifest.to_str().unwrap(), "--mesh", ply.to_str().unwrap(), "--shading", "none"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(ply.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -121,6 +121,59 @@ fn place(scene: &Scene, f: u32, x: DVec3, snap: f64) -> Place {
     Place::Interior(x)
 }
 
+/// The parts of polyline `pts` (in the plane of triangle `t`) within `snap / 2`
+/// of the triangle: a curve computed a little past the edge it ends on (an
+/// EEE end located to its parameter tolerance) is cut at that edge.
+fn clip_to_face(pts: &[DVec3], t: [DVec3; 3], snap: f64) -> Vec<Vec<DVec3>> {
+    let n = (t[1] - t[0]).cross(t[2] - t[0]).normalize();
+    // Signed distance inside each side, in the face's plane.
+    let side = |k: usize, x: DVec3| {
+        let (p, q) = (t[k], t[(k + 1) % 3]);
+        n.cross(q - p).normalize().dot(x - p) + 0.5 * snap
+    };
+    let mut pieces: Vec<Vec<DVec3>> = Vec::new();
+    let mut cur: Vec<DVec3> = Vec::new();
+    for w in pts.windows(2) {
+        let (p, q) = (w[0], w[1]);
+        let (mut t0, mut t1) = (0.0f64, 1.0f64);
+        for k in 0..3 {
+            let (dp, dq) = (side(k, p), side(k, q));
+            if dp < 0.0 && dq < 0.0 {
+                t0 = 1.0;
+                t1 = 0.0;
+                break;
+            }
+            if dp < 0.0 {
+                t0 = t0.max(dp / (dp - dq));
+            } else if dq < 0.0 {
+                t1 = t1.min(dp / (dp - dq));
+            }
+        }
+        if t0 > t1 {
+            if cur.len() >= 2 {
+                pieces.push(std::mem::take(&mut cur));
+            }
+            cur.clear();
+            continue;
+        }
+        let (a, b) = (if t0 > 0.0 { p.lerp(q, t0) } else { p }, if t1 < 1.0 { p.lerp(q, t1) } else { q });
+        if cur.last() != Some(&a) {
+            if cur.len() >= 2 {
+                pieces.push(std::mem::take(&mut cur));
+            }
+            cur = vec![a];
+        }
+        cur.push(b);
+        if t1 < 1.0 {
+            pieces.push(std::mem::take(&mut cur));
+        }
+    }
+    if cur.len() >= 2 {
+        pieces.push(cur);
+    }
+    pieces
+}
+
 /// The curve as points on its face: segments exactly, conic arcs flattened
 /// within `tol`, the ends always the curve's own end points.
 fn curve_points(c: &Curve, tol: f64) -> Vec<DVec3> {
@@ -212,18 +265,20 @@ pub fn build_mesh(scene: &Scene, curves: &[Curve], opt: &MeshOptions) -> Result<
         if let Some(p) = pts.iter().find(|p| !p.is_finite()) {
             return Err(MeshError::NonFinite { face: c.face, point: p.to_array() });
         }
-        let places: Vec<Place> = pts
-            .iter()
-            .map(|&p| {
-                let pl = place(scene, c.face, p, snap);
-                if let Place::Edge(e, t) = pl {
-                    edge_params[e as usize].push(t);
-                }
-                pl
-            })
-            .collect();
-        for w in places.windows(2) {
-            segments[c.face as usize].push((w[0], w[1], ci as u32));
+        for piece in clip_to_face(&pts, scene.triangle(c.face), snap) {
+            let places: Vec<Place> = piece
+                .iter()
+                .map(|&p| {
+                    let pl = place(scene, c.face, p, snap);
+                    if let Place::Edge(e, t) = pl {
+                        edge_params[e as usize].push(t);
+                    }
+                    pl
+                })
+                .collect();
+            for w in places.windows(2) {
+                segments[c.face as usize].push((w[0], w[1], ci as u32));
+            }
         }
     }
     // Refinement splits every scene edge evenly, once for both its faces.
