@@ -348,8 +348,7 @@ fn check_against_monte_carlo(name: &str) {
     for i in (0..mesh.vertices.len()).step_by(stride).take(500) {
         let f = mesh.vertex_face[i];
         let nrm = mesh.group_normals[mesh.vertex_group[i] as usize];
-        let [a, b, c] = s.triangle(f);
-        let inward = Some((a + b + c) / 3.0);
+        let inward = Some(mesh.vertex_toward[i]);
         let exact = sh.at(mesh.vertices[i], nrm, Some(f), inward, &mut scratch);
         let mc = sh.monte_carlo(mesh.vertices[i], nrm, Some(f), inward, n, 0x5eed + i as u64);
         let floor = sh.unoccluded(mesh.vertices[i], nrm, inward) / n as f64;
@@ -518,5 +517,27 @@ fn sliver_faces_and_awkward_lights_complete() {
         // Only the ceiling's outside (facing up) sees the light.
         let up = mesh.group_normals[mesh.vertex_group[i] as usize].y > 0.5 && mesh.vertices[i].y == 3.0;
         assert!(e.is_finite() && (*e > 0.0) == up, "vertex {i} at {}: {e}", mesh.vertices[i]);
+    }
+}
+
+#[test]
+fn dbg_tmp() {
+    let s = scene("cornell_box.toml");
+    let (mesh, accel) = mesh_of(&s, &MeshOptions { max_edge: Some(0.05), ..MeshOptions::default() });
+    let sh = Shader::new(&s, accel.as_ref()).unwrap();
+    let lit = sh.shade_mesh(&mesh);
+    eprintln!("{:?} curves {} d0 {}", mesh.stats, mesh.curves.len(), mesh.curve_d0.iter().filter(|x| **x).count());
+    let mut scratch = Default::default();
+    // per face: worst error on a grid of points
+    for (t, tri) in mesh.triangles.iter().enumerate() {
+        let [a, b, c] = mesh.triangle(t);
+        let f = mesh.triangle_face[t];
+        let n = mesh.group_normals[mesh.vertex_group[tri[0] as usize] as usize];
+        let p = (a + b + c) / 3.0;
+        let interp = tri.iter().map(|&i| lit.irradiance[i as usize]).sum::<f64>() / 3.0;
+        let ex = sh.at(p, n, Some(f), None, &mut scratch).irradiance;
+        if (interp - ex).abs() > 0.01 {
+            eprintln!("tri {t} face {f} src {} centroid {p:?} interp {interp:.4} exact {ex:.4} verts {:?}", mesh.source_face[t], tri.map(|i| (mesh.vertices[i as usize], lit.irradiance[i as usize])));
+        }
     }
 }

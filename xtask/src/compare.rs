@@ -329,6 +329,23 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         }
     };
     lap("scaling", &mut phases);
+    // The discontinuity mesh against a uniform one, from a run of every
+    // class the scene calls for through the default structure.
+    status("mesh");
+    let mesh = (|| {
+        let (accel, _) = penumbra_cli::build_accel(penumbra::structures::DEFAULT, &scene).map_err(|e| e.to_string())?;
+        let all = Config { classes: ClassSpec::List(resolved.clone()), ..cfg.clone() };
+        let r = penumbra::propagate::run(&scene, accel.as_ref(), &all, None).map_err(|e| e.to_string())?;
+        crate::mesh_accuracy::run(&scene, accel.as_ref(), &r.curves, opts.quick, &out)
+    })();
+    let mesh = match mesh {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("error: mesh: {e}");
+            return 7;
+        }
+    };
+    lap("discontinuity mesh against uniform", &mut phases);
     bar.finish_and_clear();
     let mut md = markdown(&scene.name, &rows, perfect.as_ref(), &bad, repeats);
     md.push_str(&crate::sweeps::sweep_tables(&sweep));
@@ -336,6 +353,8 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     md.push_str(&crate::sweeps::tolerance_table(&tolerance));
     md.push('\n');
     md.push_str(&crate::sweeps::scaling_table(&scale));
+    md.push('\n');
+    md.push_str(&crate::mesh_accuracy::table(&mesh));
     md.push_str("\n## Run time of this command\n\n| phase | wall time [s] |\n|---|---:|\n");
     for (name, t) in &phases {
         let _ = writeln!(md, "| {name} | {t:.1} |");
@@ -351,6 +370,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         "sweeps": sweep,
         "eee_tolerance": tolerance,
         "scaling": scale,
+        "mesh": mesh,
     }))
     .expect("reports serialise");
     if let Err(e) = std::fs::create_dir_all(&out)
@@ -360,7 +380,12 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         eprintln!("error: {}: {e}", out.display());
         return 8;
     }
-    match crate::sweeps::plots(&out, &sweep, &scale, &tolerance, &scene.name) {
+    match crate::sweeps::plots(&out, &sweep, &scale, &tolerance, &scene.name)
+        .and_then(|mut f| Ok({
+            f.extend(crate::mesh_accuracy::plots(&out, &mesh)?);
+            f
+        }))
+    {
         Ok(files) => eprintln!("wrote {}, report.json and plots {}", out.join("report.md").display(), files.join(", ")),
         Err(e) => {
             eprintln!("error: plots: {e}");

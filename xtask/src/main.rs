@@ -4,6 +4,7 @@
 //! dependencies.
 
 mod compare;
+mod mesh_accuracy;
 mod long;
 mod perfect;
 mod rng;

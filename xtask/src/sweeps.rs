@@ -448,7 +448,7 @@ pub fn register_font() {
     let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
 }
 
-fn palette(i: usize) -> RGBColor {
+pub(crate) fn palette(i: usize) -> RGBColor {
     const C: [RGBColor; 10] = [
         RGBColor(31, 119, 180),
         RGBColor(255, 127, 14),
@@ -465,7 +465,7 @@ fn palette(i: usize) -> RGBColor {
 }
 
 /// Tick positions 1, 2, 5 × 10^k inside [lo, hi] (at least two).
-fn keys(lo: f64, hi: f64) -> Vec<f64> {
+pub(crate) fn keys(lo: f64, hi: f64) -> Vec<f64> {
     // 1-2-5 per decade; on a range too narrow for three of them, every
     // integer mantissa (and halves); failing that, three points inside.
     let per_decade = |ms: &[f64]| {
@@ -494,7 +494,7 @@ fn keys(lo: f64, hi: f64) -> Vec<f64> {
 }
 
 /// A number with three significant digits.
-fn sig(v: f64) -> String {
+pub(crate) fn sig(v: f64) -> String {
     if v == 0.0 || !v.is_finite() {
         return format!("{v}");
     }
@@ -504,7 +504,7 @@ fn sig(v: f64) -> String {
 }
 
 /// 1.2M, 350k, 42 …
-fn si(v: f64) -> String {
+pub(crate) fn si(v: f64) -> String {
     if v >= 1e6 {
         format!("{:.1}M", v / 1e6)
     } else if v >= 1e3 {
@@ -712,7 +712,7 @@ where
 }
 
 /// The series legend at `position`, then the finished plot.
-fn legend_and_present<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+pub(crate) fn legend_and_present<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
     chart: &mut ChartContext<'a, DB, CT>,
     root: &DrawingArea<DB, plotters::coord::Shift>,
     position: SeriesLabelPosition,

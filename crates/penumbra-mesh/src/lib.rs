@@ -34,12 +34,15 @@
 //! curves); must not depend on any concrete acceleration structure or on the
 //! CLI.
 
+mod d0;
 pub mod io;
 pub mod render;
 pub mod shade;
 mod triangulate;
 
 pub use triangulate::build_mesh;
+/// The `image` crate the renderer draws with (its `RgbImage` is returned).
+pub use image;
 
 use glam::DVec3;
 use penumbra_propagate::Curve;
@@ -165,6 +168,8 @@ pub struct MeshStats {
     /// a fan of their border points around the centroid, without their
     /// curves (0 on every committed scene).
     pub fallback_faces: usize,
+    /// Vertex copies made along D0 curves (one per extra side).
+    pub d0_copies: usize,
 }
 
 impl MeshStats {
@@ -179,6 +184,7 @@ impl MeshStats {
         self.border_splits += o.border_splits;
         self.untraced += o.untraced;
         self.fallback_faces += o.fallback_faces;
+        self.d0_copies += o.d0_copies;
     }
 }
 
@@ -191,9 +197,12 @@ pub struct Mesh {
     pub vertices: Vec<DVec3>,
     /// Per vertex: its plane group.
     pub vertex_group: Vec<u32>,
-    /// Per vertex: a scene face of its group that holds it (the face whose
-    /// interior its lighting is the limit from).
+    /// Per vertex: a scene face of its group that holds it.
     pub vertex_face: Vec<u32>,
+    /// Per vertex: the centroid of its widest incident triangle, the side its
+    /// lighting is the limit from. Along a D0 curve (where the occluder touches the
+    /// receiver and the irradiance jumps) each side has its own vertex.
+    pub vertex_toward: Vec<DVec3>,
     /// Per group: the unit normal of its faces.
     pub group_normals: Vec<DVec3>,
     /// Triangles (counter-clockwise seen from the front of their face).
@@ -207,6 +216,13 @@ pub struct Mesh {
     pub curve_edges: Vec<CurveEdge>,
     /// The curves the mesh was built from, in the run's order.
     pub curves: Vec<Curve>,
+    /// Per curve: whether it is D0 (it lies on a scene edge that generates
+    /// it: the occluder touches the receiver there).
+    pub curve_d0: Vec<bool>,
+    /// Mesh edges where other geometry touches the face (a scene edge lying
+    /// in its plane, as a box's bottom edges on the floor): D0 lines, where
+    /// the irradiance jumps, inserted like curves.
+    pub contact_edges: Vec<[u32; 2]>,
     /// What building it did.
     pub stats: MeshStats,
 }

@@ -629,26 +629,22 @@ impl<'a> Shader<'a> {
             .into_par_iter()
             .map(|i| {
                 let f = mesh.vertex_face[i];
-                let [a, b, c] = self.scene.triangle(f);
                 let n = mesh.group_normals[mesh.vertex_group[i] as usize];
-                self.monte_carlo(mesh.vertices[i], n, Some(f), Some((a + b + c) / 3.0), samples, i as u64).mean
+                self.monte_carlo(mesh.vertices[i], n, Some(f), Some(mesh.vertex_toward[i]), samples, i as u64).mean
             })
             .collect()
     }
 
-    /// The lighting of every vertex (as the limit from inside its face) and
-    /// the region of every triangle (at its centroid), in parallel.
+    /// The lighting of every vertex (as the limit from inside its
+    /// triangles, [`Mesh::vertex_toward`]) and the region of every triangle
+    /// (at its centroid), in parallel.
     pub fn shade_mesh(&self, mesh: &Mesh) -> Lighting {
-        let centroid = |f: u32| {
-            let [a, b, c] = self.scene.triangle(f);
-            (a + b + c) / 3.0
-        };
         let verts: Vec<Shade> = (0..mesh.vertices.len())
             .into_par_iter()
             .map_init(ShadeScratch::default, |s, i| {
                 let f = mesh.vertex_face[i];
                 let n = mesh.group_normals[mesh.vertex_group[i] as usize];
-                self.at(mesh.vertices[i], n, Some(f), Some(centroid(f)), s)
+                self.at(mesh.vertices[i], n, Some(f), Some(mesh.vertex_toward[i]), s)
             })
             .collect();
         let tris: Vec<Shade> = (0..mesh.triangles.len())

@@ -101,6 +101,87 @@ impl Frame {
     }
 }
 
+/// The tag of a contact segment among a face's curve segments.
+const CONTACT: u32 = u32::MAX;
+
+/// Every (face, segment) where a scene edge lies in the face's plane (within
+/// `snap`) and crosses its interior, the edge not lying wholly among faces
+/// of that plane (a box's bottom edges on the floor count; the diagonal of
+/// its bottom face, between two faces in the floor's plane, does not). Faces
+/// are looked up through a uniform grid of their bounding boxes.
+fn contacts(scene: &Scene, snap: f64) -> Vec<(u32, DVec3, DVec3)> {
+    let nf = scene.triangles.len();
+    if nf == 0 {
+        return Vec::new();
+    }
+    let (lo, hi) = scene.bounds();
+    let res = ((nf as f64).cbrt() * 2.0).clamp(1.0, 128.0) as i64;
+    let size = (hi - lo).max(DVec3::splat(1e-300)) / res as f64;
+    let cell = |p: DVec3| ((p - lo) / size).floor().as_i64vec3().clamp(glam::I64Vec3::ZERO, glam::I64Vec3::splat(res - 1));
+    let mut grid: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
+    for f in 0..nf as u32 {
+        let [a, b, c] = scene.triangle(f);
+        let (l, h) = (cell(a.min(b).min(c) - snap), cell(a.max(b).max(c) + snap));
+        for x in l.x..=h.x {
+            for y in l.y..=h.y {
+                for z in l.z..=h.z {
+                    grid.entry([x, y, z]).or_default().push(f);
+                }
+            }
+        }
+    }
+    let in_plane = |f: u32, p: DVec3| {
+        let [a, b, c] = scene.triangle(f);
+        (b - a).cross(c - a).normalize().dot(p - a).abs() <= snap
+    };
+    let mut out: Vec<(u32, DVec3, DVec3)> = scene
+        .adjacency
+        .edges
+        .par_iter()
+        .flat_map_iter(|e| {
+            let (p, q) = (scene.vertices[e.v[0] as usize], scene.vertices[e.v[1] as usize]);
+            let (l, h) = (cell(p.min(q) - snap), cell(p.max(q) + snap));
+            let mut cands = Vec::new();
+            for x in l.x..=h.x {
+                for y in l.y..=h.y {
+                    for z in l.z..=h.z {
+                        cands.extend(grid.get(&[x, y, z]).into_iter().flatten().copied());
+                    }
+                }
+            }
+            cands.sort_unstable();
+            cands.dedup();
+            let mut found = Vec::new();
+            for f in cands {
+                if e.faces.contains(&f) || !in_plane(f, p) || !in_plane(f, q) {
+                    continue;
+                }
+                if e.wings.iter().all(|&w| in_plane(f, scene.vertices[w as usize])) {
+                    continue;
+                }
+                let tri = scene.triangle(f);
+                for piece in clip_to_face(&[p, q], tri, snap) {
+                    let (a, b) = (piece[0], piece[piece.len() - 1]);
+                    // Not along the face's own border.
+                    let mid = 0.5 * (a + b);
+                    let on_border = (0..3).any(|k| {
+                        let (u, w) = (tri[k], tri[(k + 1) % 3]);
+                        let d = w - u;
+                        let t = ((mid - u).dot(d) / d.length_squared()).clamp(0.0, 1.0);
+                        (u + t * d).distance(mid) <= snap
+                    });
+                    if a.distance(b) > 2.0 * snap && !on_border {
+                        found.push((f, a, b));
+                    }
+                }
+            }
+            found
+        })
+        .collect();
+    out.sort_by(|x, y| x.0.cmp(&y.0).then(x.1.to_array().partial_cmp(&y.1.to_array()).unwrap_or(std::cmp::Ordering::Equal)));
+    out
+}
+
 /// Where `x` lies on face `f`: a corner or edge within `snap`, else inside.
 fn place(scene: &Scene, f: u32, x: DVec3, snap: f64) -> Place {
     let ids = scene.triangles[f as usize];
@@ -281,6 +362,26 @@ pub fn build_mesh(scene: &Scene, curves: &[Curve], opt: &MeshOptions) -> Result<
             }
         }
     }
+    // Where other geometry touches a face (an edge of it lying in the face's
+    // plane and crossing its interior, as a box's bottom edges on the floor),
+    // the irradiance jumps: those lines are D0 constraints too.
+    for (f, a, b) in contacts(scene, snap) {
+        for piece in clip_to_face(&[a, b], scene.triangle(f), snap) {
+            let places: Vec<Place> = piece
+                .iter()
+                .map(|&p| {
+                    let pl = place(scene, f, p, snap);
+                    if let Place::Edge(e, t) = pl {
+                        edge_params[e as usize].push(t);
+                    }
+                    pl
+                })
+                .collect();
+            for w in places.windows(2) {
+                segments[f as usize].push((w[0], w[1], CONTACT));
+            }
+        }
+    }
     // Refinement splits every scene edge evenly, once for both its faces.
     if let Some(h) = opt.max_edge.map(|m| m * diag) {
         for (e, list) in edge_params.iter_mut().enumerate() {
@@ -334,12 +435,15 @@ pub fn build_mesh(scene: &Scene, curves: &[Curve], opt: &MeshOptions) -> Result<
         vertices: Vec::new(),
         vertex_group: Vec::new(),
         vertex_face: Vec::new(),
+        vertex_toward: Vec::new(),
         group_normals,
         triangles: Vec::new(),
         triangle_face: Vec::new(),
         source_face: Vec::new(),
         curve_edges: Vec::new(),
         curves: curves.to_vec(),
+        curve_d0: Vec::new(),
+        contact_edges: Vec::new(),
         stats,
     };
     let mut index: HashMap<(u32, Key), u32> = HashMap::new();
@@ -365,12 +469,20 @@ pub fn build_mesh(scene: &Scene, curves: &[Curve], opt: &MeshOptions) -> Result<
         }
         for (e, c) in fm.curve_edges {
             let [a, b] = e.map(|i| ids[i as usize]);
-            mesh.curve_edges.push(CurveEdge { vertices: [a.min(b), a.max(b)], curve: c });
+            if c == CONTACT {
+                mesh.contact_edges.push([a.min(b), a.max(b)]);
+            } else {
+                mesh.curve_edges.push(CurveEdge { vertices: [a.min(b), a.max(b)], curve: c });
+            }
         }
         mesh.stats.add(&fm.stats);
     }
     mesh.curve_edges.sort_unstable_by_key(|c| (c.curve, c.vertices));
     mesh.curve_edges.dedup();
+    mesh.contact_edges.sort_unstable();
+    mesh.contact_edges.dedup();
+    let d0 = crate::d0::d0_curves(scene, curves, snap);
+    crate::d0::split(scene, &mut mesh, &d0);
     Ok(mesh)
 }
 
@@ -687,6 +799,48 @@ fn constrained_face(
         }
     }
     let segs = resolve_arrangement(&mut points, dedup_segments(segs), &mut stats);
+    // Refinement: a triangular lattice of spacing `h` over the face, its
+    // points kept half a spacing from the border and a third from every
+    // curve (the border's own points are spaced by `h` already).
+    if let Some(m) = opt.max_edge {
+        let h = m * diag;
+        let corners = scene.triangle(f).map(|p| frame.to2d(p));
+        let c2 = corners.map(|p| [p.x, p.y]);
+        let (lo, hi) = (
+            [c2[0][0].min(c2[1][0]).min(c2[2][0]), c2[0][1].min(c2[1][1]).min(c2[2][1])],
+            [c2[0][0].max(c2[1][0]).max(c2[2][0]), c2[0][1].max(c2[1][1]).max(c2[2][1])],
+        );
+        let seg_dist = |q: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+            let d = [b[0] - a[0], b[1] - a[1]];
+            let l2 = d[0] * d[0] + d[1] * d[1];
+            let t = if l2 > 0.0 { (((q[0] - a[0]) * d[0] + (q[1] - a[1]) * d[1]) / l2).clamp(0.0, 1.0) } else { 0.0 };
+            (a[0] + t * d[0] - q[0]).hypot(a[1] + t * d[1] - q[1])
+        };
+        let inside = |q: [f64; 2]| (0..3).all(|k| orient(c2[k], c2[(k + 1) % 3], q) > 0.0);
+        let curve_segs: Vec<([f64; 2], [f64; 2])> = segs
+            .iter()
+            .filter(|s| !s.border)
+            .map(|s| (points.pts[s.a as usize].p2, points.pts[s.b as usize].p2))
+            .collect();
+        let dy = h * 3f64.sqrt() / 2.0;
+        let rows = ((hi[1] - lo[1]) / dy).floor() as i64;
+        for r in 1..=rows {
+            let y = lo[1] + r as f64 * dy;
+            let shift = if r % 2 == 0 { 0.0 } else { 0.5 * h };
+            let cols = ((hi[0] - lo[0]) / h).ceil() as i64;
+            for c in 0..=cols {
+                let q = [lo[0] + shift + c as f64 * h, y];
+                if !inside(q) || (0..3).any(|k| seg_dist(q, c2[k], c2[(k + 1) % 3]) < 0.5 * h) {
+                    continue;
+                }
+                if curve_segs.iter().any(|&(a, b)| seg_dist(q, a, b) < h / 3.0) {
+                    continue;
+                }
+                points.add(Pt { key: None, p3: frame.to3d(Point2::new(q[0], q[1])), p2: q }, false);
+                stats.refinement_vertices += 1;
+            }
+        }
+    }
 
     // The triangulation: every point, then the border constraints, then the
     // curve constraints that do not cross one already in.
@@ -723,15 +877,16 @@ fn constrained_face(
             added.push((ha, hb, &s.curves));
         }
     }
-    if let Some(m) = opt.max_edge {
-        let h = m * diag;
+    if opt.max_edge.is_some() && opt.min_angle_deg > 0.0 {
+        // Then spade's refinement for the minimum angle, at most doubling
+        // the vertex count (a small angle between two curves cannot be
+        // refined away).
         let n0 = cdt.num_vertices();
         let params = RefinementParameters::<f64>::new()
-            .with_max_allowed_area(0.5 * h * h * 3f64.sqrt() / 2.0)
             .with_angle_limit(spade::AngleLimit::from_deg(opt.min_angle_deg))
             .keep_constraint_edges()
             .exclude_outer_faces(true)
-            .with_max_additional_vertices(1 << 20);
+            .with_max_additional_vertices(n0);
         cdt.refine(params);
         stats.refinement_vertices += cdt.num_vertices() - n0;
     }
