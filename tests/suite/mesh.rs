@@ -148,11 +148,14 @@ fn check_curves_covered(s: &Scene, mesh: &Mesh, opt: &MeshOptions) {
             best
         };
         let (a, b) = (near(c.points[0]), near(c.points[1]));
+        // Joined by position: a vertex on a D0 line has a copy per side.
+        let at = |i: u32| mesh.vertices[i as usize].to_array().map(f64::to_bits);
+        let (a, b) = (at(a), at(b));
         let mut seen = vec![a];
         let mut stack = vec![a];
         while let Some(x) = stack.pop() {
             for e in edges {
-                for (p, q) in [(e[0], e[1]), (e[1], e[0])] {
+                for (p, q) in [(at(e[0]), at(e[1])), (at(e[1]), at(e[0]))] {
                     if p == x && !seen.contains(&q) {
                         seen.push(q);
                         stack.push(q);
@@ -341,6 +344,7 @@ fn check_against_monte_carlo(name: &str) {
         (mesh, accel) = mesh_of(&s, &MeshOptions { max_edge: Some(0.03), ..MeshOptions::default() });
     }
     let sh = Shader::new(&s, accel.as_ref()).unwrap();
+    let sh = sh.for_mesh(&mesh);
     let n = 4096;
     let stride = (mesh.vertices.len() / 500).max(1);
     let mut scratch = Default::default();
@@ -520,24 +524,51 @@ fn sliver_faces_and_awkward_lights_complete() {
     }
 }
 
+/// D0 lines: a box standing on the floor, and one sunk into it. The lines
+/// where they meet the floor are in the mesh, each vertex there has a copy
+/// per side, and each copy's value is the limit from its side (checked
+/// against Monte Carlo from the same side): 0 under the box, light beside.
 #[test]
-fn dbg_tmp() {
-    let s = scene("cornell_box.toml");
-    let (mesh, accel) = mesh_of(&s, &MeshOptions { max_edge: Some(0.05), ..MeshOptions::default() });
-    let sh = Shader::new(&s, accel.as_ref()).unwrap();
-    let lit = sh.shade_mesh(&mesh);
-    eprintln!("{:?} curves {} d0 {}", mesh.stats, mesh.curves.len(), mesh.curve_d0.iter().filter(|x| **x).count());
-    let mut scratch = Default::default();
-    // per face: worst error on a grid of points
-    for (t, tri) in mesh.triangles.iter().enumerate() {
-        let [a, b, c] = mesh.triangle(t);
-        let f = mesh.triangle_face[t];
-        let n = mesh.group_normals[mesh.vertex_group[tri[0] as usize] as usize];
-        let p = (a + b + c) / 3.0;
-        let interp = tri.iter().map(|&i| lit.irradiance[i as usize]).sum::<f64>() / 3.0;
-        let ex = sh.at(p, n, Some(f), None, &mut scratch).irradiance;
-        if (interp - ex).abs() > 0.01 {
-            eprintln!("tri {t} face {f} src {} centroid {p:?} interp {interp:.4} exact {ex:.4} verts {:?}", mesh.source_face[t], tri.map(|i| (mesh.vertices[i as usize], lit.irradiance[i as usize])));
+fn boxes_touching_or_piercing_the_floor_split_vertices_by_side() {
+    for bottom in [0.0, -0.25] {
+        // Beside the light: the floor at its foot is lit on the light's side.
+        let (lo, hi) = (v(2.0, bottom, -0.4), v(2.8, 0.6, 0.4));
+        let s = room_with_box(lo, hi);
+        let (mesh, accel) = mesh_of(&s, &MeshOptions::default());
+        assert!(mesh.contact_edges.len() >= 4, "bottom {bottom}: {} contact edges", mesh.contact_edges.len());
+        assert!(mesh.stats.d0_copies >= 4, "{:?}", mesh.stats);
+        let sh = Shader::new(&s, accel.as_ref()).unwrap().for_mesh(&mesh);
+        let lit = sh.shade_mesh(&mesh);
+        let on_floor = |p: DVec3| p.y == 0.0;
+        // (Within the snap distance of the line counts as on it.)
+        let tol = 10.0 * mesh.snap;
+        let in_foot = |p: DVec3| p.x > lo.x + tol && p.x < hi.x - tol && p.z > lo.z + tol && p.z < hi.z - tol;
+        let on_line = |p: DVec3| {
+            let near = p.x >= lo.x - tol && p.x <= hi.x + tol && p.z >= lo.z - tol && p.z <= hi.z + tol;
+            near && !in_foot(p)
+        };
+        let (mut dark, mut light) = (0, 0);
+        for i in 0..mesh.vertices.len() {
+            let p = mesh.vertices[i];
+            if !on_floor(p) || mesh.group_normals[mesh.vertex_group[i] as usize].y < 0.5 {
+                continue;
+            }
+            let e = lit.irradiance[i];
+            if in_foot(p) {
+                assert_eq!(e, 0.0, "under the box at {p}");
+            } else if on_line(p) {
+                let t = mesh.vertex_toward[i];
+                let mc = sh.monte_carlo(p, DVec3::Y, Some(mesh.vertex_face[i]), Some(t), 2048, i as u64);
+                let se = mc.std_error.max(sh.unoccluded(p, DVec3::Y, Some(t)) / 2048.0);
+                assert!((e - mc.mean).abs() <= 4.0 * se + 1e-12, "at {p} toward {t}: {e} vs {mc:?}");
+                if in_foot(t) {
+                    assert_eq!(e, 0.0, "the inside copy at {p}");
+                    dark += 1;
+                } else if e > 0.0 {
+                    light += 1;
+                }
+            }
         }
+        assert!(dark >= 4 && light >= 4, "bottom {bottom}: {dark} dark and {light} lit copies on the foot line");
     }
 }

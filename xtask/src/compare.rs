@@ -380,12 +380,12 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         eprintln!("error: {}: {e}", out.display());
         return 8;
     }
-    match crate::sweeps::plots(&out, &sweep, &scale, &tolerance, &scene.name)
-        .and_then(|mut f| Ok({
+    match crate::sweeps::plots(&out, &sweep, &scale, &tolerance, &scene.name).and_then(|mut f| {
+        Ok({
             f.extend(crate::mesh_accuracy::plots(&out, &mesh)?);
             f
-        }))
-    {
+        })
+    }) {
         Ok(files) => eprintln!("wrote {}, report.json and plots {}", out.join("report.md").display(), files.join(", ")),
         Err(e) => {
             eprintln!("error: plots: {e}");

@@ -4,8 +4,8 @@
 //! dependencies.
 
 mod compare;
-mod mesh_accuracy;
 mod long;
+mod mesh_accuracy;
 mod perfect;
 mod rng;
 mod scenes;

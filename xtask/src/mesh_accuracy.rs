@@ -5,7 +5,7 @@
 //! discontinuity mesh refined — with the time of meshing and of shading.
 
 use crate::rng::Rng;
-use crate::sweeps::{keys, legend_and_present, palette, register_font, sig, si};
+use crate::sweeps::{keys, legend_and_present, palette, register_font, si, sig};
 use glam::DVec3;
 use penumbra::accel::Accelerator;
 use penumbra::mesh::shade::{Lighting, ShadeScratch, Shader};
@@ -174,7 +174,8 @@ pub fn run(
     let reference_seconds = t0.elapsed().as_secs_f64();
     let max_irradiance = samples.iter().map(|s| s.exact).fold(0.0, f64::max);
     let mut rows = Vec::new();
-    let (dm, dm_mesh, dm_lit) = measure("discontinuity".into(), scene, &shader, curves, &MeshOptions::default(), &samples)?;
+    let (dm, dm_mesh, dm_lit) =
+        measure("discontinuity".into(), scene, &shader, curves, &MeshOptions::default(), &samples)?;
     // Uniform meshes (no curves, refined) of about each discontinuity mesh's
     // vertex count.
     let uniform_like = |target: usize| -> Result<MeshOptions, String> {
@@ -271,7 +272,8 @@ where
 {
     let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
     root.fill(&WHITE).map_err(e)?;
-    let (v0, v1) = m.rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| (a.min(r.vertices as f64), b.max(r.vertices as f64)));
+    let (v0, v1) =
+        m.rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| (a.min(r.vertices as f64), b.max(r.vertices as f64)));
     let (e0, e1) = m.rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| (a.min(r.l1), b.max(r.linf)));
     let mut chart = ChartBuilder::on(&root)
         .caption("Irradiance error against mesh size", ("sans-serif", 22))

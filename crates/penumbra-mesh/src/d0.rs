@@ -7,8 +7,10 @@
 //! irradiance jumps there (umbra under the box, light beside it), so a mesh
 //! vertex on such a curve cannot carry one value for both sides: each fan of
 //! its triangles between D0 edges gets its own copy, lit as the limit from
-//! inside that fan. Elsewhere the irradiance is continuous and vertices stay
-//! shared (within one plane group).
+//! inside that fan; where a D0 line ends or a curve meets it, each triangle
+//! keeps its own corner (the wedges between the curves have different
+//! limits). Elsewhere the irradiance is continuous and vertices stay shared
+//! (within one plane group).
 
 use crate::Mesh;
 use glam::DVec3;
@@ -80,6 +82,18 @@ pub(crate) fn split(scene: &Scene, mesh: &mut Mesh, d0: &[bool]) {
     };
     let mut keys: Vec<[u32; 2]> = by_edge.keys().copied().collect();
     keys.sort_unstable();
+    // Where a D0 line ends or meets a curve, the limits differ between the
+    // wedges the curves cut around the vertex (under a box's corner: umbra
+    // in one wedge, light in the next): there every triangle keeps its own
+    // corner.
+    let mut d0_degree: HashMap<u32, u32> = HashMap::new();
+    for e in &d0_edges {
+        for v in e {
+            *d0_degree.entry(*v).or_insert(0) += 1;
+        }
+    }
+    let on_curve: HashSet<u32> = mesh.curve_edges.iter().flat_map(|e| e.vertices).collect();
+    let apart = |v: u32| d0_degree.get(&v).is_some_and(|&d| d != 2 || on_curve.contains(&v));
     for key in keys {
         if d0_edges.contains(&key) {
             continue;
@@ -87,6 +101,9 @@ pub(crate) fn split(scene: &Scene, mesh: &mut Mesh, d0: &[bool]) {
         let users = &by_edge[&key];
         for w in users.windows(2) {
             for v in key {
+                if apart(v) {
+                    continue;
+                }
                 let (s, r) = (slot(w[0].0, v, &mesh.triangles), slot(w[1].0, v, &mesh.triangles));
                 let (rs, rr) = (root(&mut parent, s), root(&mut parent, r));
                 if rs != rr {
@@ -103,7 +120,7 @@ pub(crate) fn split(scene: &Scene, mesh: &mut Mesh, d0: &[bool]) {
     // angle there (the direction to it lies inside that triangle, so inside
     // the vertex's side of any D0 line) and that angle.
     let mut widest: Vec<f64> = Vec::new();
-    for t in 0..nt {
+    for (t, out) in triangles.iter_mut().enumerate() {
         let corners = mesh.triangle(t);
         let centroid = (corners[0] + corners[1] + corners[2]) / 3.0;
         for k in 0..3 {
@@ -124,7 +141,7 @@ pub(crate) fn split(scene: &Scene, mesh: &mut Mesh, d0: &[bool]) {
                 toward[id as usize] = centroid;
                 face[id as usize] = mesh.triangle_face[t];
             }
-            triangles[t][k] = id;
+            out[k] = id;
         }
     }
     // Curve edges: each triangle edge on a curve, in its new numbering.

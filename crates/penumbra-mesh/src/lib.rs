@@ -40,9 +40,9 @@ pub mod render;
 pub mod shade;
 mod triangulate;
 
-pub use triangulate::build_mesh;
 /// The `image` crate the renderer draws with (its `RgbImage` is returned).
 pub use image;
+pub use triangulate::build_mesh;
 
 use glam::DVec3;
 use penumbra_propagate::Curve;
@@ -223,6 +223,9 @@ pub struct Mesh {
     /// in its plane, as a box's bottom edges on the floor): D0 lines, where
     /// the irradiance jumps, inserted like curves.
     pub contact_edges: Vec<[u32; 2]>,
+    /// The snap distance it was built with (absolute): points this close
+    /// were merged, so a vertex may lie this far from where it was computed.
+    pub snap: f64,
     /// What building it did.
     pub stats: MeshStats,
 }

@@ -17,10 +17,11 @@
 //! the contour's edge `i` subtends at `x` and `γ_i` the unit normal of the
 //! plane through `x` and that edge.
 //!
-//! A point on a face is lit as the limit from inside its face: it is moved
-//! by 10⁻¹⁰ of the scene diagonal along the normal and towards the face's
-//! interior, so a wall standing on a floor shadows the floor's corner
-//! vertices as it shadows the floor next to them.
+//! A mesh vertex is lit as the limit from inside one of its triangles: it is
+//! moved by 10⁻¹⁰ of the scene diagonal towards that triangle's centroid
+//! (and 10⁻¹³ along the normal), so a wall standing on a floor shadows the
+//! floor's vertices at its foot as it shadows the floor next to them, and a
+//! vertex on a D0 line gets the value of its side.
 //!
 //! [`Shader::monte_carlo`] estimates the same integral by sampling the light
 //! and casting shadow segments against the same candidate occluders: the
@@ -83,6 +84,7 @@ pub struct Lighting {
     pub evaluations: u64,
 }
 
+#[derive(Clone)]
 enum LightGeom {
     Polygon {
         vertices: Vec<DVec3>,
@@ -108,6 +110,7 @@ pub struct ShadeScratch {
 
 /// Lights points of a scene; occluders through `accel` (built over the
 /// scene's triangles in order).
+#[derive(Clone)]
 pub struct Shader<'a> {
     scene: &'a Scene,
     accel: &'a dyn Accelerator,
@@ -355,11 +358,23 @@ impl<'a> Shader<'a> {
         Ok(Shader { scene, accel, light, radiance: scene.light.radiance(), nudge: 1e-10 * diag, margin: 1e-9 * diag })
     }
 
-    /// The evaluation point for `x` on a receiver with normal `n`: moved off
-    /// the surface and towards `inward` (a point inside the receiving face).
+    /// This shader for the vertices of `mesh`: its evaluation points moved
+    /// ten times the mesh's snap distance (a snapped vertex may lie that far
+    /// off the line it stands for, and must still be lit from its side).
+    pub fn for_mesh(&self, mesh: &Mesh) -> Shader<'a> {
+        Shader { nudge: self.nudge.max(10.0 * mesh.snap), ..self.clone() }
+    }
+
+    /// The evaluation point for `x` on a receiver with normal `n`: moved
+    /// towards `inward` (a point inside the receiving triangle) and, a
+    /// thousand times less, off the surface. The limit from inside comes
+    /// first: moved off the surface as far as along it, a vertex at the foot
+    /// of an occluder sloping at less than 45° would leave the occluder.
     fn evaluation_point(&self, x: DVec3, n: DVec3, inward: Option<DVec3>) -> DVec3 {
-        let towards = inward.and_then(|c| (c - x).try_normalize()).unwrap_or(DVec3::ZERO);
-        x + self.nudge * (n + towards)
+        match inward.and_then(|c| (c - x).try_normalize()) {
+            Some(towards) => x + self.nudge * (towards + 1e-3 * n),
+            None => x + self.nudge * n,
+        }
     }
 
     /// The pyramid of `x` and `poly` (counter-clockwise seen from `x`),
@@ -381,7 +396,7 @@ impl<'a> Shader<'a> {
         // the light's plane (a ceiling around a light set into it) does not
         // occlude, as a segment from the point to the light meets it only at
         // its end. The near cap a relative 1e-12 from `x`, far nearer than
-        // the 1e-10 nudge of an evaluation point off its surface.
+        // the nudge of an evaluation point (1e-10 of the diagonal or more).
         let h = ln.dot(x) - ld;
         planes.push(Plane { n: -ln, d: -ld - h * 1e-9 });
         planes.push(Plane { n: ln, d: ld + h * (1.0 - 1e-12) });
@@ -602,13 +617,16 @@ impl<'a> Shader<'a> {
             let t = &fan[cum.partition_point(|&c| c < pick).min(fan.len() - 1)];
             let (r1, r2) = (rng.next_f64().sqrt(), rng.next_f64());
             let y = t[0] * (1.0 - r1) + t[1] * (r1 * (1.0 - r2)) + t[2] * (r1 * r2);
-            let d = y - xe;
-            let r2len = d.length_squared();
-            let cx = n.dot(d);
-            let cy = -ln.dot(d);
-            if cx <= 0.0 || cy <= 0.0 {
+            // In front of the receiver and the light as seen from the
+            // evaluation point (as the exact path clips the light), the
+            // integrand at the point itself (where Lambert's form is taken).
+            let de = y - xe;
+            if n.dot(de) <= 0.0 || -ln.dot(de) <= 0.0 {
                 continue;
             }
+            let d = y - x;
+            let r2len = d.length_squared();
+            let (cx, cy) = (n.dot(d).max(0.0), (-ln.dot(d)).max(0.0));
             if s.cands.iter().any(|&g| Some(g) != face && segment_hits(xe, y, &self.scene.triangle(g))) {
                 continue;
             }
@@ -625,12 +643,13 @@ impl<'a> Shader<'a> {
     /// Per vertex, the Monte Carlo estimate of its irradiance with `samples`
     /// light samples (seeded by the vertex index), in parallel.
     pub fn monte_carlo_mesh(&self, mesh: &Mesh, samples: usize) -> Vec<f64> {
+        let sh = self.for_mesh(mesh);
         (0..mesh.vertices.len())
             .into_par_iter()
             .map(|i| {
                 let f = mesh.vertex_face[i];
                 let n = mesh.group_normals[mesh.vertex_group[i] as usize];
-                self.monte_carlo(mesh.vertices[i], n, Some(f), Some(mesh.vertex_toward[i]), samples, i as u64).mean
+                sh.monte_carlo(mesh.vertices[i], n, Some(f), Some(mesh.vertex_toward[i]), samples, i as u64).mean
             })
             .collect()
     }
@@ -639,12 +658,13 @@ impl<'a> Shader<'a> {
     /// triangles, [`Mesh::vertex_toward`]) and the region of every triangle
     /// (at its centroid), in parallel.
     pub fn shade_mesh(&self, mesh: &Mesh) -> Lighting {
+        let sh = self.for_mesh(mesh);
         let verts: Vec<Shade> = (0..mesh.vertices.len())
             .into_par_iter()
             .map_init(ShadeScratch::default, |s, i| {
                 let f = mesh.vertex_face[i];
                 let n = mesh.group_normals[mesh.vertex_group[i] as usize];
-                self.at(mesh.vertices[i], n, Some(f), Some(mesh.vertex_toward[i]), s)
+                sh.at(mesh.vertices[i], n, Some(f), Some(mesh.vertex_toward[i]), s)
             })
             .collect();
         let tris: Vec<Shade> = (0..mesh.triangles.len())

@@ -104,11 +104,13 @@ impl Frame {
 /// The tag of a contact segment among a face's curve segments.
 const CONTACT: u32 = u32::MAX;
 
-/// Every (face, segment) where a scene edge lies in the face's plane (within
-/// `snap`) and crosses its interior, the edge not lying wholly among faces
-/// of that plane (a box's bottom edges on the floor count; the diagonal of
-/// its bottom face, between two faces in the floor's plane, does not). Faces
-/// are looked up through a uniform grid of their bounding boxes.
+/// Every (face, segment) where other geometry touches the face: a scene edge
+/// lying in the face's plane (within `snap`) and crossing its interior, the
+/// edge not lying wholly among faces of that plane (a box's bottom edges on
+/// the floor count; the diagonal of its bottom face, between two faces in
+/// the floor's plane, does not); and the segment where another face passes
+/// through it. Faces are looked up through a uniform grid of their bounding
+/// boxes.
 fn contacts(scene: &Scene, snap: f64) -> Vec<(u32, DVec3, DVec3)> {
     let nf = scene.triangles.len();
     if nf == 0 {
@@ -117,7 +119,8 @@ fn contacts(scene: &Scene, snap: f64) -> Vec<(u32, DVec3, DVec3)> {
     let (lo, hi) = scene.bounds();
     let res = ((nf as f64).cbrt() * 2.0).clamp(1.0, 128.0) as i64;
     let size = (hi - lo).max(DVec3::splat(1e-300)) / res as f64;
-    let cell = |p: DVec3| ((p - lo) / size).floor().as_i64vec3().clamp(glam::I64Vec3::ZERO, glam::I64Vec3::splat(res - 1));
+    let cell =
+        |p: DVec3| ((p - lo) / size).floor().as_i64vec3().clamp(glam::I64Vec3::ZERO, glam::I64Vec3::splat(res - 1));
     let mut grid: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
     for f in 0..nf as u32 {
         let [a, b, c] = scene.triangle(f);
@@ -178,8 +181,73 @@ fn contacts(scene: &Scene, snap: f64) -> Vec<(u32, DVec3, DVec3)> {
             found
         })
         .collect();
-    out.sort_by(|x, y| x.0.cmp(&y.0).then(x.1.to_array().partial_cmp(&y.1.to_array()).unwrap_or(std::cmp::Ordering::Equal)));
+    // Faces that pass through each other (interpenetrating objects): the
+    // segment where they cross, in both.
+    let crossings: Vec<(u32, DVec3, DVec3)> = (0..nf as u32)
+        .into_par_iter()
+        .flat_map_iter(|f| {
+            let [a, b, c] = scene.triangle(f);
+            let (l, h) = (cell(a.min(b).min(c) - snap), cell(a.max(b).max(c) + snap));
+            let mut cands = Vec::new();
+            for x in l.x..=h.x {
+                for y in l.y..=h.y {
+                    for z in l.z..=h.z {
+                        cands.extend(grid.get(&[x, y, z]).into_iter().flatten().copied().filter(|&g| g > f));
+                    }
+                }
+            }
+            cands.sort_unstable();
+            cands.dedup();
+            let mut found = Vec::new();
+            for g in cands {
+                if let Some((p, q)) = triangles_cross(scene.triangle(f), scene.triangle(g), snap) {
+                    found.push((f, p, q));
+                    found.push((g, p, q));
+                }
+            }
+            found
+        })
+        .collect();
+    out.extend(crossings);
+    out.sort_by(|x, y| {
+        x.0.cmp(&y.0).then(x.1.to_array().partial_cmp(&y.1.to_array()).unwrap_or(std::cmp::Ordering::Equal))
+    });
     out
+}
+
+/// The segment where triangles `t` and `u` pass through each other: each
+/// has vertices strictly on both sides (beyond `snap`) of the other's plane,
+/// and the two cuts overlap along the planes' common line by more than
+/// `2 snap`.
+fn triangles_cross(t: [DVec3; 3], u: [DVec3; 3], snap: f64) -> Option<(DVec3, DVec3)> {
+    // The part of triangle `a` on the plane of `b`: the segment between the
+    // points where its edges cross it.
+    let cut = |a: [DVec3; 3], b: [DVec3; 3]| -> Option<(DVec3, DVec3)> {
+        let n = (b[1] - b[0]).cross(b[2] - b[0]).normalize();
+        let d = a.map(|p| n.dot(p - b[0]));
+        if !(d.iter().any(|&x| x > snap) && d.iter().any(|&x| x < -snap)) {
+            return None;
+        }
+        let mut pts = Vec::with_capacity(2);
+        for k in 0..3 {
+            let (p, q, dp, dq) = (a[k], a[(k + 1) % 3], d[k], d[(k + 1) % 3]);
+            if dp.abs() <= snap && !pts.iter().any(|x: &DVec3| x.distance(p) <= snap) {
+                pts.push(p);
+            } else if (dp > snap && dq < -snap) || (dp < -snap && dq > snap) {
+                pts.push(p + (q - p) * (dp / (dp - dq)));
+            }
+        }
+        (pts.len() == 2).then(|| (pts[0], pts[1]))
+    };
+    let (p0, p1) = cut(t, u)?;
+    let (q0, q1) = cut(u, t)?;
+    // Overlap along the common line.
+    let dir = (p1 - p0).try_normalize()?;
+    let s = |x: DVec3| dir.dot(x - p0);
+    let (a0, a1) = (0.0f64, s(p1));
+    let (b0, b1) = (s(q0).min(s(q1)), s(q0).max(s(q1)));
+    let (lo, hi) = (a0.max(b0), a1.min(b1));
+    (hi - lo > 2.0 * snap).then(|| (p0 + dir * lo, p0 + dir * hi))
 }
 
 /// Where `x` lies on face `f`: a corner or edge within `snap`, else inside.
@@ -444,6 +512,7 @@ pub fn build_mesh(scene: &Scene, curves: &[Curve], opt: &MeshOptions) -> Result<
         curves: curves.to_vec(),
         curve_d0: Vec::new(),
         contact_edges: Vec::new(),
+        snap,
         stats,
     };
     let mut index: HashMap<(u32, Key), u32> = HashMap::new();
