@@ -229,7 +229,7 @@ proptest! {
         // half of the time (degenerate contacts with the soup). A quarter of
         // them take both points on one line (the vertex and the edge nearly
         // collinear: a sliver wedge, whose query regions are slabs of about
-        // zero width — CI's case of stop 23).
+        // zero width — a case CI found).
         let pred = Predicates::new(Mode::Fast);
         let light = square_light();
         prop_assume!(light.in_front(v, &pred));

@@ -386,7 +386,7 @@ mod tests {
         assert_eq!(order(DVec3::new(0.0, 0.0, -10.0), 1), vec![1]);
     }
 
-    /// CI found this soup (stop 23): face 2's fragment left after the splits
+    /// A soup found by CI: face 2's fragment left after the splits
     /// by faces 0 and 1 starts with a vertex that lay on face 1's plane, and
     /// the node's plane taken through its first three points was face 1's
     /// plane reversed. A sliver wedge query in z = 0 along the line through
