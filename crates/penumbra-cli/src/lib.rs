@@ -156,19 +156,29 @@ impl MeshSummary {
     pub fn line(&self) -> String {
         let rate = if self.shading_seconds > 0.0 { self.evaluations as f64 / self.shading_seconds } else { 0.0 };
         let per = if self.evaluations > 0 { self.candidates as f64 / self.evaluations as f64 } else { 0.0 };
+        let shading = if self.evaluations == 0 {
+            "unshaded".to_string()
+        } else {
+            format!(
+                "shading: {} evaluations in {:.3} s ({rate:.0} per second, {per:.1} occluder candidates each)",
+                self.evaluations, self.shading_seconds
+            )
+        };
+        let s = &self.stats;
+        let d0 = if s.d0_copies > 0 { format!(", {} vertex copies on D0 lines", s.d0_copies) } else { String::new() };
+        let bad = s.untraced + s.fallback_faces + s.border_splits;
+        let bad = if bad > 0 {
+            format!(
+                "; {} curve pieces untraced, {} faces meshed without their curves, {} unshared border points",
+                s.untraced, s.fallback_faces, s.border_splits
+            )
+        } else {
+            String::new()
+        };
         format!(
-            "mesh: {} vertices, {} triangles ({} faces with curves, {} crossings, {} refinement vertices) in {:.3} s; \
-             shading: {} evaluations in {:.3} s ({:.0} per second, {:.1} occluder candidates each)\n",
-            self.vertices,
-            self.triangles,
-            self.stats.faces_with_curves,
-            self.stats.crossings,
-            self.stats.refinement_vertices,
-            self.mesh_seconds,
-            self.evaluations,
-            self.shading_seconds,
-            rate,
-            per
+            "mesh: {} vertices, {} triangles ({} faces with curves, {} crossings, {} refinement vertices{d0}) in {:.3} s; \
+             {shading}{bad}\n",
+            self.vertices, self.triangles, s.faces_with_curves, s.crossings, s.refinement_vertices, self.mesh_seconds,
         )
     }
 }

@@ -117,20 +117,26 @@ pub fn ply(mesh: &Mesh, lit: Option<&Lighting>, format: PlyFormat) -> Vec<u8> {
     out
 }
 
-/// The mesh as an OBJ file with vertex colours (`v x y z r g b`, r g b the
-/// tone-mapped irradiance in [0, 1]); a comment `# source_face K` before
-/// each run of triangles names their input face.
+/// The mesh as an OBJ file, lit: with vertex colours (`v x y z r g b`,
+/// r g b the tone-mapped irradiance in [0, 1]); unlit: plain `v x y z`. A
+/// comment `# source_face K` before each run of triangles names their input
+/// face.
 pub fn obj(mesh: &Mesh, lit: Option<&Lighting>) -> String {
     let e = irradiance_of(mesh, lit);
     let tone = ToneMap::auto(&e);
     let mut s = format!(
-        "# penumbra discontinuity mesh: {} vertices, {} triangles; vertex colour = tone-mapped irradiance\n",
+        "# penumbra discontinuity mesh: {} vertices, {} triangles{}\n",
         mesh.vertices.len(),
-        mesh.triangles.len()
+        mesh.triangles.len(),
+        if lit.is_some() { "; vertex colour = tone-mapped irradiance" } else { ", unshaded" }
     );
     for (i, p) in mesh.vertices.iter().enumerate() {
-        let g = tone.level(e[i]);
-        s.push_str(&format!("v {:?} {:?} {:?} {g:.6} {g:.6} {g:.6}\n", p.x, p.y, p.z));
+        if lit.is_some() {
+            let g = tone.level(e[i]);
+            s.push_str(&format!("v {:?} {:?} {:?} {g:.6} {g:.6} {g:.6}\n", p.x, p.y, p.z));
+        } else {
+            s.push_str(&format!("v {:?} {:?} {:?}\n", p.x, p.y, p.z));
+        }
     }
     let mut last = None;
     for (t, tri) in mesh.triangles.iter().enumerate() {
