@@ -493,17 +493,12 @@ impl<'a> Shader<'a> {
                         continue;
                     }
                     let tri = self.scene.triangle(g);
-                    // The wide part first (it contains the tight one).
-                    let part = clip_chain(&tri, &wide, clip);
-                    if part.is_empty() {
+                    // Wholly outside one plane of the pyramid: not an occluder.
+                    if planes.iter().any(|p| tri.iter().all(|&v| p.distance(v) > 0.0)) {
                         continue;
                     }
-                    if k == occluders.len() {
-                        occluders.push(Vec::new());
-                    }
-                    let proj = &mut occluders[k];
-                    proj.clear();
-                    proj.extend(part.iter().map(|&y| project(y)));
+                    // The part in the pyramid: none, negligible, or all of
+                    // the light; else the wide part is the occluder.
                     let inside = clip_chain(&tri, &planes, clip);
                     if inside.is_empty() {
                         continue;
@@ -522,6 +517,16 @@ impl<'a> Shader<'a> {
                     if a.abs() >= parea * (1.0 - 1e-12) {
                         return Shade { candidates, ..dark };
                     }
+                    let part = clip_chain(&tri, &wide, clip);
+                    if part.is_empty() {
+                        continue;
+                    }
+                    if k == occluders.len() {
+                        occluders.push(Vec::new());
+                    }
+                    let proj = &mut occluders[k];
+                    proj.clear();
+                    proj.extend(part.iter().map(|&y| project(y)));
                     if signed_area(proj) < 0.0 {
                         proj.reverse();
                     }
