@@ -345,7 +345,11 @@ fn check_against_monte_carlo(name: &str) {
     }
     let sh = Shader::new(&s, accel.as_ref()).unwrap();
     let sh = sh.for_mesh(&mesh);
-    let n = 4096;
+    // Enough samples that the sample variance is a fair estimate where only
+    // a sliver of the light is seen (at 4,096 one vertex of the interior,
+    // seeing 0.3 % of its light, came out 4.8 estimated errors off while
+    // 20,000 samples agree with the exact value).
+    let n = 16384;
     let stride = (mesh.vertices.len() / 500).max(1);
     let mut scratch = Default::default();
     let (mut checked, mut partial) = (0, 0);

@@ -137,6 +137,13 @@ fn contacts(scene: &Scene, snap: f64) -> Vec<(u32, DVec3, DVec3)> {
         let [a, b, c] = scene.triangle(f);
         (b - a).cross(c - a).normalize().dot(p - a).abs() <= snap
     };
+    // Only faces that can be lit (some light vertex in front) get D0 lines:
+    // the others are dark on their front anyway, and stay unsubdivided.
+    let lit = |f: u32| {
+        let [a, b, c] = scene.triangle(f);
+        let n = (b - a).cross(c - a);
+        scene.light.vertices().iter().any(|&l| n.dot(l - a) > 0.0)
+    };
     let mut out: Vec<(u32, DVec3, DVec3)> = scene
         .adjacency
         .edges
@@ -156,7 +163,7 @@ fn contacts(scene: &Scene, snap: f64) -> Vec<(u32, DVec3, DVec3)> {
             cands.dedup();
             let mut found = Vec::new();
             for f in cands {
-                if e.faces.contains(&f) || !in_plane(f, p) || !in_plane(f, q) {
+                if e.faces.contains(&f) || !in_plane(f, p) || !in_plane(f, q) || !lit(f) {
                     continue;
                 }
                 if e.wings.iter().all(|&w| in_plane(f, scene.vertices[w as usize])) {
@@ -201,8 +208,11 @@ fn contacts(scene: &Scene, snap: f64) -> Vec<(u32, DVec3, DVec3)> {
             let mut found = Vec::new();
             for g in cands {
                 if let Some((p, q)) = triangles_cross(scene.triangle(f), scene.triangle(g), snap) {
-                    found.push((f, p, q));
-                    found.push((g, p, q));
+                    for h in [f, g] {
+                        if lit(h) {
+                            found.push((h, p, q));
+                        }
+                    }
                 }
             }
             found

@@ -1,0 +1,99 @@
+//! Lights from emissive MTL materials (`Ke`), their radiance, and the
+//! errors around them.
+
+use glam::DVec3;
+use penumbra_scene::load;
+use std::path::PathBuf;
+
+struct Dir(PathBuf);
+impl Dir {
+    fn new(tag: &str) -> Dir {
+        let d = std::env::temp_dir().join(format!("penumbra-mtl-{tag}-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        Dir(d)
+    }
+    fn file(&self, name: &str, text: &str) -> PathBuf {
+        let p = self.0.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+}
+impl Drop for Dir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+const MTL: &str = "newmtl white\nKd 0.8 0.8 0.8\nnewmtl lamp\nKd 1 1 1\nKe 2 3 4\nnewmtl lamp2\nKe 1 1 1\n";
+/// A floor, a panel above it, and a square lamp (facing down) by material.
+const OBJ: &str = "mtllib room.mtl\n\
+o floor\nusemtl white\nv -5 0 -5\nv -5 0 5\nv 5 0 5\nv 5 0 -5\nf 1 2 3\nf 1 3 4\n\
+o panel\nv -1 2 -1\nv -1 2 1\nv 1 2 1\nf 5 6 7\n\
+o ceiling_lamp\nusemtl lamp\nv -0.5 4 -0.5\nv 0.5 4 -0.5\nv 0.5 4 0.5\nv -0.5 4 0.5\nf 8 9 10\nf 8 10 11\n";
+
+fn sorted(vs: &[DVec3]) -> Vec<[f64; 3]> {
+    let mut v: Vec<[f64; 3]> = vs.iter().map(|p| p.to_array()).collect();
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    v
+}
+
+#[test]
+fn an_emissive_material_is_the_light_with_its_radiance() {
+    let d = Dir::new("ke");
+    d.file("room.mtl", MTL);
+    let obj = d.file("room.obj", OBJ);
+    let s = load(&obj).unwrap();
+    assert_eq!(s.light.vertices().len(), 4);
+    assert_eq!(s.light.radiance(), 3.0, "the mean of Ke 2 3 4");
+    assert_eq!(s.triangles.len(), 3, "the lamp's two triangles are not scene faces");
+    // Input indices: the lamp's triangles (4 and 5 in the file) are counted.
+    assert_eq!(s.source_faces, vec![0, 1, 2]);
+    // The same light given by its vertices in a manifest: the same light and scene.
+    let m = d.file(
+        "room.toml",
+        "obj = \"room.obj\"\n[light]\nvertices = [[-0.5, 4.0, -0.5], [0.5, 4.0, -0.5], [0.5, 4.0, 0.5], [-0.5, 4.0, 0.5]]\n",
+    );
+    let t = load(&m).unwrap();
+    assert_eq!(sorted(t.light.vertices()), sorted(s.light.vertices()));
+    // Given by vertices, the lamp's own faces stay in the scene, unless the
+    // manifest names the object; named, they are the light again.
+    let named = d.file("named.toml", "obj = \"room.obj\"\n[light]\nobject = \"ceiling_lamp\"\nradiance = 7.5\n");
+    let u = load(&named).unwrap();
+    assert_eq!(sorted(u.light.vertices()), sorted(s.light.vertices()));
+    assert_eq!(u.triangles.len(), 3);
+    assert_eq!(u.light.radiance(), 7.5, "the manifest's radiance wins over Ke");
+}
+
+#[test]
+fn several_emissive_objects_are_an_error_naming_them() {
+    let d = Dir::new("two");
+    d.file("room.mtl", MTL);
+    let two = format!("{OBJ}o second_lamp\nusemtl lamp2\nv 3 4 3\nv 4 4 3\nv 4 4 4\nf 12 13 14\n");
+    let obj = d.file("room.obj", &two);
+    let e = load(&obj).unwrap_err().to_string();
+    assert!(e.contains("ceiling_lamp") && e.contains("second_lamp") && e.contains("room.obj"), "{e}");
+}
+
+#[test]
+fn a_missing_material_library_is_no_materials() {
+    let d = Dir::new("missing");
+    let text =
+        format!("mtllib nowhere.mtl\n{}", OBJ.replace("o ceiling_lamp", "o light").replace("mtllib room.mtl\n", ""));
+    let obj = d.file("room.obj", &text);
+    let s = load(&obj).unwrap();
+    assert_eq!(s.light.vertices().len(), 4);
+    assert_eq!(s.light.radiance(), 1.0);
+}
+
+#[test]
+fn a_bad_radiance_is_refused() {
+    let d = Dir::new("rad");
+    d.file("room.mtl", MTL);
+    d.file("room.obj", OBJ);
+    for bad in ["-1.0", "0.0", "nan"] {
+        let m =
+            d.file("r.toml", &format!("obj = \"room.obj\"\n[light]\nobject = \"ceiling_lamp\"\nradiance = {bad}\n"));
+        let e = load(&m);
+        assert!(e.is_err(), "radiance {bad} accepted");
+    }
+}
