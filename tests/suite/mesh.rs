@@ -576,3 +576,38 @@ fn boxes_touching_or_piercing_the_floor_split_vertices_by_side() {
         assert!(dark >= 4 && light >= 4, "bottom {bottom}: {dark} dark and {light} lit copies on the foot line");
     }
 }
+
+/// Faces of closed surfaces turned away from the point are not projected
+/// (their shadow is that of the faces turned towards it), and a point inside
+/// such a surface is dark: the same values as projecting every occluder.
+#[test]
+fn closed_surface_shortcut_changes_no_value() {
+    for name in ["interior.toml", "cornell_box.toml", "general.toml"] {
+        let s = scene(name);
+        let (mesh, accel) = mesh_of(&s, &MeshOptions::default());
+        let sh = Shader::new(&s, accel.as_ref()).unwrap().for_mesh(&mesh);
+        let all = sh.exhaustive();
+        assert_eq!(all.closed_faces(), 0);
+        if name == "interior.toml" {
+            // The furniture and clutter are closed boxes; the room is not
+            // used (it holds the light).
+            assert!(sh.closed_faces() > 2000, "{}", sh.closed_faces());
+        }
+        let mut scratch = Default::default();
+        let mut checked = 0;
+        for i in (0..mesh.vertices.len()).step_by((mesh.vertices.len() / 3000).max(1)) {
+            let f = mesh.vertex_face[i];
+            let n = mesh.group_normals[mesh.vertex_group[i] as usize];
+            let t = Some(mesh.vertex_toward[i]);
+            let (a, b) = (
+                sh.at(mesh.vertices[i], n, Some(f), t, &mut scratch),
+                all.at(mesh.vertices[i], n, Some(f), t, &mut scratch),
+            );
+            let tol = 1e-8 * sh.unoccluded(mesh.vertices[i], n, t).max(1e-300);
+            assert!((a.irradiance - b.irradiance).abs() <= tol, "{name} vertex {i}: {a:?} vs {b:?}");
+            assert_eq!(a.region, b.region, "{name} vertex {i}");
+            checked += 1;
+        }
+        assert!(checked > 100);
+    }
+}

@@ -106,6 +106,7 @@ pub struct ShadeScratch {
     cands: Vec<u32>,
     clip: [Vec<DVec3>; 2],
     occluders: Vec<Vec<[f64; 2]>>,
+    parity: Vec<u32>,
 }
 
 /// Lights points of a scene; occluders through `accel` (built over the
@@ -118,6 +119,97 @@ pub struct Shader<'a> {
     radiance: f64,
     nudge: f64,
     margin: f64,
+    /// Per face: its closed component, when it lies on a closed,
+    /// consistently oriented surface that does not enclose the light.
+    closed: std::sync::Arc<Vec<Option<u32>>>,
+}
+
+/// Where the segment `p → q` crosses triangle `t`: `Some(true)` through its
+/// interior, `Some(false)` not at all, `None` too near its border or an end
+/// of the segment to tell (relative 1e-9).
+fn crossing(p: DVec3, q: DVec3, t: &[DVec3; 3]) -> Option<bool> {
+    let d = q - p;
+    let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
+    let h = d.cross(e2);
+    let a = e1.dot(h);
+    if a.abs() <= 1e-12 * d.length() * e1.length() * e2.length() {
+        // Parallel: crossing only if in its plane, which parity cannot use.
+        let n = e1.cross(e2);
+        return if n.dot(p - t[0]).abs() <= 1e-12 * n.length() * d.length() { None } else { Some(false) };
+    }
+    let f = 1.0 / a;
+    let s = p - t[0];
+    let u = f * s.dot(h);
+    let qv = s.cross(e1);
+    let v = f * d.dot(qv);
+    let tt = f * e2.dot(qv);
+    let eps = 1e-9;
+    let clear = |x: f64| x < -eps || x > eps;
+    if !(clear(u) && clear(v) && clear(1.0 - u - v) && clear(tt) && clear(1.0 - tt)) {
+        // Near an edge or an end: decided only when clearly outside.
+        let out = u < -eps || v < -eps || u + v > 1.0 + eps || tt < -eps || tt > 1.0 + eps;
+        return if out { Some(false) } else { None };
+    }
+    Some(u > 0.0 && v > 0.0 && u + v < 1.0 && tt > 0.0 && tt < 1.0)
+}
+
+/// Per face, its component if that component is a closed surface (every
+/// edge shared by exactly two of its faces, traversed in opposite
+/// directions) whose bounded region does not hold `outside` (a point of
+/// the light: a face through the light is refused at load, so the light is
+/// wholly inside or wholly outside each such region).
+fn closed_components(scene: &Scene, outside: DVec3) -> Vec<Option<u32>> {
+    let n = scene.triangles.len();
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    fn root(p: &mut [u32], mut i: u32) -> u32 {
+        while p[i as usize] != i {
+            p[i as usize] = p[p[i as usize] as usize];
+            i = p[i as usize];
+        }
+        i
+    }
+    let mut open = vec![false; n];
+    for e in &scene.adjacency.edges {
+        let forward = |t: u32| {
+            let ids = scene.triangles[t as usize];
+            (0..3).any(|k| ids[k] == e.v[0] && ids[(k + 1) % 3] == e.v[1])
+        };
+        if e.faces.len() != 2 || forward(e.faces[0]) == forward(e.faces[1]) {
+            for &f in &e.faces {
+                open[f as usize] = true;
+            }
+        }
+        for w in e.faces.windows(2) {
+            let (a, b) = (root(&mut parent, w[0]), root(&mut parent, w[1]));
+            if a != b {
+                parent[a.max(b) as usize] = a.min(b);
+            }
+        }
+    }
+    let roots: Vec<u32> = (0..n as u32).map(|f| root(&mut parent, f)).collect();
+    let mut bad = vec![false; n];
+    for f in 0..n {
+        if open[f] {
+            bad[roots[f] as usize] = true;
+        }
+    }
+    // Parity of a ray from the light point to far away, per component; a
+    // component whose parity cannot be told (the ray grazes it) is not used.
+    let (lo, hi) = scene.bounds();
+    let far = outside + DVec3::new(0.5377, 0.8123, 0.2257).normalize() * 4.0 * (hi - lo).length().max(1.0);
+    let mut parity = vec![0u32; n];
+    for (f, &r) in roots.iter().enumerate() {
+        let r = r as usize;
+        if bad[r] {
+            continue;
+        }
+        match crossing(outside, far, &scene.triangle(f as u32)) {
+            Some(true) => parity[r] += 1,
+            Some(false) => {}
+            None => bad[r] = true,
+        }
+    }
+    roots.iter().map(|&r| (!bad[r as usize] && parity[r as usize].is_multiple_of(2)).then_some(r)).collect()
 }
 
 /// Lambert's form for one closed contour seen from `x` with normal `n`:
@@ -355,7 +447,29 @@ impl<'a> Shader<'a> {
         };
         let (lo, hi) = scene.bounds();
         let diag = (hi - lo).length();
-        Ok(Shader { scene, accel, light, radiance: scene.light.radiance(), nudge: 1e-10 * diag, margin: 1e-9 * diag })
+        let c = vs.iter().copied().sum::<DVec3>() / vs.len() as f64;
+        let closed = std::sync::Arc::new(closed_components(scene, c));
+        Ok(Shader {
+            scene,
+            accel,
+            light,
+            radiance: scene.light.radiance(),
+            nudge: 1e-10 * diag,
+            margin: 1e-9 * diag,
+            closed,
+        })
+    }
+
+    /// How many faces lie on closed surfaces that do not enclose the light
+    /// (those the closed-surface shortcut can leave out when turned away).
+    pub fn closed_faces(&self) -> usize {
+        self.closed.iter().filter(|c| c.is_some()).count()
+    }
+
+    /// This shader without the closed-surface shortcut: every candidate
+    /// occluder is projected (slower, the same values; for checking it).
+    pub fn exhaustive(&self) -> Shader<'a> {
+        Shader { closed: std::sync::Arc::new(vec![None; self.scene.triangles.len()]), ..self.clone() }
     }
 
     /// This shader for the vertices of `mesh`: its evaluation points moved
@@ -487,12 +601,51 @@ impl<'a> Shader<'a> {
                 let corners = [[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]].map(|p| to3d(&p));
                 let wide = self.pyramid(xe, &corners, *ln, *ld);
                 let mut k = 0;
+                // Closed surfaces not enclosing the light: if the point is
+                // outside one too (even parity along the segment to the
+                // light's centre), every line to the light that meets it
+                // meets a face turned towards the point first, so its faces
+                // turned away need not be projected; if inside, it is dark.
+                let centre = poly.iter().copied().sum::<DVec3>() / poly.len() as f64;
+                let mut cull: Vec<(u32, bool)> = Vec::new();
+                for &g in s.cands.iter() {
+                    let Some(c) = self.closed[g as usize] else { continue };
+                    let at = match cull.iter().position(|e| e.0 == c) {
+                        Some(i) => i,
+                        None => {
+                            cull.push((c, true));
+                            s.parity.push(0);
+                            cull.len() - 1
+                        }
+                    };
+                    if !cull[at].1 {
+                        continue;
+                    }
+                    match crossing(xe, centre, &self.scene.triangle(g)) {
+                        Some(true) => s.parity[at] += 1,
+                        Some(false) => {}
+                        None => cull[at].1 = false,
+                    }
+                }
+                for (i, e) in cull.iter().enumerate() {
+                    if e.1 && s.parity[i] % 2 == 1 {
+                        s.parity.clear();
+                        return Shade { candidates, ..dark };
+                    }
+                }
+                s.parity.clear();
                 let ShadeScratch { cands, clip, occluders, .. } = s;
                 for &g in cands.iter() {
                     if Some(g) == face {
                         continue;
                     }
                     let tri = self.scene.triangle(g);
+                    if let Some(c) = self.closed[g as usize]
+                        && cull.iter().any(|e| e.0 == c && e.1)
+                        && (tri[1] - tri[0]).cross(tri[2] - tri[0]).dot(xe - tri[0]) < 0.0
+                    {
+                        continue;
+                    }
                     // Wholly outside one plane of the pyramid: not an occluder.
                     if planes.iter().any(|p| tri.iter().all(|&v| p.distance(v) > 0.0)) {
                         continue;
