@@ -7,9 +7,9 @@
 //! irradiance jumps there (umbra under the box, light beside it), so a mesh
 //! vertex on such a curve cannot carry one value for both sides: each fan of
 //! its triangles between D0 edges gets its own copy, lit as the limit from
-//! inside that fan; where a D0 line ends or a curve meets it, each triangle
-//! keeps its own corner (the wedges between the curves have different
-//! limits). Elsewhere the irradiance is continuous and vertices stay shared
+//! inside that fan; where a D0 line ends or a curve meets it, the fans are
+//! also split at the curves (the wedges between the curves have different
+//! limits: umbra in one, light in the next). Elsewhere the irradiance is continuous and vertices stay shared
 //! (within one plane group).
 
 use crate::Mesh;
@@ -93,6 +93,7 @@ pub(crate) fn split(scene: &Scene, mesh: &mut Mesh, d0: &[bool]) {
         }
     }
     let on_curve: HashSet<u32> = mesh.curve_edges.iter().flat_map(|e| e.vertices).collect();
+    let curve_edge: HashSet<[u32; 2]> = mesh.curve_edges.iter().map(|e| e.vertices).collect();
     let apart = |v: u32| d0_degree.get(&v).is_some_and(|&d| d != 2 || on_curve.contains(&v));
     for key in keys {
         if d0_edges.contains(&key) {
@@ -101,7 +102,9 @@ pub(crate) fn split(scene: &Scene, mesh: &mut Mesh, d0: &[bool]) {
         let users = &by_edge[&key];
         for w in users.windows(2) {
             for v in key {
-                if apart(v) {
+                // Around such a vertex the limit changes across its curves:
+                // its wedges between curve and D0 edges each get a copy.
+                if apart(v) && curve_edge.contains(&key) {
                     continue;
                 }
                 let (s, r) = (slot(w[0].0, v, &mesh.triangles), slot(w[1].0, v, &mesh.triangles));
