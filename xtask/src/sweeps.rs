@@ -50,7 +50,7 @@ fn measure<'a>(
     Ok((Cow::Owned(r), a.memory_bytes()))
 }
 
-/// The sweeps of issue 5 on one scene.
+/// The accuracy-cost sweeps on one scene.
 pub fn run_sweeps(
     scene: &Scene,
     cfg: &Config,

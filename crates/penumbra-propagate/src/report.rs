@@ -1,4 +1,4 @@
-//! The JSON report (schema fixed by issue 2; later work adds, never renames).
+//! The JSON report (a stable schema: later work adds fields, never renames).
 //!
 //! ```text
 //! { "scene": {"name", "triangles", "dropped_triangles", "light_vertices", "silhouette_edges"},
