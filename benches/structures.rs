@@ -1,6 +1,6 @@
 //! VE + EV on the generated interior through every structure of `--accel all`
 //! (table 2 of the paper), and all five classes through the default structure
-//! (single-threaded, as the scaling targets are stated). Deterministic counters (tested faces)
+//! (one thread). Deterministic counters (tested faces)
 //! are printed next to the times. Run: `cargo bench --bench structures`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
