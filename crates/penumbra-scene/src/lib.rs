@@ -380,6 +380,7 @@ fn scene_of_mesh(
     let light = light.with_radiance(radiance.or(mesh.light_emission).unwrap_or(1.0)).map_err(light_err)?;
     let mut scene = Scene::build(&name, path, &mesh.triangles, light, weld)?;
     scene.source_faces = scene.source_faces.iter().map(|&k| mesh.file_index[k as usize]).collect();
+    scene.warnings.splice(0..0, mesh.warnings);
     Ok(scene)
 }
 

@@ -38,6 +38,8 @@ pub struct ObjMesh {
     pub light_emission: Option<f64>,
     /// Total number of triangles in the file.
     pub faces: usize,
+    /// What was ignored while reading, each naming its line.
+    pub warnings: Vec<String>,
 }
 
 impl ObjMesh {
@@ -78,6 +80,10 @@ impl ObjMesh {
 struct Prescan {
     /// Per tobj model, in order: whether its faces are light faces.
     model_is_light: Vec<bool>,
+    /// Lines tobj would reject although they carry no geometry (a `usemtl`
+    /// or `mtllib` without a name, as some exporters write): blanked before
+    /// parsing, each reported.
+    blank: Vec<usize>,
 }
 
 fn parse_err(path: &Path, line: usize, message: impl Into<String>) -> SceneError {
@@ -91,6 +97,7 @@ fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, Scene
     let mut faces_in_model = 0usize;
     let mut light_in_model = false;
     let mut model_is_light = Vec::new();
+    let mut blank = Vec::new();
     for (idx, raw) in bytes.split(|&b| b == b'\n').enumerate() {
         let lineno = idx + 1;
         let line = std::str::from_utf8(raw).map_err(|_| parse_err(path, lineno, "line is not valid UTF-8"))?;
@@ -164,11 +171,12 @@ fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, Scene
                     cur_g = Some(name);
                 }
             }
+            Some("usemtl" | "mtllib") if words.next().is_none() => blank.push(lineno),
             Some(_) => {}
         }
     }
     model_is_light.push(light_in_model && faces_in_model > 0);
-    Ok(Prescan { model_is_light })
+    Ok(Prescan { model_is_light, blank })
 }
 
 /// Reads an OBJ file into triangles (vertex positions are f64 as written).
@@ -181,6 +189,25 @@ pub fn read_obj(path: &Path, light_name: &str) -> Result<ObjMesh, SceneError> {
 /// Parses OBJ bytes; `path` is only used in messages.
 pub fn parse_obj(path: &Path, bytes: &[u8], light_name: &str) -> Result<ObjMesh, SceneError> {
     let scan = prescan(path, bytes, light_name)?;
+    // Blank the lines tobj would reject for no geometric reason (line count kept).
+    let cleaned: Vec<u8>;
+    let bytes = if scan.blank.is_empty() {
+        bytes
+    } else {
+        let mut out = Vec::with_capacity(bytes.len());
+        for (idx, line) in bytes.split(|&b| b == b'\n').enumerate() {
+            if idx > 0 {
+                out.push(b'\n');
+            }
+            if scan.blank.binary_search(&(idx + 1)).is_ok() {
+                out.push(b'#');
+            } else {
+                out.extend_from_slice(line);
+            }
+        }
+        cleaned = out;
+        &cleaned[..]
+    };
     let opts = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
     let mut reader = std::io::Cursor::new(bytes);
     // Material libraries are looked up beside the OBJ file; a missing or
@@ -196,6 +223,9 @@ pub fn parse_obj(path: &Path, bytes: &[u8], light_name: &str) -> Result<ObjMesh,
     };
     let by_index = models.len() == scan.model_is_light.len();
     let mut mesh = ObjMesh::default();
+    for &l in &scan.blank {
+        mesh.warnings.push(format!("line {l}: ignored a `usemtl` or `mtllib` line without a name"));
+    }
     for (mi, m) in models.iter().enumerate() {
         let is_light = if by_index { scan.model_is_light[mi] } else { m.name == light_name };
         let emits = emission(m.mesh.material_id);

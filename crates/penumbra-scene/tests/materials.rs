@@ -97,3 +97,24 @@ fn a_bad_radiance_is_refused() {
         assert!(e.is_err(), "radiance {bad} accepted");
     }
 }
+
+/// Exporters write a bare `usemtl` (no name): it carries no geometry, so the
+/// file loads, with a warning naming the line; so do unknown statements,
+/// smoothing groups, unnamed groups and a missing material library.
+#[test]
+fn a_bare_usemtl_and_unknown_statements_do_not_stop_a_load() {
+    let d = Dir::new("bare");
+    let obj =
+        d.file("bare.obj", "v 0 0 0\nv 1 0 0\nv 0 0 1\nusemtl\nf 1 3 2\no light\nv 0 2 0\nv 0 2 1\nv 1 2 0\nf 4 5 6\n");
+    let s = load(&obj).unwrap();
+    assert_eq!((s.triangles.len(), s.light.vertices().len()), (1, 3));
+    assert!(s.warnings.iter().any(|w| w.contains("line 4") && w.contains("usemtl")), "{:?}", s.warnings);
+    let obj = d.file(
+        "misc.obj",
+        "mtllib nothere.mtl\nmtllib\ns off\nvp 0.1 0.2\ng\nv 0 0 0\nv 1 0 0\nv 0 0 1\ns 1\nf 1 3 2\ncurv 0 1 1 2\n\
+         usemtl \t \no light\nv 0 2 0\nv 0 2 1\nv 1 2 0\nf 4 5 6\n",
+    );
+    let s = load(&obj).unwrap();
+    assert_eq!((s.triangles.len(), s.light.vertices().len()), (1, 3));
+    assert_eq!(s.warnings.iter().filter(|w| w.contains("without a name")).count(), 2, "{:?}", s.warnings);
+}
