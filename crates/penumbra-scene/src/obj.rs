@@ -84,6 +84,12 @@ struct Prescan {
     /// or `mtllib` without a name, as some exporters write): blanked before
     /// parsing, each reported.
     blank: Vec<usize>,
+    /// Vertex lines rewritten with coordinates far below the scene's
+    /// resolution (float noise such as `1e-17` in a unit-scale file) set to
+    /// 0: (line, new text), in line order.
+    rewrite: Vec<(usize, String)>,
+    /// How many coordinates were set to 0, and the first (line, value).
+    snapped: Option<(usize, usize, String)>,
 }
 
 fn parse_err(path: &Path, line: usize, message: impl Into<String>) -> SceneError {
@@ -98,6 +104,10 @@ fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, Scene
     let mut light_in_model = false;
     let mut model_is_light = Vec::new();
     let mut blank = Vec::new();
+    let mut max_abs = 0.0f64;
+    // Coordinates 0 < |x| < 2^-33: (line, token, value).
+    let mut tiny: Vec<(usize, usize, f64, String)> = Vec::new();
+    let mut vertex_lines: Vec<(usize, Vec<String>)> = Vec::new();
     for (idx, raw) in bytes.split(|&b| b == b'\n').enumerate() {
         let lineno = idx + 1;
         let line = std::str::from_utf8(raw).map_err(|_| parse_err(path, lineno, "line is not valid UTF-8"))?;
@@ -121,13 +131,24 @@ fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, Scene
                             value: s.to_string(),
                         });
                     }
-                    if !coordinate_ok(x) {
+                    if x.abs() > MAX_COORD {
                         return Err(SceneError::OutOfRange {
                             path: path.to_path_buf(),
                             line: lineno,
                             value: s.to_string(),
                         });
                     }
+                    max_abs = max_abs.max(x.abs());
+                }
+                let first_tiny = tiny.len();
+                for (k, s) in vals[..3].iter().enumerate() {
+                    let x: f64 = s.parse().expect("parsed above");
+                    if !coordinate_ok(x) {
+                        tiny.push((lineno, k, x, s.to_string()));
+                    }
+                }
+                if tiny.len() > first_tiny {
+                    vertex_lines.push((lineno, vals.iter().map(|v| v.to_string()).collect()));
                 }
                 nverts += 1;
             }
@@ -176,7 +197,24 @@ fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, Scene
         }
     }
     model_is_light.push(light_in_model && faces_in_model > 0);
-    Ok(Prescan { model_is_light, blank })
+    // A coordinate below 2^-33 (where the exact predicates end) is float noise
+    // when it is also below 1e-9 of the largest: set to 0, and reported.
+    // Otherwise the scene's scale itself is out of range: an error.
+    let mut rewrite = Vec::new();
+    let mut snapped = None;
+    if let Some(&(line, _, _, ref v)) = tiny.iter().find(|t| t.2.abs() > 1e-9 * max_abs) {
+        return Err(SceneError::OutOfRange { path: path.to_path_buf(), line, value: v.clone() });
+    }
+    if let Some((line, _, _, v)) = tiny.first() {
+        snapped = Some((tiny.len(), *line, v.clone()));
+        for (lineno, mut vals) in vertex_lines {
+            for t in tiny.iter().filter(|t| t.0 == lineno) {
+                vals[t.1] = "0".into();
+            }
+            rewrite.push((lineno, format!("v {}", vals.join(" "))));
+        }
+    }
+    Ok(Prescan { model_is_light, blank, rewrite, snapped })
 }
 
 /// Reads an OBJ file into triangles (vertex positions are f64 as written).
@@ -191,7 +229,7 @@ pub fn parse_obj(path: &Path, bytes: &[u8], light_name: &str) -> Result<ObjMesh,
     let scan = prescan(path, bytes, light_name)?;
     // Blank the lines tobj would reject for no geometric reason (line count kept).
     let cleaned: Vec<u8>;
-    let bytes = if scan.blank.is_empty() {
+    let bytes = if scan.blank.is_empty() && scan.rewrite.is_empty() {
         bytes
     } else {
         let mut out = Vec::with_capacity(bytes.len());
@@ -201,6 +239,8 @@ pub fn parse_obj(path: &Path, bytes: &[u8], light_name: &str) -> Result<ObjMesh,
             }
             if scan.blank.binary_search(&(idx + 1)).is_ok() {
                 out.push(b'#');
+            } else if let Ok(k) = scan.rewrite.binary_search_by_key(&(idx + 1), |r| r.0) {
+                out.extend_from_slice(scan.rewrite[k].1.as_bytes());
             } else {
                 out.extend_from_slice(line);
             }
@@ -225,6 +265,11 @@ pub fn parse_obj(path: &Path, bytes: &[u8], light_name: &str) -> Result<ObjMesh,
     let mut mesh = ObjMesh::default();
     for &l in &scan.blank {
         mesh.warnings.push(format!("line {l}: ignored a `usemtl` or `mtllib` line without a name"));
+    }
+    if let Some((n, line, v)) = &scan.snapped {
+        mesh.warnings.push(format!(
+            "set {n} coordinate(s) below 2^-33 and below 1e-9 of the largest to 0 (the first on line {line}: {v})"
+        ));
     }
     for (mi, m) in models.iter().enumerate() {
         let is_light = if by_index { scan.model_is_light[mi] } else { m.name == light_name };

@@ -118,3 +118,28 @@ fn a_bare_usemtl_and_unknown_statements_do_not_stop_a_load() {
     assert_eq!((s.triangles.len(), s.light.vertices().len()), (1, 3));
     assert_eq!(s.warnings.iter().filter(|w| w.contains("without a name")).count(), 2, "{:?}", s.warnings);
 }
+
+/// Float noise far below a scene's resolution (`1e-17` in a unit-scale file)
+/// is set to 0 with a warning; a scene whose scale itself is below the exact
+/// range is still refused, naming the line.
+#[test]
+fn coordinates_far_below_the_resolution_become_zero() {
+    let d = Dir::new("tiny");
+    let obj = d.file(
+        "noise.obj",
+        "v -5 0 -5\nv -5 1e-17 5\nv 5 0 5\nf 1 2 3\no light\nv 0 2 0\nv 0 2 1\nv 1 2.0000000000000000001e0 -3e-20\nf 4 5 6\n",
+    );
+    let s = load(&obj).unwrap();
+    assert_eq!(s.triangles.len(), 1);
+    assert!(s.vertices.iter().all(|p| p.y == 0.0 || p.y == 2.0), "{:?}", s.vertices);
+    assert!(s.vertices.iter().all(|p| p.z.abs() == 0.0 || p.z.abs() >= 1.0));
+    let w: Vec<&String> = s.warnings.iter().filter(|w| w.contains("below 2^-33")).collect();
+    assert!(w.len() == 1 && w[0].contains("2 coordinate") && w[0].contains("line 2"), "{:?}", s.warnings);
+    // A whole scene at 1e-12 scale: out of range, with the line.
+    let obj = d.file(
+        "small.obj",
+        "v 0 0 0\nv 1e-12 0 0\nv 0 0 1e-12\nf 1 3 2\no light\nv 0 2e-12 0\nv 0 2e-12 1e-12\nv 1e-12 2e-12 0\nf 4 5 6\n",
+    );
+    let e = load(&obj).unwrap_err().to_string();
+    assert!(e.contains("small.obj") && e.contains(":2"), "{e}");
+}
