@@ -226,6 +226,9 @@ pub fn read_obj(path: &Path, light_name: &str) -> Result<ObjMesh, SceneError> {
 
 /// Parses OBJ bytes; `path` is only used in messages.
 pub fn parse_obj(path: &Path, bytes: &[u8], light_name: &str) -> Result<ObjMesh, SceneError> {
+    // A UTF-8 byte-order mark (written by some Windows tools) is not part of
+    // the first statement.
+    let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
     let scan = prescan(path, bytes, light_name)?;
     // Blank the lines tobj would reject for no geometric reason (line count kept).
     let cleaned: Vec<u8>;
@@ -248,7 +251,11 @@ pub fn parse_obj(path: &Path, bytes: &[u8], light_name: &str) -> Result<ObjMesh,
         cleaned = out;
         &cleaned[..]
     };
-    let opts = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
+    // Polygons come whole (`face_arities`) and are triangulated here, by ear
+    // clipping in their plane: tobj's fan would give zero-area triangles at a
+    // vertex lying on a side (a T-junction vertex), and dropping them opens
+    // cracks that count as silhouettes.
+    let opts = tobj::LoadOptions { triangulate: false, single_index: true, ignore_points: true, ignore_lines: true };
     let mut reader = std::io::Cursor::new(bytes);
     // Material libraries are looked up beside the OBJ file; a missing or
     // unreadable one only means no emissive faces.
@@ -286,10 +293,25 @@ pub fn parse_obj(path: &Path, bytes: &[u8], light_name: &str) -> Result<ObjMesh,
             let i = i as usize * 3;
             Some(DVec3::new(*pos.get(i)?, *pos.get(i + 1)?, *pos.get(i + 2)?))
         };
-        for t in m.mesh.indices.chunks(3) {
-            if t.len() < 3 {
+        let ids = &m.mesh.indices;
+        let arities: Vec<usize> = if m.mesh.face_arities.is_empty() {
+            vec![3; ids.len() / 3]
+        } else {
+            m.mesh.face_arities.iter().map(|&a| a as usize).collect()
+        };
+        let mut tris: Vec<[u32; 3]> = Vec::with_capacity(ids.len());
+        let mut start = 0;
+        for a in arities {
+            let poly = &ids[start..(start + a).min(ids.len())];
+            start += a;
+            if poly.len() < 3 {
                 continue;
             }
+            let pts: Option<Vec<DVec3>> = poly.iter().map(|&i| p(i)).collect();
+            let pts = pts.ok_or_else(|| parse_err(path, 0, "face refers to a missing vertex"))?;
+            tris.extend(triangulate_polygon(&pts).into_iter().map(|t| t.map(|k| poly[k])));
+        }
+        for t in tris {
             let tri = match (p(t[0]), p(t[1]), p(t[2])) {
                 (Some(a), Some(b), Some(c)) => [a, b, c],
                 _ => return Err(parse_err(path, 0, "face refers to a missing vertex")),
@@ -309,6 +331,88 @@ pub fn parse_obj(path: &Path, bytes: &[u8], light_name: &str) -> Result<ObjMesh,
         }
     }
     Ok(mesh)
+}
+
+/// Triangles (indices into `pts`) of a polygon: the fan from its first
+/// vertex when the polygon is convex and no fan triangle is flat, else ear
+/// clipping in its plane with exact orientations: an ear is a strictly convex corner whose
+/// triangle holds no other vertex, not even on its sides, so a vertex lying
+/// on a side of the polygon stays a vertex of the triangles beside it and no
+/// triangle has zero area. A polygon that has no ear at some step (self-
+/// intersecting, or not planar enough to project) is fanned from its first
+/// vertex, as tobj would.
+fn triangulate_polygon(pts: &[DVec3]) -> Vec<[usize; 3]> {
+    let n = pts.len();
+    if n == 3 {
+        return vec![[0, 1, 2]];
+    }
+    let fan = || (1..n - 1).map(|i| [0, i, i + 1]).collect::<Vec<_>>();
+    // Newell's normal; project by dropping its largest axis, keeping the
+    // polygon's turning counter-clockwise.
+    let mut nrm = DVec3::ZERO;
+    for i in 0..n {
+        let (a, b) = (pts[i], pts[(i + 1) % n]);
+        nrm += DVec3::new((a.y - b.y) * (a.z + b.z), (a.z - b.z) * (a.x + b.x), (a.x - b.x) * (a.y + b.y));
+    }
+    let axis = if nrm.x.abs() >= nrm.y.abs() && nrm.x.abs() >= nrm.z.abs() {
+        0
+    } else if nrm.y.abs() >= nrm.z.abs() {
+        1
+    } else {
+        2
+    };
+    let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+    if nrm[axis] == 0.0 {
+        return fan();
+    }
+    let flip = nrm[axis] < 0.0;
+    let q: Vec<robust::Coord<f64>> = pts
+        .iter()
+        .map(|p| {
+            let (x, y) = (p[u], p[v]);
+            if flip { robust::Coord { x: y, y: x } } else { robust::Coord { x, y } }
+        })
+        .collect();
+    let orient = |a: usize, b: usize, c: usize| robust::orient2d(q[a], q[b], q[c]);
+    let same = |a: usize, b: usize| q[a].x == q[b].x && q[a].y == q[b].y;
+    // A convex polygon whose fan from its first vertex has no flat triangle
+    // keeps that fan (tobj's triangulation, and so the same triangles as
+    // before for every ordinary quad).
+    let convex = (0..n).all(|i| orient((i + n - 1) % n, i, (i + 1) % n) >= 0.0);
+    if convex && (1..n - 1).all(|i| orient(0, i, i + 1) > 0.0) {
+        return fan();
+    }
+    let mut ring: Vec<usize> = (0..n).collect();
+    let mut out = Vec::with_capacity(n - 2);
+    while ring.len() > 3 {
+        let m = ring.len();
+        let ear = (0..m).find(|&i| {
+            let (a, b, c) = (ring[(i + m - 1) % m], ring[i], ring[(i + 1) % m]);
+            if orient(a, b, c) <= 0.0 {
+                return false;
+            }
+            !ring.iter().any(|&w| {
+                w != a
+                    && w != b
+                    && w != c
+                    && !same(w, a)
+                    && !same(w, b)
+                    && !same(w, c)
+                    && orient(a, b, w) >= 0.0
+                    && orient(b, c, w) >= 0.0
+                    && orient(c, a, w) >= 0.0
+            })
+        });
+        let Some(i) = ear else { return fan() };
+        out.push([ring[(i + m - 1) % m], ring[i], ring[(i + 1) % m]]);
+        ring.remove(i);
+    }
+    if orient(ring[0], ring[1], ring[2]) > 0.0 {
+        out.push([ring[0], ring[1], ring[2]]);
+    } else if out.is_empty() {
+        return fan();
+    }
+    out
 }
 
 #[cfg(test)]

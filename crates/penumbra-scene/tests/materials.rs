@@ -143,3 +143,56 @@ fn coordinates_far_below_the_resolution_become_zero() {
     let e = load(&obj).unwrap_err().to_string();
     assert!(e.contains("small.obj") && e.contains(":2"), "{e}");
 }
+
+/// A polygon with a vertex on one of its sides (a T-junction vertex, common
+/// in architectural models) is triangulated without flat triangles, so the
+/// faces beside it stay connected: no crack, no extra boundary edges.
+#[test]
+fn polygons_with_collinear_vertices_keep_their_connectivity() {
+    let d = Dir::new("tjunction");
+    // A 2 × 1 floor pentagon with a vertex at (1, 1) on its top side, listed
+    // from (0, 1) so that the fan from its first vertex would have the flat
+    // triangle (0,1)-(2,1)-(1,1); two unit quads on top share (1, 1).
+    let obj = d.file(
+        "floor.obj",
+        "v 0 0 1\nv 0 0 0\nv 2 0 0\nv 2 0 1\nv 1 0 1\nv 0 0 2\nv 1 0 2\nv 2 0 2\n\
+         f 1 2 3 4 5\nf 1 5 7 6\nf 5 4 8 7\n\
+         o light\nv 0 3 0\nv 0 3 1\nv 1 3 0\nf 9 10 11\n",
+    );
+    let s = load(&obj).unwrap();
+    assert_eq!(s.triangles.len(), 3 + 2 + 2, "the pentagon keeps three triangles");
+    for t in 0..s.triangles.len() as u32 {
+        let [a, b, c] = s.triangle(t);
+        assert!((b - a).cross(c - a).length() > 0.0, "flat triangle {t}");
+    }
+    let boundary = s.adjacency.edges.iter().filter(|e| e.faces.len() == 1).count();
+    assert_eq!(boundary, 7, "only the outline of the floor is open");
+    // The same floor as triangles already split at (1, 1) gives the same count.
+    let tri = d.file(
+        "tri.obj",
+        "v 0 0 1\nv 0 0 0\nv 2 0 0\nv 2 0 1\nv 1 0 1\nv 0 0 2\nv 1 0 2\nv 2 0 2\n\
+         f 1 2 5\nf 2 3 5\nf 3 4 5\nf 1 5 7 6\nf 5 4 8 7\n\
+         o light\nv 0 3 0\nv 0 3 1\nv 1 3 0\nf 9 10 11\n",
+    );
+    let t = load(&tri).unwrap();
+    assert_eq!(t.adjacency.edges.iter().filter(|e| e.faces.len() == 1).count(), 7);
+    assert_eq!(
+        s.silhouette.iter().filter(|x| **x).count(),
+        t.silhouette.iter().filter(|x| **x).count(),
+        "the same silhouette edges"
+    );
+}
+
+/// Line ends, a byte-order mark, tabs and the `v/vt/vn` face forms as
+/// exporters write them.
+#[test]
+fn crlf_bom_tabs_and_face_forms_load() {
+    let d = Dir::new("forms");
+    let text = "\u{FEFF}v\t-5 0 -5\r\nv -5 0 5\r\nv 5 0 5\r\nvt 0 0\r\nvt 1 0\r\nvt 1 1\r\nvn 0 1 0\r\n\
+                f 1/1/1 2/2/1 3/3/1\r\nf -3//1 -1//1 -2//1\r\no light\r\nv 0 2 0\r\nv 0 2 1\r\nv 1 2 0\r\nf 4 5 6\r\n";
+    let obj = d.file("forms.obj", text);
+    let s = load(&obj).unwrap();
+    assert_eq!(s.triangles.len(), 2, "both faces, the second by negative indices");
+    assert_eq!(s.light.vertices().len(), 3);
+    assert_eq!(s.vertices.len(), 3, "the two faces share their vertices");
+}
