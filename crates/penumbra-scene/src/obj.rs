@@ -90,6 +90,9 @@ struct Prescan {
     rewrite: Vec<(usize, String)>,
     /// How many coordinates were set to 0, and the first (line, value).
     snapped: Option<(usize, usize, String)>,
+    /// Statements ignored (smoothing groups, free-form curves, …), each
+    /// with the first line it appears on.
+    ignored: Vec<(String, usize)>,
 }
 
 fn parse_err(path: &Path, line: usize, message: impl Into<String>) -> SceneError {
@@ -104,6 +107,8 @@ fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, Scene
     let mut light_in_model = false;
     let mut model_is_light = Vec::new();
     let mut blank = Vec::new();
+    // Statements that carry no geometry penumbra uses, first line of each.
+    let mut ignored: Vec<(String, usize)> = Vec::new();
     let mut max_abs = 0.0f64;
     // Coordinates 0 < |x| < 2^-33: (line, token, value).
     let mut tiny: Vec<(usize, usize, f64, String)> = Vec::new();
@@ -185,6 +190,9 @@ fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, Scene
                     faces_in_model = 0;
                 }
                 let name = line[1..].trim().to_string();
+                if name.is_empty() && !ignored.iter().any(|(k, _)| k == kw) {
+                    ignored.push((format!("{kw} (without a name)"), lineno));
+                }
                 if kw == "o" {
                     cur_o = Some(name);
                     cur_g = None;
@@ -193,7 +201,12 @@ fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, Scene
                 }
             }
             Some("usemtl" | "mtllib") if words.next().is_none() => blank.push(lineno),
-            Some(_) => {}
+            Some("vt" | "vn" | "usemtl" | "mtllib" | "p") => {}
+            Some(kw) => {
+                if !ignored.iter().any(|(k, _)| k == kw) {
+                    ignored.push((kw.to_string(), lineno));
+                }
+            }
         }
     }
     model_is_light.push(light_in_model && faces_in_model > 0);
@@ -214,7 +227,7 @@ fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, Scene
             rewrite.push((lineno, format!("v {}", vals.join(" "))));
         }
     }
-    Ok(Prescan { model_is_light, blank, rewrite, snapped })
+    Ok(Prescan { model_is_light, blank, rewrite, snapped, ignored })
 }
 
 /// Reads an OBJ file into triangles (vertex positions are f64 as written).
@@ -272,6 +285,9 @@ pub fn parse_obj(path: &Path, bytes: &[u8], light_name: &str) -> Result<ObjMesh,
     let mut mesh = ObjMesh::default();
     for &l in &scan.blank {
         mesh.warnings.push(format!("line {l}: ignored a `usemtl` or `mtllib` line without a name"));
+    }
+    for (kw, l) in &scan.ignored {
+        mesh.warnings.push(format!("line {l}: ignored `{kw}` statements (first of them here)"));
     }
     if let Some((n, line, v)) = &scan.snapped {
         mesh.warnings.push(format!(

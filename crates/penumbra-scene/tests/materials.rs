@@ -116,7 +116,13 @@ fn a_bare_usemtl_and_unknown_statements_do_not_stop_a_load() {
     );
     let s = load(&obj).unwrap();
     assert_eq!((s.triangles.len(), s.light.vertices().len()), (1, 3));
-    assert_eq!(s.warnings.iter().filter(|w| w.contains("without a name")).count(), 2, "{:?}", s.warnings);
+    assert_eq!(s.warnings.iter().filter(|w| w.contains("line without a name")).count(), 2, "{:?}", s.warnings);
+    // Statements penumbra does not use: one warning each, naming the first line.
+    for (kw, line) in [("`s`", "line 3"), ("`vp`", "line 4"), ("`g (without a name)`", "line 5"), ("`curv`", "line 11")]
+    {
+        let w: Vec<&String> = s.warnings.iter().filter(|w| w.contains(kw)).collect();
+        assert!(w.len() == 1 && w[0].contains(line), "{kw}: {:?}", s.warnings);
+    }
 }
 
 /// Float noise far below a scene's resolution (`1e-17` in a unit-scale file)
