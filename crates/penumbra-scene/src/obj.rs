@@ -202,11 +202,8 @@ fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, Scene
             }
             Some("usemtl" | "mtllib") if words.next().is_none() => blank.push(lineno),
             Some("vt" | "vn" | "usemtl" | "mtllib" | "p") => {}
-            Some(kw) => {
-                if !ignored.iter().any(|(k, _)| k == kw) {
-                    ignored.push((kw.to_string(), lineno));
-                }
-            }
+            Some(kw) if !ignored.iter().any(|(k, _)| k == kw) => ignored.push((kw.to_string(), lineno)),
+            Some(_) => {}
         }
     }
     model_is_light.push(light_in_model && faces_in_model > 0);
