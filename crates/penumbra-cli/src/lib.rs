@@ -292,7 +292,9 @@ pub const OBJ_ARC_TOLERANCE: f64 = 1e-4;
 /// The curves as an OBJ file of polylines, one group per class. Segments are
 /// written as two points; conic arcs (EEE) as polylines whose chords stay
 /// within `arc_tolerance` × the scene diagonal of the exact arc (at most
-/// 65 points each; [`OBJ_ARC_TOLERANCE`] by default).
+/// 65 points each; [`OBJ_ARC_TOLERANCE`] by default). A comment before each
+/// curve names its event and its receiving face, also by its index in the
+/// input file (`source_face`).
 pub fn curves_obj(scene: &Scene, curves: &[Curve], arc_tolerance: f64) -> String {
     let (lo, hi) = scene.bounds();
     let tol = arc_tolerance * (hi - lo).length();
@@ -304,11 +306,14 @@ pub fn curves_obj(scene: &Scene, curves: &[Curve], arc_tolerance: f64) -> String
     );
     let mut last = None;
     let mut next = 1usize;
-    for c in curves {
+    for (i, c) in curves.iter().enumerate() {
         if last != Some(c.class) {
             s.push_str(&format!("g {}\n", c.class.name()));
             last = Some(c.class);
         }
+        // Which event cast it and which input face receives it.
+        let source = scene.source_faces.get(c.face as usize).copied().unwrap_or(c.face);
+        s.push_str(&format!("# curve {i}: event {}, face {}, source_face {source}\n", c.event, c.face));
         let pts = match &c.arc {
             Some(arc) => arc.polyline(c.u[0], c.u[1], tol, 65),
             None => c.points.to_vec(),

@@ -55,6 +55,8 @@ fn run_writes_json_and_curves() {
     assert_eq!(v["classes"]["VE"]["curves"], 16);
     let obj = std::fs::read_to_string(&curves).unwrap();
     assert_eq!(obj.lines().filter(|l| l.starts_with("l ")).count(), 32);
+    // Each curve names its event and its receiving face in the input file.
+    assert_eq!(obj.lines().filter(|l| l.starts_with("# curve ") && l.contains("source_face")).count(), 32);
     assert_eq!(obj.lines().filter(|l| l.starts_with("v ")).count(), 64);
     // The default structure is the refined 6-DOP BVH, and it gives brute
     // force's counts and curves.
