@@ -496,9 +496,7 @@ fn mesh_outputs(
         }
         Shading::MonteCarlo(n) => {
             let sh = penumbra_mesh::shade::Shader::new(scene, accel).map_err(CliError::Mesh)?;
-            let mut l = sh.shade_mesh(&mesh);
-            l.irradiance = sh.monte_carlo_mesh(&mesh, n);
-            Some(l)
+            Some(sh.monte_carlo_lighting(&mesh, n))
         }
     };
     let shading_seconds = if lit.is_some() { t1.elapsed().as_secs_f64() } else { 0.0 };

@@ -12,8 +12,7 @@
 //! limits: umbra in one, light in the next). Elsewhere the irradiance is continuous and vertices stay shared
 //! (within one plane group).
 
-use crate::Mesh;
-use glam::DVec3;
+use crate::{Mesh, seg_dist, uf_root};
 use penumbra_propagate::{Curve, Generators};
 use penumbra_scene::Scene;
 use std::collections::{HashMap, HashSet};
@@ -26,12 +25,6 @@ fn generator_edges(c: &Curve) -> Vec<u32> {
         Generators::Eeen { edges } => edges.to_vec(),
         _ => Vec::new(),
     }
-}
-
-fn seg_dist(p: DVec3, a: DVec3, b: DVec3) -> f64 {
-    let d = b - a;
-    let t = ((p - a).dot(d) / d.length_squared()).clamp(0.0, 1.0);
-    p.distance(a + t * d)
 }
 
 /// Per curve: whether it is D0 (both its end points within `snap` of one of
@@ -49,17 +42,9 @@ pub(crate) fn d0_curves(scene: &Scene, curves: &[Curve], snap: f64) -> Vec<bool>
         .collect()
 }
 
-fn root(p: &mut [u32], mut i: u32) -> u32 {
-    while p[i as usize] != i {
-        p[i as usize] = p[p[i as usize] as usize];
-        i = p[i as usize];
-    }
-    i
-}
-
 /// Splits the vertices of `mesh` along its D0 edges; sets every vertex's
 /// `vertex_toward` to the centroid of its widest incident triangle.
-pub(crate) fn split(scene: &Scene, mesh: &mut Mesh, d0: &[bool]) {
+pub(crate) fn split(mesh: &mut Mesh, d0: &[bool]) {
     let nt = mesh.triangles.len();
     let d0_edges: HashSet<[u32; 2]> = mesh
         .curve_edges
@@ -108,7 +93,7 @@ pub(crate) fn split(scene: &Scene, mesh: &mut Mesh, d0: &[bool]) {
                     continue;
                 }
                 let (s, r) = (slot(w[0].0, v, &mesh.triangles), slot(w[1].0, v, &mesh.triangles));
-                let (rs, rr) = (root(&mut parent, s), root(&mut parent, r));
+                let (rs, rr) = (uf_root(&mut parent, s), uf_root(&mut parent, r));
                 if rs != rr {
                     parent[rs.max(rr) as usize] = rs.min(rr);
                 }
@@ -128,7 +113,7 @@ pub(crate) fn split(scene: &Scene, mesh: &mut Mesh, d0: &[bool]) {
         let centroid = (corners[0] + corners[1] + corners[2]) / 3.0;
         for k in 0..3 {
             let v = mesh.triangles[t][k];
-            let r = root(&mut parent, 3 * t as u32 + k as u32);
+            let r = uf_root(&mut parent, 3 * t as u32 + k as u32);
             let id = *new_id.entry((v, r)).or_insert_with(|| {
                 vertices.push(mesh.vertices[v as usize]);
                 group.push(mesh.vertex_group[v as usize]);
@@ -188,5 +173,4 @@ pub(crate) fn split(scene: &Scene, mesh: &mut Mesh, d0: &[bool]) {
     mesh.triangles = triangles;
     mesh.curve_edges = curve_edges;
     mesh.curve_d0 = d0.to_vec();
-    let _ = scene;
 }

@@ -35,6 +35,23 @@
 //! CLI.
 
 mod d0;
+
+/// The distance from `p` to the segment `a b`.
+pub(crate) fn seg_dist(p: DVec3, a: DVec3, b: DVec3) -> f64 {
+    let d = b - a;
+    let t = if d.length_squared() > 0.0 { ((p - a).dot(d) / d.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+    p.distance(a + t * d)
+}
+
+/// Union–find root of `i` (with path halving).
+pub(crate) fn uf_root(p: &mut [u32], mut i: u32) -> u32 {
+    while p[i as usize] != i {
+        p[i as usize] = p[p[i as usize] as usize];
+        i = p[i as usize];
+    }
+    i
+}
+
 pub mod io;
 pub mod render;
 pub mod shade;

@@ -27,7 +27,7 @@
 //! and casting shadow segments against the same candidate occluders: the
 //! independent reference of the tests and of `cargo xtask compare`.
 
-use crate::{Mesh, MeshError};
+use crate::{Mesh, MeshError, uf_root};
 use glam::DVec3;
 use i_overlay::core::fill_rule::FillRule;
 use i_overlay::core::overlay_rule::OverlayRule;
@@ -128,21 +128,14 @@ pub struct Shader<'a> {
 /// interior, `Some(false)` not at all, `None` too near its border or an end
 /// of the segment to tell (relative 1e-9).
 fn crossing(p: DVec3, q: DVec3, t: &[DVec3; 3]) -> Option<bool> {
-    let d = q - p;
+    let (a, u, v, tt) = moller_trumbore(p, q, t);
     let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
-    let h = d.cross(e2);
-    let a = e1.dot(h);
+    let d = q - p;
     if a.abs() <= 1e-12 * d.length() * e1.length() * e2.length() {
         // Parallel: crossing only if in its plane, which parity cannot use.
         let n = e1.cross(e2);
         return if n.dot(p - t[0]).abs() <= 1e-12 * n.length() * d.length() { None } else { Some(false) };
     }
-    let f = 1.0 / a;
-    let s = p - t[0];
-    let u = f * s.dot(h);
-    let qv = s.cross(e1);
-    let v = f * d.dot(qv);
-    let tt = f * e2.dot(qv);
     let eps = 1e-9;
     let clear = |x: f64| x < -eps || x > eps;
     if !(clear(u) && clear(v) && clear(1.0 - u - v) && clear(tt) && clear(1.0 - tt)) {
@@ -161,13 +154,6 @@ fn crossing(p: DVec3, q: DVec3, t: &[DVec3; 3]) -> Option<bool> {
 fn closed_components(scene: &Scene, outside: DVec3) -> Vec<Option<u32>> {
     let n = scene.triangles.len();
     let mut parent: Vec<u32> = (0..n as u32).collect();
-    fn root(p: &mut [u32], mut i: u32) -> u32 {
-        while p[i as usize] != i {
-            p[i as usize] = p[p[i as usize] as usize];
-            i = p[i as usize];
-        }
-        i
-    }
     let mut open = vec![false; n];
     for e in &scene.adjacency.edges {
         let forward = |t: u32| {
@@ -180,13 +166,13 @@ fn closed_components(scene: &Scene, outside: DVec3) -> Vec<Option<u32>> {
             }
         }
         for w in e.faces.windows(2) {
-            let (a, b) = (root(&mut parent, w[0]), root(&mut parent, w[1]));
+            let (a, b) = (uf_root(&mut parent, w[0]), uf_root(&mut parent, w[1]));
             if a != b {
                 parent[a.max(b) as usize] = a.min(b);
             }
         }
     }
-    let roots: Vec<u32> = (0..n as u32).map(|f| root(&mut parent, f)).collect();
+    let roots: Vec<u32> = (0..n as u32).map(|f| uf_root(&mut parent, f)).collect();
     let mut bad = vec![false; n];
     for f in 0..n {
         if open[f] {
@@ -240,26 +226,22 @@ fn signed_area(p: &[[f64; 2]]) -> f64 {
 /// evaluation point's nudge) or 1e-9 of `q` (geometry in the light's plane,
 /// as the exact pyramid's light cap) not counted.
 fn segment_hits(p: DVec3, q: DVec3, t: &[DVec3; 3]) -> bool {
+    let (det, u, v, tt) = moller_trumbore(p, q, t);
+    det.abs() >= 1e-300 && (0.0..=1.0).contains(&u) && v >= 0.0 && u + v <= 1.0 && tt > 1e-13 && tt < 1.0 - 1e-9
+}
+
+/// Möller–Trumbore for the segment `p → q` and triangle `t`: the
+/// determinant, the barycentrics `u`, `v` of the hit and its parameter along
+/// the segment (the last three meaningless when the determinant is 0).
+fn moller_trumbore(p: DVec3, q: DVec3, t: &[DVec3; 3]) -> (f64, f64, f64, f64) {
     let d = q - p;
     let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
     let h = d.cross(e2);
     let a = e1.dot(h);
-    if a.abs() < 1e-300 {
-        return false;
-    }
     let f = 1.0 / a;
     let s = p - t[0];
-    let u = f * s.dot(h);
-    if !(0.0..=1.0).contains(&u) {
-        return false;
-    }
     let qv = s.cross(e1);
-    let v = f * d.dot(qv);
-    if v < 0.0 || u + v > 1.0 {
-        return false;
-    }
-    let tt = f * e2.dot(qv);
-    tt > 1e-13 && tt < 1.0 - 1e-9
+    (a, f * s.dot(h), f * d.dot(qv), f * e2.dot(qv))
 }
 
 /// Triangle `tri` clipped to the inside of every plane of `planes` (see
@@ -825,7 +807,18 @@ impl<'a> Shader<'a> {
                 sh.at(mesh.vertices[i], n, Some(f), Some(mesh.vertex_toward[i]), s)
             })
             .collect();
-        let tris: Vec<Shade> = (0..mesh.triangles.len())
+        let tris = self.centroid_shades(mesh);
+        Lighting {
+            irradiance: verts.iter().map(|s| s.irradiance).collect(),
+            region: tris.iter().map(|s| s.region).collect(),
+            candidates: verts.iter().chain(&tris).map(|s| s.candidates as u64).sum(),
+            evaluations: (verts.len() + tris.len()) as u64,
+        }
+    }
+
+    /// The lighting of every triangle's centroid, in parallel.
+    fn centroid_shades(&self, mesh: &Mesh) -> Vec<Shade> {
+        (0..mesh.triangles.len())
             .into_par_iter()
             .map_init(ShadeScratch::default, |s, t| {
                 let [a, b, c] = mesh.triangle(t);
@@ -833,12 +826,19 @@ impl<'a> Shader<'a> {
                 let n = mesh.group_normals[mesh.vertex_group[mesh.triangles[t][0] as usize] as usize];
                 self.at((a + b + c) / 3.0, n, Some(f), None, s)
             })
-            .collect();
+            .collect()
+    }
+
+    /// The Monte Carlo lighting of a mesh: per vertex the estimate of
+    /// [`Shader::monte_carlo_mesh`], per triangle the exact region at its
+    /// centroid (the counts are those of the centroid evaluations).
+    pub fn monte_carlo_lighting(&self, mesh: &Mesh, samples: usize) -> Lighting {
+        let tris = self.centroid_shades(mesh);
         Lighting {
-            irradiance: verts.iter().map(|s| s.irradiance).collect(),
+            irradiance: self.monte_carlo_mesh(mesh, samples),
             region: tris.iter().map(|s| s.region).collect(),
-            candidates: verts.iter().chain(&tris).map(|s| s.candidates as u64).sum(),
-            evaluations: (verts.len() + tris.len()) as u64,
+            candidates: tris.iter().map(|s| s.candidates as u64).sum(),
+            evaluations: tris.len() as u64,
         }
     }
 }

@@ -15,7 +15,7 @@
 //! comparison, so the mesh is watertight by construction wherever the input
 //! is.
 
-use crate::{CurveEdge, Mesh, MeshError, MeshOptions, MeshStats};
+use crate::{CurveEdge, Mesh, MeshError, MeshOptions, MeshStats, seg_dist, uf_root};
 use glam::DVec3;
 use penumbra_geom::{Mode, Predicates};
 use penumbra_propagate::Curve;
@@ -174,12 +174,7 @@ fn contacts(scene: &Scene, snap: f64) -> Vec<(u32, DVec3, DVec3)> {
                     let (a, b) = (piece[0], piece[piece.len() - 1]);
                     // Not along the face's own border.
                     let mid = 0.5 * (a + b);
-                    let on_border = (0..3).any(|k| {
-                        let (u, w) = (tri[k], tri[(k + 1) % 3]);
-                        let d = w - u;
-                        let t = ((mid - u).dot(d) / d.length_squared()).clamp(0.0, 1.0);
-                        (u + t * d).distance(mid) <= snap
-                    });
+                    let on_border = (0..3).any(|k| seg_dist(mid, tri[k], tri[(k + 1) % 3]) <= snap);
                     if a.distance(b) > 2.0 * snap && !on_border {
                         found.push((f, a, b));
                     }
@@ -348,15 +343,6 @@ fn curve_points(c: &Curve, tol: f64) -> Vec<DVec3> {
     }
 }
 
-/// Union–find root.
-fn root(p: &mut [u32], mut i: u32) -> u32 {
-    while p[i as usize] != i {
-        p[i as usize] = p[p[i as usize] as usize];
-        i = p[i as usize];
-    }
-    i
-}
-
 /// Groups of faces that share vertices: edge-connected faces that are
 /// exactly coplanar and consistently oriented (they traverse their common
 /// edge in opposite directions). Returns per face its group, and per group
@@ -382,7 +368,7 @@ fn plane_groups(scene: &Scene) -> (Vec<u32>, Vec<DVec3>) {
         if dir(f) == dir(g) {
             continue;
         }
-        let (rf, rg) = (root(&mut parent, f), root(&mut parent, g));
+        let (rf, rg) = (uf_root(&mut parent, f), uf_root(&mut parent, g));
         if rf != rg {
             parent[rf.max(rg) as usize] = rf.min(rg);
         }
@@ -391,7 +377,7 @@ fn plane_groups(scene: &Scene) -> (Vec<u32>, Vec<DVec3>) {
     let mut normals = Vec::new();
     let mut id_of_root: HashMap<u32, u32> = HashMap::new();
     for f in 0..n as u32 {
-        let r = root(&mut parent, f);
+        let r = uf_root(&mut parent, f);
         let id = *id_of_root.entry(r).or_insert_with(|| {
             let [a, b, c] = scene.triangle(r);
             normals.push((b - a).cross(c - a).normalize());
@@ -416,35 +402,14 @@ pub fn build_mesh(scene: &Scene, curves: &[Curve], opt: &MeshOptions) -> Result<
     let stats = MeshStats::default();
     let mut edge_params: Vec<Vec<f64>> = vec![Vec::new(); scene.adjacency.edges.len()];
     let mut segments: Vec<Vec<(Place, Place, u32)>> = vec![Vec::new(); nf];
-    for (ci, c) in curves.iter().enumerate() {
-        if c.face as usize >= nf {
-            return Err(MeshError::CurveFace { curve: ci, face: c.face, faces: nf });
-        }
-        let pts = curve_points(c, arc_tol);
-        if let Some(p) = pts.iter().find(|p| !p.is_finite()) {
-            return Err(MeshError::NonFinite { face: c.face, point: p.to_array() });
-        }
-        for piece in clip_to_face(&pts, scene.triangle(c.face), snap) {
-            let places: Vec<Place> = piece
-                .iter()
-                .map(|&p| {
-                    let pl = place(scene, c.face, p, snap);
-                    if let Place::Edge(e, t) = pl {
-                        edge_params[e as usize].push(t);
-                    }
-                    pl
-                })
-                .collect();
-            for w in places.windows(2) {
-                segments[c.face as usize].push((w[0], w[1], ci as u32));
-            }
-        }
-    }
-    // Where other geometry touches a face (an edge of it lying in the face's
-    // plane and crossing its interior, as a box's bottom edges on the floor),
-    // the irradiance jumps: those lines are D0 constraints too.
-    for (f, a, b) in contacts(scene, snap) {
-        for piece in clip_to_face(&[a, b], scene.triangle(f), snap) {
+    // A polyline on face `f`, cut to the face, as placed segments tagged
+    // `tag`; its points on scene edges join those edges' lists.
+    let add_polyline = |f: u32,
+                        pts: &[DVec3],
+                        tag: u32,
+                        edge_params: &mut Vec<Vec<f64>>,
+                        segments: &mut Vec<Vec<(Place, Place, u32)>>| {
+        for piece in clip_to_face(pts, scene.triangle(f), snap) {
             let places: Vec<Place> = piece
                 .iter()
                 .map(|&p| {
@@ -455,10 +420,24 @@ pub fn build_mesh(scene: &Scene, curves: &[Curve], opt: &MeshOptions) -> Result<
                     pl
                 })
                 .collect();
-            for w in places.windows(2) {
-                segments[f as usize].push((w[0], w[1], CONTACT));
-            }
+            segments[f as usize].extend(places.windows(2).map(|w| (w[0], w[1], tag)));
         }
+    };
+    for (ci, c) in curves.iter().enumerate() {
+        if c.face as usize >= nf {
+            return Err(MeshError::CurveFace { curve: ci, face: c.face, faces: nf });
+        }
+        let pts = curve_points(c, arc_tol);
+        if let Some(p) = pts.iter().find(|p| !p.is_finite()) {
+            return Err(MeshError::NonFinite { face: c.face, point: p.to_array() });
+        }
+        add_polyline(c.face, &pts, ci as u32, &mut edge_params, &mut segments);
+    }
+    // Where other geometry touches a face (an edge of it lying in the face's
+    // plane and crossing its interior, as a box's bottom edges on the floor),
+    // the irradiance jumps: those lines are D0 constraints too.
+    for (f, a, b) in contacts(scene, snap) {
+        add_polyline(f, &[a, b], CONTACT, &mut edge_params, &mut segments);
     }
     // Refinement splits every scene edge evenly, once for both its faces.
     if let Some(h) = opt.max_edge.map(|m| m * diag) {
@@ -561,7 +540,7 @@ pub fn build_mesh(scene: &Scene, curves: &[Curve], opt: &MeshOptions) -> Result<
     mesh.contact_edges.sort_unstable();
     mesh.contact_edges.dedup();
     let d0 = crate::d0::d0_curves(scene, curves, snap);
-    crate::d0::split(scene, &mut mesh, &d0);
+    crate::d0::split(&mut mesh, &d0);
     Ok(mesh)
 }
 

@@ -3,24 +3,8 @@
 use penumbra_scene::{LightError, SceneError, load};
 use std::path::PathBuf;
 
-struct Dir(PathBuf);
-impl Dir {
-    fn new(tag: &str) -> Dir {
-        let d = std::env::temp_dir().join(format!("penumbra-bad-{tag}-{}", std::process::id()));
-        std::fs::create_dir_all(&d).unwrap();
-        Dir(d)
-    }
-    fn file(&self, name: &str, text: &str) -> PathBuf {
-        let p = self.0.join(name);
-        std::fs::write(&p, text).unwrap();
-        p
-    }
-}
-impl Drop for Dir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
+mod common;
+use common::Dir;
 
 const LIGHT: &str = "o light\nv 0 5 0\nv 1 5 0\nv 1 5 1\nv 0 5 1\nf 1 2 3\nf 1 3 4\n";
 const FLOOR: &str = "o floor\nv -5 0 -5\nv -5 0 5\nv 5 0 5\nf 5 6 7\n";

@@ -3,26 +3,9 @@
 
 use glam::DVec3;
 use penumbra_scene::load;
-use std::path::PathBuf;
 
-struct Dir(PathBuf);
-impl Dir {
-    fn new(tag: &str) -> Dir {
-        let d = std::env::temp_dir().join(format!("penumbra-mtl-{tag}-{}", std::process::id()));
-        std::fs::create_dir_all(&d).unwrap();
-        Dir(d)
-    }
-    fn file(&self, name: &str, text: &str) -> PathBuf {
-        let p = self.0.join(name);
-        std::fs::write(&p, text).unwrap();
-        p
-    }
-}
-impl Drop for Dir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
+mod common;
+use common::Dir;
 
 const MTL: &str = "newmtl white\nKd 0.8 0.8 0.8\nnewmtl lamp\nKd 1 1 1\nKe 2 3 4\nnewmtl lamp2\nKe 1 1 1\n";
 /// A floor, a panel above it, and a square lamp (facing down) by material.
