@@ -11,6 +11,8 @@
 //!   feature have empty exact cuts;
 //! * `mesh` — the discontinuity mesh (curve coverage, tiling, watertightness)
 //!   and its lighting (closed forms, Monte Carlo, continuity, bad input);
+//! * `obj_corpus` — the exporter dialects of `tests/obj/`, each loading as
+//!   its hand-derived triangle, silhouette and VE/EV counts;
 //! * `invariance`, `transform_proptest` — exact transforms, renumbering,
 //!   predicate mode, thread count, determinism of the JSON report;
 //! * `tiny_scenes` — the hand-derived tiny scenes, `auto` = all then filtered.
@@ -26,5 +28,6 @@ mod hard_cases;
 mod inert;
 mod invariance;
 mod mesh;
+mod obj_corpus;
 mod tiny_scenes;
 mod transform_proptest;

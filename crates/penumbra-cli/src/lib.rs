@@ -63,7 +63,10 @@ pub struct RunArgs {
     /// Write the statistics as JSON to this file.
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// Write the curves as OBJ polylines (`l` elements) to this file.
+    /// Write the curves to this file: `.json` for a list of curves (class,
+    /// event, generating features, face, input face and object, end
+    /// parameters and points, the exact arc of a conic), anything else as OBJ
+    /// polylines (`l` elements).
     #[arg(long)]
     pub curves: Option<PathBuf>,
     /// Write the discontinuity mesh of every face, lit at its vertices, to this
@@ -311,9 +314,13 @@ pub fn curves_obj(scene: &Scene, curves: &[Curve], arc_tolerance: f64) -> String
             s.push_str(&format!("g {}\n", c.class.name()));
             last = Some(c.class);
         }
-        // Which event cast it and which input face receives it.
-        let source = scene.source_faces.get(c.face as usize).copied().unwrap_or(c.face);
-        s.push_str(&format!("# curve {i}: event {}, face {}, source_face {source}\n", c.event, c.face));
+        // Which event cast it and which input face (and object) receives it.
+        let (source, object) = source_of(scene, c.face);
+        s.push_str(&format!("# curve {i}: event {}, face {}, source_face {source}", c.event, c.face));
+        if !object.is_empty() {
+            s.push_str(&format!(", object {object}"));
+        }
+        s.push('\n');
         let pts = match &c.arc {
             Some(arc) => arc.polyline(c.u[0], c.u[1], tol, 65),
             None => c.points.to_vec(),
@@ -329,6 +336,32 @@ pub fn curves_obj(scene: &Scene, curves: &[Curve], arc_tolerance: f64) -> String
         next += pts.len();
     }
     s
+}
+
+/// A face's index in the input file and its `o`/`g` name (empty when unnamed).
+fn source_of(scene: &Scene, face: u32) -> (u32, &str) {
+    let f = face as usize;
+    let object = scene.objects.get(f).and_then(|&o| scene.object_names.get(o as usize));
+    (scene.source_faces.get(f).copied().unwrap_or(face), object.map_or("", |s| s.as_str()))
+}
+
+/// The curves as JSON: `{"scene": NAME, "curves": [...]}`, each curve as
+/// `Curve` serialises (class, event, generators, face, u, points, arc) plus
+/// `source_face` (its face's index in the input file) and `object` (that
+/// face's `o`/`g` name).
+pub fn curves_json(scene: &Scene, curves: &[Curve]) -> String {
+    let list: Vec<serde_json::Value> = curves
+        .iter()
+        .map(|c| {
+            let mut v = serde_json::to_value(c).expect("curves serialise");
+            let (source, object) = source_of(scene, c.face);
+            v["source_face"] = source.into();
+            v["object"] = object.into();
+            v
+        })
+        .collect();
+    let doc = serde_json::json!({ "scene": scene.name, "curves": list });
+    serde_json::to_string_pretty(&doc).expect("curves serialise")
 }
 
 /// The statistics as a readable table.
@@ -611,7 +644,10 @@ pub fn run(args: &RunArgs, show_progress: bool) -> Result<RunOutput, CliError> {
         write_atomic(p, text.as_bytes())?;
     }
     if let Some(p) = &args.curves {
-        write_atomic(p, curves_obj(&scene, &outcomes[0].result.curves, args.arc_tolerance).as_bytes())?;
+        let curves = &outcomes[0].result.curves;
+        let json = p.extension().is_some_and(|e| e.eq_ignore_ascii_case("json"));
+        let text = if json { curves_json(&scene, curves) } else { curves_obj(&scene, curves, args.arc_tolerance) };
+        write_atomic(p, text.as_bytes())?;
     }
     Ok(RunOutput { outcomes, scene, mesh })
 }

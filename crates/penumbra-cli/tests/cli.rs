@@ -84,6 +84,7 @@ fn run_writes_json_and_curves() {
         }
     }
     assert_eq!(std::fs::read_to_string(&bcurves).unwrap(), obj);
+    assert!(v["scene"]["warnings"].as_array().unwrap().is_empty());
     for f in [json, curves, bjson, bcurves] {
         let _ = std::fs::remove_file(f);
     }
@@ -105,6 +106,23 @@ fn errors_have_messages_and_distinct_exit_codes() {
         (vec!["run".into(), w("n.obj", "v 0 0 0\nv 1 0 0\nv 0 0 1\nf 1 2 3\n")], 5, "no light"),
         (vec!["run".into(), w("c.obj", &format!("{light}o f\nv nan 0 0\n"))], 6, "non-finite"),
         (vec!["run".into(), w("e.obj", light)], 6, "empty scene"),
+        // A light 0.01 off planar: beyond the default tolerance, with how far.
+        (
+            vec![
+                "run".into(),
+                w(
+                    "t.obj",
+                    "o light\nv 0 5 0\nv 1 5 0\nv 1 5.01 1\nv 0 5 1\nf 1 2 3 4\no f\nv 0 0 0\nv 1 0 0\nv 0 0 1\nf 5 7 6\n",
+                ),
+            ],
+            5,
+            "t.obj: the light is not planar: vertex",
+        ),
+        (
+            vec!["run".into(), w("v.obj", &format!("{light}vt 0 0\no f\nv 0 0 0\nv 1 0 0\nv 0 0 1\nf 4/2 5/1 6/1\n"))],
+            4,
+            "v.obj:11: texture index 2 out of range",
+        ),
         (
             vec!["run".into(), "scenes/tiny/box.toml".into(), "--predicates".into(), "slow".into()],
             2,
@@ -132,6 +150,66 @@ fn errors_have_messages_and_distinct_exit_codes() {
         assert_eq!(err.trim().lines().count(), 1, "{args:?}: one-line message expected: {err}");
     }
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// `--curves F.json` lists the curves with their generators, input face and
+/// object; the curves OBJ and the mesh OBJ name the objects too.
+#[test]
+fn curves_and_meshes_name_the_input_faces_and_objects() {
+    let (json, obj, mesh) = (tmp("n.json"), tmp("n.obj"), tmp("n-mesh.obj"));
+    let (code, _, err) = penumbra(&[
+        "run",
+        "tests/obj/t_junction.obj",
+        "--classes",
+        "ve,ev",
+        "--curves",
+        json.to_str().unwrap(),
+        "--mesh",
+        mesh.to_str().unwrap(),
+        "--shading",
+        "none",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let curves = v["curves"].as_array().unwrap();
+    // The hand-derived counts of the corpus test: 16 VE and 16 EV curves,
+    // all on the floor's pentagon (input triangles 2, 3 or 4: the light's two
+    // come first), under the box.
+    assert_eq!(curves.len(), 32);
+    for c in curves {
+        assert_eq!(c["object"], "floor", "{c}");
+        assert!((2..=4).contains(&c["source_face"].as_u64().unwrap()), "{c}");
+        assert!(c["points"].as_array().unwrap().len() == 2 && c["arc"].is_null(), "{c}");
+        let class = c["class"].as_str().unwrap();
+        let g = &c["generators"][class.to_ascii_lowercase()];
+        assert!(g.is_object(), "{c}");
+        // A curve lies on its face: y = 0 at both ends (to rounding: the
+        // points are computed in floating point).
+        for p in c["points"].as_array().unwrap() {
+            assert!(p[1].as_f64().unwrap().abs() < 1e-12, "{c}");
+        }
+    }
+    assert_eq!(curves.iter().filter(|c| c["class"] == "VE").count(), 16);
+    let (code, _, err) =
+        penumbra(&["run", "tests/obj/t_junction.obj", "--classes", "ve,ev", "--curves", obj.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let text = std::fs::read_to_string(&obj).unwrap();
+    assert_eq!(text.lines().filter(|l| l.starts_with("# curve ") && l.ends_with("object floor")).count(), 32);
+    let m = std::fs::read_to_string(&mesh).unwrap();
+    let groups: Vec<&str> = m.lines().filter(|l| l.starts_with("g ")).collect();
+    assert_eq!(groups, ["g floor", "g box"], "one group line per run of an object's triangles");
+    // The PLY header says which input faces each object holds: the light's two
+    // triangles are 0 and 1, the floor's pentagon and quads 2-8, the box 9-20.
+    let ply = tmp("n.ply");
+    let (code, _, err) =
+        penumbra(&["run", "tests/obj/t_junction.obj", "--classes", "ve", "--mesh", ply.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let (header, _) = ply_header(&std::fs::read(&ply).unwrap());
+    assert!(header.contains(&"comment object floor source_faces 2-8".to_string()), "{header:?}");
+    assert!(header.contains(&"comment object box source_faces 9-20".to_string()), "{header:?}");
+    for f in [json, obj, mesh, ply] {
+        let _ = std::fs::remove_file(f);
+    }
 }
 
 /// The header of a PLY file and the offset of its body.

@@ -10,7 +10,9 @@
 //!
 //! `source_face` is the triangle's face in the input (see
 //! `Scene::source_faces`); `region` is 0 umbra, 1 penumbra, 2 lit (at the
-//! triangle's centroid; 255 when the mesh was not shaded).
+//! triangle's centroid; 255 when the mesh was not shaded). A header comment
+//! `comment object NAME source_faces A-B[,C-D…]` per named input object says
+//! which input faces it holds.
 
 use crate::Mesh;
 use crate::shade::Lighting;
@@ -63,6 +65,39 @@ fn irradiance_of(mesh: &Mesh, lit: Option<&Lighting>) -> Vec<f64> {
     }
 }
 
+/// `comment object NAME source_faces A-B,…` per named object: the input faces
+/// of its triangles as ranges (PLY comments may sit anywhere in the header).
+fn object_comments(mesh: &Mesh) -> String {
+    let mut faces: Vec<Vec<u32>> = vec![Vec::new(); mesh.object_names.len()];
+    for (t, &o) in mesh.source_object.iter().enumerate() {
+        faces[o as usize].push(mesh.source_face[t]);
+    }
+    let mut s = String::new();
+    for (name, mut f) in mesh.object_names.iter().zip(faces) {
+        if name.is_empty() || f.is_empty() {
+            continue;
+        }
+        f.sort_unstable();
+        f.dedup();
+        let mut ranges: Vec<String> = Vec::new();
+        let mut k = 0;
+        while k < f.len() {
+            let mut j = k;
+            while j + 1 < f.len() && f[j + 1] == f[j] + 1 {
+                j += 1;
+            }
+            ranges.push(if j == k { f[k].to_string() } else { format!("{}-{}", f[k], f[j]) });
+            k = j + 1;
+        }
+        s.push_str(&format!(
+            "comment object {} source_faces {}\n",
+            name.replace(char::is_whitespace, "_"),
+            ranges.join(",")
+        ));
+    }
+    s
+}
+
 /// The mesh as a PLY file.
 pub fn ply(mesh: &Mesh, lit: Option<&Lighting>, format: PlyFormat) -> Vec<u8> {
     let e = irradiance_of(mesh, lit);
@@ -78,9 +113,10 @@ pub fn ply(mesh: &Mesh, lit: Option<&Lighting>, format: PlyFormat) -> Vec<u8> {
             "ply\nformat {enc} 1.0\ncomment penumbra discontinuity mesh; region 0 umbra, 1 penumbra, 2 lit, 255 unshaded\n\
              element vertex {}\nproperty double x\nproperty double y\nproperty double z\nproperty double irradiance\n\
              property uchar red\nproperty uchar green\nproperty uchar blue\nelement face {}\n\
-             property list uchar int vertex_indices\nproperty int source_face\nproperty uchar region\nend_header\n",
+             {}property list uchar int vertex_indices\nproperty int source_face\nproperty uchar region\nend_header\n",
             mesh.vertices.len(),
-            mesh.triangles.len()
+            mesh.triangles.len(),
+            object_comments(mesh),
         )
         .as_bytes(),
     );
@@ -120,7 +156,7 @@ pub fn ply(mesh: &Mesh, lit: Option<&Lighting>, format: PlyFormat) -> Vec<u8> {
 /// The mesh as an OBJ file, lit: with vertex colours (`v x y z r g b`,
 /// r g b the tone-mapped irradiance in [0, 1]); unlit: plain `v x y z`. A
 /// comment `# source_face K` before each run of triangles names their input
-/// face.
+/// face, and a `g NAME` line their input object wherever it changes.
 pub fn obj(mesh: &Mesh, lit: Option<&Lighting>) -> String {
     let e = irradiance_of(mesh, lit);
     let tone = ToneMap::auto(&e);
@@ -139,7 +175,16 @@ pub fn obj(mesh: &Mesh, lit: Option<&Lighting>) -> String {
         }
     }
     let mut last = None;
+    let mut last_object = None;
     for (t, tri) in mesh.triangles.iter().enumerate() {
+        let object = mesh.source_object.get(t).and_then(|&o| mesh.object_names.get(o as usize));
+        if let Some(name) = object
+            && !name.is_empty()
+            && last_object != Some(name)
+        {
+            s.push_str(&format!("g {}\n", name.replace(char::is_whitespace, "_")));
+            last_object = Some(name);
+        }
         if last != Some(mesh.source_face[t]) {
             s.push_str(&format!("# source_face {}\n", mesh.source_face[t]));
             last = Some(mesh.source_face[t]);

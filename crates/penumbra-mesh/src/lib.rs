@@ -229,6 +229,11 @@ pub struct Mesh {
     /// Per triangle: its face's index in the input (see
     /// `Scene::source_faces`).
     pub source_face: Vec<u32>,
+    /// Per triangle: its face's `o`/`g` name in the input, an index into
+    /// `object_names` (see `Scene::objects`).
+    pub source_object: Vec<u32>,
+    /// The input's `o`/`g` names.
+    pub object_names: Vec<String>,
     /// The mesh edges that lie on curves.
     pub curve_edges: Vec<CurveEdge>,
     /// The curves the mesh was built from, in the run's order.

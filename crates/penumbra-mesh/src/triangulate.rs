@@ -497,6 +497,8 @@ pub fn build_mesh(scene: &Scene, curves: &[Curve], opt: &MeshOptions) -> Result<
         triangles: Vec::new(),
         triangle_face: Vec::new(),
         source_face: Vec::new(),
+        source_object: Vec::new(),
+        object_names: scene.object_names.clone(),
         curve_edges: Vec::new(),
         curves: curves.to_vec(),
         curve_d0: Vec::new(),
@@ -524,6 +526,7 @@ pub fn build_mesh(scene: &Scene, curves: &[Curve], opt: &MeshOptions) -> Result<
             mesh.triangles.push(t.map(|i| ids[i as usize]));
             mesh.triangle_face.push(f as u32);
             mesh.source_face.push(scene.source_faces[f]);
+            mesh.source_object.push(scene.objects[f]);
         }
         for (e, c) in fm.curve_edges {
             let [a, b] = e.map(|i| ids[i as usize]);

@@ -80,7 +80,8 @@ impl Default for Config {
 /// The features that generate an event (light vertices and edges index the
 /// light's vertex list; scene edges index `scene.adjacency.edges`, scene
 /// vertices `scene.vertices`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
 #[non_exhaustive]
 pub enum Generators {
     /// A light vertex and a scene edge.
@@ -147,6 +148,30 @@ pub struct Curve {
     /// The exact form of a conic curve (EEE): the hit point of the critical
     /// line at parameter `t ∈ u` on the face plane; `None` for segments.
     pub arc: Option<RationalArc>,
+}
+
+/// A curve as JSON: `class` (`"VE"` …), `event`, `generators` (one key
+/// naming the class, e.g. `{"ve": {"light_vertex": 0, "edge": 7}}`), `face`,
+/// `u`, `points` (two `[x, y, z]`), and `arc` (`{"num": [three [x, y, z]],
+/// "den": [three numbers]}`) or `null`.
+impl serde::Serialize for Curve {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        #[derive(serde::Serialize)]
+        struct Arc {
+            num: [[f64; 3]; 3],
+            den: [f64; 3],
+        }
+        let mut st = s.serialize_struct("Curve", 7)?;
+        st.serialize_field("class", self.class.name())?;
+        st.serialize_field("event", &self.event)?;
+        st.serialize_field("generators", &self.generators)?;
+        st.serialize_field("face", &self.face)?;
+        st.serialize_field("u", &self.u)?;
+        st.serialize_field("points", &self.points.map(|p| p.to_array()))?;
+        st.serialize_field("arc", &self.arc.map(|a| Arc { num: a.num.map(|p| p.to_array()), den: a.den }))?;
+        st.end()
+    }
 }
 
 /// Progress notifications for long runs.

@@ -1,7 +1,7 @@
 //! The JSON report (a stable schema: later work adds fields, never renames).
 //!
 //! ```text
-//! { "scene": {"name", "triangles", "dropped_triangles", "light_vertices", "silhouette_edges"},
+//! { "scene": {"name", "triangles", "dropped_triangles", "light_vertices", "silhouette_edges", "warnings": [text]},
 //!   "accel": {"name", "params", "build_seconds", "memory_bytes"},
 //!   "predicates": "fast" | "exact", "threads": N, "receivers": "facing" | "all",
 //!   "fallbacks": N,
@@ -56,6 +56,8 @@ pub struct SceneInfo {
     pub light_vertices: usize,
     /// Silhouette edges.
     pub silhouette_edges: usize,
+    /// What the loader corrected or ignored (`Scene::warnings`).
+    pub warnings: Vec<String>,
 }
 
 /// The accelerator part of the report.
@@ -121,6 +123,7 @@ impl Report {
                 dropped_triangles: scene.dropped_triangles,
                 light_vertices: scene.light.vertices().len(),
                 silhouette_edges: scene.silhouette_edges(),
+                warnings: scene.warnings.clone(),
             },
             accel: AccelInfo {
                 name: accel.name().to_string(),

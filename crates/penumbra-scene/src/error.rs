@@ -118,12 +118,37 @@ pub enum LightError {
         /// Why.
         reason: String,
     },
-    /// A vertex off the plane of the others.
-    #[error("the light is not planar: vertex {index} {value} is off the plane of the first three")]
+    /// A vertex farther from the light's best-fit plane than the tolerance
+    /// (with tolerance 0: any vertex off the plane of the first three).
+    #[error(
+        "the light is not planar: vertex {index} {value} is {distance:.3e} off the plane of the others, more than the tolerance {tolerance:.3e} (`light_plane_tolerance` × the light's size)"
+    )]
     NotPlanar {
         /// Index of the vertex (after dropping collinear ones).
         index: usize,
         /// Its coordinates.
+        value: String,
+        /// Its distance from the best-fit plane.
+        distance: f64,
+        /// The absolute tolerance.
+        tolerance: f64,
+    },
+    /// A light within the tolerance of its plane that cannot be moved onto an
+    /// exactly representable plane within the tolerance (a light tiny for its
+    /// distance from the origin).
+    #[error(
+        "the light cannot be made exactly planar within the tolerance: its vertices would move by {moved:.3e}, more than {tolerance:.3e}"
+    )]
+    Unprojectable {
+        /// How far the vertices would move.
+        moved: f64,
+        /// The absolute tolerance.
+        tolerance: f64,
+    },
+    /// A light plane tolerance that is not a finite non-negative number.
+    #[error("`light_plane_tolerance` must be a finite non-negative number, got {value}")]
+    Tolerance {
+        /// The value given.
         value: String,
     },
     /// A reflex or self-intersecting polygon.

@@ -28,7 +28,7 @@ pub mod silhouette;
 
 pub use adjacency::{Adjacency, Edge};
 pub use error::{LightError, SceneError};
-pub use light::{Light, LightKind};
+pub use light::{DEFAULT_LIGHT_PLANE_TOLERANCE, Light, LightFit, LightKind};
 pub use manifest::{Camera, ClassSpec, EventClass, Receivers};
 
 use glam::DVec3;
@@ -69,6 +69,13 @@ pub struct Scene {
     pub receivers: Receivers,
     /// The manifest's camera for pictures, if any.
     pub camera: Option<Camera>,
+    /// What was changed to make the light exactly planar and strictly convex.
+    pub light_fit: LightFit,
+    /// Per triangle: its `o`/`g` name in the input, an index into
+    /// `object_names` (all 0 for [`Scene::build`], whose one name is empty).
+    pub objects: Vec<u32>,
+    /// The `o`/`g` names `objects` indexes.
+    pub object_names: Vec<String>,
 }
 
 fn key(p: DVec3) -> [u64; 3] {
@@ -164,6 +171,7 @@ impl Scene {
                 source: LightError::Pierced { face, vertices: format!("{:?}", vs.map(|p| p.to_array())) },
             });
         }
+        let n_tris = triangles.len();
         let adjacency = Adjacency::build(vertices.len(), &triangles);
         let silhouette = adjacency
             .edges
@@ -187,6 +195,9 @@ impl Scene {
             classes: ClassSpec::Auto,
             receivers: Receivers::Facing,
             camera: None,
+            light_fit: LightFit::default(),
+            objects: vec![0; n_tris],
+            object_names: vec![String::new()],
         })
     }
 
@@ -229,6 +240,8 @@ impl Scene {
         let light =
             self.light.mapped(&f, mirror).map_err(|source| SceneError::Light { path: self.source.clone(), source })?;
         let mut s = Scene::build(&self.name, &self.source, &tris, light, None)?;
+        s.objects = s.source_faces.iter().map(|&k| self.objects[k as usize]).collect();
+        s.object_names = self.object_names.clone();
         s.source_faces = s.source_faces.iter().map(|&k| self.source_faces[k as usize]).collect();
         s.classes = self.classes.clone();
         s.receivers = self.receivers;
@@ -282,8 +295,9 @@ fn weld_vertices(v: &[DVec3], tol: f64) -> Vec<u32> {
 
 /// Builds the light polygon from light triangles: vertices merged by exact
 /// position, the boundary loop of their union in their winding order, exactly
-/// collinear boundary vertices dropped; then validated by [`Light::new`].
-pub fn light_from_triangles(tris: &[[DVec3; 3]]) -> Result<Light, LightError> {
+/// collinear boundary vertices dropped; then validated and fitted by
+/// [`Light::fitted`] with `relative_tolerance`.
+pub fn light_from_triangles(tris: &[[DVec3; 3]], relative_tolerance: f64) -> Result<(Light, LightFit), LightError> {
     let mut verts: Vec<DVec3> = Vec::new();
     let mut index: HashMap<[u64; 3], usize> = HashMap::new();
     let mut directed: Vec<(usize, usize)> = Vec::new();
@@ -335,7 +349,47 @@ pub fn light_from_triangles(tris: &[[DVec3; 3]]) -> Result<Light, LightError> {
     if loop_.len() != boundary.len() {
         return Err(LightError::NotConvex { reason: "the light's boundary has more than one loop".into() });
     }
-    Light::new(loop_.into_iter().map(|i| verts[i]).collect())
+    Light::fitted(loop_.into_iter().map(|i| verts[i]).collect(), relative_tolerance)
+}
+
+/// The load warnings of a light fit (none when nothing was changed).
+fn fit_warnings(fit: &LightFit) -> Vec<String> {
+    let mut w = Vec::new();
+    if fit.dropped > 0 {
+        w.push(format!(
+            "light: dropped {} nearly collinear boundary vertex(es), at most {:e} off their neighbours' chord (tolerance {:e})",
+            fit.dropped, fit.dropped_distance, fit.tolerance
+        ));
+    }
+    if fit.moved > 0.0 {
+        w.push(format!(
+            "light: vertices moved onto one exactly representable plane, by at most {:e} (tolerance {:e})",
+            fit.moved, fit.tolerance
+        ));
+    }
+    w
+}
+
+/// How an OBJ is turned into a scene: the manifest's options, or the
+/// defaults for a bare `.obj`.
+struct ObjOptions<'a> {
+    /// The `o`/`g` name of the light.
+    light_name: &'a str,
+    weld: Option<f64>,
+    /// The manifest's radiance (wins over the material's).
+    radiance: Option<f64>,
+    light_plane_tolerance: f64,
+}
+
+impl Default for ObjOptions<'_> {
+    fn default() -> Self {
+        ObjOptions {
+            light_name: "light",
+            weld: None,
+            radiance: None,
+            light_plane_tolerance: DEFAULT_LIGHT_PLANE_TOLERANCE,
+        }
+    }
 }
 
 /// Loads a scene from a `.toml` manifest or a bare `.obj` with an object or group
@@ -343,7 +397,7 @@ pub fn light_from_triangles(tris: &[[DVec3; 3]]) -> Result<Light, LightError> {
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
     match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()) {
         Some(e) if e == "toml" => load_manifest(path),
-        Some(e) if e == "obj" => load_obj_scene(path, None, "light", None, None),
+        Some(e) if e == "obj" => load_obj_scene(path, None, &ObjOptions::default()),
         _ => Err(SceneError::UnsupportedFile { path: path.to_path_buf() }),
     }
 }
@@ -352,20 +406,21 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
 /// [`load`] does for a bare `.obj`); `label` names the source in messages.
 pub fn load_obj_bytes(label: &Path, bytes: &[u8]) -> Result<Scene, SceneError> {
     let mesh = obj::parse_obj(label, bytes, "light")?;
-    scene_of_mesh(label, stem(label), mesh, "light", None, None)
+    scene_of_mesh(label, stem(label), mesh, &ObjOptions::default())
+}
+
+/// Copies the OBJ's per-triangle bookkeeping (input index, `o`/`g` name)
+/// onto the scene built from its triangles.
+fn map_back(scene: &mut Scene, mesh: &obj::ObjMesh) {
+    scene.objects = scene.source_faces.iter().map(|&k| mesh.model[k as usize]).collect();
+    scene.object_names = mesh.model_names.clone();
+    scene.source_faces = scene.source_faces.iter().map(|&k| mesh.file_index[k as usize]).collect();
 }
 
 /// The scene of a parsed OBJ: its light is the `light_name` group, else the
 /// faces of emissive materials; `radiance` (the manifest's) overrides the
 /// material's. Source faces are the file's triangle indices.
-fn scene_of_mesh(
-    path: &Path,
-    name: String,
-    mut mesh: obj::ObjMesh,
-    light_name: &str,
-    weld: Option<f64>,
-    radiance: Option<f64>,
-) -> Result<Scene, SceneError> {
+fn scene_of_mesh(path: &Path, name: String, mut mesh: obj::ObjMesh, o: &ObjOptions) -> Result<Scene, SceneError> {
     let light_err = |source| SceneError::Light { path: path.into(), source };
     if mesh.light_triangles.is_empty() {
         mesh.take_emissive_as_light().map_err(|names| light_err(LightError::SeveralEmissive { names }))?;
@@ -373,14 +428,15 @@ fn scene_of_mesh(
     if mesh.light_triangles.is_empty() {
         return Err(SceneError::NoLight {
             path: path.to_path_buf(),
-            message: format!("no object or group named `{light_name}` with faces, and no emissive (`Ke`) material"),
+            message: format!("no object or group named `{}` with faces, and no emissive (`Ke`) material", o.light_name),
         });
     }
-    let light = light_from_triangles(&mesh.light_triangles).map_err(light_err)?;
-    let light = light.with_radiance(radiance.or(mesh.light_emission).unwrap_or(1.0)).map_err(light_err)?;
-    let mut scene = Scene::build(&name, path, &mesh.triangles, light, weld)?;
-    scene.source_faces = scene.source_faces.iter().map(|&k| mesh.file_index[k as usize]).collect();
-    scene.warnings.splice(0..0, mesh.warnings);
+    let (light, fit) = light_from_triangles(&mesh.light_triangles, o.light_plane_tolerance).map_err(light_err)?;
+    let light = light.with_radiance(o.radiance.or(mesh.light_emission).unwrap_or(1.0)).map_err(light_err)?;
+    let mut scene = Scene::build(&name, path, &mesh.triangles, light, o.weld)?;
+    map_back(&mut scene, &mesh);
+    scene.light_fit = fit;
+    scene.warnings.splice(0..0, mesh.warnings.into_iter().chain(fit_warnings(&fit)));
     Ok(scene)
 }
 
@@ -389,6 +445,12 @@ fn scene_of_mesh(
 pub fn check_manifest(label: &Path, text: &str) -> Result<(), SceneError> {
     let merr = |m: String| SceneError::Manifest { path: label.into(), message: m };
     let raw: manifest::RawManifest = toml::from_str(text).map_err(|e| merr(e.to_string().trim_end().to_string()))?;
+    check_raw(label, &raw)
+}
+
+/// Checks every value of a parsed manifest that does not need its OBJ.
+fn check_raw(label: &Path, raw: &manifest::RawManifest) -> Result<(), SceneError> {
+    let merr = |m: String| SceneError::Manifest { path: label.into(), message: m };
     if let Some(c) = &raw.classes {
         c.parse().map_err(|e| merr(format!("`classes`: {e}")))?;
     }
@@ -400,12 +462,18 @@ pub fn check_manifest(label: &Path, text: &str) -> Result<(), SceneError> {
     {
         return Err(merr(format!("`weld` must be a finite non-negative number, got {w}")));
     }
+    if let Some(t) = raw.light_plane_tolerance
+        && !(t.is_finite() && t >= 0.0)
+    {
+        return Err(merr(format!("`light_plane_tolerance` must be a finite non-negative number, got {t}")));
+    }
+    let tolerance = raw.light_plane_tolerance.unwrap_or(DEFAULT_LIGHT_PLANE_TOLERANCE);
     if let Some(l) = &raw.light {
         match (&l.object, &l.vertices) {
             (Some(_), Some(_)) => return Err(merr("`light` takes either `object` or `vertices`, not both".into())),
             (None, None) => return Err(merr("`light` needs `object` or `vertices`".into())),
             (None, Some(vs)) => {
-                Light::new(vs.iter().map(|v| DVec3::from_array(*v)).collect())
+                Light::fitted(vs.iter().map(|v| DVec3::from_array(*v)).collect(), tolerance)
                     .map_err(|source| SceneError::Light { path: label.into(), source })?;
             }
             _ => {}
@@ -426,21 +494,16 @@ fn stem(path: &Path) -> String {
     path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string()
 }
 
-fn load_obj_scene(
-    path: &Path,
-    name: Option<String>,
-    light_name: &str,
-    weld: Option<f64>,
-    radiance: Option<f64>,
-) -> Result<Scene, SceneError> {
-    let mesh = obj::read_obj(path, light_name)?;
-    scene_of_mesh(path, name.unwrap_or_else(|| stem(path)), mesh, light_name, weld, radiance)
+fn load_obj_scene(path: &Path, name: Option<String>, o: &ObjOptions) -> Result<Scene, SceneError> {
+    let mesh = obj::read_obj(path, o.light_name)?;
+    scene_of_mesh(path, name.unwrap_or_else(|| stem(path)), mesh, o)
 }
 
 fn load_manifest(path: &Path) -> Result<Scene, SceneError> {
     let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.into(), source })?;
     let merr = |m: String| SceneError::Manifest { path: path.into(), message: m };
     let raw: manifest::RawManifest = toml::from_str(&text).map_err(|e| merr(e.to_string().trim_end().to_string()))?;
+    check_raw(path, &raw)?;
     let classes = match &raw.classes {
         None => ClassSpec::Auto,
         Some(c) => c.parse().map_err(|e| merr(format!("`classes`: {e}")))?,
@@ -449,34 +512,26 @@ fn load_manifest(path: &Path) -> Result<Scene, SceneError> {
         None => Receivers::Facing,
         Some(r) => r.parse().map_err(|e| merr(format!("`receivers`: {e}")))?,
     };
-    if let Some(w) = raw.weld
-        && !(w.is_finite() && w >= 0.0)
-    {
-        return Err(merr(format!("`weld` must be a finite non-negative number, got {w}")));
-    }
     let obj_path = path.parent().unwrap_or(Path::new(".")).join(&raw.obj);
     let name = Some(raw.name.clone().unwrap_or_else(|| stem(path)));
-    if let Some(c) = &raw.camera {
-        c.check().map_err(merr)?;
-    }
     let radiance = raw.light.as_ref().and_then(|l| l.radiance);
-    let mut scene = match &raw.light {
-        None => load_obj_scene(&obj_path, name, "light", raw.weld, None)?,
-        Some(l) => match (&l.object, &l.vertices) {
-            (Some(_), Some(_)) => return Err(merr("`light` takes either `object` or `vertices`, not both".into())),
-            (None, None) => return Err(merr("`light` needs `object` or `vertices`".into())),
-            (Some(obj_name), None) => load_obj_scene(&obj_path, name, obj_name, raw.weld, radiance)?,
-            (None, Some(vs)) => {
-                let vs: Vec<DVec3> = vs.iter().map(|v| DVec3::from_array(*v)).collect();
-                let light_err = |source| SceneError::Light { path: path.into(), source };
-                let light = Light::new(vs).and_then(|l| l.with_radiance(radiance.unwrap_or(1.0))).map_err(light_err)?;
-                let mesh = obj::read_obj(&obj_path, "\u{0}no-light")?;
-                let mut s =
-                    Scene::build(name.as_deref().unwrap_or("scene"), &obj_path, &mesh.triangles, light, raw.weld)?;
-                s.source_faces = s.source_faces.iter().map(|&k| mesh.file_index[k as usize]).collect();
-                s
-            }
-        },
+    let tolerance = raw.light_plane_tolerance.unwrap_or(DEFAULT_LIGHT_PLANE_TOLERANCE);
+    let opts = |light_name| ObjOptions { light_name, weld: raw.weld, radiance, light_plane_tolerance: tolerance };
+    let mut scene = match raw.light.as_ref().map(|l| (&l.object, &l.vertices)) {
+        None => load_obj_scene(&obj_path, name, &ObjOptions { radiance: None, ..opts("light") })?,
+        Some((Some(obj_name), _)) => load_obj_scene(&obj_path, name, &opts(obj_name))?,
+        Some((None, vs)) => {
+            let vs: Vec<DVec3> = vs.iter().flatten().map(|v| DVec3::from_array(*v)).collect();
+            let light_err = |source| SceneError::Light { path: path.into(), source };
+            let (light, fit) = Light::fitted(vs, tolerance).map_err(light_err)?;
+            let light = light.with_radiance(radiance.unwrap_or(1.0)).map_err(light_err)?;
+            let mesh = obj::read_obj(&obj_path, "\u{0}no-light")?;
+            let mut s = Scene::build(name.as_deref().unwrap_or("scene"), &obj_path, &mesh.triangles, light, raw.weld)?;
+            map_back(&mut s, &mesh);
+            s.light_fit = fit;
+            s.warnings.splice(0..0, mesh.warnings.into_iter().chain(fit_warnings(&fit)));
+            s
+        }
     };
     scene.classes = classes;
     scene.receivers = receivers;

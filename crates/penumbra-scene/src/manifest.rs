@@ -6,6 +6,8 @@
 //! classes = "auto"             # "auto" (default), "all", or a list: ["ve", "ev"]
 //! receivers = "facing"         # "facing" (default) or "all"
 //! weld = 1e-9                  # optional: merge vertices closer than weld × scene diagonal
+//! light_plane_tolerance = 1e-5 # optional: how far (× the light's size) a light may be off planar
+//!                              # and strictly convex; it is then fitted exactly (default 1e-5)
 //! [light]
 //! object = "light"             # an OBJ `o`/`g` name ...
 //! # vertices = [[x, y, z], …]  # ... or explicit vertices, counter-clockwise seen from the emitting side
@@ -144,6 +146,7 @@ pub(crate) struct RawManifest {
     pub classes: Option<RawClasses>,
     pub receivers: Option<String>,
     pub weld: Option<f64>,
+    pub light_plane_tolerance: Option<f64>,
     pub camera: Option<Camera>,
 }
 

@@ -101,6 +101,7 @@ fn parse_err(path: &Path, line: usize, message: impl Into<String>) -> SceneError
 
 fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, SceneError> {
     let mut nverts: i64 = 0;
+    let (mut ntex, mut nnorm): (i64, i64) = (0, 0);
     let mut cur_o: Option<String> = None;
     let mut cur_g: Option<String> = None;
     let mut faces_in_model = 0usize;
@@ -168,17 +169,24 @@ fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, Scene
                     ));
                 }
                 for t in &toks {
-                    let first = t.split('/').next().unwrap_or("");
-                    let i: i64 = first
-                        .parse()
-                        .map_err(|_| parse_err(path, lineno, format!("invalid vertex index `{first}`")))?;
-                    let ok = if i > 0 { i <= nverts } else { i < 0 && -i <= nverts };
-                    if !ok {
-                        return Err(parse_err(
-                            path,
-                            lineno,
-                            format!("vertex index {i} out of range ({nverts} vertices defined so far)"),
-                        ));
+                    // v, v/vt, v//vn, v/vt/vn: every index given must exist
+                    // (tobj would overflow on a relative one that does not).
+                    for (k, part) in t.split('/').enumerate().take(3) {
+                        if k > 0 && part.is_empty() {
+                            continue;
+                        }
+                        let (what, defined) = [("vertex", nverts), ("texture", ntex), ("normal", nnorm)][k];
+                        let i: i64 = part
+                            .parse()
+                            .map_err(|_| parse_err(path, lineno, format!("invalid {what} index `{part}`")))?;
+                        let ok = if i > 0 { i <= defined } else { i < 0 && -i <= defined };
+                        if !ok {
+                            return Err(parse_err(
+                                path,
+                                lineno,
+                                format!("{what} index {i} out of range ({defined} defined so far)"),
+                            ));
+                        }
                     }
                 }
                 faces_in_model += 1;
@@ -201,7 +209,9 @@ fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, Scene
                 }
             }
             Some("usemtl" | "mtllib") if words.next().is_none() => blank.push(lineno),
-            Some("vt" | "vn" | "usemtl" | "mtllib" | "p") => {}
+            Some("vt") => ntex += 1,
+            Some("vn") => nnorm += 1,
+            Some("usemtl" | "mtllib" | "p") => {}
             Some(kw) if !ignored.iter().any(|(k, _)| k == kw) => ignored.push((kw.to_string(), lineno)),
             Some(_) => {}
         }
