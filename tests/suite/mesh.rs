@@ -332,6 +332,65 @@ fn half_plane_occluder_and_full_cover_are_analytic() {
     assert_eq!((got.irradiance, got.region), (0.0, Region::Umbra));
 }
 
+/// The centroids' region shortcut (`Shader::region_at`) against the full
+/// evaluation, on the configurations where it decides differently: a gap
+/// between two occluders that misses every witness point (the fallback must
+/// find the penumbra), a gap through the light's centre (a witness sees it),
+/// two occluders covering the light only together (umbra by the fallback),
+/// and nothing in the way.
+#[test]
+fn the_region_shortcut_agrees_with_the_full_evaluation() {
+    let (a, h, ho) = (1.0, 3.0, 1.5);
+    // Two slabs at height `ho` leaving the strip z0 < z < z1 open; seen from
+    // the origin, the light plane is 2× farther, so the gap projects to
+    // 2 z0 < z < 2 z1 on the light.
+    let slabs = |z0: f64, z1: f64| {
+        let q = |za: f64, zb: f64| {
+            [[v(-9.0, ho, za), v(-9.0, ho, zb), v(9.0, ho, zb)], [v(-9.0, ho, za), v(9.0, ho, zb), v(9.0, ho, za)]]
+        };
+        let mut t = q(-9.0, z0).to_vec();
+        t.extend(q(z1, 9.0));
+        t
+    };
+    let mut scratch = Default::default();
+    // The gap -0.5 < z < -0.45 on the light: away from the centre (0, 0) and
+    // from the witnesses moved a tenth in from the vertices and midpoints
+    // (z = ±0.9, 0). Then the gap through the centre, and no gap.
+    for (z0, z1, want) in
+        [(-0.25, -0.225, Region::Penumbra), (-0.02, 0.02, Region::Penumbra), (0.0, 0.0, Region::Umbra)]
+    {
+        let s = lit_floor(a, h, 1.0, &slabs(z0, z1));
+        let accel = BruteForce::build(&s.triangle_positions());
+        let sh = Shader::new(&s, &accel).unwrap();
+        let full = sh.at(v(0.0, 0.0, 0.0), DVec3::Y, Some(0), None, &mut scratch);
+        let quick = sh.region_at(v(0.0, 0.0, 0.0), DVec3::Y, Some(0), &mut scratch);
+        assert_eq!((full.region, quick.region), (want, want), "gap {z0} … {z1}");
+    }
+    let s = lit_floor(a, h, 1.0, &[]);
+    let accel = BruteForce::build(&s.triangle_positions());
+    let sh = Shader::new(&s, &accel).unwrap();
+    assert_eq!(sh.region_at(v(0.3, 0.0, 0.0), DVec3::Y, Some(0), &mut scratch).region, Region::Lit);
+    // Every centroid of the committed scenes' meshes (a sample).
+    for name in ["interior.toml", "cornell_box.toml", "general.toml"] {
+        let s = scene(name);
+        let (mesh, accel) = mesh_of(&s, &MeshOptions::default());
+        let sh = Shader::new(&s, accel.as_ref()).unwrap().for_mesh(&mesh);
+        let mut seen = [0usize; 3];
+        for t in (0..mesh.triangles.len()).step_by((mesh.triangles.len() / 4000).max(1)) {
+            let [p, q, r] = mesh.triangle(t);
+            let (c, f) = ((p + q + r) / 3.0, mesh.triangle_face[t]);
+            let n = mesh.group_normals[mesh.vertex_group[mesh.triangles[t][0] as usize] as usize];
+            let full = sh.at(c, n, Some(f), None, &mut scratch);
+            let quick = sh.region_at(c, n, Some(f), &mut scratch);
+            assert_eq!(quick.region, full.region, "{name} triangle {t}");
+            seen[full.region as usize] += 1;
+        }
+        if name == "interior.toml" {
+            assert!(seen.iter().all(|&k| k > 100), "{name}: every region occurs: {seen:?}");
+        }
+    }
+}
+
 /// (v) exact shading equals Monte Carlo within 4 standard errors (floored at
 /// one sample's worth of the unoccluded irradiance, E₀ / N, where every
 /// sample agreed) at 500 vertices spread over the mesh.

@@ -395,6 +395,42 @@ fn outlines(polys: &[Vec<[f64; 2]>]) -> Vec<Vec<[f64; 2]>> {
     contours
 }
 
+/// Whether some witness point of the convex polygon `light` (counter-
+/// clockwise) lies farther than 1e-6 of its size outside every convex
+/// polygon of `covers` (either orientation), and inside `light` by as much:
+/// then a disc around it is visible. The witnesses: the centroid, and each
+/// vertex and edge midpoint moved a tenth of the way to the centroid.
+fn uncovered_witness(light: &[[f64; 2]], covers: &[Vec<[f64; 2]>]) -> bool {
+    let m = light.len() as f64;
+    let c = light.iter().fold([0.0, 0.0], |a, p| [a[0] + p[0] / m, a[1] + p[1] / m]);
+    let size = light.iter().map(|p| (p[0] - c[0]).abs().max((p[1] - c[1]).abs())).fold(0.0, f64::max);
+    let delta = 1e-6 * size;
+    // Signed distance of `w` inside the convex polygon `poly` (negative outside).
+    let depth = |poly: &[[f64; 2]], w: [f64; 2]| -> f64 {
+        let n = poly.len();
+        let orient = signed_area(poly).signum();
+        let mut d = f64::INFINITY;
+        for i in 0..n {
+            let (a, b) = (poly[i], poly[(i + 1) % n]);
+            let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+            let len = ex.hypot(ey);
+            if len > 0.0 {
+                d = d.min(orient * (ex * (w[1] - a[1]) - ey * (w[0] - a[0])) / len);
+            }
+        }
+        d
+    };
+    let toward = |p: [f64; 2]| [p[0] + 0.1 * (c[0] - p[0]), p[1] + 0.1 * (c[1] - p[1])];
+    let n = light.len();
+    std::iter::once(c)
+        .chain((0..n).map(|i| toward(light[i])))
+        .chain((0..n).map(|i| {
+            let (a, b) = (light[i], light[(i + 1) % n]);
+            toward([0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])])
+        }))
+        .any(|w| depth(light, w) > delta && covers.iter().all(|p| depth(p, w) < -delta))
+}
+
 /// A small deterministic generator (SplitMix64) for the Monte Carlo samples.
 struct SplitMix(u64);
 
@@ -512,6 +548,35 @@ impl<'a> Shader<'a> {
     /// `face`, when given, is the receiving scene face (it does not occlude
     /// its own points) and `inward` a point inside it.
     pub fn at(&self, x: DVec3, n: DVec3, face: Option<u32>, inward: Option<DVec3>, s: &mut ShadeScratch) -> Shade {
+        self.evaluate(x, n, face, inward, false, s).expect("a full evaluation always decides")
+    }
+
+    /// The region at `x` (as [`Shader::at`] gives it; the irradiance of the
+    /// result is 0 unless the point is lit), decided without the polygon
+    /// difference when it can be: lit when no occluder's part in the pyramid
+    /// has area, umbra when one covers the light, penumbra when a witness
+    /// point of the light lies farther than 1e-6 of the light's size outside
+    /// every occluder's projected part (a disc of that radius is then
+    /// visible, far above the 1e-12 relative area below which [`Shader::at`]
+    /// calls a point umbra); otherwise as [`Shader::at`].
+    pub fn region_at(&self, x: DVec3, n: DVec3, face: Option<u32>, s: &mut ShadeScratch) -> Shade {
+        match self.evaluate(x, n, face, None, true, s) {
+            Some(sh) => sh,
+            None => self.at(x, n, face, None, s),
+        }
+    }
+
+    /// [`Shader::at`], or with `region_only` [`Shader::region_at`]'s cheap
+    /// decision (`None`: undecided).
+    fn evaluate(
+        &self,
+        x: DVec3,
+        n: DVec3,
+        face: Option<u32>,
+        inward: Option<DVec3>,
+        region_only: bool,
+        s: &mut ShadeScratch,
+    ) -> Option<Shade> {
         let xe = self.evaluation_point(x, n, inward);
         let dark = Shade { irradiance: 0.0, region: Region::Umbra, candidates: 0 };
         match &self.light {
@@ -519,7 +584,7 @@ impl<'a> Shader<'a> {
                 let d = *p - xe;
                 let cos = n.dot(d);
                 if cos <= 0.0 {
-                    return dark;
+                    return Some(dark);
                 }
                 let r = d.length();
                 // A thin box around the shadow segment.
@@ -535,19 +600,19 @@ impl<'a> Shader<'a> {
                 let blocked = s.cands.iter().any(|&g| Some(g) != face && segment_hits(xe, *p, &self.scene.triangle(g)));
                 let candidates = s.cands.len() as u32;
                 if blocked {
-                    return Shade { candidates, ..dark };
+                    return Some(Shade { candidates, ..dark });
                 }
-                Shade { irradiance: self.radiance * cos / (r * r * r), region: Region::Lit, candidates }
+                Some(Shade { irradiance: self.radiance * cos / (r * r * r), region: Region::Lit, candidates })
             }
             LightGeom::Polygon { vertices, n: ln, d: ld, e1, e2, area } => {
                 if ln.dot(xe) <= *ld {
-                    return dark;
+                    return Some(dark);
                 }
                 // The light in front of the receiver.
                 let front = Plane { n: -n, d: -n.dot(xe) };
                 let poly = clip_polygon(vertices, &front, 0.0);
                 if poly.len() < 3 {
-                    return dark;
+                    return Some(dark);
                 }
                 let origin = vertices[0];
                 let to2d = |y: DVec3| [(y - origin).dot(*e1), (y - origin).dot(*e2)];
@@ -555,7 +620,7 @@ impl<'a> Shader<'a> {
                 let poly2: Vec<[f64; 2]> = poly.iter().map(|&y| to2d(y)).collect();
                 let parea = signed_area(&poly2);
                 if parea <= 1e-14 * area {
-                    return dark;
+                    return Some(dark);
                 }
                 let planes = self.pyramid(xe, &poly, *ln, *ld);
                 self.candidates(&planes, s);
@@ -612,7 +677,7 @@ impl<'a> Shader<'a> {
                 for (i, e) in cull.iter().enumerate() {
                     if e.1 && s.parity[i] % 2 == 1 {
                         s.parity.clear();
-                        return Shade { candidates, ..dark };
+                        return Some(Shade { candidates, ..dark });
                     }
                 }
                 s.parity.clear();
@@ -650,9 +715,11 @@ impl<'a> Shader<'a> {
                         continue;
                     }
                     if a.abs() >= parea * (1.0 - 1e-12) {
-                        return Shade { candidates, ..dark };
+                        return Some(Shade { candidates, ..dark });
                     }
-                    let part = clip_chain(&tri, &wide, clip);
+                    // (For the region alone, the part in the pyramid: it is
+                    // convex, and only tested against witness points.)
+                    let part = if region_only { inside } else { clip_chain(&tri, &wide, clip) };
                     if part.is_empty() {
                         continue;
                     }
@@ -669,7 +736,12 @@ impl<'a> Shader<'a> {
                 }
                 if k == 0 {
                     let e = self.radiance * contour_factor(x, n, &poly);
-                    return Shade { irradiance: e, region: Region::Lit, candidates };
+                    return Some(Shade { irradiance: e, region: Region::Lit, candidates });
+                }
+                if region_only {
+                    let region =
+                        if uncovered_witness(&poly2, &occluders[..k]) { Region::Penumbra } else { return None };
+                    return Some(Shade { irradiance: 0.0, region, candidates });
                 }
                 let occluders: Vec<Vec<[f64; 2]>> =
                     outlines(&occluders[..k]).into_iter().filter_map(|c| clip_box(c, lo, hi)).collect();
@@ -693,7 +765,7 @@ impl<'a> Shader<'a> {
                 }
                 let region = if visible <= 1e-12 * parea { Region::Umbra } else { Region::Penumbra };
                 let irradiance = if region == Region::Umbra { 0.0 } else { (self.radiance * total).max(0.0) };
-                Shade { irradiance, region, candidates }
+                Some(Shade { irradiance, region, candidates })
             }
         }
     }
@@ -824,7 +896,7 @@ impl<'a> Shader<'a> {
                 let [a, b, c] = mesh.triangle(t);
                 let f = mesh.triangle_face[t];
                 let n = mesh.group_normals[mesh.vertex_group[mesh.triangles[t][0] as usize] as usize];
-                self.at((a + b + c) / 3.0, n, Some(f), None, s)
+                self.region_at((a + b + c) / 3.0, n, Some(f), s)
             })
             .collect()
     }
