@@ -360,6 +360,7 @@ fn check_eee(name: &str, occluders: &[[DVec3; 3]], tol: f64, want: (u64, u64, u6
                     receivers: Receivers::Facing,
                     threads: Some(1),
                     eee_tolerance: tol,
+                    ..Config::default()
                 };
                 let r = run(&s, a.as_ref(), &cfg, None).unwrap();
                 let ctx = format!("{name} ({label}, {mode:?}, {spec})");

@@ -9,6 +9,8 @@
 //! * `hard_cases` — named degenerate configurations with hand-derived counts;
 //! * `inert` — the faces the driver skips as touching only a generating
 //!   feature have empty exact cuts;
+//! * `lights` — several lights: the union of single-light runs, skipped
+//!   lights, the mesh lit by the sum;
 //! * `mesh` — the discontinuity mesh (curve coverage, tiling, watertightness)
 //!   and its lighting (closed forms, Monte Carlo, continuity, bad input);
 //! * `obj_corpus` — the exporter dialects of `tests/obj/`, each loading as
@@ -27,6 +29,7 @@ mod evn;
 mod hard_cases;
 mod inert;
 mod invariance;
+mod lights;
 mod mesh;
 mod obj_corpus;
 mod tiny_scenes;

@@ -520,6 +520,7 @@ fn many_crossings_on_one_face_complete_with_the_exact_count() {
         event: i as u32,
         generators: Generators::Ve { light_vertex: 0, edge: 0 },
         face: 0,
+        light: 0,
         u: [0.0, 1.0],
         points,
         arc: None,
@@ -572,7 +573,7 @@ fn sliver_faces_and_awkward_lights_complete() {
     tris.extend(boxed(v(-0.5, 0.5, -0.5), v(0.5, 1.0, 0.5), 1, false));
     let light = Light::new(vec![v(-5.0, 2.5, -5.0), v(5.0, 2.5, -5.0), v(5.0, 2.5, 5.0), v(-5.0, 2.5, 5.0)]).unwrap();
     let err = Scene::build("big", Path::new("big"), &tris, light, None).unwrap_err().to_string();
-    assert!(err.contains("big: scene triangle") && err.contains("passes through the light"), "{err}");
+    assert!(err.contains("big: light 0: scene triangle") && err.contains("passes through the light"), "{err}");
     // The same light above the room's ceiling, larger than the room: lit
     // through nothing, dark everywhere inside, and completes.
     let light = Light::new(vec![v(-5.0, 3.5, -5.0), v(5.0, 3.5, -5.0), v(5.0, 3.5, 5.0), v(-5.0, 3.5, 5.0)]).unwrap();

@@ -140,9 +140,9 @@ fn a_t_junction_polygon_opens_no_crack() {
 #[test]
 fn a_printed_tilted_light_is_fitted_within_the_tolerance() {
     let s = check("tilted_light.obj", &Want { ev: (16, 8, 8), ..BOX });
-    let fit = s.light_fit;
+    let fit = s.light_fits[0];
     assert!(fit.moved > 0.0 && fit.moved <= fit.tolerance, "{fit:?}");
-    assert!(warned(&s, "light: vertices moved"), "{:?}", s.warnings);
+    assert!(warned(&s, "light `light` (line 25): vertices moved"), "{:?}", s.warnings);
     let pred = penumbra::geom::Predicates::new(Mode::Exact);
     let l = s.light.vertices();
     assert!(pred.orient3d(l[0], l[1], l[2], l[3]).is_zero(), "exactly planar after the fit");

@@ -119,14 +119,19 @@ fn light_facing_away_from_every_face() {
                 ("EEEn".into(), 0, 0, 0)
             ]
         );
-        // Every combination is accounted for: 6 edges x 4 light vertices,
-        // 6 vertices x 4 light edges, 6 edges x 4 light edges.
-        assert_eq!(r.classes[0].1.skipped.get("behind_light"), Some(&24));
-        assert_eq!(r.classes[1].1.skipped.get("behind_light"), Some(&24));
-        assert_eq!(r.classes[2].1.skipped.get("behind_light"), Some(&24));
-        // EVn: each of the 6 vertices and 6 edges once.
-        assert_eq!(r.classes[3].1.skipped.get("behind_light"), Some(&12));
-        // EEEn: each of the 6 edges once.
-        assert_eq!(r.classes[4].1.skipped.get("behind_light"), Some(&6));
+        // The run does not propagate the light at all, and says why.
+        assert_eq!(r.lights[0].skipped, Some("scene_behind_light"));
+        // Had it enumerated, every combination would be accounted for as
+        // behind the light: 6 edges x 4 light vertices, 6 vertices x 4 light
+        // edges, 6 edges x 4 light edges; EVn each of the 6 vertices and 6
+        // edges once; EEEn each of the 6 edges once.
+        let pred = penumbra::geom::Predicates::new(mode);
+        let accel = penumbra::accel::BruteForce::build(&s.triangle_positions());
+        use penumbra::events::{enumerate_eee, enumerate_eeen, enumerate_ev, enumerate_evn, enumerate_ve};
+        assert_eq!(enumerate_ve(&s, &pred).skipped.get("behind_light"), Some(&24));
+        assert_eq!(enumerate_ev(&s, &pred).skipped.get("behind_light"), Some(&24));
+        assert_eq!(enumerate_eee(&s, &accel, &pred).skipped.get("behind_light"), Some(&24));
+        assert_eq!(enumerate_evn(&s, &accel, &pred).skipped.get("behind_light"), Some(&12));
+        assert_eq!(enumerate_eeen(&s, &accel, &pred).skipped.get("behind_light"), Some(&6));
     }
 }

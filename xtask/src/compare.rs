@@ -133,7 +133,13 @@ pub fn key(a: &dyn penumbra::accel::Accelerator) -> String {
 /// One run from two: the planar classes, then the selection classes (report
 /// order is VE, EV, EEE, EVn, EEEn, so the curves stay in class order).
 fn merge(a: Option<&RunResult>, b: Option<RunResult>) -> RunResult {
-    let mut out = a.cloned().unwrap_or(RunResult { classes: Vec::new(), curves: Vec::new(), fallbacks: 0, threads: 0 });
+    let mut out = a.cloned().unwrap_or(RunResult {
+        classes: Vec::new(),
+        curves: Vec::new(),
+        lights: Vec::new(),
+        fallbacks: 0,
+        threads: 0,
+    });
     if let Some(b) = b {
         out.classes.extend(b.classes);
         out.curves.extend(b.curves);
@@ -346,6 +352,21 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         }
     };
     lap("discontinuity mesh against uniform", &mut phases);
+    // Several lights: the interior with a second ceiling panel, every class
+    // through the default structure, the work per light.
+    status("two lights");
+    let two = if opts.scene.is_none() && !opts.quick {
+        match two_lights(root, &cfg, &resolved) {
+            Ok(t) => Some(t),
+            Err(e) => {
+                eprintln!("error: two lights: {e}");
+                return 7;
+            }
+        }
+    } else {
+        None
+    };
+    lap("two lights", &mut phases);
     bar.finish_and_clear();
     let mut md = markdown(&scene.name, &rows, perfect.as_ref(), &bad, repeats);
     md.push_str(&crate::sweeps::sweep_tables(&sweep));
@@ -355,6 +376,10 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     md.push_str(&crate::sweeps::scaling_table(&scale));
     md.push('\n');
     md.push_str(&crate::mesh_accuracy::table(&mesh));
+    if let Some(t) = &two {
+        md.push('\n');
+        md.push_str(t);
+    }
     md.push_str("\n## Run time of this command\n\n| phase | wall time [s] |\n|---|---:|\n");
     for (name, t) in &phases {
         let _ = writeln!(md, "| {name} | {t:.1} |");
@@ -406,6 +431,53 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
 }
 
 /// The VE + EV wall time of a planar run.
+/// The two-light interior (`scenes/interior_two_lights.toml`): one run of
+/// `classes` through the default structure, as a table of the work per light
+/// (events, curves and time per class) and in all.
+fn two_lights(root: &Path, cfg: &Config, classes: &[EventClass]) -> Result<String, String> {
+    let scene = penumbra::scene::load(&root.join("scenes/interior_two_lights.toml")).map_err(|e| e.to_string())?;
+    let (accel, _) = penumbra_cli::build_accel(penumbra::structures::DEFAULT, &scene).map_err(|e| e.to_string())?;
+    let all = Config { classes: ClassSpec::List(classes.to_vec()), ..cfg.clone() };
+    let t0 = std::time::Instant::now();
+    let r = penumbra::propagate::run(&scene, accel.as_ref(), &all, None).map_err(|e| e.to_string())?;
+    let seconds = t0.elapsed().as_secs_f64();
+    let mut s = format!(
+        "## Two lights\n\n`scenes/interior_two_lights.toml`: the interior with a second 1 × 1 ceiling panel, {} triangles, every class through `{}` in one run ({seconds:.2} s). Events / curves / seconds per light and class:\n\n| light |",
+        scene.triangles.len(),
+        penumbra::structures::DEFAULT
+    );
+    for c in classes {
+        let _ = write!(s, " {} |", c.name());
+    }
+    s.push_str(" all [s] |\n|---|");
+    for _ in classes {
+        s.push_str("---:|");
+    }
+    s.push_str("---:|\n");
+    let row = |name: &str, cl: &[(EventClass, penumbra::propagate::ClassStats)]| {
+        let mut line = format!("| {name} |");
+        for c in classes {
+            match cl.iter().find(|(k, _)| k == c) {
+                Some((_, st)) => {
+                    let _ = write!(line, " {} / {} / {:.2} |", st.events, st.curves, st.seconds);
+                }
+                None => line.push_str(" – |"),
+            }
+        }
+        let _ = writeln!(line, " {:.2} |", cl.iter().map(|(_, st)| st.seconds).sum::<f64>());
+        line
+    };
+    for (k, l) in r.lights.iter().enumerate() {
+        let name = match l.skipped {
+            Some(why) => format!("{} (skipped: {why})", scene.light_names[k]),
+            None => scene.light_names[k].clone(),
+        };
+        s.push_str(&row(&name, &l.classes));
+    }
+    s.push_str(&row("both", &r.classes));
+    Ok(s)
+}
+
 fn planar_seconds(r: &RunResult) -> f64 {
     r.classes.iter().map(|(_, s)| s.seconds).sum()
 }

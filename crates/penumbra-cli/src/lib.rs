@@ -49,7 +49,10 @@ pub struct RunArgs {
     /// Predicate mode: `fast` (filtered, exact fallback) or `exact`.
     #[arg(long, default_value = "fast")]
     pub predicates: String,
-    /// Receivers: `facing` or `all` (default: the manifest's, else facing).
+    /// Receivers: `facing`, `all`, or `visible` (facing a light and possibly
+    /// seen by the picture's camera: the manifest's `[camera]`, else the
+    /// automatic view; conservative, no occlusion test) (default: the
+    /// manifest's, else facing).
     #[arg(long)]
     pub receivers: Option<String>,
     /// Worker threads (default: one per core).
@@ -367,10 +370,11 @@ pub fn curves_json(scene: &Scene, curves: &[Curve]) -> String {
 /// The statistics as a readable table.
 pub fn table(report: &Report) -> String {
     let mut s = format!(
-        "scene {}: {} triangles ({} dropped), light with {} vertices, {} silhouette edges\naccel {}{} built in {:.3} s, {} bytes; predicates {}; {} threads; receivers {}; {} filter fallbacks\n\n",
+        "scene {}: {} triangles ({} dropped), {} with {} vertices, {} silhouette edges\naccel {}{} built in {:.3} s, {} bytes; predicates {}; {} threads; receivers {}; {} filter fallbacks\n\n",
         report.scene.name,
         report.scene.triangles,
         report.scene.dropped_triangles,
+        if report.lights.len() > 1 { format!("{} lights, the first", report.lights.len()) } else { "light".into() },
         report.scene.light_vertices,
         report.scene.silhouette_edges,
         report.accel.name,
@@ -413,6 +417,19 @@ pub fn table(report: &Report) -> String {
     for (name, c) in &report.classes.0 {
         let parts: Vec<String> = c.skipped.iter().map(|(k, v)| format!("{k}={v}")).collect();
         s.push_str(&format!("  {:<6} {}\n", name, if parts.is_empty() { "-".into() } else { parts.join(", ") }));
+    }
+    // With several lights, the work per light (the table above is their sum).
+    if report.lights.len() > 1 {
+        s.push_str(&format!("\n{} lights (the classes above are their sum):\n", report.lights.len()));
+        for (k, l) in report.lights.iter().enumerate() {
+            let work: Vec<String> =
+                l.classes.0.iter().map(|(n, c)| format!("{n} {}/{}/{:.3}s", c.events, c.curves, c.seconds)).collect();
+            let what = match &l.skipped {
+                Some(r) => format!("skipped: {r}"),
+                None => format!("events/curves/time {}", work.join(", ")),
+            };
+            s.push_str(&format!("  {k}: {} ({} vertices, radiance {}): {what}\n", l.name, l.vertices, l.radiance));
+        }
     }
     s
 }
@@ -522,14 +539,9 @@ fn mesh_outputs(
     let t1 = Instant::now();
     let lit = match shading {
         Shading::None => None,
-        Shading::Exact => {
-            let sh = penumbra_mesh::shade::Shader::new(scene, accel).map_err(CliError::Mesh)?;
-            let l = sh.shade_mesh(&mesh);
-            Some(l)
-        }
+        Shading::Exact => Some(penumbra_mesh::shade::light_mesh(scene, accel, &mesh, None).map_err(CliError::Mesh)?),
         Shading::MonteCarlo(n) => {
-            let sh = penumbra_mesh::shade::Shader::new(scene, accel).map_err(CliError::Mesh)?;
-            Some(sh.monte_carlo_lighting(&mesh, n))
+            Some(penumbra_mesh::shade::light_mesh(scene, accel, &mesh, Some(n)).map_err(CliError::Mesh)?)
         }
     };
     let shading_seconds = if lit.is_some() { t1.elapsed().as_secs_f64() } else { 0.0 };
@@ -611,7 +623,16 @@ pub fn run(args: &RunArgs, show_progress: bool) -> Result<RunOutput, CliError> {
         )));
     }
     let specs = penumbra::structures::expand(&args.accel);
-    let cfg = Config { classes, mode, receivers, threads: args.threads, eee_tolerance: args.eee_tolerance };
+    // The faces the picture's camera may see, for `--receivers visible`.
+    let visible_faces = (receivers == Receivers::Visible).then(|| {
+        let view = match &scene.camera {
+            Some(c) => penumbra_mesh::render::View::from_camera(c),
+            None => penumbra_mesh::render::View::auto(&scene, 960, 720),
+        };
+        std::sync::Arc::new(penumbra_mesh::render::visible_faces(&scene, &view))
+    });
+    let cfg =
+        Config { classes, mode, receivers, threads: args.threads, eee_tolerance: args.eee_tolerance, visible_faces };
     let bar = progress_bar(show_progress);
     let mut outcomes = Vec::new();
     let mut mesh = None;

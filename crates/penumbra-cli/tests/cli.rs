@@ -116,7 +116,7 @@ fn errors_have_messages_and_distinct_exit_codes() {
                 ),
             ],
             5,
-            "t.obj: the light is not planar: vertex",
+            "t.obj: light `light` (line 1): the light is not planar: vertex",
         ),
         (
             vec!["run".into(), w("v.obj", &format!("{light}vt 0 0\no f\nv 0 0 0\nv 1 0 0\nv 0 0 1\nf 4/2 5/1 6/1\n"))],

@@ -10,7 +10,9 @@
 //!
 //! `source_face` is the triangle's face in the input (see
 //! `Scene::source_faces`); `region` is 0 umbra, 1 penumbra, 2 lit (at the
-//! triangle's centroid; 255 when the mesh was not shaded). A header comment
+//! triangle's centroid; 255 when the mesh was not shaded; with several
+//! lights, their combination — umbra of all, lit by all, else penumbra —
+//! followed by `uchar region_0 … region_{L-1}`, each light's). A header comment
 //! `comment object NAME source_faces A-B[,C-D…]` per named input object says
 //! which input faces it holds.
 
@@ -103,6 +105,9 @@ pub fn ply(mesh: &Mesh, lit: Option<&Lighting>, format: PlyFormat) -> Vec<u8> {
     let e = irradiance_of(mesh, lit);
     let tone = ToneMap::auto(&e);
     let region = |t: usize| lit.map_or(255u8, |l| l.region[t] as u8);
+    // With several lights, each light's region after the combined one.
+    let per_light: &[Vec<crate::shade::Region>] = lit.map_or(&[], |l| &l.light_regions);
+    let light_props: String = (0..per_light.len()).map(|k| format!("property uchar region_{k}\n")).collect();
     let mut out = Vec::new();
     let enc = match format {
         PlyFormat::Binary => "binary_little_endian",
@@ -113,10 +118,11 @@ pub fn ply(mesh: &Mesh, lit: Option<&Lighting>, format: PlyFormat) -> Vec<u8> {
             "ply\nformat {enc} 1.0\ncomment penumbra discontinuity mesh; region 0 umbra, 1 penumbra, 2 lit, 255 unshaded\n\
              element vertex {}\nproperty double x\nproperty double y\nproperty double z\nproperty double irradiance\n\
              property uchar red\nproperty uchar green\nproperty uchar blue\nelement face {}\n\
-             {}property list uchar int vertex_indices\nproperty int source_face\nproperty uchar region\nend_header\n",
+             {}property list uchar int vertex_indices\nproperty int source_face\nproperty uchar region\n{}end_header\n",
             mesh.vertices.len(),
             mesh.triangles.len(),
             object_comments(mesh),
+            light_props,
         )
         .as_bytes(),
     );
@@ -136,6 +142,7 @@ pub fn ply(mesh: &Mesh, lit: Option<&Lighting>, format: PlyFormat) -> Vec<u8> {
                 }
                 out.extend_from_slice(&(mesh.source_face[t] as i32).to_le_bytes());
                 out.push(region(t));
+                out.extend(per_light.iter().map(|r| r[t] as u8));
             }
         }
         PlyFormat::Ascii => {
@@ -145,7 +152,11 @@ pub fn ply(mesh: &Mesh, lit: Option<&Lighting>, format: PlyFormat) -> Vec<u8> {
                 s.push_str(&format!("{:?} {:?} {:?} {:?} {g} {g} {g}\n", p.x, p.y, p.z, e[i]));
             }
             for (t, tri) in mesh.triangles.iter().enumerate() {
-                s.push_str(&format!("3 {} {} {} {} {}\n", tri[0], tri[1], tri[2], mesh.source_face[t], region(t)));
+                s.push_str(&format!("3 {} {} {} {} {}", tri[0], tri[1], tri[2], mesh.source_face[t], region(t)));
+                for r in per_light {
+                    s.push_str(&format!(" {}", r[t] as u8));
+                }
+                s.push('\n');
             }
             out.extend_from_slice(s.as_bytes());
         }

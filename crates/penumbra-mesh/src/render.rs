@@ -67,6 +67,28 @@ impl View {
     }
 }
 
+/// Per scene face: whether the view may see it — its front faces the eye and
+/// it is not wholly outside one side of the view frustum. Conservative: a
+/// face hidden behind others counts as seen (no occlusion test), so
+/// `--receivers visible` gives every curve the picture can show, and some it
+/// cannot.
+pub fn visible_faces(scene: &Scene, view: &View) -> Vec<bool> {
+    let f = (view.target - view.eye).normalize();
+    let r = f.cross(view.up).normalize();
+    let u = r.cross(f);
+    let tv = (0.5 * view.fov_deg.to_radians()).tan();
+    let th = tv * view.width as f64 / view.height.max(1) as f64;
+    // Inward normals through the eye: in front, and within each side.
+    let sides = [f, th * f - r, th * f + r, tv * f - u, tv * f + u];
+    (0..scene.triangles.len() as u32)
+        .map(|k| {
+            let t = scene.triangle(k);
+            let front = (t[1] - t[0]).cross(t[2] - t[0]).dot(view.eye - t[0]) > 0.0;
+            front && sides.iter().all(|n| t.iter().any(|p| n.dot(*p - view.eye) >= 0.0))
+        })
+        .collect()
+}
+
 /// The colour of a class's curves.
 pub fn class_colour(c: EventClass) -> [u8; 3] {
     match c {

@@ -36,7 +36,7 @@ use i_overlay::float::overlay::{FloatOverlay, OverlayOptions};
 use penumbra_accel::util::clip_polygon;
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
 use penumbra_geom::Plane;
-use penumbra_scene::{LightKind, Scene};
+use penumbra_scene::{Light, LightKind, Scene};
 use rayon::prelude::*;
 
 /// Which part of the light a point sees.
@@ -82,6 +82,56 @@ pub struct Lighting {
     pub candidates: u64,
     /// Evaluations (vertices and centroids).
     pub evaluations: u64,
+    /// With several lights: per light, per mesh triangle, its region for
+    /// that light (`region` is then umbra where every light's is, lit where
+    /// every light's is, else penumbra). Empty for one light.
+    pub light_regions: Vec<Vec<Region>>,
+}
+
+/// The region of several lights' regions: umbra where each is umbra, lit
+/// where each is lit, else penumbra.
+fn combined(a: Region, b: Region) -> Region {
+    if a == b { a } else { Region::Penumbra }
+}
+
+/// The lighting of `mesh` by every light of `scene`: per light `light` is
+/// [`Shader::shade_mesh`] (`exact`) or [`Shader::monte_carlo_lighting`] with
+/// that many samples; irradiance is the sum over the lights, the region
+/// their combination, and each light's region is kept when there are several.
+pub fn light_mesh(
+    scene: &Scene,
+    accel: &dyn Accelerator,
+    mesh: &Mesh,
+    samples: Option<usize>,
+) -> Result<Lighting, MeshError> {
+    let mut total: Option<Lighting> = None;
+    let mut regions = Vec::new();
+    for k in 0..scene.lights.len().max(1) {
+        let sh = Shader::of_light(scene, accel, k)?;
+        let l = match samples {
+            None => sh.shade_mesh(mesh),
+            Some(n) => sh.monte_carlo_lighting(mesh, n),
+        };
+        match &mut total {
+            None => total = Some(l.clone()),
+            Some(t) => {
+                for (e, x) in t.irradiance.iter_mut().zip(&l.irradiance) {
+                    *e += x;
+                }
+                for (r, x) in t.region.iter_mut().zip(&l.region) {
+                    *r = combined(*r, *x);
+                }
+                t.candidates += l.candidates;
+                t.evaluations += l.evaluations;
+            }
+        }
+        regions.push(l.region);
+    }
+    let mut total = total.expect("a scene has a light");
+    if regions.len() > 1 {
+        total.light_regions = regions;
+    }
+    Ok(total)
 }
 
 #[derive(Clone)]
@@ -446,10 +496,20 @@ impl SplitMix {
 }
 
 impl<'a> Shader<'a> {
-    /// A shader of `scene`'s light. Segment lights have no area and are refused.
+    /// A shader of `scene`'s light (`scene.light`). Segment lights have no
+    /// area and are refused.
     pub fn new(scene: &'a Scene, accel: &'a dyn Accelerator) -> Result<Shader<'a>, MeshError> {
-        let vs = scene.light.vertices();
-        let light = match scene.light.kind() {
+        Shader::with_light(scene, accel, &scene.light)
+    }
+
+    /// A shader of light `k` of `scene.lights`.
+    pub fn of_light(scene: &'a Scene, accel: &'a dyn Accelerator, k: usize) -> Result<Shader<'a>, MeshError> {
+        Shader::with_light(scene, accel, scene.lights.get(k).unwrap_or(&scene.light))
+    }
+
+    fn with_light(scene: &'a Scene, accel: &'a dyn Accelerator, l: &Light) -> Result<Shader<'a>, MeshError> {
+        let vs = l.vertices();
+        let light = match l.kind() {
             LightKind::Segment => return Err(MeshError::SegmentLight),
             LightKind::Point => LightGeom::Point(vs[0]),
             LightKind::Polygon => {
@@ -467,15 +527,7 @@ impl<'a> Shader<'a> {
         let diag = (hi - lo).length();
         let c = vs.iter().copied().sum::<DVec3>() / vs.len() as f64;
         let closed = std::sync::Arc::new(closed_components(scene, c));
-        Ok(Shader {
-            scene,
-            accel,
-            light,
-            radiance: scene.light.radiance(),
-            nudge: 1e-10 * diag,
-            margin: 1e-9 * diag,
-            closed,
-        })
+        Ok(Shader { scene, accel, light, radiance: l.radiance(), nudge: 1e-10 * diag, margin: 1e-9 * diag, closed })
     }
 
     /// How many faces lie on closed surfaces that do not enclose the light
@@ -885,6 +937,7 @@ impl<'a> Shader<'a> {
             region: tris.iter().map(|s| s.region).collect(),
             candidates: verts.iter().chain(&tris).map(|s| s.candidates as u64).sum(),
             evaluations: (verts.len() + tris.len()) as u64,
+            light_regions: Vec::new(),
         }
     }
 
@@ -911,6 +964,7 @@ impl<'a> Shader<'a> {
             region: tris.iter().map(|s| s.region).collect(),
             candidates: tris.iter().map(|s| s.candidates as u64).sum(),
             evaluations: tris.len() as u64,
+            light_regions: Vec::new(),
         }
     }
 }

@@ -248,7 +248,7 @@ fn run_events<E: Sync>(
     st.skipped.insert("adjacent_to_feature".into(), adjacent);
     st.skipped.insert("interval_below_tolerance".into(), narrow);
     st.skipped.insert("in_fan_plane".into(), in_plane);
-    if cfg.receivers == Receivers::Facing {
+    if cfg.receivers != Receivers::All {
         st.skipped.insert("receiver_faces_away".into(), away);
     }
     (st, curves)
@@ -803,7 +803,7 @@ fn propagate_surface(
             start = t1;
             i = j;
             let Some(face) = face else { continue };
-            if cfg.receivers == Receivers::Facing && table.away[face as usize] {
+            if cfg.receivers != Receivers::All && table.away[face as usize] {
                 out.faces_away += 1;
                 continue;
             }
@@ -823,6 +823,7 @@ fn propagate_surface(
                 event: sf.event_index,
                 generators: sf.generators,
                 face,
+                light: 0,
                 u: [t0, t1],
                 points: [end(t0, tol), end(t1, -tol)],
                 arc: Some(arc),

@@ -43,6 +43,9 @@ pub enum PropagateError {
     /// [`exact_candidates`] of a class without planar wedges.
     #[error("{0:?} events are not planar wedges: exact candidates are for VE, EV and EVn")]
     NotPlanar(EventClass),
+    /// `Receivers::Visible` without `Config::visible_faces` for every face.
+    #[error("receivers `visible` need the faces the camera may see, one flag per scene face")]
+    NoVisibleFaces,
 }
 
 /// What to compute.
@@ -60,6 +63,10 @@ pub struct Config {
     /// parameter where the visible face changes is located to within it
     /// (`--eee-tolerance`).
     pub eee_tolerance: f64,
+    /// With `Receivers::Visible`: per face, whether the camera may see it
+    /// (required then; faces it cannot see receive no curves, counted as
+    /// `receiver_faces_away`).
+    pub visible_faces: Option<std::sync::Arc<Vec<bool>>>,
 }
 
 /// The default EEE refinement tolerance (in the light-edge parameter `t ∈ [0, 1]`).
@@ -73,6 +80,7 @@ impl Default for Config {
             receivers: Receivers::Facing,
             threads: None,
             eee_tolerance: DEFAULT_EEE_TOLERANCE,
+            visible_faces: None,
         }
     }
 }
@@ -141,6 +149,8 @@ pub struct Curve {
     pub generators: Generators,
     /// The receiving face.
     pub face: u32,
+    /// The light that casts it (an index into `Scene::lights`).
+    pub light: u32,
     /// Generator parameters of its end critical lines.
     pub u: [f64; 2],
     /// Endpoints.
@@ -150,7 +160,7 @@ pub struct Curve {
     pub arc: Option<RationalArc>,
 }
 
-/// A curve as JSON: `class` (`"VE"` …), `event`, `generators` (one key
+/// A curve as JSON: `class` (`"VE"` …), `light`, `event`, `generators` (one key
 /// naming the class, e.g. `{"ve": {"light_vertex": 0, "edge": 7}}`), `face`,
 /// `u`, `points` (two `[x, y, z]`), and `arc` (`{"num": [three [x, y, z]],
 /// "den": [three numbers]}`) or `null`.
@@ -162,8 +172,9 @@ impl serde::Serialize for Curve {
             num: [[f64; 3]; 3],
             den: [f64; 3],
         }
-        let mut st = s.serialize_struct("Curve", 7)?;
+        let mut st = s.serialize_struct("Curve", 8)?;
         st.serialize_field("class", self.class.name())?;
+        st.serialize_field("light", &self.light)?;
         st.serialize_field("event", &self.event)?;
         st.serialize_field("generators", &self.generators)?;
         st.serialize_field("face", &self.face)?;
@@ -186,14 +197,65 @@ pub enum Progress {
 /// The result of a run: statistics per class and the curves.
 #[derive(Clone, Debug)]
 pub struct RunResult {
-    /// Per class, in report order.
+    /// Per class, in report order: summed over the lights.
     pub classes: Vec<(EventClass, ClassStats)>,
-    /// All curves, in class order, then event order, then parameter order.
+    /// All curves, in light order, then class order, then event order, then
+    /// parameter order.
     pub curves: Vec<Curve>,
+    /// Per light of `Scene::lights`: its own statistics.
+    pub lights: Vec<LightRun>,
     /// Fast-mode filter fallbacks during the run (0 in exact mode).
     pub fallbacks: u64,
     /// Worker threads used.
     pub threads: usize,
+}
+
+/// One light's part of a run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LightRun {
+    /// Per class, in report order (all zero when skipped).
+    pub classes: Vec<(EventClass, ClassStats)>,
+    /// Why the light casts nothing, when it was not propagated at all:
+    /// `scene_behind_light` (no scene vertex strictly in front of its plane)
+    /// or `no_receiver_faces_it` (with `facing` receivers, every face faces
+    /// away from it).
+    pub skipped: Option<&'static str>,
+    /// Its curves (a range of `RunResult::curves`).
+    pub curves: std::ops::Range<usize>,
+}
+
+/// Why light-scene `scene` (one light) casts nothing, if it does not.
+pub fn light_skip_reason(scene: &Scene, receivers: Receivers, pred: &Predicates) -> Option<&'static str> {
+    if scene.light.kind() != LightKind::Polygon {
+        return None;
+    }
+    if !scene.vertices.iter().any(|&v| scene.light.in_front(v, pred)) {
+        return Some("scene_behind_light");
+    }
+    if receivers != Receivers::All && faces_facing_away(scene, pred).iter().all(|&a| a) {
+        return Some("no_receiver_faces_it");
+    }
+    None
+}
+
+impl ClassStats {
+    /// Adds `o`'s counts and time to these (the sum over lights).
+    pub fn add(&mut self, o: &ClassStats) {
+        self.events += o.events;
+        self.curves += o.curves;
+        self.faces_intersected += o.faces_intersected;
+        self.faces_tested += o.faces_tested;
+        self.pyramid_faces = match (self.pyramid_faces, o.pyramid_faces) {
+            (None, None) => None,
+            (a, b) => Some(a.unwrap_or(0) + b.unwrap_or(0)),
+        };
+        self.degenerate += o.degenerate;
+        self.refinement_steps += o.refinement_steps;
+        self.seconds += o.seconds;
+        for (k, v) in &o.skipped {
+            *self.skipped.entry(k.clone()).or_default() += v;
+        }
+    }
 }
 
 /// The classes a run computes: the request narrowed to what the light can
@@ -220,8 +282,70 @@ struct EventOut {
 }
 
 /// Runs the propagation of `scene` through `accel`, which must have been built
-/// over `scene.triangle(0..)` in order.
+/// over `scene.triangle(0..)` in order: every light of `scene.lights` in
+/// turn (each as [`Scene::for_light`] sees it), a light that casts nothing
+/// skipped with its reason ([`light_skip_reason`]). Curves carry their
+/// light; the classes are summed over the lights, and each light's are in
+/// `lights`.
 pub fn run(
+    scene: &Scene,
+    accel: &dyn Accelerator,
+    cfg: &Config,
+    progress: Option<&(dyn Fn(Progress) + Sync)>,
+) -> Result<RunResult, PropagateError> {
+    let pred = Predicates::new(cfg.mode);
+    let mut total: Option<RunResult> = None;
+    let mut lights = Vec::with_capacity(scene.lights.len());
+    for k in 0..scene.lights.len().max(1) {
+        let own;
+        let one = if scene.lights.len() > 1 {
+            own = scene.for_light(k);
+            &own
+        } else {
+            scene
+        };
+        let skipped = light_skip_reason(one, cfg.receivers, &pred);
+        let mut r = match skipped {
+            None => run_light(one, accel, cfg, progress)?,
+            Some(_) => {
+                let classes = resolve_classes(one, &cfg.classes)?;
+                let threads = cfg.threads.unwrap_or_else(rayon::current_num_threads);
+                RunResult {
+                    classes: classes.into_iter().map(|c| (c, ClassStats::default())).collect(),
+                    curves: Vec::new(),
+                    lights: Vec::new(),
+                    fallbacks: 0,
+                    threads,
+                }
+            }
+        };
+        for c in &mut r.curves {
+            c.light = k as u32;
+        }
+        let start = total.as_ref().map_or(0, |t| t.curves.len());
+        lights.push(LightRun { classes: r.classes.clone(), skipped, curves: start..start + r.curves.len() });
+        match &mut total {
+            None => total = Some(r),
+            Some(t) => {
+                for (class, st) in r.classes {
+                    match t.classes.iter_mut().find(|(c, _)| *c == class) {
+                        Some((_, s)) => s.add(&st),
+                        None => t.classes.push((class, st)),
+                    }
+                }
+                t.classes.sort_by_key(|(c, _)| *c);
+                t.curves.extend(r.curves);
+                t.fallbacks += r.fallbacks;
+            }
+        }
+    }
+    let mut total = total.expect("a scene has a light");
+    total.lights = lights;
+    Ok(total)
+}
+
+/// [`run`] for a scene of one light.
+fn run_light(
     scene: &Scene,
     accel: &dyn Accelerator,
     cfg: &Config,
@@ -238,7 +362,7 @@ pub fn run(
         .build()
         .map_err(|e| PropagateError::Threads { threads, message: e.to_string() })?;
     let pred = Predicates::new(cfg.mode);
-    let faces_away = faces_facing_away(scene, &pred);
+    let faces_away = receiving_faces_away(scene, cfg, &pred)?;
     let planes: Vec<Lin> = (0..scene.triangles.len() as u32)
         .map(|f| {
             let [a, b, c] = scene.triangle(f);
@@ -313,14 +437,31 @@ pub fn run(
                 curves.extend(r.curves);
             }
             st.skipped.insert("adjacent_to_feature".into(), adjacent);
-            if cfg.receivers == Receivers::Facing {
+            if cfg.receivers != Receivers::All {
                 st.skipped.insert("receiver_faces_away".into(), away);
             }
             st.seconds = t0.elapsed().as_secs_f64();
             out_classes.push((class, st));
         }
     });
-    Ok(RunResult { classes: out_classes, curves, fallbacks: pred.fallbacks(), threads })
+    Ok(RunResult { classes: out_classes, curves, lights: Vec::new(), fallbacks: pred.fallbacks(), threads })
+}
+
+/// Per face: whether it receives no curves under `cfg.receivers` (other than
+/// `all`): its front faces away from every light point, or, for `visible`,
+/// the camera cannot see it.
+fn receiving_faces_away(scene: &Scene, cfg: &Config, pred: &Predicates) -> Result<Vec<bool>, PropagateError> {
+    let mut away = faces_facing_away(scene, pred);
+    if cfg.receivers == Receivers::Visible {
+        let seen = cfg.visible_faces.as_ref().ok_or(PropagateError::NoVisibleFaces)?;
+        if seen.len() != away.len() {
+            return Err(PropagateError::NoVisibleFaces);
+        }
+        for (a, s) in away.iter_mut().zip(seen.iter()) {
+            *a |= !s;
+        }
+    }
+    Ok(away)
 }
 
 /// Per face: whether its front faces away from every light point (every light
@@ -406,7 +547,7 @@ fn propagate_one(
     pieces.sort_by_key(|p| (p.face, if !p.near { 2 } else { u8::from(p.back) }));
     let vis = solve(&wedge, pieces, pred);
     for s in vis.spans {
-        if cfg.receivers == Receivers::Facing && faces_away[s.face as usize] {
+        if cfg.receivers != Receivers::All && faces_away[s.face as usize] {
             out.faces_away += 1;
             continue;
         }
@@ -415,6 +556,7 @@ fn propagate_one(
             event: event_index,
             generators: Generators::of_planar(ev),
             face: s.face,
+            light: 0,
             u: s.u,
             points: s.points,
             arc: None,

@@ -8,8 +8,12 @@
 //!   "classes": { "VE": {"events", "curves", "faces_intersected", "faces_tested",
 //!                       "pyramid_faces" (null without selection), "degenerate",
 //!                       "refinement_steps",
-//!                       "seconds", "skipped": {"<reason>": count}}, "EV": {…} } }
+//!                       "seconds", "skipped": {"<reason>": count}}, "EV": {…} },
+//!   "lights": [ {"name", "vertices", "radiance", "skipped": null | "<reason>",
+//!                "classes": {…as above, this light's}} ] }
 //! ```
+//!
+//! `classes` is the sum over `lights` (with one light, the same).
 
 use crate::RunResult;
 use penumbra_accel::Accelerator;
@@ -87,6 +91,21 @@ impl Serialize for Classes {
     }
 }
 
+/// One light's part of the report.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LightInfo {
+    /// Where it came from (`Scene::light_names`).
+    pub name: String,
+    /// Its vertices.
+    pub vertices: usize,
+    /// Its radiance.
+    pub radiance: f64,
+    /// Why it casts nothing, when it was skipped (see `LightRun::skipped`).
+    pub skipped: Option<String>,
+    /// Its statistics per class.
+    pub classes: Classes,
+}
+
 /// One run's report.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Report {
@@ -102,8 +121,10 @@ pub struct Report {
     pub receivers: String,
     /// Fast-mode filter fallbacks.
     pub fallbacks: u64,
-    /// Per class statistics.
+    /// Per class statistics, summed over the lights.
     pub classes: Classes,
+    /// Per light.
+    pub lights: Vec<LightInfo>,
 }
 
 impl Report {
@@ -136,6 +157,18 @@ impl Report {
             receivers: receivers.name().to_string(),
             fallbacks: run.fallbacks,
             classes: Classes(run.classes.iter().map(|(c, s)| (c.name().to_string(), s.clone())).collect()),
+            lights: run
+                .lights
+                .iter()
+                .enumerate()
+                .map(|(k, l)| LightInfo {
+                    name: scene.light_names.get(k).cloned().unwrap_or_default(),
+                    vertices: scene.lights.get(k).map_or(0, |l| l.vertices().len()),
+                    radiance: scene.lights.get(k).map_or(1.0, |l| l.radiance()),
+                    skipped: l.skipped.map(String::from),
+                    classes: Classes(l.classes.iter().map(|(c, s)| (c.name().to_string(), s.clone())).collect()),
+                })
+                .collect(),
         }
     }
 
@@ -143,7 +176,7 @@ impl Report {
     pub fn without_timings(&self) -> Report {
         let mut r = self.clone();
         r.accel.build_seconds = 0.0;
-        for (_, s) in &mut r.classes.0 {
+        for (_, s) in r.classes.0.iter_mut().chain(r.lights.iter_mut().flat_map(|l| l.classes.0.iter_mut())) {
             s.seconds = 0.0;
         }
         r

@@ -62,11 +62,13 @@ pub enum SceneError {
         /// Where the light was looked for.
         message: String,
     },
-    /// The light is unusable.
-    #[error("{path}: {source}")]
+    /// A light is unusable.
+    #[error("{path}: {light}: {source}")]
     Light {
         /// The file that defined the light.
         path: PathBuf,
+        /// Which light: its object and line, or its place in the manifest.
+        light: String,
         /// Why.
         source: LightError,
     },
@@ -94,12 +96,6 @@ pub enum LightError {
     Radiance {
         /// The value given.
         value: String,
-    },
-    /// Several separate emissive objects where one light is expected.
-    #[error("several emissive objects ({names}): one light per scene is supported")]
-    SeveralEmissive {
-        /// Their names.
-        names: String,
     },
     /// No vertices.
     #[error("the light has no vertices")]

@@ -53,8 +53,15 @@ pub struct Scene {
     /// counted; for [`Scene::build`], in the list given), so outputs can name
     /// the input face.
     pub source_faces: Vec<u32>,
-    /// The light.
+    /// The light the silhouettes (and every single-light computation) are
+    /// for: `lights[0]`, or the one [`Scene::for_light`] picked.
     pub light: Light,
+    /// Every light of the scene, in input order (manifest order; for an OBJ,
+    /// light groups then emissive faces, each in file order).
+    pub lights: Vec<Light>,
+    /// Per light: where it came from, for messages and reports
+    /// ("`ceiling` (line 12)", "manifest light 2").
+    pub light_names: Vec<String>,
     /// Edges, wings, neighbours.
     pub adjacency: Adjacency,
     /// Per edge of `adjacency.edges`: whether it is a silhouette edge w.r.t. the light.
@@ -69,8 +76,8 @@ pub struct Scene {
     pub receivers: Receivers,
     /// The manifest's camera for pictures, if any.
     pub camera: Option<Camera>,
-    /// What was changed to make the light exactly planar and strictly convex.
-    pub light_fit: LightFit,
+    /// Per light: what was changed to make it exactly planar and strictly convex.
+    pub light_fits: Vec<LightFit>,
     /// Per triangle: its `o`/`g` name in the input, an index into
     /// `object_names` (all 0 for [`Scene::build`], whose one name is empty).
     pub objects: Vec<u32>,
@@ -96,6 +103,21 @@ impl Scene {
         light: Light,
         weld: Option<f64>,
     ) -> Result<Scene, SceneError> {
+        Scene::build_lights(name, source, tris, vec![light], weld)
+    }
+
+    /// [`Scene::build`] with several lights (at least one): each is checked
+    /// against the triangles; the silhouettes are those of the first.
+    pub fn build_lights(
+        name: &str,
+        source: &Path,
+        tris: &[[DVec3; 3]],
+        lights: Vec<Light>,
+        weld: Option<f64>,
+    ) -> Result<Scene, SceneError> {
+        let Some(light) = lights.first().cloned() else {
+            return Err(SceneError::NoLight { path: source.into(), message: "no light was given".into() });
+        };
         for t in tris {
             for p in t {
                 for x in p.to_array() {
@@ -108,7 +130,7 @@ impl Scene {
                 }
             }
         }
-        for p in light.vertices() {
+        for p in lights.iter().flat_map(|l| l.vertices()) {
             for x in p.to_array() {
                 if !obj::coordinate_ok(x) {
                     return Err(SceneError::OutOfRange { path: source.into(), line: 0, value: x.to_string() });
@@ -164,23 +186,20 @@ impl Scene {
                 message: format!("no non-light triangle with non-zero area ({dropped} dropped)"),
             });
         }
-        if let Some(face) = triangles.iter().position(|t| light.pierced_by(t.map(|i| vertices[i as usize]), &pred)) {
-            let vs = triangles[face].map(|i| vertices[i as usize]);
-            return Err(SceneError::Light {
-                path: source.into(),
-                source: LightError::Pierced { face, vertices: format!("{:?}", vs.map(|p| p.to_array())) },
-            });
+        for (k, l) in lights.iter().enumerate() {
+            if let Some(face) = triangles.iter().position(|t| l.pierced_by(t.map(|i| vertices[i as usize]), &pred)) {
+                let vs = triangles[face].map(|i| vertices[i as usize]);
+                return Err(SceneError::Light {
+                    path: source.into(),
+                    light: format!("light {k}"),
+                    source: LightError::Pierced { face, vertices: format!("{:?}", vs.map(|p| p.to_array())) },
+                });
+            }
         }
         let n_tris = triangles.len();
         let adjacency = Adjacency::build(vertices.len(), &triangles);
-        let silhouette = adjacency
-            .edges
-            .iter()
-            .map(|e| {
-                let wings: Vec<DVec3> = e.wings.iter().map(|&w| vertices[w as usize]).collect();
-                silhouette::edge_silhouette(&pred, &light, vertices[e.v[0] as usize], vertices[e.v[1] as usize], &wings)
-            })
-            .collect();
+        let silhouette = silhouettes(&vertices, &adjacency, &light, &pred);
+        let n_lights = lights.len();
         Ok(Scene {
             name: name.to_string(),
             source: source.to_path_buf(),
@@ -188,6 +207,8 @@ impl Scene {
             triangles,
             source_faces,
             light,
+            lights,
+            light_names: (0..n_lights).map(|k| format!("light {k}")).collect(),
             adjacency,
             silhouette,
             dropped_triangles: dropped,
@@ -195,7 +216,7 @@ impl Scene {
             classes: ClassSpec::Auto,
             receivers: Receivers::Facing,
             camera: None,
-            light_fit: LightFit::default(),
+            light_fits: vec![LightFit::default(); n_lights],
             objects: vec![0; n_tris],
             object_names: vec![String::new()],
         })
@@ -225,6 +246,19 @@ impl Scene {
         bounds(&all)
     }
 
+    /// The scene as seen by light `k` alone: the same triangles (the other
+    /// lights' faces stay out of it), `light` and `lights` that one light,
+    /// its silhouettes. Every single-light computation runs on it.
+    pub fn for_light(&self, k: usize) -> Scene {
+        let mut s = self.clone();
+        s.light = self.lights[k].clone();
+        s.lights = vec![s.light.clone()];
+        s.light_names = vec![self.light_names[k].clone()];
+        s.light_fits = vec![self.light_fits[k]];
+        s.silhouette = silhouettes(&s.vertices, &s.adjacency, &s.light, &Predicates::new(Mode::Fast));
+        s
+    }
+
     /// The scene with every position mapped by `f`. Set `mirror` when `f`
     /// reverses orientation (a reflection): windings are then reversed so that
     /// fronts stay fronts. Used by the invariance tests.
@@ -237,9 +271,16 @@ impl Scene {
                 if mirror { [a, c, b] } else { [a, b, c] }
             })
             .collect();
-        let light =
-            self.light.mapped(&f, mirror).map_err(|source| SceneError::Light { path: self.source.clone(), source })?;
-        let mut s = Scene::build(&self.name, &self.source, &tris, light, None)?;
+        let mut lights = Vec::with_capacity(self.lights.len());
+        for (k, l) in self.lights.iter().enumerate() {
+            lights.push(l.mapped(&f, mirror).map_err(|source| SceneError::Light {
+                path: self.source.clone(),
+                light: self.light_names[k].clone(),
+                source,
+            })?);
+        }
+        let mut s = Scene::build_lights(&self.name, &self.source, &tris, lights, None)?;
+        s.light_names = self.light_names.clone();
         s.objects = s.source_faces.iter().map(|&k| self.objects[k as usize]).collect();
         s.object_names = self.object_names.clone();
         s.source_faces = s.source_faces.iter().map(|&k| self.source_faces[k as usize]).collect();
@@ -248,6 +289,18 @@ impl Scene {
         s.camera = self.camera;
         Ok(s)
     }
+}
+
+/// The silhouette tags of every edge for `light`.
+fn silhouettes(vertices: &[DVec3], adjacency: &Adjacency, light: &Light, pred: &Predicates) -> Vec<bool> {
+    adjacency
+        .edges
+        .iter()
+        .map(|e| {
+            let wings: Vec<DVec3> = e.wings.iter().map(|&w| vertices[w as usize]).collect();
+            silhouette::edge_silhouette(pred, light, vertices[e.v[0] as usize], vertices[e.v[1] as usize], &wings)
+        })
+        .collect()
 }
 
 fn bounds(pts: &[DVec3]) -> (DVec3, DVec3) {
@@ -353,42 +406,61 @@ pub fn light_from_triangles(tris: &[[DVec3; 3]], relative_tolerance: f64) -> Res
 }
 
 /// The load warnings of a light fit (none when nothing was changed).
-fn fit_warnings(fit: &LightFit) -> Vec<String> {
+fn fit_warnings(name: &str, fit: &LightFit) -> Vec<String> {
     let mut w = Vec::new();
     if fit.dropped > 0 {
         w.push(format!(
-            "light: dropped {} nearly collinear boundary vertex(es), at most {:e} off their neighbours' chord (tolerance {:e})",
+            "{name}: dropped {} nearly collinear boundary vertex(es), at most {:e} off their neighbours' chord (tolerance {:e})",
             fit.dropped, fit.dropped_distance, fit.tolerance
         ));
     }
     if fit.moved > 0.0 {
         w.push(format!(
-            "light: vertices moved onto one exactly representable plane, by at most {:e} (tolerance {:e})",
+            "{name}: vertices moved onto one exactly representable plane, by at most {:e} (tolerance {:e})",
             fit.moved, fit.tolerance
         ));
     }
     w
 }
 
+/// One light a manifest asks for.
+enum LightEntry {
+    /// The faces of an `o`/`g` of this name (one light per connected set).
+    Object { name: String, radiance: Option<f64> },
+    /// Explicit vertices; `index` is the entry's place in the manifest.
+    Vertices { vertices: Vec<DVec3>, radiance: Option<f64>, index: usize },
+}
+
 /// How an OBJ is turned into a scene: the manifest's options, or the
-/// defaults for a bare `.obj`.
-struct ObjOptions<'a> {
-    /// The `o`/`g` name of the light.
-    light_name: &'a str,
+/// defaults for a bare `.obj` (no entries: every `o`/`g` whose name starts
+/// with `light`, and every face of an emissive material).
+struct ObjOptions {
+    entries: Vec<LightEntry>,
     weld: Option<f64>,
-    /// The manifest's radiance (wins over the material's).
-    radiance: Option<f64>,
     light_plane_tolerance: f64,
 }
 
-impl Default for ObjOptions<'_> {
+impl Default for ObjOptions {
     fn default() -> Self {
-        ObjOptions {
-            light_name: "light",
-            weld: None,
-            radiance: None,
-            light_plane_tolerance: DEFAULT_LIGHT_PLANE_TOLERANCE,
+        ObjOptions { entries: Vec::new(), weld: None, light_plane_tolerance: DEFAULT_LIGHT_PLANE_TOLERANCE }
+    }
+}
+
+impl ObjOptions {
+    /// The `o`/`g` names whose faces are light faces.
+    fn names(&self) -> obj::LightNames {
+        if self.entries.is_empty() {
+            return obj::LightNames::Prefix("light".into());
         }
+        obj::LightNames::Exact(
+            self.entries
+                .iter()
+                .filter_map(|e| match e {
+                    LightEntry::Object { name, .. } => Some(name.clone()),
+                    LightEntry::Vertices { .. } => None,
+                })
+                .collect(),
+        )
     }
 }
 
@@ -402,11 +474,12 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
     }
 }
 
-/// Loads a scene from OBJ bytes with an object or group named `light` (as
-/// [`load`] does for a bare `.obj`); `label` names the source in messages.
+/// Loads a scene from OBJ bytes as [`load`] does for a bare `.obj`; `label`
+/// names the source in messages.
 pub fn load_obj_bytes(label: &Path, bytes: &[u8]) -> Result<Scene, SceneError> {
-    let mesh = obj::parse_obj(label, bytes, "light")?;
-    scene_of_mesh(label, stem(label), mesh, &ObjOptions::default())
+    let o = ObjOptions::default();
+    let mesh = obj::parse_obj(label, bytes, &o.names())?;
+    scene_of_mesh(label, stem(label), mesh, &o)
 }
 
 /// Copies the OBJ's per-triangle bookkeeping (input index, `o`/`g` name)
@@ -417,26 +490,135 @@ fn map_back(scene: &mut Scene, mesh: &obj::ObjMesh) {
     scene.source_faces = scene.source_faces.iter().map(|&k| mesh.file_index[k as usize]).collect();
 }
 
-/// The scene of a parsed OBJ: its light is the `light_name` group, else the
-/// faces of emissive materials; `radiance` (the manifest's) overrides the
-/// material's. Source faces are the file's triangle indices.
-fn scene_of_mesh(path: &Path, name: String, mut mesh: obj::ObjMesh, o: &ObjOptions) -> Result<Scene, SceneError> {
-    let light_err = |source| SceneError::Light { path: path.into(), source };
-    if mesh.light_triangles.is_empty() {
-        mesh.take_emissive_as_light().map_err(|names| light_err(LightError::SeveralEmissive { names }))?;
+/// The connected sets of `tris` (sharing a vertex position), each as the
+/// indices of its triangles in order, ordered by their first triangle.
+fn connected_sets(tris: &[[DVec3; 3]], of: &[usize]) -> Vec<Vec<usize>> {
+    let mut parent: Vec<usize> = (0..of.len()).collect();
+    fn find(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
     }
-    if mesh.light_triangles.is_empty() {
-        return Err(SceneError::NoLight {
-            path: path.to_path_buf(),
-            message: format!("no object or group named `{}` with faces, and no emissive (`Ke`) material", o.light_name),
+    let mut first: HashMap<[u64; 3], usize> = HashMap::new();
+    for (k, &t) in of.iter().enumerate() {
+        for p in tris[t] {
+            let j = *first.entry(key(p)).or_insert(k);
+            let (a, b) = (find(&mut parent, j), find(&mut parent, k));
+            if a != b {
+                parent[a.max(b)] = a.min(b);
+            }
+        }
+    }
+    let mut sets: Vec<Vec<usize>> = Vec::new();
+    let mut slot: HashMap<usize, usize> = HashMap::new();
+    for (k, &t) in of.iter().enumerate() {
+        let r = find(&mut parent, k);
+        let s = *slot.entry(r).or_insert_with(|| {
+            sets.push(Vec::new());
+            sets.len() - 1
         });
+        sets[s].push(t);
     }
-    let (light, fit) = light_from_triangles(&mesh.light_triangles, o.light_plane_tolerance).map_err(light_err)?;
-    let light = light.with_radiance(o.radiance.or(mesh.light_emission).unwrap_or(1.0)).map_err(light_err)?;
-    let mut scene = Scene::build(&name, path, &mesh.triangles, light, o.weld)?;
+    sets
+}
+
+/// A light, where it came from, and what fitting it changed.
+type LoadedLight = (Light, String, LightFit);
+
+/// The lights made of the OBJ's light triangles `of` (indices into
+/// `mesh.light_triangles`): one per connected set, each named by its
+/// objects and lines; `radiance` (the manifest's) wins over the material's.
+fn lights_of_triangles(
+    path: &Path,
+    mesh: &obj::ObjMesh,
+    of: &[usize],
+    radiance: Option<f64>,
+    tolerance: f64,
+) -> Result<Vec<LoadedLight>, SceneError> {
+    let mut out = Vec::new();
+    let sets = connected_sets(&mesh.light_triangles, of);
+    let names: Vec<String> = sets
+        .iter()
+        .map(|set| {
+            let mut models: Vec<u32> = set.iter().map(|&t| mesh.light_model[t]).collect();
+            models.sort_unstable();
+            models.dedup();
+            format!("light {}", models.iter().map(|&m| mesh.describe_model(m)).collect::<Vec<_>>().join(" and "))
+        })
+        .collect();
+    for (k, set) in sets.iter().enumerate() {
+        // Several separate polygons under one name: each says which it is.
+        let same: Vec<usize> = (0..sets.len()).filter(|&j| names[j] == names[k]).collect();
+        let name = if same.len() > 1 {
+            let i = same.iter().position(|&j| j == k).unwrap_or(0);
+            format!("{}, polygon {} of {}", names[k], i + 1, same.len())
+        } else {
+            names[k].clone()
+        };
+        let err = |source| SceneError::Light { path: path.into(), light: name.clone(), source };
+        let tris: Vec<[DVec3; 3]> = set.iter().map(|&t| mesh.light_triangles[t]).collect();
+        let (light, fit) = light_from_triangles(&tris, tolerance).map_err(err)?;
+        let emitted = set.iter().find_map(|&t| mesh.light_emission[t]);
+        let light = light.with_radiance(radiance.or(emitted).unwrap_or(1.0)).map_err(err)?;
+        out.push((light, name, fit));
+    }
+    Ok(out)
+}
+
+/// The scene of a parsed OBJ and the lights `o` asks for (by default every
+/// light group, then every emissive face, one light per connected set).
+/// Source faces are the file's triangle indices.
+fn scene_of_mesh(path: &Path, name: String, mut mesh: obj::ObjMesh, o: &ObjOptions) -> Result<Scene, SceneError> {
+    let tol = o.light_plane_tolerance;
+    let mut lights: Vec<LoadedLight> = Vec::new();
+    if o.entries.is_empty() {
+        mesh.take_emissive_lights();
+        let all: Vec<usize> = (0..mesh.light_triangles.len()).collect();
+        lights = lights_of_triangles(path, &mesh, &all, None, tol)?;
+        if lights.is_empty() {
+            return Err(SceneError::NoLight {
+                path: path.to_path_buf(),
+                message: format!("no {} with faces, and no emissive (`Ke`) material", o.names().describe()),
+            });
+        }
+    }
+    for e in &o.entries {
+        match e {
+            LightEntry::Object { name: obj_name, radiance } => {
+                let of: Vec<usize> = (0..mesh.light_triangles.len())
+                    .filter(|&t| mesh.model_names[mesh.light_model[t] as usize] == *obj_name)
+                    .collect();
+                if of.is_empty() {
+                    return Err(SceneError::NoLight {
+                        path: path.to_path_buf(),
+                        message: format!("no object or group named `{obj_name}` with faces"),
+                    });
+                }
+                lights.extend(lights_of_triangles(path, &mesh, &of, *radiance, tol)?);
+            }
+            LightEntry::Vertices { vertices, radiance, index } => {
+                let name = format!("manifest light {index}");
+                let err = |source| SceneError::Light { path: path.into(), light: name.clone(), source };
+                let (light, fit) = Light::fitted(vertices.clone(), tol).map_err(err)?;
+                let light = light.with_radiance(radiance.unwrap_or(1.0)).map_err(err)?;
+                lights.push((light, name, fit));
+            }
+        }
+    }
+    let (ls, rest): (Vec<Light>, Vec<(String, LightFit)>) = lights.into_iter().map(|(l, n, f)| (l, (n, f))).unzip();
+    let mut scene = Scene::build_lights(&name, path, &mesh.triangles, ls, o.weld).map_err(|e| match e {
+        SceneError::Light { path, light, source } => {
+            let k: usize = light.trim_start_matches("light ").parse().unwrap_or(0);
+            SceneError::Light { path, light: rest.get(k).map_or(light, |r| r.0.clone()), source }
+        }
+        e => e,
+    })?;
     map_back(&mut scene, &mesh);
-    scene.light_fit = fit;
-    scene.warnings.splice(0..0, mesh.warnings.into_iter().chain(fit_warnings(&fit)));
+    let warnings: Vec<String> = rest.iter().flat_map(|(n, f)| fit_warnings(n, f)).collect();
+    (scene.light_names, scene.light_fits) = rest.into_iter().unzip();
+    scene.warnings.splice(0..0, mesh.warnings.into_iter().chain(warnings));
     Ok(scene)
 }
 
@@ -468,20 +650,23 @@ fn check_raw(label: &Path, raw: &manifest::RawManifest) -> Result<(), SceneError
         return Err(merr(format!("`light_plane_tolerance` must be a finite non-negative number, got {t}")));
     }
     let tolerance = raw.light_plane_tolerance.unwrap_or(DEFAULT_LIGHT_PLANE_TOLERANCE);
-    if let Some(l) = &raw.light {
+    for (index, l) in raw.lights().iter().enumerate() {
         match (&l.object, &l.vertices) {
             (Some(_), Some(_)) => return Err(merr("`light` takes either `object` or `vertices`, not both".into())),
             (None, None) => return Err(merr("`light` needs `object` or `vertices`".into())),
             (None, Some(vs)) => {
-                Light::fitted(vs.iter().map(|v| DVec3::from_array(*v)).collect(), tolerance)
-                    .map_err(|source| SceneError::Light { path: label.into(), source })?;
+                Light::fitted(vs.iter().map(|v| DVec3::from_array(*v)).collect(), tolerance).map_err(|source| {
+                    SceneError::Light { path: label.into(), light: format!("manifest light {index}"), source }
+                })?;
             }
             _ => {}
         }
         if let Some(r) = l.radiance {
-            Light::new(vec![DVec3::ZERO])
-                .and_then(|p| p.with_radiance(r))
-                .map_err(|source| SceneError::Light { path: label.into(), source })?;
+            Light::new(vec![DVec3::ZERO]).and_then(|p| p.with_radiance(r)).map_err(|source| SceneError::Light {
+                path: label.into(),
+                light: format!("manifest light {index}"),
+                source,
+            })?;
         }
     }
     if let Some(c) = &raw.camera {
@@ -495,7 +680,7 @@ fn stem(path: &Path) -> String {
 }
 
 fn load_obj_scene(path: &Path, name: Option<String>, o: &ObjOptions) -> Result<Scene, SceneError> {
-    let mesh = obj::read_obj(path, o.light_name)?;
+    let mesh = obj::read_obj(path, &o.names())?;
     scene_of_mesh(path, name.unwrap_or_else(|| stem(path)), mesh, o)
 }
 
@@ -514,25 +699,25 @@ fn load_manifest(path: &Path) -> Result<Scene, SceneError> {
     };
     let obj_path = path.parent().unwrap_or(Path::new(".")).join(&raw.obj);
     let name = Some(raw.name.clone().unwrap_or_else(|| stem(path)));
-    let radiance = raw.light.as_ref().and_then(|l| l.radiance);
-    let tolerance = raw.light_plane_tolerance.unwrap_or(DEFAULT_LIGHT_PLANE_TOLERANCE);
-    let opts = |light_name| ObjOptions { light_name, weld: raw.weld, radiance, light_plane_tolerance: tolerance };
-    let mut scene = match raw.light.as_ref().map(|l| (&l.object, &l.vertices)) {
-        None => load_obj_scene(&obj_path, name, &ObjOptions { radiance: None, ..opts("light") })?,
-        Some((Some(obj_name), _)) => load_obj_scene(&obj_path, name, &opts(obj_name))?,
-        Some((None, vs)) => {
-            let vs: Vec<DVec3> = vs.iter().flatten().map(|v| DVec3::from_array(*v)).collect();
-            let light_err = |source| SceneError::Light { path: path.into(), source };
-            let (light, fit) = Light::fitted(vs, tolerance).map_err(light_err)?;
-            let light = light.with_radiance(radiance.unwrap_or(1.0)).map_err(light_err)?;
-            let mesh = obj::read_obj(&obj_path, "\u{0}no-light")?;
-            let mut s = Scene::build(name.as_deref().unwrap_or("scene"), &obj_path, &mesh.triangles, light, raw.weld)?;
-            map_back(&mut s, &mesh);
-            s.light_fit = fit;
-            s.warnings.splice(0..0, mesh.warnings.into_iter().chain(fit_warnings(&fit)));
-            s
-        }
+    let entries = raw
+        .lights()
+        .iter()
+        .enumerate()
+        .map(|(index, l)| match (&l.object, &l.vertices) {
+            (Some(n), _) => LightEntry::Object { name: n.clone(), radiance: l.radiance },
+            (None, vs) => LightEntry::Vertices {
+                vertices: vs.iter().flatten().map(|v| DVec3::from_array(*v)).collect(),
+                radiance: l.radiance,
+                index,
+            },
+        })
+        .collect();
+    let o = ObjOptions {
+        entries,
+        weld: raw.weld,
+        light_plane_tolerance: raw.light_plane_tolerance.unwrap_or(DEFAULT_LIGHT_PLANE_TOLERANCE),
     };
+    let mut scene = load_obj_scene(&obj_path, name, &o)?;
     scene.classes = classes;
     scene.receivers = receivers;
     scene.camera = raw.camera;

@@ -8,7 +8,7 @@
 //! weld = 1e-9                  # optional: merge vertices closer than weld × scene diagonal
 //! light_plane_tolerance = 1e-5 # optional: how far (× the light's size) a light may be off planar
 //!                              # and strictly convex; it is then fitted exactly (default 1e-5)
-//! [light]
+//! [light]                      # or several: [[light]] tables, one per light
 //! object = "light"             # an OBJ `o`/`g` name ...
 //! # vertices = [[x, y, z], …]  # ... or explicit vertices, counter-clockwise seen from the emitting side
 //! radiance = 1.0               # optional; default: the MTL `Ke` mean of the light's faces, else 1
@@ -114,14 +114,18 @@ pub enum Receivers {
     Facing,
     /// Every face.
     All,
+    /// Faces facing a light point that the camera may see (see
+    /// `Config::visible_faces`): the receivers of a picture.
+    Visible,
 }
 
 impl Receivers {
-    /// `facing` or `all`.
+    /// `facing`, `all` or `visible`.
     pub fn name(self) -> &'static str {
         match self {
             Receivers::Facing => "facing",
             Receivers::All => "all",
+            Receivers::Visible => "visible",
         }
     }
 }
@@ -132,7 +136,8 @@ impl FromStr for Receivers {
         match s {
             "facing" => Ok(Receivers::Facing),
             "all" => Ok(Receivers::All),
-            _ => Err(format!("unknown receivers `{s}` (expected `facing` or `all`)")),
+            "visible" => Ok(Receivers::Visible),
+            _ => Err(format!("unknown receivers `{s}` (expected `facing`, `all` or `visible`)")),
         }
     }
 }
@@ -142,7 +147,7 @@ impl FromStr for Receivers {
 pub(crate) struct RawManifest {
     pub obj: String,
     pub name: Option<String>,
-    pub light: Option<RawLight>,
+    pub light: Option<RawLights>,
     pub classes: Option<RawClasses>,
     pub receivers: Option<String>,
     pub weld: Option<f64>,
@@ -214,6 +219,25 @@ impl Camera {
             }
         }
         Ok(())
+    }
+}
+
+/// `[light]` (one table) or `[[light]]` (an array of them).
+#[derive(Deserialize, Debug)]
+#[serde(untagged)]
+pub(crate) enum RawLights {
+    One(RawLight),
+    Many(Vec<RawLight>),
+}
+
+impl RawManifest {
+    /// The manifest's lights, in order (none: the OBJ's own).
+    pub fn lights(&self) -> &[RawLight] {
+        match &self.light {
+            None => &[],
+            Some(RawLights::One(l)) => std::slice::from_ref(l),
+            Some(RawLights::Many(v)) => v,
+        }
     }
 }
 

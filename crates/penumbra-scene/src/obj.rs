@@ -32,10 +32,17 @@ pub struct ObjMesh {
     pub model: Vec<u32>,
     /// The model names `model` indexes.
     pub model_names: Vec<String>,
-    /// Light triangles (faces under an `o` or `g` named `light`).
+    /// Light triangles (faces under an `o` or `g` whose name selects it as a
+    /// light, see [`LightNames`]; after [`ObjMesh::take_emissive_lights`] also
+    /// the faces of emissive materials).
     pub light_triangles: Vec<[DVec3; 3]>,
-    /// The radiance of the light triangles' emissive material, if any.
-    pub light_emission: Option<f64>,
+    /// Per light triangle: its model (an index into `model_names`).
+    pub light_model: Vec<u32>,
+    /// Per light triangle: its emissive material's radiance, if any.
+    pub light_emission: Vec<Option<f64>>,
+    /// Per model name: the line of the `o`/`g` statement that first named it
+    /// (0 before any).
+    pub model_lines: Vec<usize>,
     /// Total number of triangles in the file.
     pub faces: usize,
     /// What was ignored while reading, each naming its line.
@@ -43,43 +50,74 @@ pub struct ObjMesh {
 }
 
 impl ObjMesh {
-    /// Moves every emissive non-light triangle into `light_triangles` (for a
-    /// file without a light group, whose emissive faces are the light), with
-    /// their radiance. Errors naming the models when the emissive faces belong
-    /// to more than one of them.
-    pub fn take_emissive_as_light(&mut self) -> Result<(), String> {
-        let mut names: Vec<&str> = Vec::new();
+    /// Moves every emissive non-light triangle (a face whose MTL material has
+    /// a non-zero `Ke`) into `light_triangles`, with its model and radiance.
+    pub fn take_emissive_lights(&mut self) {
         let mut keep = Vec::with_capacity(self.triangles.len());
-        let mut radiance = None;
         for i in 0..self.triangles.len() {
             match self.emission[i] {
                 Some(r) => {
                     self.light_triangles.push(self.triangles[i]);
-                    radiance.get_or_insert(r);
-                    let n = self.model_names[self.model[i] as usize].as_str();
-                    if !names.contains(&n) {
-                        names.push(n);
-                    }
+                    self.light_model.push(self.model[i]);
+                    self.light_emission.push(Some(r));
                 }
                 None => keep.push(i),
             }
         }
-        if names.len() > 1 {
-            return Err(names.join(", "));
-        }
-        self.light_emission = radiance;
         let pick = |v: &[u32]| keep.iter().map(|&i| v[i]).collect::<Vec<u32>>();
         self.triangles = keep.iter().map(|&i| self.triangles[i]).collect();
         self.file_index = pick(&self.file_index);
         self.model = pick(&self.model);
         self.emission = keep.iter().map(|_| None).collect();
-        Ok(())
+    }
+
+    /// The name and line of model `m` as messages give it: "`NAME` (line L)".
+    pub fn describe_model(&self, m: u32) -> String {
+        let name = self.model_names.get(m as usize).map_or("", String::as_str);
+        match self.model_lines.get(m as usize) {
+            Some(&l) if l > 0 => format!("`{name}` (line {l})"),
+            _ => format!("`{name}`"),
+        }
+    }
+}
+
+/// Which `o`/`g` names mark light faces.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum LightNames {
+    /// Every name starting with this (a bare OBJ: `light`, `light_2`, `lights`, …).
+    Prefix(String),
+    /// Exactly these names (a manifest's `object`s).
+    Exact(Vec<String>),
+}
+
+impl LightNames {
+    /// Whether `name` marks light faces.
+    pub fn matches(&self, name: &str) -> bool {
+        match self {
+            LightNames::Prefix(p) => name.starts_with(p.as_str()),
+            LightNames::Exact(v) => v.iter().any(|n| n == name),
+        }
+    }
+
+    /// For messages: which names were looked for.
+    pub fn describe(&self) -> String {
+        match self {
+            LightNames::Prefix(p) => format!("an object or group whose name starts with `{p}`"),
+            LightNames::Exact(v) => {
+                format!(
+                    "an object or group named {}",
+                    v.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(" or ")
+                )
+            }
+        }
     }
 }
 
 struct Prescan {
     /// Per tobj model, in order: whether its faces are light faces.
     model_is_light: Vec<bool>,
+    /// Per `o`/`g` name: the line that first named it.
+    name_lines: Vec<(String, usize)>,
     /// Lines tobj would reject although they carry no geometry (a `usemtl`
     /// or `mtllib` without a name, as some exporters write): blanked before
     /// parsing, each reported.
@@ -99,7 +137,7 @@ fn parse_err(path: &Path, line: usize, message: impl Into<String>) -> SceneError
     SceneError::ObjParse { path: path.to_path_buf(), line, message: message.into() }
 }
 
-fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, SceneError> {
+fn prescan(path: &Path, bytes: &[u8], names: &LightNames) -> Result<Prescan, SceneError> {
     let mut nverts: i64 = 0;
     let (mut ntex, mut nnorm): (i64, i64) = (0, 0);
     let mut cur_o: Option<String> = None;
@@ -107,6 +145,7 @@ fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, Scene
     let mut faces_in_model = 0usize;
     let mut light_in_model = false;
     let mut model_is_light = Vec::new();
+    let mut name_lines: Vec<(String, usize)> = Vec::new();
     let mut blank = Vec::new();
     // Statements that carry no geometry penumbra uses, first line of each.
     let mut ignored: Vec<(String, usize)> = Vec::new();
@@ -190,7 +229,8 @@ fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, Scene
                     }
                 }
                 faces_in_model += 1;
-                light_in_model = cur_o.as_deref() == Some(light_name) || cur_g.as_deref() == Some(light_name);
+                light_in_model = cur_o.as_deref().is_some_and(|n| names.matches(n))
+                    || cur_g.as_deref().is_some_and(|n| names.matches(n));
             }
             Some(kw @ ("o" | "g")) => {
                 if faces_in_model > 0 {
@@ -198,6 +238,9 @@ fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, Scene
                     faces_in_model = 0;
                 }
                 let name = line[1..].trim().to_string();
+                if !name_lines.iter().any(|(n, _)| *n == name) {
+                    name_lines.push((name.clone(), lineno));
+                }
                 if name.is_empty() && !ignored.iter().any(|(k, _)| k == kw) {
                     ignored.push((format!("{kw} (without a name)"), lineno));
                 }
@@ -234,22 +277,22 @@ fn prescan(path: &Path, bytes: &[u8], light_name: &str) -> Result<Prescan, Scene
             rewrite.push((lineno, format!("v {}", vals.join(" "))));
         }
     }
-    Ok(Prescan { model_is_light, blank, rewrite, snapped, ignored })
+    Ok(Prescan { model_is_light, name_lines, blank, rewrite, snapped, ignored })
 }
 
 /// Reads an OBJ file into triangles (vertex positions are f64 as written).
-/// Faces under an `o` or `g` named `light_name` are light triangles.
-pub fn read_obj(path: &Path, light_name: &str) -> Result<ObjMesh, SceneError> {
+/// Faces under an `o` or `g` whose name `names` selects are light triangles.
+pub fn read_obj(path: &Path, names: &LightNames) -> Result<ObjMesh, SceneError> {
     let bytes = std::fs::read(path).map_err(|source| SceneError::Io { path: path.to_path_buf(), source })?;
-    parse_obj(path, &bytes, light_name)
+    parse_obj(path, &bytes, names)
 }
 
 /// Parses OBJ bytes; `path` is only used in messages.
-pub fn parse_obj(path: &Path, bytes: &[u8], light_name: &str) -> Result<ObjMesh, SceneError> {
+pub fn parse_obj(path: &Path, bytes: &[u8], names: &LightNames) -> Result<ObjMesh, SceneError> {
     // A UTF-8 byte-order mark (written by some Windows tools) is not part of
     // the first statement.
     let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
-    let scan = prescan(path, bytes, light_name)?;
+    let scan = prescan(path, bytes, names)?;
     // Blank the lines tobj would reject for no geometric reason (line count kept).
     let cleaned: Vec<u8>;
     let bytes = if scan.blank.is_empty() && scan.rewrite.is_empty() {
@@ -302,12 +345,13 @@ pub fn parse_obj(path: &Path, bytes: &[u8], light_name: &str) -> Result<ObjMesh,
         ));
     }
     for (mi, m) in models.iter().enumerate() {
-        let is_light = if by_index { scan.model_is_light[mi] } else { m.name == light_name };
+        let is_light = if by_index { scan.model_is_light[mi] } else { names.matches(&m.name) };
         let emits = emission(m.mesh.material_id);
         let model = match mesh.model_names.iter().position(|n| *n == m.name) {
             Some(k) => k as u32,
             None => {
                 mesh.model_names.push(m.name.clone());
+                mesh.model_lines.push(scan.name_lines.iter().find(|(n, _)| *n == m.name).map_or(0, |e| e.1));
                 (mesh.model_names.len() - 1) as u32
             }
         };
@@ -341,9 +385,8 @@ pub fn parse_obj(path: &Path, bytes: &[u8], light_name: &str) -> Result<ObjMesh,
             };
             if is_light {
                 mesh.light_triangles.push(tri);
-                if mesh.light_emission.is_none() {
-                    mesh.light_emission = emits;
-                }
+                mesh.light_model.push(model);
+                mesh.light_emission.push(emits);
             } else {
                 mesh.triangles.push(tri);
                 mesh.file_index.push(mesh.faces as u32);
@@ -443,7 +486,7 @@ mod tests {
     use super::*;
 
     fn parse(s: &str) -> Result<ObjMesh, SceneError> {
-        parse_obj(Path::new("t.obj"), s.as_bytes(), "light")
+        parse_obj(Path::new("t.obj"), s.as_bytes(), &LightNames::Prefix("light".into()))
     }
 
     #[test]

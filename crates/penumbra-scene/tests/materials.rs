@@ -48,13 +48,49 @@ fn an_emissive_material_is_the_light_with_its_radiance() {
 }
 
 #[test]
-fn several_emissive_objects_are_an_error_naming_them() {
+fn each_emissive_object_is_a_light_as_a_manifest_gives_it() {
     let d = Dir::new("two");
     d.file("room.mtl", MTL);
-    let two = format!("{OBJ}o second_lamp\nusemtl lamp2\nv 3 4 3\nv 4 4 3\nv 4 4 4\nf 12 13 14\n");
+    // A second lamp (a triangle facing down, Ke 1 1 1), and a third made of
+    // two separate triangles in one object: two lights.
+    let two = format!(
+        "{OBJ}o second_lamp\nusemtl lamp2\nv 3 4 3\nv 4 4 3\nv 4 4 4\nf 12 13 14\n\
+         o strip\nusemtl lamp2\nv -3 4 -3\nv -2 4 -3\nv -2 4 -2\nv -3 4.5 3\nv -2 4.5 3\nv -2 4.5 4\nf 15 16 17\nf 18 19 20\n"
+    );
     let obj = d.file("room.obj", &two);
-    let e = load(&obj).unwrap_err().to_string();
-    assert!(e.contains("ceiling_lamp") && e.contains("second_lamp") && e.contains("room.obj"), "{e}");
+    let s = load(&obj).unwrap();
+    assert_eq!(s.lights.len(), 4);
+    assert_eq!(s.light_names[0], "light `ceiling_lamp` (line 15)");
+    assert_eq!(s.light_names[1], "light `second_lamp` (line 23)");
+    assert_eq!(s.light_names[2], s.light_names[3]);
+    assert!(s.light_names[2].starts_with("light `strip`"), "{:?}", s.light_names);
+    assert_eq!(s.lights.iter().map(|l| l.radiance()).collect::<Vec<_>>(), [3.0, 1.0, 1.0, 1.0]);
+    assert_eq!(s.lights.iter().map(|l| l.vertices().len()).collect::<Vec<_>>(), [4, 3, 3, 3]);
+    assert_eq!(s.light, s.lights[0]);
+    assert_eq!(s.triangles.len(), 3, "no emissive face is scene geometry");
+    // The same lights from a manifest, by vertices and radiance.
+    let verts = |l: &penumbra_scene::Light| {
+        l.vertices().iter().map(|p| format!("[{:?}, {:?}, {:?}]", p.x, p.y, p.z)).collect::<Vec<_>>().join(", ")
+    };
+    let mut m = String::from("obj = \"room.obj\"\n");
+    for l in &s.lights {
+        m.push_str(&format!("[[light]]\nvertices = [{}]\nradiance = {:?}\n", verts(l), l.radiance()));
+    }
+    let t = load(&d.file("m.toml", &m)).unwrap();
+    assert_eq!(t.lights, s.lights);
+    assert_eq!(t.light_names[1], "manifest light 1");
+    // And by object: the same lights, in the manifest's order.
+    let named = d.file(
+        "n.toml",
+        "obj = \"room.obj\"\n[[light]]\nobject = \"second_lamp\"\n[[light]]\nobject = \"ceiling_lamp\"\nradiance = 3\n",
+    );
+    let u = load(&named).unwrap();
+    assert_eq!(u.lights, vec![s.lights[1].clone(), s.lights[0].clone()]);
+    assert_eq!(u.triangles.len(), 5, "the strip, not named, stays geometry");
+    // A light object that is not one convex polygon names itself and its line.
+    let bent = format!("{OBJ}o light_bent\nv 6 4 6\nv 7 4 6\nv 7 5 7\nv 6 4 7\nf 12 13 14\nf 12 14 15\n");
+    let e = load(&d.file("bent.obj", &bent)).unwrap_err().to_string();
+    assert!(e.contains("bent.obj: light `light_bent` (line 23): the light is not planar"), "{e}");
 }
 
 #[test]
