@@ -62,8 +62,9 @@ fn each_emissive_object_is_a_light_as_a_manifest_gives_it() {
     assert_eq!(s.lights.len(), 4);
     assert_eq!(s.light_names[0], "light `ceiling_lamp` (line 15)");
     assert_eq!(s.light_names[1], "light `second_lamp` (line 23)");
-    assert_eq!(s.light_names[2], s.light_names[3]);
-    assert!(s.light_names[2].starts_with("light `strip`"), "{:?}", s.light_names);
+    // Two separate polygons under one name: each says which it is.
+    assert_eq!(s.light_names[2], "light `strip` (line 29), polygon 1 of 2");
+    assert_eq!(s.light_names[3], "light `strip` (line 29), polygon 2 of 2");
     assert_eq!(s.lights.iter().map(|l| l.radiance()).collect::<Vec<_>>(), [3.0, 1.0, 1.0, 1.0]);
     assert_eq!(s.lights.iter().map(|l| l.vertices().len()).collect::<Vec<_>>(), [4, 3, 3, 3]);
     assert_eq!(s.light, s.lights[0]);
