@@ -135,3 +135,21 @@ fn light_facing_away_from_every_face() {
         assert_eq!(enumerate_eeen(&s, &accel, &pred).skipped.get("behind_light"), Some(&6));
     }
 }
+
+#[test]
+fn the_library_validates_its_config() {
+    use penumbra::propagate::{Config, PropagateError, run};
+    use penumbra::scene::EventClass;
+    let s = scene("tiny/box.toml");
+    let accel = penumbra::accel::BruteForce::build(&s.triangle_positions());
+    for t in [f64::NAN, 0.0, -1e-9, 0.6, f64::INFINITY] {
+        let cfg = Config { eee_tolerance: t, ..Config::default() };
+        assert!(matches!(run(&s, &accel, &cfg, None), Err(PropagateError::EeeTolerance(_))), "{t}");
+    }
+    let cfg = Config { threads: Some(0), ..Config::default() };
+    assert!(matches!(run(&s, &accel, &cfg, None), Err(PropagateError::ZeroThreads)));
+    // The per-class lookup.
+    let r = run(&s, &accel, &Config::default(), None).unwrap();
+    assert_eq!(r.class(EventClass::Ve).map(|c| c.curves), Some(16));
+    assert_eq!(r.class(EventClass::Ve), Some(&r.classes[0].1));
+}

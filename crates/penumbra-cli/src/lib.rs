@@ -43,18 +43,16 @@ pub struct RunArgs {
     /// events, curves and intersected faces as `brute`, the reference.
     #[arg(long, default_value = DEFAULT_ACCEL)]
     pub accel: String,
-    /// Event classes: `auto`, `all`, or a list such as `ve,ev` (default: the manifest's, else auto).
-    #[arg(long)]
-    pub classes: Option<String>,
-    /// Predicate mode: `fast` (filtered, exact fallback) or `exact`.
-    #[arg(long, default_value = "fast")]
-    pub predicates: String,
-    /// Receivers: `facing`, `all`, or `visible` (facing a light and possibly
-    /// seen by the picture's camera: the manifest's `[camera]`, else the
-    /// automatic view; conservative, no occlusion test) (default: the
-    /// manifest's, else facing).
-    #[arg(long)]
-    pub receivers: Option<String>,
+    /// Event classes: `auto` (what each light can cast), `all`, or a comma-separated list such as `ve,ev`
+    /// (default: the manifest's, else auto).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub classes: Option<Vec<ClassArg>>,
+    /// Predicate mode.
+    #[arg(long, value_enum, default_value_t = PredicateArg::Fast)]
+    pub predicates: PredicateArg,
+    /// Receivers (default: the manifest's, else facing).
+    #[arg(long, value_enum)]
+    pub receivers: Option<ReceiversArg>,
     /// Worker threads (default: one per core).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -580,9 +578,79 @@ fn mesh_outputs(
     })
 }
 
+/// `--predicates` values (the library's unfiltered floating-point baseline is
+/// for tests and benches only).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum PredicateArg {
+    /// Floating-point filters with an exact fallback.
+    Fast,
+    /// Every decision in exact arithmetic.
+    Exact,
+}
+
+/// `--receivers` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ReceiversArg {
+    /// Faces whose front faces a light point.
+    Facing,
+    /// Every face.
+    All,
+    /// Facing faces the picture's camera may see (the manifest's `[camera]`,
+    /// else the automatic view; conservative: frustum and front faces, no
+    /// occlusion test).
+    Visible,
+}
+
+/// `--classes` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ClassArg {
+    /// What each light can cast.
+    Auto,
+    /// All five (narrowed to what each light can cast).
+    All,
+    /// Light vertex + scene edge.
+    Ve,
+    /// Light edge + scene vertex.
+    Ev,
+    /// Light edge + two scene edges.
+    Eee,
+    /// Scene vertex + scene edge, lines through the light.
+    Evn,
+    /// Three scene edges, lines through the light.
+    Eeen,
+}
+
+/// The class request of `--classes`.
+fn class_spec(v: &[ClassArg]) -> Result<ClassSpec, CliError> {
+    use penumbra_scene::EventClass as E;
+    if v.len() > 1 && v.iter().any(|c| matches!(c, ClassArg::Auto | ClassArg::All)) {
+        return Err(CliError::Usage("--classes: `auto` and `all` stand alone, not in a list".into()));
+    }
+    let mut list: Vec<E> = Vec::new();
+    for c in v {
+        let e = match c {
+            ClassArg::Auto => return Ok(ClassSpec::Auto),
+            ClassArg::All => return Ok(ClassSpec::List(E::ALL.to_vec())),
+            ClassArg::Ve => E::Ve,
+            ClassArg::Ev => E::Ev,
+            ClassArg::Eee => E::Eee,
+            ClassArg::Evn => E::Evn,
+            ClassArg::Eeen => E::Eeen,
+        };
+        if !list.contains(&e) {
+            list.push(e);
+        }
+    }
+    list.sort();
+    Ok(ClassSpec::List(list))
+}
+
 /// Runs `penumbra run` for every structure named by `--accel`.
 pub fn run(args: &RunArgs, show_progress: bool) -> Result<RunOutput, CliError> {
-    let mode: Mode = args.predicates.parse().map_err(CliError::Usage)?;
+    let mode = match args.predicates {
+        PredicateArg::Fast => Mode::Fast,
+        PredicateArg::Exact => Mode::Exact,
+    };
     let shading: Shading = args.shading.parse().map_err(CliError::Usage)?;
     if let Some(p) = &args.mesh
         && !matches!(extension(p).as_str(), "ply" | "obj")
@@ -606,11 +674,13 @@ pub fn run(args: &RunArgs, show_progress: bool) -> Result<RunOutput, CliError> {
     mesh_opt.check().map_err(|e| CliError::Usage(e.to_string()))?;
     let scene = penumbra_scene::load(&args.scene).map_err(CliError::Scene)?;
     let classes: ClassSpec = match &args.classes {
-        Some(c) => c.parse().map_err(|e| CliError::Usage(format!("--classes: {e}")))?,
+        Some(c) => class_spec(c)?,
         None => scene.classes.clone(),
     };
-    let receivers: Receivers = match &args.receivers {
-        Some(r) => r.parse().map_err(|e| CliError::Usage(format!("--receivers: {e}")))?,
+    let receivers: Receivers = match args.receivers {
+        Some(ReceiversArg::Facing) => Receivers::Facing,
+        Some(ReceiversArg::All) => Receivers::All,
+        Some(ReceiversArg::Visible) => Receivers::Visible,
         None => scene.receivers,
     };
     if args.threads == Some(0) {

@@ -10,7 +10,23 @@ use std::io::IsTerminal;
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() {
-    let cli = Cli::parse();
+    // Usage errors as one line (with the accepted values when clap lists
+    // them), exit code 2; `--help` and `--version` as clap prints them.
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) if e.use_stderr() => {
+            let text = e.to_string();
+            let mut lines = text.lines().map(str::trim).filter(|l| !l.is_empty());
+            let first = lines.next().unwrap_or("error: bad arguments").to_string();
+            let values = lines.find(|l| l.starts_with("[possible values"));
+            match values {
+                Some(v) => eprintln!("{first} {v}"),
+                None => eprintln!("{first}"),
+            }
+            std::process::exit(2);
+        }
+        Err(e) => e.exit(),
+    };
     match cli.command {
         Command::Run(args) => match run(&args, std::io::stderr().is_terminal()) {
             Ok(penumbra_cli::RunOutput { outcomes, scene, mesh }) => {

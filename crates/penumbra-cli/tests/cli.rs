@@ -126,7 +126,7 @@ fn errors_have_messages_and_distinct_exit_codes() {
         (
             vec!["run".into(), "scenes/tiny/box.toml".into(), "--predicates".into(), "slow".into()],
             2,
-            "unknown predicate mode",
+            "invalid value 'slow' for '--predicates <PREDICATES>' [possible values: fast, exact]",
         ),
         (vec!["run".into(), "scenes/tiny/box.toml".into(), "--accel".into(), "kd".into()], 2, "unknown accelerator"),
         (
@@ -134,7 +134,27 @@ fn errors_have_messages_and_distinct_exit_codes() {
             2,
             "refine must be 0, 1 or wedge, got `volume`",
         ),
-        (vec!["run".into(), "scenes/tiny/box.toml".into(), "--classes".into(), "vv".into()], 2, "unknown event class"),
+        (
+            vec!["run".into(), "scenes/tiny/box.toml".into(), "--classes".into(), "vv".into()],
+            2,
+            "invalid value 'vv' for '--classes",
+        ),
+        // The library's unfiltered floating-point baseline is not a CLI mode.
+        (
+            vec!["run".into(), "scenes/tiny/box.toml".into(), "--predicates".into(), "unfiltered-f64".into()],
+            2,
+            "invalid value 'unfiltered-f64'",
+        ),
+        (
+            vec!["run".into(), "scenes/tiny/box.toml".into(), "--classes".into(), "ve,all".into()],
+            2,
+            "`auto` and `all` stand alone",
+        ),
+        (
+            vec!["run".into(), "scenes/tiny/box.toml".into(), "--receivers".into(), "some".into()],
+            2,
+            "[possible values: facing, all, visible]",
+        ),
         (vec!["run".into(), "scenes/tiny/box.toml".into(), "--threads".into(), "0".into()], 2, "at least 1"),
         (
             vec!["run".into(), "scenes/tiny/box.toml".into(), "--json".into(), "/nonexistent/dir/r.json".into()],

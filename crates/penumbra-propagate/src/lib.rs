@@ -43,6 +43,9 @@ pub enum PropagateError {
     /// [`exact_candidates`] of a class without planar wedges.
     #[error("{0:?} events are not planar wedges: exact candidates are for VE, EV and EVn")]
     NotPlanar(EventClass),
+    /// A `Config::eee_tolerance` outside (0, 0.5].
+    #[error("eee_tolerance must be a number in (0, 0.5], got {0}")]
+    EeeTolerance(f64),
     /// `Receivers::Visible` without `Config::visible_faces` for every face.
     #[error("receivers `visible` need the faces the camera may see, one flag per scene face")]
     NoVisibleFaces,
@@ -67,6 +70,25 @@ pub struct Config {
     /// (required then; faces it cannot see receive no curves, counted as
     /// `receiver_faces_away`).
     pub visible_faces: Option<std::sync::Arc<Vec<bool>>>,
+}
+
+impl Config {
+    /// Checks the values `run` needs: at least one thread, an EEE tolerance
+    /// in (0, 0.5] (a NaN would silently give no EEE curves), and the visible
+    /// faces that `Receivers::Visible` needs.
+    pub fn validate(&self) -> Result<(), PropagateError> {
+        if self.threads == Some(0) {
+            return Err(PropagateError::ZeroThreads);
+        }
+        let t = self.eee_tolerance;
+        if !(t.is_finite() && t > 0.0 && t <= 0.5) {
+            return Err(PropagateError::EeeTolerance(t));
+        }
+        if self.receivers == Receivers::Visible && self.visible_faces.is_none() {
+            return Err(PropagateError::NoVisibleFaces);
+        }
+        Ok(())
+    }
 }
 
 /// The default EEE refinement tolerance (in the light-edge parameter `t ∈ [0, 1]`).
@@ -210,6 +232,13 @@ pub struct RunResult {
     pub threads: usize,
 }
 
+impl RunResult {
+    /// The statistics of `class` (summed over the lights), if it was computed.
+    pub fn class(&self, class: EventClass) -> Option<&ClassStats> {
+        self.classes.iter().find(|(c, _)| *c == class).map(|(_, s)| s)
+    }
+}
+
 /// One light's part of a run.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LightRun {
@@ -293,6 +322,7 @@ pub fn run(
     cfg: &Config,
     progress: Option<&(dyn Fn(Progress) + Sync)>,
 ) -> Result<RunResult, PropagateError> {
+    cfg.validate()?;
     let pred = Predicates::new(cfg.mode);
     let mut total: Option<RunResult> = None;
     let mut lights = Vec::with_capacity(scene.lights.len());
