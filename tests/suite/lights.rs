@@ -207,3 +207,50 @@ fn visible_receivers_are_the_facing_ones_the_camera_may_see() {
     let bad = Config { receivers: Receivers::Visible, ..base };
     assert!(run(&s, accel.as_ref(), &bad, None).is_err());
 }
+
+/// A polygon light and a point light in one manifest: each is propagated
+/// with the classes it can cast (the point light VE only), and the mesh is
+/// lit by both.
+#[test]
+fn polygon_and_point_lights_together() {
+    let dir = std::env::temp_dir().join(format!("penumbra-lights-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(root().join("scenes/tiny/box.obj"), dir.join("box.obj")).unwrap();
+    let m = dir.join("two.toml");
+    std::fs::write(
+        &m,
+        "obj = \"box.obj\"\n[[light]]\nobject = \"light\"\n[[light]]\nvertices = [[0.25, 6.0, 0.5]]\nradiance = 2.0\n",
+    )
+    .unwrap();
+    let s = penumbra::scene::load(&m).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!(s.lights.len(), 2);
+    let r = run_default(&s, Receivers::Facing);
+    let classes = |k: usize| r.lights[k].classes.iter().map(|(c, _)| *c).collect::<Vec<_>>();
+    assert_eq!(classes(0), EventClass::ALL);
+    assert_eq!(classes(1), [EventClass::Ve]);
+    // The point light sees the cube's top face only: its 4 top edges and the
+    // floor's 4 outline edges are tangent from it, and the top edges' wedges
+    // each cast one curve on the floor.
+    let ve = &r.lights[1].classes[0].1;
+    assert_eq!((ve.events, ve.curves, ve.faces_intersected), (8, 4, 4));
+    let tris = s.triangle_positions();
+    let accel = penumbra::structures::build("brute", &tris).unwrap();
+    let mesh = build_mesh(&s, &r.curves, &MeshOptions::default()).unwrap();
+    let lit = light_mesh(&s, accel.as_ref(), &mesh, None).unwrap();
+    let point = Shader::of_light(&s, accel.as_ref(), 1).unwrap().shade_mesh(&mesh);
+    let square = Shader::of_light(&s, accel.as_ref(), 0).unwrap().shade_mesh(&mesh);
+    for i in 0..mesh.vertices.len() {
+        assert_eq!(lit.irradiance[i], square.irradiance[i] + point.irradiance[i]);
+    }
+    // A floor vertex far from the box sees the point light unoccluded: its
+    // irradiance is L cos θ / r² of a point source, L = 2 (to 1e-7: the
+    // evaluation point is moved 10 snap distances, about 6e-7, into its
+    // triangle, at about 40 from the light).
+    let i = (0..mesh.vertices.len())
+        .find(|&i| mesh.vertices[i].y == 0.0 && mesh.vertices[i].x > 30.0)
+        .expect("a far floor vertex");
+    let d = v(0.25, 6.0, 0.5) - mesh.vertices[i];
+    let want = 2.0 * d.y / d.length().powi(3);
+    assert!((point.irradiance[i] - want).abs() <= 1e-7 * want, "{} vs {want}", point.irradiance[i]);
+}

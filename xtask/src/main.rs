@@ -21,9 +21,31 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_path_buf()
 }
 
+/// The usage of every task.
+fn usage() -> String {
+    format!(
+        "usage: cargo xtask <compare|scenes|long> [options]\n  {}\n  {SCENES_USAGE}\n  {}",
+        compare::USAGE,
+        long::USAGE
+    )
+}
+
+const SCENES_USAGE: &str = "cargo xtask scenes [--check]   (regenerate scenes/*.obj, or check they are current)";
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    // (`long` passes what follows `--` to cargo test, its `--help` included.)
+    let own = args.iter().take_while(|a| *a != "--");
+    if own.clone().any(|a| a == "--help" || a == "-h") || args.first().map(String::as_str) == Some("help") {
+        println!("{}", usage());
+        std::process::exit(0);
+    }
     let code = match args.first().map(String::as_str) {
+        Some("scenes") if own.skip(1).any(|a| a != "--check") || args.len() > 2 => {
+            let bad = args[1..].iter().find(|a| *a != "--check").expect("found above");
+            eprintln!("error: unknown option `{bad}`\n{SCENES_USAGE}");
+            2
+        }
         Some("scenes") => {
             let check = args.iter().any(|a| a == "--check");
             match scenes::run(&root(), check) {
@@ -60,8 +82,12 @@ fn main() {
                 2
             }
         },
-        _ => {
-            eprintln!("usage: cargo xtask <compare|scenes|long> [options]\n{}\n{}", compare::USAGE, long::USAGE);
+        Some(other) => {
+            eprintln!("error: unknown task `{other}`\n{}", usage());
+            2
+        }
+        None => {
+            eprintln!("{}", usage());
             2
         }
     };
