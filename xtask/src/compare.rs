@@ -341,10 +341,12 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     let mesh = (|| {
         let (accel, _) = penumbra_cli::build_accel(penumbra::structures::DEFAULT, &scene).map_err(|e| e.to_string())?;
         let all = Config { classes: ClassSpec::List(resolved.clone()), ..cfg.clone() };
+        let t0 = std::time::Instant::now();
         let r = penumbra::propagate::run(&scene, accel.as_ref(), &all, None).map_err(|e| e.to_string())?;
-        crate::mesh_accuracy::run(&scene, accel.as_ref(), &r.curves, opts.quick, &out)
+        let classes_seconds = t0.elapsed().as_secs_f64();
+        crate::mesh_accuracy::run(&scene, accel.as_ref(), &r.curves, opts.quick, &out).map(|m| (m, classes_seconds))
     })();
-    let mesh = match mesh {
+    let (mesh, classes_seconds) = match mesh {
         Ok(m) => m,
         Err(e) => {
             eprintln!("error: mesh: {e}");
@@ -376,6 +378,16 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     md.push_str(&crate::sweeps::scaling_table(&scale));
     md.push('\n');
     md.push_str(&crate::mesh_accuracy::table(&mesh));
+    if let Some(d) = mesh.rows.first() {
+        let _ = writeln!(
+            md,
+            "\nThe whole job ({} threads): every class {classes_seconds:.2} s, the discontinuity mesh {:.2} s, its exact shading {:.2} s: {:.2} s.",
+            cfg.threads.unwrap_or_else(rayon::current_num_threads),
+            d.mesh_seconds,
+            d.shading_seconds,
+            classes_seconds + d.mesh_seconds + d.shading_seconds
+        );
+    }
     if let Some(t) = &two {
         md.push('\n');
         md.push_str(t);

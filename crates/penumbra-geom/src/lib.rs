@@ -1,13 +1,19 @@
 //! # penumbra-geom
 //!
 //! The f64 geometric primitives of penumbra and the exact predicates every
-//! decision goes through: planes and three-way classification ([`plane`]),
-//! orientation predicates in a fast filtered and an exact mode
-//! ([`predicates`]), exactly represented points and linear forms ([`exact`]),
-//! planar discontinuity wedges and their exact intersection with triangles
-//! ([`wedge_triangle`]), 2D visibility inside a wedge ([`visibility`]), and
-//! EEE ruled quadrics with their exact parameter sets and rational arcs ([`eee`]),
-//! and EEEn quadrics (three scene edges through a polygon light, [`eeen`]).
+//! decision goes through, in three layers:
+//! * [`kernel`] — orientation predicates in a fast filtered and an exact mode
+//!   ([`predicates`]), exactly represented points and linear forms
+//!   ([`exact`]);
+//! * [`planar`] — planar discontinuity wedges and their exact intersection
+//!   with triangles ([`wedge_triangle`]), 2D visibility inside a wedge
+//!   ([`visibility`]);
+//! * [`quadric`] — EEE ruled quadrics with their exact parameter sets and
+//!   rational arcs ([`eee`]), EEEn quadrics (three scene edges through a
+//!   polygon light, [`eeen`]);
+//!
+//! and planes with three-way classification ([`plane`]). The modules are
+//! also reachable at the crate root (`penumbra_geom::predicates`, …).
 //!
 //! Depends on `glam` (vectors) and `robust` (adaptive exact `orient3d`) only;
 //! it must not depend on any other penumbra crate — everything else builds on it.
@@ -18,13 +24,14 @@
 //!   triangle `a, b, c` (on the side its normal `(b − a) × (c − a)` points to).
 //! * A [`Plane`] `{n, d}` is `n · x = d`; *below* is `n · x < d`.
 
-pub mod eee;
-pub mod eeen;
-pub mod exact;
+pub mod kernel;
+pub mod planar;
 pub mod plane;
-pub mod predicates;
-pub mod visibility;
-pub mod wedge_triangle;
+pub mod quadric;
+
+pub use kernel::{exact, predicates};
+pub use planar::{visibility, wedge_triangle};
+pub use quadric::{eee, eeen};
 
 /// Helpers for this workspace's tests (deterministic random numbers and the
 /// property tests' case counts), shared by every crate's tests; not part of
