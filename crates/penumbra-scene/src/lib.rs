@@ -115,6 +115,19 @@ impl Scene {
         lights: Vec<Light>,
         weld: Option<f64>,
     ) -> Result<Scene, SceneError> {
+        let names = (0..lights.len()).map(|k| format!("light {k}")).collect();
+        Scene::build_named(name, source, tris, lights, names, weld)
+    }
+
+    /// [`Scene::build_lights`] with the lights' names (for messages and reports).
+    fn build_named(
+        name: &str,
+        source: &Path,
+        tris: &[[DVec3; 3]],
+        lights: Vec<Light>,
+        light_names: Vec<String>,
+        weld: Option<f64>,
+    ) -> Result<Scene, SceneError> {
         let Some(light) = lights.first().cloned() else {
             return Err(SceneError::NoLight { path: source.into(), message: "no light was given".into() });
         };
@@ -191,7 +204,7 @@ impl Scene {
                 let vs = triangles[face].map(|i| vertices[i as usize]);
                 return Err(SceneError::Light {
                     path: source.into(),
-                    light: format!("light {k}"),
+                    light: light_names[k].clone(),
                     source: LightError::Pierced { face, vertices: format!("{:?}", vs.map(|p| p.to_array())) },
                 });
             }
@@ -208,7 +221,7 @@ impl Scene {
             source_faces,
             light,
             lights,
-            light_names: (0..n_lights).map(|k| format!("light {k}")).collect(),
+            light_names,
             adjacency,
             silhouette,
             dropped_triangles: dropped,
@@ -279,8 +292,7 @@ impl Scene {
                 source,
             })?);
         }
-        let mut s = Scene::build_lights(&self.name, &self.source, &tris, lights, None)?;
-        s.light_names = self.light_names.clone();
+        let mut s = Scene::build_named(&self.name, &self.source, &tris, lights, self.light_names.clone(), None)?;
         s.objects = s.source_faces.iter().map(|&k| self.objects[k as usize]).collect();
         s.object_names = self.object_names.clone();
         s.source_faces = s.source_faces.iter().map(|&k| self.source_faces[k as usize]).collect();
@@ -608,16 +620,11 @@ fn scene_of_mesh(path: &Path, name: String, mut mesh: obj::ObjMesh, o: &ObjOptio
         }
     }
     let (ls, rest): (Vec<Light>, Vec<(String, LightFit)>) = lights.into_iter().map(|(l, n, f)| (l, (n, f))).unzip();
-    let mut scene = Scene::build_lights(&name, path, &mesh.triangles, ls, o.weld).map_err(|e| match e {
-        SceneError::Light { path, light, source } => {
-            let k: usize = light.trim_start_matches("light ").parse().unwrap_or(0);
-            SceneError::Light { path, light: rest.get(k).map_or(light, |r| r.0.clone()), source }
-        }
-        e => e,
-    })?;
+    let names = rest.iter().map(|r| r.0.clone()).collect();
+    let mut scene = Scene::build_named(&name, path, &mesh.triangles, ls, names, o.weld)?;
     map_back(&mut scene, &mesh);
     let warnings: Vec<String> = rest.iter().flat_map(|(n, f)| fit_warnings(n, f)).collect();
-    (scene.light_names, scene.light_fits) = rest.into_iter().unzip();
+    scene.light_fits = rest.into_iter().map(|r| r.1).collect();
     scene.warnings.splice(0..0, mesh.warnings.into_iter().chain(warnings));
     Ok(scene)
 }
