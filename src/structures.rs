@@ -116,10 +116,7 @@ pub fn build(spec: &str, tris: &[[DVec3; 3]]) -> Result<Box<dyn Accelerator>, St
                     _ => return unknown(k),
                 }
             }
-            if p.resolution == 0 || p.resolution > 512 {
-                return Err(format!("`{spec}`: res must be in 1..=512"));
-            }
-            wrap!(VoxelGrid::build(tris, p))
+            wrap!(VoxelGrid::try_build(tris, p).map_err(|e| format!("`{spec}`: {e}"))?)
         }
         "octree" => {
             let mut p = OctreeParams::default();
@@ -137,10 +134,7 @@ pub fn build(spec: &str, tris: &[[DVec3; 3]]) -> Result<Box<dyn Accelerator>, St
                     _ => return unknown(k),
                 }
             }
-            if !(p.min_size > 0.0 && p.min_size <= 1.0) {
-                return Err(format!("`{spec}`: min_size must be in (0, 1]"));
-            }
-            wrap!(Octree::build(tris, p))
+            wrap!(Octree::try_build(tris, p).map_err(|e| format!("`{spec}`: {e}"))?)
         }
         "kdop" => {
             let mut p = KdopParams::default();
@@ -158,10 +152,7 @@ pub fn build(spec: &str, tris: &[[DVec3; 3]]) -> Result<Box<dyn Accelerator>, St
                     _ => return unknown(k),
                 }
             }
-            if ![6, 14, 18, 26].contains(&p.k) {
-                return Err(format!("`{spec}`: k must be 6, 14, 18 or 26"));
-            }
-            wrap!(KdopBvh::build(tris, p))
+            wrap!(KdopBvh::try_build(tris, p).map_err(|e| format!("`{spec}`: {e}"))?)
         }
         "obb" => {
             let mut p = ObbParams::default();

@@ -43,3 +43,31 @@ fn every_structure_agrees_with_brute_force_on_every_scene() {
         }
     }
 }
+
+/// Each structure crate checks its own parameters: `try_build` names the
+/// parameter, its range and the value; the facade's `name:params` errors
+/// carry the same text.
+#[test]
+fn structures_validate_their_own_parameters() {
+    use penumbra::accel::ParamError;
+    use penumbra::kdop::{KdopBvh, KdopParams};
+    use penumbra::octree::{Octree, OctreeParams};
+    use penumbra::voxel::{VoxelGrid, VoxelParams};
+    let tris = scene("tiny/box.toml").triangle_positions();
+    let e = KdopBvh::try_build(&tris, KdopParams { k: 7, ..KdopParams::default() }).unwrap_err();
+    assert_eq!(e, ParamError { param: "k", expected: "6, 14, 18 or 26", value: "7".into() });
+    assert_eq!(e.to_string(), "k must be 6, 14, 18 or 26, got 7");
+    assert!(VoxelGrid::try_build(&tris, VoxelParams { resolution: 0 }).is_err());
+    assert!(VoxelGrid::try_build(&tris, VoxelParams { resolution: 513 }).is_err());
+    assert!(Octree::try_build(&tris, OctreeParams { min_size: 0.0, ..OctreeParams::default() }).is_err());
+    assert!(Octree::try_build(&tris, OctreeParams { min_size: f64::NAN, ..OctreeParams::default() }).is_err());
+    for (spec, want) in [
+        ("kdop:k=7", "`kdop:k=7`: k must be 6, 14, 18 or 26, got 7"),
+        ("voxel:res=0", "`voxel:res=0`: res must be in 1..=512, got 0"),
+        ("octree:min_size=2", "`octree:min_size=2`: min_size must be in (0, 1], got 2"),
+    ] {
+        assert_eq!(penumbra::structures::build(spec, &tris).err().as_deref(), Some(want), "{spec}");
+    }
+    // Valid parameters build.
+    assert!(KdopBvh::try_build(&tris, KdopParams { k: 26, ..KdopParams::default() }).is_ok());
+}

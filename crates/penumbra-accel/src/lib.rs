@@ -32,6 +32,18 @@ pub mod util;
 use glam::DVec3;
 use penumbra_geom::Plane;
 
+/// A structure parameter outside its range (each structure's `Params::validate`).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{param} must be {expected}, got {value}")]
+pub struct ParamError {
+    /// The parameter's name in the `name:params` spelling (`k`, `res`, …).
+    pub param: &'static str,
+    /// What it must be.
+    pub expected: &'static str,
+    /// What it was.
+    pub value: String,
+}
+
 /// A planar wedge query: the wedge plane, and a union of convex regions of it,
 /// each given by planes it lies below (`n · x ≤ d`). An empty `regions` means the
 /// whole plane. A face can only matter when it touches the plane inside one of

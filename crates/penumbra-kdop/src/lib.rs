@@ -71,6 +71,20 @@ impl Default for KdopParams {
     }
 }
 
+impl KdopParams {
+    /// Checks every parameter's range.
+    pub fn validate(&self) -> Result<(), penumbra_accel::ParamError> {
+        if ![6, 14, 18, 26].contains(&self.k) {
+            return Err(penumbra_accel::ParamError {
+                param: "k",
+                expected: "6, 14, 18 or 26",
+                value: self.k.to_string(),
+            });
+        }
+        Ok(())
+    }
+}
+
 /// The axes of a k-DOP (k/2 directions, not normalised).
 pub fn axes(k: usize) -> Vec<DVec3> {
     let mut a = vec![DVec3::X, DVec3::Y, DVec3::Z];
@@ -173,8 +187,20 @@ pub struct KdopBvh {
 }
 
 impl KdopBvh {
+    /// [`KdopBvh::build`], or the parameter that is out of range.
+    pub fn try_build(tris: &[[DVec3; 3]], params: KdopParams) -> Result<KdopBvh, penumbra_accel::ParamError> {
+        params.validate()?;
+        Ok(KdopBvh::build(tris, params))
+    }
+
     /// Builds the hierarchy over a triangle list.
+    ///
+    /// Panics when `params` fails [`KdopParams::validate`]; [`KdopBvh::try_build`]
+    /// returns the error instead.
     pub fn build(tris: &[[DVec3; 3]], params: KdopParams) -> KdopBvh {
+        if let Err(e) = params.validate() {
+            panic!("{e}");
+        }
         let ax = axes(params.k);
         let m = ax.len();
         let mut triples = Vec::new();

@@ -64,6 +64,20 @@ impl Default for OctreeParams {
     }
 }
 
+impl OctreeParams {
+    /// Checks every parameter's range.
+    pub fn validate(&self) -> Result<(), penumbra_accel::ParamError> {
+        if !(self.min_size > 0.0 && self.min_size <= 1.0) {
+            return Err(penumbra_accel::ParamError {
+                param: "min_size",
+                expected: "in (0, 1]",
+                value: self.min_size.to_string(),
+            });
+        }
+        Ok(())
+    }
+}
+
 /// A node: `count == u32::MAX` is an inner node whose eight children start at
 /// `first`; otherwise a leaf over `faces[first .. first + count]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -87,8 +101,20 @@ pub struct Octree {
 }
 
 impl Octree {
+    /// [`Octree::build`], or the parameter that is out of range.
+    pub fn try_build(tris: &[[DVec3; 3]], params: OctreeParams) -> Result<Octree, penumbra_accel::ParamError> {
+        params.validate()?;
+        Ok(Octree::build(tris, params))
+    }
+
     /// Builds the octree over a triangle list.
+    ///
+    /// Panics when `params` fails [`OctreeParams::validate`]; [`Octree::try_build`]
+    /// returns the error instead.
     pub fn build(tris: &[[DVec3; 3]], params: OctreeParams) -> Octree {
+        if let Err(e) = params.validate() {
+            panic!("{e}");
+        }
         let b = Aabb::of_triangles(tris);
         let eps = util::margin(&b);
         let mut o = Octree { params, nodes: Vec::new(), faces: Vec::new(), nfaces: tris.len(), eps };

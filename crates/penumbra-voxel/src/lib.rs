@@ -47,6 +47,20 @@ impl Default for VoxelParams {
     }
 }
 
+impl VoxelParams {
+    /// Checks every parameter's range.
+    pub fn validate(&self) -> Result<(), penumbra_accel::ParamError> {
+        if self.resolution == 0 || self.resolution > 512 {
+            return Err(penumbra_accel::ParamError {
+                param: "res",
+                expected: "in 1..=512",
+                value: self.resolution.to_string(),
+            });
+        }
+        Ok(())
+    }
+}
+
 /// The voxel grid: cells in x-fastest order, face lists in CSR form.
 #[derive(Clone, Debug)]
 pub struct VoxelGrid {
@@ -60,8 +74,20 @@ pub struct VoxelGrid {
 }
 
 impl VoxelGrid {
+    /// [`VoxelGrid::build`], or the parameter that is out of range.
+    pub fn try_build(tris: &[[DVec3; 3]], params: VoxelParams) -> Result<VoxelGrid, penumbra_accel::ParamError> {
+        params.validate()?;
+        Ok(VoxelGrid::build(tris, params))
+    }
+
     /// Builds the grid.
+    ///
+    /// Panics when `params` fails [`VoxelParams::validate`]; [`VoxelGrid::try_build`]
+    /// returns the error instead.
     pub fn build(tris: &[[DVec3; 3]], params: VoxelParams) -> VoxelGrid {
+        if let Err(e) = params.validate() {
+            panic!("{e}");
+        }
         let r = params.resolution.max(1);
         let mut b = Aabb::of_triangles(tris);
         if tris.is_empty() {
