@@ -17,6 +17,8 @@
 //!   its hand-derived triangle, silhouette and VE/EV counts;
 //! * `invariance`, `transform_proptest` — exact transforms, renumbering,
 //!   predicate mode, thread count, determinism of the JSON report;
+//! * `snapshots` — every committed scene's JSON report against
+//!   `tests/snapshots/` (regressions show as diffs);
 //! * `tiny_scenes` — the hand-derived tiny scenes, `auto` = all then filtered.
 
 mod common;
@@ -32,5 +34,6 @@ mod invariance;
 mod lights;
 mod mesh;
 mod obj_corpus;
+mod snapshots;
 mod tiny_scenes;
 mod transform_proptest;

@@ -15,7 +15,7 @@
 //! let v = |x, y, z| DVec3::new(x, y, z);
 //! let light = Light::new(vec![v(0.0, 2.0, 0.0), v(1.0, 2.0, 0.0), v(1.0, 2.0, 1.0)]).unwrap();
 //! let floor = [[v(-5.0, 0.0, -5.0), v(-5.0, 0.0, 5.0), v(5.0, 0.0, 5.0)]];
-//! let scene = Scene::build("doc", std::path::Path::new("doc"), &floor, light, None).unwrap();
+//! let scene = Scene::from_triangles("doc", &floor, vec![light]).unwrap();
 //! assert_eq!(scene.triangles.len(), 1);
 //! ```
 
@@ -104,6 +104,12 @@ impl Scene {
         weld: Option<f64>,
     ) -> Result<Scene, SceneError> {
         Scene::build_lights(name, source, tris, vec![light], weld)
+    }
+
+    /// A scene of triangles and lights made in memory (no file; messages name
+    /// it by `name`): [`Scene::build_lights`] without welding.
+    pub fn from_triangles(name: &str, tris: &[[DVec3; 3]], lights: Vec<Light>) -> Result<Scene, SceneError> {
+        Scene::build_lights(name, Path::new(name), tris, lights, None)
     }
 
     /// [`Scene::build`] with several lights (at least one): each is checked
