@@ -150,27 +150,40 @@ fn merge(a: Option<&RunResult>, b: Option<RunResult>) -> RunResult {
 }
 
 /// Runs the task; returns the exit code.
+/// Why compare stopped: its exit code (2 usage, 4 scene, 7 run, 8 output)
+/// and message.
+struct Failure {
+    code: i32,
+    message: String,
+}
+
+impl Failure {
+    fn new(code: i32, message: String) -> Failure {
+        Failure { code, message }
+    }
+}
+
+/// Runs the comparison; the exit code (0 agreeing, 1 disagreeing, else the
+/// failure's, its message printed once here).
 pub fn run(root: &Path, opts: &Options) -> i32 {
+    match compare(root, opts) {
+        Ok(code) => code,
+        Err(f) => {
+            eprintln!("error: {}", f.message);
+            f.code
+        }
+    }
+}
+
+fn compare(root: &Path, opts: &Options) -> Result<i32, Failure> {
     let scene_path = opts
         .scene
         .clone()
         .unwrap_or_else(|| root.join(if opts.quick { "scenes/cornell_box.toml" } else { "scenes/interior.toml" }));
     let out = opts.out.clone().unwrap_or_else(|| root.join("target/compare"));
-    let scene = match penumbra::scene::load(&scene_path) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return 4;
-        }
-    };
+    let scene = penumbra::scene::load(&scene_path).map_err(|e| Failure::new(4, e.to_string()))?;
     let classes: ClassSpec = match &opts.classes {
-        Some(c) => match c.parse() {
-            Ok(c) => c,
-            Err(e) => {
-                eprintln!("error: --classes: {e}");
-                return 2;
-            }
-        },
+        Some(c) => c.parse().map_err(|e| Failure::new(2, format!("--classes: {e}")))?,
         None => scene.classes.clone(),
     };
     let cfg = Config { classes, threads: opts.threads, ..Config::default() };
@@ -188,13 +201,8 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     };
     // The planar classes (VE, EV) and the selection classes run separately, so
     // the sweeps can reuse the planar runs (with their own fallback counts).
-    let resolved = match penumbra::propagate::resolve_classes(&scene, &cfg.classes) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return 2;
-        }
-    };
+    let resolved =
+        penumbra::propagate::resolve_classes(&scene, &cfg.classes).map_err(|e| Failure::new(2, e.to_string()))?;
     let (planar, selection): (Vec<EventClass>, Vec<EventClass>) =
         resolved.iter().partition(|c| matches!(c, EventClass::Ve | EventClass::Ev));
     let repeats = opts.repeats.unwrap_or(if opts.quick { 1 } else { PLANAR_REPEATS });
@@ -202,13 +210,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     // Structures whose repeated planar runs differed (a determinism defect).
     let mut unrepeatable: Vec<String> = Vec::new();
     for spec in &specs {
-        let (accel, build) = match penumbra_cli::build_accel(spec, &scene) {
-            Ok(x) => x,
-            Err(e) => {
-                eprintln!("error: {e}");
-                return 2;
-            }
-        };
+        let (accel, build) = penumbra_cli::build_accel(spec, &scene).map_err(|e| Failure::new(2, e.to_string()))?;
         bar.set_prefix(spec.clone());
         let tick = penumbra_cli::progress_to(&bar);
         let run_of = |classes: &[EventClass]| {
@@ -228,13 +230,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
             let selection_run = (with_selection && !selection.is_empty()).then(|| run_of(&selection)).transpose()?;
             Ok::<_, penumbra::propagate::PropagateError>((planar_run, selection_run))
         })();
-        let (planar_run, selection_run) = match runs {
-            Ok(r) => r,
-            Err(e) => {
-                eprintln!("error: {e}");
-                return 7;
-            }
-        };
+        let (planar_run, selection_run) = runs.map_err(|e| Failure::new(7, e.to_string()))?;
         let result = merge(planar_run.as_ref(), selection_run);
         let report = Report::new(&scene, accel.as_ref(), build, cfg.mode, cfg.receivers, &result);
         rows.push(Row { spec: spec.clone(), report, run: result, planar: planar_run, key: key(accel.as_ref()) });
@@ -251,24 +247,13 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         let pred = penumbra::geom::Predicates::new(cfg.mode);
         let recorded: Result<Vec<_>, _> =
             planar.iter().map(|&c| penumbra::propagate::exact_candidates(&scene, c, &pred)).collect();
-        let recorded = match recorded {
-            Ok(r) => r.into_iter().flatten(),
-            Err(e) => {
-                eprintln!("error: {e}");
-                return 7;
-            }
-        };
+        let recorded = recorded.map_err(|e| Failure::new(7, e.to_string()))?.into_iter().flatten();
         let accel = crate::perfect::Recorded::new(scene.triangles.len() as u32, recorded);
         let build = t0.elapsed().as_secs_f64();
         let tick = penumbra_cli::progress_to(&bar);
         let c = Config { classes: ClassSpec::List(planar.clone()), ..cfg.clone() };
-        let (run, same) = match fastest(repeats, || penumbra::propagate::run(&scene, &accel, &c, Some(&tick))) {
-            Ok(r) => r,
-            Err(e) => {
-                eprintln!("error: {e}");
-                return 7;
-            }
-        };
+        let (run, same) = fastest(repeats, || penumbra::propagate::run(&scene, &accel, &c, Some(&tick)))
+            .map_err(|e| Failure::new(7, e.to_string()))?;
         if !same {
             unrepeatable.push(PERFECT.into());
         }
@@ -307,33 +292,17 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
     // tolerance sweep the quadric class.
     let planar_cfg = Config { classes: ClassSpec::List(planar), ..cfg.clone() };
     let tolerance = if resolved.contains(&EventClass::Eee) {
-        match crate::sweeps::run_tolerance(&scene, &cfg, opts.quick, &status) {
-            Ok(t) => t,
-            Err(e) => {
-                eprintln!("error: {e}");
-                return 7;
-            }
-        }
+        crate::sweeps::run_tolerance(&scene, &cfg, opts.quick, &status).map_err(|e| Failure::new(7, e.to_string()))?
     } else {
         Vec::new()
     };
     lap("EEE tolerance sweep", &mut phases);
     let cfg = planar_cfg;
-    let sweep = match crate::sweeps::run_sweeps(&scene, &cfg, opts.quick, opts.large, &cache, &status) {
-        Ok(p) => p,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return 7;
-        }
-    };
+    let sweep = crate::sweeps::run_sweeps(&scene, &cfg, opts.quick, opts.large, &cache, &status)
+        .map_err(|e| Failure::new(7, e.to_string()))?;
     lap("structure and predicate sweeps", &mut phases);
-    let scale = match crate::sweeps::run_scaling(&scene, &cfg, opts.large, opts.quick, &cache, &status) {
-        Ok(p) => p,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return 7;
-        }
-    };
+    let scale = crate::sweeps::run_scaling(&scene, &cfg, opts.large, opts.quick, &cache, &status)
+        .map_err(|e| Failure::new(7, e.to_string()))?;
     lap("scaling", &mut phases);
     // The discontinuity mesh against a uniform one, from a run of every
     // class the scene calls for through the default structure.
@@ -346,25 +315,13 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         let classes_seconds = t0.elapsed().as_secs_f64();
         crate::mesh_accuracy::run(&scene, accel.as_ref(), &r.curves, opts.quick, &out).map(|m| (m, classes_seconds))
     })();
-    let (mesh, classes_seconds) = match mesh {
-        Ok(m) => m,
-        Err(e) => {
-            eprintln!("error: mesh: {e}");
-            return 7;
-        }
-    };
+    let (mesh, classes_seconds) = mesh.map_err(|e| Failure::new(7, format!("mesh: {e}")))?;
     lap("discontinuity mesh against uniform", &mut phases);
     // Several lights: the interior with a second ceiling panel, every class
     // through the default structure, the work per light.
     status("two lights");
     let two = if opts.scene.is_none() && !opts.quick {
-        match two_lights(root, &cfg, &resolved) {
-            Ok(t) => Some(t),
-            Err(e) => {
-                eprintln!("error: two lights: {e}");
-                return 7;
-            }
-        }
+        Some(two_lights(root, &cfg, &resolved).map_err(|e| Failure::new(7, format!("two lights: {e}")))?)
     } else {
         None
     };
@@ -410,13 +367,10 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         "mesh": mesh,
     }))
     .expect("reports serialise");
-    if let Err(e) = std::fs::create_dir_all(&out)
+    std::fs::create_dir_all(&out)
         .and_then(|_| std::fs::write(out.join("report.md"), &md))
         .and_then(|_| std::fs::write(out.join("report.json"), json))
-    {
-        eprintln!("error: {}: {e}", out.display());
-        return 8;
-    }
+        .map_err(|e| Failure::new(8, format!("{}: {e}", out.display())))?;
     match crate::sweeps::plots(&out, &sweep, &scale, &tolerance, &scene.name).and_then(|mut f| {
         Ok({
             f.extend(crate::mesh_accuracy::plots(&out, &mesh)?);
@@ -424,10 +378,7 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
         })
     }) {
         Ok(files) => eprintln!("wrote {}, report.json and plots {}", out.join("report.md").display(), files.join(", ")),
-        Err(e) => {
-            eprintln!("error: plots: {e}");
-            return 8;
-        }
+        Err(e) => return Err(Failure::new(8, format!("plots: {e}"))),
     }
     if !unrepeatable.is_empty() {
         eprintln!("\n*** NONDETERMINISM: repeated VE + EV runs differ for {} ***", unrepeatable.join(", "));
@@ -437,9 +388,9 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
             "\n*** DISAGREEMENT: {} differ from brute force on events / curves / faces_intersected ***",
             bad.join(", ")
         );
-        return 1;
+        return Ok(1);
     }
-    0
+    Ok(0)
 }
 
 /// The VE + EV wall time of a planar run.
