@@ -157,3 +157,52 @@ fn a_printed_tilted_light_is_fitted_within_the_tolerance() {
     let _ = std::fs::remove_dir_all(&dir);
     assert!(e.contains("tilted_light.obj") && e.contains("not planar") && e.contains("off the plane"), "{e}");
 }
+
+/// Loading and running together: mutated corpus files (bytes inserted,
+/// removed or changed, the file cut short) either fail to load with an error
+/// naming the file, or load and run every class through brute force and the
+/// default structure with the same events, curves and intersected faces —
+/// never a panic.
+mod load_and_run {
+    use crate::common::*;
+    use penumbra::geom::Mode;
+    use proptest::prelude::*;
+    use std::path::Path;
+
+    const FILES: [&str; 5] = ["t_junction.obj", "tilted_light.obj", "two_lights.obj", "vt_vn.obj", "smoothing.obj"];
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: cases(48), ..ProptestConfig::default() })]
+        #[test]
+        fn mutated_files_load_and_run_or_fail_cleanly(
+            which in 0..FILES.len(),
+            muts in prop::collection::vec((0.0f64..1.0, 0u8..4, any::<u8>()), 1..4),
+        ) {
+            let mut b = std::fs::read(root().join("tests/obj").join(FILES[which])).unwrap();
+            for (at, kind, byte) in muts {
+                let i = ((b.len() as f64) * at) as usize;
+                match kind {
+                    0 => b.insert(i.min(b.len()), b" -0123456789.e\nfv/#"[byte as usize % 19]),
+                    1 if i < b.len() => { b.remove(i); }
+                    2 => b.truncate(i),
+                    _ if i < b.len() => b[i] = b" -0123456789.e\nfv/#"[byte as usize % 19],
+                    _ => {}
+                }
+            }
+            let outcome = std::panic::catch_unwind(|| {
+                let s = match penumbra::scene::load_obj_bytes(Path::new("fuzz.obj"), &b) {
+                    Ok(s) => s,
+                    Err(e) => return Err(e.to_string()),
+                };
+                let brute = counts(&run_brute(&s, Mode::Fast, 1));
+                let tree = counts(&run_with(&s, penumbra::structures::DEFAULT, Mode::Fast, 1));
+                Ok((brute, tree))
+            });
+            match outcome {
+                Err(_) => prop_assert!(false, "panicked on {:?}", String::from_utf8_lossy(&b)),
+                Ok(Err(e)) => prop_assert!(e.contains("fuzz.obj"), "message does not name the file: {}", e),
+                Ok(Ok((brute, tree))) => prop_assert_eq!(brute, tree),
+            }
+        }
+    }
+}
