@@ -499,7 +499,9 @@ fn check_fans_by_ray_casting(name: &str, min_curves: usize) {
         }
     }
     assert!(checked >= min_curves, "{name}: only {checked} fan curves");
-    assert!(exact > checked / 2, "{name}: {exact} of {checked} exact, {ambiguous} ambiguous");
+    // At most 5 % ambiguous (a ray grazing an edge or passing within the
+    // tolerance of a face's boundary); measured: 2 of 896 on the interior.
+    assert!(exact * 20 >= checked * 19, "{name}: {exact} of {checked} exact, {ambiguous} ambiguous");
     eprintln!("{name}: {checked} fan curves, {exact} exact, {ambiguous} ambiguous");
 }
 
@@ -566,7 +568,9 @@ fn check_reguli_by_ray_casting(name: &str, samples: usize, min_curves: usize, mi
         .collect();
     let t = check_quadric_curves(&s, name, &r.curves, &events, samples, &away);
     assert!(t.checked >= min_curves, "{name}: only {} regulus curves", t.checked);
-    assert!(t.exact > t.checked / 2, "{name}: {t:?}");
+    // At most 5 % ambiguous or tied; measured: 100 of 4583 on the interior
+    // (2.2 %), none on the general scene.
+    assert!(t.exact * 20 >= t.checked * 19, "{name}: {t:?}");
     assert!(t.sampled >= min_sampled, "{name}: only {} samples reached a receiver", t.sampled);
     eprintln!(
         "{name}: {} regulus curves ({} exact, {} ties, {} ambiguous), {} samples reached a receiver",

@@ -309,7 +309,8 @@ fn check_curves_by_ray_casting(name: &str, samples: usize, min_curves: usize, mi
         })
         .collect();
     let t = check_quadric_curves(&s, name, &r.curves, &events, samples, &away);
-    assert!(t.exact > r.curves.len() / 2, "{name}: {t:?}");
+    // At most 5 % ambiguous or tied; measured: 4 of 947 on the interior.
+    assert!(t.exact * 20 >= r.curves.len() * 19, "{name}: {t:?}");
     assert!(t.sampled >= min_sampled, "{name}: only {} samples reached a receiver", t.sampled);
     eprintln!(
         "{name}: {} curves ({} exact, {} ties, {} ambiguous), {} samples reached a receiver",

@@ -253,7 +253,8 @@ fn check_curves_by_ray_casting(name: &str, spec: &str, samples: usize, min_sampl
             ties += 1;
         }
     }
-    assert!(exact > r.curves.len() / 2, "{name}: {exact} exact, {ties} ties");
+    // At most 5 % tied; measured: 2 of 707 on the interior.
+    assert!(exact * 20 >= r.curves.len() * 19, "{name}: {exact} exact, {ties} ties");
     let mut sampled = 0;
     for (ei, ev) in en.events.iter().enumerate() {
         let w = &wedges[ei];
