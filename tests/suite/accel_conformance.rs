@@ -201,7 +201,7 @@ proptest! {
             1 => PlanarWedge::ev(a, b, c, z, &pred),
             _ => {
                 let k = if kind == 2 { WedgeKind::EvnNear } else { WedgeKind::EvnFar };
-                match PlanarWedge::evn(a, b, c, z, light.vertices(), light.plane().unwrap(), k, &pred) {
+                match PlanarWedge::evn(a, [b, c], z, (light.vertices(), light.plane().unwrap()), k, &pred) {
                     Ok(Some(w)) if light.in_front(a, &pred) => Ok(w),
                     _ => return Ok(()),
                 }
@@ -244,7 +244,7 @@ proptest! {
         let kind = if near { WedgeKind::EvnNear } else { WedgeKind::EvnFar };
         let tris: Vec<[DVec3; 3]> = tris.into_iter().filter(|t| !light.pierced_by(*t, &pred)).collect();
         prop_assume!(!tris.is_empty());
-        let Ok(Some(w)) = PlanarWedge::evn(v, a, b, z, light.vertices(), light.plane().unwrap(), kind, &pred) else {
+        let Ok(Some(w)) = PlanarWedge::evn(v, [a, b], z, (light.vertices(), light.plane().unwrap()), kind, &pred) else {
             return Ok(());
         };
         let need = needed_faces(&w, &tris, &pred);

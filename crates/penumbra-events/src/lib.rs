@@ -153,7 +153,7 @@ impl PlanarEvent {
             PlanarEvent::Evn(e) => {
                 let [a, b] = edge_by_position(scene, e.edge);
                 let lp = scene.light.plane().ok_or(WedgeError::Collinear)?;
-                PlanarWedge::evn(v(e.vertex), a, b, v(e.reference), scene.light.vertices(), lp, e.kind(), pred)?
+                PlanarWedge::evn(v(e.vertex), [a, b], v(e.reference), (scene.light.vertices(), lp), e.kind(), pred)?
                     .ok_or(WedgeError::BehindLight)
             }
         }
@@ -529,7 +529,7 @@ pub fn evn_events(scene: &Scene, vi: u32, ei: u32, pred: &Predicates) -> Result<
     let mut out = Vec::new();
     for edge_nearer in [true, false] {
         let kind = if edge_nearer { WedgeKind::EvnNear } else { WedgeKind::EvnFar };
-        match PlanarWedge::evn(p, a, b, scene.vertices[reference as usize], light, lp, kind, pred) {
+        match PlanarWedge::evn(p, [a, b], scene.vertices[reference as usize], (light, lp), kind, pred) {
             Ok(Some(_)) => out.push(EvnEvent { vertex: vi, edge: ei, edge_nearer, reference }),
             Ok(None) => {}
             Err(e) => unreachable!("a tangent EVn pair has a plane and a reference off it: {e:?}"),

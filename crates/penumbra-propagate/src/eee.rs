@@ -94,8 +94,9 @@ pub(crate) fn run_eee(
         |(li, e)| eee_selection_volume(scene.light.edges()[li as usize], edge_by_position(scene, e), pred),
         known,
     );
-    run_events(EventClass::Eee, st, &en.skipped, &en.events, cfg, progress, |ev, i, scratch, cands| {
-        propagate_eee_one(scene, accel, pred, &faces, &occ, cfg, i, ev, scratch, cands)
+    let ctx = QuadricRun { scene, accel, pred, faces: &faces, cfg };
+    run_events(EventClass::Eee, st, &en.skipped, &en.events, cfg, progress, |ev, i, buf| {
+        propagate_eee_one(&ctx, &occ, i, ev, buf)
     })
 }
 
@@ -192,8 +193,9 @@ pub(crate) fn run_eeen(
         beyond_planes(light, edge_by_position(scene, e), pred, &mut v);
         v
     });
-    run_events(EventClass::Eeen, st, &en.skipped, &en.events, cfg, progress, |ev, i, scratch, cands| {
-        propagate_eeen_one(scene, accel, pred, &faces, &occ, &beyond, cfg, i, ev, scratch, cands)
+    let ctx = QuadricRun { scene, accel, pred, faces: &faces, cfg };
+    run_events(EventClass::Eeen, st, &en.skipped, &en.events, cfg, progress, |ev, i, buf| {
+        propagate_eeen_one(&ctx, &occ, &beyond, i, ev, buf)
     })
 }
 
@@ -210,7 +212,7 @@ fn run_events<E: Sync>(
     events: &[E],
     cfg: &Config,
     progress: Option<&(dyn Fn(Progress) + Sync)>,
-    one: impl Fn(&E, u32, &mut Scratch, &mut Vec<u32>) -> EeeOut + Sync,
+    one: impl Fn(&E, u32, &mut QuadricBuffers) -> EeeOut + Sync,
 ) -> (ClassStats, Vec<Curve>) {
     if let Some(p) = progress {
         p(Progress::Start(class, events.len() as u64));
@@ -218,16 +220,13 @@ fn run_events<E: Sync>(
     let results: Vec<EeeOut> = events
         .par_iter()
         .enumerate()
-        .map_init(
-            || (Scratch::default(), Vec::<u32>::new()),
-            |(scratch, cands), (ei, ev)| {
-                let r = one(ev, ei as u32, scratch, cands);
-                if let Some(p) = progress {
-                    p(Progress::Tick);
-                }
-                r
-            },
-        )
+        .map_init(QuadricBuffers::default, |buf, (ei, ev)| {
+            let r = one(ev, ei as u32, buf);
+            if let Some(p) = progress {
+                p(Progress::Tick);
+            }
+            r
+        })
         .collect();
     for (k, v) in skipped {
         st.skipped.insert(k.to_string(), *v);
@@ -256,20 +255,15 @@ fn run_events<E: Sync>(
 
 /// One EEEn event: receivers in the intersection of the sets beyond each of
 /// its three edges, occluders in the hull of the light and the farthest edge.
-#[allow(clippy::too_many_arguments)]
 fn propagate_eeen_one(
-    scene: &Scene,
-    accel: &dyn Accelerator,
-    pred: &Predicates,
-    faces: &FaceTable,
+    ctx: &QuadricRun,
     occ: &OccluderCache,
     beyond: &BeyondCache,
-    cfg: &Config,
     event_index: u32,
     ev: &EeenEvent,
-    scratch: &mut Scratch,
-    cands: &mut Vec<u32>,
+    buf: &mut QuadricBuffers,
 ) -> EeeOut {
+    let scene = ctx.scene;
     let wings = ev.edges.map(|e| edge_wings(scene, e));
     let inp = eeen_input(scene, ev.edges, &wings);
     let light = scene.light.vertices();
@@ -295,7 +289,7 @@ fn propagate_eeen_one(
         fan_plane: ev.surface.fan.map(|f| f.plane),
         light: Some(light),
     };
-    propagate_surface(scene, accel, pred, faces, cfg, &surface, scratch, cands)
+    propagate_surface(ctx, &surface, buf)
 }
 
 /// A candidate face kept for one parameter interval: its place among the
@@ -328,19 +322,14 @@ fn filtered(h: Hit, recv: impl FnOnce() -> bool, occ: impl FnOnce() -> bool) -> 
     }
 }
 
-#[allow(clippy::too_many_arguments)]
 fn propagate_eee_one(
-    scene: &Scene,
-    accel: &dyn Accelerator,
-    pred: &Predicates,
-    faces: &FaceTable,
+    ctx: &QuadricRun,
     occ: &OccluderCache,
-    cfg: &Config,
     event_index: u32,
     ev: &EeeEvent,
-    scratch: &mut Scratch,
-    cands: &mut Vec<u32>,
+    buf: &mut QuadricBuffers,
 ) -> EeeOut {
+    let (scene, pred) = (ctx.scene, ctx.pred);
     let wings = [edge_wings(scene, ev.edges[0]), edge_wings(scene, ev.edges[1])];
     let inp = eee_input(scene, ev.light_edge, ev.edges, &wings);
     // Receivers in the shaft beyond both edges; occluders in the tetrahedron
@@ -376,7 +365,7 @@ fn propagate_eee_one(
         fan_plane: ev.surface.fan.map(|_| [inp.edges[0][0], inp.edges[0][1], inp.edges[1][0]]),
         light: None,
     };
-    propagate_surface(scene, accel, pred, faces, cfg, &surface, scratch, cands)
+    propagate_surface(ctx, &surface, buf)
 }
 
 /// Per far-edge index `0..n`, the occluder volume `make(far)` when some
@@ -513,18 +502,27 @@ struct Cand {
     filter: VolumeFilter,
 }
 
+/// What every event of a quadric class is propagated against: the scene and
+/// its structure, the predicates, the faces' prepared data, the options.
+struct QuadricRun<'a> {
+    scene: &'a Scene,
+    accel: &'a dyn Accelerator,
+    pred: &'a Predicates,
+    faces: &'a FaceTable<'a>,
+    cfg: &'a Config,
+}
+
+/// One worker's query buffers, reused from event to event.
+#[derive(Default)]
+struct QuadricBuffers {
+    scratch: Scratch,
+    cands: Vec<u32>,
+}
+
 /// Candidates, exact skips, hit intervals and visibility of one quadric surface.
-#[allow(clippy::too_many_arguments)]
-fn propagate_surface(
-    scene: &Scene,
-    accel: &dyn Accelerator,
-    pred: &Predicates,
-    table: &FaceTable,
-    cfg: &Config,
-    sf: &Surface,
-    scratch: &mut Scratch,
-    cands: &mut Vec<u32>,
-) -> EeeOut {
+fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -> EeeOut {
+    let QuadricRun { scene, accel, pred, faces: table, cfg } = *ctx;
+    let QuadricBuffers { scratch, cands } = buf;
     let mut out = EeeOut::default();
     let quad = &sf.quad;
     let tol = cfg.eee_tolerance;

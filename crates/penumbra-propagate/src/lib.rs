@@ -399,6 +399,7 @@ fn run_light(
             Lin::plane(a, b, c)
         })
         .collect();
+    let ctx = PlanarRun { scene, accel, pred: &pred, planes: &planes, faces_away: &faces_away, cfg };
     let mut out_classes = Vec::new();
     let mut curves = Vec::new();
     pool.install(|| {
@@ -425,30 +426,13 @@ fn run_light(
                 .events
                 .par_iter()
                 .enumerate()
-                .map_init(
-                    || (Scratch::default(), Vec::<u32>::new(), Vec::<Piece>::new(), Vec::<(u32, PendingFar)>::new()),
-                    |(scratch, cands, pieces, pending), (ei, ev)| {
-                        let r = propagate_one(
-                            scene,
-                            accel,
-                            &pred,
-                            &planes,
-                            &faces_away,
-                            cfg,
-                            class,
-                            ei as u32,
-                            ev,
-                            scratch,
-                            cands,
-                            pieces,
-                            pending,
-                        );
-                        if let Some(p) = progress {
-                            p(Progress::Tick);
-                        }
-                        r
-                    },
-                )
+                .map_init(PlanarBuffers::default, |buf, (ei, ev)| {
+                    let r = propagate_one(&ctx, class, ei as u32, ev, buf);
+                    if let Some(p) = progress {
+                        p(Progress::Tick);
+                    }
+                    r
+                })
                 .collect();
             let mut st = ClassStats { events: en.events.len() as u64, ..ClassStats::default() };
             if class == EventClass::Evn {
@@ -505,22 +489,37 @@ pub fn faces_facing_away(scene: &Scene, pred: &Predicates) -> Vec<bool> {
         .collect()
 }
 
-#[allow(clippy::too_many_arguments)]
+/// What every planar event of a class is propagated against: the scene and
+/// its structure, the predicates, each face's plane and whether it receives.
+struct PlanarRun<'a> {
+    scene: &'a Scene,
+    accel: &'a dyn Accelerator,
+    pred: &'a Predicates,
+    planes: &'a [Lin],
+    faces_away: &'a [bool],
+    cfg: &'a Config,
+}
+
+/// One worker's buffers for planar events, reused from event to event.
+#[derive(Default)]
+struct PlanarBuffers {
+    scratch: Scratch,
+    cands: Vec<u32>,
+    pieces: Vec<Piece>,
+    pending: Vec<(u32, PendingFar)>,
+}
+
+/// One planar event: its wedge's candidates, their exact cuts, the
+/// visibility sweep, and the curves on the faces that receive.
 fn propagate_one(
-    scene: &Scene,
-    accel: &dyn Accelerator,
-    pred: &Predicates,
-    planes: &[Lin],
-    faces_away: &[bool],
-    cfg: &Config,
+    run: &PlanarRun,
     class: EventClass,
     event_index: u32,
     ev: &PlanarEvent,
-    scratch: &mut Scratch,
-    cands: &mut Vec<u32>,
-    pieces: &mut Vec<Piece>,
-    pending: &mut Vec<(u32, PendingFar)>,
+    buf: &mut PlanarBuffers,
 ) -> EventOut {
+    let PlanarRun { scene, accel, pred, planes, faces_away, cfg } = *run;
+    let PlanarBuffers { scratch, cands, pieces, pending } = buf;
     let mut out = EventOut { tested: 0, intersected: 0, faces_away: 0, adjacent: 0, curves: Vec::new() };
     let (wedge, q) = event_wedge(scene, ev, pred);
     cands.clear();

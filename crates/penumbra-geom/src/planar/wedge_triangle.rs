@@ -411,8 +411,8 @@ impl PlanarWedge {
         })
     }
 
-    /// The EVn wedge of scene vertex `v` and scene edge `a b` under the convex
-    /// polygon light `light` (vertices in order, `light_plane` positive in
+    /// The EVn wedge of scene vertex `v` and scene edge `[a, b]` under the convex
+    /// polygon light `(light, light_plane)` (vertices in order, the plane positive in
     /// front), on one `kind` of side (`EvnNear`: the edge between the light and
     /// `v`; `EvnFar`: `v` between the light and the edge). `z` is an input point
     /// off the plane `W = (v, a, b)`.
@@ -431,14 +431,11 @@ impl PlanarWedge {
     /// scene loader rejects such faces), the cut is replaced by the first or
     /// last critical line exactly. Triangles passed to [`Self::cut_triangle`]
     /// must not cross the open light polygon.
-    #[allow(clippy::too_many_arguments)]
     pub fn evn(
         v: DVec3,
-        a: DVec3,
-        b: DVec3,
+        [a, b]: [DVec3; 2],
         z: DVec3,
-        light: &[DVec3],
-        light_plane: Lin,
+        (light, light_plane): (&[DVec3], Lin),
         kind: WedgeKind,
         pred: &Predicates,
     ) -> Result<Option<PlanarWedge>, WedgeError> {
@@ -994,7 +991,7 @@ mod tests {
             1 => PlanarWedge::ve(p[0], p[1], p[2], p[3], light, pred).ok(),
             k => {
                 let kind = if k == 2 { WedgeKind::EvnNear } else { WedgeKind::EvnFar };
-                PlanarWedge::evn(p[0], p[1], p[2], p[3], &sq, down, kind, pred).ok().flatten()
+                PlanarWedge::evn(p[0], [p[1], p[2]], p[3], (&sq, down), kind, pred).ok().flatten()
             }
         }
     }
@@ -1135,7 +1132,7 @@ mod tests {
         let l = DVec3::new(1.2604712926080084, 4.5, 0.0);
         let (a, b) = (v + (l - v) * 0.5669810750078286, v + (l - v) * 0.1);
         let lp = Lin::plane(light[0], light[1], light[2]);
-        let w = PlanarWedge::evn(v, a, b, DVec3::ZERO, &light, lp, WedgeKind::EvnNear, &pred).unwrap().unwrap();
+        let w = PlanarWedge::evn(v, [a, b], DVec3::ZERO, (&light, lp), WedgeKind::EvnNear, &pred).unwrap().unwrap();
         let tri = [DVec3::new(0.0, 0.0, -1.0), DVec3::ZERO, DVec3::new(4.0, 4.0, 3.0)];
         let ends = w.cut_triangle(tri, &pred).near.expect("a near trace");
         let (plane, regions) = w.bounding_regions().unwrap();
