@@ -216,6 +216,8 @@ impl CliError {
                 SceneError::ObjParse { .. } | SceneError::Manifest { .. } => 4,
                 SceneError::NoLight { .. } | SceneError::Light { .. } => 5,
                 SceneError::NonFinite { .. } | SceneError::OutOfRange { .. } | SceneError::EmptyScene { .. } => 6,
+                // (A kind of load error added later: a malformed input.)
+                _ => 4,
             },
             CliError::Run(_) | CliError::Mesh(_) => 7,
             CliError::Disagree(_) => 9,

@@ -28,6 +28,7 @@ use std::time::Instant;
 
 /// Why a run could not start.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum PropagateError {
     /// The thread pool could not be built.
     #[error("cannot start {threads} worker threads: {message}")]

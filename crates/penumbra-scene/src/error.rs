@@ -5,6 +5,7 @@ use std::path::PathBuf;
 /// Everything that can go wrong when loading a scene. Every variant names the
 /// file, and where it can, the line and the offending value.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum SceneError {
     /// The file could not be read.
     #[error("{path}: cannot read: {source}")]
@@ -90,6 +91,7 @@ pub enum SceneError {
 
 /// Why a light polygon is rejected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum LightError {
     /// A radiance that is not a finite positive number.
     #[error("the light's radiance must be a finite positive number, got {value}")]

@@ -108,6 +108,7 @@ impl FromStr for ClassSpec {
 
 /// Which faces receive curves (DESIGN §7).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[non_exhaustive]
 pub enum Receivers {
     /// Only faces whose front faces at least one light point.
     #[default]

@@ -44,6 +44,7 @@ pub enum WedgeKind {
 
 /// Why a wedge could not be built.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum WedgeError {
     /// The apex and the generator are collinear: no plane.
     Collinear,
