@@ -148,6 +148,12 @@ fn the_library_validates_its_config() {
     }
     let cfg = Config { threads: Some(0), ..Config::default() };
     assert!(matches!(run(&s, &accel, &cfg, None), Err(PropagateError::ZeroThreads)));
+    // A structure built over other triangles is refused, not silently wrong.
+    let other = penumbra::accel::BruteForce::build(&s.triangle_positions()[1..]);
+    assert!(matches!(
+        run(&s, &other, &Config::default(), None),
+        Err(PropagateError::AccelFaces { accel: 13, scene: 14 })
+    ));
     // The per-class lookup.
     let r = run(&s, &accel, &Config::default(), None).unwrap();
     assert_eq!(r.class(EventClass::Ve).map(|c| c.curves), Some(16));

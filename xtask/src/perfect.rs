@@ -62,6 +62,9 @@ impl Recorded {
 }
 
 impl Accelerator for Recorded {
+    fn faces(&self) -> usize {
+        self.n as usize
+    }
     fn name(&self) -> &'static str {
         "perfect"
     }

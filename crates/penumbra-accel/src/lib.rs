@@ -124,6 +124,9 @@ pub trait Accelerator: Send + Sync {
     fn params(&self) -> String;
     /// Memory held by the structure, in bytes.
     fn memory_bytes(&self) -> usize;
+    /// How many faces it was built over (face ids are `0..faces()`);
+    /// `propagate::run` checks it against the scene.
+    fn faces(&self) -> usize;
     /// Appends to `out` every face that may intersect the wedge (see the crate docs).
     fn query_wedge(&self, q: &WedgeQuery, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats);
     /// Appends to `out` every face that may intersect the volume.
@@ -149,6 +152,9 @@ impl BruteForce {
 }
 
 impl Accelerator for BruteForce {
+    fn faces(&self) -> usize {
+        self.n as usize
+    }
     fn name(&self) -> &'static str {
         "brute"
     }
@@ -215,6 +221,9 @@ impl<A: Accelerator> Refined<A> {
 }
 
 impl<A: Accelerator> Accelerator for Refined<A> {
+    fn faces(&self) -> usize {
+        self.inner.faces()
+    }
     fn name(&self) -> &'static str {
         self.inner.name()
     }

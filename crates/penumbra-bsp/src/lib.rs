@@ -307,6 +307,9 @@ impl BspTree {
 }
 
 impl Accelerator for BspTree {
+    fn faces(&self) -> usize {
+        self.nfaces
+    }
     fn name(&self) -> &'static str {
         "bsp"
     }

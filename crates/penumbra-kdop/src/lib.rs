@@ -479,6 +479,9 @@ impl KdopBvh {
 }
 
 impl Accelerator for KdopBvh {
+    fn faces(&self) -> usize {
+        self.nfaces
+    }
     fn name(&self) -> &'static str {
         "kdop"
     }

@@ -260,6 +260,9 @@ impl ObbTree {
 }
 
 impl Accelerator for ObbTree {
+    fn faces(&self) -> usize {
+        self.nfaces
+    }
     fn name(&self) -> &'static str {
         "obb"
     }

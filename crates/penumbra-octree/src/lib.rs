@@ -249,6 +249,9 @@ impl Octree {
 }
 
 impl Accelerator for Octree {
+    fn faces(&self) -> usize {
+        self.nfaces
+    }
     fn name(&self) -> &'static str {
         "octree"
     }

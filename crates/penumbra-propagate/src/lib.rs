@@ -44,6 +44,14 @@ pub enum PropagateError {
     /// [`exact_candidates`] of a class without planar wedges.
     #[error("{0:?} events are not planar wedges: exact candidates are for VE, EV and EVn")]
     NotPlanar(EventClass),
+    /// The structure was built over a different triangle list.
+    #[error("the acceleration structure holds {accel} faces, the scene {scene}: build it over the scene's triangles")]
+    AccelFaces {
+        /// Faces in the structure.
+        accel: usize,
+        /// Faces in the scene.
+        scene: usize,
+    },
     /// A `Config::eee_tolerance` outside (0, 0.5].
     #[error("eee_tolerance must be a number in (0, 0.5], got {0}")]
     EeeTolerance(f64),
@@ -324,6 +332,9 @@ pub fn run(
     progress: Option<&(dyn Fn(Progress) + Sync)>,
 ) -> Result<RunResult, PropagateError> {
     cfg.validate()?;
+    if accel.faces() != scene.triangles.len() {
+        return Err(PropagateError::AccelFaces { accel: accel.faces(), scene: scene.triangles.len() });
+    }
     let pred = Predicates::new(cfg.mode);
     let mut total: Option<RunResult> = None;
     let mut lights = Vec::with_capacity(scene.lights.len());

@@ -259,6 +259,9 @@ impl WithElement for DVec3 {
 }
 
 impl Accelerator for VoxelGrid {
+    fn faces(&self) -> usize {
+        self.nfaces
+    }
     fn name(&self) -> &'static str {
         "voxel"
     }
