@@ -182,7 +182,11 @@ fn open_single_sided_panel_facing_away() {
             Config { classes: ClassSpec::Auto, mode: Mode::Exact, receivers, threads: Some(1), ..Config::default() };
         let r = run(&s, a.as_ref(), &cfg, None).unwrap();
         assert_eq!(r.classes[0].1.curves, curves, "{receivers:?}");
-        assert_eq!(r.classes[0].1.skipped.get("receiver_faces_away").copied().unwrap_or(0), skipped, "{receivers:?}");
+        assert_eq!(
+            r.classes[0].1.skipped.get(&penumbra::events::SkipReason::ReceiverFacesAway).copied().unwrap_or(0),
+            skipped,
+            "{receivers:?}"
+        );
     }
 }
 
@@ -368,7 +372,8 @@ fn check_eee(name: &str, occluders: &[[DVec3; 3]], tol: f64, want: (u64, u64, u6
                 let st = &r.classes[0].1;
                 for reason in reasons {
                     let want = skips.iter().find(|s| s.0 == reason).map_or(0, |s| s.1);
-                    assert_eq!(st.skipped.get(reason).copied().unwrap_or(0), want, "{ctx}: {reason}");
+                    let got = st.skipped.iter().find(|(k, _)| k.name() == reason).map_or(0, |(_, v)| *v);
+                    assert_eq!(got, want, "{ctx}: {reason}");
                 }
                 for c in &r.curves {
                     assert!(c.points.iter().all(|p| p.is_finite()), "{ctx}: {c:?}");

@@ -36,9 +36,9 @@ fn box_under_square_light() {
     let r = run_brute(&scene("tiny/box.toml"), Mode::Fast, 1);
     let ve = &r.classes[0].1;
     // 23 edges x 4 light vertices: 32 events, 15 non-silhouette edges x 4.
-    assert_eq!(ve.skipped.get("non_silhouette"), Some(&60));
+    assert_eq!(ve.skipped.get(&penumbra::events::SkipReason::NonSilhouette), Some(&60));
     // 12 vertices x 4 light edges: the 4 bottom corners are never tangent.
-    assert_eq!(r.classes[1].1.skipped.get("not_tangent"), Some(&16));
+    assert_eq!(r.classes[1].1.skipped.get(&penumbra::events::SkipReason::NotTangent), Some(&16));
 }
 
 #[test]
@@ -128,11 +128,11 @@ fn light_facing_away_from_every_face() {
         let pred = penumbra::geom::Predicates::new(mode);
         let accel = penumbra::accel::BruteForce::build(&s.triangle_positions());
         use penumbra::events::{enumerate_eee, enumerate_eeen, enumerate_ev, enumerate_evn, enumerate_ve};
-        assert_eq!(enumerate_ve(&s, &pred).skipped.get("behind_light"), Some(&24));
-        assert_eq!(enumerate_ev(&s, &pred).skipped.get("behind_light"), Some(&24));
-        assert_eq!(enumerate_eee(&s, &accel, &pred).skipped.get("behind_light"), Some(&24));
-        assert_eq!(enumerate_evn(&s, &accel, &pred).skipped.get("behind_light"), Some(&12));
-        assert_eq!(enumerate_eeen(&s, &accel, &pred).skipped.get("behind_light"), Some(&6));
+        assert_eq!(enumerate_ve(&s, &pred).skipped.get(&penumbra::events::SkipReason::BehindLight), Some(&24));
+        assert_eq!(enumerate_ev(&s, &pred).skipped.get(&penumbra::events::SkipReason::BehindLight), Some(&24));
+        assert_eq!(enumerate_eee(&s, &accel, &pred).skipped.get(&penumbra::events::SkipReason::BehindLight), Some(&24));
+        assert_eq!(enumerate_evn(&s, &accel, &pred).skipped.get(&penumbra::events::SkipReason::BehindLight), Some(&12));
+        assert_eq!(enumerate_eeen(&s, &accel, &pred).skipped.get(&penumbra::events::SkipReason::BehindLight), Some(&6));
     }
 }
 

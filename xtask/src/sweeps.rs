@@ -241,7 +241,11 @@ pub fn run_tolerance(
             tolerance,
             curves: st.curves,
             refinement_steps: st.refinement_steps,
-            below_tolerance: st.skipped.get("interval_below_tolerance").copied().unwrap_or(0),
+            below_tolerance: st
+                .skipped
+                .get(&penumbra::events::SkipReason::IntervalBelowTolerance)
+                .copied()
+                .unwrap_or(0),
             seconds: st.seconds,
             max_parameter_error: 0.0,
             max_endpoint_error: 0.0,

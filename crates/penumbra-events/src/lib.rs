@@ -160,19 +160,104 @@ impl PlanarEvent {
     }
 }
 
+/// Why a feature combination (or an (event, face) pair, or a curve) was not
+/// counted as an event (or tested, or produced). Ordered by name, as reports
+/// list them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[non_exhaustive]
+pub enum SkipReason {
+    /// An (event, face) pair whose face lies on a generating feature (it meets the surface only there).
+    AdjacentToFeature,
+    /// A feature not strictly in front of the light.
+    BehindLight,
+    /// EEEn: more than one coplanar pair of scene edges.
+    CoplanarSceneEdges,
+    /// EEE: a planar fan whose apex is a light or scene vertex (that vertex's VE/EV events cover it).
+    FanAtLightVertex,
+    /// EEE/EEEn: a face lying in a planar fan's plane.
+    InFanPlane,
+    /// EEE/EEEn: a valid parameter interval narrower than the refinement resolves.
+    IntervalBelowTolerance,
+    /// EVn: the lines through the vertex and the edge miss the light.
+    MissesLight,
+    /// EEE: the critical lines do not form a one-parameter family.
+    NoLineFamily,
+    /// No parameter interval of positive length passes every validity test.
+    NoValidLines,
+    /// A scene edge that is not a silhouette edge.
+    NonSilhouette,
+    /// A feature not tangent where the event needs it.
+    NotTangent,
+    /// A curve not produced on a face that does not receive (it faces away, or the camera cannot see it).
+    ReceiverFacesAway,
+    /// EVn: the vertex and the edge lie on a common face.
+    SharesFace,
+    /// EEE/EEEn: scene edges sharing a vertex.
+    SharesVertex,
+}
+
+impl SkipReason {
+    /// The report name (`behind_light`, …).
+    pub fn name(self) -> &'static str {
+        match self {
+            SkipReason::AdjacentToFeature => "adjacent_to_feature",
+            SkipReason::BehindLight => "behind_light",
+            SkipReason::CoplanarSceneEdges => "coplanar_scene_edges",
+            SkipReason::FanAtLightVertex => "fan_at_light_vertex",
+            SkipReason::InFanPlane => "in_fan_plane",
+            SkipReason::IntervalBelowTolerance => "interval_below_tolerance",
+            SkipReason::MissesLight => "misses_light",
+            SkipReason::NoLineFamily => "no_line_family",
+            SkipReason::NoValidLines => "no_valid_lines",
+            SkipReason::NonSilhouette => "non_silhouette",
+            SkipReason::NotTangent => "not_tangent",
+            SkipReason::ReceiverFacesAway => "receiver_faces_away",
+            SkipReason::SharesFace => "shares_face",
+            SkipReason::SharesVertex => "shares_vertex",
+        }
+    }
+}
+
+impl std::fmt::Display for SkipReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl From<EeeReject> for SkipReason {
+    fn from(r: EeeReject) -> Self {
+        match r {
+            EeeReject::SharesVertex => SkipReason::SharesVertex,
+            EeeReject::FanAtLightVertex => SkipReason::FanAtLightVertex,
+            EeeReject::NoLineFamily => SkipReason::NoLineFamily,
+            EeeReject::NoValidLines => SkipReason::NoValidLines,
+        }
+    }
+}
+
+impl From<EeenReject> for SkipReason {
+    fn from(r: EeenReject) -> Self {
+        match r {
+            EeenReject::SharesVertex => SkipReason::SharesVertex,
+            EeenReject::CoplanarSceneEdges => SkipReason::CoplanarSceneEdges,
+            EeenReject::NoValidLines => SkipReason::NoValidLines,
+        }
+    }
+}
+
 /// Events of one class and the combinations skipped, by reason.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Enumeration {
     /// The cast events, in a deterministic order.
     pub events: Vec<PlanarEvent>,
     /// Skipped combinations by reason.
-    pub skipped: BTreeMap<&'static str, u64>,
+    pub skipped: BTreeMap<SkipReason, u64>,
     /// Faces returned by the selection queries (EVn; 0 for VE and EV).
     pub pyramid_faces: u64,
 }
 
 impl Enumeration {
-    fn skip(&mut self, reason: &'static str) {
+    fn skip(&mut self, reason: SkipReason) {
         *self.skipped.entry(reason).or_default() += 1;
     }
 }
@@ -187,11 +272,11 @@ pub fn enumerate_ve(scene: &Scene, pred: &Predicates) -> Enumeration {
         let front = scene.light.in_front(a, pred) || scene.light.in_front(b, pred);
         for (li, &l) in scene.light.vertices().iter().enumerate() {
             if !front {
-                out.skip("behind_light");
+                out.skip(SkipReason::BehindLight);
             } else if !scene.silhouette[ei] {
-                out.skip("non_silhouette");
+                out.skip(SkipReason::NonSilhouette);
             } else if !edge_tangent_from(pred, a, b, &wings, l) {
-                out.skip("not_tangent");
+                out.skip(SkipReason::NotTangent);
             } else {
                 let reference = edge
                     .wings
@@ -219,9 +304,9 @@ pub fn enumerate_ev(scene: &Scene, pred: &Predicates) -> Enumeration {
         let front = scene.light.in_front(p, pred);
         for (li, &[la, lb]) in edges.iter().enumerate() {
             if !front {
-                out.skip("behind_light");
+                out.skip(SkipReason::BehindLight);
             } else if !vertex_tangent(pred, la, lb, p, &npos) {
-                out.skip("not_tangent");
+                out.skip(SkipReason::NotTangent);
             } else {
                 let reference = nb
                     .iter()
@@ -254,7 +339,7 @@ pub struct EeeEnumeration {
     /// The cast events, ordered by (light edge, edges).
     pub events: Vec<EeeEvent>,
     /// Skipped combinations by reason.
-    pub skipped: BTreeMap<&'static str, u64>,
+    pub skipped: BTreeMap<SkipReason, u64>,
     /// Faces returned by the selection queries.
     pub pyramid_faces: u64,
     /// Events cast under a degenerate rule (planar fans).
@@ -314,13 +399,13 @@ pub fn eee_event(scene: &Scene, li: u32, e: [u32; 2], pred: &Predicates) -> Resu
 
 /// Whether a scene edge can take part in an EEE event of light edge `li`:
 /// `None` when it can, else the skip reason.
-fn eee_edge_skip(scene: &Scene, ei: usize, pred: &Predicates) -> Option<&'static str> {
+fn eee_edge_skip(scene: &Scene, ei: usize, pred: &Predicates) -> Option<SkipReason> {
     let edge = &scene.adjacency.edges[ei];
     let (a, b) = (scene.vertices[edge.v[0] as usize], scene.vertices[edge.v[1] as usize]);
     if !(scene.light.in_front(a, pred) || scene.light.in_front(b, pred)) {
-        Some("behind_light")
+        Some(SkipReason::BehindLight)
     } else if !scene.silhouette[ei] {
-        Some("non_silhouette")
+        Some(SkipReason::NonSilhouette)
     } else {
         None
     }
@@ -375,7 +460,7 @@ fn finish_eee(scene: &Scene, pairs: &mut Vec<Pair>, pred: &Predicates, out: &mut
                 }
                 out.events.push(ev);
             }
-            Err(r) => *out.skipped.entry(r.reason()).or_default() += 1,
+            Err(r) => *out.skipped.entry(r.into()).or_default() += 1,
         }
     }
 }
@@ -502,22 +587,22 @@ pub fn evn_selection_volumes(light: &[DVec3], v: DVec3) -> [ConvexVolume; 2] {
 
 /// Decides one EVn pair exactly: the events it casts (edge nearer first), or
 /// the skip reason.
-pub fn evn_events(scene: &Scene, vi: u32, ei: u32, pred: &Predicates) -> Result<Vec<EvnEvent>, &'static str> {
+pub fn evn_events(scene: &Scene, vi: u32, ei: u32, pred: &Predicates) -> Result<Vec<EvnEvent>, SkipReason> {
     let edge = &scene.adjacency.edges[ei as usize];
     if edge.wings.contains(&vi) {
-        return Err("shares_face");
+        return Err(SkipReason::SharesFace);
     }
     let [a, b] = edge_by_position(scene, ei);
     let p = scene.vertices[vi as usize];
     let wings = edge_wings(scene, ei);
     let npos: Vec<DVec3> = scene.adjacency.neighbors[vi as usize].iter().map(|&n| scene.vertices[n as usize]).collect();
     if !edge_tangent_from(pred, a, b, &wings, p) || !vertex_tangent(pred, a, b, p, &npos) {
-        return Err("not_tangent");
+        return Err(SkipReason::NotTangent);
     }
     let light = scene.light.vertices();
     let sides: Vec<Sign> = light.iter().map(|&l| pred.orient3d(p, a, b, l)).collect();
     if !(sides.contains(&Sign::Positive) && sides.contains(&Sign::Negative)) {
-        return Err("misses_light");
+        return Err(SkipReason::MissesLight);
     }
     let lp = scene.light.plane().expect("EVn needs a polygon light");
     let reference = edge
@@ -535,13 +620,13 @@ pub fn evn_events(scene: &Scene, vi: u32, ei: u32, pred: &Predicates) -> Result<
             Err(e) => unreachable!("a tangent EVn pair has a plane and a reference off it: {e:?}"),
         }
     }
-    if out.is_empty() { Err("no_valid_lines") } else { Ok(out) }
+    if out.is_empty() { Err(SkipReason::NoValidLines) } else { Ok(out) }
 }
 
 fn finish_evn(scene: &Scene, pairs: &mut Vec<(u32, u32)>, pred: &Predicates, out: &mut Enumeration) {
     pairs.sort_unstable();
     pairs.dedup();
-    let decided: Vec<Result<Vec<EvnEvent>, &'static str>> =
+    let decided: Vec<Result<Vec<EvnEvent>, SkipReason>> =
         pairs.par_iter().map(|&(v, e)| evn_events(scene, v, e, pred)).collect();
     for d in decided {
         match d {
@@ -560,7 +645,7 @@ fn evn_prefilter(scene: &Scene, pred: &Predicates, out: &mut Enumeration) -> (Ve
             if scene.adjacency.neighbors[vi].is_empty() {
                 false
             } else if !scene.light.in_front(scene.vertices[vi], pred) {
-                out.skip("behind_light");
+                out.skip(SkipReason::BehindLight);
                 false
             } else {
                 true
@@ -680,7 +765,7 @@ pub struct EeenEnumeration {
     /// The cast events, ordered by their edge indices (smallest first).
     pub events: Vec<EeenEvent>,
     /// Skipped combinations by reason.
-    pub skipped: BTreeMap<&'static str, u64>,
+    pub skipped: BTreeMap<SkipReason, u64>,
     /// Faces returned by the selection queries.
     pub pyramid_faces: u64,
     /// Events cast under a degenerate rule (planar fans).
@@ -844,7 +929,7 @@ fn finish_eeen(scene: &Scene, triples: &mut Vec<[u32; 3]>, pred: &Predicates, ou
                 out.degenerate += u64::from(ev.surface.fan.is_some());
                 out.events.push(ev);
             }
-            Err(r) => *out.skipped.entry(r.reason()).or_default() += 1,
+            Err(r) => *out.skipped.entry(r.into()).or_default() += 1,
         }
     }
 }

@@ -27,8 +27,8 @@ use crate::{Config, Curve, Generators, Progress};
 use glam::DVec3;
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
 use penumbra_events::{
-    EeeEvent, EeenEvent, EventClass, edge_by_position, edge_wings, eee_input, eee_selection_volume, eeen_input,
-    eeen_selection_volume, enumerate_eee, enumerate_eeen,
+    EeeEvent, EeenEvent, EventClass, SkipReason, edge_by_position, edge_wings, eee_input, eee_selection_volume,
+    eeen_input, eeen_selection_volume, enumerate_eee, enumerate_eeen,
 };
 use penumbra_geom::eee::{shaft_planes, tetrahedron_planes};
 use penumbra_geom::eeen::beyond_planes;
@@ -208,7 +208,7 @@ type BeyondCache = Keyed<u32, Vec<Plane>>;
 fn run_events<E: Sync>(
     class: EventClass,
     mut st: ClassStats,
-    skipped: &std::collections::BTreeMap<&'static str, u64>,
+    skipped: &std::collections::BTreeMap<SkipReason, u64>,
     events: &[E],
     cfg: &Config,
     progress: Option<&(dyn Fn(Progress) + Sync)>,
@@ -228,9 +228,7 @@ fn run_events<E: Sync>(
             r
         })
         .collect();
-    for (k, v) in skipped {
-        st.skipped.insert(k.to_string(), *v);
-    }
+    st.skipped.extend(skipped.iter().map(|(k, v)| (*k, *v)));
     let (mut away, mut adjacent, mut narrow, mut in_plane) = (0, 0, 0, 0);
     let mut curves = Vec::new();
     for r in results {
@@ -244,11 +242,11 @@ fn run_events<E: Sync>(
         narrow += r.narrow;
         curves.extend(r.curves);
     }
-    st.skipped.insert("adjacent_to_feature".into(), adjacent);
-    st.skipped.insert("interval_below_tolerance".into(), narrow);
-    st.skipped.insert("in_fan_plane".into(), in_plane);
+    st.skipped.insert(SkipReason::AdjacentToFeature, adjacent);
+    st.skipped.insert(SkipReason::IntervalBelowTolerance, narrow);
+    st.skipped.insert(SkipReason::InFanPlane, in_plane);
     if cfg.receivers != Receivers::All {
-        st.skipped.insert("receiver_faces_away".into(), away);
+        st.skipped.insert(SkipReason::ReceiverFacesAway, away);
     }
     (st, curves)
 }

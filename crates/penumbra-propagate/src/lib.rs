@@ -18,7 +18,7 @@ pub use report::{AccelInfo, ClassStats, Report, SceneInfo};
 
 use glam::DVec3;
 use penumbra_accel::{Accelerator, BruteForce, QueryStats, Scratch, WedgeQuery};
-use penumbra_events::{EventClass, PlanarEvent, enumerate_ev, enumerate_evn, enumerate_ve};
+use penumbra_events::{EventClass, PlanarEvent, SkipReason, enumerate_ev, enumerate_evn, enumerate_ve};
 use penumbra_geom::visibility::{Piece, all_occluded, occluders_may_cover, solve};
 use penumbra_geom::{Lin, Mode, PendingFar, PlanarWedge, Predicates, PreparedPlane, RationalArc, Sign};
 use penumbra_scene::{ClassSpec, LightKind, Receivers, Scene};
@@ -291,7 +291,7 @@ impl ClassStats {
         self.refinement_steps += o.refinement_steps;
         self.seconds += o.seconds;
         for (k, v) in &o.skipped {
-            *self.skipped.entry(k.clone()).or_default() += v;
+            *self.skipped.entry(*k).or_default() += v;
         }
     }
 }
@@ -450,9 +450,7 @@ fn run_light(
             if class == EventClass::Evn {
                 st.pyramid_faces = Some(en.pyramid_faces);
             }
-            for (k, v) in &en.skipped {
-                st.skipped.insert(k.to_string(), *v);
-            }
+            st.skipped.extend(en.skipped.iter().map(|(k, v)| (*k, *v)));
             let (mut away, mut adjacent) = (0, 0);
             for r in results {
                 st.faces_tested += r.tested;
@@ -462,9 +460,9 @@ fn run_light(
                 adjacent += r.adjacent;
                 curves.extend(r.curves);
             }
-            st.skipped.insert("adjacent_to_feature".into(), adjacent);
+            st.skipped.insert(SkipReason::AdjacentToFeature, adjacent);
             if cfg.receivers != Receivers::All {
-                st.skipped.insert("receiver_faces_away".into(), away);
+                st.skipped.insert(SkipReason::ReceiverFacesAway, away);
             }
             st.seconds = t0.elapsed().as_secs_f64();
             out_classes.push((class, st));

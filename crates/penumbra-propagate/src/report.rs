@@ -17,11 +17,21 @@
 
 use crate::RunResult;
 use penumbra_accel::Accelerator;
+use penumbra_events::SkipReason;
 use penumbra_geom::Mode;
 use penumbra_scene::{Receivers, Scene};
 use serde::Serialize;
 use serde::ser::SerializeMap;
 use std::collections::BTreeMap;
+
+/// Skip counts as a JSON object keyed by the reasons' names.
+fn by_name<S: serde::Serializer>(m: &BTreeMap<SkipReason, u64>, s: S) -> Result<S::Ok, S::Error> {
+    let mut out = s.serialize_map(Some(m.len()))?;
+    for (k, v) in m {
+        out.serialize_entry(k.name(), v)?;
+    }
+    out.end()
+}
 
 /// Statistics of one event class (DESIGN §9).
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
@@ -44,7 +54,8 @@ pub struct ClassStats {
     /// Wall time of the class, seconds.
     pub seconds: f64,
     /// Skipped combinations (or curves, for `receiver_faces_away`) by reason.
-    pub skipped: BTreeMap<String, u64>,
+    #[serde(serialize_with = "by_name")]
+    pub skipped: BTreeMap<SkipReason, u64>,
 }
 
 /// The scene part of the report.
