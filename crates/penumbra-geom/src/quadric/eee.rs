@@ -26,7 +26,6 @@
 //! only at output.
 
 use crate::exact::{Lin, Pt};
-use crate::plane::Plane;
 use crate::predicates::{Ball, Expansion, Field, Predicates, Sign, V3, cross, diff, dot, orient3d_in};
 use glam::DVec3;
 
@@ -95,6 +94,8 @@ pub struct EeeSurface {
     /// (from its first endpoint in position order).
     pub fan: Option<f64>,
 }
+
+pub use super::volumes::{box_planes, shaft_planes, tetrahedron_planes};
 
 // Affine functions of q, by index.
 pub(crate) const D1: usize = 0;
@@ -665,29 +666,30 @@ fn clen(a: DVec3) -> f64 {
 #[derive(Clone, Debug)]
 pub struct Quadric {
     /// The local origin (global coordinates).
-    o: DVec3,
-    dq: DVec3,
+    pub(crate) o: DVec3,
+    /// The parameter edge's direction (`q(t) = o + t dq`).
+    pub(crate) dq: DVec3,
     /// The scene edges, local.
-    edges: [[DVec3; 2]; 2],
+    pub(crate) edges: [[DVec3; 2]; 2],
     /// Plane normals `n_i(t) = d_i × (q(t) − a_i)`: `[n_i(0), slope]`.
-    n: [[DVec3; 2]; 2],
+    pub(crate) n: [[DVec3; 2]; 2],
     /// Direction coefficients.
     pub w: [DVec3; 3],
     /// Moment coefficients (local origin).
     pub m: [DVec3; 3],
     /// Where the critical lines start.
-    source: Source,
+    pub(crate) source: Source,
 }
 
 /// The light plane in the local coordinates of origin `o`.
-fn local_light_plane(lp: &Lin, o: DVec3) -> FacePlane {
+pub(crate) fn local_light_plane(lp: &Lin, o: DVec3) -> FacePlane {
     let n = (lp.u[1] - lp.u[0]).cross(lp.w[1] - lp.w[0]);
     FacePlane { n, delta: -dot3(n, lp.p - o) }
 }
 
 /// Where the critical lines of a [`Quadric`] start (their light point).
 #[derive(Clone, Copy, Debug)]
-enum Source {
+pub(crate) enum Source {
     /// EEE: at the parameter point `q(t)` on the light edge.
     Edge,
     /// EEEn: at their hit point on the light plane (local); `q(t)` is a point
@@ -790,37 +792,6 @@ impl Quadric {
             d1[1] * n2[1] - d2[1] * n1[1],
         ];
         Quadric { o, dq, edges, n, w, m, source: Source::Edge }
-    }
-
-    /// The geometry of an EEEn surface: the quadric of its parameter edge
-    /// (in the light edge's place) and its two other scene edges, the lines
-    /// starting at the light plane. Far index 2 is the parameter edge.
-    pub fn eeen(inp: &crate::eeen::EeenInput) -> Quadric {
-        let mut q = Quadric::new(&inp.as_eee());
-        q.source = Source::Plane(local_light_plane(&inp.light_plane, q.o));
-        q
-    }
-
-    /// The geometry of an EEEn fan ([`crate::EeenFan`] with apex `apex`):
-    /// the lines from the light plane through `apex` and the point `q(t)` of
-    /// the parameter edge. Far indices as in [`Quadric::eeen`]: 0 for
-    /// `edges[1]` (the fan's other edge), 1 for `edges[2]` (the apex), 2 for
-    /// the parameter edge.
-    pub fn eeen_fan(inp: &crate::eeen::EeenInput, apex: DVec3) -> Quadric {
-        let [a, b] = inp.edges[0];
-        let o = a;
-        let dq = b - a;
-        let y = apex - o;
-        let edges = [inp.edges[1], inp.edges[2]].map(|[a, b]| [a - o, b - o]);
-        Quadric {
-            o,
-            dq,
-            edges,
-            n: [[DVec3::ZERO; 2]; 2],
-            w: [-y, dq, DVec3::ZERO],
-            m: [DVec3::ZERO, y.cross(dq), DVec3::ZERO],
-            source: Source::PlaneFan(local_light_plane(&inp.light_plane, o), y),
-        }
     }
 
     /// The geometry of an EEE fan (parallel scene edges, [`EeeSurface::fan`]):
@@ -1119,54 +1090,6 @@ impl Quadric {
         }
         let me = p.delta * q.n - q.delta * p.n;
         roots_in(self.side_poly(we, me), a, b, tol, out)
-    }
-}
-
-/// The outward planes of the convex hull of four points (a tetrahedron),
-/// inflated by a margin that covers the rounding of their computation; for a
-/// flat tetrahedron, the bounding box of the points (also inflated). See
-/// [`hull_planes`](crate::eeen::hull_planes).
-pub fn tetrahedron_planes(p: [DVec3; 4], pred: &Predicates) -> Vec<Plane> {
-    crate::eeen::hull_planes(&p, pred)
-}
-
-/// The six planes of the bounding box of `pts`, grown by `margin`.
-pub fn box_planes(pts: &[DVec3], margin: f64) -> Vec<Plane> {
-    let lo = pts.iter().fold(DVec3::splat(f64::INFINITY), |m, x| m.min(*x));
-    let hi = pts.iter().fold(DVec3::splat(f64::NEG_INFINITY), |m, x| m.max(*x));
-    let mut out = Vec::with_capacity(6);
-    for (k, axis) in [DVec3::X, DVec3::Y, DVec3::Z].into_iter().enumerate() {
-        out.push(Plane { n: axis, d: hi[k] + margin });
-        out.push(Plane { n: -axis, d: -lo[k] + margin });
-    }
-    out
-}
-
-/// Outward planes of a convex set that contains every point beyond scene edge
-/// `(a, b)` on the lines from the light edge `(q0, q1)` through it
-/// (`p + s (p − q)`, `s > 0`; DESIGN §5): the two planes through the light edge
-/// and each endpoint, and the two planes through the edge and each light
-/// endpoint. Planes that degenerate (coplanar inputs) are left out, which is
-/// conservative.
-pub fn shaft_planes(q: [DVec3; 2], e: [DVec3; 2], pred: &Predicates, out: &mut Vec<Plane>) {
-    let scale = q.iter().chain(e.iter()).fold(0.0f64, |m, x| m.max(x.abs().max_element()));
-    let margin = 1e-9 * scale.max(f64::MIN_POSITIVE);
-    let [q0, q1] = q;
-    let [a, b] = e;
-    // (plane through three points, a point that must be inside, or outside).
-    let cand: [([DVec3; 3], DVec3, bool); 4] =
-        [([q0, q1, a], b, true), ([q0, q1, b], a, true), ([a, b, q0], q1, false), ([a, b, q1], q0, false)];
-    for (tri, r, inside) in cand {
-        let s = pred.orient3d(tri[0], tri[1], tri[2], r);
-        if s.is_zero() {
-            continue;
-        }
-        if let Some(pl) = Plane::spanning(tri[0], tri[1], tri[2]) {
-            // Orient so that `r` is below (inside) or above (outside).
-            let below = s == Sign::Negative;
-            let pl = if below == inside { pl } else { Plane { n: -pl.n, d: -pl.d } };
-            out.push(pl.inflated(margin));
-        }
     }
 }
 

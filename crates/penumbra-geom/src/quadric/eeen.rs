@@ -37,12 +37,12 @@
 //! not cast (counted).
 
 use crate::eee::{
-    D1, D2, EeeInput, EeeInterval, M1, M2, N1, N2, R1, R2, WINGS, at_t, box_planes, parallel_in, quadratic_roots,
-    values_at_pair,
+    D1, D2, EeeInput, EeeInterval, M1, M2, N1, N2, Quadric, R1, R2, Source, WINGS, at_t, local_light_plane,
+    parallel_in, quadratic_roots, values_at_pair,
 };
 use crate::exact::Lin;
-use crate::plane::Plane;
-use crate::predicates::{Ball, Expansion, Field, Predicates, PreparedPlane, Sign, V3, cross, diff, dot, orient3d_in};
+use crate::predicates::{Ball, Expansion, Field, Predicates, Sign, V3, cross, diff, dot, orient3d_in};
+pub use crate::quadric::volumes::{beyond_planes, hull_planes};
 use glam::DVec3;
 use std::cell::OnceCell;
 
@@ -669,88 +669,35 @@ fn spreads(f: &Forms<f64>, intervals: &[EeenInterval]) -> [f64; 3] {
     out
 }
 
-/// The outward planes of the convex hull of `pts` (a handful of points: the
-/// light polygon and a scene edge — the EEEn selection pyramid and occluder
-/// volume), inflated by a margin that covers their rounding. Facets are found
-/// exactly (every triple whose plane has all points on one side); a flat set
-/// gives its inflated bounding box.
-pub fn hull_planes(pts: &[DVec3], pred: &Predicates) -> Vec<Plane> {
-    let scale = pts.iter().fold(0.0f64, |m, x| m.max(x.abs().max_element()));
-    let margin = 1e-9 * scale.max(f64::MIN_POSITIVE);
-    let n = pts.len();
-    let mut out: Vec<Plane> = Vec::new();
-    let mut flat = true;
-    for i in 0..n {
-        for j in i + 1..n {
-            for k in j + 1..n {
-                let (mut pos, mut neg) = (false, false);
-                // (The plane's normal once, then a dot product per point.)
-                let pp = PreparedPlane::new(pts[i], pts[j], pts[k]);
-                for (l, &p) in pts.iter().enumerate() {
-                    if l != i && l != j && l != k {
-                        match pred.orient3d_prepared(&pp, p) {
-                            Sign::Positive => pos = true,
-                            Sign::Negative => neg = true,
-                            Sign::Zero => {}
-                        }
-                    }
-                }
-                flat &= !(pos || neg);
-                if pos == neg {
-                    continue;
-                }
-                let Some(pl) = Plane::spanning(pts[i], pts[j], pts[k]) else { continue };
-                // orient > 0 is the side the normal points to: outward is away from the points.
-                let pl = if pos { Plane { n: -pl.n, d: -pl.d } } else { pl };
-                let pl = pl.inflated(margin);
-                if !out.iter().any(|q| (q.n - pl.n).length() < 1e-12 && (q.d - pl.d).abs() <= 1e-12 * scale) {
-                    out.push(pl);
-                }
-            }
-        }
+impl Quadric {
+    /// The geometry of an EEEn surface: the quadric of its parameter edge
+    /// (in the light edge's place) and its two other scene edges, the lines
+    /// starting at the light plane. Far index 2 is the parameter edge.
+    pub fn eeen(inp: &EeenInput) -> Quadric {
+        let mut q = Quadric::new(&inp.as_eee());
+        q.source = Source::Plane(local_light_plane(&inp.light_plane, q.o));
+        q
     }
-    if flat {
-        return box_planes(pts, margin);
-    }
-    out
-}
 
-/// Outward planes of a convex set that contains every point beyond scene edge
-/// `e` on the lines from the light polygon through it (`p + s (p − x)`, `p` on
-/// `e`, `x` in the light, `s > 0`): every plane through three of the points
-/// (at least one an endpoint of `e`) with the light on its inner side and `e`
-/// on its outer side bounds that set (`π(p + s(p − x)) = π(p) + s(π(p) − π(x))`).
-/// Planes with `e` and the light on one side are left out, which is conservative.
-pub fn beyond_planes(light: &[DVec3], e: [DVec3; 2], pred: &Predicates, out: &mut Vec<Plane>) {
-    let pts: smallvec::SmallVec<[DVec3; 10]> = e.iter().chain(light.iter()).copied().collect();
-    let scale = pts.iter().fold(0.0f64, |m, x| m.max(x.abs().max_element()));
-    let margin = 1e-9 * scale.max(f64::MIN_POSITIVE);
-    let n = pts.len();
-    for i in 0..2 {
-        for j in i + 1..n {
-            for k in j + 1..n {
-                let pp = PreparedPlane::new(pts[i], pts[j], pts[k]);
-                let side = |p: DVec3| pred.orient3d_prepared(&pp, p);
-                let ls: smallvec::SmallVec<[Sign; 8]> = light.iter().map(|&x| side(x)).collect();
-                let es = [side(e[0]), side(e[1])];
-                // Light ≤ 0 and edge ≥ 0 in one orientation, some point strictly off.
-                let fits = |s: i8| ls.iter().all(|x| x.as_i8() * s <= 0) && es.iter().all(|x| x.as_i8() * s >= 0);
-                let any_off = ls.iter().chain(es.iter()).any(|x| !x.is_zero());
-                let sgn = if fits(1) {
-                    1
-                } else if fits(-1) {
-                    -1
-                } else {
-                    continue;
-                };
-                if !any_off {
-                    continue;
-                }
-                let Some(pl) = Plane::spanning(pts[i], pts[j], pts[k]) else { continue };
-                // The set is on the positive side of orient · sgn: the outward normal points the other way.
-                let pl = if sgn > 0 { Plane { n: -pl.n, d: -pl.d } } else { pl };
-                out.push(pl.inflated(margin));
-            }
+    /// The geometry of an EEEn fan ([`crate::EeenFan`] with apex `apex`):
+    /// the lines from the light plane through `apex` and the point `q(t)` of
+    /// the parameter edge. Far indices as in [`Quadric::eeen`]: 0 for
+    /// `edges[1]` (the fan's other edge), 1 for `edges[2]` (the apex), 2 for
+    /// the parameter edge.
+    pub fn eeen_fan(inp: &EeenInput, apex: DVec3) -> Quadric {
+        let [a, b] = inp.edges[0];
+        let o = a;
+        let dq = b - a;
+        let y = apex - o;
+        let edges = [inp.edges[1], inp.edges[2]].map(|[a, b]| [a - o, b - o]);
+        Quadric {
+            o,
+            dq,
+            edges,
+            n: [[DVec3::ZERO; 2]; 2],
+            w: [-y, dq, DVec3::ZERO],
+            m: [DVec3::ZERO, y.cross(dq), DVec3::ZERO],
+            source: Source::PlaneFan(local_light_plane(&inp.light_plane, o), y),
         }
     }
 }
@@ -759,7 +706,8 @@ pub fn beyond_planes(light: &[DVec3], e: [DVec3; 2], pred: &Predicates, out: &mu
 mod tests {
     use super::*;
     use crate::Mode;
-    use crate::eee::{FacePlane, Quadric};
+    use crate::eee::FacePlane;
+    use crate::plane::Plane;
 
     /// Rulings of the hyperboloid x² + y² − z² = 1: family A at angle θ.
     fn ruling_a(theta: f64, s: f64) -> DVec3 {
