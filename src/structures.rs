@@ -4,10 +4,10 @@
 use glam::DVec3;
 use penumbra_accel::{Accelerator, BruteForce, Refined};
 use penumbra_bsp::BspTree;
-use penumbra_kdop::{KdopBvh, KdopParams, PlaneTest};
-use penumbra_obb::{ObbParams, ObbTree};
-use penumbra_octree::{NodeTest, Octree, OctreeParams};
-use penumbra_voxel::{VoxelGrid, VoxelParams};
+use penumbra_kdop::KdopBvh;
+use penumbra_obb::ObbTree;
+use penumbra_octree::Octree;
+use penumbra_voxel::VoxelGrid;
 
 /// The structure `penumbra run` uses without `--accel`: the fewest
 /// instructions for all five classes on the generated interior.
@@ -65,8 +65,14 @@ fn kv(spec: &str) -> Result<(String, Vec<(String, String)>), String> {
     Ok((name.to_string(), out))
 }
 
-fn num<T: std::str::FromStr>(spec: &str, k: &str, v: &str) -> Result<T, String> {
-    v.parse().map_err(|_| format!("`{spec}`: invalid value `{v}` for `{k}`"))
+/// A structure's own parameters from the pairs of `spec` (`refine` taken
+/// out): parsed and validated by the structure crate's `FromStr`.
+fn own_params<P: std::str::FromStr<Err = penumbra_accel::ParamError>>(
+    spec: &str,
+    params: &[(String, String)],
+) -> Result<P, String> {
+    let text: Vec<String> = params.iter().map(|(k, v)| format!("{k}={v}")).collect();
+    text.join(",").parse().map_err(|e| format!("`{spec}`: {e}"))
 }
 
 /// Builds the structure named by `spec` over `tris`. Every structure also
@@ -108,62 +114,10 @@ pub fn build(spec: &str, tris: &[[DVec3; 3]]) -> Result<Box<dyn Accelerator>, St
             }
             wrap!(BruteForce::build(tris))
         }
-        "voxel" => {
-            let mut p = VoxelParams::default();
-            for (k, v) in &params {
-                match k.as_str() {
-                    "res" => p.resolution = num(spec, k, v)?,
-                    _ => return unknown(k),
-                }
-            }
-            wrap!(VoxelGrid::try_build(tris, p).map_err(|e| format!("`{spec}`: {e}"))?)
-        }
-        "octree" => {
-            let mut p = OctreeParams::default();
-            for (k, v) in &params {
-                match k.as_str() {
-                    "max_faces" => p.max_faces = num(spec, k, v)?,
-                    "min_size" => p.min_size = num(spec, k, v)?,
-                    "test" => {
-                        p.test = match v.as_str() {
-                            "conservative" => NodeTest::Conservative,
-                            "tight" => NodeTest::Tight,
-                            _ => return Err(format!("`{spec}`: test must be conservative or tight")),
-                        }
-                    }
-                    _ => return unknown(k),
-                }
-            }
-            wrap!(Octree::try_build(tris, p).map_err(|e| format!("`{spec}`: {e}"))?)
-        }
-        "kdop" => {
-            let mut p = KdopParams::default();
-            for (k, v) in &params {
-                match k.as_str() {
-                    "k" => p.k = num(spec, k, v)?,
-                    "leaf" => p.leaf_size = num(spec, k, v)?,
-                    "test" => {
-                        p.test = match v.as_str() {
-                            "exact" => PlaneTest::Exact,
-                            "wrap" => PlaneTest::Wrap,
-                            _ => return Err(format!("`{spec}`: test must be exact or wrap")),
-                        }
-                    }
-                    _ => return unknown(k),
-                }
-            }
-            wrap!(KdopBvh::try_build(tris, p).map_err(|e| format!("`{spec}`: {e}"))?)
-        }
-        "obb" => {
-            let mut p = ObbParams::default();
-            for (k, v) in &params {
-                match k.as_str() {
-                    "leaf" => p.leaf_size = num(spec, k, v)?,
-                    _ => return unknown(k),
-                }
-            }
-            wrap!(ObbTree::build(tris, p))
-        }
+        "voxel" => wrap!(VoxelGrid::build(tris, own_params(spec, &params)?)),
+        "octree" => wrap!(Octree::build(tris, own_params(spec, &params)?)),
+        "kdop" => wrap!(KdopBvh::build(tris, own_params(spec, &params)?)),
+        "obb" => wrap!(ObbTree::build(tris, own_params(spec, &params)?)),
         "bsp" => {
             if let Some((k, _)) = params.first() {
                 return unknown(k);

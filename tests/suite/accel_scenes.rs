@@ -55,7 +55,7 @@ fn structures_validate_their_own_parameters() {
     use penumbra::voxel::{VoxelGrid, VoxelParams};
     let tris = scene("tiny/box.toml").triangle_positions();
     let e = KdopBvh::try_build(&tris, KdopParams { k: 7, ..KdopParams::default() }).unwrap_err();
-    assert_eq!(e, ParamError { param: "k", expected: "6, 14, 18 or 26", value: "7".into() });
+    assert_eq!(e, ParamError::Range { param: "k", expected: "6, 14, 18 or 26", value: "7".into() });
     assert_eq!(e.to_string(), "k must be 6, 14, 18 or 26, got 7");
     assert!(VoxelGrid::try_build(&tris, VoxelParams { resolution: 0 }).is_err());
     assert!(VoxelGrid::try_build(&tris, VoxelParams { resolution: 513 }).is_err());
@@ -70,4 +70,25 @@ fn structures_validate_their_own_parameters() {
     }
     // Valid parameters build.
     assert!(KdopBvh::try_build(&tris, KdopParams { k: 26, ..KdopParams::default() }).is_ok());
+    // Each structure's spelling round-trips through Display and FromStr, and
+    // is what the structure reports as its parameters.
+    let p: KdopParams = "k=18,test=wrap".parse().unwrap();
+    assert_eq!(p.to_string(), "k=18,leaf=1,test=wrap");
+    assert_eq!(p.to_string().parse::<KdopParams>().unwrap(), p);
+    assert_eq!(
+        penumbra::accel::Accelerator::params(&KdopBvh::build(&tris, p)),
+        p.to_string(),
+        "the structure reports its parameters in the same spelling"
+    );
+    let o: OctreeParams = "max_faces=4,min_size=0.125,test=tight".parse().unwrap();
+    assert_eq!(o.to_string().parse::<OctreeParams>().unwrap(), o);
+    assert_eq!("res=7".parse::<VoxelParams>().unwrap(), VoxelParams { resolution: 7 });
+    assert_eq!("leaf=3".parse::<penumbra::obb::ObbParams>().unwrap().leaf_size, 3);
+    assert_eq!("k=6,size=2".parse::<KdopParams>(), Err(ParamError::Unknown("size".into())));
+    assert_eq!("k".parse::<KdopParams>(), Err(ParamError::Syntax("k".into())));
+    assert_eq!("k=six".parse::<KdopParams>(), Err(ParamError::Invalid { param: "k".into(), value: "six".into() }));
+    assert_eq!(
+        penumbra::structures::build("kdop:k=6,size=2", &tris).err().as_deref(),
+        Some("`kdop:k=6,size=2`: unknown parameter `size`")
+    );
 }

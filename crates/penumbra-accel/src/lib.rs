@@ -32,16 +32,50 @@ pub mod util;
 use glam::DVec3;
 use penumbra_geom::Plane;
 
-/// A structure parameter outside its range (each structure's `Params::validate`).
+/// A structure's parameters that cannot be used (each structure's
+/// `Params::from_str` and `Params::validate`).
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("{param} must be {expected}, got {value}")]
-pub struct ParamError {
-    /// The parameter's name in the `name:params` spelling (`k`, `res`, …).
-    pub param: &'static str,
-    /// What it must be.
-    pub expected: &'static str,
-    /// What it was.
-    pub value: String,
+#[non_exhaustive]
+pub enum ParamError {
+    /// A value outside its range.
+    #[error("{param} must be {expected}, got {value}")]
+    Range {
+        /// The parameter's name in the `name:params` spelling (`k`, `res`, …).
+        param: &'static str,
+        /// What it must be.
+        expected: &'static str,
+        /// What it was.
+        value: String,
+    },
+    /// A value that does not parse.
+    #[error("invalid value `{value}` for `{param}`")]
+    Invalid {
+        /// The parameter.
+        param: String,
+        /// The value given.
+        value: String,
+    },
+    /// A parameter the structure does not have.
+    #[error("unknown parameter `{0}`")]
+    Unknown(String),
+    /// A part of the spelling that is not `key=value`.
+    #[error("`{0}` is not key=value")]
+    Syntax(String),
+}
+
+/// The `key=value` pairs of a parameter spelling such as `k=6,leaf=1`
+/// (empty parts ignored, spaces trimmed).
+pub fn key_values(s: &str) -> Result<Vec<(&str, &str)>, ParamError> {
+    s.split(',')
+        .map(str::trim)
+        .filter(|p| !p.is_empty())
+        .map(|p| p.split_once('=').map(|(k, v)| (k.trim(), v.trim())).ok_or_else(|| ParamError::Syntax(p.into())))
+        .collect()
+}
+
+/// The value `v` of parameter `param`, parsed.
+pub fn parse_value<T: std::str::FromStr>(param: &str, v: &str) -> Result<T, ParamError> {
+    v.parse().map_err(|_| ParamError::Invalid { param: param.into(), value: v.into() })
 }
 
 /// A planar wedge query: the wedge plane, and a union of convex regions of it,

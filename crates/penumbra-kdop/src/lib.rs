@@ -71,11 +71,50 @@ impl Default for KdopParams {
     }
 }
 
+/// The spelling of `kdop:…`: `k=6,leaf=1,test=exact`.
+impl std::fmt::Display for KdopParams {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let t = match self.test {
+            PlaneTest::Exact => "exact",
+            PlaneTest::Wrap => "wrap",
+        };
+        write!(f, "k={},leaf={},test={t}", self.k, self.leaf_size)
+    }
+}
+
+/// Parses `k=…,leaf=…,test=exact|wrap` (any subset, the rest default) and
+/// validates it.
+impl std::str::FromStr for KdopParams {
+    type Err = penumbra_accel::ParamError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        use penumbra_accel::{ParamError, parse_value};
+        let mut p = KdopParams::default();
+        for (k, v) in penumbra_accel::key_values(s)? {
+            match k {
+                "k" => p.k = parse_value(k, v)?,
+                "leaf" => p.leaf_size = parse_value(k, v)?,
+                "test" => {
+                    p.test = match v {
+                        "exact" => PlaneTest::Exact,
+                        "wrap" => PlaneTest::Wrap,
+                        _ => {
+                            return Err(ParamError::Range { param: "test", expected: "exact or wrap", value: v.into() });
+                        }
+                    }
+                }
+                _ => return Err(ParamError::Unknown(k.into())),
+            }
+        }
+        p.validate()?;
+        Ok(p)
+    }
+}
+
 impl KdopParams {
     /// Checks every parameter's range.
     pub fn validate(&self) -> Result<(), penumbra_accel::ParamError> {
         if ![6, 14, 18, 26].contains(&self.k) {
-            return Err(penumbra_accel::ParamError {
+            return Err(penumbra_accel::ParamError::Range {
                 param: "k",
                 expected: "6, 14, 18 or 26",
                 value: self.k.to_string(),
@@ -486,11 +525,7 @@ impl Accelerator for KdopBvh {
         "kdop"
     }
     fn params(&self) -> String {
-        let t = match self.params.test {
-            PlaneTest::Exact => "exact",
-            PlaneTest::Wrap => "wrap",
-        };
-        format!("k={},leaf={},test={t}", self.params.k, self.params.leaf_size)
+        self.params.to_string()
     }
     fn memory_bytes(&self) -> usize {
         std::mem::size_of::<Self>()

@@ -115,6 +115,28 @@ impl Default for ObbParams {
     }
 }
 
+/// The spelling of `obb:…`: `leaf=1`.
+impl std::fmt::Display for ObbParams {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "leaf={}", self.leaf_size)
+    }
+}
+
+/// Parses `leaf=…` (or nothing: the default).
+impl std::str::FromStr for ObbParams {
+    type Err = penumbra_accel::ParamError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let mut p = ObbParams::default();
+        for (k, v) in penumbra_accel::key_values(s)? {
+            match k {
+                "leaf" => p.leaf_size = penumbra_accel::parse_value(k, v)?,
+                _ => return Err(penumbra_accel::ParamError::Unknown(k.into())),
+            }
+        }
+        Ok(p)
+    }
+}
+
 /// The OBB tree.
 #[derive(Clone, Debug)]
 pub struct ObbTree {
@@ -267,7 +289,7 @@ impl Accelerator for ObbTree {
         "obb"
     }
     fn params(&self) -> String {
-        format!("leaf={}", self.params.leaf_size)
+        self.params.to_string()
     }
     fn memory_bytes(&self) -> usize {
         std::mem::size_of::<Self>()

@@ -64,11 +64,54 @@ impl Default for OctreeParams {
     }
 }
 
+/// The spelling of `octree:…`: `max_faces=8,min_size=0.00390625,test=conservative`.
+impl std::fmt::Display for OctreeParams {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let t = match self.test {
+            NodeTest::Conservative => "conservative",
+            NodeTest::Tight => "tight",
+        };
+        write!(f, "max_faces={},min_size={},test={t}", self.max_faces, self.min_size)
+    }
+}
+
+/// Parses `max_faces=…,min_size=…,test=conservative|tight` (any subset, the
+/// rest default) and validates it.
+impl std::str::FromStr for OctreeParams {
+    type Err = penumbra_accel::ParamError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        use penumbra_accel::{ParamError, parse_value};
+        let mut p = OctreeParams::default();
+        for (k, v) in penumbra_accel::key_values(s)? {
+            match k {
+                "max_faces" => p.max_faces = parse_value(k, v)?,
+                "min_size" => p.min_size = parse_value(k, v)?,
+                "test" => {
+                    p.test = match v {
+                        "conservative" => NodeTest::Conservative,
+                        "tight" => NodeTest::Tight,
+                        _ => {
+                            return Err(ParamError::Range {
+                                param: "test",
+                                expected: "conservative or tight",
+                                value: v.into(),
+                            });
+                        }
+                    }
+                }
+                _ => return Err(ParamError::Unknown(k.into())),
+            }
+        }
+        p.validate()?;
+        Ok(p)
+    }
+}
+
 impl OctreeParams {
     /// Checks every parameter's range.
     pub fn validate(&self) -> Result<(), penumbra_accel::ParamError> {
         if !(self.min_size > 0.0 && self.min_size <= 1.0) {
-            return Err(penumbra_accel::ParamError {
+            return Err(penumbra_accel::ParamError::Range {
                 param: "min_size",
                 expected: "in (0, 1]",
                 value: self.min_size.to_string(),
@@ -256,11 +299,7 @@ impl Accelerator for Octree {
         "octree"
     }
     fn params(&self) -> String {
-        let t = match self.params.test {
-            NodeTest::Conservative => "conservative",
-            NodeTest::Tight => "tight",
-        };
-        format!("max_faces={},min_size={},test={t}", self.params.max_faces, self.params.min_size)
+        self.params.to_string()
     }
     fn memory_bytes(&self) -> usize {
         std::mem::size_of::<Self>() + self.nodes.len() * std::mem::size_of::<Node>() + self.faces.len() * 4

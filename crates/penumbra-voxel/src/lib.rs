@@ -47,11 +47,34 @@ impl Default for VoxelParams {
     }
 }
 
+/// The spelling of `voxel:…`: `res=30`.
+impl std::fmt::Display for VoxelParams {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "res={}", self.resolution)
+    }
+}
+
+/// Parses `res=…` (or nothing: the default) and validates it.
+impl std::str::FromStr for VoxelParams {
+    type Err = penumbra_accel::ParamError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let mut p = VoxelParams::default();
+        for (k, v) in penumbra_accel::key_values(s)? {
+            match k {
+                "res" => p.resolution = penumbra_accel::parse_value(k, v)?,
+                _ => return Err(penumbra_accel::ParamError::Unknown(k.into())),
+            }
+        }
+        p.validate()?;
+        Ok(p)
+    }
+}
+
 impl VoxelParams {
     /// Checks every parameter's range.
     pub fn validate(&self) -> Result<(), penumbra_accel::ParamError> {
         if self.resolution == 0 || self.resolution > 512 {
-            return Err(penumbra_accel::ParamError {
+            return Err(penumbra_accel::ParamError::Range {
                 param: "res",
                 expected: "in 1..=512",
                 value: self.resolution.to_string(),
@@ -266,7 +289,7 @@ impl Accelerator for VoxelGrid {
         "voxel"
     }
     fn params(&self) -> String {
-        format!("res={}", self.params.resolution)
+        self.params.to_string()
     }
     fn memory_bytes(&self) -> usize {
         std::mem::size_of::<Self>() + self.start.len() * 4 + self.faces.len() * 4
