@@ -98,7 +98,11 @@ impl std::str::FromStr for KdopParams {
                         "exact" => PlaneTest::Exact,
                         "wrap" => PlaneTest::Wrap,
                         _ => {
-                            return Err(ParamError::Range { param: "test", expected: "exact or wrap", value: v.into() });
+                            return Err(ParamError::Range {
+                                param: "test",
+                                expected: "exact or wrap",
+                                value: v.into(),
+                            });
                         }
                     }
                 }
