@@ -671,3 +671,19 @@ fn closed_surface_shortcut_changes_no_value() {
         assert!(checked > 100);
     }
 }
+
+/// Three collinear curves on one wall (a VE curve, and two more of other
+/// events overlapping it and each other), computed in floating point so
+/// not exactly collinear: the overlap must not be taken for a crossing,
+/// which put one curve's label on a piece beyond its end.
+#[test]
+fn collinear_overlapping_curves_keep_their_own_pieces() {
+    let (x, y, z, w, h, d) =
+        (-2.437612859313854, 1.6075923180956426, -1.8589503729878243, 0.3, 0.16280655720439932, 0.9248965261817059);
+    let s = room_with_box(v(x, y, z), v(x + w, y + h, z + d));
+    let opt = MeshOptions::default();
+    let (mesh, _) = mesh_of(&s, &opt);
+    check_watertight(&mesh);
+    check_tiling(&s, &mesh);
+    check_curves_covered(&s, &mesh, &opt);
+}

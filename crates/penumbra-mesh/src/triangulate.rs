@@ -601,6 +601,11 @@ impl Points {
     }
 }
 
+/// The length of `b − a`: `orient(a, b, c)` over it is `c`'s distance from the line.
+fn orient_len(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (b[0] - a[0]).hypot(b[1] - a[1])
+}
+
 fn orient(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
     let co = |p: [f64; 2]| robust::Coord { x: p[0], y: p[1] };
     robust::orient2d(co(a), co(b), co(c))
@@ -614,6 +619,7 @@ fn orient(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
 /// check). Returns the segments, deduplicated, and counts.
 fn resolve_arrangement(points: &mut Points, mut segs: Vec<Seg>, stats: &mut MeshStats) -> Vec<Seg> {
     let snap = points.snap;
+
     for _round in 0..8 {
         let mut splits: Vec<Vec<(f64, u32)>> = vec![Vec::new(); segs.len()];
         // Proper crossings, by a sweep over the segments' x ranges.
@@ -641,6 +647,17 @@ fn resolve_arrangement(points: &mut Points, mut segs: Vec<Seg>, stats: &mut Mesh
                 let (o1, o2) = (orient(a, b, c), orient(a, b, d));
                 let (o3, o4) = (orient(c, d, a), orient(c, d, b));
                 if !(o1 * o2 < 0.0 && o3 * o4 < 0.0) {
+                    continue;
+                }
+                // Collinear overlapping segments (both ends of one within the
+                // snap distance of the other's line; computed points are
+                // rarely exactly collinear, so the signs can look like a
+                // crossing) do not cross: their overlap is resolved by the
+                // end points lying on each other, below. A "crossing" found
+                // here would sit at an arbitrary point of one of them.
+                let (lab, lcd) = (orient_len(a, b), orient_len(c, d));
+                let near = |o: f64, l: f64| o.abs() <= snap * l;
+                if (near(o1, lab) && near(o2, lab)) || (near(o3, lcd) && near(o4, lcd)) {
                     continue;
                 }
                 let ti = o3 / (o3 - o4);
