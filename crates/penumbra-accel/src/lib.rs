@@ -73,6 +73,20 @@ pub fn key_values(s: &str) -> Result<Vec<(&str, &str)>, ParamError> {
         .collect()
 }
 
+/// Parameters from their spelling: the defaults, then `set(params, key,
+/// value)` for each `key=value` pair (`set` answers
+/// [`ParamError::Unknown`] for a key the structure does not have).
+pub fn parse_params<P: Default>(
+    s: &str,
+    mut set: impl FnMut(&mut P, &str, &str) -> Result<(), ParamError>,
+) -> Result<P, ParamError> {
+    let mut p = P::default();
+    for (k, v) in key_values(s)? {
+        set(&mut p, k, v)?;
+    }
+    Ok(p)
+}
+
 /// The value `v` of parameter `param`, parsed.
 pub fn parse_value<T: std::str::FromStr>(param: &str, v: &str) -> Result<T, ParamError> {
     v.parse().map_err(|_| ParamError::Invalid { param: param.into(), value: v.into() })

@@ -88,8 +88,7 @@ impl std::str::FromStr for KdopParams {
     type Err = penumbra_accel::ParamError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         use penumbra_accel::{ParamError, parse_value};
-        let mut p = KdopParams::default();
-        for (k, v) in penumbra_accel::key_values(s)? {
+        let p = penumbra_accel::parse_params(s, |p: &mut KdopParams, k, v| {
             match k {
                 "k" => p.k = parse_value(k, v)?,
                 "leaf" => p.leaf_size = parse_value(k, v)?,
@@ -108,7 +107,8 @@ impl std::str::FromStr for KdopParams {
                 }
                 _ => return Err(ParamError::Unknown(k.into())),
             }
-        }
+            Ok(())
+        })?;
         p.validate()?;
         Ok(p)
     }

@@ -126,13 +126,13 @@ impl std::fmt::Display for ObbParams {
 impl std::str::FromStr for ObbParams {
     type Err = penumbra_accel::ParamError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let mut p = ObbParams::default();
-        for (k, v) in penumbra_accel::key_values(s)? {
+        let p = penumbra_accel::parse_params(s, |p: &mut ObbParams, k, v| {
             match k {
                 "leaf" => p.leaf_size = penumbra_accel::parse_value(k, v)?,
                 _ => return Err(penumbra_accel::ParamError::Unknown(k.into())),
             }
-        }
+            Ok(())
+        })?;
         Ok(p)
     }
 }

@@ -81,8 +81,7 @@ impl std::str::FromStr for OctreeParams {
     type Err = penumbra_accel::ParamError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         use penumbra_accel::{ParamError, parse_value};
-        let mut p = OctreeParams::default();
-        for (k, v) in penumbra_accel::key_values(s)? {
+        let p = penumbra_accel::parse_params(s, |p: &mut OctreeParams, k, v| {
             match k {
                 "max_faces" => p.max_faces = parse_value(k, v)?,
                 "min_size" => p.min_size = parse_value(k, v)?,
@@ -101,7 +100,8 @@ impl std::str::FromStr for OctreeParams {
                 }
                 _ => return Err(ParamError::Unknown(k.into())),
             }
-        }
+            Ok(())
+        })?;
         p.validate()?;
         Ok(p)
     }

@@ -58,13 +58,13 @@ impl std::fmt::Display for VoxelParams {
 impl std::str::FromStr for VoxelParams {
     type Err = penumbra_accel::ParamError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let mut p = VoxelParams::default();
-        for (k, v) in penumbra_accel::key_values(s)? {
+        let p = penumbra_accel::parse_params(s, |p: &mut VoxelParams, k, v| {
             match k {
                 "res" => p.resolution = penumbra_accel::parse_value(k, v)?,
                 _ => return Err(penumbra_accel::ParamError::Unknown(k.into())),
             }
-        }
+            Ok(())
+        })?;
         p.validate()?;
         Ok(p)
     }
