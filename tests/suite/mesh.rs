@@ -247,13 +247,19 @@ proptest! {
     #[test]
     fn random_box_rooms_are_watertight(x in -2.5f64..1.5, y in 0.3f64..2.5, z in -2.5f64..1.5,
                                        w in 0.3f64..1.5, h in 0.1f64..1.0, d in 0.3f64..1.5) {
-        let s = room_with_box(v(x, y, z), v(x + w, y + h, z + d));
-        let opt = MeshOptions::default();
-        let (mesh, _) = mesh_of(&s, &opt);
-        check_watertight(&mesh);
-        check_tiling(&s, &mesh);
-        check_curves_covered(&s, &mesh, &opt);
+        check_box_room(x, y, z, w, h, d);
     }
+}
+
+/// The room with a `w × h × d` box at `(x, y, z)`: watertight, tiled, every
+/// curve covered.
+fn check_box_room(x: f64, y: f64, z: f64, w: f64, h: f64, d: f64) {
+    let s = room_with_box(v(x, y, z), v(x + w, y + h, z + d));
+    let opt = MeshOptions::default();
+    let (mesh, _) = mesh_of(&s, &opt);
+    check_watertight(&mesh);
+    check_tiling(&s, &mesh);
+    check_curves_covered(&s, &mesh, &opt);
 }
 
 /// The form factor of an `x × y` rectangle at height 1 seen from below one
@@ -678,12 +684,12 @@ fn closed_surface_shortcut_changes_no_value() {
 /// which put one curve's label on a piece beyond its end.
 #[test]
 fn collinear_overlapping_curves_keep_their_own_pieces() {
-    let (x, y, z, w, h, d) =
-        (-2.437612859313854, 1.6075923180956426, -1.8589503729878243, 0.3, 0.16280655720439932, 0.9248965261817059);
-    let s = room_with_box(v(x, y, z), v(x + w, y + h, z + d));
-    let opt = MeshOptions::default();
-    let (mesh, _) = mesh_of(&s, &opt);
-    check_watertight(&mesh);
-    check_tiling(&s, &mesh);
-    check_curves_covered(&s, &mesh, &opt);
+    check_box_room(
+        -2.437612859313854,
+        1.6075923180956426,
+        -1.8589503729878243,
+        0.3,
+        0.16280655720439932,
+        0.9248965261817059,
+    );
 }

@@ -447,7 +447,8 @@ fn outlines(polys: &[Vec<[f64; 2]>]) -> Vec<Vec<[f64; 2]>> {
 
 /// Whether some witness point of the convex polygon `light` (counter-
 /// clockwise) lies farther than 1e-6 of its size outside every convex
-/// polygon of `covers` (either orientation), and inside `light` by as much:
+/// polygon of `covers` (counter-clockwise too, as the occluder parts are
+/// turned before they are kept), and inside `light` by as much:
 /// then a disc around it is visible. The witnesses: the centroid, and each
 /// vertex and edge midpoint moved a tenth of the way to the centroid.
 fn uncovered_witness(light: &[[f64; 2]], covers: &[Vec<[f64; 2]>]) -> bool {
@@ -455,17 +456,17 @@ fn uncovered_witness(light: &[[f64; 2]], covers: &[Vec<[f64; 2]>]) -> bool {
     let c = light.iter().fold([0.0, 0.0], |a, p| [a[0] + p[0] / m, a[1] + p[1] / m]);
     let size = light.iter().map(|p| (p[0] - c[0]).abs().max((p[1] - c[1]).abs())).fold(0.0, f64::max);
     let delta = 1e-6 * size;
-    // Signed distance of `w` inside the convex polygon `poly` (negative outside).
+    // Signed distance of `w` inside the counter-clockwise convex polygon
+    // `poly` (negative outside).
     let depth = |poly: &[[f64; 2]], w: [f64; 2]| -> f64 {
         let n = poly.len();
-        let orient = signed_area(poly).signum();
         let mut d = f64::INFINITY;
         for i in 0..n {
             let (a, b) = (poly[i], poly[(i + 1) % n]);
             let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
             let len = ex.hypot(ey);
             if len > 0.0 {
-                d = d.min(orient * (ex * (w[1] - a[1]) - ey * (w[0] - a[0])) / len);
+                d = d.min((ex * (w[1] - a[1]) - ey * (w[0] - a[0])) / len);
             }
         }
         d
