@@ -262,15 +262,21 @@ pub struct LightRun {
     pub curves: std::ops::Range<usize>,
 }
 
-/// Why light-scene `scene` (one light) casts nothing, if it does not.
-pub fn light_skip_reason(scene: &Scene, receivers: Receivers, pred: &Predicates) -> Option<&'static str> {
+/// Why light-scene `scene` (one light) casts nothing, if it does not;
+/// `facing_away` is its [`faces_facing_away`].
+pub fn light_skip_reason(
+    scene: &Scene,
+    receivers: Receivers,
+    facing_away: &[bool],
+    pred: &Predicates,
+) -> Option<&'static str> {
     if scene.light.kind() != LightKind::Polygon {
         return None;
     }
     if !scene.vertices.iter().any(|&v| scene.light.in_front(v, pred)) {
         return Some("scene_behind_light");
     }
-    if receivers != Receivers::All && faces_facing_away(scene, pred).iter().all(|&a| a) {
+    if receivers != Receivers::All && facing_away.iter().all(|&a| a) {
         return Some("no_receiver_faces_it");
     }
     None
@@ -346,9 +352,13 @@ pub fn run(
         } else {
             scene
         };
-        let skipped = light_skip_reason(one, cfg.receivers, &pred);
+        // The light's own predicates (its run reports their fallbacks), and
+        // its faces turned away, computed once for the skip and the run.
+        let light_pred = Predicates::new(cfg.mode);
+        let facing_away = faces_facing_away(one, &light_pred);
+        let skipped = light_skip_reason(one, cfg.receivers, &facing_away, &pred);
         let mut r = match skipped {
-            None => run_light(one, accel, cfg, progress)?,
+            None => run_light(one, accel, cfg, &light_pred, facing_away, progress)?,
             Some(_) => {
                 let classes = resolve_classes(one, &cfg.classes)?;
                 let threads = cfg.threads.unwrap_or_else(rayon::current_num_threads);
@@ -386,11 +396,14 @@ pub fn run(
     Ok(total)
 }
 
-/// [`run`] for a scene of one light.
+/// [`run`] for a scene of one light, through `pred`, with its
+/// [`faces_facing_away`].
 fn run_light(
     scene: &Scene,
     accel: &dyn Accelerator,
     cfg: &Config,
+    pred: &Predicates,
+    facing_away: Vec<bool>,
     progress: Option<&(dyn Fn(Progress) + Sync)>,
 ) -> Result<RunResult, PropagateError> {
     let classes = resolve_classes(scene, &cfg.classes)?;
@@ -403,15 +416,14 @@ fn run_light(
         .num_threads(threads)
         .build()
         .map_err(|e| PropagateError::Threads { threads, message: e.to_string() })?;
-    let pred = Predicates::new(cfg.mode);
-    let faces_away = receiving_faces_away(scene, cfg, &pred)?;
+    let faces_away = receiving_faces_away(facing_away, cfg)?;
     let planes: Vec<Lin> = (0..scene.triangles.len() as u32)
         .map(|f| {
             let [a, b, c] = scene.triangle(f);
             Lin::plane(a, b, c)
         })
         .collect();
-    let ctx = PlanarRun { scene, accel, pred: &pred, planes: &planes, faces_away: &faces_away, cfg };
+    let ctx = PlanarRun { scene, accel, pred, planes: &planes, faces_away: &faces_away, cfg };
     let mut out_classes = Vec::new();
     let mut curves = Vec::new();
     pool.install(|| {
@@ -419,16 +431,16 @@ fn run_light(
             let t0 = Instant::now();
             if class == EventClass::Eee || class == EventClass::Eeen {
                 let run = if class == EventClass::Eee { eee::run_eee } else { eee::run_eeen };
-                let (mut st, c) = run(scene, accel, &pred, &faces_away, cfg, progress);
+                let (mut st, c) = run(scene, accel, pred, &faces_away, cfg, progress);
                 st.seconds = t0.elapsed().as_secs_f64();
                 curves.extend(c);
                 out_classes.push((class, st));
                 continue;
             }
             let en = match class {
-                EventClass::Ve => enumerate_ve(scene, &pred),
-                EventClass::Ev => enumerate_ev(scene, &pred),
-                EventClass::Evn => enumerate_evn(scene, accel, &pred),
+                EventClass::Ve => enumerate_ve(scene, pred),
+                EventClass::Ev => enumerate_ev(scene, pred),
+                EventClass::Evn => enumerate_evn(scene, accel, pred),
                 _ => unreachable!("resolve_classes only returns implemented classes"),
             };
             if let Some(p) = progress {
@@ -472,10 +484,9 @@ fn run_light(
 }
 
 /// Per face: whether it receives no curves under `cfg.receivers` (other than
-/// `all`): its front faces away from every light point, or, for `visible`,
-/// the camera cannot see it.
-fn receiving_faces_away(scene: &Scene, cfg: &Config, pred: &Predicates) -> Result<Vec<bool>, PropagateError> {
-    let mut away = faces_facing_away(scene, pred);
+/// `all`): its front faces away from every light point (`away`, from
+/// [`faces_facing_away`]), or, for `visible`, the camera cannot see it.
+fn receiving_faces_away(mut away: Vec<bool>, cfg: &Config) -> Result<Vec<bool>, PropagateError> {
     if cfg.receivers == Receivers::Visible {
         let seen = cfg.visible_faces.as_ref().ok_or(PropagateError::NoVisibleFaces)?;
         if seen.len() != away.len() {
