@@ -519,6 +519,15 @@ fn extension(p: &Path) -> String {
     p.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase()
 }
 
+/// The view of `--image` (and of `--receivers visible`): the manifest's
+/// `[camera]`, else the automatic one at 960 × 720.
+fn picture_view(scene: &Scene) -> penumbra_mesh::render::View {
+    match &scene.camera {
+        Some(c) => penumbra_mesh::render::View::from_camera(c),
+        None => penumbra_mesh::render::View::auto(scene, 960, 720),
+    }
+}
+
 /// Builds, lights and writes the mesh and the picture of `--mesh` / `--image`.
 fn mesh_outputs(
     args: &RunArgs,
@@ -559,10 +568,7 @@ fn mesh_outputs(
         write_atomic(p, &bytes)?;
     }
     if let Some(p) = &args.image {
-        let view = match &scene.camera {
-            Some(c) => penumbra_mesh::render::View::from_camera(c),
-            None => penumbra_mesh::render::View::auto(scene, 960, 720),
-        };
+        let view = picture_view(scene);
         let img = penumbra_mesh::render::render(&mesh, lit.as_ref(), &view, args.image_curves);
         let mut bytes = Vec::new();
         img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
@@ -696,13 +702,8 @@ pub fn run(args: &RunArgs, show_progress: bool) -> Result<RunOutput, CliError> {
     }
     let specs = penumbra::structures::expand(&args.accel);
     // The faces the picture's camera may see, for `--receivers visible`.
-    let visible_faces = (receivers == Receivers::Visible).then(|| {
-        let view = match &scene.camera {
-            Some(c) => penumbra_mesh::render::View::from_camera(c),
-            None => penumbra_mesh::render::View::auto(&scene, 960, 720),
-        };
-        std::sync::Arc::new(penumbra_mesh::render::visible_faces(&scene, &view))
-    });
+    let visible_faces = (receivers == Receivers::Visible)
+        .then(|| std::sync::Arc::new(penumbra_mesh::render::visible_faces(&scene, &picture_view(&scene))));
     let cfg =
         Config { classes, mode, receivers, threads: args.threads, eee_tolerance: args.eee_tolerance, visible_faces };
     let bar = progress_bar(show_progress);
