@@ -112,8 +112,9 @@ pub fn light_mesh(
             None => sh.shade_mesh(mesh),
             Some(n) => sh.monte_carlo_lighting(mesh, n),
         };
+        regions.push(l.region.clone());
         match &mut total {
-            None => total = Some(l.clone()),
+            None => total = Some(l),
             Some(t) => {
                 for (e, x) in t.irradiance.iter_mut().zip(&l.irradiance) {
                     *e += x;
@@ -125,7 +126,6 @@ pub fn light_mesh(
                 t.evaluations += l.evaluations;
             }
         }
-        regions.push(l.region);
     }
     let mut total = total.expect("a scene has a light");
     if regions.len() > 1 {
