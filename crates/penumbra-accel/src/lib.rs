@@ -92,6 +92,21 @@ pub fn parse_value<T: std::str::FromStr>(param: &str, v: &str) -> Result<T, Para
     v.parse().map_err(|_| ParamError::Invalid { param: param.into(), value: v.into() })
 }
 
+/// The value `v` of the keyword parameter `param`: the choice named `v`
+/// (`expected` lists the names, for the error).
+pub fn parse_choice<T: Copy>(
+    param: &'static str,
+    v: &str,
+    choices: &[(&str, T)],
+    expected: &'static str,
+) -> Result<T, ParamError> {
+    choices.iter().find(|(name, _)| *name == v).map(|&(_, c)| c).ok_or_else(|| ParamError::Range {
+        param,
+        expected,
+        value: v.into(),
+    })
+}
+
 /// A planar wedge query: the wedge plane, and a union of convex regions of it,
 /// each given by planes it lies below (`n · x ≤ d`). An empty `regions` means the
 /// whole plane. A face can only matter when it touches the plane inside one of

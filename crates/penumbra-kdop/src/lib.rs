@@ -87,23 +87,14 @@ impl std::fmt::Display for KdopParams {
 impl std::str::FromStr for KdopParams {
     type Err = penumbra_accel::ParamError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        use penumbra_accel::{ParamError, parse_value};
+        use penumbra_accel::{ParamError, parse_choice, parse_value};
         let p = penumbra_accel::parse_params(s, |p: &mut KdopParams, k, v| {
             match k {
                 "k" => p.k = parse_value(k, v)?,
                 "leaf" => p.leaf_size = parse_value(k, v)?,
                 "test" => {
-                    p.test = match v {
-                        "exact" => PlaneTest::Exact,
-                        "wrap" => PlaneTest::Wrap,
-                        _ => {
-                            return Err(ParamError::Range {
-                                param: "test",
-                                expected: "exact or wrap",
-                                value: v.into(),
-                            });
-                        }
-                    }
+                    let choices = [("exact", PlaneTest::Exact), ("wrap", PlaneTest::Wrap)];
+                    p.test = parse_choice("test", v, &choices, "exact or wrap")?;
                 }
                 _ => return Err(ParamError::Unknown(k.into())),
             }

@@ -80,23 +80,14 @@ impl std::fmt::Display for OctreeParams {
 impl std::str::FromStr for OctreeParams {
     type Err = penumbra_accel::ParamError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        use penumbra_accel::{ParamError, parse_value};
+        use penumbra_accel::{ParamError, parse_choice, parse_value};
         let p = penumbra_accel::parse_params(s, |p: &mut OctreeParams, k, v| {
             match k {
                 "max_faces" => p.max_faces = parse_value(k, v)?,
                 "min_size" => p.min_size = parse_value(k, v)?,
                 "test" => {
-                    p.test = match v {
-                        "conservative" => NodeTest::Conservative,
-                        "tight" => NodeTest::Tight,
-                        _ => {
-                            return Err(ParamError::Range {
-                                param: "test",
-                                expected: "conservative or tight",
-                                value: v.into(),
-                            });
-                        }
-                    }
+                    let choices = [("conservative", NodeTest::Conservative), ("tight", NodeTest::Tight)];
+                    p.test = parse_choice("test", v, &choices, "conservative or tight")?;
                 }
                 _ => return Err(ParamError::Unknown(k.into())),
             }
