@@ -404,6 +404,85 @@ fn eee_with_parallel_scene_edges() {
     check_eee("EEE parallel edges", &[eee_t1(), t2], 1e-9, (3, 3, 3), &[("shares_vertex", 9), ("no_valid_lines", 6)]);
 }
 
+/// The faces the EEE event of light edge 0 and the scene edges `e` (as
+/// position pairs) meets, through every structure in both modes (they must
+/// agree), as triangles.
+fn eee_faces_of(s: &Scene, e: [[DVec3; 2]; 2]) -> Vec<[DVec3; 3]> {
+    let tris = s.triangle_positions();
+    let edge_of = |p: [DVec3; 2]| {
+        let idx = |x: DVec3| s.vertices.iter().position(|&y| y == x).unwrap() as u32;
+        let (a, b) = (idx(p[0]), idx(p[1]));
+        s.adjacency.edges.iter().position(|ed| ed.v == [a.min(b), a.max(b)]).unwrap() as u32
+    };
+    let want = [edge_of(e[0]), edge_of(e[1])];
+    let en = penumbra::events::enumerate_eee(
+        s,
+        &penumbra::accel::BruteForce::build(&tris),
+        &penumbra::geom::Predicates::new(Mode::Exact),
+    );
+    let ei = en
+        .events
+        .iter()
+        .position(|ev| ev.light_edge == 0 && (ev.edges == want || ev.edges == [want[1], want[0]]))
+        .expect("the event is cast") as u32;
+    let mut out: Option<Vec<[DVec3; 3]>> = None;
+    for mode in [Mode::Fast, Mode::Exact] {
+        for spec in penumbra::structures::ALL {
+            let a = penumbra::structures::build(spec, &tris).unwrap();
+            let cfg = Config {
+                classes: ClassSpec::List(vec![EventClass::Eee]),
+                mode,
+                threads: Some(1),
+                record_faces: true,
+                ..Config::default()
+            };
+            let r = run(s, a.as_ref(), &cfg, None).unwrap();
+            let got: Vec<[DVec3; 3]> =
+                r.classes[0].1.faces_met.iter().filter(|(e, _)| *e == ei).map(|&(_, f)| tris[f as usize]).collect();
+            match &out {
+                None => out = Some(got),
+                Some(w) => assert_eq!(&got, w, "{mode:?}, {spec}"),
+            }
+        }
+    }
+    out.unwrap()
+}
+
+#[test]
+fn eee_fan_meets_the_faces_lying_in_its_plane_where_they_overlap() {
+    // The planar fan of eee_with_parallel_scene_edges: light edge
+    // (−1,8,0)–(1,8,0), e1 = (0,4,±10) and A = (0.25,2,±1), parallel, in the
+    // plane P: x = (4 − y)/8, which meets the light edge at Y = (−0.5,8,0).
+    // Its lines run from Y through A's points (0.25,2,z), |z| ≤ 1; beyond A
+    // (y < 2) the line through (0.25,2,z) is at Y + s((0.25,2,z) − Y) with
+    // s = (8 − y)/6, so at y = 1.5 the fan spans |z| ≤ 13/12 and at y = 1,
+    // |z| ≤ 7/6. Two faces lying in P (x = 0.3125 at y = 1.5, x = 0.375 at
+    // y = 1): F_in = (0.3125,1.5,±0.5), (0.375,1,0) lies inside the fan
+    // region, so the closed fan meets it; F_out = (0.3125,1.5,3|4),
+    // (0.375,1,3.5) lies in P beyond the fan's side, so it does not.
+    let floor = facing([v(-6000.0, 0.0, -6000.0), v(6000.0, 0.0, -6000.0), v(0.0, 0.0, 6000.0)], DVec3::Y);
+    let t2 = facing([v(0.25, 2.0, -1.0), v(0.25, 2.0, 1.0), v(-0.25, 2.0, 0.0)], DVec3::Y);
+    let f_in = [v(0.3125, 1.5, -0.5), v(0.3125, 1.5, 0.5), v(0.375, 1.0, 0.0)];
+    let f_out = [v(0.3125, 1.5, 3.0), v(0.3125, 1.5, 4.0), v(0.375, 1.0, 3.5)];
+    let tris = vec![floor, eee_t1(), t2, f_in, f_out];
+    let light = Light::new(vec![v(-1.0, 8.0, 0.0), v(1.0, 8.0, 0.0)]).unwrap();
+    let s = Scene::build("fan plane", std::path::Path::new("fan plane"), &tris, light, None).unwrap();
+    let faces = eee_faces_of(&s, [[v(0.0, 4.0, -10.0), v(0.0, 4.0, 10.0)], [v(0.25, 2.0, -1.0), v(0.25, 2.0, 1.0)]]);
+    let has = |t: [DVec3; 3]| {
+        faces.iter().any(|f| {
+            let mut a = *f;
+            let mut b = t;
+            a.sort_by(|p, q| p.to_array().partial_cmp(&q.to_array()).unwrap());
+            b.sort_by(|p, q| p.to_array().partial_cmp(&q.to_array()).unwrap());
+            a == b
+        })
+    };
+    assert!(has(f_in), "{faces:?}");
+    assert!(!has(f_out), "{faces:?}");
+    // And the floor, where the fan's lines land (x = 0.5, |z| ≤ 4/3).
+    assert!(has(floor), "{faces:?}");
+}
+
 #[test]
 fn eee_with_nearly_parallel_scene_edges() {
     // T2' = (0.25,2,-1024), (0.25 + 2^-29, 2, 1024), (30,2,0): its long edge A'
@@ -424,12 +503,14 @@ fn eee_with_nearly_parallel_scene_edges() {
     let d = 2f64.powi(-29);
     let t2 = facing([v(0.25, 2.0, -1024.0), v(0.25 + d, 2.0, 1024.0), v(30.0, 2.0, 0.0)], DVec3::Y);
     // With the default tolerance (resolution 2e-9) the narrow interval is not
-    // resolved: no curve from it, counted. Curves 2, intersected 2.
+    // resolved: no curve from it, counted. The faces it meets are pure
+    // geometry, the same as at the fine tolerance below: curves 2,
+    // intersected 3.
     check_eee(
         "EEE nearly parallel edges",
         &[eee_t1(), t2],
         1e-9,
-        (3, 2, 2),
+        (3, 2, 3),
         &[("shares_vertex", 9), ("no_valid_lines", 6), ("interval_below_tolerance", 1)],
     );
     // With tolerance 1e-13 (resolution 2e-13) it is resolved: one more arc.

@@ -183,7 +183,15 @@ fn general_position_scene_is_invariant_under_rotation_and_scale() {
         assert_eq!(wide(&t), want_wide, "rotation and scale {scale}: resolvable EEE events");
         let (g, w) = (&got[2], &want[2]);
         assert_eq!(g.0, "EEE");
-        for (x, y) in [(g.1, w.1), (g.2, w.2), (g.3, w.3)] {
+        // Events and curves; not EEE `faces_intersected`: it is decided
+        // exactly for every event, the near-degenerate ones included (the
+        // split quads' nearly parallel edges, valid sets a few ulps wide),
+        // whose faces a rotation's rounding legitimately changes (264 → 241
+        // at scale 1). It is compared under exact transforms
+        // (general_position_scenes_are_invariant_under_exact_transforms) and,
+        // under rotations, on the strict general-position `tetra` scene
+        // (tests/suite/transform_proptest.rs).
+        for (x, y) in [(g.1, w.1), (g.2, w.2)] {
             assert!(
                 (x as f64 - y as f64).abs() <= 0.02 * y as f64 + fan_slack,
                 "rotation and scale {scale}: {g:?} vs {w:?} (fan slack {fan_slack})"

@@ -19,7 +19,8 @@
 //!   predicate mode, thread count, determinism of the JSON report;
 //! * `snapshots` — every committed scene's JSON report against
 //!   `tests/snapshots/` (regressions show as diffs);
-//! * `tiny_scenes` — the hand-derived tiny scenes, `auto` = all then filtered.
+//! * `tiny_scenes` — the hand-derived tiny scenes, `auto` = all then filtered;
+//! * `tolerance` — EEE / EEEn `faces_intersected` at every `eee_tolerance`.
 
 mod common;
 
@@ -36,4 +37,5 @@ mod mesh;
 mod obj_corpus;
 mod snapshots;
 mod tiny_scenes;
+mod tolerance;
 mod transform_proptest;

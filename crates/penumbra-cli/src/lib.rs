@@ -704,8 +704,15 @@ pub fn run(args: &RunArgs, show_progress: bool) -> Result<RunOutput, CliError> {
     // The faces the picture's camera may see, for `--receivers visible`.
     let visible_faces = (receivers == Receivers::Visible)
         .then(|| std::sync::Arc::new(penumbra_mesh::render::visible_faces(&scene, &picture_view(&scene))));
-    let cfg =
-        Config { classes, mode, receivers, threads: args.threads, eee_tolerance: args.eee_tolerance, visible_faces };
+    let cfg = Config {
+        classes,
+        mode,
+        receivers,
+        threads: args.threads,
+        eee_tolerance: args.eee_tolerance,
+        visible_faces,
+        record_faces: false,
+    };
     let bar = progress_bar(show_progress);
     let mut outcomes = Vec::new();
     let mut mesh = None;

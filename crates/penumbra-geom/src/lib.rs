@@ -31,7 +31,7 @@ pub mod quadric;
 
 pub use kernel::{exact, predicates};
 pub use planar::{visibility, wedge_triangle};
-pub use quadric::{eee, eeen};
+pub use quadric::{contact, eee, eeen};
 
 /// Helpers for this workspace's tests (deterministic random numbers and the
 /// property tests' case counts), shared by every crate's tests; not part of
@@ -67,6 +67,6 @@ pub use eee::{EeeInput, EeeInterval, EeeReject, EeeSurface, FacePlane, Hit, Quad
 pub use eeen::{EeenDecision, EeenFan, EeenInput, EeenInterval, EeenReject, EeenSurface};
 pub use exact::{Constraint, Lin, Pt};
 pub use plane::{Plane, Side};
-pub use predicates::{Expansion, Field, Interval, Mode, Predicates, PreparedPlane, Sign};
+pub use predicates::{Expansion, Field, Interval, Mode, Predicates, PreparedPlane, Rational, Sign};
 pub use visibility::{Piece, Span, Visibility};
 pub use wedge_triangle::{PendingFar, PlanarWedge, TriangleCut, WedgeError, WedgeKind};

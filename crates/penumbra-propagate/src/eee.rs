@@ -30,6 +30,7 @@ use penumbra_events::{
     EeeEvent, EeenEvent, EventClass, SkipReason, edge_by_position, edge_wings, eee_input, eee_selection_volume,
     eeen_input, eeen_selection_volume, enumerate_eee, enumerate_eeen,
 };
+use penumbra_geom::contact::{End, FanLines, LineBalls, Param, QuadricLines, RangePolys};
 use penumbra_geom::eee::{shaft_planes, tetrahedron_planes};
 use penumbra_geom::eeen::beyond_planes;
 use penumbra_geom::{EeeInterval, FacePlane, Hit, Plane, Predicates, PreparedPlane, Quadric, Sign, TriangleEdges};
@@ -47,6 +48,8 @@ struct EeeOut {
     steps: u64,
     narrow: u64,
     curves: Vec<Curve>,
+    /// The faces met, when the run records them.
+    faces: Vec<u32>,
 }
 
 /// A face's floating-point volume filter: may it receive (no plane of the
@@ -231,7 +234,8 @@ fn run_events<E: Sync>(
     st.skipped.extend(skipped.iter().map(|(k, v)| (*k, *v)));
     let (mut away, mut adjacent, mut narrow, mut in_plane) = (0, 0, 0, 0);
     let mut curves = Vec::new();
-    for r in results {
+    for (ei, r) in results.into_iter().enumerate() {
+        st.faces_met.extend(r.faces.iter().map(|&f| (ei as u32, f)));
         in_plane += r.in_fan_plane;
         st.faces_tested += r.tested;
         st.faces_intersected += r.intersected;
@@ -286,6 +290,10 @@ fn propagate_eeen_one(
         edge_ends: inp.edges.to_vec(),
         fan_plane: ev.surface.fan.map(|f| f.plane),
         light: Some(light),
+        exact: match &ev.surface.fan {
+            None => Exact::Lines(QuadricLines::Eeen(inp)),
+            Some(fan) => Exact::Fan(FanLines::Eeen { inp, c: fan.plane[2] }),
+        },
     };
     propagate_surface(ctx, &surface, buf)
 }
@@ -362,6 +370,10 @@ fn propagate_eee_one(
         edge_ends: inp.edges.to_vec(),
         fan_plane: ev.surface.fan.map(|_| [inp.edges[0][0], inp.edges[0][1], inp.edges[1][0]]),
         light: None,
+        exact: match ev.surface.fan {
+            None => Exact::Lines(QuadricLines::Eee(inp)),
+            Some(_) => Exact::Fan(FanLines::Eee { inp, far: ev.surface.intervals[0].far }),
+        },
     };
     propagate_surface(ctx, &surface, buf)
 }
@@ -402,6 +414,88 @@ struct Surface<'a> {
     /// EEEn: the light polygon the lines start from (EEE: `None`, the lines
     /// start on the light edge or at a fan's apex).
     light: Option<&'a [DVec3]>,
+    /// The exact lines, for the faces the surface meets.
+    exact: Exact<'a>,
+}
+
+/// A surface's exact critical lines ([`penumbra_geom::contact`]).
+enum Exact<'a> {
+    /// A regulus: tested line by line.
+    Lines(QuadricLines<'a>),
+    /// A planar fan: its region, for every face at once.
+    Fan(FanLines<'a>),
+}
+
+/// Valid intervals narrower than this are not culled by their own volumes.
+const CULL_MIN_WIDTH: f64 = 1e-7;
+
+/// Halvings of an interval's range for the cheap proofs, where undecided.
+const RANGE_DEPTH: u32 = 6;
+
+/// Ranges of doubles around a valid interval, for the cheap proofs of the
+/// faces' contact: `outer` holds the exact interval, `inner` (when known)
+/// lies in it; and the critical line in balls.
+#[derive(Clone, Copy)]
+struct Ranges<'a> {
+    outer: (f64, f64),
+    inner: Option<(f64, f64)>,
+    line: &'a LineBalls,
+}
+
+/// Whether the closed face `tri` meets a regulus over the closed interval
+/// `iv` beyond its far edge, exactly.
+///
+/// Cheap proofs first, when the ranges are known: the outer range and its
+/// pieces, each decided at once where every contact sign is constant on it
+/// ([`RangePolys::over`]): "no" on every piece is the answer, "yes" on a
+/// piece inside the interval is too; a piece left open is tried at its
+/// middle (a ball proof, or the exact line, when the middle lies in the
+/// interval). Otherwise the exact decision over the whole interval
+/// ([`QuadricLines::meets_over`]).
+fn regulus_meets(
+    lines: &QuadricLines,
+    tri: &[DVec3; 3],
+    iv: &EeeInterval,
+    ranges: Option<Ranges>,
+    pred: &Predicates,
+) -> bool {
+    if let Some(Ranges { outer: (lo, hi), inner, line }) = ranges {
+        let polys = RangePolys::of(line, tri);
+        if let Some(b) = polys.over(lo, hi) {
+            return b;
+        }
+        let inside = |a: f64, b: f64| inner.is_some_and(|(ia, ib)| ia <= a && b <= ib);
+        // Pieces halved where undecided, down to `RANGE_DEPTH` halvings.
+        let mut open: Vec<f64> = Vec::new();
+        let mut stack: Vec<(f64, f64, u32)> = vec![(lo, hi, 0)];
+        while let Some((a, b, depth)) = stack.pop() {
+            match polys.over(a, b) {
+                Some(false) => {}
+                Some(true) if inside(a, b) => return true,
+                _ => {
+                    let m = 0.5 * (a + b);
+                    if depth < RANGE_DEPTH && m > a && m < b {
+                        stack.push((m, b, depth + 1));
+                        stack.push((a, m, depth + 1));
+                    } else {
+                        open.push(m);
+                    }
+                }
+            }
+        }
+        if open.is_empty() {
+            return false;
+        }
+        for &m in &open {
+            let in_interval = inside(m, m) || lines.contains(m, iv.ends, pred);
+            if in_interval
+                && (polys.over(m, m) == Some(true) || lines.meets_at(Param::End(End::At(m)), iv.far, tri, pred))
+            {
+                return true;
+            }
+        }
+    }
+    lines.meets_over(iv.ends, iv.far, tri, pred)
 }
 
 /// Floating-point volumes that contain every critical line of `sf` over the
@@ -498,6 +592,8 @@ struct Cand {
     seg: Option<[DVec3; 2]>,
     /// The volume filter, as far as it was needed.
     filter: VolumeFilter,
+    /// The surface meets it (found in an earlier interval).
+    met: bool,
 }
 
 /// What every event of a quadric class is propagated against: the scene and
@@ -539,20 +635,26 @@ fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -
     // Each face once; and only faces inside the occluder or the receiver
     // volume of some interval wide enough to resolve (the floating-point
     // filter every structure gets, before any per-face preparation).
+    // (Every interval, however narrow: the faces a surface meets do not
+    // depend on how finely its visibility is resolved.)
     let wide = |iv: &EeeInterval| iv.t[1] - iv.t[0] >= res;
+    // (Not for intervals narrower than `CULL_MIN_WIDTH`: the volume of lines
+    // that nearly coincide is a sliver whose planes rounding tilts by more
+    // than their margin, so it could cull faces the exact lines meet.)
     let culls: Vec<Option<[Vec<Plane>; 2]>> = sf
         .intervals
         .iter()
-        .map(|iv| if wide(iv) { interval_volumes(sf, iv.t[0], iv.t[1], iv.far, pred) } else { None })
+        .map(|iv| {
+            (iv.t[1] - iv.t[0] >= CULL_MIN_WIDTH)
+                .then(|| interval_volumes(sf, iv.t[0], iv.t[1], iv.far, pred))
+                .flatten()
+        })
         .collect();
     let culled_at = |k: usize, tri: &[DVec3; 3]| {
         culls[k].as_ref().is_some_and(|[near, beyond]| outside_volume(tri, near) && outside_volume(tri, beyond))
     };
     scratch.begin(scene.triangles.len());
-    cands.retain(|&f| {
-        scratch.first_visit(f)
-            && sf.intervals.iter().enumerate().any(|(k, iv)| wide(iv) && !culled_at(k, &table.tri[f as usize]))
-    });
+    cands.retain(|&f| scratch.first_visit(f) && (0..sf.intervals.len()).any(|k| !culled_at(k, &table.tri[f as usize])));
     // In position order, then by number (duplicate triangles): the faces kept
     // per interval, hence receivers, inherit it, so the crossings of receiver
     // pairs and the choice between receivers at equal depth (coplanar
@@ -605,11 +707,26 @@ fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -
             _ => FanContact::Crosses,
         }
     };
+    let mut intersected: Vec<u32> = Vec::new();
+    // The critical lines in balls, per far index, for the faces' range proofs.
+    let line_balls: [std::cell::OnceCell<LineBalls>; 3] = Default::default();
     for &f in cands.iter() {
         let tri = table.tri[f as usize];
-        if adjacent.binary_search(&f).is_ok() || holds_an_edge(&table.plane[f as usize]) {
+        // (Not a face lying in a fan's plane: it meets the fan where it
+        // overlaps the fan's region, which its edges' adjacency does not
+        // decide.)
+        let in_plane =
+            fan_plane.as_ref().is_some_and(|fp| tri.iter().all(|&x| pred.orient3d_prepared(fp, x).is_zero()));
+        if !in_plane && (adjacent.binary_search(&f).is_ok() || holds_an_edge(&table.plane[f as usize])) {
             out.adjacent += 1;
             continue;
+        }
+        // A fan meets a face where its region does, decided exactly here for
+        // every face (those in its plane included).
+        if let Exact::Fan(fan) = &sf.exact
+            && sf.intervals.iter().any(|iv| fan.meets(iv.ends, iv.far, &tri, pred))
+        {
+            intersected.push(f);
         }
         let seg = match fan_contact(&tri) {
             FanContact::None => {
@@ -619,7 +736,7 @@ fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -
             FanContact::Edge(e) => Some(e),
             FanContact::Crosses => None,
         };
-        faces.push(Cand { face: f, tri, seg, filter: VolumeFilter::default() });
+        faces.push(Cand { face: f, tri, seg, filter: VolumeFilter::default(), met: false });
     }
     out.tested = faces.len() as u64;
     // The same floating-point filter for every structure: a face counts as a
@@ -646,19 +763,32 @@ fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -
         faces.retain(|c| recv_of(c) || (0..3).any(|k| occ_of(c, k)));
     }
     let mut hits: Vec<Hit> = Vec::new();
-    let mut intersected: Vec<u32> = Vec::new();
     let mut own: Vec<f64> = Vec::new();
     let mut global: Vec<f64> = Vec::new();
     let mut sub: Vec<f64> = Vec::new();
     // (One interval: the filter above was its cull.)
     let single = sf.intervals.len() == 1;
     for (k, iv) in sf.intervals.iter().enumerate() {
-        let EeeInterval { t: [ta, tb], far } = *iv;
-        if !wide(iv) {
-            // Narrower than the refinement can resolve: no curves (counted).
+        let EeeInterval { t: [ta, tb], far, .. } = *iv;
+        // Narrower than the refinement can resolve: the faces it meets, but
+        // no curves (counted).
+        let resolved = wide(iv);
+        if !resolved {
             out.narrow += 1;
-            continue;
         }
+        // A range holding the exact interval (its ends are roots located
+        // in floating point), for the cheap proofs of the faces' contact.
+        let range = match &sf.exact {
+            Exact::Lines(lines) => {
+                let pad = 1e-12 * (1.0 + ta.abs().max(tb.abs()));
+                let (lo, hi) = (ta - pad, tb + pad);
+                let line = line_balls[far].get_or_init(|| lines.line_balls(far));
+                let inner = (ta + pad, tb - pad);
+                let inner = (inner.0 < inner.1 && lines.covers(iv.ends, inner.0, inner.1, pred)).then_some(inner);
+                lines.within(iv.ends, lo, hi, pred).then_some(Ranges { outer: (lo, hi), inner, line })
+            }
+            Exact::Fan(_) => None,
+        };
         // Per face: its own breakpoints; keep the faces hit somewhere. Faces
         // outside both volumes of this interval's lines are not hit at all.
         let mut kept: Vec<Kept> = Vec::new();
@@ -670,6 +800,20 @@ fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -
                 continue;
             }
             if !single && culled_at(k, &c.tri) {
+                continue;
+            }
+            // Whether the surface meets the face: pure geometry, decided before
+            // any floating-point screen of the curves (the regulus's exact
+            // lines; a fan was decided above).
+            if let Exact::Lines(lines) = &sf.exact
+                && !c.met
+                && recv_of(c)
+                && regulus_meets(lines, &c.tri, iv, range, pred)
+            {
+                c.met = true;
+                intersected.push(f);
+            }
+            if !resolved {
                 continue;
             }
             let tri = quad.local_triangle(&c.tri);
@@ -694,27 +838,13 @@ fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -
             }
             c.filter.known = true;
             let c = &*c;
-            let mut hit = false;
-            let mut beyond = false;
-            for h in &hits {
-                match filtered(*h, || recv_of(c), || occ_of(c, far)) {
-                    Hit::Miss => {}
-                    Hit::Near => hit = true,
-                    Hit::Beyond(_) => {
-                        hit = true;
-                        beyond = true;
-                    }
-                }
-            }
-            if beyond {
-                intersected.push(f);
-            }
+            let hit = hits.iter().any(|h| filtered(*h, || recv_of(c), || occ_of(c, far)) != Hit::Miss);
             if hit {
                 global.extend_from_slice(&own);
                 kept.push(Kept { cand: ci, plane: pl, edges });
             }
         }
-        if kept.is_empty() {
+        if !resolved || kept.is_empty() {
             continue;
         }
         global.sort_by(f64::total_cmp);
@@ -829,5 +959,8 @@ fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -
     intersected.sort_unstable();
     intersected.dedup();
     out.intersected = intersected.len() as u64;
+    if cfg.record_faces {
+        out.faces = intersected;
+    }
     out
 }

@@ -79,6 +79,9 @@ pub struct Config {
     /// (required then; faces it cannot see receive no curves, counted as
     /// `receiver_faces_away`).
     pub visible_faces: Option<std::sync::Arc<Vec<bool>>>,
+    /// Record, per EEE / EEEn event, the faces its surface meets
+    /// ([`ClassStats::faces_met`]); off, a run keeps only their count.
+    pub record_faces: bool,
 }
 
 impl Config {
@@ -112,6 +115,7 @@ impl Default for Config {
             threads: None,
             eee_tolerance: DEFAULT_EEE_TOLERANCE,
             visible_faces: None,
+            record_faces: false,
         }
     }
 }
@@ -295,6 +299,7 @@ impl ClassStats {
         };
         self.degenerate += o.degenerate;
         self.refinement_steps += o.refinement_steps;
+        self.faces_met.extend_from_slice(&o.faces_met);
         self.seconds += o.seconds;
         for (k, v) in &o.skipped {
             *self.skipped.entry(*k).or_default() += v;

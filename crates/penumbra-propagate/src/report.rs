@@ -56,6 +56,12 @@ pub struct ClassStats {
     /// Skipped combinations (or curves, for `receiver_faces_away`) by reason.
     #[serde(serialize_with = "by_name")]
     pub skipped: BTreeMap<SkipReason, u64>,
+    /// EEE / EEEn with [`crate::Config::record_faces`]: the (event, face)
+    /// pairs counted in `faces_intersected`, in event order (event indices of
+    /// the class's enumeration for one light; a sum over lights holds every
+    /// light's pairs). Empty otherwise; not in the JSON report.
+    #[serde(skip)]
+    pub faces_met: Vec<(u32, u32)>,
 }
 
 /// The scene part of the report.

@@ -25,6 +25,7 @@
 //! as exact-form rational quadratic arcs ([`RationalArc`]); polylines are made
 //! only at output.
 
+pub use crate::contact::End;
 use crate::exact::{Lin, Pt};
 use crate::predicates::{Ball, Expansion, Field, Predicates, Sign, V3, cross, diff, dot, orient3d_in};
 use glam::DVec3;
@@ -78,6 +79,10 @@ pub struct EeeInterval {
     pub t: [f64; 2],
     /// Which scene edge (0 or 1) is farther from the light along the lines.
     pub far: usize,
+    /// The exact ends: the roots of the affine conditions that bound the
+    /// interval (the surface's numbering), or doubles where the end is 0 or 1
+    /// or known only in floating point ([`crate::contact`]).
+    pub ends: [End; 2],
 }
 
 /// A cast EEE surface: its exact valid parameter set.
@@ -110,7 +115,7 @@ pub(crate) const WINGS: usize = 8;
 
 /// The light-side form `h`: the light plane, or for a segment light a plane
 /// through the segment (the sign then only has to agree between the edges).
-fn h_form(inp: &EeeInput) -> Lin {
+pub(crate) fn h_form(inp: &EeeInput) -> Lin {
     match inp.light_plane {
         Some(l) => l,
         None => {
@@ -194,6 +199,13 @@ impl<T: Field> Fixed<T> {
             }
         }
     }
+}
+
+/// The exact end of an elementary interval bounded by `k` (an affine
+/// function's index, or `usize::MAX` / `usize::MAX - 1` for 0 and 1) at the
+/// double `t`.
+fn end_of(k: usize, t: f64) -> End {
+    if k >= usize::MAX - 1 { End::At(t) } else { End::Root(k as u32) }
 }
 
 fn sgn<T: Field>(x: &T) -> Option<Sign> {
@@ -386,10 +398,14 @@ impl EeeSurface {
         for (s, e, far) in raw {
             let t = [t_of(s), t_of(e)];
             let t = [t[0], t[1].max(t[0])];
+            let ends = [end_of(s, t[0]), end_of(e, t[1])];
             match intervals.last_mut() {
                 // Adjacent elementary intervals (sharing a root) with the same order merge.
-                Some(last) if last.far == far && last.t[1] == t[0] => last.t[1] = t[1],
-                _ => intervals.push(EeeInterval { t, far }),
+                Some(last) if last.far == far && last.t[1] == t[0] => {
+                    last.t[1] = t[1];
+                    last.ends[1] = ends[1];
+                }
+                _ => intervals.push(EeeInterval { t, far, ends }),
             }
         }
         if intervals.is_empty() {
@@ -404,15 +420,15 @@ impl EeeSurface {
 }
 
 /// The affine functions of a fan at one point `p` of its far edge.
-struct FanValues {
-    q: [DVec3; 2],
-    near: [DVec3; 2],
-    h: Lin,
-    p: DVec3,
+pub(crate) struct FanValues {
+    pub(crate) q: [DVec3; 2],
+    pub(crate) near: [DVec3; 2],
+    pub(crate) h: Lin,
+    pub(crate) p: DVec3,
 }
 
 impl FanValues {
-    fn eval<T: Field>(&self) -> Vec<T> {
+    pub(crate) fn eval<T: Field>(&self) -> Vec<T> {
         let [q0, q1] = self.q;
         vec![
             orient3d_in::<T>(q0, q1, self.p, self.near[0]),
@@ -503,9 +519,13 @@ fn fan_surface(inp: &EeeInput, pred: &Predicates) -> Result<EeeSurface, EeeRejec
     let mut intervals: Vec<EeeInterval> = Vec::new();
     for (s, e, ()) in raw {
         let t = [u_of(s), u_of(e).max(u_of(s))];
+        let ends = [end_of(s, t[0]), end_of(e, t[1])];
         match intervals.last_mut() {
-            Some(last) if last.t[1] == t[0] => last.t[1] = t[1],
-            _ => intervals.push(EeeInterval { t, far }),
+            Some(last) if last.t[1] == t[0] => {
+                last.t[1] = t[1];
+                last.ends[1] = ends[1];
+            }
+            _ => intervals.push(EeeInterval { t, far, ends }),
         }
     }
     if intervals.is_empty() {
@@ -989,6 +1009,58 @@ impl Quadric {
         }
         let den = dot3(pl.n, dir);
         Hit::at_depth(-(dot3(pl.n, q) + pl.delta) / den)
+    }
+
+    /// Whether the critical line at `t` meets the local triangle beyond the
+    /// far edge, where that stands with a wide margin: no when two side
+    /// products have opposite signs, or when the line crosses the plane at a
+    /// wide angle at a depth below 1; yes when all three side products have
+    /// one sign and the depth is above 1 — each side product 10⁻⁹ of its
+    /// terms away from zero, the depth 10⁻⁹ away from 1. `None` otherwise (a
+    /// contact, a graze, a line nearly in the plane, a hit near the far edge:
+    /// left to the exact test of [`crate::contact`]).
+    pub fn beyond_certain(&self, t: f64, far: usize, edges: &TriangleEdges, pl: &FacePlane) -> Option<bool> {
+        let (q, dir) = self.line_local(t, far);
+        if !(q.is_finite() && dir.is_finite()) {
+            return None;
+        }
+        let m = q.cross(dir);
+        let (ldir, lm) = (clen(dir), clen(m));
+        let (mut pos, mut neg, mut near) = (0, 0, 0);
+        for k in 0..3 {
+            let (rs, sr) = (edges.rs[k], edges.sr[k]);
+            let v = dot3(dir, rs) + dot3(sr, m);
+            let margin = 1e-9 * (ldir * edges.len[k][0] + edges.len[k][1] * lm);
+            if v > margin {
+                pos += 1;
+            } else if v < -margin {
+                neg += 1;
+            } else {
+                near += 1;
+            }
+        }
+        if pos > 0 && neg > 0 {
+            return Some(false);
+        }
+        let den = dot3(pl.n, dir);
+        if den.abs() <= 1e-9 * clen(pl.n) * ldir {
+            return None;
+        }
+        let s = -(dot3(pl.n, q) + pl.delta) / den;
+        if !s.is_finite() || (s - 1.0).abs() <= 1e-9 {
+            return None;
+        }
+        if s < 1.0 {
+            return Some(false);
+        }
+        (near == 0).then_some(true)
+    }
+
+    /// Whether the critical line at `t` crosses the (local) plane `pl` at a
+    /// wide angle (10⁻⁹ of the lengths): certainly not lying in it.
+    pub fn transverse(&self, t: f64, far: usize, pl: &FacePlane) -> bool {
+        let (_, dir) = self.line_local(t, far);
+        dot3(pl.n, dir).abs() > 1e-9 * clen(pl.n) * clen(dir)
     }
 
     /// Classifies the hit of the critical line at `t` on the segment `(r, s)`

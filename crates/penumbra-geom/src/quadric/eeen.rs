@@ -37,7 +37,7 @@
 //! not cast (counted).
 
 use crate::eee::{
-    D1, D2, EeeInput, EeeInterval, M1, M2, N1, N2, Quadric, R1, R2, Source, WINGS, at_t, local_light_plane,
+    D1, D2, EeeInput, EeeInterval, End, M1, M2, N1, N2, Quadric, R1, R2, Source, WINGS, at_t, local_light_plane,
     parallel_in, quadratic_roots, values_at_pair,
 };
 use crate::exact::Lin;
@@ -489,10 +489,10 @@ impl EeenSurface {
 /// 1), each decided at its middle (or, where a condition vanishes there, at
 /// a quarter or three quarters), adjacent cells with the same farthest edge
 /// merged.
-fn valid_cells(cuts: &[f64], at: impl Fn(f64) -> At) -> Vec<EeenInterval> {
+fn valid_cells(cuts: &[(f64, End)], at: impl Fn(f64) -> At) -> Vec<EeenInterval> {
     let mut intervals: Vec<EeenInterval> = Vec::new();
     for w in cuts.windows(2) {
-        let (lo, hi) = (w[0], w[1]);
+        let ((lo, e_lo), (hi, e_hi)) = (w[0], w[1]);
         let mut verdict = At::Zero;
         for frac in [0.5, 0.25, 0.75] {
             let t = lo + frac * (hi - lo);
@@ -506,29 +506,50 @@ fn valid_cells(cuts: &[f64], at: impl Fn(f64) -> At) -> Vec<EeenInterval> {
         }
         let At::Valid(far) = verdict else { continue };
         match intervals.last_mut() {
-            Some(last) if last.far == far && last.t[1] == lo => last.t[1] = hi,
-            _ => intervals.push(EeenInterval { t: [lo, hi], far }),
+            Some(last) if last.far == far && last.t[1] == lo => {
+                last.t[1] = hi;
+                last.ends[1] = e_hi;
+            }
+            _ => intervals.push(EeenInterval { t: [lo, hi], far, ends: [e_lo, e_hi] }),
         }
     }
     intervals
 }
 
 /// The sorted, de-duplicated candidate cuts in `(0, 1)` of affine functions
-/// given by their values at 0 and 1, with 0 and 1, and the smallest gap
-/// between two of them.
-fn affine_cuts(v0: &[f64], v1: &[f64], extra: impl IntoIterator<Item = f64>) -> (Vec<f64>, f64) {
-    let mut cuts = vec![0.0, 1.0];
-    for (&x0, &x1) in v0.iter().zip(v1) {
+/// given by their values at 0 and 1 (each the exact root of its function,
+/// [`End::Root`]), and of `extra` (floating-point roots), with 0 and 1; and
+/// the smallest gap between two of them. (Of equal doubles the first kept:
+/// an affine root before an extra one.)
+fn affine_cuts(v0: &[f64], v1: &[f64], extra: impl IntoIterator<Item = f64>) -> (Vec<(f64, End)>, f64) {
+    let mut cuts = vec![(0.0, End::At(0.0)), (1.0, End::At(1.0))];
+    for (k, (&x0, &x1)) in v0.iter().zip(v1).enumerate() {
         let r = x0 / (x0 - x1);
         if r > 0.0 && r < 1.0 {
-            cuts.push(r);
+            cuts.push((r, End::Root(k as u32)));
         }
     }
-    cuts.extend(extra.into_iter().filter(|&r| r > 0.0 && r < 1.0));
-    cuts.sort_by(f64::total_cmp);
-    cuts.dedup();
-    let gap = cuts.windows(2).map(|w| w[1] - w[0]).fold(f64::INFINITY, f64::min);
+    cuts.extend(extra.into_iter().filter(|&r| r > 0.0 && r < 1.0).map(|r| (r, End::At(r))));
+    // (Stable: equal doubles keep their order.)
+    cuts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    cuts.dedup_by(|b, a| a.0 == b.0);
+    let gap = cuts.windows(2).map(|w| w[1].0 - w[0].0).fold(f64::INFINITY, f64::min);
     (cuts, gap)
+}
+
+/// The exact values at both ends of the parameter edge of the affine
+/// conditions [`EeenSurface::decide`] cuts at ([`End::Root`] indices).
+pub(crate) fn affine_values<T: Field>(inp: &EeenInput) -> (Vec<T>, Vec<T>) {
+    let (mut v0, mut v1) = (Vec::new(), Vec::new());
+    affine_at_ends(inp, &inp.as_eee(), &mut v0, &mut v1);
+    (v0, v1)
+}
+
+/// The exact values at both ends of the parameter edge of a fan's affine
+/// conditions ([`EeenSurface::fan_of_pair`]; `c` spans the plane).
+pub(crate) fn fan_values<T: Field>(inp: &EeenInput, c: DVec3) -> (Vec<T>, Vec<T>) {
+    let [ap, bp] = inp.edges[0];
+    (fan_at(inp, c, ap), fan_at(inp, c, bp))
 }
 
 impl EeenSurface {

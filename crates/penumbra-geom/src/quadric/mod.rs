@@ -5,6 +5,7 @@
 //! faces their lines can reach ([`volumes`]). `eeen` builds on `eee`, never
 //! the other way.
 
+pub mod contact;
 pub mod eee;
 pub mod eeen;
 pub mod volumes;

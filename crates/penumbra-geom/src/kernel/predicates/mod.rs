@@ -23,10 +23,14 @@
 //! `robust::orient3d`, which is negated internally.
 
 mod ball;
+mod ddball;
 mod expansion;
 pub(crate) mod interval;
+mod rational;
 
 pub use ball::Ball;
+pub use ddball::DdBall;
+pub use rational::Rational;
 
 pub use expansion::Expansion;
 pub use interval::Interval;
