@@ -932,29 +932,12 @@ pub(crate) fn feasible<T: Field>(cons: &[(T, T, bool)]) -> Option<bool> {
 pub enum FanPlane {
     /// The plane of three input points (`orient3d(a, b, c, ·)`).
     Points([DVec3; 3]),
-    /// The plane through the input segment `(k0, k1)` and the point
-    /// `(α a + β b) / (α + β)` of the input segment `(a, b)` where the plane
-    /// of `cut` vanishes (`α = cut(b)`, `β = −cut(a)`).
-    Through {
-        /// The segment in the plane.
-        edge: [DVec3; 2],
-        /// The segment whose crossing point is in the plane.
-        cross: [DVec3; 2],
-        /// The plane that crosses it.
-        cut: [DVec3; 3],
-    },
 }
 
 impl FanPlane {
     fn value<T: Field>(&self, x: DVec3) -> T {
         match *self {
             FanPlane::Points([a, b, c]) => Lin::plane(a, b, c).eval_in::<T>(x),
-            FanPlane::Through { edge: [k0, k1], cross: [a, b], cut } => {
-                let c = Lin::plane(cut[0], cut[1], cut[2]);
-                let (alpha, beta) = (c.eval_in::<T>(b), c.eval_in::<T>(a).neg());
-                let o = |p: DVec3| crate::predicates::orient3d_in::<T>(k0, k1, p, x);
-                alpha.mul(&o(a)).add(&beta.mul(&o(b)))
-            }
         }
     }
 
@@ -962,12 +945,6 @@ impl FanPlane {
     fn normal(&self) -> DVec3 {
         match *self {
             FanPlane::Points([a, b, c]) => (b - a).cross(c - a),
-            FanPlane::Through { edge: [k0, k1], cross: [a, b], cut } => {
-                let c = Lin::plane(cut[0], cut[1], cut[2]);
-                let (ha, hb) = (c.approx(a), c.approx(b));
-                let x = a + (b - a) * (ha / (ha - hb));
-                (k1 - k0).cross(x - k0)
-            }
         }
     }
 }
@@ -1104,17 +1081,13 @@ impl FanLines<'_> {
     pub fn meets(&self, ends: [End; 2], far: usize, tri: &[DVec3; 3], pred: &Predicates) -> bool {
         // A face strictly on one side of the plane misses it (the common
         // case, decided before any region is built).
-        let sides = match self.plane() {
-            FanPlane::Points([a, b, c]) => {
-                let plane = Lin::plane(a, b, c);
-                let sides = tri.map(|x| plane.sign(x, pred));
-                if sides.iter().all(|&s| s == Sign::Positive) || sides.iter().all(|&s| s == Sign::Negative) {
-                    return false;
-                }
-                Some(sides)
-            }
-            FanPlane::Through { .. } => None,
-        };
+        let FanPlane::Points([a, b, c]) = self.plane();
+        let plane = Lin::plane(a, b, c);
+        let sides = tri.map(|x| plane.sign(x, pred));
+        if sides.iter().all(|&s| s == Sign::Positive) || sides.iter().all(|&s| s == Sign::Negative) {
+            return false;
+        }
+        let sides = Some(sides);
         pred.decide(
             || self.meets_in::<DdBall>(ends, far, tri, sides),
             || self.meets_in::<Rational>(ends, far, tri, sides),

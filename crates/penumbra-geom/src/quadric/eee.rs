@@ -1011,58 +1011,6 @@ impl Quadric {
         Hit::at_depth(-(dot3(pl.n, q) + pl.delta) / den)
     }
 
-    /// Whether the critical line at `t` meets the local triangle beyond the
-    /// far edge, where that stands with a wide margin: no when two side
-    /// products have opposite signs, or when the line crosses the plane at a
-    /// wide angle at a depth below 1; yes when all three side products have
-    /// one sign and the depth is above 1 — each side product 10⁻⁹ of its
-    /// terms away from zero, the depth 10⁻⁹ away from 1. `None` otherwise (a
-    /// contact, a graze, a line nearly in the plane, a hit near the far edge:
-    /// left to the exact test of [`crate::contact`]).
-    pub fn beyond_certain(&self, t: f64, far: usize, edges: &TriangleEdges, pl: &FacePlane) -> Option<bool> {
-        let (q, dir) = self.line_local(t, far);
-        if !(q.is_finite() && dir.is_finite()) {
-            return None;
-        }
-        let m = q.cross(dir);
-        let (ldir, lm) = (clen(dir), clen(m));
-        let (mut pos, mut neg, mut near) = (0, 0, 0);
-        for k in 0..3 {
-            let (rs, sr) = (edges.rs[k], edges.sr[k]);
-            let v = dot3(dir, rs) + dot3(sr, m);
-            let margin = 1e-9 * (ldir * edges.len[k][0] + edges.len[k][1] * lm);
-            if v > margin {
-                pos += 1;
-            } else if v < -margin {
-                neg += 1;
-            } else {
-                near += 1;
-            }
-        }
-        if pos > 0 && neg > 0 {
-            return Some(false);
-        }
-        let den = dot3(pl.n, dir);
-        if den.abs() <= 1e-9 * clen(pl.n) * ldir {
-            return None;
-        }
-        let s = -(dot3(pl.n, q) + pl.delta) / den;
-        if !s.is_finite() || (s - 1.0).abs() <= 1e-9 {
-            return None;
-        }
-        if s < 1.0 {
-            return Some(false);
-        }
-        (near == 0).then_some(true)
-    }
-
-    /// Whether the critical line at `t` crosses the (local) plane `pl` at a
-    /// wide angle (10⁻⁹ of the lengths): certainly not lying in it.
-    pub fn transverse(&self, t: f64, far: usize, pl: &FacePlane) -> bool {
-        let (_, dir) = self.line_local(t, far);
-        dot3(pl.n, dir).abs() > 1e-9 * clen(pl.n) * clen(dir)
-    }
-
     /// Classifies the hit of the critical line at `t` on the segment `(r, s)`
     /// (global) that lies in a fan's plane: a face touching the plane along
     /// that edge meets the fan's lines only there. Depth as in [`Quadric::hit`].
