@@ -484,6 +484,38 @@ fn eee_fan_meets_the_faces_lying_in_its_plane_where_they_overlap() {
 }
 
 #[test]
+fn eee_end_line_alone_meets_a_face_in_the_plane_of_the_light_edge() {
+    // Light edge (−1,8,0)–(1,8,0), e1 = (0,4,±0.5), e2 = (−1,2,−2)–(1,2,2).
+    // The line from q = (q_x,8,0) through (0,4,z1) reaches y = 2 at
+    // (−q_x/2, 2, 1.5 z1), on e2 = (s,2,2s) when z1 = −2q_x/3: valid while
+    // |z1| ≤ 0.5, i.e. |q_x| ≤ 0.75 (t ∈ [1/8, 7/8]); the end line at
+    // q_x = 0.75 passes through e1's endpoint v = (0,4,−0.5). The plane of
+    // the light edge and v is z = (y − 8)/8; every other line meets it only
+    // at its light point, and lies above it (z > (y − 8)/8) beyond e2. The end
+    // line reaches y = 1 at X = (−0.5625, 1, −0.875). F_end, in that plane
+    // with X on its edge (−1,1,−0.875)–(0,1,−0.875) and the line leaving
+    // through its interior towards y = 0.5, meets the closed surface along
+    // that line alone; F_off, the same face 0.01 below the plane, meets no
+    // line.
+    let t1 = facing([v(0.0, 4.0, -0.5), v(0.0, 4.0, 0.5), v(-3.0, 4.0, 0.0)], DVec3::Y);
+    let t2 = facing([v(-1.0, 2.0, -2.0), v(1.0, 2.0, 2.0), v(3.0, 2.0, -1.0)], DVec3::Y);
+    let f_end = [v(-1.0, 1.0, -0.875), v(0.0, 1.0, -0.875), v(-0.5, 0.5, -0.9375)];
+    let f_off = f_end.map(|p| p - v(0.0, 0.0, 0.01));
+    let tris = vec![t1, t2, f_end, f_off];
+    let light = Light::new(vec![v(-1.0, 8.0, 0.0), v(1.0, 8.0, 0.0)]).unwrap();
+    let s = Scene::build("end line", std::path::Path::new("end line"), &tris, light, None).unwrap();
+    let faces = eee_faces_of(&s, [[v(0.0, 4.0, -0.5), v(0.0, 4.0, 0.5)], [v(-1.0, 2.0, -2.0), v(1.0, 2.0, 2.0)]]);
+    let key = |t: &[DVec3; 3]| {
+        let mut k = t.map(|p| p.to_array());
+        k.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        k
+    };
+    let has = |t: [DVec3; 3]| faces.iter().any(|f| key(f) == key(&t));
+    assert!(has(f_end), "{faces:?}");
+    assert!(!has(f_off), "{faces:?}");
+}
+
+#[test]
 fn eee_with_nearly_parallel_scene_edges() {
     // T2' = (0.25,2,-1024), (0.25 + 2^-29, 2, 1024), (30,2,0): its long edge A'
     // turns by 2^-29 / 2048 = 2^-40 ≈ 0.91e-12 rad from e1 (every coordinate

@@ -815,8 +815,11 @@ fn ray_meets_triangle<T: Field>(f: &H<T>, g: &H<T>, h: &Lin, tri: &[DVec3; 3]) -
     let (df, dg) = (lin_h(&plane, f), lin_h(&plane, g));
     let (sf, sg) = (df.sign()?, dg.sign()?);
     let (hf, hg) = (lin_h(h, f), lin_h(h, g));
-    // sign(h(F) − h(G)) · (sign of w_F w_G): the direction of "beyond" from G.
-    let toward = hf.mul(&g.w).sub(&hg.mul(&f.w)).sign()?.times(f.w.sign()?).times(g.w.sign()?);
+    // Along F + s (F − G), h(P) / h(F) − 1 = s (h(F) − h(G)) / h(F): beyond F
+    // is the sign of s equal to sign((h(F) − h(G)) h(F)). With homogeneous
+    // values, h(F) − h(G) has the sign of (h_F w_G − h_G w_F) · w_F w_G and
+    // h(F) that of h_F w_F: their product, that of (h_F w_G − h_G w_F) h_F w_G.
+    let toward = hf.mul(&g.w).sub(&hg.mul(&f.w)).sign()?.times(hf.sign()?).times(g.w.sign()?);
     if sf.is_zero() && sg.is_zero() {
         return in_plane_ray(f, g, toward, tri);
     }
