@@ -402,8 +402,11 @@ impl QuadricLines<'_> {
                     None => x.sign_right_of(&cp.p[k].c, cp.deg[k])?,
                 };
             }
-            // (A cell where both affine values vanish identically would be a
-            // planar surface: reguli are not; such a cell meets nothing.)
+            // (A cell where both affine values vanish identically is a face
+            // lying in the surface's plane: only a degenerate EEE surface
+            // whose lines all pass through one point — edges crossing, or an
+            // edge parallel to the light edge — is planar. Its open cells are
+            // not decided here (counted as not met); its ends and roots are.)
             if meets_by_signs(&right) == Some(true) {
                 return Some(true);
             }
