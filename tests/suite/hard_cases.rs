@@ -355,32 +355,48 @@ fn check_eee(name: &str, occluders: &[[DVec3; 3]], tol: f64, want: (u64, u64, u6
         let tris: Vec<[DVec3; 3]> = tris.iter().map(|t| t.map(f)).collect();
         let light = Light::new(vec![f(v(-1.0, 8.0, 0.0)), f(v(1.0, 8.0, 0.0))]).unwrap();
         let s = Scene::build(name, std::path::Path::new(name), &tris, light, None).unwrap();
-        for mode in [Mode::Fast, Mode::Exact] {
-            for spec in penumbra::structures::ALL {
-                let a = penumbra::structures::build(spec, &tris).unwrap();
-                let cfg = Config {
-                    classes: ClassSpec::List(vec![EventClass::Eee]),
-                    mode,
-                    receivers: Receivers::Facing,
-                    threads: Some(1),
-                    eee_tolerance: tol,
-                    ..Config::default()
-                };
-                let r = run(&s, a.as_ref(), &cfg, None).unwrap();
-                let ctx = format!("{name} ({label}, {mode:?}, {spec})");
-                assert_eq!(counts(&r), vec![("EEE".to_string(), want.0, want.1, want.2)], "{ctx}");
-                let st = &r.classes[0].1;
-                for reason in reasons {
-                    let want = skips.iter().find(|s| s.0 == reason).map_or(0, |s| s.1);
-                    let got = st.skipped.iter().find(|(k, _)| k.name() == reason).map_or(0, |(_, v)| *v);
-                    assert_eq!(got, want, "{ctx}: {reason}");
-                }
-                for c in &r.curves {
-                    assert!(c.points.iter().all(|p| p.is_finite()), "{ctx}: {c:?}");
-                }
+        let cfg = Config { receivers: Receivers::Facing, eee_tolerance: tol, ..Config::default() };
+        eee_runs(&s, &tris, cfg, |mode, spec, r| {
+            let ctx = format!("{name} ({label}, {mode:?}, {spec})");
+            assert_eq!(counts(&r), vec![("EEE".to_string(), want.0, want.1, want.2)], "{ctx}");
+            let st = &r.classes[0].1;
+            for reason in reasons {
+                let want = skips.iter().find(|s| s.0 == reason).map_or(0, |s| s.1);
+                let got = st.skipped.iter().find(|(k, _)| k.name() == reason).map_or(0, |(_, v)| *v);
+                assert_eq!(got, want, "{ctx}: {reason}");
             }
+            for c in &r.curves {
+                assert!(c.points.iter().all(|p| p.is_finite()), "{ctx}: {c:?}");
+            }
+        });
+    }
+}
+
+/// Runs the EEE class of `s` (its triangles `tris`) with `cfg` in both
+/// predicate modes through every structure, one thread.
+fn eee_runs(
+    s: &Scene,
+    tris: &[[DVec3; 3]],
+    cfg: Config,
+    mut each: impl FnMut(Mode, &str, penumbra::propagate::RunResult),
+) {
+    for mode in [Mode::Fast, Mode::Exact] {
+        for spec in penumbra::structures::ALL {
+            let a = penumbra::structures::build(spec, tris).unwrap();
+            let cfg = Config { classes: ClassSpec::List(vec![EventClass::Eee]), mode, threads: Some(1), ..cfg.clone() };
+            each(mode, spec, run(s, a.as_ref(), &cfg, None).unwrap());
         }
     }
+}
+
+/// Whether two triangles have the same vertices, in any order.
+fn same_triangle(a: &[DVec3; 3], b: &[DVec3; 3]) -> bool {
+    let key = |t: &[DVec3; 3]| {
+        let mut k = t.map(|p| p.to_array());
+        k.sort_by(|x, y| x.partial_cmp(y).unwrap());
+        k
+    };
+    key(a) == key(b)
 }
 
 #[test]
@@ -426,25 +442,14 @@ fn eee_faces_of(s: &Scene, e: [[DVec3; 2]; 2]) -> Vec<[DVec3; 3]> {
         .position(|ev| ev.light_edge == 0 && (ev.edges == want || ev.edges == [want[1], want[0]]))
         .expect("the event is cast") as u32;
     let mut out: Option<Vec<[DVec3; 3]>> = None;
-    for mode in [Mode::Fast, Mode::Exact] {
-        for spec in penumbra::structures::ALL {
-            let a = penumbra::structures::build(spec, &tris).unwrap();
-            let cfg = Config {
-                classes: ClassSpec::List(vec![EventClass::Eee]),
-                mode,
-                threads: Some(1),
-                record_faces: true,
-                ..Config::default()
-            };
-            let r = run(s, a.as_ref(), &cfg, None).unwrap();
-            let got: Vec<[DVec3; 3]> =
-                r.classes[0].1.faces_met.iter().filter(|(e, _)| *e == ei).map(|&(_, f)| tris[f as usize]).collect();
-            match &out {
-                None => out = Some(got),
-                Some(w) => assert_eq!(&got, w, "{mode:?}, {spec}"),
-            }
+    eee_runs(s, &tris, Config { record_faces: true, ..Config::default() }, |mode, spec, r| {
+        let got: Vec<[DVec3; 3]> =
+            r.classes[0].1.faces_met.iter().filter(|(e, _)| *e == ei).map(|&(_, f)| tris[f as usize]).collect();
+        match &out {
+            None => out = Some(got),
+            Some(w) => assert_eq!(&got, w, "{mode:?}, {spec}"),
         }
-    }
+    });
     out.unwrap()
 }
 
@@ -468,15 +473,7 @@ fn eee_fan_meets_the_faces_lying_in_its_plane_where_they_overlap() {
     let light = Light::new(vec![v(-1.0, 8.0, 0.0), v(1.0, 8.0, 0.0)]).unwrap();
     let s = Scene::build("fan plane", std::path::Path::new("fan plane"), &tris, light, None).unwrap();
     let faces = eee_faces_of(&s, [[v(0.0, 4.0, -10.0), v(0.0, 4.0, 10.0)], [v(0.25, 2.0, -1.0), v(0.25, 2.0, 1.0)]]);
-    let has = |t: [DVec3; 3]| {
-        faces.iter().any(|f| {
-            let mut a = *f;
-            let mut b = t;
-            a.sort_by(|p, q| p.to_array().partial_cmp(&q.to_array()).unwrap());
-            b.sort_by(|p, q| p.to_array().partial_cmp(&q.to_array()).unwrap());
-            a == b
-        })
-    };
+    let has = |t: [DVec3; 3]| faces.iter().any(|f| same_triangle(f, &t));
     assert!(has(f_in), "{faces:?}");
     assert!(!has(f_out), "{faces:?}");
     // And the floor, where the fan's lines land (x = 0.5, |z| ≤ 4/3).
@@ -505,12 +502,7 @@ fn eee_end_line_alone_meets_a_face_in_the_plane_of_the_light_edge() {
     let light = Light::new(vec![v(-1.0, 8.0, 0.0), v(1.0, 8.0, 0.0)]).unwrap();
     let s = Scene::build("end line", std::path::Path::new("end line"), &tris, light, None).unwrap();
     let faces = eee_faces_of(&s, [[v(0.0, 4.0, -0.5), v(0.0, 4.0, 0.5)], [v(-1.0, 2.0, -2.0), v(1.0, 2.0, 2.0)]]);
-    let key = |t: &[DVec3; 3]| {
-        let mut k = t.map(|p| p.to_array());
-        k.sort_by(|a, b| a.partial_cmp(b).unwrap());
-        k
-    };
-    let has = |t: [DVec3; 3]| faces.iter().any(|f| key(f) == key(&t));
+    let has = |t: [DVec3; 3]| faces.iter().any(|f| same_triangle(f, &t));
     assert!(has(f_end), "{faces:?}");
     assert!(!has(f_off), "{faces:?}");
 }

@@ -230,11 +230,8 @@ fn reference_meets(l: &[Q; 3], d: &[Q; 3], far: &Q, tri: &[[Q; 3]; 3]) -> bool {
 /// one, are left out, as the definition says.
 fn reference_eee_pairs(s: &Scene) -> (std::collections::BTreeSet<(u32, u32)>, usize) {
     let tris = s.triangle_positions();
-    let en = penumbra::events::enumerate_eee(
-        s,
-        &penumbra::accel::BruteForce::build(&tris),
-        &penumbra::geom::Predicates::new(Mode::Exact),
-    );
+    let exact = penumbra::geom::Predicates::new(Mode::Exact);
+    let en = penumbra::events::enumerate_eee(s, &penumbra::accel::BruteForce::build(&tris), &exact);
     let light = s.light.edges();
     let (mut pairs, mut fans) = (std::collections::BTreeSet::new(), 0);
     for (ei, ev) in en.events.iter().enumerate() {
@@ -278,8 +275,7 @@ fn reference_eee_pairs(s: &Scene) -> (std::collections::BTreeSet<(u32, u32)>, us
                         continue;
                     }
                     let holds = ends.iter().any(|[a, b]| {
-                        let o =
-                            |p: DVec3| penumbra::geom::Predicates::new(Mode::Exact).orient3d(tri[0], tri[1], tri[2], p);
+                        let o = |p: DVec3| exact.orient3d(tri[0], tri[1], tri[2], p);
                         o(*a).is_zero() && o(*b).is_zero()
                     });
                     if holds {

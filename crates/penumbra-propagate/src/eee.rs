@@ -30,7 +30,7 @@ use penumbra_events::{
     EeeEvent, EeenEvent, EventClass, SkipReason, edge_by_position, edge_wings, eee_input, eee_selection_volume,
     eeen_input, eeen_selection_volume, enumerate_eee, enumerate_eeen,
 };
-use penumbra_geom::contact::{End, FanLines, LineBalls, Param, QuadricLines, RangePolys};
+use penumbra_geom::contact::{FanLines, LineBalls, QuadricLines, RangePolys};
 use penumbra_geom::eee::{shaft_planes, tetrahedron_planes};
 use penumbra_geom::eeen::beyond_planes;
 use penumbra_geom::{EeeInterval, FacePlane, Hit, Plane, Predicates, PreparedPlane, Quadric, Sign, TriangleEdges};
@@ -442,6 +442,15 @@ struct Ranges<'a> {
     line: &'a LineBalls,
 }
 
+/// The work lists of [`regulus_meets`], reused from face to face.
+#[derive(Default)]
+struct RangeBuffers {
+    /// Middles of the pieces the ball proofs left open.
+    open: Vec<f64>,
+    /// Pieces still to decide, with their depth.
+    stack: Vec<(f64, f64, u32)>,
+}
+
 /// Whether the closed face `tri` meets a regulus over the closed interval
 /// `iv` beyond its far edge, exactly.
 ///
@@ -457,6 +466,7 @@ fn regulus_meets(
     tri: &[DVec3; 3],
     iv: &EeeInterval,
     ranges: Option<Ranges>,
+    bufs: &mut RangeBuffers,
     pred: &Predicates,
 ) -> bool {
     if let Some(Ranges { outer: (lo, hi), inner, line }) = ranges {
@@ -466,8 +476,10 @@ fn regulus_meets(
         }
         let inside = |a: f64, b: f64| inner.is_some_and(|(ia, ib)| ia <= a && b <= ib);
         // Pieces halved where undecided, down to `RANGE_DEPTH` halvings.
-        let mut open: Vec<f64> = Vec::new();
-        let mut stack: Vec<(f64, f64, u32)> = vec![(lo, hi, 0)];
+        let RangeBuffers { open, stack } = bufs;
+        open.clear();
+        stack.clear();
+        stack.push((lo, hi, 0));
         while let Some((a, b, depth)) = stack.pop() {
             match polys.over(a, b) {
                 Some(false) => {}
@@ -486,11 +498,9 @@ fn regulus_meets(
         if open.is_empty() {
             return false;
         }
-        for &m in &open {
-            let in_interval = inside(m, m) || lines.contains(m, iv.ends, pred);
-            if in_interval
-                && (polys.over(m, m) == Some(true) || lines.meets_at(Param::End(End::At(m)), iv.far, tri, pred))
-            {
+        for &m in open.iter() {
+            let in_interval = inside(m, m) || lines.covers(iv.ends, m, m, pred);
+            if in_interval && (polys.over(m, m) == Some(true) || lines.meets_at(m, iv.far, tri, pred)) {
                 return true;
             }
         }
@@ -710,6 +720,7 @@ fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -
     let mut intersected: Vec<u32> = Vec::new();
     // The critical lines in balls, per far index, for the faces' range proofs.
     let line_balls: [std::cell::OnceCell<LineBalls>; 3] = Default::default();
+    let mut range_bufs = RangeBuffers::default();
     for &f in cands.iter() {
         let tri = table.tri[f as usize];
         // (Not a face lying in a fan's plane: it meets the fan where it
@@ -808,7 +819,7 @@ fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -
             if let Exact::Lines(lines) = &sf.exact
                 && !c.met
                 && recv_of(c)
-                && regulus_meets(lines, &c.tri, iv, range, pred)
+                && regulus_meets(lines, &c.tri, iv, range, &mut range_bufs, pred)
             {
                 c.met = true;
                 intersected.push(f);

@@ -4,8 +4,9 @@
 //! a closed parameter interval included, no tolerance taking part.
 //!
 //! Points are homogeneous (`x / w`) with coordinates that are polynomials in
-//! the input and in the parameter, itself a double or the exact root of one of
-//! the surface's affine conditions ([`Param`]); every decision is a sign of
+//! the input and in the parameter (a double, the exact root of one of the
+//! surface's affine conditions, [`End`], or the parameter itself, [`Poly`]);
+//! every decision is a sign of
 //! such a polynomial, evaluated in a [`Field`]: double-double balls
 //! ([`DdBall`]) first, and when they cannot tell, exact dyadic numbers
 //! ([`Rational`]) — the polynomials reach degree 30 in the input, where
@@ -16,7 +17,8 @@
 //! stops recognising after one inexact product, and because it signs values
 //! small next to their terms at degree 30.
 //!
-//! * **One critical line** ([`QuadricLines::meets_at`]): the line through the
+//! * **One critical line** ([`QuadricLines::meets_at`]; over a whole interval,
+//!   [`QuadricLines::meets_over`]): the line through the
 //!   far edge's hit `F` and a second point `G` of it meets the closed face
 //!   beyond `F` when the three side products with the face's edges agree
 //!   (zeros allowed) and the hit `X` satisfies `(h(X) − h(F)) h(F) > 0` for
@@ -118,11 +120,6 @@ impl<T: Field> Ratio<T> {
             Sign::Negative => Some(Ratio { n: f0.neg(), d: d.neg() }),
         }
     }
-
-    fn mid(a: &Self, b: &Self) -> Self {
-        let two = T::from_f64(2.0);
-        Ratio { n: a.n.mul(&b.d).add(&b.n.mul(&a.d)), d: two.mul(&a.d).mul(&b.d) }
-    }
 }
 
 /// An end of a valid parameter interval as [`crate::EeeInterval::ends`]
@@ -134,15 +131,6 @@ pub enum End {
     At(f64),
     /// The exact root of affine condition `k` (the surface's numbering).
     Root(u32),
-}
-
-/// A parameter at which a critical line is tested.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Param {
-    /// An end, exactly.
-    End(End),
-    /// The exact middle of two ends.
-    Mid(End, End),
 }
 
 /// The exact critical lines of a quadric surface (EEE or EEEn, not a fan).
@@ -217,24 +205,6 @@ impl QuadricLines<'_> {
         }
     }
 
-    fn meets_in<T: Field>(&self, p: Param, far: usize, tri: &[DVec3; 3]) -> Option<bool> {
-        let values = match (self, p) {
-            (_, Param::End(End::At(_)) | Param::Mid(End::At(_), End::At(_))) => (Vec::new(), Vec::new()),
-            (QuadricLines::Eee(i), _) => {
-                let (mut v0, mut v1) = (Vec::new(), Vec::new());
-                values_at_pair::<T>(i, &h_form(i), i.light_edge, &mut v0, &mut v1);
-                (v0, v1)
-            }
-            (QuadricLines::Eeen(i), _) => crate::eeen::affine_values::<T>(i),
-        };
-        let t = match p {
-            Param::End(e) => self.ratio(e, &values)?,
-            Param::Mid(a, b) => Ratio::mid(&self.ratio(a, &values)?, &self.ratio(b, &values)?),
-        };
-        let (f, g) = self.line(&t, far);
-        ray_meets_triangle(&f, &g, &self.light_form(), tri)
-    }
-
     /// The surface's affine values (at parameters 0 and 1) when an end is
     /// one of their roots.
     fn end_values<T: Field>(&self, ends: [End; 2]) -> (Vec<T>, Vec<T>) {
@@ -249,14 +219,10 @@ impl QuadricLines<'_> {
         }
     }
 
-    fn contains_in<T: Field>(&self, t: f64, ends: [End; 2]) -> Option<bool> {
+    /// The exact ends as ratios (`None` when undecided in `T`).
+    fn end_ratios<T: Field>(&self, ends: [End; 2]) -> Option<[Ratio<T>; 2]> {
         let values = self.end_values::<T>(ends);
-        let (a, b) = (self.ratio(ends[0], &values)?, self.ratio(ends[1], &values)?);
-        // n / d ≤ t ⟺ n − t d ≤ 0 (d > 0).
-        let tt = T::from_f64(t);
-        let above_a = a.n.sub(&tt.mul(&a.d)).sign()? != Sign::Positive;
-        let below_b = b.n.sub(&tt.mul(&b.d)).sign()? != Sign::Negative;
-        Some(above_a && below_b)
+        Some([self.ratio(ends[0], &values)?, self.ratio(ends[1], &values)?])
     }
 
     /// The polynomials of [`ContactPolys`] for the face `tri`.
@@ -294,8 +260,7 @@ impl QuadricLines<'_> {
     /// and just above each of them (the open cells) decides it — at real
     /// algebraic numbers of degree 2, with no sampling at doubles.
     fn interval_meets_in<T: Field>(&self, ends: [End; 2], far: usize, tri: &[DVec3; 3]) -> Option<bool> {
-        let values = self.end_values::<T>(ends);
-        let r = [self.ratio(ends[0], &values)?, self.ratio(ends[1], &values)?];
+        let r = self.end_ratios::<T>(ends)?;
         let (xa, xb) = (Alg::of_ratio(&r[0]), Alg::of_ratio(&r[1]));
         match xa.cmp_ratio(&r[1])? {
             Sign::Positive => return Some(false),
@@ -460,14 +425,15 @@ impl QuadricLines<'_> {
         pred.decide(|| self.within_in::<DdBall>(ends, lo, hi), || self.within_in::<Rational>(ends, lo, hi))
     }
 
-    /// Whether `[lo, hi]` lies in the exact interval between `ends`.
+    /// Whether `[lo, hi]` lies in the exact interval between `ends` (with
+    /// `lo = hi`: whether a double lies in it; a line sampled at a double near
+    /// an end of a narrow interval may lie just outside it, off the surface).
     pub fn covers(&self, ends: [End; 2], lo: f64, hi: f64, pred: &Predicates) -> bool {
         pred.decide(|| self.covers_in::<DdBall>(ends, lo, hi), || self.covers_in::<Rational>(ends, lo, hi))
     }
 
     fn covers_in<T: Field>(&self, ends: [End; 2], lo: f64, hi: f64) -> Option<bool> {
-        let values = self.end_values::<T>(ends);
-        let (a, b) = (self.ratio(ends[0], &values)?, self.ratio(ends[1], &values)?);
+        let [a, b] = self.end_ratios::<T>(ends)?;
         // n/d ≤ lo ⟺ n − lo d ≤ 0; hi ≤ n/d ⟺ n − hi d ≥ 0.
         let lo_ok = a.n.sub(&T::from_f64(lo).mul(&a.d)).sign()? != Sign::Positive;
         let hi_ok = b.n.sub(&T::from_f64(hi).mul(&b.d)).sign()? != Sign::Negative;
@@ -475,25 +441,21 @@ impl QuadricLines<'_> {
     }
 
     fn within_in<T: Field>(&self, ends: [End; 2], lo: f64, hi: f64) -> Option<bool> {
-        let values = self.end_values::<T>(ends);
-        let (a, b) = (self.ratio(ends[0], &values)?, self.ratio(ends[1], &values)?);
+        let [a, b] = self.end_ratios::<T>(ends)?;
         // lo ≤ n/d ⟺ lo d − n ≤ 0.
         let lo_ok = T::from_f64(lo).mul(&a.d).sub(&a.n).sign()? != Sign::Positive;
         let hi_ok = T::from_f64(hi).mul(&b.d).sub(&b.n).sign()? != Sign::Negative;
         Some(lo_ok && hi_ok)
     }
 
-    /// Whether the double `t` lies in the closed interval between the exact
-    /// ends `ends` (a line sampled at a double near an end of a narrow
-    /// interval may lie just outside it, off the surface).
-    pub fn contains(&self, t: f64, ends: [End; 2], pred: &Predicates) -> bool {
-        pred.decide(|| self.contains_in::<DdBall>(t, ends), || self.contains_in::<Rational>(t, ends))
-    }
-
-    /// Whether the closed triangle `tri` meets the critical line at `p`
-    /// beyond its far edge `far` (exactly).
-    pub fn meets_at(&self, p: Param, far: usize, tri: &[DVec3; 3], pred: &Predicates) -> bool {
-        pred.decide(|| self.meets_in::<DdBall>(p, far, tri), || self.meets_in::<Rational>(p, far, tri))
+    /// Whether the closed triangle `tri` meets the critical line at the
+    /// double `t` beyond its far edge `far` (exactly; whether `t` lies in a
+    /// valid interval is the caller's: [`QuadricLines::covers`]).
+    pub fn meets_at(&self, t: f64, far: usize, tri: &[DVec3; 3], pred: &Predicates) -> bool {
+        pred.decide(
+            || self.point_meets::<DdBall>(&Ratio::of(t), far, tri),
+            || self.point_meets::<Rational>(&Ratio::of(t), far, tri),
+        )
     }
 }
 

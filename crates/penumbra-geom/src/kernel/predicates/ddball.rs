@@ -12,7 +12,7 @@
 //! exact zeros of short computations on input doubles are still recognised.
 
 use super::expansion::{two_product, two_sum};
-use super::{Field, Sign};
+use super::{Field, Sign, sign_of};
 
 /// `2⁻⁵²`.
 const EPS: f64 = f64::EPSILON;
@@ -39,18 +39,6 @@ pub struct DdBall {
 #[inline]
 fn underflow_guard(x: f64, a: f64, b: f64) -> f64 {
     if x.abs() >= SAFE_PRODUCT || a == 0.0 || b == 0.0 { 0.0 } else { TINY }
-}
-
-/// The sign of a non-NaN double.
-#[inline]
-fn sign_of(x: f64) -> Sign {
-    if x > 0.0 {
-        Sign::Positive
-    } else if x < 0.0 {
-        Sign::Negative
-    } else {
-        Sign::Zero
-    }
 }
 
 impl DdBall {

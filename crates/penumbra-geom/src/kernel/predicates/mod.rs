@@ -624,8 +624,9 @@ thread_local! {
     pub(crate) static UNFILTERED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
+/// The sign of a non-NaN double.
 #[inline]
-fn sign_of(v: f64) -> Sign {
+pub(super) fn sign_of(v: f64) -> Sign {
     if v > 0.0 {
         Sign::Positive
     } else if v < 0.0 {
