@@ -34,7 +34,7 @@ fn all_structures(tris: &[[DVec3; 3]]) -> Vec<Box<dyn Accelerator>> {
     for k in [6, 14, 18, 26] {
         for (leaf, test) in [(1, PlaneTest::Exact), (3, PlaneTest::Exact), (1, PlaneTest::Wrap)] {
             let b = KdopBvh::build(tris, KdopParams { k, leaf_size: leaf, test });
-            b.validate_with(Some(tris)).unwrap();
+            b.validate(tris).unwrap();
             v.push(Box::new(b));
         }
     }

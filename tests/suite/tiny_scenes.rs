@@ -154,6 +154,26 @@ fn the_library_validates_its_config() {
         run(&s, &other, &Config::default(), None),
         Err(PropagateError::AccelFaces { accel: 13, scene: 14 })
     ));
+    // As many faces, but not these: every structure's invariants name the
+    // failure (a face outside the bounds that should hold it), and the
+    // refinement's copy of the triangles is checked too.
+    let moved: Vec<[glam::DVec3; 3]> =
+        s.triangle_positions().iter().map(|t| t.map(|p| p + glam::DVec3::splat(10.0))).collect();
+    let structures: Vec<Box<dyn penumbra::accel::Accelerator>> = vec![
+        Box::new(penumbra::voxel::VoxelGrid::build(&moved, Default::default())),
+        Box::new(penumbra::octree::Octree::build(&moved, Default::default())),
+        Box::new(penumbra::bsp::BspTree::build(&moved)),
+        Box::new(penumbra::kdop::KdopBvh::build(&moved, Default::default())),
+        Box::new(penumbra::obb::ObbTree::build(&moved, Default::default())),
+        Box::new(penumbra::accel::Refined::new(penumbra::accel::BruteForce::build(&moved), &moved)),
+    ];
+    for a in &structures {
+        assert!(a.validate(&moved).is_ok(), "{}", a.name());
+        match run(&s, a.as_ref(), &Config::default(), None) {
+            Err(PropagateError::InvalidStructure(e)) => assert_eq!(e.structure, a.name()),
+            r => panic!("{}: {:?}", a.name(), r.map(|r| r.curves.len())),
+        }
+    }
     // The per-class lookup.
     let r = run(&s, &accel, &Config::default(), None).unwrap();
     assert_eq!(r.class(EventClass::Ve).map(|c| c.curves), Some(16));

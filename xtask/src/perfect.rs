@@ -13,7 +13,7 @@
 //! exact surface is not returned), and it answers an unrecorded query, or a
 //! volume query, with every face.
 
-use penumbra::accel::{Accelerator, ConvexVolume, QueryStats, Scratch, WedgeQuery};
+use penumbra::accel::{Accelerator, ConvexVolume, InvalidStructure, QueryStats, Scratch, WedgeQuery, check_count};
 use penumbra::propagate::ExactCandidates;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -64,6 +64,15 @@ impl Recorded {
 impl Accelerator for Recorded {
     fn faces(&self) -> usize {
         self.n as usize
+    }
+    fn validate(&self, tris: &[[glam::DVec3; 3]]) -> Result<(), InvalidStructure> {
+        check_count(self, tris)?;
+        match self.faces.values().flatten().find(|&&f| f >= self.n) {
+            Some(f) => {
+                Err(InvalidStructure { structure: self.name(), detail: format!("recorded face {f} of {}", self.n) })
+            }
+            None => Ok(()),
+        }
     }
     fn name(&self) -> &'static str {
         "perfect"

@@ -63,6 +63,17 @@ pub enum ParamError {
     Syntax(String),
 }
 
+/// A structure whose invariants do not hold over the triangles it is asked
+/// to answer for ([`Accelerator::validate`]): what failed, in words.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{structure}: {detail}")]
+pub struct InvalidStructure {
+    /// The structure's [`Accelerator::name`].
+    pub structure: &'static str,
+    /// The invariant that fails, naming the node or face.
+    pub detail: String,
+}
+
 /// The `key=value` pairs of a parameter spelling such as `k=6,leaf=1`
 /// (empty parts ignored, spaces trimmed).
 pub fn key_values(s: &str) -> Result<Vec<(&str, &str)>, ParamError> {
@@ -190,10 +201,28 @@ pub trait Accelerator: Send + Sync {
     /// How many faces it was built over (face ids are `0..faces()`);
     /// `propagate::run` checks it against the scene.
     fn faces(&self) -> usize;
+    /// Checks the structure's invariants against the triangles it is to
+    /// answer for (the list it was built over): the face count, every face
+    /// reachable, every bound holding its faces and children. The first
+    /// failure is named; `propagate::run` checks it before any query.
+    fn validate(&self, tris: &[[DVec3; 3]]) -> Result<(), InvalidStructure>;
     /// Appends to `out` every face that may intersect the wedge (see the crate docs).
     fn query_wedge(&self, q: &WedgeQuery, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats);
     /// Appends to `out` every face that may intersect the volume.
     fn query_volume(&self, q: &ConvexVolume, scratch: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats);
+}
+
+/// The check every structure's [`Accelerator::validate`] starts with: it
+/// holds as many faces as `tris`.
+pub fn check_count(a: &dyn Accelerator, tris: &[[DVec3; 3]]) -> Result<(), InvalidStructure> {
+    if a.faces() == tris.len() {
+        Ok(())
+    } else {
+        Err(InvalidStructure {
+            structure: a.name(),
+            detail: format!("built over {} faces, asked for {}", a.faces(), tris.len()),
+        })
+    }
 }
 
 /// The reference: every query returns every face.
@@ -207,16 +236,14 @@ impl BruteForce {
     pub fn build(tris: &[[DVec3; 3]]) -> BruteForce {
         BruteForce { n: tris.len() as u32 }
     }
-
-    /// Checks the structure's invariants (trivially true; kept for the uniform test API).
-    pub fn validate(&self) -> Result<(), String> {
-        Ok(())
-    }
 }
 
 impl Accelerator for BruteForce {
     fn faces(&self) -> usize {
         self.n as usize
+    }
+    fn validate(&self, tris: &[[DVec3; 3]]) -> Result<(), InvalidStructure> {
+        check_count(self, tris)
     }
     fn name(&self) -> &'static str {
         "brute"
@@ -286,6 +313,16 @@ impl<A: Accelerator> Refined<A> {
 impl<A: Accelerator> Accelerator for Refined<A> {
     fn faces(&self) -> usize {
         self.inner.faces()
+    }
+    fn validate(&self, tris: &[[DVec3; 3]]) -> Result<(), InvalidStructure> {
+        // Its refinement tests its own copy of the triangles: the same ones.
+        if self.tris.as_slice() != tris {
+            return Err(InvalidStructure {
+                structure: self.name(),
+                detail: "the refinement's triangles differ from the ones given".into(),
+            });
+        }
+        self.inner.validate(tris)
     }
     fn name(&self) -> &'static str {
         self.inner.name()

@@ -34,7 +34,7 @@
 
 use glam::DVec3;
 use penumbra_accel::util::{self, Aabb};
-use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch, WedgeQuery};
+use penumbra_accel::{Accelerator, ConvexVolume, InvalidStructure, QueryStats, Scratch, WedgeQuery, check_count};
 use penumbra_geom::Plane;
 
 /// A convex fragment of an original face.
@@ -188,7 +188,7 @@ impl BspTree {
     /// Checks the invariants: every face appears in some node, every node's
     /// plane holds one of its faces (its splitter), every node's bounds
     /// contain its children's, every node reachable once.
-    pub fn validate(&self, tris: &[[DVec3; 3]]) -> Result<(), String> {
+    fn invariants(&self, tris: &[[DVec3; 3]]) -> Result<(), String> {
         if tris.len() != self.nfaces {
             return Err("triangle count differs from the build".into());
         }
@@ -307,6 +307,10 @@ impl BspTree {
 }
 
 impl Accelerator for BspTree {
+    fn validate(&self, tris: &[[DVec3; 3]]) -> Result<(), InvalidStructure> {
+        check_count(self, tris)?;
+        self.invariants(tris).map_err(|detail| InvalidStructure { structure: self.name(), detail })
+    }
     fn faces(&self) -> usize {
         self.nfaces
     }
@@ -429,7 +433,7 @@ mod tests {
         bsp.validate(&tris).unwrap();
         bsp.nodes[0].plane = Plane { n: DVec3::X, d: 0.5 };
         let err = bsp.validate(&tris).unwrap_err();
-        assert!(err.contains("no face of"), "{err}");
+        assert!(err.detail.contains("no face of"), "{err}");
     }
 
     #[test]

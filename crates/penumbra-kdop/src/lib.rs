@@ -28,7 +28,7 @@
 //!     [DVec3::new(5.0, 5.0, 5.0), DVec3::new(6.0, 5.0, 5.0), DVec3::new(5.0, 6.0, 5.0)],
 //! ];
 //! let bvh = KdopBvh::build(&tris, KdopParams { k: 14, ..KdopParams::default() });
-//! bvh.validate().unwrap();
+//! bvh.validate(&tris).unwrap();
 //! // The plane z = 0.5 below the plane x = 2 (a half-plane region).
 //! let q = WedgeQuery {
 //!     plane: Plane { n: DVec3::Z, d: 0.0 },
@@ -41,7 +41,7 @@
 
 use glam::DVec3;
 use penumbra_accel::util::{self, Aabb, BvhNode as Node};
-use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch, WedgeQuery};
+use penumbra_accel::{Accelerator, ConvexVolume, InvalidStructure, QueryStats, Scratch, WedgeQuery, check_count};
 use penumbra_geom::Plane;
 
 /// How a node is classified against a query plane.
@@ -412,14 +412,10 @@ impl KdopBvh {
         d.terms.iter().all(|(ix, lam)| (0..3).map(|t| pick(lam[t], b[ix[t]])).sum::<f64>() >= thr)
     }
 
-    /// Checks the invariants: every face is in exactly one leaf, every node's
-    /// k-DOP contains its faces and its children's k-DOPs, all nodes reachable.
-    pub fn validate(&self) -> Result<(), String> {
-        self.validate_with(None)
-    }
-
-    /// [`KdopBvh::validate`], also checking containment of the given triangles.
-    pub fn validate_with(&self, tris: Option<&[[DVec3; 3]]>) -> Result<(), String> {
+    /// The invariants of [`Accelerator::validate`]: every face is in exactly
+    /// one leaf, every node's k-DOP contains its faces and its children's
+    /// k-DOPs, all nodes reachable.
+    fn invariants(&self, tris: &[[DVec3; 3]]) -> Result<(), String> {
         if self.nfaces == 0 {
             return if self.nodes.is_empty() { Ok(()) } else { Err("nodes without faces".into()) };
         }
@@ -461,13 +457,11 @@ impl KdopBvh {
             } else {
                 for &f in &self.prims[node.first as usize..(node.first + node.count) as usize] {
                     seen[f as usize] += 1;
-                    if let Some(t) = tris {
-                        for p in &t[f as usize] {
-                            for (a, axis) in self.axes.iter().enumerate() {
-                                let v = axis.dot(*p);
-                                if v < b[a][0] - tol || v > b[a][1] + tol {
-                                    return Err(format!("leaf {n}: face {f} outside along axis {a}"));
-                                }
+                    for p in &tris[f as usize] {
+                        for (a, axis) in self.axes.iter().enumerate() {
+                            let v = axis.dot(*p);
+                            if v < b[a][0] - tol || v > b[a][1] + tol {
+                                return Err(format!("leaf {n}: face {f} outside along axis {a}"));
                             }
                         }
                     }
@@ -513,6 +507,10 @@ impl KdopBvh {
 }
 
 impl Accelerator for KdopBvh {
+    fn validate(&self, tris: &[[DVec3; 3]]) -> Result<(), InvalidStructure> {
+        check_count(self, tris)?;
+        self.invariants(tris).map_err(|detail| InvalidStructure { structure: self.name(), detail })
+    }
     fn faces(&self) -> usize {
         self.nfaces
     }

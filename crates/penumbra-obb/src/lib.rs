@@ -29,7 +29,7 @@
 
 use glam::DVec3;
 use penumbra_accel::util::{self, Aabb, BvhNode as Node};
-use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch, WedgeQuery};
+use penumbra_accel::{Accelerator, ConvexVolume, InvalidStructure, QueryStats, Scratch, WedgeQuery, check_count};
 
 /// An oriented box: centre, orthonormal axes, half-extents.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -222,7 +222,7 @@ impl ObbTree {
     /// Checks the invariants: every face in exactly one leaf and inside the box
     /// of every node on its path (to the build margin), axes orthonormal, all
     /// nodes reachable.
-    pub fn validate(&self, tris: &[[DVec3; 3]]) -> Result<(), String> {
+    fn invariants(&self, tris: &[[DVec3; 3]]) -> Result<(), String> {
         if tris.len() != self.nfaces {
             return Err("triangle count differs from the build".into());
         }
@@ -282,6 +282,10 @@ impl ObbTree {
 }
 
 impl Accelerator for ObbTree {
+    fn validate(&self, tris: &[[DVec3; 3]]) -> Result<(), InvalidStructure> {
+        check_count(self, tris)?;
+        self.invariants(tris).map_err(|detail| InvalidStructure { structure: self.name(), detail })
+    }
     fn faces(&self) -> usize {
         self.nfaces
     }

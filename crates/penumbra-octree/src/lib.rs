@@ -35,7 +35,7 @@
 
 use glam::DVec3;
 use penumbra_accel::util::{self, Aabb};
-use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch, WedgeQuery};
+use penumbra_accel::{Accelerator, ConvexVolume, InvalidStructure, QueryStats, Scratch, WedgeQuery, check_count};
 
 /// Node-versus-wedge test.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -199,7 +199,7 @@ impl Octree {
     /// Checks the invariants: children tile their parent, every face is in every
     /// leaf its triangle overlaps and in no leaf it misses (to the build margin),
     /// every node reachable.
-    pub fn validate(&self, tris: &[[DVec3; 3]]) -> Result<(), String> {
+    fn invariants(&self, tris: &[[DVec3; 3]]) -> Result<(), String> {
         if tris.len() != self.nfaces {
             return Err("triangle count differs from the build".into());
         }
@@ -283,6 +283,10 @@ impl Octree {
 }
 
 impl Accelerator for Octree {
+    fn validate(&self, tris: &[[DVec3; 3]]) -> Result<(), InvalidStructure> {
+        check_count(self, tris)?;
+        self.invariants(tris).map_err(|detail| InvalidStructure { structure: self.name(), detail })
+    }
     fn faces(&self) -> usize {
         self.nfaces
     }

@@ -52,6 +52,10 @@ pub enum PropagateError {
         /// Faces in the scene.
         scene: usize,
     },
+    /// The structure's invariants fail over the scene's triangles
+    /// ([`Accelerator::validate`]).
+    #[error("the acceleration structure is not valid for this scene: {0}")]
+    InvalidStructure(#[from] penumbra_accel::InvalidStructure),
     /// A `Config::eee_tolerance` outside (0, 0.5].
     #[error("eee_tolerance must be a number in (0, 0.5], got {0}")]
     EeeTolerance(f64),
@@ -346,6 +350,7 @@ pub fn run(
     if accel.faces() != scene.triangles.len() {
         return Err(PropagateError::AccelFaces { accel: accel.faces(), scene: scene.triangles.len() });
     }
+    accel.validate(&scene.triangle_positions())?;
     let pred = Predicates::new(cfg.mode);
     let mut total: Option<RunResult> = None;
     let mut lights = Vec::with_capacity(scene.lights.len());

@@ -31,7 +31,7 @@
 
 use glam::DVec3;
 use penumbra_accel::util::{self, Aabb};
-use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch, WedgeQuery};
+use penumbra_accel::{Accelerator, ConvexVolume, InvalidStructure, QueryStats, Scratch, WedgeQuery, check_count};
 use penumbra_geom::Plane;
 
 /// Grid parameters.
@@ -175,7 +175,7 @@ impl VoxelGrid {
 
     /// Checks the invariants: every face is listed in exactly the cells it
     /// overlaps (to the build margin) and lies inside the grid.
-    pub fn validate(&self, tris: &[[DVec3; 3]]) -> Result<(), String> {
+    fn invariants(&self, tris: &[[DVec3; 3]]) -> Result<(), String> {
         if tris.len() != self.nfaces {
             return Err("triangle count differs from the build".into());
         }
@@ -282,6 +282,10 @@ impl WithElement for DVec3 {
 }
 
 impl Accelerator for VoxelGrid {
+    fn validate(&self, tris: &[[DVec3; 3]]) -> Result<(), InvalidStructure> {
+        check_count(self, tris)?;
+        self.invariants(tris).map_err(|detail| InvalidStructure { structure: self.name(), detail })
+    }
     fn faces(&self) -> usize {
         self.nfaces
     }
