@@ -238,58 +238,250 @@ pub fn occluders_may_cover(wedge: &PlanarWedge, pieces: &[Piece]) -> bool {
 
 /// Solves visibility inside `wedge` for the given traces.
 pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibility {
-    sweep(wedge, pieces, pred, false)
+    let sweep = Sweep::new(wedge, pieces, pred);
+    let order = sweep.order();
+    let occluded = sweep.occlusion(&order);
+    let all_occluded = occluded.iter().all(|&o| o);
+    let theta = sweep.angles(&order);
+    let lines = Lines2d::new(&sweep);
+    let subs = sweep.winners(&order, &occluded, &theta, &lines);
+    Visibility {
+        spans: sweep.spans(&subs, &lines, theta[order.end]),
+        occluded: sweep.occluded_ranges(&order, &occluded, &theta),
+        all_occluded,
+    }
 }
 
 /// [`Visibility::all_occluded`] of [`solve`] for the same traces, without the
 /// spans and occluded ranges (the same exact ordering and coverage; the
 /// floating-point angles, sub-intervals and outputs are not computed).
 pub fn all_occluded(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> bool {
-    sweep(wedge, pieces, pred, true).all_occluded
+    let sweep = Sweep::new(wedge, pieces, pred);
+    sweep.occlusion(&sweep.order()).iter().all(|&o| o)
 }
 
-/// [`solve`]; with `cover_only`, only `all_occluded` is filled in.
-fn sweep(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates, cover_only: bool) -> Visibility {
-    let a = wedge.apex;
-    let z = wedge.reference;
-    let rev_of = |p: &Piece| reversed(wedge, p);
-    // The generator endpoints lie on the light side for EV (reversed direction).
-    let rev_ends = wedge.near_reversed();
-    let orient = |x: &Pt, rx: bool, y: &Pt, ry: bool| -> Sign {
-        let s = pred.sign_of_expr(|| orient_pts(a, x, y, z), || orient_pts(a, x, y, z));
+/// One wedge's sweep over the critical-line parameter: the traces' endpoints
+/// as [`Entry`]s in the wedge's floating-point frame, and the exact angular
+/// comparison that orders them. Its phases, in order: [`Sweep::order`] (the
+/// exact order and the elementary intervals), [`Sweep::occlusion`] (which
+/// intervals a near trace covers), [`Sweep::winners`] (the nearest far trace
+/// over each sub-interval), then the outputs ([`Sweep::spans`],
+/// [`Sweep::occluded_ranges`]).
+struct Sweep<'a> {
+    wedge: &'a PlanarWedge,
+    pieces: &'a [Piece],
+    pred: &'a Predicates,
+    /// The floating-point frame of the wedge plane: `e1` along the first
+    /// critical line, `e2` in the plane towards the last one. Used for the
+    /// angular keys (with rigorous error bounds), sampling and output, never
+    /// alone for a decision.
+    e1: DVec3,
+    e2: DVec3,
+    /// The exact orientation from the first critical line to the last.
+    reference: Sign,
+    /// 0 = start, 1 = end, then the two ends of every piece (`2 + 2 i + k`
+    /// for end `k` of piece `i`), built once.
+    entries: Vec<Entry>,
+}
+
+/// The exact order of the entries ([`Sweep::order`]).
+struct Order {
+    /// The pieces covering more than one critical line.
+    live: Vec<usize>,
+    /// Per entry, the rank of its group of equal entries.
+    rank: Vec<usize>,
+    /// Per group, its first entry.
+    group_first: Vec<usize>,
+    /// The ranks of the first and the last critical line: the elementary
+    /// intervals are `k ∈ [start, end)`.
+    start: usize,
+    end: usize,
+}
+
+impl Order {
+    /// The number of elementary intervals between the first and the last
+    /// critical line.
+    fn intervals(&self) -> usize {
+        self.end.saturating_sub(self.start)
+    }
+
+    /// The intervals (a range of `0..intervals()`) live piece `i` covers.
+    fn span_of(&self, i: usize) -> Option<(usize, usize)> {
+        let (x, y) = (self.rank[2 + 2 * i], self.rank[3 + 2 * i]);
+        let (lo, hi) = (x.min(y).max(self.start), x.max(y).min(self.end));
+        (lo < hi).then(|| (lo - self.start, hi - self.start))
+    }
+}
+
+/// Sub-intervals in parameter order with their winners
+/// (`faces[w0..w1]`, ascending and distinct), as `(θ0, θ1, w0, w1)`.
+struct Winners {
+    subs: Vec<(f64, f64, usize, usize)>,
+    faces: Vec<u32>,
+}
+
+/// The far pieces' traces as 2D segments in the wedge frame (origin at the
+/// apex), each found once.
+struct Lines2d {
+    segs: Vec<Option<(DVec2, DVec2)>>,
+}
+
+impl Lines2d {
+    fn new(sweep: &Sweep) -> Lines2d {
+        let segs = sweep
+            .pieces
+            .iter()
+            .map(|p| (!p.near).then(|| (sweep.to2(p.ends[0].approx()), sweep.to2(p.ends[1].approx()))))
+            .collect();
+        Lines2d { segs }
+    }
+
+    fn seg(&self, i: usize) -> (DVec2, DVec2) {
+        self.segs[i].expect("far pieces have 2D lines")
+    }
+
+    /// The distance from the apex along the unit direction `m` to far piece
+    /// `i`'s line.
+    fn depth(&self, i: usize, m: DVec2) -> f64 {
+        let (p0, p1) = self.seg(i);
+        let d = p1 - p0;
+        let den = m.perp_dot(d);
+        if den == 0.0 { f64::INFINITY } else { p0.perp_dot(d) / den }
+    }
+}
+
+/// The exact relation of two far pieces.
+#[derive(Clone, Copy)]
+struct Rel {
+    /// On one common line.
+    collinear: bool,
+    /// Crossing properly.
+    crossing: bool,
+}
+
+/// The pair relations asked for, computed on demand: a dense table over the
+/// pieces when there are few (the usual case), a map otherwise; and each
+/// piece's plane prepared once, on demand.
+struct Relations {
+    n: usize,
+    dense: Vec<Option<Rel>>,
+    sparse: BTreeMap<(usize, usize), Rel>,
+    prepared: Vec<std::cell::OnceCell<Option<(PreparedPlane, bool)>>>,
+}
+
+impl Relations {
+    const DENSE: usize = 96;
+
+    fn new(n: usize) -> Relations {
+        let dense = if n <= Self::DENSE { vec![None; n * n] } else { Vec::new() };
+        let prepared = (0..n).map(|_| std::cell::OnceCell::new()).collect();
+        Relations { n, dense, sparse: BTreeMap::new(), prepared }
+    }
+
+    fn get(&mut self, sweep: &Sweep, i: usize, j: usize) -> Rel {
+        let key = (i.min(j), i.max(j));
+        if let Some(r) =
+            if self.n <= Self::DENSE { self.dense[key.0 * self.n + key.1] } else { self.sparse.get(&key).copied() }
+        {
+            return r;
+        }
+        let r = self.compute(sweep, key.0, key.1);
+        if self.n <= Self::DENSE {
+            self.dense[key.0 * self.n + key.1] = Some(r);
+        } else {
+            self.sparse.insert(key, r);
+        }
+        r
+    }
+
+    fn compute(&self, sweep: &Sweep, i: usize, j: usize) -> Rel {
+        let si = self.ends_side(sweep, i, j);
+        if si[0].is_zero() && si[1].is_zero() {
+            return Rel { collinear: true, crossing: false };
+        }
+        let proper_i = si[0].as_i8() * si[1].as_i8() < 0;
+        let crossing = proper_i && {
+            let sj = self.ends_side(sweep, j, i);
+            sj[0].as_i8() * sj[1].as_i8() < 0
+        };
+        Rel { collinear: false, crossing }
+    }
+
+    /// The sign of piece `j`'s plane at the ends of piece `i`: from the plane
+    /// prepared and the end's ball where that proves it, else from the ends'
+    /// interval weights (computed once with their entries), else exactly.
+    fn ends_side(&self, sweep: &Sweep, i: usize, j: usize) -> [Sign; 2] {
+        let h = &sweep.pieces[j].plane;
+        let pp = self.prepared[j].get_or_init(|| h.prepared());
+        [0, 1].map(|k| {
+            let pt = &sweep.pieces[i].ends[k];
+            let e = &sweep.entries[2 + 2 * i + k];
+            if let Some((pp, negated)) = pp
+                && let Some(s) = sweep.pred.orient3d_prepared_ball(pp, e.c, e.r)
+            {
+                return if *negated { s.flip() } else { s };
+            }
+            sweep.pred.sign_of_expr(|| lin_at::<Ball>(h, pt), || lin_at::<Expansion>(h, pt))
+        })
+    }
+}
+
+impl<'a> Sweep<'a> {
+    fn new(wedge: &'a PlanarWedge, pieces: &'a [Piece], pred: &'a Predicates) -> Sweep<'a> {
+        let (e1, e2) = plane_frame(wedge);
+        let mut sweep = Sweep { wedge, pieces, pred, e1, e2, reference: Sign::Zero, entries: Vec::new() };
+        // The generator endpoints lie on the light side for EV (reversed direction).
+        let rev_ends = wedge.near_reversed();
+        sweep.reference = sweep.orient(&wedge.start, rev_ends, &wedge.end, rev_ends);
+        debug_assert!(!sweep.reference.is_zero());
+        let mut entries = Vec::with_capacity(2 + 2 * pieces.len());
+        entries.extend([sweep.entry(wedge.start, rev_ends), sweep.entry(wedge.end, rev_ends)]);
+        for p in pieces {
+            let rev = reversed(wedge, p);
+            entries.extend([sweep.entry(p.ends[0], rev), sweep.entry(p.ends[1], rev)]);
+        }
+        sweep.entries = entries;
+        sweep
+    }
+
+    /// The exact orientation of the critical lines through `x` and `y`
+    /// (each reversed through the apex when `rx`, `ry`).
+    fn orient(&self, x: &Pt, rx: bool, y: &Pt, ry: bool) -> Sign {
+        let (a, z) = (self.wedge.apex, self.wedge.reference);
+        let s = self.pred.sign_of_expr(|| orient_pts(a, x, y, z), || orient_pts(a, x, y, z));
         if rx != ry { s.flip() } else { s }
-    };
-    let reference = orient(&wedge.start, rev_ends, &wedge.end, rev_ends);
-    debug_assert!(!reference.is_zero());
-    // Points known symbolically to lie on the line through the apex and an input
-    // point (that point itself, or a crossing of that line with a plane).
-    let ray_of = |p: &Pt| -> Option<DVec3> {
+    }
+
+    /// [`Sweep::orient`] of two entries, through their interval weights first.
+    fn orient_entries(&self, x: &Entry, y: &Entry) -> Sign {
+        let (a, z) = (self.wedge.apex, self.wedge.reference);
+        let s = self.pred.decide(
+            || orient_weights(a, x.weights(), y.weights(), z).sign(),
+            || orient_pts::<Expansion>(a, &x.pt, &y.pt, z).sign(),
+        );
+        if x.rev != y.rev { s.flip() } else { s }
+    }
+
+    /// An input point known symbolically to lie on the line through the
+    /// apex and `p` (`p` itself, or the other end of a crossing's line).
+    fn ray_of(&self, p: &Pt) -> Option<DVec3> {
+        let a = self.wedge.apex;
         match *p {
             Pt::At(x) if x != a => Some(x),
             Pt::Cross { p, q, .. } if p == a => Some(q),
             Pt::Cross { p, q, .. } if q == a => Some(p),
             _ => None,
         }
-    };
-    let orient_e = |x: &Entry, y: &Entry| -> Sign {
-        let s = pred.decide(
-            || orient_weights(a, x.weights(), y.weights(), z).sign(),
-            || orient_pts::<Expansion>(a, &x.pt, &y.pt, z).sign(),
-        );
-        if x.rev != y.rev { s.flip() } else { s }
-    };
-    // Floating-point frame of the wedge plane: e1 along the first critical
-    // line, e2 in the plane towards the last one. Used for the angular keys
-    // (with rigorous error bounds), sampling and output, never alone for a decision.
-    let (e1, e2) = plane_frame(wedge);
-    let dir_of = |pt: &Pt, rev: bool| apex_dir(wedge, pt.approx(), rev);
-    let entry = |pt: Pt, rev: bool| {
+    }
+
+    fn entry(&self, pt: Pt, rev: bool) -> Entry {
+        let a = self.wedge.apex;
         let w = std::cell::OnceCell::new();
         let ball = point_ball(&pt);
         let theta_out = ball.is_some() && !rev;
         let (c, r) = ball.unwrap_or_else(|| point_box(&pt, w.get_or_init(|| Weights::of(&pt))));
         let d = if rev { a - c } else { c - a };
-        let (x, y) = (d.dot(e1), d.dot(e2));
+        let (x, y) = (d.dot(self.e1), d.dot(self.e2));
         let theta = y.atan2(x);
         let dist = d.length() - r;
         let delta = if dist > 0.0 && r < 0.5 * dist && theta.is_finite() {
@@ -299,8 +491,10 @@ fn sweep(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates, cover_only: b
         };
         let r = (r + 2.0 * f64::EPSILON * (c.x.abs() + c.y.abs() + c.z.abs())) * (1.0 + 1e-12);
         Entry { pt, rev, w, c, r, theta_out, theta, delta }
-    };
-    let cmp = |x: &Entry, y: &Entry| -> Ordering {
+    }
+
+    /// The exact angular order of two entries about the apex.
+    fn cmp(&self, x: &Entry, y: &Entry) -> Ordering {
         // (The angles first: they are a function of the point and the
         // direction, so equal entries never pass this test, and comparing
         // two exact points costs more.)
@@ -311,304 +505,275 @@ fn sweep(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates, cover_only: b
         if x.pt == y.pt && x.rev == y.rev {
             return Ordering::Equal;
         }
-        if let (Some(rx), Some(ry)) = (ray_of(&x.pt), ray_of(&y.pt))
+        if let (Some(rx), Some(ry)) = (self.ray_of(&x.pt), self.ray_of(&y.pt))
             && rx == ry
         {
             // Both on the line through the apex and one input point: the same
             // critical line (every point compared lies in the closed wedge).
             return Ordering::Equal;
         }
-        let s = orient_e(x, y);
+        let s = self.orient_entries(x, y);
         if s.is_zero() {
             Ordering::Equal
-        } else if s == reference {
+        } else if s == self.reference {
             Ordering::Less
         } else {
             Ordering::Greater
         }
-    };
-
-    // Entries: 0 = start, 1 = end, then the two ends of every piece
-    // (`2 + 2 i + k` for end `k` of piece `i`), built once.
-    let mut entries: Vec<Entry> = Vec::with_capacity(2 + 2 * pieces.len());
-    entries.extend([entry(wedge.start, rev_ends), entry(wedge.end, rev_ends)]);
-    for p in pieces {
-        entries.extend([entry(p.ends[0], rev_of(p)), entry(p.ends[1], rev_of(p))]);
-    }
-    // Traces covering a single critical line are dropped (measure zero).
-    let mut live: Vec<usize> = Vec::with_capacity(pieces.len());
-    live.extend((0..pieces.len()).filter(|&i| {
-        let p = &pieces[i];
-        let (k0, k1) = (&entries[2 + 2 * i], &entries[3 + 2 * i]);
-        if let (Some(r0), Some(r1)) = (ray_of(&p.ends[0]), ray_of(&p.ends[1]))
-            && r0 == r1
-        {
-            return false;
-        }
-        if (k0.theta - k1.theta).abs() > k0.delta + k1.delta {
-            return true;
-        }
-        !orient(&p.ends[0], rev_of(p), &p.ends[1], rev_of(p)).is_zero()
-    }));
-
-    // The ends and the live pieces' entries, in that order, sorted.
-    let mut order: Vec<usize> = Vec::with_capacity(2 + 2 * live.len());
-    order.extend([0, 1].into_iter().chain(live.iter().flat_map(|&i| [2 + 2 * i, 3 + 2 * i])));
-    order.sort_by(|&i, &j| cmp(&entries[i], &entries[j]));
-    let mut rank = vec![0usize; entries.len()];
-    let mut group_first: Vec<usize> = Vec::with_capacity(entries.len());
-    for (k, &e) in order.iter().enumerate() {
-        if k == 0 || cmp(&entries[order[k - 1]], &entries[e]) != Ordering::Equal {
-            group_first.push(e);
-        }
-        rank[e] = group_first.len() - 1;
-    }
-    let (rs, re) = (rank[0], rank[1]);
-    // The elementary intervals k ∈ [rs, re) between consecutive entries, and
-    // the part of it (rank range, clamped to [rs, re)) each live piece covers.
-    let n_int = re.saturating_sub(rs);
-    let span_of = |i: usize| {
-        let (x, y) = (rank[2 + 2 * i], rank[3 + 2 * i]);
-        let (lo, hi) = (x.min(y).max(rs), x.max(y).min(re));
-        (lo < hi).then(|| (lo - rs, hi - rs))
-    };
-    // Which intervals a near trace covers.
-    let mut near_cover = vec![0i32; n_int + 1];
-    for (lo, hi) in live.iter().filter(|&&i| pieces[i].near).filter_map(|&i| span_of(i)) {
-        near_cover[lo] += 1;
-        near_cover[hi] -= 1;
-    }
-    let mut occluded_k: Vec<bool> = Vec::with_capacity(n_int);
-    occluded_k.extend(near_cover[..n_int].iter().scan(0, |cover, &d| {
-        *cover += d;
-        Some(*cover > 0)
-    }));
-    let all_occluded = occluded_k.iter().all(|&o| o);
-    if cover_only {
-        return Visibility { all_occluded, ..Visibility::default() };
     }
 
-    let to_dir = |e: &Entry| dir_of(&e.pt, e.rev);
-    let to2 = |x: DVec3| DVec2::new((x - a).dot(e1), (x - a).dot(e2));
-    let theta_of = |d: DVec3| d.dot(e2).atan2(d.dot(e1));
-    let mut theta: Vec<f64> = group_first
-        .iter()
-        .map(|&e| if entries[e].theta_out { entries[e].theta } else { theta_of(to_dir(&entries[e])) })
-        .collect();
-    for k in 1..theta.len() {
-        if theta[k] < theta[k - 1] {
-            theta[k] = theta[k - 1];
-        }
-    }
-
-    // The far traces over each interval, in piece order, flat:
-    // `far_ids[far_start[k]..far_start[k + 1]]` for interval `k`.
-    let mut far_spans: Vec<(usize, usize, usize)> = Vec::with_capacity(live.len());
-    far_spans.extend(live.iter().filter(|&&i| !pieces[i].near).filter_map(|&i| span_of(i).map(|(lo, hi)| (i, lo, hi))));
-    let mut far_start = vec![0usize; n_int + 1];
-    for &(_, lo, hi) in &far_spans {
-        for n in &mut far_start[lo + 1..=hi] {
-            *n += 1;
-        }
-    }
-    for k in 0..n_int {
-        far_start[k + 1] += far_start[k];
-    }
-    let mut far_ids = vec![0usize; far_start[n_int]];
-    let mut fill = far_start.clone();
-    for &(i, lo, hi) in &far_spans {
-        for f in &mut fill[lo..hi] {
-            far_ids[*f] = i;
-            *f += 1;
-        }
-    }
-
-    // 2D lines of far pieces, each found once.
-    let segs: Vec<Option<(DVec2, DVec2)>> =
-        pieces.iter().map(|p| (!p.near).then(|| (to2(p.ends[0].approx()), to2(p.ends[1].approx())))).collect();
-    let seg2 = |i: usize| -> (DVec2, DVec2) { segs[i].expect("far pieces have 2D lines") };
-    let depth = |i: usize, m: DVec2| -> f64 {
-        let (p0, p1) = seg2(i);
-        let d = p1 - p0;
-        let den = m.perp_dot(d);
-        if den == 0.0 { f64::INFINITY } else { p0.perp_dot(d) / den }
-    };
-    // Exact pair relations, computed on demand.
-    #[derive(Clone, Copy)]
-    struct Rel {
-        collinear: bool,
-        crossing: bool,
-    }
-    // The sign of piece `j`'s plane at the ends of piece `i`: from the plane
-    // prepared (once per piece, on demand) and the end's ball where that
-    // proves it, else from the ends' interval weights (computed once with
-    // their entries), else exactly.
-    let prepared: Vec<std::cell::OnceCell<Option<(PreparedPlane, bool)>>> =
-        pieces.iter().map(|_| std::cell::OnceCell::new()).collect();
-    let ends_side = |i: usize, j: usize| -> [Sign; 2] {
-        let h = &pieces[j].plane;
-        let pp = prepared[j].get_or_init(|| h.prepared());
-        [0, 1].map(|k| {
-            let pt = &pieces[i].ends[k];
-            let e = &entries[2 + 2 * i + k];
-            if let Some((pp, negated)) = pp
-                && let Some(s) = pred.orient3d_prepared_ball(pp, e.c, e.r)
+    /// The exact order: the live pieces (traces covering a single critical
+    /// line are dropped, measure zero), the entries sorted and grouped.
+    fn order(&self) -> Order {
+        let (pieces, entries) = (self.pieces, &self.entries);
+        let mut live: Vec<usize> = Vec::with_capacity(pieces.len());
+        live.extend((0..pieces.len()).filter(|&i| {
+            let p = &pieces[i];
+            let (k0, k1) = (&entries[2 + 2 * i], &entries[3 + 2 * i]);
+            if let (Some(r0), Some(r1)) = (self.ray_of(&p.ends[0]), self.ray_of(&p.ends[1]))
+                && r0 == r1
             {
-                return if *negated { s.flip() } else { s };
+                return false;
             }
-            pred.sign_of_expr(|| lin_at::<Ball>(h, pt), || lin_at::<Expansion>(h, pt))
-        })
-    };
-    let compute_rel = |i: usize, j: usize| -> Rel {
-        let si = ends_side(i, j);
-        if si[0].is_zero() && si[1].is_zero() {
-            return Rel { collinear: true, crossing: false };
+            if (k0.theta - k1.theta).abs() > k0.delta + k1.delta {
+                return true;
+            }
+            let rev = reversed(self.wedge, p);
+            !self.orient(&p.ends[0], rev, &p.ends[1], rev).is_zero()
+        }));
+        // The ends and the live pieces' entries, in that order, sorted.
+        let mut order: Vec<usize> = Vec::with_capacity(2 + 2 * live.len());
+        order.extend([0, 1].into_iter().chain(live.iter().flat_map(|&i| [2 + 2 * i, 3 + 2 * i])));
+        order.sort_by(|&i, &j| self.cmp(&entries[i], &entries[j]));
+        let mut rank = vec![0usize; entries.len()];
+        let mut group_first: Vec<usize> = Vec::with_capacity(entries.len());
+        for (k, &e) in order.iter().enumerate() {
+            if k == 0 || self.cmp(&entries[order[k - 1]], &entries[e]) != Ordering::Equal {
+                group_first.push(e);
+            }
+            rank[e] = group_first.len() - 1;
         }
-        let proper_i = si[0].as_i8() * si[1].as_i8() < 0;
-        let crossing = proper_i && {
-            let sj = ends_side(j, i);
-            sj[0].as_i8() * sj[1].as_i8() < 0
-        };
-        Rel { collinear: false, crossing }
-    };
-    // The relations asked for, by unordered pair: a dense table over the
-    // pieces when there are few (the usual case), a map otherwise.
-    const DENSE: usize = 96;
-    let n_p = pieces.len();
-    let mut dense: Vec<Option<Rel>> = if n_p <= DENSE { vec![None; n_p * n_p] } else { Vec::new() };
-    let mut sparse: BTreeMap<(usize, usize), Rel> = BTreeMap::new();
-    let mut rel = |i: usize, j: usize| -> Rel {
-        let key = (i.min(j), i.max(j));
-        if n_p <= DENSE {
-            *dense[key.0 * n_p + key.1].get_or_insert_with(|| compute_rel(key.0, key.1))
-        } else {
-            *sparse.entry(key).or_insert_with(|| compute_rel(key.0, key.1))
-        }
-    };
+        let (start, end) = (rank[0], rank[1]);
+        Order { live, rank, group_first, start, end }
+    }
 
-    // Sub-intervals in order with their winners (`win_faces[w0..w1]`,
-    // ascending and distinct).
-    let mut subs: Vec<(f64, f64, usize, usize)> = Vec::with_capacity(n_int);
-    let mut win_faces: Vec<u32> = Vec::with_capacity(n_int);
-    let (mut cuts, mut ds, mut win): (Vec<f64>, Vec<f64>, Vec<u32>) = (Vec::new(), Vec::new(), Vec::new());
-    for k in 0..n_int {
-        let (t0, t1) = (theta[rs + k], theta[rs + k + 1]);
-        let act = &far_ids[far_start[k]..far_start[k + 1]];
-        if occluded_k[k] || act.is_empty() {
-            subs.push((t0, t1, win_faces.len(), win_faces.len()));
-            continue;
+    /// Per elementary interval, whether a near trace covers it (exact).
+    fn occlusion(&self, ord: &Order) -> Vec<bool> {
+        let n_int = ord.intervals();
+        let mut near_cover = vec![0i32; n_int + 1];
+        for (lo, hi) in ord.live.iter().filter(|&&i| self.pieces[i].near).filter_map(|&i| ord.span_of(i)) {
+            near_cover[lo] += 1;
+            near_cover[hi] -= 1;
         }
-        cuts.clear();
-        cuts.extend([t0, t1]);
-        for x in 0..act.len() {
-            for y in x + 1..act.len() {
-                if rel(act[x], act[y]).crossing {
-                    let (p0, p1) = seg2(act[x]);
-                    let (q0, q1) = seg2(act[y]);
-                    let (d, e) = (p1 - p0, q1 - q0);
-                    let den = d.perp_dot(e);
-                    if den != 0.0 {
-                        let t = (q0 - p0).perp_dot(e) / den;
-                        let c = p0 + d * t;
-                        let th = c.y.atan2(c.x);
-                        if t0 < th && th < t1 {
-                            cuts.push(th);
+        let mut occluded: Vec<bool> = Vec::with_capacity(n_int);
+        occluded.extend(near_cover[..n_int].iter().scan(0, |cover, &d| {
+            *cover += d;
+            Some(*cover > 0)
+        }));
+        occluded
+    }
+
+    /// The angle of each group in the frame, made non-decreasing (floating
+    /// point, for sampling and output).
+    fn angles(&self, ord: &Order) -> Vec<f64> {
+        let mut theta: Vec<f64> = ord
+            .group_first
+            .iter()
+            .map(|&e| {
+                let e = &self.entries[e];
+                if e.theta_out { e.theta } else { self.theta_of(apex_dir(self.wedge, e.pt.approx(), e.rev)) }
+            })
+            .collect();
+        for k in 1..theta.len() {
+            if theta[k] < theta[k - 1] {
+                theta[k] = theta[k - 1];
+            }
+        }
+        theta
+    }
+
+    fn theta_of(&self, d: DVec3) -> f64 {
+        d.dot(self.e2).atan2(d.dot(self.e1))
+    }
+
+    fn to2(&self, x: DVec3) -> DVec2 {
+        let a = self.wedge.apex;
+        DVec2::new((x - a).dot(self.e1), (x - a).dot(self.e2))
+    }
+
+    /// The far traces over each interval, in piece order, flat:
+    /// `ids[start[k]..start[k + 1]]` for interval `k`.
+    fn far_lists(&self, ord: &Order) -> (Vec<usize>, Vec<usize>) {
+        let n_int = ord.intervals();
+        let mut far_spans: Vec<(usize, usize, usize)> = Vec::with_capacity(ord.live.len());
+        far_spans.extend(
+            ord.live
+                .iter()
+                .filter(|&&i| !self.pieces[i].near)
+                .filter_map(|&i| ord.span_of(i).map(|(lo, hi)| (i, lo, hi))),
+        );
+        let mut start = vec![0usize; n_int + 1];
+        for &(_, lo, hi) in &far_spans {
+            for n in &mut start[lo + 1..=hi] {
+                *n += 1;
+            }
+        }
+        for k in 0..n_int {
+            start[k + 1] += start[k];
+        }
+        let mut ids = vec![0usize; start[n_int]];
+        let mut fill = start.clone();
+        for &(i, lo, hi) in &far_spans {
+            for f in &mut fill[lo..hi] {
+                ids[*f] = i;
+                *f += 1;
+            }
+        }
+        (start, ids)
+    }
+
+    /// The nearest far traces over every unoccluded interval, after
+    /// splitting it where two of them properly cross (the existence of a
+    /// crossing exact, its position and the depths at each sub-interval's
+    /// middle floating point; traces on one line tie exactly).
+    fn winners(&self, ord: &Order, occluded: &[bool], theta: &[f64], lines: &Lines2d) -> Winners {
+        let n_int = ord.intervals();
+        let (far_start, far_ids) = self.far_lists(ord);
+        let mut rel = Relations::new(self.pieces.len());
+        let mut out = Winners { subs: Vec::with_capacity(n_int), faces: Vec::with_capacity(n_int) };
+        let (mut cuts, mut ds, mut win): (Vec<f64>, Vec<f64>, Vec<u32>) = (Vec::new(), Vec::new(), Vec::new());
+        for k in 0..n_int {
+            let (t0, t1) = (theta[ord.start + k], theta[ord.start + k + 1]);
+            let act = &far_ids[far_start[k]..far_start[k + 1]];
+            if occluded[k] || act.is_empty() {
+                out.subs.push((t0, t1, out.faces.len(), out.faces.len()));
+                continue;
+            }
+            cuts.clear();
+            cuts.extend([t0, t1]);
+            for x in 0..act.len() {
+                for y in x + 1..act.len() {
+                    if rel.get(self, act[x], act[y]).crossing {
+                        let (p0, p1) = lines.seg(act[x]);
+                        let (q0, q1) = lines.seg(act[y]);
+                        let (d, e) = (p1 - p0, q1 - q0);
+                        let den = d.perp_dot(e);
+                        if den != 0.0 {
+                            let t = (q0 - p0).perp_dot(e) / den;
+                            let c = p0 + d * t;
+                            let th = c.y.atan2(c.x);
+                            if t0 < th && th < t1 {
+                                cuts.push(th);
+                            }
                         }
                     }
                 }
             }
-        }
-        cuts.sort_by(f64::total_cmp);
-        for w in cuts.windows(2) {
-            let mid = 0.5 * (w[0] + w[1]);
-            let m = DVec2::new(mid.cos(), mid.sin());
-            ds.clear();
-            ds.extend(act.iter().map(|&i| depth(i, m)));
-            let mut best = 0;
-            for x in 1..act.len() {
-                if ds[x] < ds[best] {
-                    best = x;
+            cuts.sort_by(f64::total_cmp);
+            for w in cuts.windows(2) {
+                let mid = 0.5 * (w[0] + w[1]);
+                let m = DVec2::new(mid.cos(), mid.sin());
+                ds.clear();
+                ds.extend(act.iter().map(|&i| lines.depth(i, m)));
+                let mut best = 0;
+                for x in 1..act.len() {
+                    if ds[x] < ds[best] {
+                        best = x;
+                    }
                 }
-            }
-            win.clear();
-            for x in 0..act.len() {
-                if x == best || ds[x] == ds[best] || rel(act[x], act[best]).collinear {
-                    win.push(pieces[act[x]].face);
+                win.clear();
+                for x in 0..act.len() {
+                    if x == best || ds[x] == ds[best] || rel.get(self, act[x], act[best]).collinear {
+                        win.push(self.pieces[act[x]].face);
+                    }
                 }
+                win.sort_unstable();
+                win.dedup();
+                let first = out.faces.len();
+                out.faces.extend_from_slice(&win);
+                out.subs.push((w[0], w[1], first, out.faces.len()));
             }
-            win.sort_unstable();
-            win.dedup();
-            let first = win_faces.len();
-            win_faces.extend_from_slice(&win);
-            subs.push((w[0], w[1], first, win_faces.len()));
         }
+        out
     }
 
-    // Runs of the same face over consecutive sub-intervals.
-    // (Each face's far piece, by face; of repeats the last, as a map built
-    // in piece order would keep.)
-    let mut face_piece: Vec<(u32, usize)> =
-        pieces.iter().enumerate().filter(|(_, p)| !p.near).map(|(i, p)| (p.face, i)).collect();
-    face_piece.sort_by_key(|&(f, _)| f);
-    let g0 = to2(wedge.generator[0]);
-    let g1 = to2(wedge.generator[1]);
-    let u_of = |th: f64| -> f64 {
+    /// The generator parameter of the critical line at angle `th`.
+    fn u_of(&self, th: f64) -> f64 {
+        let g0 = self.to2(self.wedge.generator[0]);
+        let g1 = self.to2(self.wedge.generator[1]);
         let m = DVec2::new(th.cos(), th.sin());
         let d = g1 - g0;
         let den = d.perp_dot(m);
         if den == 0.0 { f64::NAN } else { -g0.perp_dot(m) / den }
-    };
-    let point_on = |face: u32, th: f64| -> DVec3 {
-        let m = DVec2::new(th.cos(), th.sin());
-        let n = face_piece.partition_point(|&(f, _)| f <= face);
-        let t = match n.checked_sub(1).map(|n| face_piece[n]) {
-            Some((f, i)) if f == face => depth(i, m),
-            _ => f64::NAN,
+    }
+
+    /// Runs of the same face over consecutive sub-intervals, as spans in
+    /// parameter order (`t_end`: the last critical line's angle).
+    fn spans(&self, w: &Winners, lines: &Lines2d, t_end: f64) -> Vec<Span> {
+        // (Each face's far piece, by face; of repeats the last, as a map built
+        // in piece order would keep.)
+        let mut face_piece: Vec<(u32, usize)> =
+            self.pieces.iter().enumerate().filter(|(_, p)| !p.near).map(|(i, p)| (p.face, i)).collect();
+        face_piece.sort_by_key(|&(f, _)| f);
+        let point_on = |face: u32, th: f64| -> DVec3 {
+            let m = DVec2::new(th.cos(), th.sin());
+            let n = face_piece.partition_point(|&(f, _)| f <= face);
+            let t = match n.checked_sub(1).map(|n| face_piece[n]) {
+                Some((f, i)) if f == face => lines.depth(i, m),
+                _ => f64::NAN,
+            };
+            self.wedge.apex + (self.e1 * m.x + self.e2 * m.y) * t
         };
-        a + (e1 * m.x + e2 * m.y) * t
-    };
-    let mut spans: Vec<(f64, u32, f64)> = Vec::new();
-    // The faces of the runs open so far, ascending, with their starts.
-    let mut open: Vec<(u32, f64)> = Vec::new();
-    for &(lo, _hi, w0, w1) in &subs {
-        let win = &win_faces[w0..w1];
-        open.retain(|&(f, s)| {
-            let keep = win.binary_search(&f).is_ok();
-            if !keep {
-                spans.push((s, f, lo));
-            }
-            keep
-        });
-        for &f in win {
-            if let Err(n) = open.binary_search_by_key(&f, |&(g, _)| g) {
-                open.insert(n, (f, lo));
+        let mut spans: Vec<(f64, u32, f64)> = Vec::new();
+        // The faces of the runs open so far, ascending, with their starts.
+        let mut open: Vec<(u32, f64)> = Vec::new();
+        for &(lo, _hi, w0, w1) in &w.subs {
+            let win = &w.faces[w0..w1];
+            open.retain(|&(f, s)| {
+                let keep = win.binary_search(&f).is_ok();
+                if !keep {
+                    spans.push((s, f, lo));
+                }
+                keep
+            });
+            for &f in win {
+                if let Err(n) = open.binary_search_by_key(&f, |&(g, _)| g) {
+                    open.insert(n, (f, lo));
+                }
             }
         }
+        for (f, s) in open {
+            spans.push((s, f, t_end));
+        }
+        spans.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+        spans
+            .into_iter()
+            .map(|(s, f, e)| Span {
+                face: f,
+                u: [self.u_of(s), self.u_of(e)],
+                points: [point_on(f, s), point_on(f, e)],
+            })
+            .collect()
     }
-    let t_end = theta[re];
-    for (f, s) in open {
-        spans.push((s, f, t_end));
-    }
-    spans.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
-    let spans = spans
-        .into_iter()
-        .map(|(s, f, e)| Span { face: f, u: [u_of(s), u_of(e)], points: [point_on(f, s), point_on(f, e)] })
-        .collect();
 
-    let mut occluded = Vec::new();
-    let mut k = 0;
-    while k < n_int {
-        if occluded_k[k] {
-            let s = k;
-            while k < n_int && occluded_k[k] {
+    /// The maximal runs of occluded intervals, as generator parameters.
+    fn occluded_ranges(&self, ord: &Order, occluded: &[bool], theta: &[f64]) -> Vec<[f64; 2]> {
+        let n_int = ord.intervals();
+        let mut out = Vec::new();
+        let mut k = 0;
+        while k < n_int {
+            if occluded[k] {
+                let s = k;
+                while k < n_int && occluded[k] {
+                    k += 1;
+                }
+                out.push([self.u_of(theta[ord.start + s]), self.u_of(theta[ord.start + k])]);
+            } else {
                 k += 1;
             }
-            occluded.push([u_of(theta[rs + s]), u_of(theta[rs + k])]);
-        } else {
-            k += 1;
         }
+        out
     }
-    Visibility { spans, occluded, all_occluded }
 }
 
 #[cfg(test)]

@@ -163,15 +163,8 @@ impl QuadricLines<'_> {
     /// passes through, when that condition places a scene edge's hit at one
     /// of its endpoints.
     pub fn end_vertex(&self, k: u32) -> Option<DVec3> {
-        use crate::eee::{N1, N2, R1, R2};
         let e = self.eee();
-        match k as usize {
-            N1 => Some(e.edges[0][0]),
-            R1 => Some(e.edges[0][1]),
-            N2 => Some(e.edges[1][0]),
-            R2 => Some(e.edges[1][1]),
-            _ => None,
-        }
+        (0..2).find_map(|i| crate::eee::EDGE[i].endpoint(k as usize).map(|end| e.edges[i][end]))
     }
 
     fn ratio<T: Field>(&self, e: End, values: &(Vec<T>, Vec<T>)) -> Option<Ratio<T>> {

@@ -102,16 +102,48 @@ pub struct EeeSurface {
 
 pub use super::volumes::{box_planes, shaft_planes, tetrahedron_planes};
 
-// Affine functions of q, by index.
-pub(crate) const D1: usize = 0;
-pub(crate) const N1: usize = 1;
-pub(crate) const R1: usize = 2; // D1 − N1
-pub(crate) const D2: usize = 3;
-pub(crate) const N2: usize = 4;
-pub(crate) const R2: usize = 5; // D2 − N2
-pub(crate) const M1: usize = 6;
-pub(crate) const M2: usize = 7;
+/// Where one scene edge's affine forms sit among the values
+/// [`values_at_pair`] computes, functions of the light point `q`: the edge's
+/// line crosses the plane through `q` and the other edge at `u = N / D`
+/// along the edge (from its first endpoint).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct EdgeForms {
+    /// `D`: zero where the edge's line is parallel to that plane.
+    pub(crate) d: usize,
+    /// `N`: zero where the crossing is the edge's first endpoint.
+    pub(crate) n: usize,
+    /// `R = D − N`: zero where it is the edge's second endpoint.
+    pub(crate) r: usize,
+    /// `M = h(p) D`: the light form at the crossing `p`, times `D`.
+    pub(crate) m: usize,
+}
+
+impl EdgeForms {
+    /// The endpoint (0 or 1) of the edge every line passes through where form
+    /// `k` vanishes, when `k` is this edge's `N` or `R`.
+    pub(crate) fn endpoint(&self, k: usize) -> Option<usize> {
+        if k == self.n {
+            Some(0)
+        } else if k == self.r {
+            Some(1)
+        } else {
+            None
+        }
+    }
+}
+
+/// The two scene edges' forms, in the order [`values_at_pair`] writes them.
+pub(crate) const EDGE: [EdgeForms; 2] = [EdgeForms { d: 0, n: 1, r: 2, m: 6 }, EdgeForms { d: 3, n: 4, r: 5, m: 7 }];
+
+/// Where the wing orientations start: first edge 0's (`orient(q, a, b, w)`
+/// for each wing point `w` of the edge `a b`), then edge 1's.
 pub(crate) const WINGS: usize = 8;
+
+/// The place of each edge's wing orientations among the values.
+pub(crate) fn wing_range(inp: &EeeInput, i: usize) -> std::ops::Range<usize> {
+    let start = WINGS + if i == 0 { 0 } else { inp.wings[0].len() };
+    start..start + inp.wings[i].len()
+}
 
 /// The light-side form `h`: the light plane, or for a segment light a plane
 /// through the segment (the sign then only has to agree between the edges).
@@ -173,7 +205,7 @@ impl<T: Field> Fixed<T> {
         let [[a1, _], [a2, _]] = inp.edges;
         let qa1 = diff::<T>(q, a1);
         let qa2 = diff::<T>(q, a2);
-        // u = N1 / D1: where line(e1) crosses plane(q, e2); likewise v = N2 / D2.
+        // u = N / D of each edge (see `EdgeForms`), in `EDGE`'s order.
         let dd1 = dot(&self.c12, &qa2);
         let nn1 = dot(&self.x1, &qa2).neg();
         let dd2 = dot(&self.c12, &qa1).neg();
@@ -192,6 +224,7 @@ impl<T: Field> Fixed<T> {
         out.push(dd2.sub(&nn2));
         out.push(mm1);
         out.push(mm2);
+        debug_assert_eq!(out.len(), WINGS);
         for (i, w) in inp.wings.iter().enumerate() {
             let [a, b] = inp.edges[i];
             for &x in w.iter() {
@@ -302,25 +335,24 @@ fn analyze<T: Field>(inp: &EeeInput, h: &Lin, approx_roots: &[f64]) -> Option<Re
     let mut v1: Vec<T> = Vec::new();
     values_at_pair(inp, h, inp.light_edge, &mut v0, &mut v1);
     // Identically vanishing D: no one-parameter family.
-    for k in [D1, D2] {
+    for k in EDGE.map(|e| e.d) {
         if v0[k].sign()?.is_zero() && v1[k].sign()?.is_zero() {
             return Some(Err(EeeReject::NoLineFamily));
         }
     }
-    let n = v0.len();
     let polygon = inp.light_plane.is_some();
-    let nw1 = inp.wings[0].len();
     affine_cells(&v0, &v1, |sign_of, start, end| {
-        let sd1 = sign_of(D1);
-        let sd2 = sign_of(D2);
+        let [e1, e2] = EDGE;
+        let sd1 = sign_of(e1.d);
+        let sd2 = sign_of(e2.d);
         if sd1.is_zero() || sd2.is_zero() {
             return Some(None);
         }
-        if sign_of(N1) != sd1 || sign_of(R1) != sd1 || sign_of(N2) != sd2 || sign_of(R2) != sd2 {
+        if sign_of(e1.n) != sd1 || sign_of(e1.r) != sd1 || sign_of(e2.n) != sd2 || sign_of(e2.r) != sd2 {
             return Some(None);
         }
-        let hs1 = sign_of(M1).times(sd1);
-        let hs2 = sign_of(M2).times(sd2);
+        let hs1 = sign_of(e1.m).times(sd1);
+        let hs2 = sign_of(e2.m).times(sd2);
         if polygon {
             if hs1 != Sign::Positive || hs2 != Sign::Positive {
                 return Some(None);
@@ -328,7 +360,9 @@ fn analyze<T: Field>(inp: &EeeInput, h: &Lin, approx_roots: &[f64]) -> Option<Re
         } else if hs1.is_zero() || hs1 != hs2 {
             return Some(None);
         }
-        if !tangent(sign_of, WINGS..WINGS + nw1, Sign::Positive) || !tangent(sign_of, WINGS + nw1..n, Sign::Positive) {
+        if !tangent(sign_of, wing_range(inp, 0), Sign::Positive)
+            || !tangent(sign_of, wing_range(inp, 1), Sign::Positive)
+        {
             return Some(None);
         }
         // The far edge: sign of h(p1) − h(p2) = (M1 D2 − M2 D1) / (D1 D2), times
@@ -337,9 +371,9 @@ fn analyze<T: Field>(inp: &EeeInput, h: &Lin, approx_roots: &[f64]) -> Option<Re
         let lo = if start == usize::MAX { 0.0 } else { approx_roots[start] };
         let hi = if end == usize::MAX - 1 { 1.0 } else { approx_roots[end] };
         let tm = 0.5 * (lo + hi);
-        let q = at_t(&v0[M1], &v1[M1], tm)
-            .mul(&at_t(&v0[D2], &v1[D2], tm))
-            .sub(&at_t(&v0[M2], &v1[M2], tm).mul(&at_t(&v0[D1], &v1[D1], tm)));
+        let q = at_t(&v0[e1.m], &v1[e1.m], tm)
+            .mul(&at_t(&v0[e2.d], &v1[e2.d], tm))
+            .sub(&at_t(&v0[e2.m], &v1[e2.m], tm).mul(&at_t(&v0[e1.d], &v1[e1.d], tm)));
         let s = sgn(&q)?.times(sd1).times(sd2).times(hs1);
         Some(Some(if s == Sign::Negative { 1 } else { 0 }))
     })

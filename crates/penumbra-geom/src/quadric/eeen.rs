@@ -37,8 +37,8 @@
 //! not cast (counted).
 
 use crate::eee::{
-    D1, D2, EeeInput, EeeInterval, End, M1, M2, N1, N2, Quadric, R1, R2, Source, WINGS, at_t, local_light_plane,
-    parallel_in, quadratic_roots, values_at_pair,
+    EDGE, EeeInput, EeeInterval, End, Quadric, Source, WINGS, at_t, local_light_plane, parallel_in, quadratic_roots,
+    values_at_pair,
 };
 use crate::exact::Lin;
 use crate::predicates::{Ball, Expansion, Field, Predicates, Sign, V3, cross, diff, dot, orient3d_in};
@@ -258,14 +258,27 @@ impl<T: Field> Forms<'_, T> {
 }
 
 /// Index layout of the affine functions: EEE's (for the two scene edges),
-/// then `h(q)`, then the parameter edge's wing orientations (times `D1`).
+/// then `h(q)`, then the parameter edge's wing orientations (times edge 0's `D`).
 struct Layout {
     nw: [usize; 3],
 }
 
 impl Layout {
+    /// The wing orientations of scene edge `i` (1 or 2: the EEE forms'
+    /// edges 0 and 1).
+    fn wings(&self, i: usize) -> std::ops::Range<usize> {
+        let start = WINGS + if i == 1 { 0 } else { self.nw[1] };
+        start..start + self.nw[i]
+    }
+
+    /// `h(q)`, the light plane at the parameter edge's point.
     fn hq(&self) -> usize {
-        WINGS + self.nw[1] + self.nw[2]
+        self.wings(2).end
+    }
+
+    /// The parameter edge's wing orientations.
+    fn parameter_wings(&self) -> std::ops::Range<usize> {
+        self.hq() + 1..self.hq() + 1 + self.nw[0]
     }
 }
 
@@ -278,10 +291,11 @@ fn affine_at_ends<T: Field>(inp: &EeenInput, e: &EeeInput, v0: &mut Vec<T>, v1: 
     values_at_pair(e, &inp.light_plane, [ap, bp], v0, v1);
     v0.push(inp.light_plane.eval_in::<T>(ap));
     v1.push(inp.light_plane.eval_in::<T>(bp));
-    let (d1_0, n1_0) = (v0[D1].clone(), v0[N1].clone());
-    let (d1_1, n1_1) = (v1[D1].clone(), v1[N1].clone());
+    let e1 = EDGE[0];
+    let (d1_0, n1_0) = (v0[e1.d].clone(), v0[e1.n].clone());
+    let (d1_1, n1_1) = (v1[e1.d].clone(), v1[e1.n].clone());
     for &w in inp.wings[0] {
-        // orient(a₀, b₀, X₁, w) · D1 with X₁ = a₁ + (N1 / D1)(b₁ − a₁).
+        // orient(a₀, b₀, X₁, w) · D with X₁ = a₁ + (N / D)(b₁ − a₁), edge 0's N, D.
         let oa = orient3d_in::<T>(ap, bp, aj, w);
         let ob = orient3d_in::<T>(ap, bp, bj, w);
         let dob = ob.sub(&oa);
@@ -381,13 +395,14 @@ enum At {
 /// Every condition at the double `t`, in the field `T`; `None` when a sign is undecided.
 fn classify<T: Field>(f: &Forms<T>, lay: &Layout, t: f64) -> Option<At> {
     let a = |k: usize| at_t(&f.v0[k], &f.v1[k], t);
-    let (d1, d2) = (a(D1), a(D2));
+    let [e1, e2] = EDGE;
+    let (d1, d2) = (a(e1.d), a(e2.d));
     let (sd1, sd2) = (d1.sign()?, d2.sign()?);
     if sd1.is_zero() || sd2.is_zero() {
         return Some(At::Zero);
     }
     // Inside both segments (strictly).
-    for (k, sd) in [(N1, sd1), (R1, sd1), (N2, sd2), (R2, sd2)] {
+    for (k, sd) in [(e1.n, sd1), (e1.r, sd1), (e2.n, sd2), (e2.r, sd2)] {
         let s = a(k).sign()?;
         if s.is_zero() {
             return Some(At::Zero);
@@ -397,7 +412,7 @@ fn classify<T: Field>(f: &Forms<T>, lay: &Layout, t: f64) -> Option<At> {
         }
     }
     // Strictly in front of the light plane.
-    let (m1, m2, hq) = (a(M1), a(M2), a(lay.hq()));
+    let (m1, m2, hq) = (a(e1.m), a(e2.m), a(lay.hq()));
     for (s, sd) in [(m1.sign()?, sd1), (m2.sign()?, sd2), (hq.sign()?, Sign::Positive)] {
         match s.times(sd) {
             Sign::Zero => return Some(At::Zero),
@@ -426,14 +441,14 @@ fn classify<T: Field>(f: &Forms<T>, lay: &Layout, t: f64) -> Option<At> {
         }
         Some(!seen.is_zero())
     };
-    let w1 = WINGS..WINGS + lay.nw[1];
-    let w2 = w1.end..w1.end + lay.nw[2];
-    let w0 = lay.hq() + 1..lay.hq() + 1 + lay.nw[0];
-    if !tangent(w1, Sign::Positive)? || !tangent(w2, Sign::Positive)? || !tangent(w0, sd1)? {
+    if !tangent(lay.wings(1), Sign::Positive)?
+        || !tangent(lay.wings(2), Sign::Positive)?
+        || !tangent(lay.parameter_wings(), sd1)?
+    {
         return Some(At::Invalid);
     }
     // The farthest edge: the largest h over the three hit points
-    // (h(X₁) = M1 / D1, h(X₂) = M2 / D2, h(q)).
+    // (h(Xᵢ) = Mᵢ / Dᵢ of edge i's forms, and h(q)).
     let c1 = m1.sub(&hq.mul(&d1)).sign()?.times(sd1); // h(X₁) − h(q)
     let c2 = m2.sub(&hq.mul(&d2)).sign()?.times(sd2); // h(X₂) − h(q)
     let c12 = m1.mul(&d2).sub(&m2.mul(&d1)).sign()?.times(sd1).times(sd2); // h(X₁) − h(X₂)
@@ -684,8 +699,8 @@ fn spreads(f: &Forms<f64>, intervals: &[EeenInterval]) -> [f64; 3] {
     let mut out = [0.0; 3];
     for &EeenInterval { t: [a, b], .. } in intervals {
         out[0] += b - a;
-        out[1] += (hit(N1, D1, b) - hit(N1, D1, a)).abs();
-        out[2] += (hit(N2, D2, b) - hit(N2, D2, a)).abs();
+        out[1] += (hit(EDGE[0].n, EDGE[0].d, b) - hit(EDGE[0].n, EDGE[0].d, a)).abs();
+        out[2] += (hit(EDGE[1].n, EDGE[1].d, b) - hit(EDGE[1].n, EDGE[1].d, a)).abs();
     }
     out
 }
