@@ -149,7 +149,6 @@ fn merge(a: Option<&RunResult>, b: Option<RunResult>) -> RunResult {
     out
 }
 
-/// Runs the task; returns the exit code.
 /// Why compare stopped: its exit code (2 usage, 4 scene, 7 run, 8 output)
 /// and message.
 struct Failure {

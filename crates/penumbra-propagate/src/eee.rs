@@ -623,89 +623,166 @@ struct QuadricBuffers {
     cands: Vec<u32>,
 }
 
-/// Candidates, exact skips, hit intervals and visibility of one quadric surface.
+/// Candidates, exact skips, hit intervals and visibility of one quadric
+/// surface, in named stages: [`SurfaceRun::candidates`] (the structure's
+/// faces, culled by the intervals' volumes, in position order),
+/// [`SurfaceRun::screen`] (faces adjacent to an edge or lying in a fan's
+/// plane; a fan's faces met), then per valid interval
+/// [`SurfaceRun::interval_hits`] (the faces met, the faces hit with their
+/// breakpoints), [`SurfaceRun::visible_runs`] (the face first hit between
+/// breakpoints) and [`SurfaceRun::curves`].
 fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -> EeeOut {
-    let QuadricRun { scene, accel, pred, faces: table, cfg } = *ctx;
-    let QuadricBuffers { scratch, cands } = buf;
-    let mut out = EeeOut::default();
-    let quad = &sf.quad;
-    let tol = cfg.eee_tolerance;
-    // Parameter ranges narrower than this are not resolved: every root is
-    // placed within `tol / 2`, so only wider ranges have a reliable middle.
-    let res = 2.0 * tol;
-    cands.clear();
-    let mut qs = QueryStats::default();
-    // (The scene box would cull no face: every face lies in it.)
-    let shaft = &sf.shaft;
-    accel.query_volume(shaft, scratch, cands, &mut qs);
-    let tets = &sf.occluders;
-    for (_, faces) in tets.iter().flatten() {
-        cands.extend_from_slice(faces);
+    let mut run = SurfaceRun::new(ctx, sf);
+    run.candidates(buf);
+    let mut faces = run.screen(&buf.cands);
+    run.out.tested = faces.len() as u64;
+    run.eager_filter(&mut faces);
+    // The critical lines in balls, per far index, for the faces' range proofs.
+    let line_balls: [std::cell::OnceCell<LineBalls>; 3] = Default::default();
+    let mut work = IntervalBuffers::default();
+    for (k, iv) in sf.intervals.iter().enumerate() {
+        // Narrower than the refinement can resolve: the faces it meets, but
+        // no curves (counted).
+        let resolved = iv.t[1] - iv.t[0] >= run.res;
+        if !resolved {
+            run.out.narrow += 1;
+        }
+        let ranges = run.ranges(iv, &line_balls);
+        let kept = run.interval_hits(k, iv, &mut faces, ranges, resolved, &mut work);
+        if !resolved || kept.is_empty() {
+            continue;
+        }
+        let runs = run.visible_runs(iv, &faces, &kept, &mut work);
+        run.curves(iv, &runs);
     }
-    // Each face once; and only faces inside the occluder or the receiver
-    // volume of some interval wide enough to resolve (the floating-point
-    // filter every structure gets, before any per-face preparation).
-    // (Every interval, however narrow: the faces a surface meets do not
-    // depend on how finely its visibility is resolved.)
-    let wide = |iv: &EeeInterval| iv.t[1] - iv.t[0] >= res;
-    // (Not for intervals narrower than `CULL_MIN_WIDTH`: the volume of lines
-    // that nearly coincide is a sliver whose planes rounding tilts by more
-    // than their margin, so it could cull faces the exact lines meet.)
-    let culls: Vec<Option<[Vec<Plane>; 2]>> = sf
-        .intervals
-        .iter()
-        .map(|iv| {
-            (iv.t[1] - iv.t[0] >= CULL_MIN_WIDTH)
-                .then(|| interval_volumes(sf, iv.t[0], iv.t[1], iv.far, pred))
-                .flatten()
-        })
-        .collect();
-    let culled_at = |k: usize, tri: &[DVec3; 3]| {
-        culls[k].as_ref().is_some_and(|[near, beyond]| outside_volume(tri, near) && outside_volume(tri, beyond))
-    };
-    scratch.begin(scene.triangles.len());
-    cands.retain(|&f| scratch.first_visit(f) && (0..sf.intervals.len()).any(|k| !culled_at(k, &table.tri[f as usize])));
-    // In position order, then by number (duplicate triangles): the faces kept
-    // per interval, hence receivers, inherit it, so the crossings of receiver
-    // pairs and the choice between receivers at equal depth (coplanar
-    // overlapping faces) do not depend on face numbering. (Sorted as numbers,
-    // before the candidates' triangles are copied in.)
-    // (As places: a plain integer sort, then back to faces — `rank` is a
-    // permutation.)
-    for f in cands.iter_mut() {
-        *f = table.rank[*f as usize];
-    }
-    cands.sort_unstable();
-    for r in cands.iter_mut() {
-        *r = table.order[*r as usize];
-    }
-    let mut adjacent: Vec<u32> =
-        sf.edges.iter().flat_map(|&e| scene.adjacency.edges[e as usize].faces.iter().copied()).collect();
-    adjacent.sort_unstable();
-    let mut faces: Vec<Cand> = Vec::with_capacity(cands.len());
-    // Faces whose plane holds a whole scene edge of the event (T-junctions: the
-    // edge runs along the face without sharing its vertices) meet every
-    // critical line only at that edge, like the faces on it: decided exactly.
-    let edge_ends = &sf.edge_ends;
-    let holds_an_edge = |pl: &PreparedPlane| {
-        edge_ends
+    run.finish()
+}
+
+/// How a face touches a fan's plane. A fan's lines lie in its plane: a face
+/// in the plane contains the lines it meets, a face touching it at one vertex
+/// meets one line — neither occludes nor receives; a face touching it along
+/// an edge meets the lines on that edge only (decided exactly; `tri` is in
+/// position order, so is the edge).
+enum FanContact {
+    Crosses,
+    Edge([DVec3; 2]),
+    None,
+}
+
+/// One worker's buffers for the intervals of a surface, reused from interval
+/// to interval.
+#[derive(Default)]
+struct IntervalBuffers {
+    range: RangeBuffers,
+    hits: Vec<Hit>,
+    /// One face's breakpoints.
+    own: Vec<f64>,
+    /// The breakpoints of every face kept over the interval.
+    global: Vec<f64>,
+    /// A piece's receiver-crossing breakpoints.
+    sub: Vec<f64>,
+    receivers: Vec<usize>,
+}
+
+/// The state of one surface's propagation ([`propagate_surface`]).
+struct SurfaceRun<'r, 'a> {
+    ctx: &'r QuadricRun<'a>,
+    sf: &'r Surface<'a>,
+    /// Parameter ranges narrower than this are not resolved: every root is
+    /// placed within `tol / 2`, so only wider ranges have a reliable middle.
+    res: f64,
+    /// Per interval, its own occluder and receiver volumes. (Not for
+    /// intervals narrower than `CULL_MIN_WIDTH`: the volume of lines that
+    /// nearly coincide is a sliver whose planes rounding tilts by more than
+    /// their margin, so it could cull faces the exact lines meet.)
+    culls: Vec<Option<[Vec<Plane>; 2]>>,
+    /// A fan's plane, prepared.
+    fan_plane: Option<PreparedPlane>,
+    /// The faces the surface meets (unsorted, may repeat).
+    intersected: Vec<u32>,
+    out: EeeOut,
+}
+
+impl<'r, 'a> SurfaceRun<'r, 'a> {
+    fn new(ctx: &'r QuadricRun<'a>, sf: &'r Surface<'a>) -> Self {
+        let culls = sf
+            .intervals
             .iter()
-            .any(|[a, b]| pred.orient3d_prepared(pl, *a).is_zero() && pred.orient3d_prepared(pl, *b).is_zero())
-    };
-    // A fan's lines lie in its plane: a face in the plane contains the lines
-    // it meets, a face touching it at one vertex meets one line — neither
-    // occludes nor receives; a face touching it along an edge meets the lines
-    // on that edge only (decided exactly; `tri` is in position order, so is
-    // the edge).
-    enum FanContact {
-        Crosses,
-        Edge([DVec3; 2]),
-        None,
+            .map(|iv| {
+                (iv.t[1] - iv.t[0] >= CULL_MIN_WIDTH)
+                    .then(|| interval_volumes(sf, iv.t[0], iv.t[1], iv.far, ctx.pred))
+                    .flatten()
+            })
+            .collect();
+        SurfaceRun {
+            ctx,
+            sf,
+            res: 2.0 * ctx.cfg.eee_tolerance,
+            culls,
+            fan_plane: sf.fan_plane.map(|[p, q, r]| PreparedPlane::new(p, q, r)),
+            intersected: Vec::new(),
+            out: EeeOut::default(),
+        }
     }
-    let fan_plane = sf.fan_plane.map(|[p, q, r]| PreparedPlane::new(p, q, r));
-    let fan_contact = |tri: &[DVec3; 3]| {
-        let Some(fp) = &fan_plane else { return FanContact::Crosses };
-        let sides = tri.map(|x| pred.orient3d_prepared(fp, x));
+
+    /// Whether interval `k`'s own volumes leave `tri` wholly outside both.
+    fn culled_at(&self, k: usize, tri: &[DVec3; 3]) -> bool {
+        self.culls[k].as_ref().is_some_and(|[near, beyond]| outside_volume(tri, near) && outside_volume(tri, beyond))
+    }
+
+    /// The floating-point filter every structure gets, as a receiver: no
+    /// plane of the shaft has the face wholly outside.
+    fn may_receive(&self, c: &Cand) -> bool {
+        *c.filter.recv.get_or_init(|| !outside_volume(&c.tri, &self.sf.shaft.planes))
+    }
+
+    /// The same as an occluder of the lines with far edge `k`: no plane of
+    /// that edge's occluder volume has it wholly outside.
+    fn may_occlude(&self, c: &Cand, k: usize) -> bool {
+        *c.filter.occ[k].get_or_init(|| {
+            self.sf.occluders.get(k).copied().flatten().is_some_and(|(v, _)| !outside_volume(&c.tri, &v.planes))
+        })
+    }
+
+    /// The candidates into `buf.cands`: the structure's answer for the shaft
+    /// and the occluder volumes, each face once, only faces inside the
+    /// occluder or the receiver volume of some interval (the floating-point
+    /// filter every structure gets, before any per-face preparation; every
+    /// interval, however narrow: the faces a surface meets do not depend on
+    /// how finely its visibility is resolved), in position order.
+    fn candidates(&mut self, buf: &mut QuadricBuffers) {
+        let QuadricRun { scene, accel, faces: table, .. } = *self.ctx;
+        let QuadricBuffers { scratch, cands } = buf;
+        cands.clear();
+        let mut qs = QueryStats::default();
+        // (The scene box would cull no face: every face lies in it.)
+        accel.query_volume(&self.sf.shaft, scratch, cands, &mut qs);
+        for (_, faces) in self.sf.occluders.iter().flatten() {
+            cands.extend_from_slice(faces);
+        }
+        scratch.begin(scene.triangles.len());
+        let n = self.sf.intervals.len();
+        cands.retain(|&f| scratch.first_visit(f) && (0..n).any(|k| !self.culled_at(k, &table.tri[f as usize])));
+        // In position order, then by number (duplicate triangles): the faces kept
+        // per interval, hence receivers, inherit it, so the crossings of receiver
+        // pairs and the choice between receivers at equal depth (coplanar
+        // overlapping faces) do not depend on face numbering. (Sorted as numbers,
+        // before the candidates' triangles are copied in.)
+        // (As places: a plain integer sort, then back to faces — `rank` is a
+        // permutation.)
+        for f in cands.iter_mut() {
+            *f = table.rank[*f as usize];
+        }
+        cands.sort_unstable();
+        for r in cands.iter_mut() {
+            *r = table.order[*r as usize];
+        }
+    }
+
+    /// How `tri` touches the fan's plane (a regulus: it crosses).
+    fn fan_contact(&self, tri: &[DVec3; 3]) -> FanContact {
+        let Some(fp) = &self.fan_plane else { return FanContact::Crosses };
+        let sides = tri.map(|x| self.ctx.pred.orient3d_prepared(fp, x));
         let on: Vec<usize> = (0..3).filter(|&k| sides[k].is_zero()).collect();
         match on.len() {
             3 => FanContact::None,
@@ -716,157 +793,197 @@ fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -
             }
             _ => FanContact::Crosses,
         }
-    };
-    let mut intersected: Vec<u32> = Vec::new();
-    // The critical lines in balls, per far index, for the faces' range proofs.
-    let line_balls: [std::cell::OnceCell<LineBalls>; 3] = Default::default();
-    let mut range_bufs = RangeBuffers::default();
-    for &f in cands.iter() {
-        let tri = table.tri[f as usize];
-        // (Not a face lying in a fan's plane: it meets the fan where it
-        // overlaps the fan's region, which its edges' adjacency does not
-        // decide.)
-        let in_plane =
-            fan_plane.as_ref().is_some_and(|fp| tri.iter().all(|&x| pred.orient3d_prepared(fp, x).is_zero()));
-        if !in_plane && (adjacent.binary_search(&f).is_ok() || holds_an_edge(&table.plane[f as usize])) {
-            out.adjacent += 1;
-            continue;
-        }
-        // A fan meets a face where its region does, decided exactly here for
-        // every face (those in its plane included).
-        if let Exact::Fan(fan) = &sf.exact
-            && sf.intervals.iter().any(|iv| fan.meets(iv.ends, iv.far, &tri, pred))
-        {
-            intersected.push(f);
-        }
-        let seg = match fan_contact(&tri) {
-            FanContact::None => {
-                out.in_fan_plane += 1;
+    }
+
+    /// The exact skips: faces adjacent to a scene edge of the event, or
+    /// whose plane holds a whole one (T-junctions: the edge runs along the
+    /// face without sharing its vertices), meet every critical line only at
+    /// that edge; faces lying in a fan's plane or touching it at a vertex
+    /// neither occlude nor receive. A fan's faces met are decided here, for
+    /// every face (those in its plane included). The rest are the faces
+    /// tested.
+    fn screen(&mut self, cands: &[u32]) -> Vec<Cand> {
+        let QuadricRun { scene, pred, faces: table, .. } = *self.ctx;
+        let sf = self.sf;
+        let mut adjacent: Vec<u32> =
+            sf.edges.iter().flat_map(|&e| scene.adjacency.edges[e as usize].faces.iter().copied()).collect();
+        adjacent.sort_unstable();
+        let holds_an_edge = |pl: &PreparedPlane| {
+            sf.edge_ends
+                .iter()
+                .any(|[a, b]| pred.orient3d_prepared(pl, *a).is_zero() && pred.orient3d_prepared(pl, *b).is_zero())
+        };
+        let mut faces: Vec<Cand> = Vec::with_capacity(cands.len());
+        for &f in cands {
+            let tri = table.tri[f as usize];
+            // (Not a face lying in a fan's plane: it meets the fan where it
+            // overlaps the fan's region, which its edges' adjacency does not
+            // decide.)
+            let in_plane =
+                self.fan_plane.as_ref().is_some_and(|fp| tri.iter().all(|&x| pred.orient3d_prepared(fp, x).is_zero()));
+            if !in_plane && (adjacent.binary_search(&f).is_ok() || holds_an_edge(&table.plane[f as usize])) {
+                self.out.adjacent += 1;
                 continue;
             }
-            FanContact::Edge(e) => Some(e),
-            FanContact::Crosses => None,
-        };
-        faces.push(Cand { face: f, tri, seg, filter: VolumeFilter::default(), met: false });
-    }
-    out.tested = faces.len() as u64;
-    // The same floating-point filter for every structure: a face counts as a
-    // receiver only where no plane of the shaft has it wholly outside, and as
-    // an occluder only where no plane of the farthest edge's occluder volume
-    // does, whatever else a structure returns (so that the floating-point
-    // quadric geometry sees the same faces everywhere). A function of the face
-    // and the volume alone, and conservative: every face the lines meet passes.
-    // (Plane by plane rather than the triangle clipped to the volume: the hits
-    // decide the rest, and the clips cost 4 % of all five classes.)
-    let recv_of = |c: &Cand| *c.filter.recv.get_or_init(|| !outside_volume(&c.tri, &shaft.planes));
-    let occ_of = |c: &Cand, k: usize| {
-        *c.filter.occ[k]
-            .get_or_init(|| tets.get(k).copied().flatten().is_some_and(|(v, _)| !outside_volume(&c.tri, &v.planes)))
-    };
-    // Evaluated lazily (only for faces the quadric hits) when the structure
-    // culled well; eagerly when it returned many faces (brute force, BSP
-    // fragments), where it spares most breakpoint searches. The same answers
-    // either way: a face outside every volume contributes nothing.
-    if faces.len() > EAGER_FILTER {
-        for c in faces.iter_mut() {
-            c.filter.known = true;
+            if let Exact::Fan(fan) = &sf.exact
+                && sf.intervals.iter().any(|iv| fan.meets(iv.ends, iv.far, &tri, pred))
+            {
+                self.intersected.push(f);
+            }
+            let seg = match self.fan_contact(&tri) {
+                FanContact::None => {
+                    self.out.in_fan_plane += 1;
+                    continue;
+                }
+                FanContact::Edge(e) => Some(e),
+                FanContact::Crosses => None,
+            };
+            faces.push(Cand { face: f, tri, seg, filter: VolumeFilter::default(), met: false });
         }
-        faces.retain(|c| recv_of(c) || (0..3).any(|k| occ_of(c, k)));
+        faces
     }
-    let mut hits: Vec<Hit> = Vec::new();
-    let mut own: Vec<f64> = Vec::new();
-    let mut global: Vec<f64> = Vec::new();
-    let mut sub: Vec<f64> = Vec::new();
-    // (One interval: the filter above was its cull.)
-    let single = sf.intervals.len() == 1;
-    for (k, iv) in sf.intervals.iter().enumerate() {
+
+    /// The same floating-point filter for every structure: a face counts as
+    /// a receiver only where no plane of the shaft has it wholly outside, and
+    /// as an occluder only where no plane of the farthest edge's occluder
+    /// volume does, whatever else a structure returns (so that the
+    /// floating-point quadric geometry sees the same faces everywhere). A
+    /// function of the face and the volume alone, and conservative: every
+    /// face the lines meet passes. (Plane by plane rather than the triangle
+    /// clipped to the volume: the hits decide the rest, and the clips cost 4 %
+    /// of all five classes.)
+    ///
+    /// Evaluated lazily (only for faces the quadric hits) when the structure
+    /// culled well; here, eagerly, when it returned many faces (brute force,
+    /// BSP fragments), where it spares most breakpoint searches. The same
+    /// answers either way: a face outside every volume contributes nothing.
+    fn eager_filter(&self, faces: &mut Vec<Cand>) {
+        if faces.len() > EAGER_FILTER {
+            for c in faces.iter_mut() {
+                c.filter.known = true;
+            }
+            faces.retain(|c| self.may_receive(c) || (0..3).any(|k| self.may_occlude(c, k)));
+        }
+    }
+
+    /// A range holding the exact interval (its ends are roots located in
+    /// floating point), for the cheap proofs of the faces' contact.
+    fn ranges<'b>(&self, iv: &EeeInterval, line_balls: &'b [std::cell::OnceCell<LineBalls>; 3]) -> Option<Ranges<'b>> {
+        let Exact::Lines(lines) = &self.sf.exact else { return None };
+        let pred = self.ctx.pred;
+        let [ta, tb] = iv.t;
+        let pad = 1e-12 * (1.0 + ta.abs().max(tb.abs()));
+        let (lo, hi) = (ta - pad, tb + pad);
+        let line = line_balls[iv.far].get_or_init(|| lines.line_balls(iv.far));
+        let inner = (ta + pad, tb - pad);
+        let inner = (inner.0 < inner.1 && lines.covers(iv.ends, inner.0, inner.1, pred)).then_some(inner);
+        lines.within(iv.ends, lo, hi, pred).then_some(Ranges { outer: (lo, hi), inner, line })
+    }
+
+    /// Interval `k`: records the faces the surface meets over it (pure
+    /// geometry, decided before any floating-point screen of the curves: the
+    /// regulus's exact lines; a fan's were decided in [`SurfaceRun::screen`]),
+    /// and when `resolved`, returns the faces its lines hit somewhere, their
+    /// breakpoints gathered in `work.global`. Faces outside both volumes of
+    /// the interval's lines are not hit at all.
+    fn interval_hits(
+        &mut self,
+        k: usize,
+        iv: &EeeInterval,
+        faces: &mut [Cand],
+        ranges: Option<Ranges>,
+        resolved: bool,
+        work: &mut IntervalBuffers,
+    ) -> Vec<Kept> {
+        let pred = self.ctx.pred;
+        let (quad, tol, res) = (&self.sf.quad, self.ctx.cfg.eee_tolerance, self.res);
         let EeeInterval { t: [ta, tb], far, .. } = *iv;
-        // Narrower than the refinement can resolve: the faces it meets, but
-        // no curves (counted).
-        let resolved = wide(iv);
-        if !resolved {
-            out.narrow += 1;
-        }
-        // A range holding the exact interval (its ends are roots located
-        // in floating point), for the cheap proofs of the faces' contact.
-        let range = match &sf.exact {
-            Exact::Lines(lines) => {
-                let pad = 1e-12 * (1.0 + ta.abs().max(tb.abs()));
-                let (lo, hi) = (ta - pad, tb + pad);
-                let line = line_balls[far].get_or_init(|| lines.line_balls(far));
-                let inner = (ta + pad, tb - pad);
-                let inner = (inner.0 < inner.1 && lines.covers(iv.ends, inner.0, inner.1, pred)).then_some(inner);
-                lines.within(iv.ends, lo, hi, pred).then_some(Ranges { outer: (lo, hi), inner, line })
-            }
-            Exact::Fan(_) => None,
-        };
-        // Per face: its own breakpoints; keep the faces hit somewhere. Faces
-        // outside both volumes of this interval's lines are not hit at all.
+        // (One interval: the candidates' filter was its cull.)
+        let single = self.sf.intervals.len() == 1;
         let mut kept: Vec<Kept> = Vec::new();
-        global.clear();
-        global.extend([ta, tb]);
+        work.global.clear();
+        work.global.extend([ta, tb]);
         for (ci, c) in faces.iter_mut().enumerate() {
-            let (f, seg) = (c.face, c.seg);
-            if c.filter.known && !recv_of(c) && !occ_of(c, far) {
+            if c.filter.known && !self.may_receive(c) && !self.may_occlude(c, far) {
                 continue;
             }
-            if !single && culled_at(k, &c.tri) {
+            if !single && self.culled_at(k, &c.tri) {
                 continue;
             }
-            // Whether the surface meets the face: pure geometry, decided before
-            // any floating-point screen of the curves (the regulus's exact
-            // lines; a fan was decided above).
-            if let Exact::Lines(lines) = &sf.exact
+            if let Exact::Lines(lines) = &self.sf.exact
                 && !c.met
-                && recv_of(c)
-                && regulus_meets(lines, &c.tri, iv, range, &mut range_bufs, pred)
+                && self.may_receive(c)
+                && regulus_meets(lines, &c.tri, iv, ranges, &mut work.range, pred)
             {
                 c.met = true;
-                intersected.push(f);
+                self.intersected.push(c.face);
             }
             if !resolved {
                 continue;
             }
             let tri = quad.local_triangle(&c.tri);
-            if seg.is_none() && quad.misses_face(&tri, (ta, tb)) {
+            if c.seg.is_none() && quad.misses_face(&tri, (ta, tb)) {
                 continue;
             }
             let pl = FacePlane::of(&tri);
             let edges = TriangleEdges::of(&tri);
+            let own = &mut work.own;
             own.clear();
-            out.steps += quad.face_breakpoints(&edges, &pl, far, (ta, tb), tol, &mut own);
+            self.out.steps += quad.face_breakpoints(&edges, &pl, far, (ta, tb), tol, own);
             own.extend([ta, tb]);
             own.sort_by(f64::total_cmp);
             own.dedup();
-            hits.clear();
+            work.hits.clear();
             for w in own.windows(2) {
                 if w[1] - w[0] >= res {
-                    hits.push(hit_of(quad, 0.5 * (w[0] + w[1]), far, &edges, &pl, &seg));
+                    work.hits.push(hit_of(quad, 0.5 * (w[0] + w[1]), far, &edges, &pl, &c.seg));
                 }
             }
-            if hits.iter().all(|h| *h == Hit::Miss) {
+            if work.hits.iter().all(|h| *h == Hit::Miss) {
                 continue;
             }
             c.filter.known = true;
             let c = &*c;
-            let hit = hits.iter().any(|h| filtered(*h, || recv_of(c), || occ_of(c, far)) != Hit::Miss);
+            let hit = work
+                .hits
+                .iter()
+                .any(|h| filtered(*h, || self.may_receive(c), || self.may_occlude(c, far)) != Hit::Miss);
             if hit {
-                global.extend_from_slice(&own);
+                work.global.extend_from_slice(own);
                 kept.push(Kept { cand: ci, plane: pl, edges });
             }
         }
-        if !resolved || kept.is_empty() {
-            continue;
-        }
+        kept
+    }
+
+    /// The hit of the kept face `k` at `t`, through the volume filter.
+    fn kept_hit(&self, faces: &[Cand], k: &Kept, t: f64, far: usize) -> Hit {
+        let c = &faces[k.cand];
+        filtered(
+            hit_of(&self.sf.quad, t, far, &k.edges, &k.plane, &c.seg),
+            || self.may_receive(c),
+            || self.may_occlude(c, far),
+        )
+    }
+
+    /// Runs `(t0, t1, visible face)` over the interval: between consecutive
+    /// breakpoints, nothing where an occluder hits the line's middle, else
+    /// the nearest receiver, splitting where two receivers' planes cross on
+    /// the line. (At equal depth the first receiver wins: the first in
+    /// position order, see [`SurfaceRun::candidates`].)
+    fn visible_runs(
+        &mut self,
+        iv: &EeeInterval,
+        faces: &[Cand],
+        kept: &[Kept],
+        work: &mut IntervalBuffers,
+    ) -> Vec<(f64, f64, Option<u32>)> {
+        let (quad, tol, res, far) = (&self.sf.quad, self.ctx.cfg.eee_tolerance, self.res, iv.far);
+        let global = &mut work.global;
         global.sort_by(f64::total_cmp);
         global.dedup();
-        let kept_hit = |k: &Kept, t: f64| {
-            let c = &faces[k.cand];
-            filtered(hit_of(quad, t, far, &k.edges, &k.plane, &c.seg), || recv_of(c), || occ_of(c, far))
-        };
-        // Runs of (t0, t1, visible face).
         let mut runs: Vec<(f64, f64, Option<u32>)> = Vec::new();
-        let mut receivers: Vec<usize> = Vec::new();
+        let (receivers, sub) = (&mut work.receivers, &mut work.sub);
         for w in global.windows(2) {
             let (a, b) = (w[0], w[1]);
             if b - a < res {
@@ -876,7 +993,7 @@ fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -
             receivers.clear();
             let mut blocked = false;
             for (k, c) in kept.iter().enumerate() {
-                match kept_hit(c, tm) {
+                match self.kept_hit(faces, c, tm, far) {
                     Hit::Miss => {}
                     Hit::Near => {
                         blocked = true;
@@ -897,7 +1014,7 @@ fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -
             sub.extend([a, b]);
             for (i, &x) in receivers.iter().enumerate() {
                 for &y in &receivers[i + 1..] {
-                    out.steps += quad.crossing_breakpoints(&kept[x].plane, &kept[y].plane, (a, b), tol, &mut sub);
+                    self.out.steps += quad.crossing_breakpoints(&kept[x].plane, &kept[y].plane, (a, b), tol, sub);
                 }
             }
             sub.sort_by(f64::total_cmp);
@@ -907,11 +1024,9 @@ fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -
                     continue;
                 }
                 let tm = 0.5 * (s[0] + s[1]);
-                // (At equal depth the first receiver wins: the first in
-                // position order, see the sort of `faces`.)
                 let mut best: Option<(f64, u32)> = None;
-                for &k in &receivers {
-                    if let Hit::Beyond(d) = kept_hit(&kept[k], tm)
+                for &k in receivers.iter() {
+                    if let Hit::Beyond(d) = self.kept_hit(faces, &kept[k], tm, far)
                         && best.is_none_or(|(bd, _)| d < bd)
                     {
                         best = Some((d, faces[kept[k].cand].face));
@@ -920,8 +1035,15 @@ fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -
                 runs.push((s[0], s[1], best.map(|b| b.1)));
             }
         }
-        // Merge into curves: runs of one face join across unresolved gaps;
-        // between different faces the boundary is the middle of the gap.
+        runs
+    }
+
+    /// The runs merged into curves: runs of one face join across unresolved
+    /// gaps; between different faces the boundary is the middle of the gap.
+    fn curves(&mut self, iv: &EeeInterval, runs: &[(f64, f64, Option<u32>)]) {
+        let (sf, cfg, table) = (self.sf, self.ctx.cfg, self.ctx.faces);
+        let (quad, tol) = (&sf.quad, cfg.eee_tolerance);
+        let EeeInterval { t: [ta, tb], far, .. } = *iv;
         let mut i = 0;
         let mut start = ta;
         while i < runs.len() {
@@ -941,7 +1063,7 @@ fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -
             i = j;
             let Some(face) = face else { continue };
             if cfg.receivers != Receivers::All && table.away[face as usize] {
-                out.faces_away += 1;
+                self.out.faces_away += 1;
                 continue;
             }
             let (_, pl) = quad.local(&table.tri[face as usize]);
@@ -955,7 +1077,7 @@ fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -
                     .find(|p| p.is_finite())
                     .unwrap_or_else(|| arc.point(t + inward))
             };
-            out.curves.push(Curve {
+            self.out.curves.push(Curve {
                 class: sf.class,
                 event: sf.event_index,
                 generators: sf.generators,
@@ -967,11 +1089,15 @@ fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -
             });
         }
     }
-    intersected.sort_unstable();
-    intersected.dedup();
-    out.intersected = intersected.len() as u64;
-    if cfg.record_faces {
-        out.faces = intersected;
+
+    /// The outcome, with the faces met counted once.
+    fn finish(mut self) -> EeeOut {
+        self.intersected.sort_unstable();
+        self.intersected.dedup();
+        self.out.intersected = self.intersected.len() as u64;
+        if self.ctx.cfg.record_faces {
+            self.out.faces = self.intersected;
+        }
+        self.out
     }
-    out
 }
