@@ -212,6 +212,125 @@ fn a_parallel_edge_fan_lands_on_the_floor_where_derived() {
     }
 }
 
+/// The triangles of a prism along y over the convex section `xz` (in
+/// order around it), each facing away from the prism's centre.
+fn prism(xz: &[(f64, f64)], y: [f64; 2]) -> Vec<[DVec3; 3]> {
+    let v = DVec3::new;
+    let n = xz.len() as f64;
+    let c = v(xz.iter().map(|p| p.0).sum::<f64>() / n, 0.5 * (y[0] + y[1]), xz.iter().map(|p| p.1).sum::<f64>() / n);
+    let out = |t: [DVec3; 3]| if (t[1] - t[0]).cross(t[2] - t[0]).dot(t[0] - c) < 0.0 { [t[0], t[2], t[1]] } else { t };
+    let mut tris = Vec::new();
+    for k in 0..xz.len() {
+        let ((x0, z0), (x1, z1)) = (xz[k], xz[(k + 1) % xz.len()]);
+        let (a, b, c2, d) = (v(x0, y[0], z0), v(x1, y[0], z1), v(x1, y[1], z1), v(x0, y[1], z0));
+        tris.extend([out([a, b, c2]), out([a, c2, d])]);
+    }
+    for &yy in &y {
+        let p: Vec<DVec3> = xz.iter().map(|&(x, z)| v(x, yy, z)).collect();
+        for k in 1..p.len() - 1 {
+            tris.push(out([p[0], p[k], p[k + 1]]));
+        }
+    }
+    tris
+}
+
+/// Two interpenetrating boxes whose edges cross inside both, and a third
+/// edge: the planar fan through the crossing point. Box A = [−2, 2] ×
+/// [−1, 0] × [3, 4] has the edge `ea` along x at (y, z) = (0, 4); box B, a
+/// square prism along y ∈ [−2, 2] turned 45° (section |x − 1| + |z − 4| ≤ 1),
+/// has the edge `eb` along y at (x, z) = (0, 4): they cross at X = (0, 0, 4)
+/// inside both. The triangle above has the edge `ep`: q(x) = (x, −1/4 + x/8,
+/// 7), x ∈ [−3, 3]. The light is [−1, 1]² at z = 10, facing down. The line
+/// through X and q(x) meets the light at (2x, −1/2 + x/4, 10): inside for
+/// x ∈ (−1/2, 1/2), where `ea` is tangent (the light point has y < 0: box
+/// A's top and front faces on one side) and so is `eb` (|z − 4| = 6 > |2x|:
+/// B's two faces at the edge on one side); X is the farthest. Beyond X the
+/// lines leave both boxes (y > 0 moves off A, and B's section is not
+/// reached) and land on the floor z = 0 at X + (2/3)(X − L) = (−4x/3,
+/// 1/3 − x/6, 0): one segment from (2/3, 5/12, 0) to (−2/3, 1/4, 0), and the
+/// floor is the one face the fan meets beyond X (the boxes' faces at X are
+/// adjacent to its edges).
+#[test]
+fn crossing_edges_of_interpenetrating_boxes_cast_the_fan_through_their_crossing() {
+    let v = DVec3::new;
+    let mut tris = vec![[v(-20.0, -20.0, 0.0), v(20.0, -20.0, 0.0), v(0.0, 20.0, 0.0)]];
+    tris.extend(prism(&[(-2.0, 3.0), (2.0, 3.0), (2.0, 4.0), (-2.0, 4.0)], [-1.0, 0.0]));
+    tris.extend(prism(&[(0.0, 4.0), (1.0, 3.0), (2.0, 4.0), (1.0, 5.0)], [-2.0, 2.0]));
+    tris.push([v(-3.0, -0.625, 7.0), v(3.0, 0.125, 7.0), v(0.0, -1.25, 7.0)]);
+    let light =
+        Light::new(vec![v(-1.0, -1.0, 10.0), v(-1.0, 1.0, 10.0), v(1.0, 1.0, 10.0), v(1.0, -1.0, 10.0)]).unwrap();
+    let s = Scene::build("crossing_fan", Path::new("crossing_fan"), &tris, light, None).unwrap();
+    let edge = |a: DVec3, b: DVec3| {
+        (0..s.adjacency.edges.len() as u32)
+            .find(|&e| {
+                let ed = &s.adjacency.edges[e as usize];
+                let [p, q] = [s.vertices[ed.v[0] as usize], s.vertices[ed.v[1] as usize]];
+                (p, q) == (a, b) || (p, q) == (b, a)
+            })
+            .unwrap()
+    };
+    let (ep, ea, eb) = (
+        edge(v(-3.0, -0.625, 7.0), v(3.0, 0.125, 7.0)),
+        edge(v(-2.0, 0.0, 4.0), v(2.0, 0.0, 4.0)),
+        edge(v(0.0, -2.0, 4.0), v(0.0, 2.0, 4.0)),
+    );
+    for mode in [Mode::Fast, Mode::Exact] {
+        let pred = Predicates::new(mode);
+        let en = enumerate_eeen(&s, &penumbra::accel::BruteForce::build(&tris), &pred);
+        let i = en
+            .events
+            .iter()
+            .position(|ev| {
+                let mut e = ev.edges;
+                e.sort_unstable();
+                let mut want = [ep, ea, eb];
+                want.sort_unstable();
+                e == want
+            })
+            .unwrap_or_else(|| panic!("{mode:?}: the crossing fan is cast: {:?}", en.skipped));
+        // Every triple decided exactly finds the same events, and so does
+        // the selection through every structure.
+        assert_eq!(enumerate_eeen_brute(&s, &pred, false).events, en.events, "{mode:?}");
+        for spec in penumbra::structures::ALL {
+            let a = penumbra::structures::build(spec, &tris).unwrap();
+            assert_eq!(enumerate_eeen(&s, a.as_ref(), &pred).events, en.events, "{spec} {mode:?}");
+        }
+        let ev = &en.events[i];
+        assert_eq!(ev.edges[0], ep, "the parameter edge first");
+        let fan = ev.surface.fan.expect("a fan");
+        assert_eq!(fan.apex, v(0.0, 0.0, 4.0));
+        assert_eq!(ev.surface.intervals.len(), 1);
+        let iv = ev.surface.intervals[0];
+        // t = (x + 3) / 6 along ep from (−3, …) (its first endpoint in position order).
+        assert!((iv.t[0] - 5.0 / 12.0).abs() < 1e-15 && (iv.t[1] - 7.0 / 12.0).abs() < 1e-15, "{iv:?}");
+        assert_eq!(iv.far, 1, "X farthest");
+        for spec in penumbra::structures::ALL {
+            let a = penumbra::structures::build(spec, &tris).unwrap();
+            let cfg = Config {
+                classes: "eeen".parse().unwrap(),
+                mode,
+                threads: Some(1),
+                record_faces: true,
+                ..Config::default()
+            };
+            let r = run(&s, a.as_ref(), &cfg, None).unwrap();
+            let st = &r.classes.iter().find(|(c, _)| *c == EventClass::Eeen).unwrap().1;
+            let met: Vec<u32> = st.faces_met.iter().filter(|(e, _)| *e as usize == i).map(|&(_, f)| f).collect();
+            assert_eq!(met, vec![0], "{spec}: the floor alone");
+            let curves: Vec<_> = r.curves.iter().filter(|c| c.event as usize == i).collect();
+            assert_eq!(curves.len(), 1, "{spec}: one segment on the floor: {curves:?}");
+            let c = curves[0];
+            assert_eq!(c.face, 0);
+            let mut p = c.points;
+            p.sort_by(|a, b| a.x.total_cmp(&b.x));
+            let want = [v(-2.0 / 3.0, 0.25, 0.0), v(2.0 / 3.0, 5.0 / 12.0, 0.0)];
+            for k in 0..2 {
+                assert!((p[k] - want[k]).length() < 1e-9, "{spec}: {p:?}");
+            }
+        }
+    }
+}
+
 fn small_scenes() -> Vec<(String, Scene)> {
     named_scenes(&["tiny/evn_near.toml", "tiny/evn_far.toml", "tiny/box.toml", "cornell_box.toml", "general.toml"])
 }
@@ -309,7 +428,7 @@ fn check_curves_by_ray_casting(name: &str, samples: usize, min_curves: usize, mi
         })
         .collect();
     let t = check_quadric_curves(&s, name, &r.curves, &events, samples, &away);
-    // At most 5 % ambiguous or tied; measured: 4 of 947 on the interior.
+    // At most 5 % ambiguous or tied; measured: 4 of 950 on the interior.
     assert!(t.exact * 20 >= r.curves.len() * 19, "{name}: {t:?}");
     assert!(t.sampled >= min_sampled, "{name}: only {} samples reached a receiver", t.sampled);
     eprintln!(

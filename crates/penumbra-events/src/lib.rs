@@ -809,9 +809,9 @@ pub fn eeen_event(scene: &Scene, e: [u32; 3], pred: &Predicates) -> Result<EeenE
     let ends = order.map(|x| edge_by_position(scene, x));
     match penumbra_geom::eeen::coplanar_pairs(&ends, pred) {
         [false, false, false] => {}
-        [true, false, false] => return eeen_fan_event(scene, [order[0], order[1]], order[2], pred),
-        [false, true, false] => return eeen_fan_event(scene, [order[0], order[2]], order[1], pred),
-        [false, false, true] => return eeen_fan_event(scene, [order[1], order[2]], order[0], pred),
+        [true, false, false] => return eeen_pair_event(scene, [order[0], order[1]], order[2], pred),
+        [false, true, false] => return eeen_pair_event(scene, [order[0], order[2]], order[1], pred),
+        [false, false, true] => return eeen_pair_event(scene, [order[1], order[2]], order[0], pred),
         _ => return Err(EeenReject::CoplanarSceneEdges),
     }
     // Parameter edge `order[k]`, the other two in position order.
@@ -874,6 +874,21 @@ pub fn eeen_event(scene: &Scene, e: [u32; 3], pred: &Predicates) -> Result<EeenE
 /// edge of the pair along which the valid lines' hit points spread wider (at
 /// a tie the first in position order), as for a regulus; the first is also
 /// kept when the second rejects the triple.
+/// The event of a triple with exactly one coplanar pair: the fan through
+/// the pair's crossing when it lies inside both segments (the crossing rule
+/// first), else the fan in the pair's plane through the third edge's
+/// crossing with it.
+fn eeen_pair_event(scene: &Scene, pair: [u32; 2], third: u32, pred: &Predicates) -> Result<EeenEvent, EeenReject> {
+    let [p, q] = pair.map(|e| edge_by_position(scene, e));
+    if let Some(off) = penumbra_geom::eeen::crossing_pair(p, q, edge_by_position(scene, third), pred) {
+        let e = [third, pair[0], pair[1]];
+        let wings = e.map(|x| edge_wings(scene, x));
+        let d = EeenSurface::crossing_fan(&eeen_input(scene, e, &wings), off, pred);
+        return d.surface.map(|surface| EeenEvent { edges: e, surface });
+    }
+    eeen_fan_event(scene, pair, third, pred)
+}
+
 fn eeen_fan_event(scene: &Scene, pair: [u32; 2], apex: u32, pred: &Predicates) -> Result<EeenEvent, EeenReject> {
     let build = |p: u32, o: u32| {
         let e = [p, o, apex];

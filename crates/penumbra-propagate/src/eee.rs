@@ -31,7 +31,7 @@ use penumbra_events::{
     eeen_input, eeen_selection_volume, enumerate_eee, enumerate_eeen,
 };
 use penumbra_geom::contact::{FanLines, LineBalls, QuadricLines, RangePolys};
-use penumbra_geom::eee::{shaft_planes, tetrahedron_planes};
+use penumbra_geom::eee::{FanPlane, shaft_planes, tetrahedron_planes};
 use penumbra_geom::eeen::beyond_planes;
 use penumbra_geom::{EeeInterval, FacePlane, Hit, Plane, Predicates, PreparedPlane, Quadric, Sign, TriangleEdges};
 use penumbra_scene::{Receivers, Scene};
@@ -292,7 +292,7 @@ fn propagate_eeen_one(
         light: Some(light),
         exact: match &ev.surface.fan {
             None => Exact::Lines(QuadricLines::Eeen(inp)),
-            Some(fan) => Exact::Fan(FanLines::Eeen { inp, c: fan.plane[2] }),
+            Some(fan) => Exact::Fan(FanLines::Eeen { inp, plane: fan.plane }),
         },
     };
     propagate_surface(ctx, &surface, buf)
@@ -368,7 +368,7 @@ fn propagate_eee_one(
         occluders,
         edges: ev.edges.to_vec(),
         edge_ends: inp.edges.to_vec(),
-        fan_plane: ev.surface.fan.map(|_| [inp.edges[0][0], inp.edges[0][1], inp.edges[1][0]]),
+        fan_plane: ev.surface.fan.map(|_| FanPlane::Points([inp.edges[0][0], inp.edges[0][1], inp.edges[1][0]])),
         light: None,
         exact: match ev.surface.fan {
             None => Exact::Lines(QuadricLines::Eee(inp)),
@@ -408,9 +408,9 @@ struct Surface<'a> {
     /// The generating scene edges (indices, for adjacency) and their endpoints.
     edges: Vec<u32>,
     edge_ends: Vec<[DVec3; 2]>,
-    /// A fan's plane (three input points): faces lying in it contain the
-    /// lines they meet, so they neither occlude nor receive (decided exactly).
-    fan_plane: Option<[DVec3; 3]>,
+    /// A fan's plane: faces lying in it contain the lines they meet, so they
+    /// neither occlude nor receive (decided exactly).
+    fan_plane: Option<FanPlane>,
     /// EEEn: the light polygon the lines start from (EEE: `None`, the lines
     /// start on the light edge or at a fan's apex).
     light: Option<&'a [DVec3]>,
@@ -684,6 +684,23 @@ struct IntervalBuffers {
     receivers: Vec<usize>,
 }
 
+/// The exact side of a fan's plane.
+enum FanSide {
+    /// Spanned by three input points.
+    Prepared(PreparedPlane),
+    /// Through a point that is not an input point.
+    Exact(FanPlane),
+}
+
+impl FanSide {
+    fn side(&self, x: DVec3, pred: &Predicates) -> Sign {
+        match self {
+            FanSide::Prepared(p) => pred.orient3d_prepared(p, x),
+            FanSide::Exact(p) => p.sign(x, pred),
+        }
+    }
+}
+
 /// The state of one surface's propagation ([`propagate_surface`]).
 struct SurfaceRun<'r, 'a> {
     ctx: &'r QuadricRun<'a>,
@@ -696,8 +713,8 @@ struct SurfaceRun<'r, 'a> {
     /// nearly coincide is a sliver whose planes rounding tilts by more than
     /// their margin, so it could cull faces the exact lines meet.)
     culls: Vec<Option<[Vec<Plane>; 2]>>,
-    /// A fan's plane, prepared.
-    fan_plane: Option<PreparedPlane>,
+    /// A fan's plane, prepared when spanned by input points.
+    fan_plane: Option<FanSide>,
     /// The faces the surface meets (unsorted, may repeat).
     intersected: Vec<u32>,
     out: EeeOut,
@@ -719,7 +736,10 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
             sf,
             res: 2.0 * ctx.cfg.eee_tolerance,
             culls,
-            fan_plane: sf.fan_plane.map(|[p, q, r]| PreparedPlane::new(p, q, r)),
+            fan_plane: sf.fan_plane.map(|p| match p {
+                FanPlane::Points([a, b, c]) => FanSide::Prepared(PreparedPlane::new(a, b, c)),
+                p => FanSide::Exact(p),
+            }),
             intersected: Vec::new(),
             out: EeeOut::default(),
         }
@@ -782,7 +802,7 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
     /// How `tri` touches the fan's plane (a regulus: it crosses).
     fn fan_contact(&self, tri: &[DVec3; 3]) -> FanContact {
         let Some(fp) = &self.fan_plane else { return FanContact::Crosses };
-        let sides = tri.map(|x| self.ctx.pred.orient3d_prepared(fp, x));
+        let sides = tri.map(|x| fp.side(x, self.ctx.pred));
         let on: Vec<usize> = (0..3).filter(|&k| sides[k].is_zero()).collect();
         match on.len() {
             3 => FanContact::None,
@@ -819,8 +839,7 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
             // (Not a face lying in a fan's plane: it meets the fan where it
             // overlaps the fan's region, which its edges' adjacency does not
             // decide.)
-            let in_plane =
-                self.fan_plane.as_ref().is_some_and(|fp| tri.iter().all(|&x| pred.orient3d_prepared(fp, x).is_zero()));
+            let in_plane = self.fan_plane.as_ref().is_some_and(|fp| tri.iter().all(|&x| fp.side(x, pred).is_zero()));
             if !in_plane && (adjacent.binary_search(&f).is_ok() || holds_an_edge(&table.plane[f as usize])) {
                 self.out.adjacent += 1;
                 continue;

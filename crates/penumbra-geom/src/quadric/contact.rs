@@ -32,7 +32,7 @@
 //!   plane (the whole face, an edge, a chord or a vertex) does. Exact for every
 //!   face, with no sampling.
 
-use crate::eee::{EeeInput, FanValues, h_form, values_at_pair};
+use crate::eee::{EeeInput, FanPlane, FanValues, h_form, values_at_pair};
 use crate::eeen::EeenInput;
 use crate::exact::Lin;
 use crate::predicates::{Ball, DdBall, Field, Predicates, Rational, Sign, V3, cross, diff, dot};
@@ -888,28 +888,6 @@ pub(crate) fn feasible<T: Field>(cons: &[(T, T, bool)]) -> Option<bool> {
     Some(true)
 }
 
-/// The side of the fan's plane, as a function of an input point.
-#[derive(Clone, Copy, Debug)]
-pub enum FanPlane {
-    /// The plane of three input points (`orient3d(a, b, c, ·)`).
-    Points([DVec3; 3]),
-}
-
-impl FanPlane {
-    fn value<T: Field>(&self, x: DVec3) -> T {
-        match *self {
-            FanPlane::Points([a, b, c]) => Lin::plane(a, b, c).eval_in::<T>(x),
-        }
-    }
-
-    /// A floating-point normal (for the projection only).
-    fn normal(&self) -> DVec3 {
-        match *self {
-            FanPlane::Points([a, b, c]) => (b - a).cross(c - a),
-        }
-    }
-}
-
 /// Where a fan's region ends beyond: past the far edge's line, or past the
 /// apex itself (the apex farthest).
 #[derive(Clone, Copy, Debug)]
@@ -932,14 +910,16 @@ pub enum FanLines<'a> {
         /// The far edge (the parameter edge).
         far: usize,
     },
-    /// EEEn with a coplanar pair `edges[0]`, `edges[1]`: apex where
-    /// `edges[2]` crosses their plane, parameter on `edges[0]`; far indices of
-    /// [`crate::Quadric::eeen_fan`].
+    /// EEEn, parameter on `edges[0]`, far indices of
+    /// [`crate::Quadric::eeen_fan`]: with a coplanar pair `edges[0]`,
+    /// `edges[1]` ([`FanPlane::Points`]), apex where `edges[2]` crosses their
+    /// plane; with `edges[1]`, `edges[2]` crossing ([`FanPlane::Through`]),
+    /// apex at their crossing.
     Eeen {
         /// The input.
         inp: EeenInput<'a>,
-        /// The endpoint of `edges[1]` spanning the plane with `edges[0]`.
-        c: DVec3,
+        /// The fan's plane ([`crate::EeenFan::plane`]).
+        plane: FanPlane,
     },
 }
 
@@ -950,10 +930,7 @@ impl FanLines<'_> {
                 let [[a1, b1], [a2, _]] = inp.edges;
                 FanPlane::Points([a1, b1, a2])
             }
-            FanLines::Eeen { inp, c } => {
-                let [ap, bp] = inp.edges[0];
-                FanPlane::Points([ap, bp, c])
-            }
+            FanLines::Eeen { plane, .. } => plane,
         }
     }
 
@@ -964,7 +941,10 @@ impl FanLines<'_> {
                 let v = |p| FanValues { q: inp.light_edge, near: inp.edges[1 - far], h: h_form(&inp), p };
                 (v(af).eval(), v(bf).eval())
             }
-            FanLines::Eeen { inp, c } => crate::eeen::fan_values::<T>(&inp, c),
+            FanLines::Eeen { inp, plane: FanPlane::Points([_, _, c]) } => crate::eeen::fan_values::<T>(&inp, c),
+            FanLines::Eeen { inp, plane: FanPlane::Through { cut: [_, _, off], .. } } => {
+                crate::eeen::crossing_fan_values::<T>(&inp, off)
+            }
         }
     }
 
@@ -994,10 +974,17 @@ impl FanLines<'_> {
                     plane: p,
                 })
             }
-            FanLines::Eeen { inp, .. } => {
-                let p = self.plane();
-                let [k0, k1] = inp.edges[2];
-                let apex = H::cross(&H::at(k0), &H::at(k1), &p.value::<T>(k0), &p.value::<T>(k1));
+            FanLines::Eeen { inp, plane: p } => {
+                let apex = match p {
+                    FanPlane::Points(_) => {
+                        let [k0, k1] = inp.edges[2];
+                        H::cross(&H::at(k0), &H::at(k1), &p.value::<T>(k0), &p.value::<T>(k1))
+                    }
+                    FanPlane::Through { line: [a, b], cut: [c0, c1, c2], .. } => {
+                        let hc = Lin::plane(c0, c1, c2);
+                        H::cross(&H::at(a), &H::at(b), &hc.eval_in::<T>(a), &hc.eval_in::<T>(b))
+                    }
+                };
                 let [ap, bp] = inp.edges[0];
                 let at = |r: &Ratio<T>| -> H<T> {
                     let q = H::lerp(ap, bp, r);
@@ -1012,7 +999,7 @@ impl FanLines<'_> {
                         // edges[1] and k0 (off the fan's plane).
                         _ => {
                             let [a, b] = inp.edges[1];
-                            let off = Lin::plane(a, b, k0);
+                            let off = Lin::plane(a, b, inp.edges[2][0]);
                             H::cross(&apex, &q, &lin_h(&off, &apex), &lin_h(&off, &q))
                         }
                     }
@@ -1042,8 +1029,7 @@ impl FanLines<'_> {
     pub fn meets(&self, ends: [End; 2], far: usize, tri: &[DVec3; 3], pred: &Predicates) -> bool {
         // A face strictly on one side of the plane misses it (the common
         // case, decided before any region is built).
-        let FanPlane::Points([a, b, c]) = self.plane();
-        let plane = Lin::plane(a, b, c);
+        let plane = self.plane();
         let sides = tri.map(|x| plane.sign(x, pred));
         if sides.iter().all(|&s| s == Sign::Positive) || sides.iter().all(|&s| s == Sign::Negative) {
             return false;

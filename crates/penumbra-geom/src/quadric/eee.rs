@@ -237,7 +237,7 @@ impl<T: Field> Fixed<T> {
 /// The exact end of an elementary interval bounded by `k` (an affine
 /// function's index, or `usize::MAX` / `usize::MAX - 1` for 0 and 1) at the
 /// double `t`.
-fn end_of(k: usize, t: f64) -> End {
+pub(crate) fn end_of(k: usize, t: f64) -> End {
     if k >= usize::MAX - 1 { End::At(t) } else { End::Root(k as u32) }
 }
 
@@ -450,6 +450,71 @@ impl EeeSurface {
             || pred.orient3d(q0, q1, a2, b2).is_zero()
             || pred.orient3d(a1, b1, a2, b2).is_zero();
         Ok(EeeSurface { intervals, degenerate, fan: None })
+    }
+}
+
+/// The plane of a planar fan, as an exact affine function of a point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FanPlane {
+    /// The plane of three input points (`orient3d(a, b, c, ·)`).
+    Points([DVec3; 3]),
+    /// The plane through the input segment `edge` and the point `X` where
+    /// the line of `line` crosses the plane of the three input points `cut`
+    /// (an EEEn fan through the crossing of two scene edges: `X` is not an
+    /// input point).
+    Through {
+        /// The segment the plane holds.
+        edge: [DVec3; 2],
+        /// The line whose crossing `X` the plane holds.
+        line: [DVec3; 2],
+        /// Three input points spanning a plane that `line` crosses at `X`.
+        cut: [DVec3; 3],
+    },
+}
+
+impl FanPlane {
+    /// An affine function of `x` vanishing exactly on the plane (a fixed
+    /// non-zero multiple of `orient3d` of the plane's points and `x`).
+    pub(crate) fn value<T: Field>(&self, x: DVec3) -> T {
+        match *self {
+            FanPlane::Points([a, b, c]) => Lin::plane(a, b, c).eval_in::<T>(x),
+            FanPlane::Through { edge: [e0, e1], line: [a, b], cut } => {
+                // (hc(b) − hc(a)) · orient(e0, e1, X, x) with X = (hc(b) a − hc(a) b) / (hc(b) − hc(a)):
+                // orient3d is affine in its third point.
+                let hc = Lin::plane(cut[0], cut[1], cut[2]);
+                let (ha, hb) = (hc.eval_in::<T>(a), hc.eval_in::<T>(b));
+                hb.mul(&orient3d_in::<T>(e0, e1, a, x)).sub(&ha.mul(&orient3d_in::<T>(e0, e1, b, x)))
+            }
+        }
+    }
+
+    /// The exact side of `x` (up to one fixed sign for the plane).
+    pub fn sign(&self, x: DVec3, pred: &Predicates) -> Sign {
+        match *self {
+            FanPlane::Points([a, b, c]) => Lin::plane(a, b, c).sign(x, pred),
+            FanPlane::Through { .. } => pred.sign_of_expr(|| self.value::<Ball>(x), || self.value::<Expansion>(x)),
+        }
+    }
+
+    /// A floating-point normal (for projections only).
+    pub fn normal(&self) -> DVec3 {
+        match *self {
+            FanPlane::Points([a, b, c]) => (b - a).cross(c - a),
+            FanPlane::Through { edge: [e0, e1], .. } => (e1 - e0).cross(self.crossing() - e0),
+        }
+    }
+
+    /// `X` of [`FanPlane::Through`] in floating point (for [`FanPlane::Points`],
+    /// its third point).
+    pub fn crossing(&self) -> DVec3 {
+        match *self {
+            FanPlane::Points([_, _, c]) => c,
+            FanPlane::Through { line: [a, b], cut, .. } => {
+                let hc = Lin::plane(cut[0], cut[1], cut[2]);
+                let (ha, hb): (f64, f64) = (hc.eval_in(a), hc.eval_in(b));
+                (a * hb - b * ha) / (hb - ha)
+            }
+        }
     }
 }
 

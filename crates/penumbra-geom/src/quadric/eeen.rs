@@ -30,15 +30,18 @@
 //! parameter.
 //!
 //! Degenerate triples (Appendix B): two edges sharing a vertex are not cast
-//! (the vertex's EVn event covers the lines); one coplanar pair — parallel or
-//! crossing — gives a planar fan through the point where the third edge
-//! crosses the pair's plane, decided exactly by [`EeenSurface::fan`] (all its
-//! conditions are affine in the parameter); more than one coplanar pair is
-//! not cast (counted).
+//! (the vertex's EVn event covers the lines); one coplanar pair crossing
+//! inside both segments gives the planar fan of the lines through the
+//! crossing and the third edge ([`EeenSurface::crossing_fan`]); any other
+//! coplanar pair — parallel, or crossing outside a segment — a planar fan
+//! through the point where the third edge crosses the pair's plane
+//! ([`EeenSurface::fan`]); both decided exactly (all their conditions are
+//! affine in the parameter). More than one coplanar pair is not cast
+//! (counted).
 
 use crate::eee::{
-    EDGE, EeeInput, EeeInterval, End, Quadric, Source, WINGS, at_t, local_light_plane, parallel_in, quadratic_roots,
-    values_at_pair,
+    EDGE, EeeInput, EeeInterval, End, FanPlane, Quadric, Source, WINGS, at_t, local_light_plane, parallel_in,
+    quadratic_roots, values_at_pair,
 };
 use crate::exact::Lin;
 use crate::predicates::{Ball, Expansion, Field, Predicates, Sign, V3, cross, diff, dot, orient3d_in};
@@ -115,17 +118,138 @@ pub struct EeenSurface {
     pub fan: Option<EeenFan>,
 }
 
-/// The planar fan of an EEEn triple with one coplanar pair (Appendix B): the
-/// parameter edge `edges[0]` and `edges[1]` lie in a plane `P` (parallel or
-/// crossing), `edges[2]` crosses `P` at the apex `Y`, and every critical line
-/// lies in `P` and passes through `Y`.
+/// The planar fan of an EEEn triple with one coplanar pair (Appendix B).
+/// Either the parameter edge `edges[0]` and `edges[1]` lie in a plane `P`
+/// (parallel, or crossing outside a segment), `edges[2]` crosses `P` at the
+/// apex `Y`, and every critical line lies in `P` and passes through `Y`
+/// ([`EeenSurface::fan`]); or `edges[1]` and `edges[2]` cross at a point `X`
+/// inside both, and the critical lines are those through `X` and the
+/// parameter edge ([`EeenSurface::crossing_fan`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EeenFan {
-    /// The apex `Y` in floating point (for the geometry, never for decisions).
+    /// The apex in floating point (for the geometry, never for decisions).
     pub apex: DVec3,
-    /// Three input points spanning `P`: the parameter edge's endpoints and an
-    /// endpoint of `edges[1]` off its line.
-    pub plane: [DVec3; 3],
+    /// The fan's plane: `P` spanned by the parameter edge's endpoints and an
+    /// endpoint of `edges[1]` off its line ([`FanPlane::Points`]), or the
+    /// plane through the parameter edge and `X` ([`FanPlane::Through`]).
+    pub plane: FanPlane,
+}
+
+/// When the coplanar segments `e1`, `e2` cross at a point strictly inside
+/// both (exactly), the endpoint of `third` off their plane, which
+/// [`EeenSurface::crossing_fan`] takes; `None` when they do not cross so
+/// (parallel, collinear, crossing outside a segment or at an endpoint), or
+/// when `third` lies in their plane.
+pub fn crossing_pair(e1: [DVec3; 2], e2: [DVec3; 2], third: [DVec3; 2], pred: &Predicates) -> Option<DVec3> {
+    let [a, b] = e1;
+    let on_line = |x: DVec3| pred.decide(|| parallel_in::<Ball>(a, b, a, x), || parallel_in::<Expansion>(a, b, a, x));
+    // A point spanning the pair's plane with e1.
+    let c = e2.into_iter().find(|&x| !on_line(x))?;
+    let off = third.into_iter().find(|&x| !pred.orient3d(a, b, c, x).is_zero())?;
+    let apart = |[a, b]: [DVec3; 2], [c, d]: [DVec3; 2]| {
+        let (sc, sd) = (pred.orient3d(a, b, off, c), pred.orient3d(a, b, off, d));
+        !sc.is_zero() && !sd.is_zero() && sc != sd
+    };
+    (apart(e1, e2) && apart(e2, e1)).then_some(off)
+}
+
+// The affine functions of a crossing fan at its parameter point `q` on
+// `edges[0]`, by index: `X = (α a₁ + β b₁) / S` is where `edges[1] = (a₁, b₁)`
+// crosses the plane `c` of `edges[2]` and the parameter edge's endpoint
+// `off` (off the pair's plane), `α = c(b₁)`, `β = −c(a₁)`, `S = α + β`; `h`
+// the light plane.
+const XH_Q: usize = 0; // h(q)
+const XFAR: usize = 1; // S h(q) − (α h(a₁) + β h(b₁)) = S (h(q) − h(X))
+const XLIGHT: usize = 2; // per light edge (lᵢ, lⱼ): S · orient(X, q, lᵢ, lⱼ); then each scene edge's wing orientations
+
+/// The weights `[α, β]` of a crossing fan's apex (see [`XH_Q`]).
+fn crossing_weights<T: Field>(inp: &EeenInput, off: DVec3) -> [T; 2] {
+    let [a2, b2] = inp.edges[2];
+    let [a1, b1] = inp.edges[1];
+    [orient3d_in::<T>(a2, b2, off, b1), orient3d_in::<T>(a2, b2, off, a1).neg()]
+}
+
+/// A crossing fan's affine functions at the parameter point `q`.
+fn crossing_at<T: Field>(inp: &EeenInput, off: DVec3, q: DVec3) -> Vec<T> {
+    let [a1, b1] = inp.edges[1];
+    let [a2, b2] = inp.edges[2];
+    let h = |x: DVec3| inp.light_plane.eval_in::<T>(x);
+    let [alpha, beta] = crossing_weights::<T>(inp, off);
+    let s = alpha.add(&beta);
+    let hx = alpha.mul(&h(a1)).add(&beta.mul(&h(b1)));
+    let hq = h(q);
+    let mut out = vec![hq.clone(), s.mul(&hq).sub(&hx)];
+    let n = inp.light.len();
+    for i in 0..n {
+        let (li, lj) = (inp.light[i], inp.light[(i + 1) % n]);
+        out.push(alpha.mul(&orient3d_in::<T>(a1, q, li, lj)).add(&beta.mul(&orient3d_in::<T>(b1, q, li, lj))));
+    }
+    // The plane of the line and edges[i] is plane(q, edges[i]) (the line
+    // passes through X on it).
+    for (k, [a, b]) in [(1, [a1, b1]), (2, [a2, b2])] {
+        for &w in inp.wings[k] {
+            out.push(orient3d_in::<T>(q, a, b, w));
+        }
+    }
+    out
+}
+
+/// The exact values at both ends of the parameter edge of a crossing fan's
+/// affine conditions ([`EeenSurface::crossing_fan`], [`End::Root`] indices).
+pub(crate) fn crossing_fan_values<T: Field>(inp: &EeenInput, off: DVec3) -> (Vec<T>, Vec<T>) {
+    let [ap, bp] = inp.edges[0];
+    (crossing_at(inp, off, ap), crossing_at(inp, off, bp))
+}
+
+/// The constant conditions of a crossing fan and its valid cells, in the
+/// field `T` (`None` when a sign is undecided): `X` in front of the light,
+/// the parameter edge tangent along every line (its wings on one side of
+/// the fixed plane through it and `X`), then per cell between the roots of
+/// [`crossing_at`]'s functions: `q` in front, the line through the open
+/// light polygon, `edges[1]` and `edges[2]` tangent, and the farther of `X`
+/// (far index 1) and `q` (2).
+fn crossing_cells<T: Field>(inp: &EeenInput, off: DVec3) -> Option<Option<Vec<(usize, usize, usize)>>> {
+    let [ap, bp] = inp.edges[0];
+    let [a1, b1] = inp.edges[1];
+    let [alpha, beta] = crossing_weights::<T>(inp, off);
+    let ss = alpha.add(&beta).sign()?;
+    let h = |x: DVec3| inp.light_plane.eval_in::<T>(x);
+    let hx = alpha.mul(&h(a1)).add(&beta.mul(&h(b1)));
+    if hx.sign()?.times(ss) != Sign::Positive {
+        return Some(None);
+    }
+    let mut wings = Vec::with_capacity(inp.wings[0].len());
+    for &w in inp.wings[0] {
+        let o = alpha.mul(&orient3d_in::<T>(ap, bp, a1, w)).add(&beta.mul(&orient3d_in::<T>(ap, bp, b1, w)));
+        wings.push(o.sign()?);
+    }
+    if !crate::eee::tangent(&|k| wings[k], 0..wings.len(), Sign::Positive) {
+        return Some(None);
+    }
+    let (v0, v1) = crossing_fan_values::<T>(inp, off);
+    let nl = inp.light.len();
+    let w1 = XLIGHT + nl..XLIGHT + nl + inp.wings[1].len();
+    let w2 = w1.end..v0.len();
+    crate::eee::affine_cells(&v0, &v1, |sign_of, _, _| {
+        if sign_of(XH_Q) != Sign::Positive {
+            return Some(None);
+        }
+        let side = sign_of(XLIGHT);
+        if side.is_zero() || (XLIGHT..XLIGHT + nl).any(|k| sign_of(k) != side) {
+            return Some(None);
+        }
+        if !crate::eee::tangent(sign_of, w1.clone(), Sign::Positive)
+            || !crate::eee::tangent(sign_of, w2.clone(), Sign::Positive)
+        {
+            return Some(None);
+        }
+        Some(match sign_of(XFAR).times(ss) {
+            Sign::Positive => Some(2),
+            Sign::Negative => Some(1),
+            Sign::Zero => None,
+        })
+    })
+    .map(Some)
 }
 
 /// Which pairs of a triple's edges are coplanar (parallel, crossing or
@@ -661,8 +785,61 @@ impl EeenSurface {
             spreads[1] += (u(iv.t[1]) - u(iv.t[0])).abs();
         }
         let apex = crate::exact::Pt::cross_known(k0, k1, Lin::plane(ap, bp, c), s0, s1).approx();
-        let fan = EeenFan { apex, plane: [ap, bp, c] };
+        let fan = EeenFan { apex, plane: FanPlane::Points([ap, bp, c]) };
         EeenDecision { surface: Ok(EeenSurface { intervals, fan: Some(fan) }), min_gap: gap, spreads }
+    }
+}
+
+impl EeenSurface {
+    /// The planar fan of a triple whose `edges[1]` and `edges[2]` are
+    /// coplanar and cross at a point `X` strictly inside both (Appendix B;
+    /// the caller has found them so with [`crossing_pair`], `off` being the
+    /// endpoint of the parameter edge `edges[0]` off their plane). Every line
+    /// through `X` meets both; the critical lines are those through `X` and a
+    /// point `q(t)` of the parameter edge that pass through the open light
+    /// polygon with `X` and `q(t)` strictly in front of the light and every
+    /// edge tangent along them. Each condition is a sign of an affine
+    /// function of `t` (or constant), so the valid set is decided exactly
+    /// ([`affine_cells`](crate::eee)), its ends exact roots. Far index 1 is
+    /// `X` (on `edges[2]`), 2 the parameter edge; [`EeenFan::plane`] is
+    /// [`FanPlane::Through`].
+    pub fn crossing_fan(inp: &EeenInput, off: DVec3, pred: &Predicates) -> EeenDecision {
+        if shares_vertex(&inp.edges) {
+            return EeenDecision::rejected(EeenReject::SharesVertex, f64::INFINITY);
+        }
+        let cells = pred
+            .decide(|| crossing_cells::<Ball>(inp, off), || crossing_cells::<Expansion>(inp, off))
+            .unwrap_or_default();
+        let (f0, f1) = crossing_fan_values::<f64>(inp, off);
+        let t_of = |k: usize| match k {
+            usize::MAX => 0.0,
+            k if k == usize::MAX - 1 => 1.0,
+            k => {
+                let r = f0[k] / (f0[k] - f1[k]);
+                if r.is_finite() { r.clamp(0.0, 1.0) } else { 0.5 }
+            }
+        };
+        let mut intervals: Vec<EeenInterval> = Vec::new();
+        for (s, e, far) in cells {
+            let t = [t_of(s), t_of(e)];
+            let t = [t[0], t[1].max(t[0])];
+            let ends = [crate::eee::end_of(s, t[0]), crate::eee::end_of(e, t[1])];
+            match intervals.last_mut() {
+                Some(last) if last.far == far && last.t[1] == t[0] => {
+                    last.t[1] = t[1];
+                    last.ends[1] = ends[1];
+                }
+                _ => intervals.push(EeenInterval { t, far, ends }),
+            }
+        }
+        if intervals.is_empty() {
+            return EeenDecision::rejected(EeenReject::NoValidLines, f64::INFINITY);
+        }
+        let plane =
+            FanPlane::Through { edge: inp.edges[0], line: inp.edges[1], cut: [inp.edges[2][0], inp.edges[2][1], off] };
+        let spreads = [intervals.iter().map(|iv| iv.t[1] - iv.t[0]).sum(), 0.0, 0.0];
+        let fan = EeenFan { apex: plane.crossing(), plane };
+        EeenDecision { surface: Ok(EeenSurface { intervals, fan: Some(fan) }), min_gap: f64::INFINITY, spreads }
     }
 }
 
@@ -947,7 +1124,7 @@ mod tests {
             let s = d.surface.expect("a planar fan");
             let fan = s.fan.expect("the fan's apex and plane");
             assert!((fan.apex - v(0.0, 0.55, 0.5)).length() < 1e-15, "{fan:?}");
-            assert_eq!(fan.plane, [e1[0], e1[1], e2p[0]]);
+            assert_eq!(fan.plane, FanPlane::Points([e1[0], e1[1], e2p[0]]));
             assert_eq!(s.intervals.len(), 1, "{:?}", s.intervals);
             let iv = s.intervals[0];
             assert!((iv.t[0] - 2.0 / 9.0).abs() < 1e-12 && (iv.t[1] - 5.0 / 9.0).abs() < 1e-12, "{iv:?}");
@@ -990,5 +1167,81 @@ mod tests {
         let e0c = [v(0.5, 0.6, 1.0), v(0.5, 0.0, 3.0)];
         let two = EeenInput { edges: [e1, e2p, e0c], ..fan_in };
         assert_eq!(EeenSurface::fan(&two, &Predicates::new(Mode::Fast)).surface, Err(EeenReject::CoplanarSceneEdges));
+    }
+
+    /// Two edges crossing inside both at X = (0, 0, 4): `ea` along x at
+    /// y = 0 (wings towards −y in its plane z = 4 and towards −z), `eb` along
+    /// y at x = 0 (wings at x = 1, z = 4 ± 1). The parameter edge runs along
+    /// q(x) = (x, −0.25 + x / 8, 7), x ∈ [−3, 3], t = (x + 3) / 6, with one
+    /// wing off the plane through it and X. The light is the square
+    /// [−1, 1]² at z = 10 facing down. The line through X and q(x) reaches the
+    /// light at 2 q − X = (2x, −0.5 + x / 4, 10): inside the open square for
+    /// x ∈ (−1/2, 1/2), where `ea` is tangent (the light point has y < 0)
+    /// and so is `eb` (|z − 4| = 6 > |2x|). X is farther from the light
+    /// than q: far index 1. So the valid set is t ∈ [5/12, 7/12], ends at
+    /// the light's sides x = ±1.
+    #[test]
+    fn crossing_edges_cast_the_fan_through_their_crossing() {
+        use crate::contact::FanLines;
+        let v = DVec3::new;
+        let light = [v(-1.0, -1.0, 10.0), v(-1.0, 1.0, 10.0), v(1.0, 1.0, 10.0), v(1.0, -1.0, 10.0)];
+        let lp = Lin::plane(light[0], light[1], light[2]);
+        let e0 = [v(-3.0, -0.625, 7.0), v(3.0, 0.125, 7.0)];
+        let ea = [v(-2.0, 0.0, 4.0), v(2.0, 0.0, 4.0)];
+        let eb = [v(0.0, -2.0, 4.0), v(0.0, 2.0, 4.0)];
+        let (w0, wa, wb) =
+            ([v(0.0, -1.25, 7.0)], [v(0.0, -1.0, 4.0), v(0.0, 0.0, 3.0)], [v(1.0, 0.0, 5.0), v(1.0, 0.0, 3.0)]);
+        let inp = EeenInput { edges: [e0, ea, eb], wings: [&w0, &wa, &wb], light: &light, light_plane: lp };
+        for mode in [Mode::Fast, Mode::Exact] {
+            let pred = Predicates::new(mode);
+            // The pair crosses inside both; the parameter edge is off their plane.
+            let off = crossing_pair(ea, eb, e0, &pred).expect("a crossing inside both");
+            assert_eq!(off, e0[0]);
+            assert_eq!(crossing_pair(ea, [v(3.0, -2.0, 4.0), v(3.0, 2.0, 4.0)], e0, &pred), None, "outside ea");
+            assert_eq!(crossing_pair(ea, [v(2.0, -2.0, 4.0), v(2.0, 2.0, 4.0)], e0, &pred), None, "at ea's end");
+            assert_eq!(crossing_pair(ea, [v(-2.0, 1.0, 4.0), v(2.0, 1.0, 4.0)], e0, &pred), None, "parallel");
+            let s = EeenSurface::crossing_fan(&inp, off, &pred).surface.expect("the crossing fan");
+            let fan = s.fan.expect("a fan");
+            assert_eq!(fan.apex, v(0.0, 0.0, 4.0));
+            assert!(matches!(fan.plane, FanPlane::Through { .. }));
+            for x in [e0[0], e0[1], fan.apex] {
+                assert_eq!(fan.plane.sign(x, &pred), Sign::Zero, "{x}");
+            }
+            assert_ne!(fan.plane.sign(v(0.0, 0.0, 0.0), &pred), Sign::Zero);
+            assert_eq!(s.intervals.len(), 1, "{:?}", s.intervals);
+            let iv = s.intervals[0];
+            assert!((iv.t[0] - 5.0 / 12.0).abs() < 1e-15 && (iv.t[1] - 7.0 / 12.0).abs() < 1e-15, "{iv:?}");
+            assert!(matches!(iv.ends, [End::Root(_), End::Root(_)]), "{iv:?}");
+            assert_eq!(iv.far, 1);
+            // The geometry: light point, hits, the arc on the floor z = 0 at
+            // X + (2/3)(X − L) = (−4x/3, 1/3 − x/6, 0).
+            let quad = Quadric::eeen_fan(&inp, fan.apex);
+            let arc = quad.arc_on(&quad.local_plane(&FacePlane { n: DVec3::Z, delta: 0.0 }));
+            for k in 0..=8 {
+                let t = iv.t[0] + (iv.t[1] - iv.t[0]) * k as f64 / 8.0;
+                let x = 6.0 * t - 3.0;
+                let near = |p: DVec3, q: DVec3| (p - q).length() < 1e-12;
+                assert!(near(quad.light_point(t), v(2.0 * x, -0.5 + 0.25 * x, 10.0)), "{t}: {}", quad.light_point(t));
+                assert!(near(quad.edge_point(1, t), fan.apex));
+                assert!(near(quad.edge_point(2, t), v(x, -0.25 + 0.125 * x, 7.0)));
+                assert!(near(arc.point(t), v(-4.0 * x / 3.0, 1.0 / 3.0 - x / 6.0, 0.0)), "{t}: {}", arc.point(t));
+            }
+            // The exact contact: beyond X only, over the closed interval.
+            let lines = FanLines::Eeen { inp, plane: fan.plane };
+            let meets = |tri: [DVec3; 3]| lines.meets(iv.ends, iv.far, &tri, &pred);
+            assert!(meets([v(-5.0, -5.0, 0.0), v(5.0, -5.0, 0.0), v(0.0, 5.0, 0.0)]), "the floor");
+            // At z = 1 the fan's trace runs from (1/2, 5/16) to (−1/2, 3/16)
+            // (X + (X − L) / 2 = (−x, 1/4 − x/8, 1)): a piece past the end line
+            // x = 1/2, t = 7/12, touching it only there counts.
+            let end = v(-0.5, 0.1875, 1.0);
+            assert!(meets([end, end + v(-1.0, 0.0, 0.0), end + v(-1.0, -1.0, 0.0)]), "touching the end line");
+            assert!(!meets([end + v(-0.01, 0.0, 0.0), end + v(-1.0, 0.0, 0.0), end + v(-1.0, -1.0, 0.0)]));
+            // Between the light and X (z = 5): not beyond the far feature.
+            assert!(!meets([v(-5.0, -5.0, 5.0), v(5.0, -5.0, 5.0), v(0.0, 5.0, 5.0)]), "before X");
+        }
+        // Apart from the crossing rule the triple is the other fan, which has
+        // no valid lines here (the parameter edge does not cross z = 4).
+        let pair_first = EeenInput { edges: [ea, eb, e0], wings: [&wa, &wb, &w0], ..inp };
+        assert_eq!(EeenSurface::fan(&pair_first, &Predicates::new(Mode::Exact)).surface, Err(EeenReject::NoValidLines));
     }
 }
