@@ -212,28 +212,6 @@ fn a_parallel_edge_fan_lands_on_the_floor_where_derived() {
     }
 }
 
-/// The triangles of a prism along y over the convex section `xz` (in
-/// order around it), each facing away from the prism's centre.
-fn prism(xz: &[(f64, f64)], y: [f64; 2]) -> Vec<[DVec3; 3]> {
-    let v = DVec3::new;
-    let n = xz.len() as f64;
-    let c = v(xz.iter().map(|p| p.0).sum::<f64>() / n, 0.5 * (y[0] + y[1]), xz.iter().map(|p| p.1).sum::<f64>() / n);
-    let out = |t: [DVec3; 3]| if (t[1] - t[0]).cross(t[2] - t[0]).dot(t[0] - c) < 0.0 { [t[0], t[2], t[1]] } else { t };
-    let mut tris = Vec::new();
-    for k in 0..xz.len() {
-        let ((x0, z0), (x1, z1)) = (xz[k], xz[(k + 1) % xz.len()]);
-        let (a, b, c2, d) = (v(x0, y[0], z0), v(x1, y[0], z1), v(x1, y[1], z1), v(x0, y[1], z0));
-        tris.extend([out([a, b, c2]), out([a, c2, d])]);
-    }
-    for &yy in &y {
-        let p: Vec<DVec3> = xz.iter().map(|&(x, z)| v(x, yy, z)).collect();
-        for k in 1..p.len() - 1 {
-            tris.push(out([p[0], p[k], p[k + 1]]));
-        }
-    }
-    tris
-}
-
 /// Two interpenetrating boxes whose edges cross inside both, and a third
 /// edge: the planar fan through the crossing point. Box A = [−2, 2] ×
 /// [−1, 0] × [3, 4] has the edge `ea` along x at (y, z) = (0, 4); box B, a

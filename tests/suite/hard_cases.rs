@@ -481,6 +481,79 @@ fn eee_fan_meets_the_faces_lying_in_its_plane_where_they_overlap() {
 }
 
 #[test]
+fn eee_through_a_crossing_meets_the_faces_lying_in_its_plane_where_they_overlap() {
+    // The two interpenetrating boxes of the EEEn crossing fan: `ea` along x at
+    // (y, z) = (0, 4) on box A = [−2, 2] × [−1, 0] × [3, 4], `eb` along y at
+    // (x, z) = (0, 4) on box B (section |x − 1| + |z − 4| ≤ 1, y ∈ [−2, 2]),
+    // crossing at X = (0, 0, 4). The segment light (−1,−1,10)–(1,−1,10): every
+    // line of the event through q = (q_x, −1, 10) and X (`ea` tangent, the
+    // light point having y < 0; `eb` tangent, |z − 4| = 6 > |q_x|), so the
+    // lines lie in the plane z = 4 − 6y and the valid set is the whole light
+    // edge. Beyond X the lines run X + s(−q_x, 1, −6), spanning |x| ≤ y at
+    // height y. F_in, in that plane at y = 0.5 and 0.25 with |x| ≤ 0.1, lies
+    // inside that region: the closed surface meets it. F_out, in the plane
+    // with x ≥ 0.75, lies beyond the region's side. The floor receives the
+    // lines (z = 0 at y = 2/3).
+    let mut tris = vec![facing([v(-20.0, -20.0, 0.0), v(20.0, -20.0, 0.0), v(0.0, 20.0, 0.0)], DVec3::Z)];
+    tris.extend(prism(&[(-2.0, 3.0), (2.0, 3.0), (2.0, 4.0), (-2.0, 4.0)], [-1.0, 0.0]));
+    tris.extend(prism(&[(0.0, 4.0), (1.0, 3.0), (2.0, 4.0), (1.0, 5.0)], [-2.0, 2.0]));
+    let f_in = [v(-0.1, 0.5, 1.0), v(0.1, 0.5, 1.0), v(0.0, 0.25, 2.5)];
+    let f_out = [v(0.75, 0.5, 1.0), v(0.875, 0.5, 1.0), v(0.8125, 0.25, 2.5)];
+    tris.extend([f_in, f_out]);
+    let light = Light::new(vec![v(-1.0, -1.0, 10.0), v(1.0, -1.0, 10.0)]).unwrap();
+    let s = Scene::build("crossing plane", std::path::Path::new("crossing plane"), &tris, light, None).unwrap();
+    let faces = eee_faces_of(&s, [[v(-2.0, 0.0, 4.0), v(2.0, 0.0, 4.0)], [v(0.0, -2.0, 4.0), v(0.0, 2.0, 4.0)]]);
+    let has = |t: [DVec3; 3]| faces.iter().any(|f| same_triangle(f, &t));
+    assert!(has(f_in), "{faces:?}");
+    assert!(!has(f_out), "{faces:?}");
+    assert!(has(tris[0]), "the floor: {faces:?}");
+    assert_eq!(faces.len(), 2, "{faces:?}");
+}
+
+#[test]
+fn eee_with_an_edge_parallel_to_the_light_edge_meets_the_faces_lying_in_its_plane_where_they_overlap() {
+    // Segment light (−1,−1,10)–(1,−1,10) and ep = (±2, 0, 7), parallel to it:
+    // every line lies in their plane P: z = 7 − 3y and passes through
+    // X = (0.25, 1, 4), where ej = (0.25, 1, 2)–(0.25, 1, 6) crosses P. The
+    // line from q = (q_x, −1, 10) meets ep at (q_x/2 + 1/8, 0, 7), inside for
+    // every q_x ∈ [−1, 1], then X, the farthest; both edges have one wing off
+    // the plane through them and the line (tangent), so the whole light edge
+    // is valid. Beyond X the lines run X + s(0.25 − q_x, 2, −6): at y = 1.5,
+    // x ∈ [1/16, 9/16]; at y = 2, x ∈ [−1/8, 7/8]. F_in, in P with vertices
+    // (0.25, 1.5) and (0.25 | 0.5, 2), lies inside that region; F_out, in P
+    // at x ≥ 2, beyond its side.
+    let floor = facing([v(-20.0, -20.0, 0.0), v(20.0, -20.0, 0.0), v(0.0, 20.0, 0.0)], DVec3::Z);
+    let tp = [v(-2.0, 0.0, 7.0), v(2.0, 0.0, 7.0), v(0.0, -0.5, 9.0)];
+    let tj = [v(0.25, 1.0, 2.0), v(0.25, 1.0, 6.0), v(1.25, 1.0, 4.0)];
+    let f_in = [v(0.25, 1.5, 2.5), v(0.25, 2.0, 1.0), v(0.5, 2.0, 1.0)];
+    let f_out = [v(2.0, 1.5, 2.5), v(2.0, 2.0, 1.0), v(2.5, 2.0, 1.0)];
+    let tris = vec![floor, tp, tj, f_in, f_out];
+    let light = Light::new(vec![v(-1.0, -1.0, 10.0), v(1.0, -1.0, 10.0)]).unwrap();
+    let s = Scene::build("light-edge plane", std::path::Path::new("light-edge plane"), &tris, light, None).unwrap();
+    let faces = eee_faces_of(&s, [[tp[0], tp[1]], [tj[0], tj[1]]]);
+    let has = |t: [DVec3; 3]| faces.iter().any(|f| same_triangle(f, &t));
+    assert!(has(f_in), "{faces:?}");
+    assert!(!has(f_out), "{faces:?}");
+    assert!(has(floor), "{faces:?}");
+    assert_eq!(faces.len(), 2, "{faces:?}");
+    // ep moved to (±2, 2, 1), in P beyond X: the line from q meets it at
+    // (3/8 − q_x/2, 2, 1), the farthest, so the surface is the part of P
+    // beyond ep's line (y > 2) between the rays from X through those hits.
+    // F_mid, in P between X and ep (y ≤ 1.75), is not beyond it; F_in2 at
+    // y ∈ [2.125, 2.25] (x ∈ [−0.17, 0.95] at y = 2.125) is.
+    let tp = [v(-2.0, 2.0, 1.0), v(2.0, 2.0, 1.0), v(0.0, 2.5, 3.0)];
+    let f_mid = [v(0.25, 1.5, 2.5), v(0.25, 1.75, 1.75), v(0.5, 1.75, 1.75)];
+    let f_in2 = [v(0.25, 2.125, 0.625), v(0.25, 2.25, 0.25), v(0.5, 2.25, 0.25)];
+    let tris = vec![floor, tp, tj, f_mid, f_in2];
+    let light = Light::new(vec![v(-1.0, -1.0, 10.0), v(1.0, -1.0, 10.0)]).unwrap();
+    let s = Scene::build("light-edge plane", std::path::Path::new("light-edge plane"), &tris, light, None).unwrap();
+    let faces = eee_faces_of(&s, [[tp[0], tp[1]], [tj[0], tj[1]]]);
+    let has = |t: [DVec3; 3]| faces.iter().any(|f| same_triangle(f, &t));
+    assert!(has(f_in2) && has(floor) && !has(f_mid), "{faces:?}");
+    assert_eq!(faces.len(), 2, "{faces:?}");
+}
+
+#[test]
 fn eee_end_line_alone_meets_a_face_in_the_plane_of_the_light_edge() {
     // Light edge (−1,8,0)–(1,8,0), e1 = (0,4,±0.5), e2 = (−1,2,−2)–(1,2,2).
     // The line from q = (q_x,8,0) through (0,4,z1) reaches y = 2 at

@@ -30,7 +30,7 @@ use penumbra_events::{
     EeeEvent, EeenEvent, EventClass, SkipReason, edge_by_position, edge_wings, eee_input, eee_selection_volume,
     eeen_input, eeen_selection_volume, enumerate_eee, enumerate_eeen,
 };
-use penumbra_geom::contact::{FanLines, LineBalls, QuadricLines, RangePolys};
+use penumbra_geom::contact::{FanLines, LineBalls, PointFan, QuadricLines, RangePolys};
 use penumbra_geom::eee::{FanPlane, shaft_planes, tetrahedron_planes};
 use penumbra_geom::eeen::beyond_planes;
 use penumbra_geom::{EeeInterval, FacePlane, Hit, Plane, Predicates, PreparedPlane, Quadric, Sign, TriangleEdges};
@@ -294,6 +294,7 @@ fn propagate_eeen_one(
             None => Exact::Lines(QuadricLines::Eeen(inp)),
             Some(fan) => Exact::Fan(FanLines::Eeen { inp, plane: fan.plane }),
         },
+        point_fan: None,
     };
     propagate_surface(ctx, &surface, buf)
 }
@@ -374,6 +375,10 @@ fn propagate_eee_one(
             None => Exact::Lines(QuadricLines::Eee(inp)),
             Some(_) => Exact::Fan(FanLines::Eee { inp, far: ev.surface.intervals[0].far }),
         },
+        point_fan: (ev.surface.fan.is_none() && ev.surface.degenerate)
+            .then(|| PointFan::of(&inp, pred))
+            .flatten()
+            .map(|kind| FanLines::EeePoint { inp, kind }),
     };
     propagate_surface(ctx, &surface, buf)
 }
@@ -416,6 +421,9 @@ struct Surface<'a> {
     light: Option<&'a [DVec3]>,
     /// The exact lines, for the faces the surface meets.
     exact: Exact<'a>,
+    /// A regulus whose lines all pass through one point: its plane region,
+    /// which decides the faces lying in its plane.
+    point_fan: Option<FanLines<'a>>,
 }
 
 /// A surface's exact critical lines ([`penumbra_geom::contact`]).
@@ -602,7 +610,8 @@ struct Cand {
     seg: Option<[DVec3; 2]>,
     /// The volume filter, as far as it was needed.
     filter: VolumeFilter,
-    /// The surface meets it (found in an earlier interval).
+    /// Whether the surface meets it is known: found in an earlier interval,
+    /// or decided by the plane region of a regulus through one point.
     met: bool,
 }
 
@@ -715,6 +724,8 @@ struct SurfaceRun<'r, 'a> {
     culls: Vec<Option<[Vec<Plane>; 2]>>,
     /// A fan's plane, prepared when spanned by input points.
     fan_plane: Option<FanSide>,
+    /// The plane of [`Surface::point_fan`].
+    point_plane: Option<FanSide>,
     /// The faces the surface meets (unsorted, may repeat).
     intersected: Vec<u32>,
     out: EeeOut,
@@ -740,6 +751,7 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
                 FanPlane::Points([a, b, c]) => FanSide::Prepared(PreparedPlane::new(a, b, c)),
                 p => FanSide::Exact(p),
             }),
+            point_plane: sf.point_fan.as_ref().map(|f| FanSide::Exact(f.fan_plane())),
             intersected: Vec::new(),
             out: EeeOut::default(),
         }
@@ -840,6 +852,17 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
             // overlaps the fan's region, which its edges' adjacency does not
             // decide.)
             let in_plane = self.fan_plane.as_ref().is_some_and(|fp| tri.iter().all(|&x| fp.side(x, pred).is_zero()));
+            // A face lying in the plane of a regulus through one point meets
+            // it where it overlaps the plane region of its lines (the line
+            // by line test cannot see that region), decided here.
+            let in_point_plane =
+                self.point_plane.as_ref().is_some_and(|fp| tri.iter().all(|&x| fp.side(x, pred).is_zero()));
+            if in_point_plane
+                && let Some(fan) = &sf.point_fan
+                && sf.intervals.iter().any(|iv| fan.meets(iv.ends, iv.far, &tri, pred))
+            {
+                self.intersected.push(f);
+            }
             if !in_plane && (adjacent.binary_search(&f).is_ok() || holds_an_edge(&table.plane[f as usize])) {
                 self.out.adjacent += 1;
                 continue;
@@ -857,7 +880,7 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
                 FanContact::Edge(e) => Some(e),
                 FanContact::Crosses => None,
             };
-            faces.push(Cand { face: f, tri, seg, filter: VolumeFilter::default(), met: false });
+            faces.push(Cand { face: f, tri, seg, filter: VolumeFilter::default(), met: in_point_plane });
         }
         faces
     }

@@ -32,10 +32,10 @@
 //!   plane (the whole face, an edge, a chord or a vertex) does. Exact for every
 //!   face, with no sampling.
 
-use crate::eee::{EeeInput, FanPlane, FanValues, h_form, values_at_pair};
+use crate::eee::{EeeInput, FanPlane, FanValues, h_form, parallel_in, values_at_pair};
 use crate::eeen::EeenInput;
 use crate::exact::Lin;
-use crate::predicates::{Ball, DdBall, Field, Predicates, Rational, Sign, V3, cross, diff, dot};
+use crate::predicates::{Ball, DdBall, Expansion, Field, Predicates, Rational, Sign, V3, cross, diff, dot};
 use glam::DVec3;
 
 /// A homogeneous point `x / w` (`w ≠ 0`).
@@ -364,7 +364,8 @@ impl QuadricLines<'_> {
             // lying in the surface's plane: only a degenerate EEE surface
             // whose lines all pass through one point — edges crossing, or an
             // edge parallel to the light edge — is planar. Its open cells are
-            // not decided here (counted as not met); its ends and roots are.)
+            // not decided here; callers decide such faces by the plane region
+            // of its lines instead, `FanLines::EeePoint`.)
             if meets_by_signs(&right) == Some(true) {
                 return Some(true);
             }
@@ -910,6 +911,15 @@ pub enum FanLines<'a> {
         /// The far edge (the parameter edge).
         far: usize,
     },
+    /// EEE cast as a regulus whose lines all pass through one point `X`
+    /// (the parameter `t` on the light edge, the interval ends among its
+    /// affine forms): its plane region, for the faces lying in its plane.
+    EeePoint {
+        /// The input.
+        inp: EeeInput<'a>,
+        /// Which point.
+        kind: PointFan,
+    },
     /// EEEn, parameter on `edges[0]`, far indices of
     /// [`crate::Quadric::eeen_fan`]: with a coplanar pair `edges[0]`,
     /// `edges[1]` ([`FanPlane::Points`]), apex where `edges[2]` crosses their
@@ -923,9 +933,62 @@ pub enum FanLines<'a> {
     },
 }
 
+/// Which point every critical line of a degenerate EEE regulus passes
+/// through ([`FanLines::EeePoint`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PointFan {
+    /// The scene edges cross at `X` inside both; `off` is the light edge's
+    /// endpoint off their plane.
+    Crossing {
+        /// The light-edge endpoint off the edges' plane.
+        off: DVec3,
+    },
+    /// Scene edge `i` lies in one plane with the light edge (parallel to it,
+    /// or its line meeting the light edge's): every line lies in that plane
+    /// and passes through `X`, where the other edge crosses it.
+    InLightPlane {
+        /// The edge in the plane of the light edge.
+        i: usize,
+        /// Its endpoint off the light edge's line (spanning the plane with it).
+        c: DVec3,
+    },
+}
+
+impl PointFan {
+    /// The point fan of a cast, degenerate EEE regulus (no planar fan of its
+    /// own: [`crate::EeeSurface::fan`] is `None`), exactly; `None` when its
+    /// lines do not all pass through one point. The crossing rule first.
+    pub fn of(inp: &EeeInput, pred: &Predicates) -> Option<PointFan> {
+        let [[a1, b1], [a2, b2]] = inp.edges;
+        let [q0, q1] = inp.light_edge;
+        if pred.orient3d(a1, b1, a2, b2).is_zero() {
+            let off = [q0, q1].into_iter().find(|&q| !pred.orient3d(a1, b1, a2, q).is_zero())?;
+            return Some(PointFan::Crossing { off });
+        }
+        let i = (0..2).find(|&i| pred.orient3d(q0, q1, inp.edges[i][0], inp.edges[i][1]).is_zero())?;
+        let on_line =
+            |x: DVec3| pred.decide(|| parallel_in::<Ball>(q0, q1, q0, x), || parallel_in::<Expansion>(q0, q1, q0, x));
+        let c = inp.edges[i].into_iter().find(|&x| !on_line(x))?;
+        Some(PointFan::InLightPlane { i, c })
+    }
+}
+
 impl FanLines<'_> {
+    /// The fan's plane.
+    pub fn fan_plane(&self) -> FanPlane {
+        self.plane()
+    }
+
     fn plane(&self) -> FanPlane {
         match *self {
+            FanLines::EeePoint { inp, kind: PointFan::Crossing { off } } => {
+                let [[a1, b1], [a2, b2]] = inp.edges;
+                FanPlane::Through { edge: inp.light_edge, line: [a1, b1], cut: [a2, b2, off] }
+            }
+            FanLines::EeePoint { inp, kind: PointFan::InLightPlane { c, .. } } => {
+                let [q0, q1] = inp.light_edge;
+                FanPlane::Points([q0, q1, c])
+            }
             FanLines::Eee { inp, .. } => {
                 let [[a1, b1], [a2, _]] = inp.edges;
                 FanPlane::Points([a1, b1, a2])
@@ -940,6 +1003,11 @@ impl FanLines<'_> {
                 let [af, bf] = inp.edges[far];
                 let v = |p| FanValues { q: inp.light_edge, near: inp.edges[1 - far], h: h_form(&inp), p };
                 (v(af).eval(), v(bf).eval())
+            }
+            FanLines::EeePoint { inp, .. } => {
+                let (mut v0, mut v1) = (Vec::new(), Vec::new());
+                values_at_pair(&inp, &h_form(&inp), inp.light_edge, &mut v0, &mut v1);
+                (v0, v1)
             }
             FanLines::Eeen { inp, plane: FanPlane::Points([_, _, c]) } => crate::eeen::fan_values::<T>(&inp, c),
             FanLines::Eeen { inp, plane: FanPlane::Through { cut: [_, _, off], .. } } => {
@@ -973,6 +1041,46 @@ impl FanLines<'_> {
                     beyond: Beyond::Line([af, bf]),
                     plane: p,
                 })
+            }
+            FanLines::EeePoint { inp, kind } => {
+                let p = self.plane();
+                let [[a1, b1], [a2, b2]] = inp.edges;
+                let [q0, q1] = inp.light_edge;
+                let apex = match kind {
+                    PointFan::Crossing { off } => {
+                        let hc = Lin::plane(a2, b2, off);
+                        H::cross(&H::at(a1), &H::at(b1), &hc.eval_in::<T>(a1), &hc.eval_in::<T>(b1))
+                    }
+                    PointFan::InLightPlane { i, .. } => {
+                        let [k0, k1] = inp.edges[1 - i];
+                        H::cross(&H::at(k0), &H::at(k1), &p.value::<T>(k0), &p.value::<T>(k1))
+                    }
+                };
+                // The far edge's hit is the apex unless it is the edge in
+                // the light edge's plane.
+                let (beyond, hit) = match kind {
+                    PointFan::InLightPlane { i, .. } if far == i => (Beyond::Line(inp.edges[i]), Some(i)),
+                    _ => (Beyond::Apex, None),
+                };
+                let at = |r: &Ratio<T>| -> H<T> {
+                    let q = H::lerp(q0, q1, r);
+                    match hit {
+                        // Beyond the apex: 2X − q.
+                        None => {
+                            let two = T::from_f64(2.0);
+                            H { x: sub3(&scale3(&two.mul(&q.w), &apex.x), &scale3(&apex.w, &q.x)), w: apex.w.mul(&q.w) }
+                        }
+                        // line(X, q) ∩ line(edges[i]), through a plane holding
+                        // edges[i] and an endpoint of the other edge (off
+                        // the fan's plane: X is inside that edge).
+                        Some(i) => {
+                            let [a, b] = inp.edges[i];
+                            let off = Lin::plane(a, b, inp.edges[1 - i][0]);
+                            H::cross(&apex, &q, &lin_h(&off, &apex), &lin_h(&off, &q))
+                        }
+                    }
+                };
+                Some(FanRegion { rays: [at(&ra), at(&rb)], apex, beyond, plane: p })
             }
             FanLines::Eeen { inp, plane: p } => {
                 let apex = match p {
