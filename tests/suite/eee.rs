@@ -265,6 +265,101 @@ fn degenerate_coplanar_crossing_edges_are_a_planar_fan() {
 }
 
 #[test]
+fn degenerate_edge_collinear_with_the_light_edge_is_no_family() {
+    // "A line of e_i through the light edge" reads as e_i collinear with it:
+    // every plane through a light point and e1 is undefined.
+    let v = DVec3::new;
+    let w = [v(0.0, 5.0, 3.0)];
+    let inp = EeeInput {
+        light_edge: [DVec3::ZERO, DVec3::X],
+        edges: [[v(2.0, 0.0, 0.0), v(3.0, 0.0, 0.0)], [v(0.5, 0.5, 2.0), v(0.5, 1.5, 2.0)]],
+        wings: [&w, &w],
+        light_plane: lp(),
+    };
+    assert_eq!(decide(&inp), Err(EeeReject::NoLineFamily));
+}
+
+#[test]
+fn degenerate_edge_meeting_the_light_edge_line_is_a_planar_fan() {
+    // e1 = (−1, 0.5, 1)–(2, 1, 2) lies in the plane y = z / 2 of the light
+    // edge (its line meets the x axis at (−4, 0, 0)), not parallel to it:
+    // plane(q(t), e1) is that plane for every t, so every line lies in it and
+    // passes through X = (0.5, 1, 2), where e2 crosses it. The line from
+    // (t, 0, 0) through X meets e1 at u = (t + 2.5) / (t + 5.5) ∈ (0, 1), at
+    // s = (1 + u) / 2 < 1 of the way to X: e2 is farther for every t.
+    let v = DVec3::new;
+    let (w1, w2) = ([v(0.5, 2.0, 1.0)], [v(1.5, 1.0, 2.0)]);
+    let e1 = [v(-1.0, 0.5, 1.0), v(2.0, 1.0, 2.0)];
+    let inp = EeeInput {
+        light_edge: [DVec3::ZERO, DVec3::X],
+        edges: [e1, [v(0.5, 0.5, 2.0), v(0.5, 1.5, 2.0)]],
+        wings: [&w1, &w2],
+        light_plane: lp(),
+    };
+    let s = decide(&inp).expect("a planar fan is cast");
+    assert!(s.degenerate && s.fan.is_none());
+    assert_eq!(s.intervals.iter().map(|i| (i.t, i.far)).collect::<Vec<_>>(), vec![([0.0, 1.0], 1)]);
+    let pred = Predicates::new(Mode::Exact);
+    assert!(matches!(
+        penumbra::geom::contact::PointFan::of(&inp, &pred),
+        Some(penumbra::geom::contact::PointFan::InLightPlane { i: 0, .. })
+    ));
+    let q = Quadric::new(&inp);
+    for k in 1..10 {
+        let t = k as f64 / 10.0;
+        let u = (t + 2.5) / (t + 5.5);
+        assert!((q.edge_point(1, t) - v(0.5, 1.0, 2.0)).length() < 1e-12);
+        assert!((q.edge_point(0, t) - (e1[0] + u * (e1[1] - e1[0]))).length() < 1e-12, "{t}");
+    }
+}
+
+#[test]
+fn degenerate_crossing_at_a_scene_vertex_is_not_cast() {
+    // e1 ends where it meets the inside of e2 (a T-junction): the fan through
+    // that point belongs to the vertex's own events.
+    let v = DVec3::new;
+    let (w1, w2) = ([v(0.0, 0.3, 1.0)], [v(0.3, 1.3, 1.0)]);
+    let inp = EeeInput {
+        light_edge: [DVec3::ZERO, DVec3::X],
+        edges: [[v(0.0, 0.0, 1.0), v(0.5, 0.5, 1.0)], [v(0.0, 1.0, 1.0), v(1.0, 0.0, 1.0)]],
+        wings: [&w1, &w2],
+        light_plane: lp(),
+    };
+    assert_eq!(decide(&inp), Err(EeeReject::NoValidLines));
+}
+
+#[test]
+fn degenerate_crossing_rule_comes_before_the_light_edge_plane_rule() {
+    // e1 of the test above (in the plane y = z / 2 of the light edge) and e2
+    // along y at (x, z) = (0.5, 1.5), crossing e1 at its middle X = (0.5,
+    // 0.75, 1.5): both rules apply; the crossing rule is the one taken (the
+    // lines q(t) → X, every edge hit at X).
+    let v = DVec3::new;
+    let (w1, w2) = ([v(0.5, 2.0, 1.0)], [v(1.5, 0.75, 1.5)]);
+    let inp = EeeInput {
+        light_edge: [DVec3::ZERO, DVec3::X],
+        edges: [[v(-1.0, 0.5, 1.0), v(2.0, 1.0, 2.0)], [v(0.5, 0.25, 1.5), v(0.5, 1.25, 1.5)]],
+        wings: [&w1, &w2],
+        light_plane: lp(),
+    };
+    let s = decide(&inp).expect("a planar fan is cast");
+    assert!(s.degenerate && s.fan.is_none());
+    assert_eq!(s.intervals.iter().map(|i| i.t).collect::<Vec<_>>(), vec![[0.0, 1.0]]);
+    let pred = Predicates::new(Mode::Exact);
+    assert!(matches!(
+        penumbra::geom::contact::PointFan::of(&inp, &pred),
+        Some(penumbra::geom::contact::PointFan::Crossing { .. })
+    ));
+    let q = Quadric::new(&inp);
+    for k in 1..10 {
+        let t = k as f64 / 10.0;
+        for i in 0..2 {
+            assert!((q.edge_point(i, t) - v(0.5, 0.75, 1.5)).length() < 1e-12, "{t} {i}");
+        }
+    }
+}
+
+#[test]
 fn degenerate_all_three_coplanar_is_no_family() {
     let v = DVec3::new;
     let w = [v(0.0, 0.0, 1.0)];

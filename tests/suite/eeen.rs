@@ -231,13 +231,8 @@ fn a_parallel_edge_fan_lands_on_the_floor_where_derived() {
 #[test]
 fn crossing_edges_of_interpenetrating_boxes_cast_the_fan_through_their_crossing() {
     let v = DVec3::new;
-    let mut tris = vec![[v(-20.0, -20.0, 0.0), v(20.0, -20.0, 0.0), v(0.0, 20.0, 0.0)]];
-    tris.extend(prism(&[(-2.0, 3.0), (2.0, 3.0), (2.0, 4.0), (-2.0, 4.0)], [-1.0, 0.0]));
-    tris.extend(prism(&[(0.0, 4.0), (1.0, 3.0), (2.0, 4.0), (1.0, 5.0)], [-2.0, 2.0]));
-    tris.push([v(-3.0, -0.625, 7.0), v(3.0, 0.125, 7.0), v(0.0, -1.25, 7.0)]);
-    let light =
-        Light::new(vec![v(-1.0, -1.0, 10.0), v(-1.0, 1.0, 10.0), v(1.0, 1.0, 10.0), v(1.0, -1.0, 10.0)]).unwrap();
-    let s = Scene::build("crossing_fan", Path::new("crossing_fan"), &tris, light, None).unwrap();
+    let tris = crossing_boxes();
+    let s = Scene::build("crossing_fan", Path::new("crossing_fan"), &tris, light_down(), None).unwrap();
     let edge = |a: DVec3, b: DVec3| {
         (0..s.adjacency.edges.len() as u32)
             .find(|&e| {
@@ -307,6 +302,176 @@ fn crossing_edges_of_interpenetrating_boxes_cast_the_fan_through_their_crossing(
             }
         }
     }
+}
+
+/// The triangles of the crossing-fan scene above: the floor, boxes A and B,
+/// and the triangle of the parameter edge.
+fn crossing_boxes() -> Vec<[DVec3; 3]> {
+    let v = DVec3::new;
+    let mut tris = vec![[v(-20.0, -20.0, 0.0), v(20.0, -20.0, 0.0), v(0.0, 20.0, 0.0)]];
+    tris.extend(prism(&[(-2.0, 3.0), (2.0, 3.0), (2.0, 4.0), (-2.0, 4.0)], [-1.0, 0.0]));
+    tris.extend(prism(&[(0.0, 4.0), (1.0, 3.0), (2.0, 4.0), (1.0, 5.0)], [-2.0, 2.0]));
+    tris.push([v(-3.0, -0.625, 7.0), v(3.0, 0.125, 7.0), v(0.0, -1.25, 7.0)]);
+    tris
+}
+
+/// The square light [−1, 1]² at z = 10, facing down.
+fn light_down() -> Light {
+    let v = DVec3::new;
+    Light::new(vec![v(-1.0, -1.0, 10.0), v(-1.0, 1.0, 10.0), v(1.0, 1.0, 10.0), v(1.0, -1.0, 10.0)]).unwrap()
+}
+
+/// The faces the EEEn event of the scene edges `e` (position pairs, any
+/// order) meets, through every structure in both modes at `tol` (they must
+/// agree), as triangles; and the run's `interval_below_tolerance`.
+fn eeen_faces_of(s: &Scene, e: [[DVec3; 2]; 3], tol: f64) -> (Vec<[DVec3; 3]>, u64) {
+    let tris = s.triangle_positions();
+    let edge_of = |p: [DVec3; 2]| {
+        let idx = |x: DVec3| s.vertices.iter().position(|&y| y == x).unwrap() as u32;
+        let (a, b) = (idx(p[0]), idx(p[1]));
+        s.adjacency.edges.iter().position(|ed| ed.v == [a.min(b), a.max(b)]).unwrap() as u32
+    };
+    let mut want = e.map(edge_of);
+    want.sort_unstable();
+    let en = enumerate_eeen(s, &penumbra::accel::BruteForce::build(&tris), &Predicates::new(Mode::Exact));
+    let ei = en
+        .events
+        .iter()
+        .position(|ev| {
+            let mut e = ev.edges;
+            e.sort_unstable();
+            e == want
+        })
+        .expect("the event is cast") as u32;
+    let mut out: Option<(Vec<[DVec3; 3]>, u64)> = None;
+    for mode in [Mode::Fast, Mode::Exact] {
+        for spec in penumbra::structures::ALL {
+            let a = penumbra::structures::build(spec, &tris).unwrap();
+            let cfg = Config {
+                classes: ClassSpec::List(vec![EventClass::Eeen]),
+                mode,
+                threads: Some(1),
+                eee_tolerance: tol,
+                record_faces: true,
+                ..Config::default()
+            };
+            let r = run(s, a.as_ref(), &cfg, None).unwrap();
+            let st = &r.classes[0].1;
+            let got: Vec<[DVec3; 3]> =
+                st.faces_met.iter().filter(|(e, _)| *e == ei).map(|&(_, f)| tris[f as usize]).collect();
+            let narrow = st.skipped.get(&penumbra::events::SkipReason::IntervalBelowTolerance).copied().unwrap_or(0);
+            match &out {
+                None => out = Some((got, narrow)),
+                Some(w) => assert_eq!((&got, narrow), (&w.0, w.1), "{mode:?}, {spec}"),
+            }
+        }
+    }
+    out.unwrap()
+}
+
+/// EEEn fans meet the faces lying in their plane where the closed regions
+/// overlap, and a face touching the surface only along an end line. The
+/// crossing fan of the boxes lies in the plane z = 4 + 1.5x − 12y through X
+/// and the parameter edge; beyond X its lines run X + s(X − L) with L =
+/// (2x, −1/2 + x/4, 10), |x| ≤ 1/2: at z = 2.5 the region spans |x| ≤ 1/4,
+/// at z = 1 |x| ≤ 1/2. F_in (in the plane, |x| ≤ 1/8) is inside it, F_out
+/// (x ≥ 1) beside it. The end line x = 1/2 passes (−1/4, 3/32, 2.5) and
+/// (−1/2, 3/16, 1); F_end, through both and (0, 11/16, 1) off the plane
+/// (its plane holds no edge of the event), meets the fan along that line
+/// alone; F_off, the same moved 1/16 along −x, lies on one side of the
+/// fan's plane.
+/// The parallel-edge fan of `a_parallel_edge_fan_lands_on_the_floor_where_derived`
+/// lies in y = 0, its lines from Y = (0, 0, 6) beyond e_o spanning |x| ≤
+/// 1.25 at z = 1: F_in2 inside, F_out2 beside.
+#[test]
+fn eeen_fans_meet_the_faces_in_their_plane_and_along_their_end_lines() {
+    let v = DVec3::new;
+    let f_in = [v(-0.125, 0.109375, 2.5), v(0.125, 0.140625, 2.5), v(0.0, 0.25, 1.0)];
+    let f_out = [v(1.0, 0.25, 2.5), v(1.25, 0.28125, 2.5), v(1.5, 0.4375, 1.0)];
+    let f_end = [v(-0.25, 0.09375, 2.5), v(-0.5, 0.1875, 1.0), v(0.0, 0.6875, 1.0)];
+    let f_off = f_end.map(|p| p - v(0.0625, 0.0, 0.0));
+    let mut tris = crossing_boxes();
+    tris.extend([f_in, f_out, f_end, f_off]);
+    let s = Scene::build("crossing plane", Path::new("crossing plane"), &tris, light_down(), None).unwrap();
+    let edges = [
+        [v(-3.0, -0.625, 7.0), v(3.0, 0.125, 7.0)],
+        [v(-2.0, 0.0, 4.0), v(2.0, 0.0, 4.0)],
+        [v(0.0, -2.0, 4.0), v(0.0, 2.0, 4.0)],
+    ];
+    let (faces, _) = eeen_faces_of(&s, edges, 1e-9);
+    let has = |t: [DVec3; 3]| faces.iter().any(|f| same_tri(f, &t));
+    assert!(has(tris[0]) && has(f_in) && has(f_end), "{faces:?}");
+    assert!(!has(f_out) && !has(f_off), "{faces:?}");
+    assert_eq!(faces.len(), 3, "{faces:?}");
+
+    let mut tris = vec![
+        [v(-20.0, -20.0, 0.0), v(20.0, -20.0, 0.0), v(0.0, 20.0, 0.0)],
+        [v(-3.0, 0.0, 4.0), v(3.0, 0.0, 4.0), v(0.0, 1.0, 4.0)],
+        [v(-3.0, 0.0, 2.0), v(3.0, 0.0, 2.0), v(0.0, 1.0, 2.0)],
+        [v(0.0, -1.0, 6.0), v(0.0, 1.0, 6.0), v(1.0, 0.0, 6.0)],
+    ];
+    let f_in2 = [v(-0.5, 0.0, 1.0), v(0.5, 0.0, 1.0), v(0.0, 0.0, 0.5)];
+    let f_out2 = [v(3.0, 0.0, 1.0), v(4.0, 0.0, 1.0), v(3.5, 0.0, 0.5)];
+    tris.extend([f_in2, f_out2]);
+    let s = Scene::build("fan plane", Path::new("fan plane"), &tris, light_down(), None).unwrap();
+    let edges = [
+        [v(-3.0, 0.0, 4.0), v(3.0, 0.0, 4.0)],
+        [v(-3.0, 0.0, 2.0), v(3.0, 0.0, 2.0)],
+        [v(0.0, -1.0, 6.0), v(0.0, 1.0, 6.0)],
+    ];
+    let (faces, _) = eeen_faces_of(&s, edges, 1e-9);
+    let has = |t: [DVec3; 3]| faces.iter().any(|f| same_tri(f, &t));
+    assert!(has(tris[0]) && has(f_in2) && !has(f_out2), "{faces:?}");
+    assert_eq!(faces.len(), 2, "{faces:?}");
+}
+
+/// The nearly parallel triple of the geometry tests as a scene: e1 along x
+/// at (y, z) = (0.6, 1), e2 at (0.7, 2) turned by 1e-12 rad, the parameter
+/// edge along y at (x, z) = (0, 0.5), the light z = 0 facing up. Its valid
+/// set is about 2e-12 long around the point Y = (0, 0.55, 0.5) of the
+/// parameter edge, and its lines, nearly those of the fan through Y, reach
+/// the ceiling z = 4 around y = 0.9. Below every tolerance tried here but
+/// the last, its curves are skipped; the faces it meets (the ceiling) are the
+/// same at every tolerance.
+#[test]
+fn eeen_faces_of_a_valid_set_shorter_than_the_tolerance_are_counted() {
+    let v = DVec3::new;
+    let ang = 1e-12f64;
+    let (a1, a2) = (v(-1.0, 0.6, 1.0), v(-1.0, 0.7, 2.0));
+    let e0 = [v(0.0, 0.0, 0.5), v(0.0, 1.0, 0.5)];
+    let e1 = [a1, a1 + 3.0 * DVec3::X];
+    let e2 = [a2, a2 + 3.0 * v(ang.cos(), ang.sin(), 0.0)];
+    let ceiling = [v(-20.0, -20.0, 4.0), v(0.0, 20.0, 4.0), v(20.0, -20.0, 4.0)];
+    let tris = vec![
+        ceiling,
+        [e0[0], e0[1], v(-0.3, 0.5, 3.0)],
+        [e1[0], e1[1], v(0.5, 1.6, 1.0)],
+        [e2[0], e2[1], v(0.5, 1.7, 2.0)],
+    ];
+    let light = Light::new(vec![v(-3.0, -1.0, 0.0), v(3.0, -1.0, 0.0), v(3.0, 2.0, 0.0), v(-3.0, 2.0, 0.0)]).unwrap();
+    let s = Scene::build("thin", Path::new("thin"), &tris, light, None).unwrap();
+    let mut first: Option<Vec<[DVec3; 3]>> = None;
+    for tol in [1e-6, 1e-9, 1e-12, 1e-16] {
+        let (faces, narrow) = eeen_faces_of(&s, [e0, e1, e2], tol);
+        assert_eq!(faces, vec![ceiling], "{tol}");
+        if tol >= 1e-9 {
+            assert!(narrow >= 1, "{tol}: the interval is below the tolerance");
+        }
+        match &first {
+            None => first = Some(faces),
+            Some(f) => assert_eq!(&faces, f, "{tol}"),
+        }
+    }
+}
+
+/// Whether two triangles have the same vertices, in any order.
+fn same_tri(a: &[DVec3; 3], b: &[DVec3; 3]) -> bool {
+    let key = |t: &[DVec3; 3]| {
+        let mut k = t.map(|p| p.to_array());
+        k.sort_by(|x, y| x.partial_cmp(y).unwrap());
+        k
+    };
+    key(a) == key(b)
 }
 
 fn small_scenes() -> Vec<(String, Scene)> {

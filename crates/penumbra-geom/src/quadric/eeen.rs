@@ -1236,6 +1236,9 @@ mod tests {
             let end = v(-0.5, 0.1875, 1.0);
             assert!(meets([end, end + v(-1.0, 0.0, 0.0), end + v(-1.0, -1.0, 0.0)]), "touching the end line");
             assert!(!meets([end + v(-0.01, 0.0, 0.0), end + v(-1.0, 0.0, 0.0), end + v(-1.0, -1.0, 0.0)]));
+            // A face through two points of the end line, off the plane.
+            let f_end = [v(-0.25, 0.09375, 2.5), v(-0.5, 0.1875, 1.0), v(-1.0, 0.1875, 1.0)];
+            assert!(meets(f_end), "along the end line");
             // Between the light and X (z = 5): not beyond the far feature.
             assert!(!meets([v(-5.0, -5.0, 5.0), v(5.0, -5.0, 5.0), v(0.0, 5.0, 5.0)]), "before X");
         }
