@@ -682,3 +682,106 @@ fn regulus_curves_agree_with_ray_casting_general() {
 fn regulus_curves_agree_with_ray_casting_interior() {
     check_reguli_by_ray_casting("interior.toml", 1, 1000, 500);
 }
+
+/// Faces on an edge of an EEE event, or whose plane holds one, meet the
+/// surface beyond the far edge only along a critical line lying in their
+/// plane: the line through the light point where the plane crosses the light
+/// edge (the plane's value there is affine in t). An independent floating
+/// point reference — that parameter, the line as the meet of the planes
+/// through the light point and each scene edge, the part of it beyond the
+/// farther hit clipped to the triangle in its plane — finds the same (event,
+/// face) pairs as the library counts on the regulus events of three scenes
+/// (measured: 2 on the Cornell box, 12 on the general scene, 575 on the
+/// interior).
+#[test]
+fn eee_faces_on_an_event_edge_meet_it_along_the_line_in_their_plane() {
+    for (name, want_min) in [("cornell_box.toml", 1), ("general.toml", 5), ("interior.toml", 100)] {
+        let s = scene(name);
+        let tris = s.triangle_positions();
+        let pred = Predicates::new(Mode::Exact);
+        let en = enumerate_eee(&s, &BruteForce::build(&tris), &pred);
+        let cfg = Config {
+            classes: ClassSpec::List(vec![EventClass::Eee]),
+            record_faces: true,
+            threads: Some(2),
+            ..Config::default()
+        };
+        let r = run(&s, &BruteForce::build(&tris), &cfg, None).unwrap();
+        let met: std::collections::BTreeSet<(u32, u32)> = r.classes[0].1.faces_met.iter().copied().collect();
+        let (mut library, mut reference) = (Vec::new(), Vec::new());
+        for (ei, ev) in en.events.iter().enumerate() {
+            // (Fans are decided by their plane region, tested elsewhere.)
+            if ev.surface.fan.is_some() {
+                continue;
+            }
+            let ei = ei as u32;
+            let wings = [edge_wings(&s, ev.edges[0]), edge_wings(&s, ev.edges[1])];
+            let inp = eee_input(&s, ev.light_edge, ev.edges, &wings);
+            let [q0, q1] = inp.light_edge;
+            for f in 0..tris.len() as u32 {
+                let tri = tris[f as usize];
+                let n = (tri[1] - tri[0]).cross(tri[2] - tri[0]);
+                let on = |i: usize| {
+                    s.adjacency.edges[ev.edges[i] as usize].faces.contains(&f)
+                        || inp.edges[i].iter().all(|&x| pred.orient3d(tri[0], tri[1], tri[2], x).is_zero())
+                };
+                if n.length() == 0.0 || !(on(0) || on(1)) {
+                    continue;
+                }
+                if met.contains(&(ei, f)) {
+                    library.push((ei, f));
+                }
+                let nn = n.normalize();
+                let (g0, g1) = (nn.dot(q0 - tri[0]), nn.dot(q1 - tri[0]));
+                let scale = 1e-9 * (1.0 + tri[0].abs().max_element());
+                if (g0 * g1 > 0.0 && g0.abs() > scale && g1.abs() > scale) || (g0.abs() < scale && g1.abs() < scale) {
+                    continue;
+                }
+                let t0 = g0 / (g0 - g1);
+                let q = q0 + t0 * (q1 - q0);
+                let normal = |e: [DVec3; 2]| (e[1] - e[0]).cross(q - e[0]);
+                let dir = normal(inp.edges[0]).cross(normal(inp.edges[1]));
+                // The line's parameter at its hit on edge e: where it crosses
+                // the plane of q and the other edge.
+                let hit = |e: [DVec3; 2], o: [DVec3; 2]| {
+                    let (m, d) = (normal(o), e[1] - e[0]);
+                    let x = e[0] - m.dot(e[0] - q) / m.dot(d) * d;
+                    (x - q).dot(dir) / dir.length_squared()
+                };
+                let (s1, s2) = (hit(inp.edges[0], inp.edges[1]), hit(inp.edges[1], inp.edges[0]));
+                let away = s1 > 0.0;
+                let far = if away { s1.max(s2) } else { s1.min(s2) };
+                let meets = ev.surface.intervals.iter().any(|iv| {
+                    if t0 < iv.t[0] - 1e-9 || t0 > iv.t[1] + 1e-9 {
+                        return false;
+                    }
+                    // q + s dir beyond the far hit, clipped to the closed triangle.
+                    let (mut lo, mut hi) = if away { (far, 1e6) } else { (-1e6, far) };
+                    for k in 0..3 {
+                        let (a, b, c) = (tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]);
+                        let side = |x: DVec3| (b - a).cross(x - a).dot(nn);
+                        let sc = side(c);
+                        let (v0, v1) = (side(q) * sc.signum(), side(q + dir) * sc.signum());
+                        let (dv, tol) = (v1 - v0, 1e-9 * sc.abs());
+                        if dv.abs() < 1e-300 {
+                            if v0 < -tol {
+                                return false;
+                            }
+                        } else if dv > 0.0 {
+                            lo = lo.max((-tol - v0) / dv);
+                        } else {
+                            hi = hi.min((-tol - v0) / dv);
+                        }
+                    }
+                    let m = 1e-9 * far.abs().max(1e-3);
+                    lo <= hi && if away { hi > far + m } else { lo < far - m }
+                });
+                if meets {
+                    reference.push((ei, f));
+                }
+            }
+        }
+        assert_eq!(library, reference, "{name}");
+        assert!(library.len() >= want_min, "{name}: {} pairs", library.len());
+    }
+}

@@ -379,7 +379,10 @@ fn eeen_faces_of(s: &Scene, e: [[DVec3; 2]; 3], tol: f64) -> (Vec<[DVec3; 3]>, u
 /// (−1/2, 3/16, 1); F_end, through both and (0, 11/16, 1) off the plane
 /// (its plane holds no edge of the event), meets the fan along that line
 /// alone; F_off, the same moved 1/16 along −x, lies on one side of the
-/// fan's plane.
+/// fan's plane. F_held, through the same two points and (−1, 3/16, 1), lies
+/// in a plane holding `ea` (through X along x), which every other line meets
+/// at X only: it meets the surface along the end line too, and F_held_off,
+/// the same moved 1/16 along −x in that plane, does not.
 /// The parallel-edge fan of `a_parallel_edge_fan_lands_on_the_floor_where_derived`
 /// lies in y = 0, its lines from Y = (0, 0, 6) beyond e_o spanning |x| ≤
 /// 1.25 at z = 1: F_in2 inside, F_out2 beside.
@@ -390,8 +393,10 @@ fn eeen_fans_meet_the_faces_in_their_plane_and_along_their_end_lines() {
     let f_out = [v(1.0, 0.25, 2.5), v(1.25, 0.28125, 2.5), v(1.5, 0.4375, 1.0)];
     let f_end = [v(-0.25, 0.09375, 2.5), v(-0.5, 0.1875, 1.0), v(0.0, 0.6875, 1.0)];
     let f_off = f_end.map(|p| p - v(0.0625, 0.0, 0.0));
+    let f_held = [v(-0.25, 0.09375, 2.5), v(-0.5, 0.1875, 1.0), v(-1.0, 0.1875, 1.0)];
+    let f_held_off = f_held.map(|p| p - v(0.0625, 0.0, 0.0));
     let mut tris = crossing_boxes();
-    tris.extend([f_in, f_out, f_end, f_off]);
+    tris.extend([f_in, f_out, f_end, f_off, f_held, f_held_off]);
     let s = Scene::build("crossing plane", Path::new("crossing plane"), &tris, light_down(), None).unwrap();
     let edges = [
         [v(-3.0, -0.625, 7.0), v(3.0, 0.125, 7.0)],
@@ -400,9 +405,9 @@ fn eeen_fans_meet_the_faces_in_their_plane_and_along_their_end_lines() {
     ];
     let (faces, _) = eeen_faces_of(&s, edges, 1e-9);
     let has = |t: [DVec3; 3]| faces.iter().any(|f| same_tri(f, &t));
-    assert!(has(tris[0]) && has(f_in) && has(f_end), "{faces:?}");
-    assert!(!has(f_out) && !has(f_off), "{faces:?}");
-    assert_eq!(faces.len(), 3, "{faces:?}");
+    assert!(has(tris[0]) && has(f_in) && has(f_end) && has(f_held), "{faces:?}");
+    assert!(!has(f_out) && !has(f_off) && !has(f_held_off), "{faces:?}");
+    assert_eq!(faces.len(), 4, "{faces:?}");
 
     let mut tris = vec![
         [v(-20.0, -20.0, 0.0), v(20.0, -20.0, 0.0), v(0.0, 20.0, 0.0)],

@@ -8,10 +8,10 @@
 //! For each event: the receivers lie in the shaft beyond both scene edges
 //! (DESIGN §5), the occluders between the light edge and the farther edge in
 //! their tetrahedron; both are volume queries of the [`Accelerator`]. Faces
-//! adjacent to either scene edge meet every critical line only on that edge
-//! (the edge is tangent from the line's light point) and are skipped as
-//! `adjacent_to_feature`, as are faces whose plane holds a whole scene edge of
-//! the event (T-junctions, decided exactly). Candidates outside both volumes
+//! adjacent to a scene edge of the event, or whose plane holds a whole one
+//! (T-junctions), meet every critical line at that edge or hold it in their
+//! plane: skipped as `adjacent_to_feature` when exactly no line lies in their
+//! plane, else decided by the exact contact alone. Candidates outside both volumes
 //! of every valid interval's lines (the occluder tetrahedron of its light
 //! sub-segment and far-edge hits, the receiver shaft beyond them) are dropped
 //! before any per-face work. For each valid parameter interval, every candidate's
@@ -644,7 +644,7 @@ fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -
     let mut run = SurfaceRun::new(ctx, sf);
     run.candidates(buf);
     let mut faces = run.screen(&buf.cands);
-    run.out.tested = faces.len() as u64;
+    run.out.tested += faces.len() as u64;
     run.eager_filter(&mut faces);
     // The critical lines in balls, per far index, for the faces' range proofs.
     let line_balls: [std::cell::OnceCell<LineBalls>; 3] = Default::default();
@@ -829,21 +829,26 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
 
     /// The exact skips: faces adjacent to a scene edge of the event, or
     /// whose plane holds a whole one (T-junctions: the edge runs along the
-    /// face without sharing its vertices), meet every critical line only at
-    /// that edge; faces lying in a fan's plane or touching it at a vertex
+    /// face without sharing its vertices), meet every critical line at that
+    /// edge or hold it in their plane (then decided here, by the exact
+    /// contact alone); faces lying in a fan's plane or touching it at a vertex
     /// neither occlude nor receive. A fan's faces met are decided here, for
     /// every face (those in its plane included). The rest are the faces
     /// tested.
     fn screen(&mut self, cands: &[u32]) -> Vec<Cand> {
         let QuadricRun { scene, pred, faces: table, .. } = *self.ctx;
         let sf = self.sf;
-        let mut adjacent: Vec<u32> =
-            sf.edges.iter().flat_map(|&e| scene.adjacency.edges[e as usize].faces.iter().copied()).collect();
+        // The faces on each edge of the event, with the edge's place.
+        let mut adjacent: Vec<(u32, usize)> = sf
+            .edges
+            .iter()
+            .enumerate()
+            .flat_map(|(i, &e)| scene.adjacency.edges[e as usize].faces.iter().map(move |&f| (f, i)))
+            .collect();
         adjacent.sort_unstable();
-        let holds_an_edge = |pl: &PreparedPlane| {
-            sf.edge_ends
-                .iter()
-                .any(|[a, b]| pred.orient3d_prepared(pl, *a).is_zero() && pred.orient3d_prepared(pl, *b).is_zero())
+        let holds = |pl: &PreparedPlane, i: usize| {
+            let [a, b] = sf.edge_ends[i];
+            pred.orient3d_prepared(pl, a).is_zero() && pred.orient3d_prepared(pl, b).is_zero()
         };
         let mut faces: Vec<Cand> = Vec::with_capacity(cands.len());
         for &f in cands {
@@ -863,9 +868,36 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
             {
                 self.intersected.push(f);
             }
-            if !in_plane && (adjacent.binary_search(&f).is_ok() || holds_an_edge(&table.plane[f as usize])) {
-                self.out.adjacent += 1;
-                continue;
+            // Faces on an edge of the event, or whose plane holds a whole one
+            // (T-junctions: the edge runs along the face without sharing its
+            // vertices): every critical line meets that plane at the edge, or
+            // lies in it. Skipped when exactly none lies in it; otherwise the
+            // one that may is decided by the exact contact (it neither
+            // occludes nor receives: measure zero).
+            if !in_plane {
+                let first = adjacent.partition_point(|&(g, _)| g < f);
+                let on: Vec<usize> = adjacent[first..].iter().take_while(|&&(g, _)| g == f).map(|&(_, i)| i).collect();
+                let pl = &table.plane[f as usize];
+                let held: Vec<usize> = (0..sf.edge_ends.len()).filter(|&i| !on.contains(&i) && holds(pl, i)).collect();
+                if !on.is_empty() || !held.is_empty() {
+                    let may = on.iter().chain(&held).any(|&i| match &sf.exact {
+                        Exact::Lines(lines) => lines.may_hold_a_line(i, &tri, pred),
+                        Exact::Fan(fan) => fan.may_hold_a_line(i, &tri, pred),
+                    });
+                    if !may || in_point_plane {
+                        self.out.adjacent += 1;
+                        continue;
+                    }
+                    self.out.tested += 1;
+                    let met = sf.intervals.iter().any(|iv| match &sf.exact {
+                        Exact::Lines(lines) => lines.meets_over(iv.ends, iv.far, &tri, pred),
+                        Exact::Fan(fan) => fan.meets(iv.ends, iv.far, &tri, pred),
+                    });
+                    if met {
+                        self.intersected.push(f);
+                    }
+                    continue;
+                }
             }
             if let Exact::Fan(fan) = &sf.exact
                 && sf.intervals.iter().any(|iv| fan.meets(iv.ends, iv.far, &tri, pred))

@@ -933,6 +933,85 @@ pub enum FanLines<'a> {
     },
 }
 
+/// Whether an affine function of the parameter with the exact values `g`
+/// at 0 and 1 keeps one strict sign over `[0, 1]` (`None` when undecided).
+fn one_strict_sign<T: Field>(g: [T; 2]) -> Option<bool> {
+    let (s0, s1) = (g[0].sign()?, g[1].sign()?);
+    Some(!s0.is_zero() && s0 == s1)
+}
+
+/// The plane of the triangle `tri` at the two ends `q` of a parameter edge:
+/// zero at `t` exactly where the critical line through `q(t)` and a point of
+/// the plane off `q(t)` lies in it.
+fn plane_at_ends<T: Field>(tri: &[DVec3; 3], q: [DVec3; 2]) -> [T; 2] {
+    q.map(|x| crate::predicates::orient3d_in::<T>(tri[0], tri[1], tri[2], x))
+}
+
+impl QuadricLines<'_> {
+    /// Whether some critical line with parameter in `[0, 1]` may lie in the
+    /// plane of `tri`, which holds scene edge `edge` of the event (its index
+    /// in the input's edges): `false` only when exactly none does. Each line
+    /// meets the edge, so it lies in that plane exactly when one more of its
+    /// points does: its light point (EEE) or its point on the parameter edge
+    /// (EEEn, the edge another), or its hit on `edges[1]` (EEEn, the edge the
+    /// parameter edge: `D h(X) = h(a) R + h(b) N` is affine). A face whose
+    /// plane holds an edge of the event meets the surface beyond the far
+    /// edge only along such a line.
+    pub fn may_hold_a_line(&self, edge: usize, tri: &[DVec3; 3], pred: &Predicates) -> bool {
+        let strict = |f: &dyn Fn() -> Option<bool>, g: &dyn Fn() -> Option<bool>| pred.decide(f, g);
+        let one_sign = match *self {
+            QuadricLines::Eee(inp) => strict(&|| one_strict_sign(plane_at_ends::<Ball>(tri, inp.light_edge)), &|| {
+                one_strict_sign(plane_at_ends::<Expansion>(tri, inp.light_edge))
+            }),
+            QuadricLines::Eeen(inp) if edge != 0 => {
+                strict(&|| one_strict_sign(plane_at_ends::<Ball>(tri, inp.edges[0])), &|| {
+                    one_strict_sign(plane_at_ends::<Expansion>(tri, inp.edges[0]))
+                })
+            }
+            QuadricLines::Eeen(inp) => {
+                fn hit_form<T: Field>(inp: &EeenInput, tri: &[DVec3; 3]) -> Option<bool> {
+                    let (v0, v1) = crate::eeen::affine_values::<T>(inp);
+                    let [a, b] = inp.edges[1];
+                    let (ha, hb) = (
+                        crate::predicates::orient3d_in::<T>(tri[0], tri[1], tri[2], a),
+                        crate::predicates::orient3d_in::<T>(tri[0], tri[1], tri[2], b),
+                    );
+                    let e = crate::eee::EDGE[0];
+                    let g = |v: &[T]| ha.mul(&v[e.r]).add(&hb.mul(&v[e.n]));
+                    one_strict_sign([g(&v0), g(&v1)])
+                }
+                strict(&|| hit_form::<Ball>(&inp, tri), &|| hit_form::<Expansion>(&inp, tri))
+            }
+        };
+        !one_sign
+    }
+}
+
+impl FanLines<'_> {
+    /// [`QuadricLines::may_hold_a_line`] for a fan: its lines all pass
+    /// through the apex, so a plane holding an edge through which they do
+    /// not pass at the apex holds one only when it is the fan's plane (faces
+    /// lying in it are decided by the fan's region); one through the apex's
+    /// edge holds the line through each point of the parameter edge it
+    /// contains.
+    pub fn may_hold_a_line(&self, edge: usize, tri: &[DVec3; 3], pred: &Predicates) -> bool {
+        let param = match (*self, edge) {
+            // The Y-fan of parallel edges: the apex on the light edge.
+            (FanLines::Eee { .. }, _) => return false,
+            (FanLines::EeePoint { inp, .. }, _) => inp.light_edge,
+            // Apex on edges[2] (a point of the pair's plane) or at the
+            // crossing of edges[1] and edges[2].
+            (FanLines::Eeen { inp, plane: FanPlane::Points(_) }, 2) => inp.edges[0],
+            (FanLines::Eeen { inp, plane: FanPlane::Through { .. } }, 1 | 2) => inp.edges[0],
+            (FanLines::Eeen { .. }, _) => return false,
+        };
+        !pred.decide(
+            || one_strict_sign(plane_at_ends::<Ball>(tri, param)),
+            || one_strict_sign(plane_at_ends::<Expansion>(tri, param)),
+        )
+    }
+}
+
 /// Which point every critical line of a degenerate EEE regulus passes
 /// through ([`FanLines::EeePoint`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
