@@ -360,6 +360,32 @@ fn degenerate_crossing_rule_comes_before_the_light_edge_plane_rule() {
 }
 
 #[test]
+fn a_generic_triple_whose_valid_set_is_one_line_is_not_cast() {
+    // Light edge q = (t, 0, 0); e1 along y at (x, z) = (0.5, 1), e2 along
+    // (1, 1, 0) at z = 2 (points (s, 1 + s, 2)): skew to each other and to the
+    // light edge. The line from q through (0.5, y1, 1) reaches z = 2 at
+    // (1 − t, 2 y1, 2), on e2 when y1 = 1 − t/2 and s = 1 − t. With e1 over
+    // y ∈ [0, 0.75] (t ≥ 1/2) and e2 over s ∈ [0.5, 3] (t ≤ 1/2) only the
+    // line at t = 1/2 passes both: a valid set of length zero, not cast.
+    // With e1 over y ∈ [0, 0.875] the valid set is t ∈ [1/4, 1/2].
+    let v = DVec3::new;
+    let (w1, w2) = ([v(0.0, 0.3, 1.0)], [v(0.0, 5.0, 2.0)]);
+    let e2 = [v(0.5, 1.5, 2.0), v(3.0, 4.0, 2.0)];
+    let inp = |y1: f64| EeeInput {
+        light_edge: [DVec3::ZERO, DVec3::X],
+        edges: [[v(0.5, 0.0, 1.0), v(0.5, y1, 1.0)], e2],
+        wings: [&w1, &w2],
+        light_plane: lp(),
+    };
+    assert_eq!(decide(&inp(0.75)), Err(EeeReject::NoValidLines));
+    let s = decide(&inp(0.875)).expect("a valid set of positive length");
+    assert!(!s.degenerate && s.fan.is_none());
+    assert_eq!(s.intervals.len(), 1);
+    let t = s.intervals[0].t;
+    assert!((t[0] - 0.25).abs() < 1e-15 && (t[1] - 0.5).abs() < 1e-15, "{t:?}");
+}
+
+#[test]
 fn degenerate_all_three_coplanar_is_no_family() {
     let v = DVec3::new;
     let w = [v(0.0, 0.0, 1.0)];
