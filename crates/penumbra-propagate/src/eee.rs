@@ -880,9 +880,11 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
                 let pl = &table.plane[f as usize];
                 let held: Vec<usize> = (0..sf.edge_ends.len()).filter(|&i| !on.contains(&i) && holds(pl, i)).collect();
                 if !on.is_empty() || !held.is_empty() {
-                    let may = on.iter().chain(&held).any(|&i| match &sf.exact {
-                        Exact::Lines(lines) => lines.may_hold_a_line(i, &tri, pred),
-                        Exact::Fan(fan) => fan.may_hold_a_line(i, &tri, pred),
+                    let may = on.iter().chain(&held).any(|&i| {
+                        sf.intervals.iter().any(|iv| match &sf.exact {
+                            Exact::Lines(lines) => lines.may_hold_a_line(i, &tri, iv.ends, pred),
+                            Exact::Fan(fan) => fan.may_hold_a_line(i, &tri, iv.ends, pred),
+                        })
                     });
                     if !may || in_point_plane {
                         self.out.adjacent += 1;

@@ -934,9 +934,12 @@ pub enum FanLines<'a> {
 }
 
 /// Whether an affine function of the parameter with the exact values `g`
-/// at 0 and 1 keeps one strict sign over `[0, 1]` (`None` when undecided).
-fn one_strict_sign<T: Field>(g: [T; 2]) -> Option<bool> {
-    let (s0, s1) = (g[0].sign()?, g[1].sign()?);
+/// at 0 and 1 keeps one strict sign over the closed interval between the
+/// exact ends `ends` (`None` when undecided): its values there, `g(n / d) d
+/// = g₀ d + n (g₁ − g₀)` with `d > 0`, have one strict sign.
+fn one_strict_sign<T: Field>(g: [T; 2], ends: &[Ratio<T>; 2]) -> Option<bool> {
+    let at = |r: &Ratio<T>| g[0].mul(&r.d).add(&r.n.mul(&g[1].sub(&g[0]))).sign();
+    let (s0, s1) = (at(&ends[0])?, at(&ends[1])?);
     Some(!s0.is_zero() && s0 == s1)
 }
 
@@ -948,42 +951,32 @@ fn plane_at_ends<T: Field>(tri: &[DVec3; 3], q: [DVec3; 2]) -> [T; 2] {
 }
 
 impl QuadricLines<'_> {
-    /// Whether some critical line with parameter in `[0, 1]` may lie in the
-    /// plane of `tri`, which holds scene edge `edge` of the event (its index
-    /// in the input's edges): `false` only when exactly none does. Each line
-    /// meets the edge, so it lies in that plane exactly when one more of its
-    /// points does: its light point (EEE) or its point on the parameter edge
-    /// (EEEn, the edge another), or its hit on `edges[1]` (EEEn, the edge the
-    /// parameter edge: `D h(X) = h(a) R + h(b) N` is affine). A face whose
-    /// plane holds an edge of the event meets the surface beyond the far
-    /// edge only along such a line.
-    pub fn may_hold_a_line(&self, edge: usize, tri: &[DVec3; 3], pred: &Predicates) -> bool {
-        let strict = |f: &dyn Fn() -> Option<bool>, g: &dyn Fn() -> Option<bool>| pred.decide(f, g);
-        let one_sign = match *self {
-            QuadricLines::Eee(inp) => strict(&|| one_strict_sign(plane_at_ends::<Ball>(tri, inp.light_edge)), &|| {
-                one_strict_sign(plane_at_ends::<Expansion>(tri, inp.light_edge))
-            }),
-            QuadricLines::Eeen(inp) if edge != 0 => {
-                strict(&|| one_strict_sign(plane_at_ends::<Ball>(tri, inp.edges[0])), &|| {
-                    one_strict_sign(plane_at_ends::<Expansion>(tri, inp.edges[0]))
-                })
-            }
-            QuadricLines::Eeen(inp) => {
-                fn hit_form<T: Field>(inp: &EeenInput, tri: &[DVec3; 3]) -> Option<bool> {
-                    let (v0, v1) = crate::eeen::affine_values::<T>(inp);
-                    let [a, b] = inp.edges[1];
-                    let (ha, hb) = (
-                        crate::predicates::orient3d_in::<T>(tri[0], tri[1], tri[2], a),
-                        crate::predicates::orient3d_in::<T>(tri[0], tri[1], tri[2], b),
-                    );
+    /// Whether some critical line of the closed interval between `ends` may
+    /// lie in the plane of `tri`, which holds scene edge `edge` of the event
+    /// (its index in the input's edges): `false` only when exactly none
+    /// does. Each line meets the edge, so it lies in that plane exactly when
+    /// one more of its points does: its light point (EEE) or its point on the
+    /// parameter edge (EEEn, the edge another), or its hit on `edges[1]`
+    /// (EEEn, the edge the parameter edge: `D h(X) = h(a) R + h(b) N` is
+    /// affine). A face whose plane holds an edge of the event meets the
+    /// surface beyond the far edge only along such a line.
+    pub fn may_hold_a_line(&self, edge: usize, tri: &[DVec3; 3], ends: [End; 2], pred: &Predicates) -> bool {
+        fn one_sign<T: Field>(l: &QuadricLines, edge: usize, tri: &[DVec3; 3], ends: [End; 2]) -> Option<bool> {
+            let r = l.end_ratios::<T>(ends)?;
+            let g = match *l {
+                QuadricLines::Eee(inp) => plane_at_ends::<T>(tri, inp.light_edge),
+                QuadricLines::Eeen(inp) if edge != 0 => plane_at_ends::<T>(tri, inp.edges[0]),
+                QuadricLines::Eeen(inp) => {
+                    let (v0, v1) = crate::eeen::affine_values::<T>(&inp);
+                    let [ha, hb] = plane_at_ends::<T>(tri, inp.edges[1]);
                     let e = crate::eee::EDGE[0];
                     let g = |v: &[T]| ha.mul(&v[e.r]).add(&hb.mul(&v[e.n]));
-                    one_strict_sign([g(&v0), g(&v1)])
+                    [g(&v0), g(&v1)]
                 }
-                strict(&|| hit_form::<Ball>(&inp, tri), &|| hit_form::<Expansion>(&inp, tri))
-            }
-        };
-        !one_sign
+            };
+            one_strict_sign(g, &r)
+        }
+        !pred.decide(|| one_sign::<Ball>(self, edge, tri, ends), || one_sign::<Expansion>(self, edge, tri, ends))
     }
 }
 
@@ -994,7 +987,7 @@ impl FanLines<'_> {
     /// lying in it are decided by the fan's region); one through the apex's
     /// edge holds the line through each point of the parameter edge it
     /// contains.
-    pub fn may_hold_a_line(&self, edge: usize, tri: &[DVec3; 3], pred: &Predicates) -> bool {
+    pub fn may_hold_a_line(&self, edge: usize, tri: &[DVec3; 3], ends: [End; 2], pred: &Predicates) -> bool {
         let param = match (*self, edge) {
             // The Y-fan of parallel edges: the apex on the light edge.
             (FanLines::Eee { .. }, _) => return false,
@@ -1005,10 +998,18 @@ impl FanLines<'_> {
             (FanLines::Eeen { inp, plane: FanPlane::Through { .. } }, 1 | 2) => inp.edges[0],
             (FanLines::Eeen { .. }, _) => return false,
         };
-        !pred.decide(
-            || one_strict_sign(plane_at_ends::<Ball>(tri, param)),
-            || one_strict_sign(plane_at_ends::<Expansion>(tri, param)),
-        )
+        fn one_sign<T: Field>(f: &FanLines, tri: &[DVec3; 3], param: [DVec3; 2], ends: [End; 2]) -> Option<bool> {
+            let values = match ends {
+                [End::At(_), End::At(_)] => (Vec::new(), Vec::new()),
+                _ => f.values::<T>(),
+            };
+            let ratio = |e: End| match e {
+                End::At(t) => Some(Ratio::of(t)),
+                End::Root(k) => Ratio::root(values.0.get(k as usize)?, values.1.get(k as usize)?),
+            };
+            one_strict_sign(plane_at_ends::<T>(tri, param), &[ratio(ends[0])?, ratio(ends[1])?])
+        }
+        !pred.decide(|| one_sign::<Ball>(self, tri, param, ends), || one_sign::<Expansion>(self, tri, param, ends))
     }
 }
 
