@@ -1247,4 +1247,36 @@ mod tests {
         let pair_first = EeenInput { edges: [ea, eb, e0], wings: [&wa, &wb, &w0], ..inp };
         assert_eq!(EeenSurface::fan(&pair_first, &Predicates::new(Mode::Exact)).surface, Err(EeenReject::NoValidLines));
     }
+
+    /// The crossing pair of the test above under a diamond light (|x| + |y|
+    /// < 1 at z = 10, facing down). A parameter edge in the plane 6x − 6y −
+    /// z = −4 through X and the light edge (1, 0, 10)–(0, −1, 10): every line
+    /// through X and it crosses the light plane on that edge's line, never
+    /// through the open light: not cast (its lines only graze the edge). The
+    /// same edge moved onto the diagonal x = y at z = 7, (a, a, 7) with a =
+    /// −1.25 + 2.5 t: the line through X reaches the light at (2a, 2a, 10),
+    /// inside for |a| < 1/4, with `ea` tangent for a < 0: t ∈ [2/5, 1/2].
+    #[test]
+    fn a_crossing_fan_whose_plane_holds_a_light_edge_is_not_cast() {
+        let v = DVec3::new;
+        let light = [v(1.0, 0.0, 10.0), v(0.0, -1.0, 10.0), v(-1.0, 0.0, 10.0), v(0.0, 1.0, 10.0)];
+        let lp = Lin::plane(light[0], light[1], light[2]);
+        let ea = [v(-2.0, 0.0, 4.0), v(2.0, 0.0, 4.0)];
+        let eb = [v(0.0, -2.0, 4.0), v(0.0, 2.0, 4.0)];
+        let (w0, wa, wb) =
+            ([v(0.0, 1.0, 7.0)], [v(0.0, -1.0, 4.0), v(0.0, 0.0, 3.0)], [v(1.0, 0.0, 5.0), v(1.0, 0.0, 3.0)]);
+        let grazing = [v(-1.0, -1.5, 7.0), v(1.5, 1.0, 7.0)];
+        let diagonal = [v(-1.25, -1.25, 7.0), v(1.25, 1.25, 7.0)];
+        for mode in [Mode::Fast, Mode::Exact] {
+            let pred = Predicates::new(mode);
+            let inp = |e0| EeenInput { edges: [e0, ea, eb], wings: [&w0, &wa, &wb], light: &light, light_plane: lp };
+            let off = crossing_pair(ea, eb, grazing, &pred).expect("the pair crosses inside both");
+            assert_eq!(EeenSurface::crossing_fan(&inp(grazing), off, &pred).surface, Err(EeenReject::NoValidLines));
+            let off = crossing_pair(ea, eb, diagonal, &pred).expect("the pair crosses inside both");
+            let s = EeenSurface::crossing_fan(&inp(diagonal), off, &pred).surface.expect("a fan off the light edge");
+            assert_eq!(s.intervals.len(), 1, "{:?}", s.intervals);
+            let t = s.intervals[0].t;
+            assert!((t[0] - 0.4).abs() < 1e-15 && (t[1] - 0.5).abs() < 1e-15, "{t:?}");
+        }
+    }
 }
