@@ -30,7 +30,7 @@ use penumbra_events::{
     EeeEvent, EeenEvent, EventClass, SkipReason, edge_by_position, edge_wings, eee_input, eee_selection_volume,
     eeen_input, eeen_selection_volume, enumerate_eee, enumerate_eeen,
 };
-use penumbra_geom::contact::{FanLines, LineBalls, PointFan, QuadricLines, RangePolys};
+use penumbra_geom::contact::{FanLines, FanRegions, LineBalls, PointFan, QuadricLines, RangePolys};
 use penumbra_geom::eee::{FanPlane, shaft_planes, tetrahedron_planes};
 use penumbra_geom::eeen::beyond_planes;
 use penumbra_geom::{EeeInterval, FacePlane, Hit, Plane, Predicates, PreparedPlane, Quadric, Sign, TriangleEdges};
@@ -726,6 +726,10 @@ struct SurfaceRun<'r, 'a> {
     fan_plane: Option<FanSide>,
     /// The plane of [`Surface::point_fan`].
     point_plane: Option<FanSide>,
+    /// A fan's regions over its intervals ([`Exact::Fan`]).
+    fan_regions: Option<FanRegions<'a>>,
+    /// The plane regions of [`Surface::point_fan`] over its intervals.
+    point_regions: Option<FanRegions<'a>>,
     /// The faces the surface meets (unsorted, may repeat).
     intersected: Vec<u32>,
     out: EeeOut,
@@ -752,6 +756,15 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
                 p => FanSide::Exact(p),
             }),
             point_plane: sf.point_fan.as_ref().map(|f| FanSide::Exact(f.fan_plane())),
+            fan_regions: match &sf.exact {
+                Exact::Fan(fan) => {
+                    Some(FanRegions::new(*fan, sf.intervals.iter().map(|iv| (iv.ends, iv.far)), ctx.pred))
+                }
+                Exact::Lines(_) => None,
+            },
+            point_regions: sf
+                .point_fan
+                .map(|fan| FanRegions::new(fan, sf.intervals.iter().map(|iv| (iv.ends, iv.far)), ctx.pred)),
             intersected: Vec::new(),
             out: EeeOut::default(),
         }
@@ -862,10 +875,7 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
             // by line test cannot see that region), decided here.
             let in_point_plane =
                 self.point_plane.as_ref().is_some_and(|fp| tri.iter().all(|&x| fp.side(x, pred).is_zero()));
-            if in_point_plane
-                && let Some(fan) = &sf.point_fan
-                && sf.intervals.iter().any(|iv| fan.meets(iv.ends, iv.far, &tri, pred))
-            {
+            if in_point_plane && self.point_regions.as_ref().is_some_and(|r| r.meets_any(&tri, pred)) {
                 self.intersected.push(f);
             }
             // Faces on an edge of the event, or whose plane holds a whole one
@@ -891,19 +901,20 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
                         continue;
                     }
                     self.out.tested += 1;
-                    let met = sf.intervals.iter().any(|iv| match &sf.exact {
-                        Exact::Lines(lines) => lines.meets_over(iv.ends, iv.far, &tri, pred),
-                        Exact::Fan(fan) => fan.meets(iv.ends, iv.far, &tri, pred),
-                    });
+                    let met = match (&sf.exact, &self.fan_regions) {
+                        (_, Some(regions)) => regions.meets_any(&tri, pred),
+                        (Exact::Lines(lines), None) => {
+                            sf.intervals.iter().any(|iv| lines.meets_over(iv.ends, iv.far, &tri, pred))
+                        }
+                        (Exact::Fan(fan), None) => sf.intervals.iter().any(|iv| fan.meets(iv.ends, iv.far, &tri, pred)),
+                    };
                     if met {
                         self.intersected.push(f);
                     }
                     continue;
                 }
             }
-            if let Exact::Fan(fan) = &sf.exact
-                && sf.intervals.iter().any(|iv| fan.meets(iv.ends, iv.far, &tri, pred))
-            {
+            if self.fan_regions.as_ref().is_some_and(|r| r.meets_any(&tri, pred)) {
                 self.intersected.push(f);
             }
             let seg = match self.fan_contact(&tri) {

@@ -1230,6 +1230,66 @@ impl FanLines<'_> {
     }
 }
 
+/// A fan's regions over its valid intervals, built once per surface for the
+/// faces it is asked about ([`FanLines::meets`] builds them per face): in
+/// double-double balls up front (fast mode), in exact numbers for an
+/// interval when first needed.
+pub struct FanRegions<'a> {
+    lines: FanLines<'a>,
+    plane: FanPlane,
+    cells: Vec<FanCell>,
+}
+
+/// One interval of [`FanRegions`].
+struct FanCell {
+    ends: [End; 2],
+    far: usize,
+    /// `None` when the balls leave a sign of its construction open, or in
+    /// exact mode.
+    filtered: Option<FanRegion<DdBall>>,
+    exact: std::cell::OnceCell<Option<FanRegion<Rational>>>,
+}
+
+impl<'a> FanRegions<'a> {
+    /// The regions of `lines` over the intervals `(ends, far)`.
+    pub fn new(lines: FanLines<'a>, intervals: impl IntoIterator<Item = ([End; 2], usize)>, pred: &Predicates) -> Self {
+        let fast = pred.mode() == crate::predicates::Mode::Fast;
+        let cells = intervals
+            .into_iter()
+            .map(|(ends, far)| FanCell {
+                ends,
+                far,
+                filtered: if fast { lines.region::<DdBall>(ends, far) } else { None },
+                exact: std::cell::OnceCell::new(),
+            })
+            .collect();
+        FanRegions { lines, plane: lines.plane(), cells }
+    }
+
+    /// [`FanLines::meets`] over interval `k`: the same answer.
+    pub fn meets(&self, k: usize, tri: &[DVec3; 3], pred: &Predicates) -> bool {
+        let sides = tri.map(|x| self.plane.sign(x, pred));
+        if sides.iter().all(|&s| s == Sign::Positive) || sides.iter().all(|&s| s == Sign::Negative) {
+            return false;
+        }
+        let cell = &self.cells[k];
+        pred.decide(
+            || cell.filtered.as_ref()?.meets(tri, Some(sides)),
+            || {
+                cell.exact
+                    .get_or_init(|| self.lines.region::<Rational>(cell.ends, cell.far))
+                    .as_ref()?
+                    .meets(tri, Some(sides))
+            },
+        )
+    }
+
+    /// Whether interval `k`'s region, or any, meets `tri`.
+    pub fn meets_any(&self, tri: &[DVec3; 3], pred: &Predicates) -> bool {
+        (0..self.cells.len()).any(|k| self.meets(k, tri, pred))
+    }
+}
+
 /// A fan's surface beyond its far feature over a closed interval: the
 /// convex region of its plane between the rays from the apex through
 /// `rays[0]` and `rays[1]` (closed), beyond the far edge's line (open) or
