@@ -21,7 +21,7 @@
 //! differ in curves or counts are reported as a disagreement.
 
 use penumbra::propagate::{Config, Report, RunResult, invariant_counts};
-use penumbra::scene::{ClassSpec, EventClass};
+use penumbra::scene::{ClassSpec, EventClass, Scene};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -325,6 +325,11 @@ fn compare(root: &Path, opts: &Options) -> Result<i32, Failure> {
         None
     };
     lap("two lights", &mut phases);
+    // Threads: every class through the default structure at 1 and 2 threads.
+    status("threads");
+    let threads =
+        thread_table(&scene, &cfg, &resolved, repeats).map_err(|e| Failure::new(7, format!("threads: {e}")))?;
+    lap("threads", &mut phases);
     bar.finish_and_clear();
     let mut md = markdown(&scene.name, &rows, perfect.as_ref(), &bad, repeats);
     md.push_str(&crate::sweeps::sweep_tables(&sweep));
@@ -348,6 +353,8 @@ fn compare(root: &Path, opts: &Options) -> Result<i32, Failure> {
         md.push('\n');
         md.push_str(t);
     }
+    md.push('\n');
+    md.push_str(&threads.markdown());
     md.push_str("\n## Run time of this command\n\n| phase | wall time [s] |\n|---|---:|\n");
     for (name, t) in &phases {
         let _ = writeln!(md, "| {name} | {t:.1} |");
@@ -364,6 +371,7 @@ fn compare(root: &Path, opts: &Options) -> Result<i32, Failure> {
         "eee_tolerance": tolerance,
         "scaling": scale,
         "mesh": mesh,
+        "threads": threads,
     }))
     .expect("reports serialise");
     std::fs::create_dir_all(&out)
@@ -390,6 +398,60 @@ fn compare(root: &Path, opts: &Options) -> Result<i32, Failure> {
         return Ok(1);
     }
     Ok(0)
+}
+
+/// Per class, its time at one and at two threads ([`thread_table`]).
+#[derive(serde::Serialize)]
+struct ThreadTable {
+    structure: &'static str,
+    /// `(class, seconds at 1 thread, seconds at 2 threads)`, then `all`.
+    rows: Vec<(String, f64, f64)>,
+    /// The curves and counts are the same at both thread counts.
+    same: bool,
+}
+
+impl ThreadTable {
+    fn markdown(&self) -> String {
+        let mut s = format!(
+            "## Threads\n\n`{}`, every class, 1 and 2 threads in this run (fastest of the repeats); efficiency = t₁ / (2 t₂). The same curves and counts at both: {}.\n\n| class | 1 thread [s] | 2 threads [s] | speed-up | efficiency |\n|---|---:|---:|---:|---:|\n",
+            self.structure,
+            if self.same { "yes" } else { "**no**" }
+        );
+        for (c, t1, t2) in &self.rows {
+            let _ = writeln!(s, "| {c} | {t1:.3} | {t2:.3} | {:.2}× | {:.0} % |", t1 / t2, 50.0 * t1 / t2);
+        }
+        s
+    }
+}
+
+/// Every class of `classes` through the default structure at 1 and at 2
+/// threads, each the fastest of `repeats` runs (per class).
+fn thread_table(scene: &Scene, cfg: &Config, classes: &[EventClass], repeats: usize) -> Result<ThreadTable, String> {
+    let (accel, _) = penumbra_cli::build_accel(penumbra::structures::DEFAULT, scene).map_err(|e| e.to_string())?;
+    let mut best: [Option<Vec<f64>>; 2] = [None, None];
+    let mut results: Vec<RunResult> = Vec::new();
+    for _ in 0..repeats.max(1) {
+        for (k, n) in [1usize, 2].into_iter().enumerate() {
+            let c = Config { classes: ClassSpec::List(classes.to_vec()), threads: Some(n), ..cfg.clone() };
+            let t0 = std::time::Instant::now();
+            let r = penumbra::propagate::run(scene, accel.as_ref(), &c, None).map_err(|e| e.to_string())?;
+            let all = t0.elapsed().as_secs_f64();
+            let mut times: Vec<f64> = r.classes.iter().map(|(_, st)| st.seconds).collect();
+            times.push(all);
+            best[k] = Some(match best[k].take() {
+                None => times,
+                Some(b) => b.iter().zip(&times).map(|(x, y)| x.min(*y)).collect(),
+            });
+            results.push(r);
+        }
+    }
+    let same =
+        results.windows(2).all(|w| w[0].curves == w[1].curves && invariant_counts(&w[0]) == invariant_counts(&w[1]));
+    let names: Vec<String> =
+        results[0].classes.iter().map(|(c, _)| c.name().to_string()).chain(["all".to_string()]).collect();
+    let [Some(t1), Some(t2)] = best else { return Err("no run".into()) };
+    let rows = names.into_iter().zip(t1.into_iter().zip(t2)).map(|(c, (a, b))| (c, a, b)).collect();
+    Ok(ThreadTable { structure: penumbra::structures::DEFAULT, rows, same })
 }
 
 /// The VE + EV wall time of a planar run.
