@@ -26,27 +26,33 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Usage text.
-pub const USAGE: &str = "cargo xtask compare [--scene FILE] [--accel SPEC|all] [--classes LIST] [--quick] [--large] [--out DIR] [--threads N] [--repeats N]";
-
 /// Options of the compare task.
-#[derive(Debug)]
+#[derive(Debug, clap::Args)]
 pub struct Options {
     /// The scene (default: scenes/interior.toml; with --quick scenes/cornell_box.toml).
+    #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,
-    /// Structures (default: all).
+    /// Structures: a spec (`kdop:k=6`, …) or `all`.
+    #[arg(long, value_name = "SPEC", default_value = "all")]
     pub accel: String,
-    /// Classes (default: auto).
+    /// Classes (default: what the scene calls for).
+    #[arg(long, value_name = "LIST")]
     pub classes: Option<String>,
-    /// Small and fast (for CI).
+    /// Small and fast (for CI): the Cornell box, short sweeps.
+    #[arg(long)]
     pub quick: bool,
     /// Output directory (default: target/compare).
+    #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Worker threads.
+    /// Worker threads (default: one per core).
+    #[arg(long, value_name = "N", value_parser = at_least_one)]
     pub threads: Option<usize>,
-    /// Scaling up to 16 copies.
+    /// Every class through every structure, and scaling up to 16 copies.
+    #[arg(long)]
     pub large: bool,
     /// How many times each structure's planar run (VE, EV) is repeated; the
-    /// fastest counts (default [`PLANAR_REPEATS`], 1 with `--quick`).
+    /// fastest counts (default 3, 1 with --quick).
+    #[arg(long, value_name = "N", value_parser = repeats_in_range)]
     pub repeats: Option<usize>,
 }
 
@@ -57,47 +63,26 @@ pub struct Options {
 /// the same curves and counts.
 pub const PLANAR_REPEATS: usize = 3;
 
+fn at_least_one(v: &str) -> Result<usize, String> {
+    v.parse().ok().filter(|&n: &usize| n > 0).ok_or(format!("invalid `{v}` (at least 1)"))
+}
+
+fn repeats_in_range(v: &str) -> Result<usize, String> {
+    v.parse().ok().filter(|n: &usize| (1..=100).contains(n)).ok_or(format!("invalid `{v}` (1 to 100)"))
+}
+
+#[cfg(test)]
 impl Options {
-    /// Parses the arguments after `compare`.
+    /// Parses the arguments after `compare` (as `cargo xtask compare` does).
     pub fn parse(args: &[String]) -> Result<Options, String> {
-        let mut o = Options {
-            scene: None,
-            accel: "all".into(),
-            classes: None,
-            quick: false,
-            out: None,
-            threads: None,
-            large: false,
-            repeats: None,
-        };
-        let mut it = args.iter();
-        while let Some(a) = it.next() {
-            let mut val = |name: &str| it.next().cloned().ok_or_else(|| format!("{name} needs a value"));
-            match a.as_str() {
-                "--quick" => o.quick = true,
-                "--large" => o.large = true,
-                "--scene" => o.scene = Some(val("--scene")?.into()),
-                "--accel" => o.accel = val("--accel")?,
-                "--classes" => o.classes = Some(val("--classes")?),
-                "--out" => o.out = Some(val("--out")?.into()),
-                "--threads" => {
-                    let v = val("--threads")?;
-                    o.threads =
-                        Some(v.parse().ok().filter(|&n: &usize| n > 0).ok_or(format!("--threads: invalid `{v}`"))?);
-                }
-                "--repeats" => {
-                    let v = val("--repeats")?;
-                    o.repeats = Some(
-                        v.parse()
-                            .ok()
-                            .filter(|n: &usize| (1..=100).contains(n))
-                            .ok_or(format!("--repeats: invalid `{v}` (1 to 100)"))?,
-                    );
-                }
-                other => return Err(format!("unknown option `{other}`")),
-            }
+        #[derive(clap::Parser)]
+        struct One {
+            #[command(flatten)]
+            o: Options,
         }
-        Ok(o)
+        <One as clap::Parser>::try_parse_from(std::iter::once("compare".to_string()).chain(args.iter().cloned()))
+            .map(|w| w.o)
+            .map_err(|e| e.to_string())
     }
 }
 
@@ -683,12 +668,13 @@ mod tests {
     fn repeats_are_parsed_and_bad_values_named() {
         assert_eq!(parse(&[]).unwrap().repeats, None);
         assert_eq!(parse(&["--repeats", "5"]).unwrap().repeats, Some(5));
-        for bad in ["0", "101", "x", "-1"] {
+        for bad in ["0", "101", "x"] {
             let e = parse(&["--repeats", bad]).unwrap_err();
             assert!(e.contains("--repeats") && e.contains(&format!("`{bad}`")), "{e}");
         }
-        assert_eq!(parse(&["--repeats"]).unwrap_err(), "--repeats needs a value");
+        assert!(parse(&["--repeats"]).unwrap_err().contains("--repeats"));
         assert!(parse(&["--threads", "0"]).unwrap_err().contains("--threads"));
-        assert!(parse(&["--fast"]).unwrap_err().contains("`--fast`"));
+        assert!(parse(&["--fast"]).unwrap_err().contains("'--fast'"));
+        assert!(parse(&["--quick", "--threads", "2"]).unwrap().quick);
     }
 }

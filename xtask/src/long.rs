@@ -11,9 +11,6 @@
 use std::process::Command;
 use std::time::Instant;
 
-/// Usage of the long task.
-pub const USAGE: &str = "cargo xtask long [--scale N] [-- CARGO-TEST-ARGS...]";
-
 /// The default multiplier: about ten CI runs of the property tests.
 const DEFAULT_SCALE: u32 = 10;
 
@@ -21,36 +18,39 @@ const DEFAULT_SCALE: u32 = 10;
 const MAX_SCALE: u32 = 1000;
 
 /// Options of the long task.
-#[derive(Debug, PartialEq)]
+#[derive(Debug, PartialEq, clap::Args)]
 pub struct Options {
-    /// Case-count multiplier.
+    /// Case-count multiplier (1 to 1000).
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_SCALE, value_parser = scale_in_range)]
     pub scale: u32,
-    /// Passed on to `cargo test` (test-name filters, `--test suite`, …).
+    /// Passed on to `cargo test` (test-name filters, `--test suite`, …), after `--`.
+    #[arg(last = true, value_name = "CARGO-TEST-ARGS")]
     pub test_args: Vec<String>,
 }
 
-impl Options {
-    /// Parses the arguments after `long`.
-    pub fn parse(args: &[String]) -> Result<Options, String> {
-        let mut o = Options { scale: DEFAULT_SCALE, test_args: Vec::new() };
-        let mut it = args.iter();
-        while let Some(a) = it.next() {
-            match a.as_str() {
-                "--scale" => {
-                    let v = it.next().ok_or("--scale needs a value")?;
-                    o.scale = v
-                        .parse()
-                        .ok()
-                        .filter(|k| (1..=MAX_SCALE).contains(k))
-                        .ok_or(format!("--scale: invalid `{v}` (an integer from 1 to {MAX_SCALE})"))?;
-                }
-                "--" => o.test_args.extend(it.by_ref().cloned()),
-                other => return Err(format!("unknown option `{other}`")),
-            }
-        }
-        Ok(o)
-    }
+fn scale_in_range(v: &str) -> Result<u32, String> {
+    v.parse()
+        .ok()
+        .filter(|k| (1..=MAX_SCALE).contains(k))
+        .ok_or(format!("invalid `{v}` (an integer from 1 to {MAX_SCALE})"))
+}
 
+#[cfg(test)]
+impl Options {
+    /// Parses the arguments after `long` (as `cargo xtask long` does).
+    pub fn parse(args: &[String]) -> Result<Options, String> {
+        #[derive(clap::Parser)]
+        struct One {
+            #[command(flatten)]
+            o: Options,
+        }
+        <One as clap::Parser>::try_parse_from(std::iter::once("long".to_string()).chain(args.iter().cloned()))
+            .map(|w| w.o)
+            .map_err(|e| e.to_string())
+    }
+}
+
+impl Options {
     /// The `cargo test` command this runs, without the cargo binary.
     pub fn cargo_args(&self) -> Vec<String> {
         let mut v: Vec<String> = ["test", "--workspace", "--exclude", "xtask"].map(String::from).to_vec();
@@ -113,14 +113,14 @@ mod tests {
     #[test]
     fn bad_options_are_named() {
         for (bad, msg) in [
-            (&["--scale"][..], "--scale needs a value"),
-            (&["--scale", "0"], "--scale: invalid `0`"),
-            (&["--scale", "1001"], "--scale: invalid `1001`"),
-            (&["--scale", "x"], "--scale: invalid `x`"),
-            (&["--fast"], "unknown option `--fast`"),
+            (&["--scale"][..], "--scale"),
+            (&["--scale", "0"], "invalid `0`"),
+            (&["--scale", "1001"], "invalid `1001`"),
+            (&["--scale", "x"], "invalid `x`"),
+            (&["--fast"], "'--fast'"),
         ] {
             let e = Options::parse(&args(bad)).unwrap_err();
-            assert!(e.starts_with(msg), "{bad:?}: {e}");
+            assert!(e.contains(msg), "{bad:?}: {e}");
         }
     }
 }

@@ -21,75 +21,47 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_path_buf()
 }
 
-/// The usage of every task.
-fn usage() -> String {
-    format!(
-        "usage: cargo xtask <compare|scenes|long> [options]\n  {}\n  {SCENES_USAGE}\n  {}",
-        compare::USAGE,
-        long::USAGE
-    )
+/// The project's tasks.
+#[derive(clap::Parser)]
+#[command(name = "cargo xtask", bin_name = "cargo xtask", about = "penumbra's project tasks")]
+enum Task {
+    /// The paper's tables on a scene: every structure against brute force,
+    /// the perfect-culling bound, sweeps, scaling, the mesh, threads.
+    Compare(compare::Options),
+    /// Regenerate the generated scenes (scenes/*.obj), or check they are current.
+    Scenes {
+        /// Only check; exit 1 when a generated scene is stale.
+        #[arg(long)]
+        check: bool,
+    },
+    /// The property tests with more cases.
+    Long(long::Options),
 }
 
-const SCENES_USAGE: &str = "cargo xtask scenes [--check]   (regenerate scenes/*.obj, or check they are current)";
-
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    // (`long` passes what follows `--` to cargo test, its `--help` included.)
-    let own = args.iter().take_while(|a| *a != "--");
-    if own.clone().any(|a| a == "--help" || a == "-h") || args.first().map(String::as_str) == Some("help") {
-        println!("{}", usage());
-        std::process::exit(0);
-    }
-    let code = match args.first().map(String::as_str) {
-        Some("scenes") if own.skip(1).any(|a| a != "--check") || args.len() > 2 => {
-            let bad = args[1..].iter().find(|a| *a != "--check").expect("found above");
-            eprintln!("error: unknown option `{bad}`\n{SCENES_USAGE}");
-            2
-        }
-        Some("scenes") => {
-            let check = args.iter().any(|a| a == "--check");
-            match scenes::run(&root(), check) {
-                Ok(stale) if check && !stale.is_empty() => {
-                    eprintln!("stale generated scenes (run `cargo xtask scenes`): {}", stale.join(", "));
-                    1
-                }
-                Ok(stale) => {
-                    if !check {
-                        for s in &stale {
-                            println!("wrote {s}");
-                        }
+    // (Usage errors exit with 2, `--help` with 0, both from clap.)
+    let code = match <Task as clap::Parser>::parse() {
+        Task::Scenes { check } => match scenes::run(&root(), check) {
+            Ok(stale) if check && !stale.is_empty() => {
+                eprintln!("stale generated scenes (run `cargo xtask scenes`): {}", stale.join(", "));
+                1
+            }
+            Ok(stale) => {
+                if !check {
+                    for s in &stale {
+                        println!("wrote {s}");
                     }
-                    println!("generated scenes are current");
-                    0
                 }
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    1
-                }
+                println!("generated scenes are current");
+                0
             }
-        }
-        Some("compare") => match compare::Options::parse(&args[1..]) {
-            Ok(opts) => compare::run(&root(), &opts),
             Err(e) => {
-                eprintln!("error: {e}\n{}", compare::USAGE);
-                2
+                eprintln!("error: {e}");
+                1
             }
         },
-        Some("long") => match long::Options::parse(&args[1..]) {
-            Ok(opts) => long::run(&root(), &opts),
-            Err(e) => {
-                eprintln!("error: {e}\n{}", long::USAGE);
-                2
-            }
-        },
-        Some(other) => {
-            eprintln!("error: unknown task `{other}`\n{}", usage());
-            2
-        }
-        None => {
-            eprintln!("{}", usage());
-            2
-        }
+        Task::Compare(opts) => compare::run(&root(), &opts),
+        Task::Long(opts) => long::run(&root(), &opts),
     };
     std::process::exit(code);
 }

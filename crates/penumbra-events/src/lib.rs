@@ -446,21 +446,30 @@ fn face_edges(scene: &Scene, f: u32) -> [u32; 3] {
 /// A candidate EEE combination: (light edge, scene edge, scene edge), smaller edge first.
 type Pair = (u32, u32, u32);
 
+/// Candidate combinations decided at once (in parallel) before their
+/// results are folded into the enumeration: a decided candidate is held at
+/// the size of an event, so holding them all would cost memory in the
+/// number of candidates rather than of events.
+const DECIDE_CHUNK: usize = 1 << 14;
+
 fn finish_eee(scene: &Scene, pairs: &mut Vec<Pair>, pred: &Predicates, out: &mut EeeEnumeration) {
     pairs.par_sort_unstable();
     pairs.dedup();
-    // Decided in parallel, kept in pair order (deterministic output).
-    let decided: Vec<Result<EeeEvent, EeeReject>> =
-        pairs.par_iter().map(|&(li, a, b)| eee_event(scene, li, [a, b], pred)).collect();
-    for d in decided {
-        match d {
-            Ok(ev) => {
-                if ev.surface.degenerate {
-                    out.degenerate += 1;
+    // Decided in parallel, kept in pair order (deterministic output), a
+    // chunk at a time: only the events and the reject counts are kept.
+    for chunk in pairs.chunks(DECIDE_CHUNK) {
+        let decided: Vec<Result<EeeEvent, EeeReject>> =
+            chunk.par_iter().map(|&(li, a, b)| eee_event(scene, li, [a, b], pred)).collect();
+        for d in decided {
+            match d {
+                Ok(ev) => {
+                    if ev.surface.degenerate {
+                        out.degenerate += 1;
+                    }
+                    out.events.push(ev);
                 }
-                out.events.push(ev);
+                Err(r) => *out.skipped.entry(r.into()).or_default() += 1,
             }
-            Err(r) => *out.skipped.entry(r.into()).or_default() += 1,
         }
     }
 }
@@ -626,12 +635,14 @@ pub fn evn_events(scene: &Scene, vi: u32, ei: u32, pred: &Predicates) -> Result<
 fn finish_evn(scene: &Scene, pairs: &mut Vec<(u32, u32)>, pred: &Predicates, out: &mut Enumeration) {
     pairs.sort_unstable();
     pairs.dedup();
-    let decided: Vec<Result<Vec<EvnEvent>, SkipReason>> =
-        pairs.par_iter().map(|&(v, e)| evn_events(scene, v, e, pred)).collect();
-    for d in decided {
-        match d {
-            Ok(evs) => out.events.extend(evs.into_iter().map(PlanarEvent::Evn)),
-            Err(r) => out.skip(r),
+    for chunk in pairs.chunks(DECIDE_CHUNK) {
+        let decided: Vec<Result<Vec<EvnEvent>, SkipReason>> =
+            chunk.par_iter().map(|&(v, e)| evn_events(scene, v, e, pred)).collect();
+        for d in decided {
+            match d {
+                Ok(evs) => out.events.extend(evs.into_iter().map(PlanarEvent::Evn)),
+                Err(r) => out.skip(r),
+            }
         }
     }
 }
@@ -937,14 +948,17 @@ fn eeen_pair_may_nest(ends: &[[DVec3; 2]], pyr: &[Option<ConvexVolume>], a: u32,
 fn finish_eeen(scene: &Scene, triples: &mut Vec<[u32; 3]>, pred: &Predicates, out: &mut EeenEnumeration) {
     triples.par_sort_unstable();
     triples.dedup();
-    let decided: Vec<Result<EeenEvent, EeenReject>> = triples.par_iter().map(|&t| eeen_event(scene, t, pred)).collect();
-    for d in decided {
-        match d {
-            Ok(ev) => {
-                out.degenerate += u64::from(ev.surface.fan.is_some());
-                out.events.push(ev);
+    for chunk in triples.chunks(DECIDE_CHUNK) {
+        let decided: Vec<Result<EeenEvent, EeenReject>> =
+            chunk.par_iter().map(|&t| eeen_event(scene, t, pred)).collect();
+        for d in decided {
+            match d {
+                Ok(ev) => {
+                    out.degenerate += u64::from(ev.surface.fan.is_some());
+                    out.events.push(ev);
+                }
+                Err(r) => *out.skipped.entry(r.into()).or_default() += 1,
             }
-            Err(r) => *out.skipped.entry(r.into()).or_default() += 1,
         }
     }
 }
