@@ -177,10 +177,14 @@ fn compare(root: &Path, opts: &Options) -> Result<i32, Failure> {
     }
     let bar = penumbra_cli::progress_bar(true);
     // Wall time per phase, reported at the end (what the command costs).
-    let mut phases: Vec<(&str, f64)> = Vec::new();
+    // Per phase: wall time and peak resident memory (the peak restarted at
+    // each phase's start where the system allows).
+    let mut phases: Vec<(&str, f64, Option<u64>)> = Vec::new();
+    penumbra_cli::reset_peak_memory();
     let mut clock = std::time::Instant::now();
-    let mut lap = |name: &'static str, phases: &mut Vec<(&str, f64)>| {
-        phases.push((name, clock.elapsed().as_secs_f64()));
+    let mut lap = |name: &'static str, phases: &mut Vec<(&str, f64, Option<u64>)>| {
+        phases.push((name, clock.elapsed().as_secs_f64(), penumbra_cli::peak_memory()));
+        penumbra_cli::reset_peak_memory();
         clock = std::time::Instant::now();
     };
     // The planar classes (VE, EV) and the selection classes run separately, so
@@ -340,11 +344,15 @@ fn compare(root: &Path, opts: &Options) -> Result<i32, Failure> {
     }
     md.push('\n');
     md.push_str(&threads.markdown());
-    md.push_str("\n## Run time of this command\n\n| phase | wall time [s] |\n|---|---:|\n");
-    for (name, t) in &phases {
-        let _ = writeln!(md, "| {name} | {t:.1} |");
+    md.push_str(
+        "\n## Run time of this command\n\n| phase | wall time [s] | peak resident memory [MB] |\n|---|---:|---:|\n",
+    );
+    let mb = |b: &Option<u64>| b.map_or("-".to_string(), |b| format!("{:.0}", b as f64 / 1e6));
+    for (name, t, peak) in &phases {
+        let _ = writeln!(md, "| {name} | {t:.1} | {} |", mb(peak));
     }
-    let _ = writeln!(md, "| total | {:.1} |", phases.iter().map(|p| p.1).sum::<f64>());
+    let most = phases.iter().filter_map(|p| p.2).max();
+    let _ = writeln!(md, "| total | {:.1} | {} |", phases.iter().map(|p| p.1).sum::<f64>(), mb(&most));
     print!("{md}");
     let json = serde_json::to_string_pretty(&serde_json::json!({
         "scene": scene.name,
@@ -357,6 +365,10 @@ fn compare(root: &Path, opts: &Options) -> Result<i32, Failure> {
         "scaling": scale,
         "mesh": mesh,
         "threads": threads,
+        "phases": phases
+            .iter()
+            .map(|(name, t, peak)| serde_json::json!({"phase": name, "seconds": t, "peak_resident_bytes": peak}))
+            .collect::<Vec<_>>(),
     }))
     .expect("reports serialise");
     std::fs::create_dir_all(&out)

@@ -274,6 +274,22 @@ pub fn progress_to(bar: &indicatif::ProgressBar) -> impl Fn(Progress) + Sync + '
     }
 }
 
+/// The process's peak resident memory in bytes since it started or since
+/// the last [`reset_peak_memory`] (Linux: `VmHWM` of `/proc/self/status`;
+/// `None` where that is not available).
+pub fn peak_memory() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.trim_start_matches("VmHWM:").trim().trim_end_matches("kB").trim().parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// Starts a new peak for [`peak_memory`] at the current resident size
+/// (Linux: `5` to `/proc/self/clear_refs`); `false` where it cannot.
+pub fn reset_peak_memory() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
 /// Writes `bytes` to `path` atomically: a temporary file beside it, then a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
     let err = |e| CliError::Output(path.to_path_buf(), e);
