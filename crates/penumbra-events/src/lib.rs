@@ -481,8 +481,12 @@ fn finish_eee(scene: &Scene, pairs: &mut Vec<Pair>, pred: &Predicates, out: &mut
 /// `accel` must have been built over `scene.triangle(0..)` in order.
 pub fn enumerate_eee(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) -> EeeEnumeration {
     let mut out = EeeEnumeration::default();
-    let ok: Vec<bool> = (0..scene.adjacency.edges.len())
-        .map(|ei| match eee_edge_skip(scene, ei, pred) {
+    // (Decided in parallel, counted in order.)
+    let skips: Vec<Option<SkipReason>> =
+        (0..scene.adjacency.edges.len()).into_par_iter().map(|ei| eee_edge_skip(scene, ei, pred)).collect();
+    let ok: Vec<bool> = skips
+        .into_iter()
+        .map(|r| match r {
             None => true,
             Some(r) => {
                 *out.skipped.entry(r).or_default() += scene.light.edges().len() as u64;
@@ -633,7 +637,7 @@ pub fn evn_events(scene: &Scene, vi: u32, ei: u32, pred: &Predicates) -> Result<
 }
 
 fn finish_evn(scene: &Scene, pairs: &mut Vec<(u32, u32)>, pred: &Predicates, out: &mut Enumeration) {
-    pairs.sort_unstable();
+    pairs.par_sort_unstable();
     pairs.dedup();
     for chunk in pairs.chunks(DECIDE_CHUNK) {
         let decided: Vec<Result<Vec<EvnEvent>, SkipReason>> =
@@ -651,20 +655,34 @@ fn finish_evn(scene: &Scene, pairs: &mut Vec<(u32, u32)>, pred: &Predicates, out
 /// others are counted under their skip reason. Vertices on no edge are not
 /// features.
 fn evn_prefilter(scene: &Scene, pred: &Predicates, out: &mut Enumeration) -> (Vec<bool>, Vec<bool>) {
-    let vk = (0..scene.vertices.len())
+    // (Decided in parallel, counted in order. Vertices on no edge are no
+    // feature, not a skip.)
+    let vs: Vec<Result<bool, SkipReason>> = (0..scene.vertices.len())
+        .into_par_iter()
         .map(|vi| {
             if scene.adjacency.neighbors[vi].is_empty() {
-                false
+                Ok(false)
             } else if !scene.light.in_front(scene.vertices[vi], pred) {
-                out.skip(SkipReason::BehindLight);
-                false
+                Err(SkipReason::BehindLight)
             } else {
-                true
+                Ok(true)
             }
         })
         .collect();
-    let ek = (0..scene.adjacency.edges.len())
-        .map(|ei| match eee_edge_skip(scene, ei, pred) {
+    let es: Vec<Option<SkipReason>> =
+        (0..scene.adjacency.edges.len()).into_par_iter().map(|ei| eee_edge_skip(scene, ei, pred)).collect();
+    let vk = vs
+        .into_iter()
+        .map(|r| {
+            r.unwrap_or_else(|reason| {
+                out.skip(reason);
+                false
+            })
+        })
+        .collect();
+    let ek = es
+        .into_iter()
+        .map(|r| match r {
             None => true,
             Some(r) => {
                 out.skip(r);
@@ -974,8 +992,11 @@ fn eeen_prefilter(
     let v = |i: u32| scene.vertices[i as usize];
     let ends: Vec<[DVec3; 2]> = scene.adjacency.edges.iter().map(|e| [v(e.v[0]), v(e.v[1])]).collect();
     let light = scene.light.vertices();
-    let ok: Vec<bool> = (0..ends.len())
-        .map(|ei| match eee_edge_skip(scene, ei, pred) {
+    let skips: Vec<Option<SkipReason>> =
+        (0..ends.len()).into_par_iter().map(|ei| eee_edge_skip(scene, ei, pred)).collect();
+    let ok: Vec<bool> = skips
+        .into_iter()
+        .map(|r| match r {
             None => true,
             Some(r) => {
                 *out.skipped.entry(r).or_default() += 1;
