@@ -47,8 +47,14 @@ pub struct Options {
     /// Worker threads (default: one per core).
     #[arg(long, value_name = "N", value_parser = at_least_one)]
     pub threads: Option<usize>,
-    /// Every class through every structure, and scaling up to 16 copies.
+    /// Every class through every structure, brute force in exact mode in
+    /// the sweeps, and scaling up to 16 copies.
     #[arg(long)]
+    pub full: bool,
+    /// Instead of the comparison: the large scenes (the generated building
+    /// and dense boxes, the interior mirrored up to 32×) through the default
+    /// structure, written to large.md / large.json ([`crate::large`]).
+    #[arg(long, conflicts_with_all = ["full", "quick", "scene", "accel"])]
     pub large: bool,
     /// How many times each structure's planar run (VE, EV) is repeated; the
     /// fastest counts (default 3, 1 with --quick).
@@ -105,7 +111,7 @@ pub struct Row {
 /// configuration per structure crate and plane test
 /// ([`penumbra::structures::PER_CRATE`]) and the refined OBB tree. The other
 /// parameter sets of `--accel all` (voxel resolutions 20 and 50, k = 14 and
-/// 18) run VE and EV only; `--large` runs every class through all of them.
+/// 18) run VE and EV only; `--full` runs every class through all of them.
 pub fn in_table3(spec: &str) -> bool {
     penumbra::structures::PER_CRATE.contains(&spec) || spec == "obb:refine=1"
 }
@@ -160,6 +166,12 @@ pub fn run(root: &Path, opts: &Options) -> i32 {
 }
 
 fn compare(root: &Path, opts: &Options) -> Result<i32, Failure> {
+    if opts.large {
+        let out = opts.out.clone().unwrap_or_else(|| root.join("target/compare"));
+        let md = crate::large::run(root, opts, &out).map_err(|e| Failure::new(7, e))?;
+        println!("{md}\nwrote {}", out.join("large.md").display());
+        return Ok(0);
+    }
     let scene_path = opts
         .scene
         .clone()
@@ -201,11 +213,14 @@ fn compare(root: &Path, opts: &Options) -> Result<i32, Failure> {
         let (accel, build) = penumbra_cli::build_accel(spec, &scene).map_err(|e| Failure::new(2, e.to_string()))?;
         bar.set_prefix(spec.clone());
         let tick = penumbra_cli::progress_to(&bar);
+        // (Brute force records the faces each quadric event meets: the
+        // perfect-culling row's shaft answers.)
+        let record_faces = spec == "brute";
         let run_of = |classes: &[EventClass]| {
-            let c = Config { classes: ClassSpec::List(classes.to_vec()), ..cfg.clone() };
+            let c = Config { classes: ClassSpec::List(classes.to_vec()), record_faces, ..cfg.clone() };
             penumbra::propagate::run(&scene, accel.as_ref(), &c, Some(&tick))
         };
-        let with_selection = opts.large || opts.accel != "all" || in_table3(spec);
+        let with_selection = opts.full || opts.accel != "all" || in_table3(spec);
         let runs = (|| {
             let mut planar_run = None;
             if !planar.is_empty() {
@@ -224,35 +239,57 @@ fn compare(root: &Path, opts: &Options) -> Result<i32, Failure> {
         rows.push(Row { spec: spec.clone(), report, run: result, planar: planar_run, key: key(accel.as_ref()) });
     }
     lap("structures × classes (tables 1–3)", &mut phases);
-    // The bound on culling: the planar classes through each event's exact
+    // The bound on culling: every class through each query's exact
     // candidates, recorded by brute force (not timed as a structure's build).
-    let mut perfect_misses = 0;
-    let perfect = if planar.is_empty() {
-        None
-    } else {
+    let perfect_misses;
+    let perfect = {
         bar.set_prefix(PERFECT);
         let t0 = std::time::Instant::now();
         let pred = penumbra::geom::Predicates::new(cfg.mode);
-        let recorded: Result<Vec<_>, _> =
-            planar.iter().map(|&c| penumbra::propagate::exact_candidates(&scene, c, &pred)).collect();
-        let recorded = recorded.map_err(|e| Failure::new(7, e.to_string()))?.into_iter().flatten();
-        let accel = crate::perfect::Recorded::new(scene.triangles.len() as u32, recorded);
+        let fail = |e: penumbra::propagate::PropagateError| Failure::new(7, e.to_string());
+        let wedge_classes = resolved.iter().filter(|c| matches!(c, EventClass::Ve | EventClass::Ev | EventClass::Evn));
+        let wedges: Vec<_> = wedge_classes
+            .map(|&c| penumbra::propagate::exact_candidates(&scene, c, &pred))
+            .collect::<Result<_, _>>()
+            .map_err(fail)?;
+        let volumes: Vec<_> = selection
+            .iter()
+            .map(|&c| {
+                let met =
+                    rows[0].run.class(c).ok_or_else(|| Failure::new(7, format!("brute force did not run {c:?}")))?;
+                penumbra::propagate::exact_volume_candidates(&scene, c, &pred, met).map_err(fail)
+            })
+            .collect::<Result<_, _>>()?;
+        let accel = crate::perfect::Recorded::new(
+            scene.triangles.len() as u32,
+            wedges.into_iter().flatten(),
+            volumes.into_iter().flatten(),
+        );
         let build = t0.elapsed().as_secs_f64();
         let tick = penumbra_cli::progress_to(&bar);
-        let c = Config { classes: ClassSpec::List(planar.clone()), ..cfg.clone() };
-        let (run, same) = fastest(repeats, || penumbra::propagate::run(&scene, &accel, &c, Some(&tick)))
-            .map_err(|e| Failure::new(7, e.to_string()))?;
-        if !same {
-            unrepeatable.push(PERFECT.into());
-        }
+        let run_of = |classes: &[EventClass]| {
+            let c = Config { classes: ClassSpec::List(classes.to_vec()), ..cfg.clone() };
+            penumbra::propagate::run(&scene, &accel, &c, Some(&tick))
+        };
+        let planar_run = if planar.is_empty() {
+            None
+        } else {
+            let (run, same) = fastest(repeats, || run_of(&planar)).map_err(fail)?;
+            if !same {
+                unrepeatable.push(PERFECT.into());
+            }
+            Some(run)
+        };
+        let selection_run = (!selection.is_empty()).then(|| run_of(&selection)).transpose().map_err(fail)?;
         // (Every query is recorded: a miss would have cost a brute-force pass,
         // so the row would not be the bound it claims to be.)
         perfect_misses = accel.take_misses();
         if perfect_misses > 0 {
             eprintln!("*** {PERFECT}: {perfect_misses} queries were not recorded ***");
         }
+        let run = merge(planar_run.as_ref(), selection_run);
         let report = Report::new(&scene, &accel, build, cfg.mode, cfg.receivers, &run);
-        Some(Row { spec: PERFECT.into(), report, run: run.clone(), planar: Some(run), key: key(&accel) })
+        Some(Row { spec: PERFECT.into(), report, run, planar: planar_run, key: key(&accel) })
     };
     lap("perfect culling (recording and runs)", &mut phases);
     // Every class a structure computed must agree with brute force (which
@@ -286,10 +323,10 @@ fn compare(root: &Path, opts: &Options) -> Result<i32, Failure> {
     };
     lap("EEE tolerance sweep", &mut phases);
     let cfg = planar_cfg;
-    let sweep = crate::sweeps::run_sweeps(&scene, &cfg, opts.quick, opts.large, &cache, &status)
+    let sweep = crate::sweeps::run_sweeps(&scene, &cfg, opts.quick, opts.full, &cache, &status)
         .map_err(|e| Failure::new(7, e.to_string()))?;
     lap("structure and predicate sweeps", &mut phases);
-    let scale = crate::sweeps::run_scaling(&scene, &cfg, opts.large, opts.quick, &cache, &status)
+    let scale = crate::sweeps::run_scaling(&scene, &cfg, opts.full, opts.quick, &cache, &status)
         .map_err(|e| Failure::new(7, e.to_string()))?;
     lap("scaling", &mut phases);
     // The discontinuity mesh against a uniform one, from a run of every
@@ -608,7 +645,7 @@ pub fn markdown(scene: &str, rows: &[Row], perfect: Option<&Row>, bad: &[&str], 
                 s,
                 "### {cname}\n\n| method | pyramid faces | tested faces | time [s] | tested / intersected | time per tested face [µs] | speed-up over brute |\n|---|---:|---:|---:|---:|---:|---:|"
             );
-            for r in rows {
+            for r in rows.iter().chain(perfect) {
                 if let Some(c) = class(&r.report, cname) {
                     let _ = writeln!(
                         s,
@@ -654,9 +691,10 @@ pub fn markdown(scene: &str, rows: &[Row], perfect: Option<&Row>, bad: &[&str], 
         );
     }
     if let Some(p) = perfect {
+        s.push_str(&perfect_table(rows, p));
         let _ = writeln!(
             s,
-            "Perfect culling — the driver through each event's exact candidates, recorded by brute force beforehand \
+            "Perfect culling — the driver through each query's exact candidates, recorded by brute force beforehand \
              (no structure tests fewer faces or spends less on its query): VE + EV {:.3} s, {:.1}× brute force. \
              That is the most any structure can gain with this exact test and visibility sweep{}.\n",
             total(&p.report),
@@ -665,6 +703,37 @@ pub fn markdown(scene: &str, rows: &[Row], perfect: Option<&Row>, bad: &[&str], 
                 .unwrap_or_default()
         );
     }
+    s
+}
+
+/// Per class, the gap to perfect culling: the perfect row's tested faces per
+/// face intersected and time, against the structure fastest on that class
+/// (brute force aside) in the same run.
+fn perfect_table(rows: &[Row], p: &Row) -> String {
+    let mut s = String::from(
+        "## Gap to perfect culling\n\nPer class, the perfect row against the structure fastest on that class in this run \
+         (its time includes its selection queries; the perfect row's selection returns one face per edge an event needs).\n\n\
+         | class | perfect: tested / intersected | perfect [s] | fastest structure | its tested / intersected | its time / perfect |\n\
+         |---|---:|---:|---|---:|---:|\n",
+    );
+    for (name, pc) in &p.report.classes.0 {
+        let best = rows
+            .iter()
+            .skip(1)
+            .filter_map(|r| Some((r, class(&r.report, name)?)))
+            .min_by(|a, b| a.1.seconds.total_cmp(&b.1.seconds));
+        let Some((r, c)) = best else { continue };
+        let _ = writeln!(
+            s,
+            "| {name} | {} | {:.3} | `{}` | {} | {:.2}× |",
+            per(pc.faces_tested as f64, pc.faces_intersected, 2),
+            pc.seconds,
+            r.spec,
+            per(c.faces_tested as f64, c.faces_intersected, 2),
+            c.seconds / pc.seconds
+        );
+    }
+    s.push('\n');
     s
 }
 

@@ -4,6 +4,7 @@
 //! dependencies.
 
 mod compare;
+mod large;
 mod long;
 mod mesh_accuracy;
 mod perfect;
@@ -84,14 +85,21 @@ mod tests {
         let md = std::fs::read_to_string(out.join("report.md")).unwrap();
         assert!(md.contains("Table 1") && md.contains("Table 2") && md.contains("all structures agree"));
         assert!(md.contains("ran 2 times (brute force's too)"), "{md}");
-        // The perfect-culling row agrees (it is in the agreement above) and
-        // tests no more faces than any structure.
+        // The perfect-culling row agrees (it is in the agreement above),
+        // covers every class, and tests no more faces than any structure.
         assert!(md.contains("Perfect culling") && md.contains("| perfect culling |"), "{md}");
-        for class in ["VE", "EV"] {
+        assert!(md.contains("## Gap to perfect culling"), "{md}");
+        let classes: Vec<String> = json["perfect"]["classes"].as_object().unwrap().keys().cloned().collect();
+        assert_eq!(classes.len(), 5, "{classes:?}");
+        for class in &classes {
+            let class = class.as_str();
             let tested = |report: &serde_json::Value| report["classes"][class]["faces_tested"].as_u64().unwrap();
             let perfect = tested(&json["perfect"]);
             assert!(perfect >= json["perfect"]["classes"][class]["faces_intersected"].as_u64().unwrap());
             for run in json["runs"].as_array().unwrap() {
+                if run["report"]["classes"].get(class).is_none() {
+                    continue;
+                }
                 assert!(perfect <= tested(&run["report"]), "{class}: {}", run["spec"]);
             }
         }

@@ -143,6 +143,20 @@ fn local(cx: f64, cz: f64, angle: f64, x: f64, z: f64) -> (f64, f64) {
 
 /// A tiled wall / floor: an nu × nv grid of quads from `o` along `du`, `dv`.
 fn grid(b: &mut ObjBuilder, o: DVec3, du: DVec3, dv: DVec3, nu: usize, nv: usize) {
+    grid_with_holes(b, o, du, dv, nu, nv, |_, _| false);
+}
+
+/// [`grid`] without the cells `(i, j)` for which `hole` holds (doors,
+/// skylights): the cells around a hole keep their shared vertices.
+fn grid_with_holes(
+    b: &mut ObjBuilder,
+    o: DVec3,
+    du: DVec3,
+    dv: DVec3,
+    nu: usize,
+    nv: usize,
+    hole: impl Fn(usize, usize) -> bool,
+) {
     let mut ids = vec![vec![0usize; nv + 1]; nu + 1];
     for (i, row) in ids.iter_mut().enumerate() {
         for (j, id) in row.iter_mut().enumerate() {
@@ -151,16 +165,21 @@ fn grid(b: &mut ObjBuilder, o: DVec3, du: DVec3, dv: DVec3, nu: usize, nv: usize
     }
     for i in 0..nu {
         for j in 0..nv {
-            b.quad(ids[i][j], ids[i + 1][j], ids[i + 1][j + 1], ids[i][j + 1]);
+            if !hole(i, j) {
+                b.quad(ids[i][j], ids[i + 1][j], ids[i + 1][j + 1], ids[i][j + 1]);
+            }
         }
     }
 }
+
+/// The interior's room size (x, z, height), metres.
+const ROOM: (f64, f64, f64) = (12.0, 9.0, 3.0);
 
 /// The interior scene (seeded, deterministic).
 pub fn interior(seed: u64) -> ObjBuilder {
     let mut rng = Rng::new(seed);
     let mut b = ObjBuilder { quantise: true, ..ObjBuilder::default() };
-    let (w, d, h) = (12.0, 9.0, 3.0);
+    let (w, d, h) = ROOM;
     // Light: 1 x 1 square just below the ceiling, emitting downwards.
     b.object("light");
     let l: Vec<usize> = [(5.5, 4.0), (6.5, 4.0), (6.5, 5.0), (5.5, 5.0)]
@@ -178,12 +197,20 @@ pub fn interior(seed: u64) -> ObjBuilder {
     grid(&mut b, DVec3::new(w, 0.0, d), DVec3::new(-w, 0.0, 0.0), DVec3::new(0.0, h, 0.0), 12, 3);
     grid(&mut b, DVec3::new(0.0, 0.0, d), DVec3::new(0.0, 0.0, -d), DVec3::new(0.0, h, 0.0), 9, 3);
     grid(&mut b, DVec3::new(w, 0.0, 0.0), DVec3::new(0.0, 0.0, d), DVec3::new(0.0, h, 0.0), 9, 3);
+    furnish(&mut b, &mut rng, (0.0, 0.0), "", 5200);
+    b
+}
 
+/// Furniture (tables, chairs, shelves, cabinets) and clutter in the `w × d`
+/// room of [`ROOM`] with its corner at `(ox, oz)`, objects named with
+/// `prefix`, clutter added until the builder holds `until` triangles.
+fn furnish(b: &mut ObjBuilder, rng: &mut Rng, (ox, oz): (f64, f64), prefix: &str, until: usize) {
+    let (w, d, _) = ROOM;
     // Furniture footprints as circles that must not overlap.
     let mut placed: Vec<(f64, f64, f64)> = Vec::new();
     let mut place = |rng: &mut Rng, r: f64| -> Option<(f64, f64, f64)> {
         for _ in 0..200 {
-            let (x, z) = (rng.range(r + 0.1, w - r - 0.1), rng.range(r + 0.1, d - r - 0.1));
+            let (x, z) = (rng.range(ox + r + 0.1, ox + w - r - 0.1), rng.range(oz + r + 0.1, oz + d - r - 0.1));
             if placed.iter().all(|&(px, pz, pr)| (px - x).hypot(pz - z) > pr + r + 0.05) {
                 placed.push((x, z, r));
                 return Some((x, z, rng.range(0.0, std::f64::consts::TAU)));
@@ -193,8 +220,8 @@ pub fn interior(seed: u64) -> ObjBuilder {
     };
     let mut tops: Vec<(f64, f64, f64, f64, f64, f64)> = Vec::new(); // (cx, cz, hx, hz, angle, y)
     for t in 0..6 {
-        let Some((cx, cz, a)) = place(&mut rng, 0.95) else { continue };
-        b.object(&format!("table{t}"));
+        let Some((cx, cz, a)) = place(rng, 0.95) else { continue };
+        b.object(&format!("{prefix}table{t}"));
         let (hx, hz, ht) = (0.8, 0.45, 0.75);
         b.prism(&rect(cx, cz, hx, hz, a), ht - 0.0625, ht);
         for (sx, sz) in [(-1.0, -1.0), (-1.0, 1.0), (1.0, 1.0), (1.0, -1.0)] {
@@ -204,8 +231,8 @@ pub fn interior(seed: u64) -> ObjBuilder {
         tops.push((cx, cz, hx, hz, a, ht));
     }
     for c in 0..16 {
-        let Some((cx, cz, a)) = place(&mut rng, 0.36) else { continue };
-        b.object(&format!("chair{c}"));
+        let Some((cx, cz, a)) = place(rng, 0.36) else { continue };
+        b.object(&format!("{prefix}chair{c}"));
         let (hs, hy) = (0.225, 0.45);
         b.prism(&rect(cx, cz, hs, hs, a), hy - 0.046875, hy);
         for (sx, sz) in [(-1.0, -1.0), (-1.0, 1.0), (1.0, 1.0), (1.0, -1.0)] {
@@ -216,8 +243,8 @@ pub fn interior(seed: u64) -> ObjBuilder {
         b.prism(&rect(bx, bz, hs, 0.02, a), hy, hy + 0.5);
     }
     for s in 0..5 {
-        let Some((cx, cz, a)) = place(&mut rng, 0.65) else { continue };
-        b.object(&format!("shelf{s}"));
+        let Some((cx, cz, a)) = place(rng, 0.65) else { continue };
+        b.object(&format!("{prefix}shelf{s}"));
         let (hx, hz, ht) = (0.6, 0.2, 1.8);
         for sx in [-1.0, 1.0] {
             let (lx, lz) = local(cx, cz, a, sx * (hx - 0.02), 0.0);
@@ -232,19 +259,19 @@ pub fn interior(seed: u64) -> ObjBuilder {
         }
     }
     for k in 0..6 {
-        let Some((cx, cz, a)) = place(&mut rng, 0.5) else { continue };
-        b.object(&format!("cabinet{k}"));
+        let Some((cx, cz, a)) = place(rng, 0.5) else { continue };
+        b.object(&format!("{prefix}cabinet{k}"));
         b.prism(&rect(cx, cz, 0.4, 0.25, a), 0.0, q(rng.range(0.6, 1.2)));
     }
     // Clutter on the tops (tables and shelf boards) and on the free floor.
-    b.object("clutter");
+    b.object(&format!("{prefix}clutter"));
     let mut n = 0;
-    while b.triangles() < 5200 && n < 4000 {
+    while b.triangles() < until && n < 4000 {
         n += 1;
         let (cx, cz, hx, hz, a, y) = if rng.unit() < 0.8 && !tops.is_empty() {
             tops[rng.below(tops.len())]
         } else {
-            let Some((x, z, a)) = place(&mut rng, 0.2) else { continue };
+            let Some((x, z, a)) = place(rng, 0.2) else { continue };
             (x, z, 0.0, 0.0, a, 0.0)
         };
         let s = rng.range(0.03, 0.09);
@@ -258,6 +285,121 @@ pub fn interior(seed: u64) -> ObjBuilder {
             b.prism(&foot, y, top);
         } else {
             b.pyramid(&foot, y, DVec3::new(q(px), top, q(pz)));
+        }
+    }
+}
+
+/// Rooms of the building along x and z.
+pub const BUILDING_ROOMS: (usize, usize) = (8, 6);
+
+/// The building (seeded, deterministic): [`BUILDING_ROOMS`] rooms of the
+/// interior's kind side by side, each furnished like it (about 5,240
+/// triangles a room), a door (1 × 2 m) in every wall between two rooms,
+/// a 2 × 1 m skylight in every ceiling, and one quad light over the whole
+/// roof, 2 m above it, emitting downwards: light reaches each room through
+/// its skylight, and the rooms see into each other through the doors. Walls
+/// between rooms are single sheets (one grid, facing one way); coordinates
+/// are multiples of 2⁻¹² as in the interior.
+pub fn building(seed: u64) -> ObjBuilder {
+    let mut rng = Rng::new(seed);
+    let mut b = ObjBuilder { quantise: true, ..ObjBuilder::default() };
+    let (w, d, h) = ROOM;
+    let (nx, nz) = BUILDING_ROOMS;
+    let (bw, bd) = (w * nx as f64, d * nz as f64);
+    b.object("light");
+    let l: Vec<usize> =
+        [(0.0, 0.0), (bw, 0.0), (bw, bd), (0.0, bd)].iter().map(|&(x, z)| b.v(DVec3::new(x, h + 2.0, z))).collect();
+    b.quad(l[0], l[1], l[2], l[3]);
+    // Doors: cells 0 and 1 (the lower 2 m) of the wall column in the middle
+    // of each shared wall.
+    let door = |mid: usize| move |i: usize, j: usize| i == mid && j < 2;
+    for ix in 0..nx {
+        for iz in 0..nz {
+            let o = DVec3::new(w * ix as f64, 0.0, d * iz as f64);
+            let start = b.triangles();
+            b.object(&format!("room{ix}_{iz}_floor"));
+            grid(&mut b, o, DVec3::new(0.0, 0.0, d), DVec3::new(w, 0.0, 0.0), 9, 12);
+            b.object(&format!("room{ix}_{iz}_ceiling"));
+            let skylight = |i: usize, j: usize| (5..7).contains(&i) && j == 4;
+            grid_with_holes(
+                &mut b,
+                o + DVec3::new(0.0, h, 0.0),
+                DVec3::new(w, 0.0, 0.0),
+                DVec3::new(0.0, 0.0, d),
+                12,
+                9,
+                skylight,
+            );
+            b.object(&format!("room{ix}_{iz}_walls"));
+            // The wall at low z (outer when iz = 0, else shared with the room
+            // before, which does not build it) and at low x likewise; the
+            // outer walls at high x and z.
+            let up = DVec3::new(0.0, h, 0.0);
+            if iz == 0 {
+                grid(&mut b, o, DVec3::new(w, 0.0, 0.0), up, 12, 3);
+            } else {
+                grid_with_holes(&mut b, o, DVec3::new(w, 0.0, 0.0), up, 12, 3, door(6));
+            }
+            if ix == 0 {
+                grid(&mut b, o + DVec3::new(0.0, 0.0, d), DVec3::new(0.0, 0.0, -d), up, 9, 3);
+            } else {
+                grid_with_holes(&mut b, o + DVec3::new(0.0, 0.0, d), DVec3::new(0.0, 0.0, -d), up, 9, 3, door(4));
+            }
+            if iz + 1 == nz {
+                grid(&mut b, o + DVec3::new(w, 0.0, d), DVec3::new(-w, 0.0, 0.0), up, 12, 3);
+            }
+            if ix + 1 == nx {
+                grid(&mut b, o + DVec3::new(w, 0.0, 0.0), DVec3::new(0.0, 0.0, d), up, 9, 3);
+            }
+            furnish(&mut b, &mut rng, (o.x, o.z), &format!("room{ix}_{iz}_"), start + 5240);
+        }
+    }
+    b
+}
+
+/// The dense-boxes scene (seeded, deterministic): about 40,000 triangles of
+/// small axis-aligned boxes (3,300 of them, 5 – 30 cm), each in its own
+/// cell of a 15 × 15 × 15 lattice of 40 cm cells (some cells empty), over a
+/// floor, under a 2 × 2 m quad light above the lattice's centre: a
+/// clutter-dense model of the kind test suites ship, with many parallel
+/// edges and coplanar faces.
+pub fn dense_boxes(seed: u64) -> ObjBuilder {
+    let mut rng = Rng::new(seed);
+    let mut b = ObjBuilder { quantise: true, ..ObjBuilder::default() };
+    let (n, cell) = (15usize, 0.4);
+    let side = n as f64 * cell;
+    let top = 0.5 + side;
+    b.object("light");
+    let c = side / 2.0;
+    let l: Vec<usize> = [(c - 1.0, c - 1.0), (c + 1.0, c - 1.0), (c + 1.0, c + 1.0), (c - 1.0, c + 1.0)]
+        .iter()
+        .map(|&(x, z)| b.v(DVec3::new(x, top + 1.0, z)))
+        .collect();
+    b.quad(l[0], l[1], l[2], l[3]);
+    b.object("floor");
+    let f: Vec<usize> = [(-1.0, -1.0), (-1.0, side + 1.0), (side + 1.0, side + 1.0), (side + 1.0, -1.0)]
+        .iter()
+        .map(|&(x, z)| b.v(DVec3::new(x, 0.0, z)))
+        .collect();
+    b.quad(f[0], f[1], f[2], f[3]);
+    b.object("boxes");
+    for ix in 0..n {
+        for iy in 0..n {
+            for iz in 0..n {
+                if rng.unit() < 0.02 {
+                    continue;
+                }
+                let half = [rng.range(0.025, 0.15), rng.range(0.025, 0.15), rng.range(0.025, 0.15)];
+                let lo = DVec3::new(ix as f64 * cell, 0.5 + iy as f64 * cell, iz as f64 * cell);
+                let centre = lo
+                    + DVec3::new(
+                        rng.range(half[0], cell - half[0]),
+                        rng.range(half[1], cell - half[1]),
+                        rng.range(half[2], cell - half[2]),
+                    );
+                let foot = rect(centre.x, centre.z, half[0], half[2], 0.0);
+                b.prism(&foot, q(centre.y - half[1]), q(centre.y + half[1]));
+            }
         }
     }
     b
@@ -394,14 +536,70 @@ pub fn generated() -> Vec<(&'static str, String)> {
     ]
 }
 
+/// The large generated scenes, not committed (too large): (path relative to
+/// the repository, contents, the FNV-1a digest of the contents). Each is
+/// written by `cargo xtask scenes`; the digest, recorded here, is what
+/// `--check` verifies, so a change of generator must come with its new
+/// digest and every machine regenerates the same bytes.
+pub fn generated_large() -> Vec<(&'static str, String, u64)> {
+    let b = building(0x5EED_0004);
+    let d = dense_boxes(0x5EED_0005);
+    let (nx, nz) = BUILDING_ROOMS;
+    vec![
+        (
+            "scenes/building.obj",
+            b.to_obj(&format!(
+                "penumbra generated scene `building` (cargo xtask scenes; seed 0x5EED0004): {} triangles.\n{nx} x {nz} furnished rooms of the interior's kind with doors between them and a skylight each, under one quad light over the roof; every coordinate is a multiple of 2^-12.",
+                b.triangles()
+            )),
+            BUILDING_DIGEST,
+        ),
+        (
+            "scenes/dense_boxes.obj",
+            d.to_obj(&format!(
+                "penumbra generated scene `dense_boxes` (cargo xtask scenes; seed 0x5EED0005): {} triangles.\nSmall axis-aligned boxes on a 15 x 15 x 15 lattice over a floor, under a 2 x 2 quad light.",
+                d.triangles()
+            )),
+            DENSE_BOXES_DIGEST,
+        ),
+    ]
+}
+
+/// [`generated_large`]'s digest of `scenes/building.obj`.
+const BUILDING_DIGEST: u64 = 0xc77a_e8d0_c2b2_f0b6;
+/// [`generated_large`]'s digest of `scenes/dense_boxes.obj`.
+const DENSE_BOXES_DIGEST: u64 = 0x78d0_dc9d_a66f_c237;
+
+/// FNV-1a, 64 bits.
+pub fn digest(text: &str) -> u64 {
+    text.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
+}
+
 /// Writes the generated scenes under `root`, or with `check` verifies that the
-/// committed ones are current. Returns the stale files.
+/// committed ones are current and that the large ones regenerate to their
+/// recorded digests (and, where written, are current too). Returns the stale
+/// files.
 pub fn run(root: &Path, check: bool) -> std::io::Result<Vec<String>> {
     let mut stale = Vec::new();
-    for (rel, text) in generated() {
+    let large = generated_large().into_iter().map(|(rel, text, d)| (rel, text, Some(d)));
+    for (rel, text, want) in generated().into_iter().map(|(rel, text)| (rel, text, None)).chain(large) {
         let path = root.join(rel);
-        let current = std::fs::read_to_string(&path).unwrap_or_default();
-        if current != text {
+        let on_disk = std::fs::read_to_string(&path).ok();
+        if let Some(want) = want {
+            let got = digest(&text);
+            if got != want {
+                stale.push(format!("{rel} (generated digest {got:#018x}, recorded {want:#018x})"));
+                if !check {
+                    std::fs::write(&path, &text)?;
+                }
+                continue;
+            }
+            // (Not written yet: regenerated when asked for, nothing stale.)
+            if check && on_disk.is_none() {
+                continue;
+            }
+        }
+        if on_disk.as_deref() != Some(text.as_str()) {
             stale.push(rel.to_string());
             if !check {
                 std::fs::write(&path, &text)?;
@@ -448,6 +646,34 @@ mod tests {
         let t = tetra(0x5EED_0003);
         for o in t.objects.iter().filter(|o| o.0.starts_with("tet")) {
             assert!(signed_volume(&t, &o.0) > 0.0, "{} faces inwards", o.0);
+        }
+    }
+
+    #[test]
+    fn large_scenes_are_sized_faced_and_quantised() {
+        let b = building(0x5EED_0004);
+        assert!((250_000..=260_000).contains(&b.triangles()), "{}", b.triangles());
+        let (nx, nz) = BUILDING_ROOMS;
+        let rooms = b.objects.iter().filter(|o| o.0.ends_with("_floor")).count();
+        assert_eq!(rooms, nx * nz);
+        for o in b
+            .objects
+            .iter()
+            .filter(|o| ["table", "chair", "shelf", "cabinet", "clutter"].iter().any(|p| o.0.contains(p)))
+        {
+            assert!(signed_volume(&b, &o.0) > 0.0, "{} faces inwards", o.0);
+        }
+        // Doors: a shared wall lacks two cells of an outer one (4 triangles).
+        let walls = |name: &str| b.objects.iter().find(|o| o.0 == name).unwrap().1.len();
+        assert_eq!(walls("room0_0_walls"), 72 + 54);
+        assert_eq!(walls("room1_1_walls"), 72 - 4 + 54 - 4);
+        let d = dense_boxes(0x5EED_0005);
+        assert!((38_000..=41_000).contains(&d.triangles()), "{}", d.triangles());
+        assert!(signed_volume(&d, "boxes") > 0.0);
+        for p in b.verts.iter().chain(&d.verts) {
+            for x in p.to_array() {
+                assert_eq!(x * Q, (x * Q).round(), "coordinate {x} not a multiple of 2^-12");
+            }
         }
     }
 

@@ -55,7 +55,7 @@ pub fn run_sweeps(
     scene: &Scene,
     cfg: &Config,
     quick: bool,
-    large: bool,
+    full: bool,
     cache: &Cache,
     tick: &dyn Fn(&str),
 ) -> Result<Vec<Point>, String> {
@@ -94,9 +94,9 @@ pub fn run_sweeps(
         }
     }
     // Fast against exact predicates, on the fastest configuration (and, with
-    // `--large`, on brute force: 65 million tested faces, 80 s exact).
+    // `--full`, on brute force: 65 million tested faces, 80 s exact).
     for spec in ["kdop:k=6,refine=1", "brute"] {
-        if !large && spec == "brute" {
+        if !full && spec == "brute" {
             continue;
         }
         for mode in [penumbra::geom::Mode::Fast, penumbra::geom::Mode::Exact] {
@@ -318,7 +318,7 @@ pub fn sweep_tables(pts: &[Point]) -> String {
     s
 }
 
-/// Scaling: the scene mirrored 1×, 2×, 4×, 8× (16× with `large`).
+/// Scaling: the scene mirrored 1×, 2×, 4×, 8× (16× with `full`).
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct ScalePoint {
     /// Structure.
@@ -364,22 +364,22 @@ pub fn mirrored(scene: &Scene, copies: usize) -> Result<Scene, String> {
 pub fn run_scaling(
     scene: &Scene,
     cfg: &Config,
-    large: bool,
+    full: bool,
     quick: bool,
     cache: &Cache,
     tick: &dyn Fn(&str),
 ) -> Result<Vec<ScalePoint>, String> {
     let counts: &[usize] = if quick {
         &[1, 2]
-    } else if large {
+    } else if full {
         &[1, 2, 4, 8, 16]
     } else {
         &[1, 2, 4, 8]
     };
-    // One configuration per structure crate; with `--large` also the wrapped
+    // One configuration per structure crate; with `--full` also the wrapped
     // 26-DOP and the refined 6-DOP (the slowest and the fastest of table 2).
     let mut specs = vec!["voxel:res=30", "octree", "kdop:k=6", "obb"];
-    if large {
+    if full {
         specs.extend(["kdop:k=26,test=wrap", "kdop:k=6,refine=1"]);
     }
     let mut out = Vec::new();

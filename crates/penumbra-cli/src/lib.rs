@@ -4,6 +4,8 @@
 //! command, table and file output, and the mapping from errors to exit codes.
 //! Depends on every library crate; nothing depends on it.
 
+pub mod memory;
+
 use clap::{Parser, Subcommand};
 use penumbra_accel::Accelerator;
 use penumbra_geom::Mode;
@@ -100,6 +102,11 @@ pub struct RunArgs {
     /// diagonal, in `--curves` and `--mesh`.
     #[arg(long, default_value_t = OBJ_ARC_TOLERANCE)]
     pub arc_tolerance: f64,
+    /// Stop with an error naming the phase (exit code 10) once the resident
+    /// memory passes this size (`8G`, `512M`; default: 85 % of the machine's
+    /// or control group's memory).
+    #[arg(long, value_name = "SIZE", value_parser = memory::parse_size)]
+    pub max_memory: Option<u64>,
 }
 
 /// PLY encodings of `--mesh`.
@@ -207,7 +214,8 @@ pub enum CliError {
 impl CliError {
     /// The process exit code: 2 usage, 3 unreadable file, 4 malformed OBJ or
     /// manifest, 5 bad light, 6 bad geometry (empty, non-finite, out of range),
-    /// 7 run error, 8 output error, 9 structures disagree.
+    /// 7 run error, 8 output error, 9 structures disagree (10, a memory limit
+    /// passed, is the guard's: [`memory::EXIT_MEMORY`]).
     pub fn exit_code(&self) -> i32 {
         match self {
             CliError::Usage(_) => 2,
@@ -270,7 +278,13 @@ pub fn progress_to(bar: &indicatif::ProgressBar) -> impl Fn(Progress) + Sync + '
             bar.set_length(n);
             bar.set_position(0);
         }
+        Progress::Enumerate(c) => {
+            bar.set_message(c.name());
+            bar.set_length(0);
+            bar.set_position(0);
+        }
         Progress::Tick => bar.inc(1),
+        _ => {}
     }
 }
 
@@ -696,6 +710,13 @@ pub fn run(args: &RunArgs, show_progress: bool) -> Result<RunOutput, CliError> {
         ..penumbra_mesh::MeshOptions::default()
     };
     mesh_opt.check().map_err(|e| CliError::Usage(e.to_string()))?;
+    let guard =
+        args.max_memory.or_else(memory::default_limit).map(|l| memory::MemoryGuard::start(l, "loading the scene"));
+    let phase = |p: String| {
+        if let Some(g) = &guard {
+            g.set_phase(p);
+        }
+    };
     let scene = penumbra_scene::load(&args.scene).map_err(CliError::Scene)?;
     let classes: ClassSpec = match &args.classes {
         Some(c) => class_spec(c)?,
@@ -734,14 +755,24 @@ pub fn run(args: &RunArgs, show_progress: bool) -> Result<RunOutput, CliError> {
     let mut mesh = None;
     let want_mesh = args.mesh.is_some() || args.image.is_some();
     for spec in &specs {
+        phase(format!("the build of {spec}"));
         let (accel, build_seconds) = build_accel(spec, &scene)?;
         bar.set_prefix(spec.clone());
-        let on_progress = progress_to(&bar);
+        let to_bar = progress_to(&bar);
+        let on_progress = |p: Progress| {
+            match p {
+                Progress::Enumerate(c) => phase(format!("{} enumeration ({spec})", c.name())),
+                Progress::Start(c, n) => phase(format!("{} propagation of {n} events ({spec})", c.name())),
+                _ => {}
+            }
+            to_bar(p);
+        };
         let result = penumbra_propagate::run(&scene, accel.as_ref(), &cfg, Some(&on_progress))
             .map_err(|e| CliError::Run(e.to_string()))?;
         let report = Report::new(&scene, accel.as_ref(), build_seconds, mode, receivers, &result);
         if want_mesh && mesh.is_none() {
             bar.set_message("mesh");
+            phase("the mesh".into());
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(result.threads)
                 .build()
@@ -751,6 +782,7 @@ pub fn run(args: &RunArgs, show_progress: bool) -> Result<RunOutput, CliError> {
         outcomes.push(Outcome { report, result });
     }
     bar.finish_and_clear();
+    phase("writing the output".into());
     if let Some(p) = &args.json {
         let text = if outcomes.len() == 1 {
             outcomes[0].report.to_json()

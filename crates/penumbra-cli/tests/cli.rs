@@ -156,6 +156,14 @@ fn errors_have_messages_and_distinct_exit_codes() {
             "[possible values: facing, all, visible]",
         ),
         (vec!["run".into(), "scenes/tiny/box.toml".into(), "--threads".into(), "0".into()], 2, "at least 1"),
+        (vec!["run".into(), "scenes/tiny/box.toml".into(), "--max-memory".into(), "4X".into()], 2, "invalid size `4X`"),
+        // Below what the process holds at the start: stopped at once, the
+        // phase named.
+        (
+            vec!["run".into(), "scenes/tiny/box.toml".into(), "--max-memory".into(), "1M".into()],
+            10,
+            "passed --max-memory 1.0 MiB during loading the scene",
+        ),
         (
             vec!["run".into(), "scenes/tiny/box.toml".into(), "--json".into(), "/nonexistent/dir/r.json".into()],
             8,

@@ -344,11 +344,12 @@ pub struct EeeEnumeration {
     pub pyramid_faces: u64,
     /// Events cast under a degenerate rule (planar fans).
     pub degenerate: u64,
-    /// The faces each selection query returned, by (light edge, scene edge),
-    /// in key order; the query is [`eee_selection_volume`] of the light edge
-    /// and the scene edge in position order ([`edge_by_position`]), so a
-    /// caller that needs the same volume can reuse its faces. Empty from the
-    /// brute-force pairing.
+    /// The faces each selection query returned that may lie in its volume
+    /// (no plane of it has them wholly outside), by (light edge, scene
+    /// edge), in key order; the query is [`eee_selection_volume`] of the
+    /// light edge and the scene edge in position order
+    /// ([`edge_by_position`]), so a caller that needs the same volume can
+    /// reuse its faces. Empty from the brute-force pairing.
     pub selections: Vec<((u32, u32), Vec<u32>)>,
 }
 
@@ -439,6 +440,11 @@ pub fn segment_may_meet(a: DVec3, b: DVec3, vol: &ConvexVolume) -> bool {
     true
 }
 
+/// Whether a triangle lies wholly outside one plane of the volume.
+fn outside(tri: &[DVec3; 3], vol: &ConvexVolume) -> bool {
+    vol.planes.iter().any(|p| tri.iter().all(|&x| p.distance(x) > 0.0))
+}
+
 fn face_edges(scene: &Scene, f: u32) -> [u32; 3] {
     scene.adjacency.face_edges[f as usize]
 }
@@ -474,10 +480,23 @@ fn finish_eee(scene: &Scene, pairs: &mut Vec<Pair>, pred: &Predicates, out: &mut
     }
 }
 
+/// Selection jobs (queries) run at once before their candidates are
+/// decided: the candidates of a bounded number of queries are held, never
+/// all of them (on dense scenes they outnumber the events by orders of
+/// magnitude).
+const JOB_CHUNK: usize = 512;
+
+/// Faces of selection queries kept for the occluder volumes, at most: past
+/// this many the kept lists are dropped and the propagation asks the
+/// structure again ([`EeeEnumeration::selections`] is then empty).
+const KEEP_SELECTION_FACES: usize = 1 << 23;
+
 /// Enumerates EEE events with constrained feature selection: for each light
 /// edge and each candidate scene edge `e1` (in front, silhouette), the scene
 /// edges of the faces `accel` returns for the tetrahedron of the light edge and
-/// `e1` are the candidates `e2`; each unordered pair is decided once.
+/// `e1` are the candidates `e2`; each unordered pair is decided once — by the
+/// query of its smaller edge when that query finds it, else by the other's —
+/// so the queries run a chunk at a time and only their pairs are held.
 /// `accel` must have been built over `scene.triangle(0..)` in order.
 pub fn enumerate_eee(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) -> EeeEnumeration {
     let mut out = EeeEnumeration::default();
@@ -500,37 +519,67 @@ pub fn enumerate_eee(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) 
     let jobs: Vec<(u32, u32)> = (0..lights.len() as u32)
         .flat_map(|li| (0..ok.len() as u32).filter(|&e| ok[e as usize]).map(move |e| (li, e)))
         .collect();
-    let per_job: Vec<(Vec<u32>, Vec<Pair>)> = jobs
+    // Every query's volume, by job (a pair's other query is asked about it).
+    let vols: Vec<ConvexVolume> = jobs
         .par_iter()
-        .map_init(
-            || (Scratch::default(), Scratch::default()),
-            |(scratch, seen), &(li, e1)| {
-                let q = lights[li as usize];
-                let vol = eee_selection_volume(q, edge_by_position(scene, e1), pred);
-                let mut faces = Vec::new();
-                let mut qs = QueryStats::default();
-                accel.query_volume(&vol, scratch, &mut faces, &mut qs);
-                let mut pairs = Vec::new();
-                seen.begin(ends.len()); // (edges each tested once per query: faces share them)
-                for &f in faces.iter() {
-                    for e2 in face_edges(scene, f) {
-                        let [a, b] = ends[e2 as usize];
-                        if e2 != e1 && ok[e2 as usize] && seen.first_visit(e2) && segment_may_meet(a, b, &vol) {
-                            pairs.push((li, e1.min(e2), e1.max(e2)));
+        .map(|&(li, e)| eee_selection_volume(lights[li as usize], edge_by_position(scene, e), pred))
+        .collect();
+    let job_of = |li: u32, e: u32| jobs.binary_search(&(li, e)).expect("selectable edges have jobs");
+    let mut kept = 0usize;
+    let mut keep = true;
+    for (c, chunk) in jobs.chunks(JOB_CHUNK).enumerate() {
+        let per_job: Vec<(u64, Vec<u32>, Vec<Pair>)> = chunk
+            .par_iter()
+            .enumerate()
+            .map_init(
+                || (Scratch::default(), Scratch::default()),
+                |(scratch, seen), (k, &(li, e1))| {
+                    let vol = &vols[c * JOB_CHUNK + k];
+                    let mut faces = Vec::new();
+                    let mut qs = QueryStats::default();
+                    accel.query_volume(vol, scratch, &mut faces, &mut qs);
+                    let mut pairs = Vec::new();
+                    seen.begin(ends.len()); // (edges each tested once per query: faces share them)
+                    for &f in faces.iter() {
+                        for e2 in face_edges(scene, f) {
+                            let [a, b] = ends[e2 as usize];
+                            if e2 != e1 && ok[e2 as usize] && seen.first_visit(e2) && segment_may_meet(a, b, vol) {
+                                // (The smaller edge's query decides the pair
+                                // when it finds it: the other is left out.)
+                                let [p, q] = ends[e1 as usize];
+                                if e1 < e2 || !segment_may_meet(p, q, &vols[job_of(li, e2)]) {
+                                    pairs.push((li, e1.min(e2), e1.max(e2)));
+                                }
+                            }
                         }
                     }
-                }
-                (faces, pairs)
-            },
-        )
-        .collect();
-    let mut pairs: Vec<Pair> = Vec::new();
-    for (&key, (faces, p)) in jobs.iter().zip(per_job) {
-        out.pyramid_faces += faces.len() as u64;
-        pairs.extend(p);
-        out.selections.push((key, faces));
+                    let returned = faces.len() as u64;
+                    // (Kept for the occluder volumes: only the faces that may
+                    // lie in the tetrahedron — a face wholly outside one of
+                    // its planes can occlude none of its lines.)
+                    faces.retain(|&f| !outside(&scene.triangle(f), vol));
+                    faces.shrink_to_fit();
+                    (returned, faces, pairs)
+                },
+            )
+            .collect();
+        let mut pairs: Vec<Pair> = Vec::new();
+        for (&key, (returned, faces, p)) in chunk.iter().zip(per_job) {
+            out.pyramid_faces += returned;
+            pairs.extend(p);
+            if keep {
+                kept += faces.len();
+                out.selections.push((key, faces));
+            }
+        }
+        if kept > KEEP_SELECTION_FACES {
+            keep = false;
+            out.selections = Vec::new();
+        }
+        finish_eee(scene, &mut pairs, pred, &mut out);
     }
-    finish_eee(scene, &mut pairs, pred, &mut out);
+    // In pair order, as if every pair had been decided in one sorted pass.
+    out.events.par_sort_by_key(|ev| (ev.light_edge, ev.edges[0].min(ev.edges[1]), ev.edges[0].max(ev.edges[1])));
     out
 }
 
@@ -709,43 +758,47 @@ pub fn enumerate_evn(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) 
     let ends: Vec<[DVec3; 2]> = scene.adjacency.edges.iter().map(|e| [v(e.v[0]), v(e.v[1])]).collect();
     let light = scene.light.vertices();
     let jobs: Vec<u32> = (0..vk.len() as u32).filter(|&i| vk[i as usize]).collect();
-    let per_job: Vec<(u64, Vec<(u32, u32)>)> = jobs
-        .par_iter()
-        .map_init(
-            || (Scratch::default(), Vec::<u32>::new(), Scratch::default()),
-            |(scratch, faces, seen), &vi| {
-                let mut n = 0u64;
-                let mut pairs = Vec::new();
-                for vol in evn_selection_volumes(light, v(vi)) {
-                    faces.clear();
-                    let mut qs = QueryStats::default();
-                    accel.query_volume(&vol, scratch, faces, &mut qs);
-                    n += faces.len() as u64;
-                    seen.begin(ends.len()); // (edges each tested once per query: faces share them)
-                    for &f in faces.iter() {
-                        for e in face_edges(scene, f) {
-                            let [a, b] = ends[e as usize];
-                            let ed = &scene.adjacency.edges[e as usize];
-                            if ek[e as usize]
-                                && !ed.v.contains(&vi)
-                                && seen.first_visit(e)
-                                && segment_may_meet(a, b, &vol)
-                            {
-                                pairs.push((vi, e));
+    // (A chunk of vertices at a time: each pair is formed by its vertex's
+    // queries only, so the chunks' sorted pairs follow one another in order.)
+    for chunk in jobs.chunks(JOB_CHUNK) {
+        let per_job: Vec<(u64, Vec<(u32, u32)>)> = chunk
+            .par_iter()
+            .map_init(
+                || (Scratch::default(), Vec::<u32>::new(), Scratch::default()),
+                |(scratch, faces, seen), &vi| {
+                    let mut n = 0u64;
+                    let mut pairs = Vec::new();
+                    for vol in evn_selection_volumes(light, v(vi)) {
+                        faces.clear();
+                        let mut qs = QueryStats::default();
+                        accel.query_volume(&vol, scratch, faces, &mut qs);
+                        n += faces.len() as u64;
+                        seen.begin(ends.len()); // (edges each tested once per query: faces share them)
+                        for &f in faces.iter() {
+                            for e in face_edges(scene, f) {
+                                let [a, b] = ends[e as usize];
+                                let ed = &scene.adjacency.edges[e as usize];
+                                if ek[e as usize]
+                                    && !ed.v.contains(&vi)
+                                    && seen.first_visit(e)
+                                    && segment_may_meet(a, b, &vol)
+                                {
+                                    pairs.push((vi, e));
+                                }
                             }
                         }
                     }
-                }
-                (n, pairs)
-            },
-        )
-        .collect();
-    let mut pairs = Vec::new();
-    for (n, p) in per_job {
-        out.pyramid_faces += n;
-        pairs.extend(p);
+                    (n, pairs)
+                },
+            )
+            .collect();
+        let mut pairs = Vec::new();
+        for (n, p) in per_job {
+            out.pyramid_faces += n;
+            pairs.extend(p);
+        }
+        finish_evn(scene, &mut pairs, pred, &mut out);
     }
-    finish_evn(scene, &mut pairs, pred, &mut out);
     out
 }
 
@@ -1025,47 +1078,74 @@ pub fn enumerate_eeen(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates)
     }
     let (ends, pyr) = eeen_prefilter(scene, pred, &mut out);
     let jobs: Vec<u32> = (0..ends.len() as u32).filter(|&e| pyr[e as usize].is_some()).collect();
-    let per_job: Vec<(u64, Vec<[u32; 3]>)> = jobs
-        .par_iter()
-        .map_init(
-            || (Scratch::default(), Vec::<u32>::new(), Vec::<u32>::new(), Scratch::default()),
-            |(scratch, faces, cands, seen), &e3| {
-                let vol = pyr[e3 as usize].as_ref().expect("jobs have pyramids");
-                faces.clear();
-                let mut qs = QueryStats::default();
-                accel.query_volume(vol, scratch, faces, &mut qs);
-                cands.clear();
-                seen.begin(ends.len()); // (edges each tested once per query: faces share them)
-                for &f in faces.iter() {
-                    for e in face_edges(scene, f) {
-                        let [a, b] = ends[e as usize];
-                        if e != e3 && pyr[e as usize].is_some() && seen.first_visit(e) && segment_may_meet(a, b, vol) {
-                            cands.push(e);
+    // Whether the query of edge `g` forms the triple of `g` and `x`, `y`.
+    let meets = |x: u32, g: u32| {
+        let [p, q] = ends[x as usize];
+        pyr[g as usize].as_ref().is_some_and(|v| segment_may_meet(p, q, v))
+    };
+    let forms = |g: u32, x: u32, y: u32| meets(x, g) && meets(y, g) && eeen_pair_may_nest(&ends, &pyr, x, y);
+    // (A chunk of queries at a time; each triple is formed only by the
+    // first of its edges whose query forms it.)
+    for chunk in jobs.chunks(JOB_CHUNK) {
+        let per_job: Vec<(u64, Vec<[u32; 3]>)> = chunk
+            .par_iter()
+            .map_init(
+                || (Scratch::default(), Vec::<u32>::new(), Vec::<u32>::new(), Scratch::default()),
+                |(scratch, faces, cands, seen), &e3| {
+                    let vol = pyr[e3 as usize].as_ref().expect("jobs have pyramids");
+                    faces.clear();
+                    let mut qs = QueryStats::default();
+                    accel.query_volume(vol, scratch, faces, &mut qs);
+                    cands.clear();
+                    seen.begin(ends.len()); // (edges each tested once per query: faces share them)
+                    for &f in faces.iter() {
+                        for e in face_edges(scene, f) {
+                            let [a, b] = ends[e as usize];
+                            if e != e3
+                                && pyr[e as usize].is_some()
+                                && seen.first_visit(e)
+                                && segment_may_meet(a, b, vol)
+                            {
+                                cands.push(e);
+                            }
                         }
                     }
-                }
-                cands.sort_unstable();
-                cands.dedup();
-                let mut triples = Vec::new();
-                for (i, &a) in cands.iter().enumerate() {
-                    for &b in &cands[i + 1..] {
-                        if eeen_pair_may_nest(&ends, &pyr, a, b) {
-                            let mut t = [a, b, e3];
-                            t.sort_unstable();
-                            triples.push(t);
+                    cands.sort_unstable();
+                    cands.dedup();
+                    let mut triples = Vec::new();
+                    for (i, &a) in cands.iter().enumerate() {
+                        for &b in &cands[i + 1..] {
+                            if eeen_pair_may_nest(&ends, &pyr, a, b) {
+                                let mut t = [a, b, e3];
+                                t.sort_unstable();
+                                let first = t.iter().copied().find(|&g| {
+                                    let mut o = t.iter().copied().filter(|&x| x != g);
+                                    let (x, y) = (o.next().unwrap_or(g), o.next().unwrap_or(g));
+                                    g == e3 || forms(g, x, y)
+                                });
+                                if first == Some(e3) {
+                                    triples.push(t);
+                                }
+                            }
                         }
                     }
-                }
-                (faces.len() as u64, triples)
-            },
-        )
-        .collect();
-    let mut triples = Vec::new();
-    for (n, t) in per_job {
-        out.pyramid_faces += n;
-        triples.extend(t);
+                    (faces.len() as u64, triples)
+                },
+            )
+            .collect();
+        let mut triples = Vec::new();
+        for (n, t) in per_job {
+            out.pyramid_faces += n;
+            triples.extend(t);
+        }
+        finish_eeen(scene, &mut triples, pred, &mut out);
     }
-    finish_eeen(scene, &mut triples, pred, &mut out);
+    // In triple order, as if every triple had been decided in one sorted pass.
+    out.events.par_sort_by_key(|ev| {
+        let mut t = ev.edges;
+        t.sort_unstable();
+        t
+    });
     out
 }
 
@@ -1107,4 +1187,123 @@ pub fn enumerate_eeen_brute(scene: &Scene, pred: &Predicates, prefilter: bool) -
         .collect();
     finish_eeen(scene, &mut triples, pred, &mut out);
     out
+}
+
+/// A selection query and the faces a perfect structure would return for it
+/// ([`selection_candidates`]).
+#[derive(Clone, Debug)]
+pub struct SelectionCandidates {
+    /// The volume the enumeration sends the structure, bit for bit.
+    pub query: ConvexVolume,
+    /// Ascending: one face holding each edge that the enumeration must find
+    /// through this query to form its events (empty for a query that forms
+    /// none).
+    pub faces: Vec<u32>,
+}
+
+/// For every selection query the enumeration of `class` (EEE, EVn, EEEn)
+/// sends a structure, the fewest faces with which it still forms every event:
+/// per event, one face of each edge the event needs from one query that
+/// finds it (the first, in the enumeration's order, whose floating-point
+/// filters the edge passes). An enumeration through a structure that answers
+/// each query with exactly these faces gives the same events in the same
+/// order as through any other (its reject counts are smaller: it forms fewer
+/// candidates), which bounds what culling can save in the selection.
+/// Empty for VE and EV (they use no structure) and for lights without a
+/// polygon (EVn, EEEn).
+pub fn selection_candidates(scene: &Scene, class: EventClass, pred: &Predicates) -> Vec<SelectionCandidates> {
+    let brute = penumbra_accel::BruteForce::build(&scene.triangle_positions());
+    let v = |i: u32| scene.vertices[i as usize];
+    let ends: Vec<[DVec3; 2]> = scene.adjacency.edges.iter().map(|e| [v(e.v[0]), v(e.v[1])]).collect();
+    let face_of = |e: u32| scene.adjacency.edges[e as usize].faces[0];
+    let done = |mut out: Vec<SelectionCandidates>| {
+        for c in &mut out {
+            c.faces.sort_unstable();
+            c.faces.dedup();
+        }
+        out
+    };
+    match class {
+        EventClass::Ve | EventClass::Ev => Vec::new(),
+        EventClass::Eee => {
+            let lights = scene.light.edges();
+            let ok: Vec<bool> = (0..ends.len()).map(|e| eee_edge_skip(scene, e, pred).is_none()).collect();
+            // Every query, in the enumeration's job order.
+            let jobs: Vec<(u32, u32)> = (0..lights.len() as u32)
+                .flat_map(|li| (0..ok.len() as u32).filter(|&e| ok[e as usize]).map(move |e| (li, e)))
+                .collect();
+            let mut out: Vec<SelectionCandidates> = jobs
+                .iter()
+                .map(|&(li, e)| SelectionCandidates {
+                    query: eee_selection_volume(lights[li as usize], edge_by_position(scene, e), pred),
+                    faces: Vec::new(),
+                })
+                .collect();
+            for ev in enumerate_eee(scene, &brute, pred).events {
+                let [lo, hi] = [ev.edges[0].min(ev.edges[1]), ev.edges[0].max(ev.edges[1])];
+                let found = [(lo, hi), (hi, lo)].into_iter().find_map(|(e1, e2)| {
+                    let j = jobs.binary_search(&(ev.light_edge, e1)).expect("event edges are selectable");
+                    let [a, b] = ends[e2 as usize];
+                    segment_may_meet(a, b, &out[j].query).then_some((j, e2))
+                });
+                let (j, e2) = found.expect("the enumeration found the event through one of its two queries");
+                out[j].faces.push(face_of(e2));
+            }
+            done(out)
+        }
+        EventClass::Evn => {
+            if scene.light.plane().is_none() {
+                return Vec::new();
+            }
+            let (vk, _) = evn_prefilter(scene, pred, &mut Enumeration::default());
+            let light = scene.light.vertices();
+            let jobs: Vec<u32> = (0..vk.len() as u32).filter(|&i| vk[i as usize]).collect();
+            let mut out: Vec<SelectionCandidates> = jobs
+                .iter()
+                .flat_map(|&vi| evn_selection_volumes(light, v(vi)))
+                .map(|query| SelectionCandidates { query, faces: Vec::new() })
+                .collect();
+            for ev in enumerate_evn(scene, &brute, pred).events {
+                let PlanarEvent::Evn(ev) = ev else { unreachable!("EVn enumeration gives EVn events") };
+                let j = jobs.binary_search(&ev.vertex).expect("event vertices are selectable");
+                let [a, b] = ends[ev.edge as usize];
+                let k = (2 * j..2 * j + 2)
+                    .find(|&k| segment_may_meet(a, b, &out[k].query))
+                    .expect("the enumeration found the event through one of the vertex's volumes");
+                out[k].faces.push(face_of(ev.edge));
+            }
+            done(out)
+        }
+        EventClass::Eeen => {
+            if scene.light.plane().is_none() {
+                return Vec::new();
+            }
+            let (ends, pyr) = eeen_prefilter(scene, pred, &mut EeenEnumeration::default());
+            let jobs: Vec<u32> = (0..ends.len() as u32).filter(|&e| pyr[e as usize].is_some()).collect();
+            let mut out: Vec<SelectionCandidates> = jobs
+                .iter()
+                .map(|&e| SelectionCandidates {
+                    query: pyr[e as usize].clone().expect("jobs have pyramids"),
+                    faces: Vec::new(),
+                })
+                .collect();
+            let meets = |x: u32, y: u32| {
+                let [p, q] = ends[x as usize];
+                pyr[y as usize].as_ref().is_some_and(|vol| segment_may_meet(p, q, vol))
+            };
+            for ev in enumerate_eeen(scene, &brute, pred).events {
+                let mut t = ev.edges;
+                t.sort_unstable();
+                let [a, b, c] = t;
+                // (The same three ways the enumeration may find the triple.)
+                let (f, m, n) = [(c, a, b), (b, a, c), (a, b, c)]
+                    .into_iter()
+                    .find(|&(f, m, n)| meets(m, f) && meets(n, f) && eeen_pair_may_nest(&ends, &pyr, m, n))
+                    .expect("the enumeration found the event through one of its edges' pyramids");
+                let j = jobs.binary_search(&f).expect("event edges are selectable");
+                out[j].faces.extend([face_of(m), face_of(n)]);
+            }
+            done(out)
+        }
+    }
 }

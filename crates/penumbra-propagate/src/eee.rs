@@ -27,12 +27,12 @@ use crate::{Config, Curve, Generators, Progress};
 use glam::DVec3;
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
 use penumbra_events::{
-    EeeEvent, EeenEvent, EventClass, SkipReason, edge_by_position, edge_wings, eee_input, eee_selection_volume,
-    eeen_input, eeen_selection_volume, enumerate_eee, enumerate_eeen,
+    EeeEvent, EeenEvent, EventClass, SelectionCandidates, SkipReason, edge_by_position, edge_wings, eee_input,
+    eee_selection_volume, eeen_input, eeen_selection_volume, enumerate_eee, enumerate_eeen, selection_candidates,
 };
 use penumbra_geom::contact::{FanLines, FanRegions, LineBalls, PointFan, QuadricLines, RangePolys};
 use penumbra_geom::eee::{FanPlane, shaft_planes, tetrahedron_planes};
-use penumbra_geom::eeen::beyond_planes;
+use penumbra_geom::eeen::{beyond_planes, hull_planes};
 use penumbra_geom::{EeeInterval, FacePlane, Hit, Plane, Predicates, PreparedPlane, Quadric, Sign, TriangleEdges};
 use penumbra_scene::{Receivers, Scene};
 use rayon::prelude::*;
@@ -77,7 +77,7 @@ pub(crate) fn run_eee(
     cfg: &Config,
     progress: Option<&(dyn Fn(Progress) + Sync)>,
 ) -> (ClassStats, Vec<Curve>) {
-    let en = enumerate_eee(scene, accel, pred);
+    let mut en = enumerate_eee(scene, accel, pred);
     let st = ClassStats {
         events: en.events.len() as u64,
         pyramid_faces: Some(en.pyramid_faces),
@@ -86,10 +86,16 @@ pub(crate) fn run_eee(
     };
     let faces = FaceTable::new(scene, faces_away);
     // Occluder tetrahedra by (light edge, farther scene edge).
-    let keys = en.events.iter().flat_map(|ev| eee_far_edges(ev).map(move |e| (ev.light_edge, e))).collect();
+    let mut keys: Vec<(u32, u32)> =
+        en.events.iter().flat_map(|ev| eee_far_edges(ev).map(move |e| (ev.light_edge, e))).collect();
+    keys.par_sort_unstable();
+    keys.dedup();
     // (The same tetrahedra as the enumeration's selection queries, whose
-    // faces it kept.)
-    let sel = &en.selections;
+    // faces it kept: only those of far edges are kept on, the rest freed
+    // before the cache is built.)
+    let mut sel = std::mem::take(&mut en.selections);
+    sel.retain(|(k, _)| keys.binary_search(k).is_ok());
+    sel.shrink_to_fit();
     let known = |k: (u32, u32)| sel.binary_search_by_key(&k, |(key, _)| *key).ok().map(|i| &sel[i].1[..]);
     let occ = occluder_cache(
         keys,
@@ -97,6 +103,7 @@ pub(crate) fn run_eee(
         |(li, e)| eee_selection_volume(scene.light.edges()[li as usize], edge_by_position(scene, e), pred),
         known,
     );
+    drop(sel);
     let ctx = QuadricRun { scene, accel, pred, faces: &faces, cfg };
     run_events(EventClass::Eee, st, &en.skipped, &en.events, cfg, progress, |ev, i, buf| {
         propagate_eee_one(&ctx, &occ, i, ev, buf)
@@ -269,10 +276,7 @@ fn propagate_eeen_one(
     let wings = ev.edges.map(|e| edge_wings(scene, e));
     let inp = eeen_input(scene, ev.edges, &wings);
     let light = scene.light.vertices();
-    let mut shaft = Vec::new();
-    for e in ev.edges {
-        shaft.extend_from_slice(beyond.get(e));
-    }
+    let shaft = eeen_shaft(ev, |e| beyond.get(e).as_slice());
     // Quadric numbering of the far edge: 0, 1 = edges[1], edges[2]; 2 = edges[0].
     let occluders = occluder_volumes(&ev.surface.intervals, 3, |far| occ.get((0, ev.edges[(far + 1) % 3])));
     let surface = Surface {
@@ -284,7 +288,7 @@ fn propagate_eeen_one(
             Some(fan) => Quadric::eeen_fan(&inp, fan.apex),
         },
         intervals: ev.surface.intervals.clone(),
-        shaft: ConvexVolume { planes: shaft },
+        shaft,
         occluders,
         edges: ev.edges.to_vec(),
         edge_ends: inp.edges.to_vec(),
@@ -341,9 +345,7 @@ fn propagate_eee_one(
     let inp = eee_input(scene, ev.light_edge, ev.edges, &wings);
     // Receivers in the shaft beyond both edges; occluders in the tetrahedron
     // of the light edge and the farther edge.
-    let mut shaft = Vec::with_capacity(8);
-    shaft_planes(inp.light_edge, inp.edges[0], pred, &mut shaft);
-    shaft_planes(inp.light_edge, inp.edges[1], pred, &mut shaft);
+    let shaft = eee_shaft(scene, ev, pred);
     let tetrahedron = |far: usize| occ.get((ev.light_edge, ev.edges[far]));
     let (quad, occluders, intervals) = match ev.surface.fan {
         None => {
@@ -365,7 +367,7 @@ fn propagate_eee_one(
         generators: Generators::Eee { light_edge: ev.light_edge, edges: ev.edges },
         quad,
         intervals,
-        shaft: ConvexVolume { planes: shaft },
+        shaft,
         occluders,
         edges: ev.edges.to_vec(),
         edge_ends: inp.edges.to_vec(),
@@ -381,6 +383,125 @@ fn propagate_eee_one(
             .map(|kind| FanLines::EeePoint { inp, kind }),
     };
     propagate_surface(ctx, &surface, buf)
+}
+
+/// The receiver shaft of an EEE event: beyond both scene edges, seen from
+/// the light edge (the volume [`run_eee`] queries for it).
+fn eee_shaft(scene: &Scene, ev: &EeeEvent, pred: &Predicates) -> ConvexVolume {
+    let q = scene.light.edges()[ev.light_edge as usize];
+    let mut planes = Vec::with_capacity(8);
+    for e in ev.edges {
+        shaft_planes(q, edge_by_position(scene, e), pred, &mut planes);
+    }
+    ConvexVolume { planes }
+}
+
+/// The receiver shaft of an EEEn event: beyond each of its three edges
+/// (`beyond`: an edge's [`beyond_planes`]).
+fn eeen_shaft<B: AsRef<[Plane]>>(ev: &EeenEvent, beyond: impl Fn(u32) -> B) -> ConvexVolume {
+    let mut planes = Vec::new();
+    for e in ev.edges {
+        planes.extend_from_slice(beyond(e).as_ref());
+    }
+    ConvexVolume { planes }
+}
+
+/// The volume queries [`run_eee`] / [`run_eeen`] send a structure, each with
+/// the faces a perfect structure would return: the selection's
+/// ([`selection_candidates`]); each event's shaft with the faces its surface
+/// meets beyond its far edge (`met`: the class's [`ClassStats::faces_met`],
+/// from a run over the scene with any structure), its receivers; and each
+/// occluder volume (for EEE the selection tetrahedron of the light edge and
+/// the far edge, whose answer the run reuses) with the faces the driver's own
+/// occluder filter keeps (no plane of the volume has them wholly outside)
+/// that a refined structure's clip of the triangle to the volume keeps too:
+/// which of them block a critical line is found only by the visibility
+/// search, so no structure can know fewer for that volume. The driver
+/// through these gives the same events, curves and faces met as through any
+/// structure.
+pub(crate) fn volume_candidates(
+    scene: &Scene,
+    class: EventClass,
+    pred: &Predicates,
+    met: &ClassStats,
+) -> Result<Vec<SelectionCandidates>, crate::PropagateError> {
+    let mut out = selection_candidates(scene, class, pred);
+    let n = scene.triangles.len() as u32;
+    let brute = penumbra_accel::BruteForce::build(&scene.triangle_positions());
+    let mut per_event = |events: usize, shaft: &dyn Fn(usize) -> ConvexVolume| {
+        if met.events != events as u64
+            || met.faces_met.len() as u64 != met.faces_intersected
+            || met.faces_met.iter().any(|&(e, f)| e as usize >= events || f >= n)
+        {
+            return Err(crate::PropagateError::FacesNotRecorded(class));
+        }
+        let mut faces = vec![Vec::new(); events];
+        for &(e, f) in &met.faces_met {
+            faces[e as usize].push(f);
+        }
+        out.extend(faces.into_iter().enumerate().map(|(i, mut faces)| {
+            faces.sort_unstable();
+            faces.dedup();
+            SelectionCandidates { query: shaft(i), faces }
+        }));
+        Ok(())
+    };
+    let tris = scene.triangle_positions();
+    let eps = penumbra_accel::util::margin(&penumbra_accel::util::Aabb::of_triangles(&tris));
+    let occluders = |volumes: Vec<ConvexVolume>| -> Vec<SelectionCandidates> {
+        volumes
+            .into_par_iter()
+            .map(|query| {
+                let faces = (0..n)
+                    .filter(|&f| {
+                        let t = &tris[f as usize];
+                        !outside_volume(t, &query.planes)
+                            && penumbra_accel::util::triangle_may_touch_volume(t, &query, eps)
+                    })
+                    .collect();
+                SelectionCandidates { query, faces }
+            })
+            .collect()
+    };
+    match class {
+        EventClass::Eee => {
+            let en = enumerate_eee(scene, &brute, pred);
+            per_event(en.events.len(), &|i| eee_shaft(scene, &en.events[i], pred))?;
+            let mut keys: Vec<(u32, u32)> =
+                en.events.iter().flat_map(|ev| eee_far_edges(ev).map(move |e| (ev.light_edge, e))).collect();
+            keys.sort_unstable();
+            keys.dedup();
+            let lights = scene.light.edges();
+            out.extend(occluders(
+                keys.into_iter()
+                    .map(|(li, e)| eee_selection_volume(lights[li as usize], edge_by_position(scene, e), pred))
+                    .collect(),
+            ));
+        }
+        EventClass::Eeen => {
+            let en = enumerate_eeen(scene, &brute, pred);
+            let light = scene.light.vertices();
+            let beyond = |e: u32| {
+                let mut v = Vec::new();
+                beyond_planes(light, edge_by_position(scene, e), pred, &mut v);
+                v
+            };
+            per_event(en.events.len(), &|i| eeen_shaft(&en.events[i], beyond))?;
+            let mut far: Vec<u32> = en
+                .events
+                .iter()
+                .flat_map(|ev| far_indices(&ev.surface.intervals, 3).map(|k| ev.edges[(k + 1) % 3]))
+                .collect();
+            far.sort_unstable();
+            far.dedup();
+            out.extend(occluders(
+                far.into_iter().map(|e| eeen_selection_volume(light, edge_by_position(scene, e), pred)).collect(),
+            ));
+        }
+        // (EVn's propagation is by wedges: [`crate::exact_candidates`].)
+        EventClass::Ve | EventClass::Ev | EventClass::Evn => {}
+    }
+    Ok(out)
 }
 
 /// Per far-edge index `0..n`, the occluder volume `make(far)` when some
@@ -535,7 +656,14 @@ fn interval_volumes(sf: &Surface, ta: f64, tb: f64, far: usize, pred: &Predicate
         Some(light) => {
             let mut beyond = Vec::new();
             beyond_planes(light, f, pred, &mut beyond);
-            Some([eeen_selection_volume(light, f, pred).planes, beyond])
+            let mut near = eeen_selection_volume(light, f, pred).planes;
+            // (Each volume within the light's and within the one of the
+            // interval's light hits: planes of both bound it.)
+            if let Some(hits) = light_hits(sf, ta, tb, far, f) {
+                near.extend(hull_planes(&[hits[0], hits[1], hits[2], hits[3], f[0], f[1]], pred));
+                beyond_planes(&hits, f, pred, &mut beyond);
+            }
+            Some([near, beyond])
         }
         None => {
             let l = [q.light_point(ta), q.light_point(tb)];
@@ -547,6 +675,46 @@ fn interval_volumes(sf: &Surface, ta: f64, tb: f64, far: usize, pred: &Predicate
             Some([tetrahedron_planes([l[0], l[1], f[0], f[1]], pred), beyond])
         }
     }
+}
+
+/// EEEn: four points of the light plane whose hull holds where the lines of
+/// `[ta, tb]` (far edge `far`, far sub-segment `f`) start. A line of the
+/// interval passes through `f` and through the sub-segment `o` of another
+/// edge (each edge's hit is monotone in `t`), so it meets the light plane
+/// where the line from a point of `f` through a point of `o` does; while
+/// every such line reaches the plane on the light's side of `o` (the signed
+/// height falls from `f` to `o`: bilinear in the two points, so its sign at
+/// the four pairs of endpoints holds throughout), those hits fill the hull
+/// of the four endpoint pairs' hits (a central projection keeps segments).
+/// Of the two other edges the one giving the smaller hull; `None` when
+/// neither qualifies (then only the hull of the light bounds them).
+fn light_hits(sf: &Surface, ta: f64, tb: f64, far: usize, f: [DVec3; 2]) -> Option<[DVec3; 4]> {
+    let q = &sf.quad;
+    let lp = sf.light.and_then(|l| Plane::spanning(l[0], l[1], l[2]))?;
+    (0..3)
+        .filter(|&k| k != far)
+        .filter_map(|k| {
+            let o = [q.edge_point(k, ta), q.edge_point(k, tb)];
+            let mut hits = [DVec3::ZERO; 4];
+            for (i, (a, b)) in [(f[0], o[0]), (f[0], o[1]), (f[1], o[0]), (f[1], o[1])].into_iter().enumerate() {
+                let (ha, hb) = (lp.distance(a), lp.distance(b));
+                // (Towards the plane from `a` through `b`, strictly.)
+                if !(ha.abs() > hb.abs() && ha * hb > 0.0) {
+                    return None;
+                }
+                let p = a + (b - a) * (ha / (ha - hb));
+                if !p.is_finite() {
+                    return None;
+                }
+                hits[i] = p;
+            }
+            Some(hits)
+        })
+        .min_by(|a, b| {
+            let spread =
+                |h: &[DVec3; 4]| (0..4).flat_map(|i| (0..4).map(move |j| h[i].distance(h[j]))).fold(0.0, f64::max);
+            spread(a).total_cmp(&spread(b))
+        })
 }
 
 /// Whether a triangle lies strictly outside one of the planes (so outside

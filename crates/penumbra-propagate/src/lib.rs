@@ -44,6 +44,11 @@ pub enum PropagateError {
     /// [`exact_candidates`] of a class without planar wedges.
     #[error("{0:?} events are not planar wedges: exact candidates are for VE, EV and EVn")]
     NotPlanar(EventClass),
+    /// [`exact_volume_candidates`] without the faces each event met: the
+    /// statistics are not from a run of this class over this scene with
+    /// [`Config::record_faces`].
+    #[error("{0:?}: the faces met by each event were not recorded (run the class over this scene with record_faces)")]
+    FacesNotRecorded(EventClass),
     /// The structure was built over a different triangle list.
     #[error("the acceleration structure holds {accel} faces, the scene {scene}: build it over the scene's triangles")]
     AccelFaces {
@@ -226,8 +231,11 @@ impl serde::Serialize for Curve {
 
 /// Progress notifications for long runs.
 #[derive(Clone, Copy, Debug)]
+#[non_exhaustive]
 pub enum Progress {
-    /// A class starts with this many events.
+    /// A class's enumeration starts.
+    Enumerate(EventClass),
+    /// A class's propagation starts with this many events.
     Start(EventClass, u64),
     /// One more event of the current class is done.
     Tick,
@@ -439,6 +447,9 @@ fn run_light(
     pool.install(|| {
         for class in classes {
             let t0 = Instant::now();
+            if let Some(p) = progress {
+                p(Progress::Enumerate(class));
+            }
             if class == EventClass::Eee || class == EventClass::Eeen {
                 let run = if class == EventClass::Eee { eee::run_eee } else { eee::run_eeen };
                 let (mut st, c) = run(scene, accel, pred, &faces_away, cfg, progress);
@@ -644,14 +655,19 @@ pub struct ExactCandidates {
     pub query: WedgeQuery,
     /// The faces whose exact cut with the event's wedge is not empty: they
     /// intersect the surface or give a near, back or far trace (an occluder
-    /// or a receiver). Ascending; without the faces adjacent to the feature
-    /// that [`inert_faces`] rules out.
+    /// or a receiver), and that may touch the query's regions. Ascending;
+    /// without the faces adjacent to the feature that [`inert_faces`] rules
+    /// out.
     pub faces: Vec<u32>,
 }
 
 /// For every event of a planar class (VE, EV, EVn), in enumeration order, the
 /// faces a perfect structure would return: those [`run`]'s exact test does
-/// not discard (see [`ExactCandidates::faces`]), found by testing every face.
+/// not discard (see [`ExactCandidates::faces`]), found by testing every face,
+/// among those that may touch the query's regions (the floating-point test of
+/// a refined structure: what the query asks for; a cut outside it, such as an
+/// EVn wedge's trace between the light and its nearer feature, is not the
+/// query's business and changes no result).
 /// A structure returning fewer for some query would change the result; one
 /// returning exactly these costs nothing beyond the exact test and the
 /// visibility sweep, which bounds what any structure can gain over brute
@@ -671,6 +687,8 @@ pub fn exact_candidates(
         }
         EventClass::Eee | EventClass::Eeen => return Err(PropagateError::NotPlanar(class)),
     };
+    let tris = scene.triangle_positions();
+    let eps = penumbra_accel::util::margin(&penumbra_accel::util::Aabb::of_triangles(&tris));
     Ok(en
         .events
         .par_iter()
@@ -679,6 +697,7 @@ pub fn exact_candidates(
             let inert = inert_faces(scene, ev, &wedge, pred);
             let faces = (0..scene.triangles.len() as u32)
                 .filter(|f| inert.binary_search(f).is_err())
+                .filter(|&f| penumbra_accel::util::triangle_may_touch_wedge(&tris[f as usize], &query, eps))
                 .filter(|&f| {
                     let cut = wedge.cut_triangle_near(scene.triangle(f), pred);
                     cut.intersects || cut.near.is_some() || cut.back.is_some() || cut.far_pending.is_some()
@@ -687,6 +706,26 @@ pub fn exact_candidates(
             ExactCandidates { query, faces }
         })
         .collect())
+}
+
+/// For the classes that query volumes (EEE, EVn, EEEn), every volume query
+/// [`run`] sends a structure with the faces a perfect structure would
+/// return for it: the selection's queries with one face of each edge an
+/// event needs ([`penumbra_events::selection_candidates`]), and for EEE and
+/// EEEn each event's shaft with the faces its surface meets (`met`: the
+/// class's statistics from a run over this scene with
+/// [`Config::record_faces`], through any structure — they all agree), the
+/// occluder volumes with none (an occluder of a critical line meets the
+/// surface). With [`exact_candidates`] (EVn's wedges) this is the whole
+/// answer of a structure whose culling is perfect; `cargo xtask compare`
+/// runs the driver through it. Empty for VE and EV.
+pub fn exact_volume_candidates(
+    scene: &Scene,
+    class: EventClass,
+    pred: &Predicates,
+    met: &ClassStats,
+) -> Result<Vec<penumbra_events::SelectionCandidates>, PropagateError> {
+    eee::volume_candidates(scene, class, pred, met)
 }
 
 /// The faces adjacent to an event's generating scene feature whose only
