@@ -647,19 +647,38 @@ fn regulus_meets(
 /// edge between those at `ta` and `tb` (EEE), at the fan's apex, or in the
 /// light polygon (EEEn). `None` when an end is not finite.
 fn interval_volumes(sf: &Surface, ta: f64, tb: f64, far: usize, pred: &Predicates) -> Option<[Vec<Plane>; 2]> {
-    let q = &sf.quad;
+    volumes_of(&sf.quad, sf.light, ta, tb, far, pred, 0.0)
+}
+
+/// [`interval_volumes`] of the quadric `q` (with EEEn's light polygon), the
+/// light hits' hull drawn towards its centre by the fraction `shrink` (0:
+/// the real volumes; positive only in the test that shows a smaller volume
+/// loses lines).
+fn volumes_of(
+    q: &Quadric,
+    light: Option<&[DVec3]>,
+    ta: f64,
+    tb: f64,
+    far: usize,
+    pred: &Predicates,
+    shrink: f64,
+) -> Option<[Vec<Plane>; 2]> {
     let f = [q.edge_point(far, ta), q.edge_point(far, tb)];
     if !f.iter().all(|p| p.is_finite()) {
         return None;
     }
-    match &sf.light {
+    match light {
         Some(light) => {
             let mut beyond = Vec::new();
             beyond_planes(light, f, pred, &mut beyond);
             let mut near = eeen_selection_volume(light, f, pred).planes;
             // (Each volume within the light's and within the one of the
             // interval's light hits: planes of both bound it.)
-            if let Some(hits) = light_hits(sf, ta, tb, far, f) {
+            if let Some(mut hits) = light_hits(q, light, ta, tb, far, f) {
+                let c = (hits[0] + hits[1] + hits[2] + hits[3]) / 4.0;
+                for h in &mut hits {
+                    *h += (c - *h) * shrink;
+                }
                 near.extend(hull_planes(&[hits[0], hits[1], hits[2], hits[3], f[0], f[1]], pred));
                 beyond_planes(&hits, f, pred, &mut beyond);
             }
@@ -688,21 +707,27 @@ fn interval_volumes(sf: &Surface, ta: f64, tb: f64, far: usize, pred: &Predicate
 /// of the four endpoint pairs' hits (a central projection keeps segments).
 /// Of the two other edges the one giving the smaller hull; `None` when
 /// neither qualifies (then only the hull of the light bounds them).
-fn light_hits(sf: &Surface, ta: f64, tb: f64, far: usize, f: [DVec3; 2]) -> Option<[DVec3; 4]> {
-    let q = &sf.quad;
-    let lp = sf.light.and_then(|l| Plane::spanning(l[0], l[1], l[2]))?;
+fn light_hits(q: &Quadric, light: &[DVec3], ta: f64, tb: f64, far: usize, f: [DVec3; 2]) -> Option<[DVec3; 4]> {
+    let lp = Plane::spanning(light[0], light[1], light[2])?;
     (0..3)
         .filter(|&k| k != far)
         .filter_map(|k| {
             let o = [q.edge_point(k, ta), q.edge_point(k, tb)];
+            let scale = f.iter().chain(&o).fold(1.0f64, |m, x| m.max(x.abs().max_element()));
             let mut hits = [DVec3::ZERO; 4];
             for (i, (a, b)) in [(f[0], o[0]), (f[0], o[1]), (f[1], o[0]), (f[1], o[1])].into_iter().enumerate() {
                 let (ha, hb) = (lp.distance(a), lp.distance(b));
-                // (Towards the plane from `a` through `b`, strictly.)
-                if !(ha.abs() > hb.abs() && ha * hb > 0.0) {
+                // Towards the plane from `a` through `b`, strictly, from
+                // points well apart and reaching it within a thousand times
+                // their distance: the projection's rounding (about 1e-16 ×
+                // scale × reach / distance) then stays well inside the hull's
+                // margin of 1e-9 × scale. (A fan's apex is the far "edge" and
+                // lies on the fan's other edge: no projection from there.)
+                let reach = ha / (ha - hb);
+                if !(ha.abs() > hb.abs() && ha * hb > 0.0 && a.distance(b) > 1e-3 * scale && reach < 1e3) {
                     return None;
                 }
-                let p = a + (b - a) * (ha / (ha - hb));
+                let p = a + (b - a) * reach;
                 if !p.is_finite() {
                     return None;
                 }
@@ -1354,5 +1379,68 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
             self.out.faces = self.intersected;
         }
         self.out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use penumbra_accel::BruteForce;
+    use penumbra_geom::Mode;
+
+    /// Points of the critical lines of every EEEn interval wide enough to be
+    /// culled: sampled between the light and the far edge (they must lie in
+    /// the occluder volume) and beyond it (in the receiver volume), on the
+    /// committed scenes with polygon lights. With the light hits' hull drawn
+    /// in by a tenth, some sampled point falls outside: the test sees a
+    /// volume that is too small.
+    #[test]
+    fn eeen_interval_volumes_hold_their_lines_and_a_shrunk_one_does_not() {
+        let pred = Predicates::new(Mode::Fast);
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let mut checked = 0usize;
+        let mut lost_when_shrunk = 0usize;
+        for name in ["general", "interior", "cornell_box"] {
+            let scene = penumbra_scene::load(&root.join(format!("scenes/{name}.toml"))).unwrap();
+            let light = scene.light.vertices();
+            let en = enumerate_eeen(&scene, &BruteForce::build(&scene.triangle_positions()), &pred);
+            for ev in &en.events {
+                let wings = ev.edges.map(|e| edge_wings(&scene, e));
+                let inp = eeen_input(&scene, ev.edges, &wings);
+                let quad = match &ev.surface.fan {
+                    None => Quadric::eeen(&inp),
+                    Some(fan) => Quadric::eeen_fan(&inp, fan.apex),
+                };
+                for iv in &ev.surface.intervals {
+                    let [ta, tb] = iv.t;
+                    if tb - ta < CULL_MIN_WIDTH {
+                        continue;
+                    }
+                    let outside = |planes: &[Plane], x: DVec3| planes.iter().any(|p| p.distance(x) > 0.0);
+                    let lost = |shrink: f64| {
+                        let [near, beyond] = volumes_of(&quad, Some(light), ta, tb, iv.far, &pred, shrink)?;
+                        let mut lost = 0;
+                        for i in 0..=8 {
+                            let t = ta + (tb - ta) * i as f64 / 8.0;
+                            let (q, d) = quad.line_at(t, iv.far);
+                            for s in [0.01, 0.25, 0.5, 0.75, 0.99] {
+                                lost += usize::from(outside(&near, q + s * d));
+                            }
+                            for s in [1.01, 1.5, 3.0] {
+                                lost += usize::from(outside(&beyond, q + s * d));
+                            }
+                        }
+                        Some(lost)
+                    };
+                    if let Some(l) = lost(0.0) {
+                        assert_eq!(l, 0, "{name}: event {:?}, interval {ta}..{tb}: {l} points outside", ev.edges);
+                        checked += 1;
+                        lost_when_shrunk += lost(0.1).unwrap_or(0);
+                    }
+                }
+            }
+        }
+        assert!(checked > 1000, "{checked} intervals checked");
+        assert!(lost_when_shrunk > 0, "a hull drawn in by a tenth lost no sampled point of {checked} intervals");
     }
 }
