@@ -189,29 +189,40 @@ mod tests {
     /// query, and tests no more faces than the tightest structure.
     #[test]
     fn recorded_candidates_give_brute_forces_result() {
+        for name in ["cornell_box", "general", "tetra"] {
+            recorded_candidates_of(name, &EventClass::ALL);
+        }
+        // (The interior's selection forms EEEn triples through queries of
+        // every rank: the one that must receive the faces matters there.)
+        recorded_candidates_of("interior", &[EventClass::Evn, EventClass::Eeen]);
+    }
+
+    fn recorded_candidates_of(name: &str, classes: &[EventClass]) {
         use penumbra::propagate::exact_volume_candidates;
-        let scene = penumbra::scene::load(&crate::root().join("scenes/cornell_box.toml")).unwrap();
+        let scene = penumbra::scene::load(&crate::root().join(format!("scenes/{name}.toml"))).unwrap();
         let pred = penumbra::geom::Predicates::new(penumbra::geom::Mode::Fast);
-        let cfg = Config { classes: ClassSpec::List(EventClass::ALL.to_vec()), threads: Some(2), ..Config::default() };
+        let cfg = Config { classes: ClassSpec::List(classes.to_vec()), threads: Some(2), ..Config::default() };
         let (brute, _) = penumbra_cli::build_accel("brute", &scene).unwrap();
         let b = run(&scene, brute.as_ref(), &Config { record_faces: true, ..cfg.clone() }, None).unwrap();
         let wedges: Vec<ExactCandidates> = [EventClass::Ve, EventClass::Ev, EventClass::Evn]
             .iter()
+            .filter(|c| classes.contains(c))
             .flat_map(|&c| exact_candidates(&scene, c, &pred).unwrap())
             .collect();
         assert!(wedges.iter().any(|c| !c.faces.is_empty()));
         let volumes: Vec<SelectionCandidates> = [EventClass::Eee, EventClass::Evn, EventClass::Eeen]
             .iter()
+            .filter(|c| classes.contains(c))
             .flat_map(|&c| exact_volume_candidates(&scene, c, &pred, b.class(c).unwrap()).unwrap())
             .collect();
         let perfect = Recorded::new(scene.triangles.len() as u32, wedges, volumes);
         let (tight, _) = penumbra_cli::build_accel("kdop:k=6,refine=1", &scene).unwrap();
         let [p, t] = [&perfect as &dyn Accelerator, tight.as_ref()].map(|a| run(&scene, a, &cfg, None).unwrap());
-        assert_eq!(perfect.take_misses(), 0);
-        assert_eq!(invariant_counts(&p), invariant_counts(&b));
-        assert_eq!(p.curves, b.curves);
+        assert_eq!(perfect.take_misses(), 0, "{name}");
+        assert_eq!(invariant_counts(&p), invariant_counts(&b), "{name}");
+        assert!(p.curves == b.curves, "{name}");
         for ((c, ps), (_, ts)) in p.classes.iter().zip(&t.classes) {
-            assert!(ps.faces_tested <= ts.faces_tested, "{c:?}: {} > {}", ps.faces_tested, ts.faces_tested);
+            assert!(ps.faces_tested <= ts.faces_tested, "{name} {c:?}: {} > {}", ps.faces_tested, ts.faces_tested);
             assert!(ps.faces_tested >= ps.faces_intersected, "{c:?}");
             if let (Some(pp), Some(tp)) = (ps.pyramid_faces, ts.pyramid_faces) {
                 assert!(pp <= tp, "{c:?}: selection {pp} > {tp}");
@@ -221,6 +232,9 @@ mod tests {
             exact_candidates(&scene, EventClass::Eee, &pred),
             Err(penumbra::propagate::PropagateError::NotPlanar(EventClass::Eee))
         ));
+        if !classes.contains(&EventClass::Eee) {
+            return;
+        }
         // Faces met that were not recorded are refused, not read as none.
         let unrecorded = run(&scene, brute.as_ref(), &cfg, None).unwrap();
         assert!(matches!(

@@ -1295,8 +1295,9 @@ pub fn selection_candidates(scene: &Scene, class: EventClass, pred: &Predicates)
                 let mut t = ev.edges;
                 t.sort_unstable();
                 let [a, b, c] = t;
-                // (The same three ways the enumeration may find the triple.)
-                let (f, m, n) = [(c, a, b), (b, a, c), (a, b, c)]
+                // (The enumeration forms the triple by the first of its
+                // edges, in index order, whose query forms it.)
+                let (f, m, n) = [(a, b, c), (b, a, c), (c, a, b)]
                     .into_iter()
                     .find(|&(f, m, n)| meets(m, f) && meets(n, f) && eeen_pair_may_nest(&ends, &pyr, m, n))
                     .expect("the enumeration found the event through one of its edges' pyramids");
