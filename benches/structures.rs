@@ -1,6 +1,6 @@
 //! VE + EV on the generated interior through every structure of `--accel all`
-//! (table 2 of the paper), and all five classes through the default structure
-//! (one thread). Deterministic counters (tested faces)
+//! (table 2 of the paper), all five classes through the default structure
+//! (one thread), and each class alone through it (one thread). Deterministic counters (tested faces)
 //! are printed next to the times. Run: `cargo bench --bench structures`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -48,6 +48,18 @@ fn bench(c: &mut Criterion) {
     g.bench_function(penumbra::structures::DEFAULT, |b| {
         b.iter(|| black_box(run(&scene, a.as_ref(), &all, None).unwrap()))
     });
+    g.finish();
+
+    // Each class alone, one thread, the default structure.
+    let mut g = c.benchmark_group("per_class_interior_1thread");
+    g.sample_size(10);
+    for class in EventClass::ALL {
+        let one = cfg(ClassSpec::List(vec![class]));
+        let r = run(&scene, a.as_ref(), &one, None).unwrap();
+        let s = r.class(class).expect("the class ran");
+        eprintln!("{}: tested {}, intersected {}", class.name(), s.faces_tested, s.faces_intersected);
+        g.bench_function(class.name(), |b| b.iter(|| black_box(run(&scene, a.as_ref(), &one, None).unwrap())));
+    }
     g.finish();
 }
 

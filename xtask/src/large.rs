@@ -297,3 +297,55 @@ pub fn markdown(scenes: &[SceneRun], scaling: &[SceneRun]) -> String {
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn class(name: &str, n: u64, seconds: f64, peak: u64) -> ClassRun {
+        ClassRun {
+            class: name.into(),
+            events: n,
+            curves: n / 2,
+            faces_tested: 3 * n,
+            faces_intersected: n,
+            enumerate_seconds: seconds / 4.0,
+            propagate_seconds: 3.0 * seconds / 4.0,
+            peak_memory: Some(peak),
+        }
+    }
+
+    /// The report states the targets, each scene's classes with their
+    /// efficiency, and slopes fitted to the mirrored runs (here built to be
+    /// exactly 1 for time and 2 for memory).
+    #[test]
+    fn the_report_gives_targets_efficiencies_and_fitted_slopes() {
+        let scene = SceneRun {
+            scene: "building".into(),
+            triangles: 1000,
+            threads: 2,
+            build_seconds: 0.1,
+            classes: vec![class("VE", 10, 2.0, 1 << 30), class("EV", 10, 1.0, 1 << 29)],
+            one_thread: vec![class("VE", 10, 3.6, 1 << 30)],
+        };
+        let scaling: Vec<SceneRun> = (0..4)
+            .map(|i| {
+                let k = 1u64 << i;
+                SceneRun {
+                    scene: format!("interior x{k}"),
+                    triangles: 1000 * k as usize,
+                    threads: 2,
+                    build_seconds: 0.0,
+                    classes: vec![class("VE", 10 * k, 0.5 * k as f64, (1u64 << 20) * k * k)],
+                    one_thread: Vec::new(),
+                }
+            })
+            .collect();
+        let md = markdown(&[scene], &scaling);
+        assert!(md.contains(TARGETS), "{md}");
+        assert!(md.contains("| VE | 10 | 5 | 3.00 | 0.50 | 1.50 | 2.00 | 1.00 GiB | 3.60 | 90 % |"), "{md}");
+        assert!(md.contains("| EV | 10 | 5 | 3.00 | 0.25 | 0.75 | 1.00 | 512.0 MiB | - | - |"), "{md}");
+        assert!(md.contains("VE + EV 3.0 s; all classes 3.0 s; peak memory 1.00 GiB."), "{md}");
+        assert!(md.contains("VE + EV time 1.00, all classes' time 1.00, peak memory 2.00"), "{md}");
+    }
+}

@@ -647,21 +647,76 @@ fn regulus_meets(
 /// edge between those at `ta` and `tb` (EEE), at the fan's apex, or in the
 /// light polygon (EEEn). `None` when an end is not finite.
 fn interval_volumes(sf: &Surface, ta: f64, tb: f64, far: usize, pred: &Predicates) -> Option<[Vec<Plane>; 2]> {
-    volumes_of(&sf.quad, sf.light, ta, tb, far, pred, 0.0)
+    let fan = match (sf.class, sf.fan_plane) {
+        (EventClass::Eee, Some(FanPlane::Points(p))) => Some(p),
+        _ => None,
+    };
+    SurfaceLines { quad: &sf.quad, light: sf.light, fan }.volumes(ta, tb, far, pred, 0.0)
 }
 
-/// [`interval_volumes`] of the quadric `q` (with EEEn's light polygon), the
-/// light hits' hull drawn towards its centre by the fraction `shrink` (0:
-/// the real volumes; positive only in the test that shows a smaller volume
-/// loses lines).
+/// What [`interval_volumes`] needs of a surface: its quadric, EEEn's light
+/// polygon, an EEE fan's plane (three input points).
+struct SurfaceLines<'a> {
+    quad: &'a Quadric,
+    light: Option<&'a [DVec3]>,
+    fan: Option<[DVec3; 3]>,
+}
+
+/// An EEE fan's volumes over an interval: its lines run from the apex `y`
+/// (on the light edge) through the far edge's points between `f[0]` and
+/// `f[1]`, in the plane of the input points `plane`. Occluders lie in the
+/// triangle `y f0 f1`, receivers in the sector beyond `f0 f1`; both in a
+/// slab about the plane. Each plane is built in floating point from points
+/// well apart (else `None`: no cull), so its tilt from rounding (below
+/// 1e-12 of the scene's scale) stays far inside the margin of 1e-9 × scale.
+fn fan_volumes(y: DVec3, f: [DVec3; 2], plane: [DVec3; 3]) -> Option<[Vec<Plane>; 2]> {
+    let scale = f.iter().chain(&plane).chain([&y]).fold(1.0f64, |m, x| m.max(x.abs().max_element()));
+    let margin = 1e-9 * scale;
+    let [f0, f1] = f;
+    if f0.distance(y) < 1e-3 * scale || f1.distance(y) < 1e-3 * scale || f0.distance(f1) < 1e-6 * scale {
+        return None;
+    }
+    let pl = Plane::spanning(plane[0], plane[1], plane[2])?;
+    let n = pl.n;
+    // (The three points must span the plane: not nearly collinear.)
+    if (f0 - y).normalize().cross((f1 - y).normalize()).length() < 1e-6 {
+        return None;
+    }
+    let slab = [pl.inflated(margin), Plane { n: -n, d: -pl.d }.inflated(margin)];
+    // The plane through `a`, `b` and the normal, with `inside` on its inner side.
+    let side = |a: DVec3, b: DVec3, inside: DVec3| -> Option<Plane> {
+        let m = (b - a).cross(n).try_normalize()?;
+        let p = Plane { n: m, d: m.dot(a) };
+        let p = if p.distance(inside) > 0.0 { Plane { n: -m, d: -p.d } } else { p };
+        Some(p.inflated(margin))
+    };
+    let (s0, s1) = (side(y, f0, f1)?, side(y, f1, f0)?);
+    let near = vec![slab[0], slab[1], s0, s1, side(f0, f1, y)?];
+    // Beyond `f0 f1`: `y` on the outer side of that line.
+    let across = side(f0, f1, y)?;
+    let beyond = vec![slab[0], slab[1], s0, s1, Plane { n: -across.n, d: -across.d + 2.0 * margin }];
+    Some([near, beyond])
+}
+
+impl SurfaceLines<'_> {
+    /// [`interval_volumes`], the light hits' hull (EEEn) or a fan's far
+    /// sub-segment drawn towards its centre by the fraction `shrink` (0: the
+    /// real volumes; positive only in the test that shows a smaller volume
+    /// loses lines).
+    fn volumes(&self, ta: f64, tb: f64, far: usize, pred: &Predicates, shrink: f64) -> Option<[Vec<Plane>; 2]> {
+        let SurfaceLines { quad: q, light, fan } = *self;
+        volumes_of(q, light, fan, [ta, tb, shrink], far, pred)
+    }
+}
+
+/// [`SurfaceLines::volumes`] (`[ta, tb, shrink]`).
 fn volumes_of(
     q: &Quadric,
     light: Option<&[DVec3]>,
-    ta: f64,
-    tb: f64,
+    fan: Option<[DVec3; 3]>,
+    [ta, tb, shrink]: [f64; 3],
     far: usize,
     pred: &Predicates,
-    shrink: f64,
 ) -> Option<[Vec<Plane>; 2]> {
     let f = [q.edge_point(far, ta), q.edge_point(far, tb)];
     if !f.iter().all(|p| p.is_finite()) {
@@ -688,6 +743,11 @@ fn volumes_of(
             let l = [q.light_point(ta), q.light_point(tb)];
             if !l.iter().all(|p| p.is_finite()) {
                 return None;
+            }
+            if let Some(plane) = fan {
+                // (A fan's lines start at its apex: no light sub-segment.)
+                let m = (f[0] + f[1]) / 2.0;
+                return fan_volumes(l[0], f.map(|x| x + (m - x) * shrink), plane);
             }
             let mut beyond = Vec::new();
             shaft_planes(l, f, pred, &mut beyond);
@@ -1386,61 +1446,95 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
 mod tests {
     use super::*;
     use penumbra_accel::BruteForce;
+    use penumbra_events::eee_input;
     use penumbra_geom::Mode;
 
-    /// Points of the critical lines of every EEEn interval wide enough to be
-    /// culled: sampled between the light and the far edge (they must lie in
-    /// the occluder volume) and beyond it (in the receiver volume), on the
-    /// committed scenes with polygon lights. With the light hits' hull drawn
-    /// in by a tenth, some sampled point falls outside: the test sees a
-    /// volume that is too small.
+    /// Points of the critical lines of every EEE and EEEn interval wide
+    /// enough to be culled: sampled between the light and the far edge (they
+    /// must lie in the occluder volume) and beyond it (in the receiver
+    /// volume), on the committed scenes. With the EEEn light hits' hull, or
+    /// an EEE fan's far sub-segment, drawn in by a tenth, some sampled point
+    /// falls outside: the test sees a volume that is too small.
     #[test]
-    fn eeen_interval_volumes_hold_their_lines_and_a_shrunk_one_does_not() {
+    fn interval_volumes_hold_their_lines_and_a_shrunk_one_does_not() {
         let pred = Predicates::new(Mode::Fast);
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-        let mut checked = 0usize;
-        let mut lost_when_shrunk = 0usize;
-        for name in ["general", "interior", "cornell_box"] {
+        let outside = |planes: &[Plane], x: DVec3| planes.iter().any(|p| p.distance(x) > 0.0);
+        // Sampled points outside the volumes of one interval (`None`: no volumes).
+        let lost = |lines: &SurfaceLines, ta: f64, tb: f64, far: usize, shrink: f64| {
+            let [near, beyond] = lines.volumes(ta, tb, far, &pred, shrink)?;
+            let mut lost = 0;
+            for i in 0..=8 {
+                let t = ta + (tb - ta) * i as f64 / 8.0;
+                let (q, d) = lines.quad.line_at(t, far);
+                for s in [0.01, 0.25, 0.5, 0.75, 0.99] {
+                    lost += usize::from(outside(&near, q + s * d));
+                }
+                for s in [1.01, 1.5, 3.0] {
+                    lost += usize::from(outside(&beyond, q + s * d));
+                }
+            }
+            Some(lost)
+        };
+        // (intervals checked, of them fans; points lost when shrunk: EEEn, fans)
+        let (mut checked, mut fans, mut lost_eeen, mut lost_fans) = (0usize, 0usize, 0usize, 0usize);
+        for name in ["general", "interior", "cornell_box", "tetra"] {
             let scene = penumbra_scene::load(&root.join(format!("scenes/{name}.toml"))).unwrap();
+            let brute = BruteForce::build(&scene.triangle_positions());
+            for ev in &enumerate_eee(&scene, &brute, &pred).events {
+                let wings = [edge_wings(&scene, ev.edges[0]), edge_wings(&scene, ev.edges[1])];
+                let inp = eee_input(&scene, ev.light_edge, ev.edges, &wings);
+                for iv in &ev.surface.intervals {
+                    let [ta, tb] = iv.t;
+                    if tb - ta < CULL_MIN_WIDTH {
+                        continue;
+                    }
+                    let (quad, far, fan) = match ev.surface.fan {
+                        None => (Quadric::new(&inp), iv.far, None),
+                        Some(t_apex) => (
+                            Quadric::fan(&inp, t_apex, iv.far),
+                            2,
+                            Some([inp.edges[0][0], inp.edges[0][1], inp.edges[1][0]]),
+                        ),
+                    };
+                    let lines = SurfaceLines { quad: &quad, light: None, fan };
+                    if let Some(l) = lost(&lines, ta, tb, far, 0.0) {
+                        assert_eq!(
+                            l, 0,
+                            "{name}: EEE {:?} {:?}, interval {ta}..{tb}: {l} points outside",
+                            ev.light_edge, ev.edges
+                        );
+                        checked += 1;
+                        if fan.is_some() {
+                            fans += 1;
+                            lost_fans += lost(&lines, ta, tb, far, 0.1).unwrap_or(0);
+                        }
+                    }
+                }
+            }
             let light = scene.light.vertices();
-            let en = enumerate_eeen(&scene, &BruteForce::build(&scene.triangle_positions()), &pred);
-            for ev in &en.events {
+            for ev in &enumerate_eeen(&scene, &brute, &pred).events {
                 let wings = ev.edges.map(|e| edge_wings(&scene, e));
                 let inp = eeen_input(&scene, ev.edges, &wings);
                 let quad = match &ev.surface.fan {
                     None => Quadric::eeen(&inp),
                     Some(fan) => Quadric::eeen_fan(&inp, fan.apex),
                 };
+                let lines = SurfaceLines { quad: &quad, light: Some(light), fan: None };
                 for iv in &ev.surface.intervals {
                     let [ta, tb] = iv.t;
                     if tb - ta < CULL_MIN_WIDTH {
                         continue;
                     }
-                    let outside = |planes: &[Plane], x: DVec3| planes.iter().any(|p| p.distance(x) > 0.0);
-                    let lost = |shrink: f64| {
-                        let [near, beyond] = volumes_of(&quad, Some(light), ta, tb, iv.far, &pred, shrink)?;
-                        let mut lost = 0;
-                        for i in 0..=8 {
-                            let t = ta + (tb - ta) * i as f64 / 8.0;
-                            let (q, d) = quad.line_at(t, iv.far);
-                            for s in [0.01, 0.25, 0.5, 0.75, 0.99] {
-                                lost += usize::from(outside(&near, q + s * d));
-                            }
-                            for s in [1.01, 1.5, 3.0] {
-                                lost += usize::from(outside(&beyond, q + s * d));
-                            }
-                        }
-                        Some(lost)
-                    };
-                    if let Some(l) = lost(0.0) {
-                        assert_eq!(l, 0, "{name}: event {:?}, interval {ta}..{tb}: {l} points outside", ev.edges);
+                    if let Some(l) = lost(&lines, ta, tb, iv.far, 0.0) {
+                        assert_eq!(l, 0, "{name}: EEEn {:?}, interval {ta}..{tb}: {l} points outside", ev.edges);
                         checked += 1;
-                        lost_when_shrunk += lost(0.1).unwrap_or(0);
+                        lost_eeen += lost(&lines, ta, tb, iv.far, 0.1).unwrap_or(0);
                     }
                 }
             }
         }
-        assert!(checked > 1000, "{checked} intervals checked");
-        assert!(lost_when_shrunk > 0, "a hull drawn in by a tenth lost no sampled point of {checked} intervals");
+        assert!(checked > 10_000 && fans > 100, "{checked} intervals checked, {fans} fans");
+        assert!(lost_eeen > 0 && lost_fans > 0, "shrunk volumes lost no sampled point: {lost_eeen}, {lost_fans}");
     }
 }
