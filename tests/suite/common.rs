@@ -258,3 +258,14 @@ pub fn prism(xz: &[(f64, f64)], y: [f64; 2]) -> Vec<[DVec3; 3]> {
     }
     tris
 }
+
+/// The index of the scene edge from `a` to `b` (either way round).
+pub fn edge_index(s: &Scene, a: DVec3, b: DVec3) -> u32 {
+    (0..s.adjacency.edges.len() as u32)
+        .find(|&e| {
+            let ed = &s.adjacency.edges[e as usize];
+            let [p, q] = [s.vertices[ed.v[0] as usize], s.vertices[ed.v[1] as usize]];
+            (p, q) == (a, b) || (p, q) == (b, a)
+        })
+        .unwrap_or_else(|| panic!("no edge {a} – {b}"))
+}

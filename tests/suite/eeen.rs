@@ -149,15 +149,7 @@ fn a_parallel_edge_fan_lands_on_the_floor_where_derived() {
     let light =
         Light::new(vec![v(-1.0, -1.0, 10.0), v(-1.0, 1.0, 10.0), v(1.0, 1.0, 10.0), v(1.0, -1.0, 10.0)]).unwrap();
     let s = Scene::build("eeen_fan", Path::new("eeen_fan"), &tris, light, None).unwrap();
-    let edge = |a: DVec3, b: DVec3| {
-        (0..s.adjacency.edges.len() as u32)
-            .find(|&e| {
-                let ed = &s.adjacency.edges[e as usize];
-                let [p, q] = [s.vertices[ed.v[0] as usize], s.vertices[ed.v[1] as usize]];
-                (p, q) == (a, b) || (p, q) == (b, a)
-            })
-            .unwrap()
-    };
+    let edge = |a: DVec3, b: DVec3| edge_index(&s, a, b);
     let (ep, eo, ek) = (
         edge(v(-3.0, 0.0, 4.0), v(3.0, 0.0, 4.0)),
         edge(v(-3.0, 0.0, 2.0), v(3.0, 0.0, 2.0)),
@@ -233,15 +225,7 @@ fn crossing_edges_of_interpenetrating_boxes_cast_the_fan_through_their_crossing(
     let v = DVec3::new;
     let tris = crossing_boxes();
     let s = Scene::build("crossing_fan", Path::new("crossing_fan"), &tris, light_down(), None).unwrap();
-    let edge = |a: DVec3, b: DVec3| {
-        (0..s.adjacency.edges.len() as u32)
-            .find(|&e| {
-                let ed = &s.adjacency.edges[e as usize];
-                let [p, q] = [s.vertices[ed.v[0] as usize], s.vertices[ed.v[1] as usize]];
-                (p, q) == (a, b) || (p, q) == (b, a)
-            })
-            .unwrap()
-    };
+    let edge = |a: DVec3, b: DVec3| edge_index(&s, a, b);
     let (ep, ea, eb) = (
         edge(v(-3.0, -0.625, 7.0), v(3.0, 0.125, 7.0)),
         edge(v(-2.0, 0.0, 4.0), v(2.0, 0.0, 4.0)),

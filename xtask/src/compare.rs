@@ -25,7 +25,6 @@ use penumbra::scene::{ClassSpec, EventClass, Scene};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// Usage text.
 /// Options of the compare task.
 #[derive(Debug, clap::Args)]
 pub struct Options {
@@ -81,14 +80,7 @@ fn repeats_in_range(v: &str) -> Result<usize, String> {
 impl Options {
     /// Parses the arguments after `compare` (as `cargo xtask compare` does).
     pub fn parse(args: &[String]) -> Result<Options, String> {
-        #[derive(clap::Parser)]
-        struct One {
-            #[command(flatten)]
-            o: Options,
-        }
-        <One as clap::Parser>::try_parse_from(std::iter::once("compare".to_string()).chain(args.iter().cloned()))
-            .map(|w| w.o)
-            .map_err(|e| e.to_string())
+        crate::parse_task_args("compare", args)
     }
 }
 
@@ -138,6 +130,26 @@ fn merge(a: Option<&RunResult>, b: Option<RunResult>) -> RunResult {
         out.threads = b.threads;
     }
     out
+}
+
+/// A row's runs: the planar classes `repeats` times (the fastest kept),
+/// then the selection classes once; the planar run alone, both merged, and
+/// whether the repeats agreed.
+fn planar_then_selection(
+    repeats: usize,
+    planar: &[EventClass],
+    selection: &[EventClass],
+    run_of: impl Fn(&[EventClass]) -> Result<RunResult, penumbra::propagate::PropagateError>,
+) -> Result<(Option<RunResult>, RunResult, bool), penumbra::propagate::PropagateError> {
+    let (planar_run, same) = if planar.is_empty() {
+        (None, true)
+    } else {
+        let (best, same) = fastest(repeats, || run_of(planar))?;
+        (Some(best), same)
+    };
+    let selection_run = (!selection.is_empty()).then(|| run_of(selection)).transpose()?;
+    let merged = merge(planar_run.as_ref(), selection_run);
+    Ok((planar_run, merged, same))
 }
 
 /// Why compare stopped: its exit code (2 usage, 4 scene, 7 run, 8 output)
@@ -221,20 +233,12 @@ fn compare(root: &Path, opts: &Options) -> Result<i32, Failure> {
             penumbra::propagate::run(&scene, accel.as_ref(), &c, Some(&tick))
         };
         let with_selection = opts.full || opts.accel != "all" || in_table3(spec);
-        let runs = (|| {
-            let mut planar_run = None;
-            if !planar.is_empty() {
-                let (best, same) = fastest(repeats, || run_of(&planar))?;
-                if !same {
-                    unrepeatable.push(spec.clone());
-                }
-                planar_run = Some(best);
-            }
-            let selection_run = (with_selection && !selection.is_empty()).then(|| run_of(&selection)).transpose()?;
-            Ok::<_, penumbra::propagate::PropagateError>((planar_run, selection_run))
-        })();
-        let (planar_run, selection_run) = runs.map_err(|e| Failure::new(7, e.to_string()))?;
-        let result = merge(planar_run.as_ref(), selection_run);
+        let selected: &[EventClass] = if with_selection { &selection } else { &[] };
+        let (planar_run, result, same) =
+            planar_then_selection(repeats, &planar, selected, run_of).map_err(|e| Failure::new(7, e.to_string()))?;
+        if !same {
+            unrepeatable.push(spec.clone());
+        }
         let report = Report::new(&scene, accel.as_ref(), build, cfg.mode, cfg.receivers, &result);
         rows.push(Row { spec: spec.clone(), report, run: result, planar: planar_run, key: key(accel.as_ref()) });
     }
@@ -271,23 +275,16 @@ fn compare(root: &Path, opts: &Options) -> Result<i32, Failure> {
             let c = Config { classes: ClassSpec::List(classes.to_vec()), ..cfg.clone() };
             penumbra::propagate::run(&scene, &accel, &c, Some(&tick))
         };
-        let planar_run = if planar.is_empty() {
-            None
-        } else {
-            let (run, same) = fastest(repeats, || run_of(&planar)).map_err(fail)?;
-            if !same {
-                unrepeatable.push(PERFECT.into());
-            }
-            Some(run)
-        };
-        let selection_run = (!selection.is_empty()).then(|| run_of(&selection)).transpose().map_err(fail)?;
+        let (planar_run, run, same) = planar_then_selection(repeats, &planar, &selection, run_of).map_err(fail)?;
+        if !same {
+            unrepeatable.push(PERFECT.into());
+        }
         // (Every query is recorded: a miss would have cost a brute-force pass,
         // so the row would not be the bound it claims to be.)
         perfect_misses = accel.take_misses();
         if perfect_misses > 0 {
             eprintln!("*** {PERFECT}: {perfect_misses} queries were not recorded ***");
         }
-        let run = merge(planar_run.as_ref(), selection_run);
         let report = Report::new(&scene, &accel, build, cfg.mode, cfg.receivers, &run);
         Some(Row { spec: PERFECT.into(), report, run, planar: planar_run, key: key(&accel) })
     };

@@ -39,14 +39,7 @@ fn scale_in_range(v: &str) -> Result<u32, String> {
 impl Options {
     /// Parses the arguments after `long` (as `cargo xtask long` does).
     pub fn parse(args: &[String]) -> Result<Options, String> {
-        #[derive(clap::Parser)]
-        struct One {
-            #[command(flatten)]
-            o: Options,
-        }
-        <One as clap::Parser>::try_parse_from(std::iter::once("long".to_string()).chain(args.iter().cloned()))
-            .map(|w| w.o)
-            .map_err(|e| e.to_string())
+        crate::parse_task_args("long", args)
     }
 }
 

@@ -67,6 +67,19 @@ fn main() {
     std::process::exit(code);
 }
 
+/// Parses a task's arguments (those after its name) as `cargo xtask` does.
+#[cfg(test)]
+fn parse_task_args<O: clap::Args>(task: &str, args: &[String]) -> Result<O, String> {
+    #[derive(clap::Parser)]
+    struct One<O: clap::Args> {
+        #[command(flatten)]
+        o: O,
+    }
+    <One<O> as clap::Parser>::try_parse_from(std::iter::once(task.to_string()).chain(args.iter().cloned()))
+        .map(|w| w.o)
+        .map_err(|e| e.to_string())
+}
+
 #[cfg(test)]
 mod tests {
     #[test]

@@ -105,20 +105,18 @@ impl Accelerator for Recorded {
         self.faces.iter().chain(&self.volumes).map(|(k, v)| 8 * k.len() + 4 * v.len() + 64).sum()
     }
     fn query_wedge(&self, q: &WedgeQuery, _s: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
-        let before = out.len();
-        match self.faces.get(&key(q)) {
-            Some(f) => out.extend_from_slice(f),
-            None => {
-                self.misses.fetch_add(1, Ordering::Relaxed);
-                out.extend(0..self.n);
-            }
-        }
-        stats.nodes_visited += 1;
-        stats.faces_returned += (out.len() - before) as u64;
+        self.answer(self.faces.get(&key(q)), out, stats);
     }
     fn query_volume(&self, q: &ConvexVolume, _s: &mut Scratch, out: &mut Vec<u32>, stats: &mut QueryStats) {
+        self.answer(self.volumes.get(&volume_key(q)), out, stats);
+    }
+}
+
+impl Recorded {
+    /// A query's answer: its recorded faces, else (a miss, counted) every face.
+    fn answer(&self, recorded: Option<&Vec<u32>>, out: &mut Vec<u32>, stats: &mut QueryStats) {
         let before = out.len();
-        match self.volumes.get(&volume_key(q)) {
+        match recorded {
             Some(f) => out.extend_from_slice(f),
             None => {
                 self.misses.fetch_add(1, Ordering::Relaxed);

@@ -361,6 +361,12 @@ impl StackPoly {
     }
 }
 
+/// Whether a triangle lies strictly outside one of the planes (so outside
+/// the convex volume they bound): the cheap screen that needs no clip.
+pub fn triangle_outside_planes(tri: &[DVec3; 3], planes: &[Plane]) -> bool {
+    planes.iter().any(|p| tri.iter().all(|&x| p.distance(x) > 0.0))
+}
+
 /// Conservative test of one triangle against a convex volume.
 pub fn triangle_may_touch_volume(t: &[DVec3; 3], v: &crate::ConvexVolume, eps: f64) -> bool {
     corner_decision(t, &v.planes, eps).unwrap_or_else(|| {

@@ -292,10 +292,7 @@ pub fn progress_to(bar: &indicatif::ProgressBar) -> impl Fn(Progress) + Sync + '
 /// the last [`reset_peak_memory`] (Linux: `VmHWM` of `/proc/self/status`;
 /// `None` where that is not available).
 pub fn peak_memory() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: u64 = line.trim_start_matches("VmHWM:").trim().trim_end_matches("kB").trim().parse().ok()?;
-    Some(kb * 1024)
+    memory::status_kb("VmHWM:").map(|kb| kb * 1024)
 }
 
 /// Starts a new peak for [`peak_memory`] at the current resident size

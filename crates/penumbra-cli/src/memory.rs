@@ -26,7 +26,8 @@ pub fn resident_memory() -> Option<u64> {
     status_kb("VmRSS:").map(|kb| kb * 1024)
 }
 
-fn status_kb(key: &str) -> Option<u64> {
+/// A `kB` field of `/proc/self/status` (`key` with its colon).
+pub(crate) fn status_kb(key: &str) -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     let line = status.lines().find(|l| l.starts_with(key))?;
     line[key.len()..].trim().trim_end_matches("kB").trim().parse().ok()

@@ -59,6 +59,7 @@
 pub use penumbra_scene::EventClass;
 
 use glam::DVec3;
+use penumbra_accel::util::triangle_outside_planes;
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
 use penumbra_geom::eee::tetrahedron_planes;
 use penumbra_geom::eeen::hull_planes;
@@ -440,11 +441,6 @@ pub fn segment_may_meet(a: DVec3, b: DVec3, vol: &ConvexVolume) -> bool {
     true
 }
 
-/// Whether a triangle lies wholly outside one plane of the volume.
-fn outside(tri: &[DVec3; 3], vol: &ConvexVolume) -> bool {
-    vol.planes.iter().any(|p| tri.iter().all(|&x| p.distance(x) > 0.0))
-}
-
 fn face_edges(scene: &Scene, f: u32) -> [u32; 3] {
     scene.adjacency.face_edges[f as usize]
 }
@@ -524,7 +520,14 @@ pub fn enumerate_eee(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) 
         .par_iter()
         .map(|&(li, e)| eee_selection_volume(lights[li as usize], edge_by_position(scene, e), pred))
         .collect();
-    let job_of = |li: u32, e: u32| jobs.binary_search(&(li, e)).expect("selectable edges have jobs");
+    // (Jobs are light-edge major over the selectable edges: a job's index
+    // from its edge's rank among them.)
+    let mut rank = vec![u32::MAX; ok.len()];
+    for (r, e) in (0..ok.len()).filter(|&e| ok[e]).enumerate() {
+        rank[e] = r as u32;
+    }
+    let selectable = jobs.len() / lights.len().max(1);
+    let job_of = |li: u32, e: u32| li as usize * selectable + rank[e as usize] as usize;
     let mut kept = 0usize;
     let mut keep = true;
     for (c, chunk) in jobs.chunks(JOB_CHUNK).enumerate() {
@@ -557,7 +560,7 @@ pub fn enumerate_eee(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) 
                     // (Kept for the occluder volumes: only the faces that may
                     // lie in the tetrahedron — a face wholly outside one of
                     // its planes can occlude none of its lines.)
-                    faces.retain(|&f| !outside(&scene.triangle(f), vol));
+                    faces.retain(|&f| !triangle_outside_planes(&scene.triangle(f), &vol.planes));
                     faces.shrink_to_fit();
                     (returned, faces, pairs)
                 },
@@ -1009,11 +1012,20 @@ pub fn eeen_selection_volume(light: &[DVec3], e: [DVec3; 2], pred: &Predicates) 
 /// order): on a critical line, the nearest edge's point lies between the light
 /// and the middle edge's point.
 fn eeen_pair_may_nest(ends: &[[DVec3; 2]], pyr: &[Option<ConvexVolume>], a: u32, b: u32) -> bool {
-    let meets = |x: u32, y: u32| {
-        let [p, q] = ends[x as usize];
-        pyr[y as usize].as_ref().is_some_and(|v| segment_may_meet(p, q, v))
-    };
-    meets(a, b) || meets(b, a)
+    eeen_meets(ends, pyr, a, b) || eeen_meets(ends, pyr, b, a)
+}
+
+/// Whether scene edge `x` may meet the pyramid of edge `g` (none when `g`
+/// takes no part).
+fn eeen_meets(ends: &[[DVec3; 2]], pyr: &[Option<ConvexVolume>], x: u32, g: u32) -> bool {
+    let [p, q] = ends[x as usize];
+    pyr[g as usize].as_ref().is_some_and(|v| segment_may_meet(p, q, v))
+}
+
+/// Whether the selection query of edge `g` forms the triple of `g`, `x` and
+/// `y`: both meet its pyramid and one may lie in the other's.
+fn eeen_query_forms(ends: &[[DVec3; 2]], pyr: &[Option<ConvexVolume>], g: u32, x: u32, y: u32) -> bool {
+    eeen_meets(ends, pyr, x, g) && eeen_meets(ends, pyr, y, g) && eeen_pair_may_nest(ends, pyr, x, y)
 }
 
 fn finish_eeen(scene: &Scene, triples: &mut Vec<[u32; 3]>, pred: &Predicates, out: &mut EeenEnumeration) {
@@ -1078,12 +1090,6 @@ pub fn enumerate_eeen(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates)
     }
     let (ends, pyr) = eeen_prefilter(scene, pred, &mut out);
     let jobs: Vec<u32> = (0..ends.len() as u32).filter(|&e| pyr[e as usize].is_some()).collect();
-    // Whether the query of edge `g` forms the triple of `g` and `x`, `y`.
-    let meets = |x: u32, g: u32| {
-        let [p, q] = ends[x as usize];
-        pyr[g as usize].as_ref().is_some_and(|v| segment_may_meet(p, q, v))
-    };
-    let forms = |g: u32, x: u32, y: u32| meets(x, g) && meets(y, g) && eeen_pair_may_nest(&ends, &pyr, x, y);
     // (A chunk of queries at a time; each triple is formed only by the
     // first of its edges whose query forms it.)
     for chunk in jobs.chunks(JOB_CHUNK) {
@@ -1121,7 +1127,7 @@ pub fn enumerate_eeen(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates)
                                 let first = t.iter().copied().find(|&g| {
                                     let mut o = t.iter().copied().filter(|&x| x != g);
                                     let (x, y) = (o.next().unwrap_or(g), o.next().unwrap_or(g));
-                                    g == e3 || forms(g, x, y)
+                                    g == e3 || eeen_query_forms(&ends, &pyr, g, x, y)
                                 });
                                 if first == Some(e3) {
                                     triples.push(t);
@@ -1164,22 +1170,18 @@ pub fn enumerate_eeen_brute(scene: &Scene, pred: &Predicates, prefilter: bool) -
     }
     let (ends, pyr) = eeen_prefilter(scene, pred, &mut out);
     let ok: Vec<u32> = (0..ends.len() as u32).filter(|&e| !prefilter || pyr[e as usize].is_some()).collect();
-    let meets = |x: u32, y: u32| {
-        let [p, q] = ends[x as usize];
-        segment_may_meet(p, q, pyr[y as usize].as_ref().expect("ok edges have pyramids"))
-    };
     let mut triples: Vec<[u32; 3]> = ok
         .par_iter()
         .enumerate()
         .flat_map_iter(|(i, &a)| {
-            let ok = &ok;
+            let (ok, ends, pyr) = (&ok, &ends, &pyr);
             ok[i + 1..].iter().enumerate().flat_map(move |(j, &b)| {
                 ok[i + 1 + j + 1..].iter().filter_map(move |&c| {
                     let t = [a, b, c];
                     let selected = !prefilter
                         || [(c, a, b), (b, a, c), (a, b, c)]
                             .into_iter()
-                            .any(|(f, m, n)| meets(m, f) && meets(n, f) && (meets(m, n) || meets(n, m)));
+                            .any(|(f, m, n)| eeen_query_forms(ends, pyr, f, m, n));
                     selected.then_some(t)
                 })
             })
@@ -1287,10 +1289,6 @@ pub fn selection_candidates(scene: &Scene, class: EventClass, pred: &Predicates)
                     faces: Vec::new(),
                 })
                 .collect();
-            let meets = |x: u32, y: u32| {
-                let [p, q] = ends[x as usize];
-                pyr[y as usize].as_ref().is_some_and(|vol| segment_may_meet(p, q, vol))
-            };
             for ev in enumerate_eeen(scene, &brute, pred).events {
                 let mut t = ev.edges;
                 t.sort_unstable();
@@ -1299,7 +1297,7 @@ pub fn selection_candidates(scene: &Scene, class: EventClass, pred: &Predicates)
                 // edges, in index order, whose query forms it.)
                 let (f, m, n) = [(a, b, c), (b, a, c), (c, a, b)]
                     .into_iter()
-                    .find(|&(f, m, n)| meets(m, f) && meets(n, f) && eeen_pair_may_nest(&ends, &pyr, m, n))
+                    .find(|&(f, m, n)| eeen_query_forms(&ends, &pyr, f, m, n))
                     .expect("the enumeration found the event through one of its edges' pyramids");
                 let j = jobs.binary_search(&f).expect("event edges are selectable");
                 out[j].faces.extend([face_of(m), face_of(n)]);

@@ -25,6 +25,7 @@
 use crate::report::ClassStats;
 use crate::{Config, Curve, Generators, Progress};
 use glam::DVec3;
+use penumbra_accel::util::triangle_outside_planes;
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
 use penumbra_events::{
     EeeEvent, EeenEvent, EventClass, SelectionCandidates, SkipReason, edge_by_position, edge_wings, eee_input,
@@ -86,10 +87,7 @@ pub(crate) fn run_eee(
     };
     let faces = FaceTable::new(scene, faces_away);
     // Occluder tetrahedra by (light edge, farther scene edge).
-    let mut keys: Vec<(u32, u32)> =
-        en.events.iter().flat_map(|ev| eee_far_edges(ev).map(move |e| (ev.light_edge, e))).collect();
-    keys.par_sort_unstable();
-    keys.dedup();
+    let keys = eee_occluder_keys(&en.events);
     // (The same tetrahedra as the enumeration's selection queries, whose
     // faces it kept: only those of far edges are kept on, the rest freed
     // before the cache is built.)
@@ -97,17 +95,46 @@ pub(crate) fn run_eee(
     sel.retain(|(k, _)| keys.binary_search(k).is_ok());
     sel.shrink_to_fit();
     let known = |k: (u32, u32)| sel.binary_search_by_key(&k, |(key, _)| *key).ok().map(|i| &sel[i].1[..]);
-    let occ = occluder_cache(
-        keys,
-        accel,
-        |(li, e)| eee_selection_volume(scene.light.edges()[li as usize], edge_by_position(scene, e), pred),
-        known,
-    );
+    let occ = occluder_cache(keys, accel, |k| eee_occluder_volume(scene, k, pred), known);
     drop(sel);
     let ctx = QuadricRun { scene, accel, pred, faces: &faces, cfg };
     run_events(EventClass::Eee, st, &en.skipped, &en.events, cfg, progress, |ev, i, buf| {
         propagate_eee_one(&ctx, &occ, i, ev, buf)
     })
+}
+
+/// The (light edge, far edge) keys of a run's EEE occluder volumes, sorted,
+/// each once.
+fn eee_occluder_keys(events: &[EeeEvent]) -> Vec<(u32, u32)> {
+    let mut keys: Vec<(u32, u32)> =
+        events.iter().flat_map(|ev| eee_far_edges(ev).map(move |e| (ev.light_edge, e))).collect();
+    keys.par_sort_unstable();
+    keys.dedup();
+    keys
+}
+
+/// The occluder tetrahedron of (light edge, far edge): the same volume as
+/// that selection query's.
+fn eee_occluder_volume(scene: &Scene, (li, e): (u32, u32), pred: &Predicates) -> ConvexVolume {
+    eee_selection_volume(scene.light.edges()[li as usize], edge_by_position(scene, e), pred)
+}
+
+/// The EEEn occluder hull of the light and far edge `e` (in position order).
+fn eeen_occluder_volume(scene: &Scene, e: u32, pred: &Predicates) -> ConvexVolume {
+    eeen_selection_volume(scene.light.vertices(), edge_by_position(scene, e), pred)
+}
+
+/// The [`beyond_planes`] of scene edge `e` (in position order) under the light.
+fn edge_beyond(scene: &Scene, e: u32, pred: &Predicates) -> Vec<Plane> {
+    let mut v = Vec::new();
+    beyond_planes(scene.light.vertices(), edge_by_position(scene, e), pred, &mut v);
+    v
+}
+
+/// The scene edge of an EEEn event with far index `k` (the quadric's
+/// numbering: 0, 1 = edges[1], edges[2]; 2 = edges[0]).
+fn eeen_far_edge(ev: &EeenEvent, k: usize) -> u32 {
+    ev.edges[(k + 1) % 3]
 }
 
 /// The scene edges that are the farther edge of some valid interval of an EEE
@@ -189,20 +216,15 @@ pub(crate) fn run_eeen(
         ..ClassStats::default()
     };
     let faces = FaceTable::new(scene, faces_away);
-    // Occluder hulls by farther scene edge (quadric numbering: 0, 1 = edges[1], edges[2]; 2 = edges[0]).
-    let light = scene.light.vertices();
+    // Occluder hulls by farther scene edge.
     let keys = en
         .events
         .iter()
-        .flat_map(|ev| far_indices(&ev.surface.intervals, 3).map(|k| (0, ev.edges[(k + 1) % 3])))
+        .flat_map(|ev| far_indices(&ev.surface.intervals, 3).map(|k| (0, eeen_far_edge(ev, k))))
         .collect();
-    let occ =
-        occluder_cache(keys, accel, |(_, e)| eeen_selection_volume(light, edge_by_position(scene, e), pred), |_| None);
-    let beyond: BeyondCache = Keyed::build(en.events.iter().flat_map(|ev| ev.edges).collect(), |e, _| {
-        let mut v = Vec::new();
-        beyond_planes(light, edge_by_position(scene, e), pred, &mut v);
-        v
-    });
+    let occ = occluder_cache(keys, accel, |(_, e)| eeen_occluder_volume(scene, e, pred), |_| None);
+    let beyond: BeyondCache =
+        Keyed::build(en.events.iter().flat_map(|ev| ev.edges).collect(), |e, _| edge_beyond(scene, e, pred));
     let ctx = QuadricRun { scene, accel, pred, faces: &faces, cfg };
     run_events(EventClass::Eeen, st, &en.skipped, &en.events, cfg, progress, |ev, i, buf| {
         propagate_eeen_one(&ctx, &occ, &beyond, i, ev, buf)
@@ -278,7 +300,7 @@ fn propagate_eeen_one(
     let light = scene.light.vertices();
     let shaft = eeen_shaft(ev, |e| beyond.get(e).as_slice());
     // Quadric numbering of the far edge: 0, 1 = edges[1], edges[2]; 2 = edges[0].
-    let occluders = occluder_volumes(&ev.surface.intervals, 3, |far| occ.get((0, ev.edges[(far + 1) % 3])));
+    let occluders = occluder_volumes(&ev.surface.intervals, 3, |far| occ.get((0, eeen_far_edge(ev, far))));
     let surface = Surface {
         class: EventClass::Eeen,
         event_index,
@@ -455,7 +477,7 @@ pub(crate) fn volume_candidates(
                 let faces = (0..n)
                     .filter(|&f| {
                         let t = &tris[f as usize];
-                        !outside_volume(t, &query.planes)
+                        !triangle_outside_planes(t, &query.planes)
                             && penumbra_accel::util::triangle_may_touch_volume(t, &query, eps)
                     })
                     .collect();
@@ -467,36 +489,21 @@ pub(crate) fn volume_candidates(
         EventClass::Eee => {
             let en = enumerate_eee(scene, &brute, pred);
             per_event(en.events.len(), &|i| eee_shaft(scene, &en.events[i], pred))?;
-            let mut keys: Vec<(u32, u32)> =
-                en.events.iter().flat_map(|ev| eee_far_edges(ev).map(move |e| (ev.light_edge, e))).collect();
-            keys.sort_unstable();
-            keys.dedup();
-            let lights = scene.light.edges();
             out.extend(occluders(
-                keys.into_iter()
-                    .map(|(li, e)| eee_selection_volume(lights[li as usize], edge_by_position(scene, e), pred))
-                    .collect(),
+                eee_occluder_keys(&en.events).into_iter().map(|k| eee_occluder_volume(scene, k, pred)).collect(),
             ));
         }
         EventClass::Eeen => {
             let en = enumerate_eeen(scene, &brute, pred);
-            let light = scene.light.vertices();
-            let beyond = |e: u32| {
-                let mut v = Vec::new();
-                beyond_planes(light, edge_by_position(scene, e), pred, &mut v);
-                v
-            };
-            per_event(en.events.len(), &|i| eeen_shaft(&en.events[i], beyond))?;
+            per_event(en.events.len(), &|i| eeen_shaft(&en.events[i], |e| edge_beyond(scene, e, pred)))?;
             let mut far: Vec<u32> = en
                 .events
                 .iter()
-                .flat_map(|ev| far_indices(&ev.surface.intervals, 3).map(|k| ev.edges[(k + 1) % 3]))
+                .flat_map(|ev| far_indices(&ev.surface.intervals, 3).map(|k| eeen_far_edge(ev, k)))
                 .collect();
             far.sort_unstable();
             far.dedup();
-            out.extend(occluders(
-                far.into_iter().map(|e| eeen_selection_volume(light, edge_by_position(scene, e), pred)).collect(),
-            ));
+            out.extend(occluders(far.into_iter().map(|e| eeen_occluder_volume(scene, e, pred)).collect()));
         }
         // (EVn's propagation is by wedges: [`crate::exact_candidates`].)
         EventClass::Ve | EventClass::Ev | EventClass::Evn => {}
@@ -690,10 +697,9 @@ fn fan_volumes(y: DVec3, f: [DVec3; 2], plane: [DVec3; 3]) -> Option<[Vec<Plane>
         let p = if p.distance(inside) > 0.0 { Plane { n: -m, d: -p.d } } else { p };
         Some(p.inflated(margin))
     };
-    let (s0, s1) = (side(y, f0, f1)?, side(y, f1, f0)?);
-    let near = vec![slab[0], slab[1], s0, s1, side(f0, f1, y)?];
+    let (s0, s1, across) = (side(y, f0, f1)?, side(y, f1, f0)?, side(f0, f1, y)?);
+    let near = vec![slab[0], slab[1], s0, s1, across];
     // Beyond `f0 f1`: `y` on the outer side of that line.
-    let across = side(f0, f1, y)?;
     let beyond = vec![slab[0], slab[1], s0, s1, Plane { n: -across.n, d: -across.d + 2.0 * margin }];
     Some([near, beyond])
 }
@@ -705,53 +711,41 @@ impl SurfaceLines<'_> {
     /// loses lines).
     fn volumes(&self, ta: f64, tb: f64, far: usize, pred: &Predicates, shrink: f64) -> Option<[Vec<Plane>; 2]> {
         let SurfaceLines { quad: q, light, fan } = *self;
-        volumes_of(q, light, fan, [ta, tb, shrink], far, pred)
-    }
-}
-
-/// [`SurfaceLines::volumes`] (`[ta, tb, shrink]`).
-fn volumes_of(
-    q: &Quadric,
-    light: Option<&[DVec3]>,
-    fan: Option<[DVec3; 3]>,
-    [ta, tb, shrink]: [f64; 3],
-    far: usize,
-    pred: &Predicates,
-) -> Option<[Vec<Plane>; 2]> {
-    let f = [q.edge_point(far, ta), q.edge_point(far, tb)];
-    if !f.iter().all(|p| p.is_finite()) {
-        return None;
-    }
-    match light {
-        Some(light) => {
-            let mut beyond = Vec::new();
-            beyond_planes(light, f, pred, &mut beyond);
-            let mut near = eeen_selection_volume(light, f, pred).planes;
-            // (Each volume within the light's and within the one of the
-            // interval's light hits: planes of both bound it.)
-            if let Some(mut hits) = light_hits(q, light, ta, tb, far, f) {
-                let c = (hits[0] + hits[1] + hits[2] + hits[3]) / 4.0;
-                for h in &mut hits {
-                    *h += (c - *h) * shrink;
-                }
-                near.extend(hull_planes(&[hits[0], hits[1], hits[2], hits[3], f[0], f[1]], pred));
-                beyond_planes(&hits, f, pred, &mut beyond);
-            }
-            Some([near, beyond])
+        let f = [q.edge_point(far, ta), q.edge_point(far, tb)];
+        if !f.iter().all(|p| p.is_finite()) {
+            return None;
         }
-        None => {
-            let l = [q.light_point(ta), q.light_point(tb)];
-            if !l.iter().all(|p| p.is_finite()) {
-                return None;
+        match light {
+            Some(light) => {
+                let mut beyond = Vec::new();
+                beyond_planes(light, f, pred, &mut beyond);
+                let mut near = eeen_selection_volume(light, f, pred).planes;
+                // (Each volume within the light's and within the one of the
+                // interval's light hits: planes of both bound it.)
+                if let Some(mut hits) = light_hits(q, light, ta, tb, far, f) {
+                    let c = (hits[0] + hits[1] + hits[2] + hits[3]) / 4.0;
+                    for h in &mut hits {
+                        *h += (c - *h) * shrink;
+                    }
+                    near.extend(hull_planes(&[hits[0], hits[1], hits[2], hits[3], f[0], f[1]], pred));
+                    beyond_planes(&hits, f, pred, &mut beyond);
+                }
+                Some([near, beyond])
             }
-            if let Some(plane) = fan {
-                // (A fan's lines start at its apex: no light sub-segment.)
-                let m = (f[0] + f[1]) / 2.0;
-                return fan_volumes(l[0], f.map(|x| x + (m - x) * shrink), plane);
+            None => {
+                let l = [q.light_point(ta), q.light_point(tb)];
+                if !l.iter().all(|p| p.is_finite()) {
+                    return None;
+                }
+                if let Some(plane) = fan {
+                    // (A fan's lines start at its apex: no light sub-segment.)
+                    let m = (f[0] + f[1]) / 2.0;
+                    return fan_volumes(l[0], f.map(|x| x + (m - x) * shrink), plane);
+                }
+                let mut beyond = Vec::new();
+                shaft_planes(l, f, pred, &mut beyond);
+                Some([tetrahedron_planes([l[0], l[1], f[0], f[1]], pred), beyond])
             }
-            let mut beyond = Vec::new();
-            shaft_planes(l, f, pred, &mut beyond);
-            Some([tetrahedron_planes([l[0], l[1], f[0], f[1]], pred), beyond])
         }
     }
 }
@@ -800,12 +794,6 @@ fn light_hits(q: &Quadric, light: &[DVec3], ta: f64, tb: f64, far: usize, f: [DV
                 |h: &[DVec3; 4]| (0..4).flat_map(|i| (0..4).map(move |j| h[i].distance(h[j]))).fold(0.0, f64::max);
             spread(a).total_cmp(&spread(b))
         })
-}
-
-/// Whether a triangle lies strictly outside one of the planes (so outside
-/// the convex volume they bound).
-fn outside_volume(tri: &[DVec3; 3], planes: &[Plane]) -> bool {
-    planes.iter().any(|p| tri.iter().all(|&x| p.distance(x) > 0.0))
 }
 
 /// Lexicographic order of positions (x, then y, then z).
@@ -1025,20 +1013,27 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
 
     /// Whether interval `k`'s own volumes leave `tri` wholly outside both.
     fn culled_at(&self, k: usize, tri: &[DVec3; 3]) -> bool {
-        self.culls[k].as_ref().is_some_and(|[near, beyond]| outside_volume(tri, near) && outside_volume(tri, beyond))
+        self.culls[k]
+            .as_ref()
+            .is_some_and(|[near, beyond]| triangle_outside_planes(tri, near) && triangle_outside_planes(tri, beyond))
     }
 
     /// The floating-point filter every structure gets, as a receiver: no
     /// plane of the shaft has the face wholly outside.
     fn may_receive(&self, c: &Cand) -> bool {
-        *c.filter.recv.get_or_init(|| !outside_volume(&c.tri, &self.sf.shaft.planes))
+        *c.filter.recv.get_or_init(|| !triangle_outside_planes(&c.tri, &self.sf.shaft.planes))
     }
 
     /// The same as an occluder of the lines with far edge `k`: no plane of
     /// that edge's occluder volume has it wholly outside.
     fn may_occlude(&self, c: &Cand, k: usize) -> bool {
         *c.filter.occ[k].get_or_init(|| {
-            self.sf.occluders.get(k).copied().flatten().is_some_and(|(v, _)| !outside_volume(&c.tri, &v.planes))
+            self.sf
+                .occluders
+                .get(k)
+                .copied()
+                .flatten()
+                .is_some_and(|(v, _)| !triangle_outside_planes(&c.tri, &v.planes))
         })
     }
 
