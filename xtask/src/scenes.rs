@@ -364,14 +364,22 @@ pub fn building(seed: u64) -> ObjBuilder {
 /// clutter-dense model of the kind test suites ship, with many parallel
 /// edges and coplanar faces.
 pub fn dense_boxes(seed: u64) -> ObjBuilder {
+    dense_boxes_of(seed, 15, 1.0)
+}
+
+/// [`dense_boxes`] on an `n × n × n` lattice under a quad light of half
+/// width `h` (the committed `dense_small` scene: `n = 4`, `h = 0.5`, about
+/// 750 triangles with the same parallel edges and coplanar faces, small
+/// enough for the test suite).
+pub fn dense_boxes_of(seed: u64, n: usize, h: f64) -> ObjBuilder {
     let mut rng = Rng::new(seed);
     let mut b = ObjBuilder { quantise: true, ..ObjBuilder::default() };
-    let (n, cell) = (15usize, 0.4);
+    let cell = 0.4;
     let side = n as f64 * cell;
     let top = 0.5 + side;
     b.object("light");
     let c = side / 2.0;
-    let l: Vec<usize> = [(c - 1.0, c - 1.0), (c + 1.0, c - 1.0), (c + 1.0, c + 1.0), (c - 1.0, c + 1.0)]
+    let l: Vec<usize> = [(c - h, c - h), (c + h, c - h), (c + h, c + h), (c - h, c + h)]
         .iter()
         .map(|&(x, z)| b.v(DVec3::new(x, top + 1.0, z)))
         .collect();
@@ -511,6 +519,7 @@ pub fn generated() -> Vec<(&'static str, String)> {
     let i = interior(0x5EED_0001);
     let g = general(0x5EED_0002);
     let t = tetra(0x5EED_0003);
+    let d = dense_boxes_of(0x5EED_0006, 4, 0.5);
     vec![
         (
             "scenes/interior.obj",
@@ -531,6 +540,13 @@ pub fn generated() -> Vec<(&'static str, String)> {
             t.to_obj(&format!(
                 "penumbra generated scene `tetra` (cargo xtask scenes; seed 0x5EED0003): {} triangles.\nIrregular tetrahedra over a floor triangle under a tilted triangular light, in strict general position.",
                 t.triangles()
+            )),
+        ),
+        (
+            "scenes/dense_small.obj",
+            d.to_obj(&format!(
+                "penumbra generated scene `dense_small` (cargo xtask scenes; seed 0x5EED0006): {} triangles.\nSmall axis-aligned boxes on a 4 x 4 x 4 lattice over a floor, under a 1 x 1 quad light: dense_boxes in small.",
+                d.triangles()
             )),
         ),
     ]

@@ -34,7 +34,9 @@ use penumbra_events::{
 use penumbra_geom::contact::{FanLines, FanRegions, LineBalls, PointFan, QuadricLines, RangePolys};
 use penumbra_geom::eee::{FanPlane, shaft_planes, tetrahedron_planes};
 use penumbra_geom::eeen::{beyond_planes, hull_planes};
-use penumbra_geom::{EeeInterval, FacePlane, Hit, Plane, Predicates, PreparedPlane, Quadric, Sign, TriangleEdges};
+use penumbra_geom::{
+    EeeInput, EeeInterval, EeenInput, FacePlane, Hit, Plane, Predicates, PreparedPlane, Quadric, Sign, TriangleEdges,
+};
 use penumbra_scene::{Receivers, Scene};
 use rayon::prelude::*;
 
@@ -69,6 +71,19 @@ struct VolumeFilter {
 /// Candidate count above which the volume filter runs before the quadric.
 const EAGER_FILTER: usize = 256;
 
+/// Which floating-point volumes bound a surface's candidates besides its
+/// shaft and occluder volumes: a run uses all of them; the test that shows
+/// them conservative runs without, as its reference.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+pub(crate) enum Culling {
+    /// The slabs of planar surfaces in the shaft, and each valid interval's
+    /// own volumes.
+    Tight,
+    /// The shaft and the occluder volumes alone.
+    #[cfg_attr(not(test), allow(dead_code))]
+    ShaftOnly,
+}
+
 /// Runs the EEE class: statistics (without the time) and curves.
 pub(crate) fn run_eee(
     scene: &Scene,
@@ -77,6 +92,7 @@ pub(crate) fn run_eee(
     faces_away: &[bool],
     cfg: &Config,
     progress: Option<&(dyn Fn(Progress) + Sync)>,
+    culling: Culling,
 ) -> (ClassStats, Vec<Curve>) {
     let mut en = enumerate_eee(scene, accel, pred);
     let st = ClassStats {
@@ -97,7 +113,7 @@ pub(crate) fn run_eee(
     let known = |k: (u32, u32)| sel.binary_search_by_key(&k, |(key, _)| *key).ok().map(|i| &sel[i].1[..]);
     let occ = occluder_cache(keys, accel, |k| eee_occluder_volume(scene, k, pred), known);
     drop(sel);
-    let ctx = QuadricRun { scene, accel, pred, faces: &faces, cfg };
+    let ctx = QuadricRun { scene, accel, pred, faces: &faces, cfg, culling };
     run_events(EventClass::Eee, st, &en.skipped, &en.events, cfg, progress, |ev, i, buf| {
         propagate_eee_one(&ctx, &occ, i, ev, buf)
     })
@@ -207,6 +223,7 @@ pub(crate) fn run_eeen(
     faces_away: &[bool],
     cfg: &Config,
     progress: Option<&(dyn Fn(Progress) + Sync)>,
+    culling: Culling,
 ) -> (ClassStats, Vec<Curve>) {
     let en = enumerate_eeen(scene, accel, pred);
     let st = ClassStats {
@@ -225,7 +242,7 @@ pub(crate) fn run_eeen(
     let occ = occluder_cache(keys, accel, |(_, e)| eeen_occluder_volume(scene, e, pred), |_| None);
     let beyond: BeyondCache =
         Keyed::build(en.events.iter().flat_map(|ev| ev.edges).collect(), |e, _| edge_beyond(scene, e, pred));
-    let ctx = QuadricRun { scene, accel, pred, faces: &faces, cfg };
+    let ctx = QuadricRun { scene, accel, pred, faces: &faces, cfg, culling };
     run_events(EventClass::Eeen, st, &en.skipped, &en.events, cfg, progress, |ev, i, buf| {
         propagate_eeen_one(&ctx, &occ, &beyond, i, ev, buf)
     })
@@ -298,7 +315,11 @@ fn propagate_eeen_one(
     let wings = ev.edges.map(|e| edge_wings(scene, e));
     let inp = eeen_input(scene, ev.edges, &wings);
     let light = scene.light.vertices();
-    let shaft = eeen_shaft(ev, |e| beyond.get(e).as_slice());
+    let (scale, tight) = (ctx.faces.scale, ctx.culling == Culling::Tight);
+    let fan = ev.surface.fan.filter(|_| tight);
+    let slab = fan.and_then(|f| fan_slab(&f.plane, scale));
+    let wedge = fan.and_then(|f| WedgeCull::eeen_fan(&inp, &f.plane, f.apex, scale));
+    let shaft = eeen_shaft(ev, slab, |e| beyond.get(e).as_slice());
     // Quadric numbering of the far edge: 0, 1 = edges[1], edges[2]; 2 = edges[0].
     let occluders = occluder_volumes(&ev.surface.intervals, 3, |far| occ.get((0, eeen_far_edge(ev, far))));
     let surface = Surface {
@@ -321,6 +342,8 @@ fn propagate_eeen_one(
             Some(fan) => Exact::Fan(FanLines::Eeen { inp, plane: fan.plane }),
         },
         point_fan: None,
+        wedge,
+        slab,
     };
     propagate_surface(ctx, &surface, buf)
 }
@@ -365,9 +388,16 @@ fn propagate_eee_one(
     let (scene, pred) = (ctx.scene, ctx.pred);
     let wings = [edge_wings(scene, ev.edges[0]), edge_wings(scene, ev.edges[1])];
     let inp = eee_input(scene, ev.light_edge, ev.edges, &wings);
+    let point_fan = (ev.surface.fan.is_none() && ev.surface.degenerate)
+        .then(|| PointFan::of(&inp, pred))
+        .flatten()
+        .map(|kind| FanLines::EeePoint { inp, kind });
+    let tight = ctx.culling == Culling::Tight;
+    let wedge = point_fan.as_ref().filter(|_| tight).and_then(|f| WedgeCull::point_fan(f, ctx.faces.scale));
+    let slab = eee_slab(ev, &inp, wedge.as_ref(), ctx.faces.scale).filter(|_| tight);
     // Receivers in the shaft beyond both edges; occluders in the tetrahedron
     // of the light edge and the farther edge.
-    let shaft = eee_shaft(scene, ev, pred);
+    let shaft = eee_shaft(scene, ev, slab, pred);
     let tetrahedron = |far: usize| occ.get((ev.light_edge, ev.edges[far]));
     let (quad, occluders, intervals) = match ev.surface.fan {
         None => {
@@ -399,32 +429,57 @@ fn propagate_eee_one(
             None => Exact::Lines(QuadricLines::Eee(inp)),
             Some(_) => Exact::Fan(FanLines::Eee { inp, far: ev.surface.intervals[0].far }),
         },
-        point_fan: (ev.surface.fan.is_none() && ev.surface.degenerate)
-            .then(|| PointFan::of(&inp, pred))
-            .flatten()
-            .map(|kind| FanLines::EeePoint { inp, kind }),
+        point_fan,
+        wedge,
+        slab,
     };
     propagate_surface(ctx, &surface, buf)
 }
 
 /// The receiver shaft of an EEE event: beyond both scene edges, seen from
-/// the light edge (the volume [`run_eee`] queries for it).
-fn eee_shaft(scene: &Scene, ev: &EeeEvent, pred: &Predicates) -> ConvexVolume {
+/// the light edge, and for a regulus through one point within its slab
+/// (the volume [`run_eee`] queries for it).
+fn eee_shaft(scene: &Scene, ev: &EeeEvent, slab: Option<[Plane; 2]>, pred: &Predicates) -> ConvexVolume {
     let q = scene.light.edges()[ev.light_edge as usize];
-    let mut planes = Vec::with_capacity(8);
+    let mut planes = Vec::with_capacity(10);
     for e in ev.edges {
         shaft_planes(q, edge_by_position(scene, e), pred, &mut planes);
     }
+    planes.extend(slab.into_iter().flatten());
     ConvexVolume { planes }
 }
 
+/// The slab about the plane of an EEE fan ([`fan_slab`] of the input points
+/// spanning it) or of a regulus through one point (its [`WedgeCull`]).
+fn eee_slab(ev: &EeeEvent, inp: &EeeInput, point: Option<&WedgeCull>, scale: f64) -> Option<[Plane; 2]> {
+    match ev.surface.fan {
+        Some(_) => fan_slab(&FanPlane::Points([inp.edges[0][0], inp.edges[0][1], inp.edges[1][0]]), scale),
+        None => point.map(|p| p.slab),
+    }
+}
+
+/// [`eee_shaft`] of an event, with its [`WedgeCull`] found as
+/// [`propagate_eee_one`] finds it.
+fn eee_event_shaft(scene: &Scene, ev: &EeeEvent, pred: &Predicates) -> ConvexVolume {
+    let wings = [edge_wings(scene, ev.edges[0]), edge_wings(scene, ev.edges[1])];
+    let inp = eee_input(scene, ev.light_edge, ev.edges, &wings);
+    let scale = scene_scale(scene);
+    let point = (ev.surface.fan.is_none() && ev.surface.degenerate)
+        .then(|| PointFan::of(&inp, pred))
+        .flatten()
+        .and_then(|kind| WedgeCull::point_fan(&FanLines::EeePoint { inp, kind }, scale));
+    eee_shaft(scene, ev, eee_slab(ev, &inp, point.as_ref(), scale), pred)
+}
+
 /// The receiver shaft of an EEEn event: beyond each of its three edges
-/// (`beyond`: an edge's [`beyond_planes`]).
-fn eeen_shaft<B: AsRef<[Plane]>>(ev: &EeenEvent, beyond: impl Fn(u32) -> B) -> ConvexVolume {
+/// (`beyond`: an edge's [`beyond_planes`]), and for a fan within the slab
+/// about its plane.
+fn eeen_shaft<B: AsRef<[Plane]>>(ev: &EeenEvent, slab: Option<[Plane; 2]>, beyond: impl Fn(u32) -> B) -> ConvexVolume {
     let mut planes = Vec::new();
     for e in ev.edges {
         planes.extend_from_slice(beyond(e).as_ref());
     }
+    planes.extend(slab.into_iter().flatten());
     ConvexVolume { planes }
 }
 
@@ -488,14 +543,19 @@ pub(crate) fn volume_candidates(
     match class {
         EventClass::Eee => {
             let en = enumerate_eee(scene, &brute, pred);
-            per_event(en.events.len(), &|i| eee_shaft(scene, &en.events[i], pred))?;
+            per_event(en.events.len(), &|i| eee_event_shaft(scene, &en.events[i], pred))?;
             out.extend(occluders(
                 eee_occluder_keys(&en.events).into_iter().map(|k| eee_occluder_volume(scene, k, pred)).collect(),
             ));
         }
         EventClass::Eeen => {
             let en = enumerate_eeen(scene, &brute, pred);
-            per_event(en.events.len(), &|i| eeen_shaft(&en.events[i], |e| edge_beyond(scene, e, pred)))?;
+            let scale = scene_scale(scene);
+            per_event(en.events.len(), &|i| {
+                let ev = &en.events[i];
+                let slab = ev.surface.fan.and_then(|f| fan_slab(&f.plane, scale));
+                eeen_shaft(ev, slab, |e| edge_beyond(scene, e, pred))
+            })?;
             let mut far: Vec<u32> = en
                 .events
                 .iter()
@@ -552,6 +612,12 @@ struct Surface<'a> {
     /// A regulus whose lines all pass through one point: its plane region,
     /// which decides the faces lying in its plane.
     point_fan: Option<FanLines<'a>>,
+    /// The culling wedges of such a regulus or of an EEEn fan, when they can
+    /// be built ([`WedgeCull`]).
+    wedge: Option<WedgeCull>,
+    /// For a fan (or a regulus through one point), the slab about its plane
+    /// ([`fan_slab`]), which bounds its shaft and its intervals' volumes.
+    slab: Option<[Plane; 2]>,
 }
 
 /// A surface's exact critical lines ([`penumbra_geom::contact`]).
@@ -653,12 +719,149 @@ fn regulus_meets(
 /// and `tb` (linear-fractional in `t`); the light points lie on the light
 /// edge between those at `ta` and `tb` (EEE), at the fan's apex, or in the
 /// light polygon (EEEn). `None` when an end is not finite.
-fn interval_volumes(sf: &Surface, ta: f64, tb: f64, far: usize, pred: &Predicates) -> Option<[Vec<Plane>; 2]> {
+fn interval_volumes(sf: &Surface, (ta, tb): (f64, f64), far: usize, pred: &Predicates) -> Option<[Vec<Plane>; 2]> {
     let fan = match (sf.class, sf.fan_plane) {
         (EventClass::Eee, Some(FanPlane::Points(p))) => Some(p),
         _ => None,
     };
-    SurfaceLines { quad: &sf.quad, light: sf.light, fan }.volumes(ta, tb, far, pred, 0.0)
+    let (wedge, slab) = (sf.wedge.as_ref(), sf.slab);
+    SurfaceLines { quad: &sf.quad, light: sf.light, fan, wedge, slab }.volumes(ta, tb, far, pred, 0.0)
+}
+
+/// The volumes of a planar surface whose lines all pass through one point
+/// `x` and through the points `p(t) = p0 + t·d` of a line off `x`: an EEE
+/// regulus through one point ([`PointFan`]; `p(t)` on the light edge) or an
+/// EEEn fan (`x` its apex, `p(t)` on its parameter edge). Over `[ta, tb]`
+/// its lines fill, in a slab about their plane, the wedge at `x` spanned by
+/// `p(ta)` and `p(tb)` and the opposite wedge. (An EEE regulus through one
+/// point hits an edge through `x` at `x` itself for every `t`, so its
+/// regulus volumes would be flat; an EEEn fan's light volumes ignore its
+/// plane's pencil.)
+///
+/// `x` is computed in floating point from input lines meeting a plane (or
+/// each other) at a sine of at least `1e-2` ([`line_meets_plane`]), so
+/// within about `1e-14 × scale` of the exact point (`scale`: the largest
+/// coordinate magnitude in the scene, every distance being within twice
+/// it). Built only when `x`, `p0`, `p0 + d` and the plane's points lie at
+/// least `1e-3 × scale` apart, `x` that far off the line of `p(t)`
+/// ([`slab_through`]): the planes' rounding then moves no point of the
+/// scene by more than `1e-10 × scale`, a tenth of the margin `1e-9 ×
+/// scale`. The two wedges are the two opposite quadrants of the lines
+/// `x p(ta)` and `x p(tb)` on whose sides `p(ta)` and `p(tb)` differ; which
+/// of them is which is never decided (only their union culls), so no side
+/// is taken from a point of a thin piece.
+struct WedgeCull {
+    x: DVec3,
+    slab: [Plane; 2],
+    n: DVec3,
+    margin: f64,
+}
+
+impl WedgeCull {
+    /// The wedges at `x` of the lines through `x` and the line of `[p0, p1]`,
+    /// in the slab `slab`.
+    fn new(x: DVec3, [p0, p1]: [DVec3; 2], slab: [Plane; 2], scale: f64) -> Option<WedgeCull> {
+        slab_through([p0, p1, x], scale)?;
+        Some(WedgeCull { x, slab, n: slab[1].n, margin: 1e-9 * scale })
+    }
+
+    /// An EEE regulus through one point: `x` and the light edge.
+    fn point_fan(fan: &FanLines, scale: f64) -> Option<WedgeCull> {
+        let FanLines::EeePoint { inp, kind } = *fan else { return None };
+        let [q0, q1] = inp.light_edge;
+        let (c, x) = match kind {
+            PointFan::InLightPlane { i, c } => (c, line_meets_plane(inp.edges[1 - i], [q0, q1, c])?),
+            PointFan::Crossing { .. } => {
+                let [[a1, b1], [a2, b2]] = inp.edges;
+                let (u, v) = (b1 - a1, b2 - a2);
+                let n = u.cross(v);
+                if n.length() < 1e-2 * u.length() * v.length() {
+                    return None;
+                }
+                // The point of a1 b1 nearest the line a2 b2: their crossing.
+                let m = v.cross(n);
+                let x = a1 + u * (m.dot(a2 - a1) / m.dot(u));
+                (x, x)
+            }
+        };
+        WedgeCull::new(x, [q0, q1], slab_through([q0, q1, c], scale)?, scale)
+    }
+
+    /// An EEEn fan: its apex (where `edges[2]` crosses the plane of the
+    /// coplanar pair, or the crossing a [`FanPlane::Through`] holds, found
+    /// again from the input and checked against the geometry's `apex`) and
+    /// its parameter edge `edges[0]`.
+    fn eeen_fan(inp: &EeenInput, plane: &FanPlane, apex: DVec3, scale: f64) -> Option<WedgeCull> {
+        let x = match *plane {
+            FanPlane::Points(p) => line_meets_plane(inp.edges[2], p)?,
+            FanPlane::Through { line, cut, .. } => line_meets_plane(line, cut)?,
+        };
+        if x.distance(apex) > 1e-6 * scale {
+            return None;
+        }
+        WedgeCull::new(x, inp.edges[0], fan_slab(plane, scale)?, scale)
+    }
+
+    /// The wedge at `x` between the rays through `p[0]` and `p[1]` and its
+    /// opposite, in either order.
+    fn volumes(&self, p: [DVec3; 2]) -> Option<[Vec<Plane>; 2]> {
+        let WedgeCull { x, slab, n, margin } = *self;
+        // Normals of the two lines in the plane, `p[1]` on the side of the
+        // first that `p[0]` is on of the second's negation: one quadrant
+        // pair of the four is the lines' double wedge.
+        let m = [-n.cross(p[0] - x), n.cross(p[1] - x)].map(|m| m.try_normalize());
+        let [Some(ma), Some(mb)] = m else { return None };
+        let side = |m: DVec3| Plane { n: m, d: m.dot(x) }.inflated(margin);
+        let towards = vec![slab[0], slab[1], side(ma), side(mb)];
+        let opposite = vec![slab[0], slab[1], side(-ma), side(-mb)];
+        Some([towards, opposite])
+    }
+}
+
+/// Where the line of `seg` crosses the plane of `plane`'s three points, in
+/// floating point; only for a line meeting the plane at a sine of at least
+/// `1e-2` (then within about `1e-14` of the scene's scale of the exact
+/// point), else `None`.
+fn line_meets_plane([a, b]: [DVec3; 2], plane: [DVec3; 3]) -> Option<DVec3> {
+    let pl = Plane::spanning(plane[0], plane[1], plane[2])?;
+    let d = b - a;
+    let nd = pl.n.dot(d);
+    if nd.abs() < 1e-2 * d.length() {
+        return None;
+    }
+    Some(a + d * ((pl.d - pl.n.dot(a)) / nd)).filter(|x| x.is_finite())
+}
+
+/// The slab within `1e-9 × scale` of the plane of `[a, b, c]` (`scale`: the
+/// largest coordinate magnitude in the scene, every distance being within
+/// twice it), as two outward planes (the second with the normal of
+/// [`Plane::spanning`]); built only from points at least `1e-3 × scale`
+/// apart, `c` as far off the line `a b`: the normal's rounding then tilts the
+/// plane by well under `1e-10`, moving no point of the scene by more than a
+/// tenth of the margin. `None` otherwise.
+fn slab_through([a, b, c]: [DVec3; 3], scale: f64) -> Option<[Plane; 2]> {
+    let far = 1e-3 * scale;
+    let (u, v) = (b - a, c - a);
+    if !(a.is_finite() && b.is_finite() && c.is_finite())
+        || u.length() < far
+        || v.length() < far
+        || u.normalize().cross(v).length() < far
+    {
+        return None;
+    }
+    let pl = Plane::spanning(a, b, c)?;
+    let margin = 1e-9 * scale;
+    Some([Plane { n: -pl.n, d: -pl.d }.inflated(margin), pl.inflated(margin)])
+}
+
+/// The slab about a fan's plane ([`slab_through`] its points, or for a fan
+/// through a crossing its edge and the crossing): every line of the fan lies
+/// in it. `None` when it cannot be built well.
+fn fan_slab(plane: &FanPlane, scale: f64) -> Option<[Plane; 2]> {
+    match *plane {
+        FanPlane::Points(p) => slab_through(p, scale),
+        FanPlane::Through { edge: [e0, e1], line, cut } => slab_through([e0, e1, line_meets_plane(line, cut)?], scale),
+    }
 }
 
 /// What [`interval_volumes`] needs of a surface: its quadric, EEEn's light
@@ -667,6 +870,9 @@ struct SurfaceLines<'a> {
     quad: &'a Quadric,
     light: Option<&'a [DVec3]>,
     fan: Option<[DVec3; 3]>,
+    wedge: Option<&'a WedgeCull>,
+    /// EEEn: the slab about a fan's plane, bounding both volumes.
+    slab: Option<[Plane; 2]>,
 }
 
 /// An EEE fan's volumes over an interval: its lines run from the apex `y`
@@ -710,12 +916,18 @@ impl SurfaceLines<'_> {
     /// real volumes; positive only in the test that shows a smaller volume
     /// loses lines).
     fn volumes(&self, ta: f64, tb: f64, far: usize, pred: &Predicates, shrink: f64) -> Option<[Vec<Plane>; 2]> {
-        let SurfaceLines { quad: q, light, fan } = *self;
+        let SurfaceLines { quad: q, light, fan, wedge, slab } = *self;
         let f = [q.edge_point(far, ta), q.edge_point(far, tb)];
         if !f.iter().all(|p| p.is_finite()) {
             return None;
         }
         match light {
+            Some(_) if let Some(w) = wedge => {
+                // (An EEEn fan: its lines through the apex and the parameter edge.)
+                let p = [q.edge_point(2, ta), q.edge_point(2, tb)];
+                let m = (p[0] + p[1]) / 2.0;
+                w.volumes(p.map(|x| x + (m - x) * shrink))
+            }
             Some(light) => {
                 let mut beyond = Vec::new();
                 beyond_planes(light, f, pred, &mut beyond);
@@ -730,12 +942,19 @@ impl SurfaceLines<'_> {
                     near.extend(hull_planes(&[hits[0], hits[1], hits[2], hits[3], f[0], f[1]], pred));
                     beyond_planes(&hits, f, pred, &mut beyond);
                 }
+                for planes in [&mut near, &mut beyond] {
+                    planes.extend(slab.into_iter().flatten());
+                }
                 Some([near, beyond])
             }
             None => {
                 let l = [q.light_point(ta), q.light_point(tb)];
                 if !l.iter().all(|p| p.is_finite()) {
                     return None;
+                }
+                if let Some(w) = wedge {
+                    let m = (l[0] + l[1]) / 2.0;
+                    return w.volumes(l.map(|x| x + (m - x) * shrink));
                 }
                 if let Some(plane) = fan {
                     // (A fan's lines start at its apex: no light sub-segment.)
@@ -810,6 +1029,12 @@ fn canonical(mut tri: [DVec3; 3]) -> [DVec3; 3] {
     tri
 }
 
+/// The largest coordinate magnitude of any face of `scene` (at least 1):
+/// every distance in the scene is at most twice it.
+fn scene_scale(scene: &Scene) -> f64 {
+    (0..scene.triangles.len() as u32).flat_map(|f| scene.triangle(f)).fold(1.0f64, |m, x| m.max(x.abs().max_element()))
+}
+
 /// Per-face data shared by every surface of a run.
 struct FaceTable<'a> {
     /// Whether the face faces away from every light point.
@@ -823,6 +1048,9 @@ struct FaceTable<'a> {
     tri: Vec<[DVec3; 3]>,
     /// Its plane, prepared for orientation tests.
     plane: Vec<PreparedPlane>,
+    /// The largest coordinate magnitude of any face: every distance in the
+    /// scene is at most twice it.
+    scale: f64,
 }
 
 impl<'a> FaceTable<'a> {
@@ -838,7 +1066,7 @@ impl<'a> FaceTable<'a> {
             rank[f as usize] = r as u32;
         }
         let plane = tris.iter().map(|t| PreparedPlane::new(t[0], t[1], t[2])).collect();
-        FaceTable { away, rank, order, tri: tris, plane }
+        FaceTable { away, rank, order, tri: tris, plane, scale: scene_scale(scene) }
     }
 }
 
@@ -864,6 +1092,7 @@ struct QuadricRun<'a> {
     pred: &'a Predicates,
     faces: &'a FaceTable<'a>,
     cfg: &'a Config,
+    culling: Culling,
 }
 
 /// One worker's query buffers, reused from event to event.
@@ -917,6 +1146,9 @@ enum FanContact {
     Crosses,
     Edge([DVec3; 2]),
     None,
+    /// Wholly on one side of the plane, touching it nowhere: it meets no
+    /// line of the fan (culled exactly, like a face outside a volume).
+    Off,
 }
 
 /// One worker's buffers for the intervals of a surface, reused from interval
@@ -982,8 +1214,8 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
             .intervals
             .iter()
             .map(|iv| {
-                (iv.t[1] - iv.t[0] >= CULL_MIN_WIDTH)
-                    .then(|| interval_volumes(sf, iv.t[0], iv.t[1], iv.far, ctx.pred))
+                (ctx.culling == Culling::Tight && iv.t[1] - iv.t[0] >= CULL_MIN_WIDTH)
+                    .then(|| interval_volumes(sf, (iv.t[0], iv.t[1]), iv.far, ctx.pred))
                     .flatten()
             })
             .collect();
@@ -1084,6 +1316,7 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
                 let off: Vec<Sign> = (0..3).filter(|&k| k != on[0]).map(|k| sides[k]).collect();
                 if off[0] == off[1] { FanContact::None } else { FanContact::Crosses }
             }
+            _ if sides[0] == sides[1] && sides[1] == sides[2] => FanContact::Off,
             _ => FanContact::Crosses,
         }
     }
@@ -1114,6 +1347,10 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
         let mut faces: Vec<Cand> = Vec::with_capacity(cands.len());
         for &f in cands {
             let tri = table.tri[f as usize];
+            let contact = self.fan_contact(&tri);
+            if matches!(contact, FanContact::Off) {
+                continue;
+            }
             // (Not a face lying in a fan's plane: it meets the fan where it
             // overlaps the fan's region, which its edges' adjacency does not
             // decide.)
@@ -1165,13 +1402,13 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
             if self.fan_regions.as_ref().is_some_and(|r| r.meets_any(&tri, pred)) {
                 self.intersected.push(f);
             }
-            let seg = match self.fan_contact(&tri) {
+            let seg = match contact {
                 FanContact::None => {
                     self.out.in_fan_plane += 1;
                     continue;
                 }
                 FanContact::Edge(e) => Some(e),
-                FanContact::Crosses => None,
+                FanContact::Crosses | FanContact::Off => None,
             };
             faces.push(Cand { face: f, tri, seg, filter: VolumeFilter::default(), met: in_point_plane });
         }
@@ -1444,6 +1681,54 @@ mod tests {
     use penumbra_events::eee_input;
     use penumbra_geom::Mode;
 
+    /// The tight volumes (planar surfaces' slabs and wedges, every interval's
+    /// own volumes) cull no face a surface meets and change no curve: a run
+    /// with them and one with the shaft and occluder volumes alone (the
+    /// reference) meet the same faces per event and give the same curves, on
+    /// committed scenes with many fans and reguli through one point, while
+    /// the tight run tests fewer faces.
+    #[test]
+    fn tight_culling_keeps_every_face_met_and_every_curve() {
+        let pred = Predicates::new(Mode::Fast);
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let cfg = Config { receivers: Receivers::All, record_faces: true, ..Config::default() };
+        // Faces met, over all scenes: EEE, EEEn.
+        let mut met = [0u64; 2];
+        for name in ["dense_small", "general", "cornell_box", "tetra", "interior"] {
+            let scene = penumbra_scene::load(&root.join(format!("scenes/{name}.toml"))).unwrap();
+            let brute = BruteForce::build(&scene.triangle_positions());
+            let away = vec![false; scene.triangles.len()];
+            for (k, class, run) in [(0, EventClass::Eee, run_eee as RunClass), (1, EventClass::Eeen, run_eeen)] {
+                let (mut tight, tc) = run(&scene, &brute, &pred, &away, &cfg, None, Culling::Tight);
+                let (mut reference, rc) = run(&scene, &brute, &pred, &away, &cfg, None, Culling::ShaftOnly);
+                tight.faces_met.sort_unstable();
+                reference.faces_met.sort_unstable();
+                assert_eq!(tight.events, reference.events, "{name} {class:?}");
+                met[k] += tight.faces_intersected;
+                assert!(tight.faces_met == reference.faces_met, "{name} {class:?}: faces met differ");
+                assert!(tc == rc, "{name} {class:?}: curves differ");
+                assert!(
+                    tight.faces_tested < reference.faces_tested || tight.events == 0,
+                    "{name} {class:?}: {} tested, {} without the tight volumes",
+                    tight.faces_tested,
+                    reference.faces_tested
+                );
+            }
+        }
+        assert!(met[0] > 50_000 && met[1] > 10_000, "faces met: {met:?}");
+    }
+
+    /// [`run_eee`] / [`run_eeen`].
+    type RunClass = fn(
+        &Scene,
+        &dyn Accelerator,
+        &Predicates,
+        &[bool],
+        &Config,
+        Option<&(dyn Fn(Progress) + Sync)>,
+        Culling,
+    ) -> (ClassStats, Vec<Curve>);
+
     /// Points of the critical lines of every EEE and EEEn interval wide
     /// enough to be culled: sampled between the light and the far edge (they
     /// must lie in the occluder volume) and beyond it (in the receiver
@@ -1455,30 +1740,45 @@ mod tests {
         let pred = Predicates::new(Mode::Fast);
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         let outside = |planes: &[Plane], x: DVec3| planes.iter().any(|p| p.distance(x) > 0.0);
-        // Sampled points outside the volumes of one interval (`None`: no volumes).
+        // Sampled points outside the volumes of one interval (`None`: no
+        // volumes). Between the light and the far edge they must lie in the
+        // near volume, beyond it in the far one; a wedge's two volumes split
+        // its lines at the apex, so there in either.
         let lost = |lines: &SurfaceLines, ta: f64, tb: f64, far: usize, shrink: f64| {
             let [near, beyond] = lines.volumes(ta, tb, far, &pred, shrink)?;
+            let out = |v: &[Plane], x: DVec3| match lines.wedge {
+                Some(_) => outside(&near, x) && outside(&beyond, x),
+                None => outside(v, x),
+            };
             let mut lost = 0;
             for i in 0..=8 {
                 let t = ta + (tb - ta) * i as f64 / 8.0;
                 let (q, d) = lines.quad.line_at(t, far);
                 for s in [0.01, 0.25, 0.5, 0.75, 0.99] {
-                    lost += usize::from(outside(&near, q + s * d));
+                    lost += usize::from(out(&near, q + s * d));
                 }
                 for s in [1.01, 1.5, 3.0] {
-                    lost += usize::from(outside(&beyond, q + s * d));
+                    lost += usize::from(out(&beyond, q + s * d));
                 }
             }
             Some(lost)
         };
-        // (intervals checked, of them fans; points lost when shrunk: EEEn, fans)
-        let (mut checked, mut fans, mut lost_eeen, mut lost_fans) = (0usize, 0usize, 0usize, 0usize);
-        for name in ["general", "interior", "cornell_box", "tetra"] {
+        // Intervals checked (of them EEE fans, EEE reguli through one point,
+        // EEEn fans with wedges); points lost when shrunk (EEEn reguli, EEE
+        // fans, wedges).
+        let (mut checked, mut fans, mut points, mut eeen_fans) = (0usize, 0usize, 0usize, 0usize);
+        let (mut lost_eeen, mut lost_fans, mut lost_wedges) = (0usize, 0usize, 0usize);
+        for name in ["general", "interior", "cornell_box", "tetra", "dense_small"] {
             let scene = penumbra_scene::load(&root.join(format!("scenes/{name}.toml"))).unwrap();
+            let scale = scene_scale(&scene);
             let brute = BruteForce::build(&scene.triangle_positions());
             for ev in &enumerate_eee(&scene, &brute, &pred).events {
                 let wings = [edge_wings(&scene, ev.edges[0]), edge_wings(&scene, ev.edges[1])];
                 let inp = eee_input(&scene, ev.light_edge, ev.edges, &wings);
+                let wedge = (ev.surface.fan.is_none() && ev.surface.degenerate)
+                    .then(|| PointFan::of(&inp, &pred))
+                    .flatten()
+                    .and_then(|kind| WedgeCull::point_fan(&FanLines::EeePoint { inp, kind }, scale));
                 for iv in &ev.surface.intervals {
                     let [ta, tb] = iv.t;
                     if tb - ta < CULL_MIN_WIDTH {
@@ -1492,7 +1792,7 @@ mod tests {
                             Some([inp.edges[0][0], inp.edges[0][1], inp.edges[1][0]]),
                         ),
                     };
-                    let lines = SurfaceLines { quad: &quad, light: None, fan };
+                    let lines = SurfaceLines { quad: &quad, light: None, fan, wedge: wedge.as_ref(), slab: None };
                     if let Some(l) = lost(&lines, ta, tb, far, 0.0) {
                         assert_eq!(
                             l, 0,
@@ -1503,6 +1803,10 @@ mod tests {
                         if fan.is_some() {
                             fans += 1;
                             lost_fans += lost(&lines, ta, tb, far, 0.1).unwrap_or(0);
+                        }
+                        if wedge.is_some() {
+                            points += 1;
+                            lost_wedges += lost(&lines, ta, tb, far, 0.1).unwrap_or(0);
                         }
                     }
                 }
@@ -1515,7 +1819,9 @@ mod tests {
                     None => Quadric::eeen(&inp),
                     Some(fan) => Quadric::eeen_fan(&inp, fan.apex),
                 };
-                let lines = SurfaceLines { quad: &quad, light: Some(light), fan: None };
+                let slab = ev.surface.fan.and_then(|f| fan_slab(&f.plane, scale));
+                let wedge = ev.surface.fan.and_then(|f| WedgeCull::eeen_fan(&inp, &f.plane, f.apex, scale));
+                let lines = SurfaceLines { quad: &quad, light: Some(light), fan: None, wedge: wedge.as_ref(), slab };
                 for iv in &ev.surface.intervals {
                     let [ta, tb] = iv.t;
                     if tb - ta < CULL_MIN_WIDTH {
@@ -1524,12 +1830,24 @@ mod tests {
                     if let Some(l) = lost(&lines, ta, tb, iv.far, 0.0) {
                         assert_eq!(l, 0, "{name}: EEEn {:?}, interval {ta}..{tb}: {l} points outside", ev.edges);
                         checked += 1;
-                        lost_eeen += lost(&lines, ta, tb, iv.far, 0.1).unwrap_or(0);
+                        let shrunk = lost(&lines, ta, tb, iv.far, 0.1).unwrap_or(0);
+                        if wedge.is_some() {
+                            eeen_fans += 1;
+                            lost_wedges += shrunk;
+                        } else {
+                            lost_eeen += shrunk;
+                        }
                     }
                 }
             }
         }
-        assert!(checked > 10_000 && fans > 100, "{checked} intervals checked, {fans} fans");
-        assert!(lost_eeen > 0 && lost_fans > 0, "shrunk volumes lost no sampled point: {lost_eeen}, {lost_fans}");
+        assert!(
+            checked > 10_000 && fans > 100 && points > 100 && eeen_fans > 100,
+            "{checked} intervals checked, {fans} EEE fans, {points} EEE reguli through a point, {eeen_fans} EEEn fans"
+        );
+        assert!(
+            lost_eeen > 0 && lost_fans > 0 && lost_wedges > 0,
+            "shrunk volumes lost no sampled point: {lost_eeen}, {lost_fans}, {lost_wedges}"
+        );
     }
 }
