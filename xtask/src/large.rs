@@ -44,6 +44,10 @@ pub struct ClassRun {
     /// Peak resident memory of the process during the class, bytes (`None`
     /// where the system does not say).
     pub peak_memory: Option<u64>,
+    /// The same during the enumeration (to the first propagated event) and
+    /// during the propagation.
+    pub enumerate_peak_memory: Option<u64>,
+    pub propagate_peak_memory: Option<u64>,
 }
 
 impl ClassRun {
@@ -79,14 +83,17 @@ fn run_class(
     guard: &MemoryGuard,
 ) -> Result<ClassRun, String> {
     let c = Config { classes: ClassSpec::List(vec![class]), ..cfg.clone() };
-    let started: Mutex<Option<Instant>> = Mutex::new(None);
+    // (When the propagation started, and the enumeration's peak memory.)
+    let started: Mutex<Option<(Instant, Option<u64>)>> = Mutex::new(None);
     let name = &scene.name;
     let progress = |p: Progress| match p {
         Progress::Enumerate(c) => guard.set_phase(format!("{} enumeration on {name}", c.name())),
         Progress::Start(c, n) => {
             guard.set_phase(format!("{} propagation of {n} events on {name}", c.name()));
+            let peak = penumbra_cli::peak_memory();
+            penumbra_cli::reset_peak_memory();
             if let Ok(mut s) = started.lock() {
-                *s = Some(Instant::now());
+                *s = Some((Instant::now(), peak));
             }
         }
         _ => {}
@@ -95,8 +102,9 @@ fn run_class(
     let t0 = Instant::now();
     let r = penumbra::propagate::run(scene, accel, &c, Some(&progress)).map_err(|e| e.to_string())?;
     let end = Instant::now();
-    let peak_memory = penumbra_cli::peak_memory();
-    let mid = started.lock().ok().and_then(|s| *s).unwrap_or(end);
+    let propagate_peak_memory = penumbra_cli::peak_memory();
+    let (mid, enumerate_peak_memory) = started.lock().ok().and_then(|s| *s).unwrap_or((end, propagate_peak_memory));
+    let peak_memory = enumerate_peak_memory.max(propagate_peak_memory);
     let st = r.class(class).ok_or_else(|| format!("{class:?} did not run"))?;
     Ok(ClassRun {
         class: class.name().into(),
@@ -107,6 +115,8 @@ fn run_class(
         enumerate_seconds: (mid - t0).as_secs_f64(),
         propagate_seconds: (end - mid).as_secs_f64(),
         peak_memory,
+        enumerate_peak_memory,
+        propagate_peak_memory,
     })
 }
 
@@ -203,13 +213,13 @@ pub fn markdown(scenes: &[SceneRun], scaling: &[SceneRun]) -> String {
         );
         let _ = writeln!(
             s,
-            "| class | events | curves | tested / intersected | enumeration [s] | propagation [s] | total [s] | peak memory | 1 thread [s] | efficiency |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+            "| class | events | curves | tested / intersected | enumeration [s] | propagation [s] | total [s] | peak memory: enumeration | propagation | 1 thread [s] | efficiency |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
         );
         for r in &sc.classes {
             let one = sc.one_thread.iter().find(|o| o.class == r.class);
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {} |",
                 r.class,
                 r.events,
                 r.curves,
@@ -221,7 +231,8 @@ pub fn markdown(scenes: &[SceneRun], scaling: &[SceneRun]) -> String {
                 r.enumerate_seconds,
                 r.propagate_seconds,
                 r.seconds(),
-                mem(r.peak_memory),
+                mem(r.enumerate_peak_memory),
+                mem(r.propagate_peak_memory),
                 one.map(|o| format!("{:.2}", o.seconds())).unwrap_or_else(|| "-".into()),
                 one.map(|o| format!("{:.0} %", 100.0 * o.seconds() / (sc.threads as f64 * r.seconds())))
                     .unwrap_or_else(|| "-".into()),
@@ -312,6 +323,8 @@ mod tests {
             enumerate_seconds: seconds / 4.0,
             propagate_seconds: 3.0 * seconds / 4.0,
             peak_memory: Some(peak),
+            enumerate_peak_memory: Some(peak / 2),
+            propagate_peak_memory: Some(peak),
         }
     }
 
@@ -343,8 +356,8 @@ mod tests {
             .collect();
         let md = markdown(&[scene], &scaling);
         assert!(md.contains(TARGETS), "{md}");
-        assert!(md.contains("| VE | 10 | 5 | 3.00 | 0.50 | 1.50 | 2.00 | 1.00 GiB | 3.60 | 90 % |"), "{md}");
-        assert!(md.contains("| EV | 10 | 5 | 3.00 | 0.25 | 0.75 | 1.00 | 512.0 MiB | - | - |"), "{md}");
+        assert!(md.contains("| VE | 10 | 5 | 3.00 | 0.50 | 1.50 | 2.00 | 512.0 MiB | 1.00 GiB | 3.60 | 90 % |"), "{md}");
+        assert!(md.contains("| EV | 10 | 5 | 3.00 | 0.25 | 0.75 | 1.00 | 256.0 MiB | 512.0 MiB | - | - |"), "{md}");
         assert!(md.contains("VE + EV 3.0 s; all classes 3.0 s; peak memory 1.00 GiB."), "{md}");
         assert!(md.contains("VE + EV time 1.00, all classes' time 1.00, peak memory 2.00"), "{md}");
     }

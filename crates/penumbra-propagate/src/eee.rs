@@ -68,6 +68,9 @@ struct VolumeFilter {
     occ: [std::cell::OnceCell<bool>; 3],
 }
 
+/// Events propagated at once (in parallel) before their results are folded.
+const PROPAGATE_CHUNK: usize = 1 << 14;
+
 /// Candidate count above which the volume filter runs before the quadric.
 const EAGER_FILTER: usize = 256;
 
@@ -266,31 +269,37 @@ fn run_events<E: Sync>(
     if let Some(p) = progress {
         p(Progress::Start(class, events.len() as u64));
     }
-    let results: Vec<EeeOut> = events
-        .par_iter()
-        .enumerate()
-        .map_init(QuadricBuffers::default, |buf, (ei, ev)| {
-            let r = one(ev, ei as u32, buf);
-            if let Some(p) = progress {
-                p(Progress::Tick);
-            }
-            r
-        })
-        .collect();
     st.skipped.extend(skipped.iter().map(|(k, v)| (*k, *v)));
     let (mut away, mut adjacent, mut narrow, mut in_plane) = (0, 0, 0, 0);
     let mut curves = Vec::new();
-    for (ei, r) in results.into_iter().enumerate() {
-        st.faces_met.extend(r.faces.iter().map(|&f| (ei as u32, f)));
-        in_plane += r.in_fan_plane;
-        st.faces_tested += r.tested;
-        st.faces_intersected += r.intersected;
-        st.curves += r.curves.len() as u64;
-        st.refinement_steps += r.steps;
-        away += r.faces_away;
-        adjacent += r.adjacent;
-        narrow += r.narrow;
-        curves.extend(r.curves);
+    // A chunk of events at a time, each chunk's results folded in event
+    // order before the next is propagated: only one chunk's results are
+    // ever held besides the curves.
+    for (c, chunk) in events.chunks(PROPAGATE_CHUNK).enumerate() {
+        let results: Vec<EeeOut> = chunk
+            .par_iter()
+            .enumerate()
+            .map_init(QuadricBuffers::default, |buf, (k, ev)| {
+                let r = one(ev, (c * PROPAGATE_CHUNK + k) as u32, buf);
+                if let Some(p) = progress {
+                    p(Progress::Tick);
+                }
+                r
+            })
+            .collect();
+        for (k, r) in results.into_iter().enumerate() {
+            let ei = (c * PROPAGATE_CHUNK + k) as u32;
+            st.faces_met.extend(r.faces.iter().map(|&f| (ei, f)));
+            in_plane += r.in_fan_plane;
+            st.faces_tested += r.tested;
+            st.faces_intersected += r.intersected;
+            st.curves += r.curves.len() as u64;
+            st.refinement_steps += r.steps;
+            away += r.faces_away;
+            adjacent += r.adjacent;
+            narrow += r.narrow;
+            curves.extend(r.curves);
+        }
     }
     st.skipped.insert(SkipReason::AdjacentToFeature, adjacent);
     st.skipped.insert(SkipReason::IntervalBelowTolerance, narrow);

@@ -454,7 +454,11 @@ fn run_light(
                 let run = if class == EventClass::Eee { eee::run_eee } else { eee::run_eeen };
                 let (mut st, c) = run(scene, accel, pred, &faces_away, cfg, progress, eee::Culling::Tight);
                 st.seconds = t0.elapsed().as_secs_f64();
-                curves.extend(c);
+                if curves.is_empty() {
+                    curves = c;
+                } else {
+                    curves.extend(c);
+                }
                 out_classes.push((class, st));
                 continue;
             }
