@@ -356,7 +356,10 @@ mod tests {
             .collect();
         let md = markdown(&[scene], &scaling);
         assert!(md.contains(TARGETS), "{md}");
-        assert!(md.contains("| VE | 10 | 5 | 3.00 | 0.50 | 1.50 | 2.00 | 512.0 MiB | 1.00 GiB | 3.60 | 90 % |"), "{md}");
+        assert!(
+            md.contains("| VE | 10 | 5 | 3.00 | 0.50 | 1.50 | 2.00 | 512.0 MiB | 1.00 GiB | 3.60 | 90 % |"),
+            "{md}"
+        );
         assert!(md.contains("| EV | 10 | 5 | 3.00 | 0.25 | 0.75 | 1.00 | 256.0 MiB | 512.0 MiB | - | - |"), "{md}");
         assert!(md.contains("VE + EV 3.0 s; all classes 3.0 s; peak memory 1.00 GiB."), "{md}");
         assert!(md.contains("VE + EV time 1.00, all classes' time 1.00, peak memory 2.00"), "{md}");

@@ -23,7 +23,7 @@
 //! nothing between the light and that edge, receives the curve.
 
 use crate::report::ClassStats;
-use crate::{Config, Curve, Generators, Progress};
+use crate::{Config, Curve, Generators, PROPAGATE_CHUNK, Progress};
 use glam::DVec3;
 use penumbra_accel::util::triangle_outside_planes;
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
@@ -68,9 +68,6 @@ struct VolumeFilter {
     occ: [std::cell::OnceCell<bool>; 3],
 }
 
-/// Events propagated at once (in parallel) before their results are folded.
-const PROPAGATE_CHUNK: usize = 1 << 14;
-
 /// Candidate count above which the volume filter runs before the quadric.
 const EAGER_FILTER: usize = 256;
 
@@ -114,7 +111,7 @@ pub(crate) fn run_eee(
     sel.retain(|(k, _)| keys.binary_search(k).is_ok());
     sel.shrink_to_fit();
     let known = |k: (u32, u32)| sel.binary_search_by_key(&k, |(key, _)| *key).ok().map(|i| &sel[i].1[..]);
-    let occ = occluder_cache(keys, accel, |k| eee_occluder_volume(scene, k, pred), known);
+    let occ = occluder_cache(scene, keys, accel, |k| eee_occluder_volume(scene, k, pred), known);
     drop(sel);
     let ctx = QuadricRun { scene, accel, pred, faces: &faces, cfg, culling };
     run_events(EventClass::Eee, st, &en.skipped, &en.events, cfg, progress, |ev, i, buf| {
@@ -200,8 +197,13 @@ type OccluderCache = Keyed<(u32, u32), (ConvexVolume, Vec<u32>)>;
 
 /// The [`OccluderCache`] of `keys`: each volume from `make`, its faces from
 /// `known` where it has them (the same structure's answer to the same
-/// volume, queried before), else from the structure.
+/// volume, queried before, already so filtered), else from the structure,
+/// kept only where no plane of the volume has them wholly outside (the
+/// occluder filter every structure gets: a face it rejects occludes no line,
+/// and one that receives is in the shaft's answer too), so that a run holds
+/// no more of them than it can use.
 fn occluder_cache<'k>(
+    scene: &Scene,
     keys: Vec<(u32, u32)>,
     accel: &dyn Accelerator,
     make: impl Fn((u32, u32)) -> ConvexVolume + Sync,
@@ -212,6 +214,8 @@ fn occluder_cache<'k>(
         let faces = known(k).map(<[u32]>::to_vec).unwrap_or_else(|| {
             let mut faces = Vec::new();
             accel.query_volume(&v, scratch, &mut faces, &mut QueryStats::default());
+            faces.retain(|&f| !triangle_outside_planes(&scene.triangle(f), &v.planes));
+            faces.shrink_to_fit();
             faces
         });
         (v, faces)
@@ -242,7 +246,7 @@ pub(crate) fn run_eeen(
         .iter()
         .flat_map(|ev| far_indices(&ev.surface.intervals, 3).map(|k| (0, eeen_far_edge(ev, k))))
         .collect();
-    let occ = occluder_cache(keys, accel, |(_, e)| eeen_occluder_volume(scene, e, pred), |_| None);
+    let occ = occluder_cache(scene, keys, accel, |(_, e)| eeen_occluder_volume(scene, e, pred), |_| None);
     let beyond: BeyondCache =
         Keyed::build(en.events.iter().flat_map(|ev| ev.edges).collect(), |e, _| edge_beyond(scene, e, pred));
     let ctx = QuadricRun { scene, accel, pred, faces: &faces, cfg, culling };

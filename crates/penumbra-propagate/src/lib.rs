@@ -69,6 +69,10 @@ pub enum PropagateError {
     NoVisibleFaces,
 }
 
+/// Events propagated at once (in parallel) before their results are folded
+/// into the statistics and curves.
+pub(crate) const PROPAGATE_CHUNK: usize = 1 << 14;
+
 /// What to compute.
 #[derive(Clone, Debug)]
 pub struct Config {
@@ -471,31 +475,34 @@ fn run_light(
             if let Some(p) = progress {
                 p(Progress::Start(class, en.events.len() as u64));
             }
-            let results: Vec<EventOut> = en
-                .events
-                .par_iter()
-                .enumerate()
-                .map_init(PlanarBuffers::default, |buf, (ei, ev)| {
-                    let r = propagate_one(&ctx, class, ei as u32, ev, buf);
-                    if let Some(p) = progress {
-                        p(Progress::Tick);
-                    }
-                    r
-                })
-                .collect();
             let mut st = ClassStats { events: en.events.len() as u64, ..ClassStats::default() };
             if class == EventClass::Evn {
                 st.pyramid_faces = Some(en.pyramid_faces);
             }
             st.skipped.extend(en.skipped.iter().map(|(k, v)| (*k, *v)));
             let (mut away, mut adjacent) = (0, 0);
-            for r in results {
-                st.faces_tested += r.tested;
-                st.faces_intersected += r.intersected;
-                st.curves += r.curves.len() as u64;
-                away += r.faces_away;
-                adjacent += r.adjacent;
-                curves.extend(r.curves);
+            // (A chunk of events at a time, folded in event order: only one
+            // chunk's results are held besides the curves.)
+            for (c, chunk) in en.events.chunks(PROPAGATE_CHUNK).enumerate() {
+                let results: Vec<EventOut> = chunk
+                    .par_iter()
+                    .enumerate()
+                    .map_init(PlanarBuffers::default, |buf, (k, ev)| {
+                        let r = propagate_one(&ctx, class, (c * PROPAGATE_CHUNK + k) as u32, ev, buf);
+                        if let Some(p) = progress {
+                            p(Progress::Tick);
+                        }
+                        r
+                    })
+                    .collect();
+                for r in results {
+                    st.faces_tested += r.tested;
+                    st.faces_intersected += r.intersected;
+                    st.curves += r.curves.len() as u64;
+                    away += r.faces_away;
+                    adjacent += r.adjacent;
+                    curves.extend(r.curves);
+                }
             }
             st.skipped.insert(SkipReason::AdjacentToFeature, adjacent);
             if cfg.receivers != Receivers::All {
