@@ -582,7 +582,11 @@ pub fn enumerate_eee(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) 
         finish_eee(scene, &mut pairs, pred, &mut out);
     }
     // In pair order, as if every pair had been decided in one sorted pass.
-    out.events.par_sort_by_key(|ev| (ev.light_edge, ev.edges[0].min(ev.edges[1]), ev.edges[0].max(ev.edges[1])));
+    // (Unstable: each pair is one event, so the keys differ; and no buffer
+    // of half the events beside them.)
+    out.events
+        .par_sort_unstable_by_key(|ev| (ev.light_edge, ev.edges[0].min(ev.edges[1]), ev.edges[0].max(ev.edges[1])));
+    out.events.shrink_to_fit();
     out
 }
 
@@ -1147,11 +1151,13 @@ pub fn enumerate_eeen(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates)
         finish_eeen(scene, &mut triples, pred, &mut out);
     }
     // In triple order, as if every triple had been decided in one sorted pass.
-    out.events.par_sort_by_key(|ev| {
+    // (Unstable: each triple is one event, so the keys differ.)
+    out.events.par_sort_unstable_by_key(|ev| {
         let mut t = ev.edges;
         t.sort_unstable();
         t
     });
+    out.events.shrink_to_fit();
     out
 }
 
