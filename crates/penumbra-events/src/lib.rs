@@ -557,11 +557,16 @@ pub fn enumerate_eee(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) 
                         }
                     }
                     let returned = faces.len() as u64;
-                    // (Kept for the occluder volumes: only the faces that may
-                    // lie in the tetrahedron — a face wholly outside one of
-                    // its planes can occlude none of its lines.)
-                    faces.retain(|&f| !triangle_outside_planes(&scene.triangle(f), &vol.planes));
-                    faces.shrink_to_fit();
+                    // (Kept for the occluder volumes, while they are kept at
+                    // all: only the faces that may lie in the tetrahedron — a
+                    // face wholly outside one of its planes can occlude none
+                    // of its lines.)
+                    if keep {
+                        faces.retain(|&f| !triangle_outside_planes(&scene.triangle(f), &vol.planes));
+                        faces.shrink_to_fit();
+                    } else {
+                        faces = Vec::new();
+                    }
                     (returned, faces, pairs)
                 },
             )
@@ -799,11 +804,7 @@ pub fn enumerate_evn(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates) 
                 },
             )
             .collect();
-        let mut pairs = Vec::new();
-        for (n, p) in per_job {
-            out.pyramid_faces += n;
-            pairs.extend(p);
-        }
+        let mut pairs = gathered(per_job, &mut out.pyramid_faces);
         finish_evn(scene, &mut pairs, pred, &mut out);
     }
     out
@@ -1143,11 +1144,7 @@ pub fn enumerate_eeen(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates)
                 },
             )
             .collect();
-        let mut triples = Vec::new();
-        for (n, t) in per_job {
-            out.pyramid_faces += n;
-            triples.extend(t);
-        }
+        let mut triples = gathered(per_job, &mut out.pyramid_faces);
         finish_eeen(scene, &mut triples, pred, &mut out);
     }
     // In triple order, as if every triple had been decided in one sorted pass.
@@ -1159,6 +1156,18 @@ pub fn enumerate_eeen(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates)
     });
     out.events.shrink_to_fit();
     out
+}
+
+/// What a chunk of selection queries formed (per query: the faces it
+/// returned, the candidates it formed), the candidates in query order; the
+/// faces returned are added to `pyramid_faces`.
+fn gathered<T>(per_job: Vec<(u64, Vec<T>)>, pyramid_faces: &mut u64) -> Vec<T> {
+    let mut all = Vec::with_capacity(per_job.iter().map(|(_, v)| v.len()).sum());
+    for (n, v) in per_job {
+        *pyramid_faces += n;
+        all.extend(v);
+    }
+    all
 }
 
 /// The reference EEEn enumeration: unordered triples of scene edges, for

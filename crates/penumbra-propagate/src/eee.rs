@@ -23,7 +23,7 @@
 //! nothing between the light and that edge, receives the curve.
 
 use crate::report::ClassStats;
-use crate::{Config, Curve, Generators, PROPAGATE_CHUNK, Progress};
+use crate::{Config, Curve, Generators, Progress, propagate_chunked};
 use glam::DVec3;
 use penumbra_accel::util::triangle_outside_planes;
 use penumbra_accel::{Accelerator, ConvexVolume, QueryStats, Scratch};
@@ -241,11 +241,7 @@ pub(crate) fn run_eeen(
     };
     let faces = FaceTable::new(scene, faces_away);
     // Occluder hulls by farther scene edge.
-    let keys = en
-        .events
-        .iter()
-        .flat_map(|ev| far_indices(&ev.surface.intervals, 3).map(|k| (0, eeen_far_edge(ev, k))))
-        .collect();
+    let keys = eeen_far_edges(&en.events).into_iter().map(|e| (0, e)).collect();
     let occ = occluder_cache(scene, keys, accel, |(_, e)| eeen_occluder_volume(scene, e, pred), |_| None);
     let beyond: BeyondCache =
         Keyed::build(en.events.iter().flat_map(|ev| ev.edges).collect(), |e, _| edge_beyond(scene, e, pred));
@@ -276,35 +272,18 @@ fn run_events<E: Sync>(
     st.skipped.extend(skipped.iter().map(|(k, v)| (*k, *v)));
     let (mut away, mut adjacent, mut narrow, mut in_plane) = (0, 0, 0, 0);
     let mut curves = Vec::new();
-    // A chunk of events at a time, each chunk's results folded in event
-    // order before the next is propagated: only one chunk's results are
-    // ever held besides the curves.
-    for (c, chunk) in events.chunks(PROPAGATE_CHUNK).enumerate() {
-        let results: Vec<EeeOut> = chunk
-            .par_iter()
-            .enumerate()
-            .map_init(QuadricBuffers::default, |buf, (k, ev)| {
-                let r = one(ev, (c * PROPAGATE_CHUNK + k) as u32, buf);
-                if let Some(p) = progress {
-                    p(Progress::Tick);
-                }
-                r
-            })
-            .collect();
-        for (k, r) in results.into_iter().enumerate() {
-            let ei = (c * PROPAGATE_CHUNK + k) as u32;
-            st.faces_met.extend(r.faces.iter().map(|&f| (ei, f)));
-            in_plane += r.in_fan_plane;
-            st.faces_tested += r.tested;
-            st.faces_intersected += r.intersected;
-            st.curves += r.curves.len() as u64;
-            st.refinement_steps += r.steps;
-            away += r.faces_away;
-            adjacent += r.adjacent;
-            narrow += r.narrow;
-            curves.extend(r.curves);
-        }
-    }
+    propagate_chunked(events, progress, QuadricBuffers::default, one, |ei, r: EeeOut| {
+        st.faces_met.extend(r.faces.iter().map(|&f| (ei, f)));
+        in_plane += r.in_fan_plane;
+        st.faces_tested += r.tested;
+        st.faces_intersected += r.intersected;
+        st.curves += r.curves.len() as u64;
+        st.refinement_steps += r.steps;
+        away += r.faces_away;
+        adjacent += r.adjacent;
+        narrow += r.narrow;
+        curves.extend(r.curves);
+    });
     st.skipped.insert(SkipReason::AdjacentToFeature, adjacent);
     st.skipped.insert(SkipReason::IntervalBelowTolerance, narrow);
     st.skipped.insert(SkipReason::InFanPlane, in_plane);
@@ -328,10 +307,9 @@ fn propagate_eeen_one(
     let wings = ev.edges.map(|e| edge_wings(scene, e));
     let inp = eeen_input(scene, ev.edges, &wings);
     let light = scene.light.vertices();
-    let (scale, tight) = (ctx.faces.scale, ctx.culling == Culling::Tight);
-    let fan = ev.surface.fan.filter(|_| tight);
-    let slab = fan.and_then(|f| fan_slab(&f.plane, scale));
-    let wedge = fan.and_then(|f| WedgeCull::eeen_fan(&inp, &f.plane, f.apex, scale));
+    let scale = ctx.faces.scale;
+    let slab = eeen_slab(ev, scale).filter(|_| ctx.culling == Culling::Tight);
+    let wedge = ev.surface.fan.zip(slab).and_then(|(f, slab)| WedgeCull::eeen_fan(&inp, &f.plane, f.apex, slab, scale));
     let shaft = eeen_shaft(ev, slab, |e| beyond.get(e).as_slice());
     // Quadric numbering of the far edge: 0, 1 = edges[1], edges[2]; 2 = edges[0].
     let occluders = occluder_volumes(&ev.surface.intervals, 3, |far| occ.get((0, eeen_far_edge(ev, far))));
@@ -401,10 +379,7 @@ fn propagate_eee_one(
     let (scene, pred) = (ctx.scene, ctx.pred);
     let wings = [edge_wings(scene, ev.edges[0]), edge_wings(scene, ev.edges[1])];
     let inp = eee_input(scene, ev.light_edge, ev.edges, &wings);
-    let point_fan = (ev.surface.fan.is_none() && ev.surface.degenerate)
-        .then(|| PointFan::of(&inp, pred))
-        .flatten()
-        .map(|kind| FanLines::EeePoint { inp, kind });
+    let point_fan = eee_point_fan(ev, inp, pred);
     let tight = ctx.culling == Culling::Tight;
     let wedge = point_fan.as_ref().filter(|_| tight).and_then(|f| WedgeCull::point_fan(f, ctx.faces.scale));
     let slab = eee_slab(ev, &inp, wedge.as_ref(), ctx.faces.scale).filter(|_| tight);
@@ -471,17 +446,36 @@ fn eee_slab(ev: &EeeEvent, inp: &EeeInput, point: Option<&WedgeCull>, scale: f64
     }
 }
 
-/// [`eee_shaft`] of an event, with its [`WedgeCull`] found as
-/// [`propagate_eee_one`] finds it.
-fn eee_event_shaft(scene: &Scene, ev: &EeeEvent, pred: &Predicates) -> ConvexVolume {
-    let wings = [edge_wings(scene, ev.edges[0]), edge_wings(scene, ev.edges[1])];
-    let inp = eee_input(scene, ev.light_edge, ev.edges, &wings);
-    let scale = scene_scale(scene);
-    let point = (ev.surface.fan.is_none() && ev.surface.degenerate)
+/// An EEE event cast as a regulus whose lines all pass through one point
+/// ([`PointFan`]): its plane region; `None` for any other event.
+fn eee_point_fan<'a>(ev: &EeeEvent, inp: EeeInput<'a>, pred: &Predicates) -> Option<FanLines<'a>> {
+    (ev.surface.fan.is_none() && ev.surface.degenerate)
         .then(|| PointFan::of(&inp, pred))
         .flatten()
-        .and_then(|kind| WedgeCull::point_fan(&FanLines::EeePoint { inp, kind }, scale));
+        .map(|kind| FanLines::EeePoint { inp, kind })
+}
+
+/// [`eee_shaft`] of an event, with its [`WedgeCull`] found as
+/// [`propagate_eee_one`] finds it (`scale`: [`scene_scale`]).
+fn eee_event_shaft(scene: &Scene, ev: &EeeEvent, scale: f64, pred: &Predicates) -> ConvexVolume {
+    let wings = [edge_wings(scene, ev.edges[0]), edge_wings(scene, ev.edges[1])];
+    let inp = eee_input(scene, ev.light_edge, ev.edges, &wings);
+    let point = eee_point_fan(ev, inp, pred).and_then(|f| WedgeCull::point_fan(&f, scale));
     eee_shaft(scene, ev, eee_slab(ev, &inp, point.as_ref(), scale), pred)
+}
+
+/// The slab about an EEEn fan's plane ([`fan_slab`]); `None` for a regulus.
+fn eeen_slab(ev: &EeenEvent, scale: f64) -> Option<[Plane; 2]> {
+    ev.surface.fan.and_then(|f| fan_slab(&f.plane, scale))
+}
+
+/// The far edges of a run's EEEn occluder volumes, ascending, each once.
+fn eeen_far_edges(events: &[EeenEvent]) -> Vec<u32> {
+    let mut far: Vec<u32> =
+        events.iter().flat_map(|ev| far_indices(&ev.surface.intervals, 3).map(|k| eeen_far_edge(ev, k))).collect();
+    far.par_sort_unstable();
+    far.dedup();
+    far
 }
 
 /// The receiver shaft of an EEEn event: beyond each of its three edges
@@ -556,7 +550,8 @@ pub(crate) fn volume_candidates(
     match class {
         EventClass::Eee => {
             let en = enumerate_eee(scene, &brute, pred);
-            per_event(en.events.len(), &|i| eee_event_shaft(scene, &en.events[i], pred))?;
+            let scale = scene_scale(scene);
+            per_event(en.events.len(), &|i| eee_event_shaft(scene, &en.events[i], scale, pred))?;
             out.extend(occluders(
                 eee_occluder_keys(&en.events).into_iter().map(|k| eee_occluder_volume(scene, k, pred)).collect(),
             ));
@@ -566,16 +561,9 @@ pub(crate) fn volume_candidates(
             let scale = scene_scale(scene);
             per_event(en.events.len(), &|i| {
                 let ev = &en.events[i];
-                let slab = ev.surface.fan.and_then(|f| fan_slab(&f.plane, scale));
-                eeen_shaft(ev, slab, |e| edge_beyond(scene, e, pred))
+                eeen_shaft(ev, eeen_slab(ev, scale), |e| edge_beyond(scene, e, pred))
             })?;
-            let mut far: Vec<u32> = en
-                .events
-                .iter()
-                .flat_map(|ev| far_indices(&ev.surface.intervals, 3).map(|k| eeen_far_edge(ev, k)))
-                .collect();
-            far.sort_unstable();
-            far.dedup();
+            let far = eeen_far_edges(&en.events);
             out.extend(occluders(far.into_iter().map(|e| eeen_occluder_volume(scene, e, pred)).collect()));
         }
         // (EVn's propagation is by wedges: [`crate::exact_candidates`].)
@@ -803,8 +791,8 @@ impl WedgeCull {
     /// An EEEn fan: its apex (where `edges[2]` crosses the plane of the
     /// coplanar pair, or the crossing a [`FanPlane::Through`] holds, found
     /// again from the input and checked against the geometry's `apex`) and
-    /// its parameter edge `edges[0]`.
-    fn eeen_fan(inp: &EeenInput, plane: &FanPlane, apex: DVec3, scale: f64) -> Option<WedgeCull> {
+    /// its parameter edge `edges[0]`, in its plane's `slab` ([`fan_slab`]).
+    fn eeen_fan(inp: &EeenInput, plane: &FanPlane, apex: DVec3, slab: [Plane; 2], scale: f64) -> Option<WedgeCull> {
         let x = match *plane {
             FanPlane::Points(p) => line_meets_plane(inp.edges[2], p)?,
             FanPlane::Through { line, cut, .. } => line_meets_plane(line, cut)?,
@@ -812,7 +800,7 @@ impl WedgeCull {
         if x.distance(apex) > 1e-6 * scale {
             return None;
         }
-        WedgeCull::new(x, inp.edges[0], fan_slab(plane, scale)?, scale)
+        WedgeCull::new(x, inp.edges[0], slab, scale)
     }
 
     /// The wedge at `x` between the rays through `p[0]` and `p[1]` and its
@@ -1158,7 +1146,10 @@ fn propagate_surface(ctx: &QuadricRun, sf: &Surface, buf: &mut QuadricBuffers) -
 enum FanContact {
     Crosses,
     Edge([DVec3; 2]),
-    None,
+    /// Lying in the plane.
+    InPlane,
+    /// Touching the plane at one vertex only.
+    AtVertex,
     /// Wholly on one side of the plane, touching it nowhere: it meets no
     /// line of the fan (culled exactly, like a face outside a volume).
     Off,
@@ -1323,11 +1314,11 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
         let sides = tri.map(|x| fp.side(x, self.ctx.pred));
         let on: Vec<usize> = (0..3).filter(|&k| sides[k].is_zero()).collect();
         match on.len() {
-            3 => FanContact::None,
+            3 => FanContact::InPlane,
             2 => FanContact::Edge([tri[on[0]], tri[on[1]]]),
             1 => {
                 let off: Vec<Sign> = (0..3).filter(|&k| k != on[0]).map(|k| sides[k]).collect();
-                if off[0] == off[1] { FanContact::None } else { FanContact::Crosses }
+                if off[0] == off[1] { FanContact::AtVertex } else { FanContact::Crosses }
             }
             _ if sides[0] == sides[1] && sides[1] == sides[2] => FanContact::Off,
             _ => FanContact::Crosses,
@@ -1367,7 +1358,7 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
             // (Not a face lying in a fan's plane: it meets the fan where it
             // overlaps the fan's region, which its edges' adjacency does not
             // decide.)
-            let in_plane = self.fan_plane.as_ref().is_some_and(|fp| tri.iter().all(|&x| fp.side(x, pred).is_zero()));
+            let in_plane = matches!(contact, FanContact::InPlane);
             // A face lying in the plane of a regulus through one point meets
             // it where it overlaps the plane region of its lines (the line
             // by line test cannot see that region), decided here.
@@ -1416,12 +1407,13 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
                 self.intersected.push(f);
             }
             let seg = match contact {
-                FanContact::None => {
+                FanContact::InPlane | FanContact::AtVertex => {
                     self.out.in_fan_plane += 1;
                     continue;
                 }
                 FanContact::Edge(e) => Some(e),
-                FanContact::Crosses | FanContact::Off => None,
+                FanContact::Crosses => None,
+                FanContact::Off => unreachable!("faces off the fan's plane are culled first"),
             };
             faces.push(Cand { face: f, tri, seg, filter: VolumeFilter::default(), met: in_point_plane });
         }
@@ -1788,10 +1780,7 @@ mod tests {
             for ev in &enumerate_eee(&scene, &brute, &pred).events {
                 let wings = [edge_wings(&scene, ev.edges[0]), edge_wings(&scene, ev.edges[1])];
                 let inp = eee_input(&scene, ev.light_edge, ev.edges, &wings);
-                let wedge = (ev.surface.fan.is_none() && ev.surface.degenerate)
-                    .then(|| PointFan::of(&inp, &pred))
-                    .flatten()
-                    .and_then(|kind| WedgeCull::point_fan(&FanLines::EeePoint { inp, kind }, scale));
+                let wedge = eee_point_fan(ev, inp, &pred).and_then(|f| WedgeCull::point_fan(&f, scale));
                 for iv in &ev.surface.intervals {
                     let [ta, tb] = iv.t;
                     if tb - ta < CULL_MIN_WIDTH {
@@ -1832,8 +1821,12 @@ mod tests {
                     None => Quadric::eeen(&inp),
                     Some(fan) => Quadric::eeen_fan(&inp, fan.apex),
                 };
-                let slab = ev.surface.fan.and_then(|f| fan_slab(&f.plane, scale));
-                let wedge = ev.surface.fan.and_then(|f| WedgeCull::eeen_fan(&inp, &f.plane, f.apex, scale));
+                let slab = eeen_slab(ev, scale);
+                let wedge = ev
+                    .surface
+                    .fan
+                    .zip(slab)
+                    .and_then(|(f, slab)| WedgeCull::eeen_fan(&inp, &f.plane, f.apex, slab, scale));
                 let lines = SurfaceLines { quad: &quad, light: Some(light), fan: None, wedge: wedge.as_ref(), slab };
                 for iv in &ev.surface.intervals {
                     let [ta, tb] = iv.t;

@@ -71,7 +71,38 @@ pub enum PropagateError {
 
 /// Events propagated at once (in parallel) before their results are folded
 /// into the statistics and curves.
-pub(crate) const PROPAGATE_CHUNK: usize = 1 << 14;
+const PROPAGATE_CHUNK: usize = 1 << 14;
+
+/// Propagates `events` in parallel, [`PROPAGATE_CHUNK`] at a time (`one`,
+/// with a worker's buffers from `buffers`, gets each event and its index),
+/// and hands each result to `fold` in event order before the next chunk
+/// starts, so that only one chunk's results are held at once. Ticks
+/// `progress` once per event.
+pub(crate) fn propagate_chunked<E: Sync, B, R: Send>(
+    events: &[E],
+    progress: Option<&(dyn Fn(Progress) + Sync)>,
+    buffers: impl Fn() -> B + Sync,
+    one: impl Fn(&E, u32, &mut B) -> R + Sync,
+    mut fold: impl FnMut(u32, R),
+) {
+    for (c, chunk) in events.chunks(PROPAGATE_CHUNK).enumerate() {
+        let base = c * PROPAGATE_CHUNK;
+        let results: Vec<R> = chunk
+            .par_iter()
+            .enumerate()
+            .map_init(&buffers, |buf, (k, ev)| {
+                let r = one(ev, (base + k) as u32, buf);
+                if let Some(p) = progress {
+                    p(Progress::Tick);
+                }
+                r
+            })
+            .collect();
+        for (k, r) in results.into_iter().enumerate() {
+            fold((base + k) as u32, r);
+        }
+    }
+}
 
 /// What to compute.
 #[derive(Clone, Debug)]
@@ -481,29 +512,20 @@ fn run_light(
             }
             st.skipped.extend(en.skipped.iter().map(|(k, v)| (*k, *v)));
             let (mut away, mut adjacent) = (0, 0);
-            // (A chunk of events at a time, folded in event order: only one
-            // chunk's results are held besides the curves.)
-            for (c, chunk) in en.events.chunks(PROPAGATE_CHUNK).enumerate() {
-                let results: Vec<EventOut> = chunk
-                    .par_iter()
-                    .enumerate()
-                    .map_init(PlanarBuffers::default, |buf, (k, ev)| {
-                        let r = propagate_one(&ctx, class, (c * PROPAGATE_CHUNK + k) as u32, ev, buf);
-                        if let Some(p) = progress {
-                            p(Progress::Tick);
-                        }
-                        r
-                    })
-                    .collect();
-                for r in results {
+            propagate_chunked(
+                &en.events,
+                progress,
+                PlanarBuffers::default,
+                |ev, ei, buf| propagate_one(&ctx, class, ei, ev, buf),
+                |_, r: EventOut| {
                     st.faces_tested += r.tested;
                     st.faces_intersected += r.intersected;
                     st.curves += r.curves.len() as u64;
                     away += r.faces_away;
                     adjacent += r.adjacent;
                     curves.extend(r.curves);
-                }
-            }
+                },
+            );
             st.skipped.insert(SkipReason::AdjacentToFeature, adjacent);
             if cfg.receivers != Receivers::All {
                 st.skipped.insert(SkipReason::ReceiverFacesAway, away);
@@ -725,9 +747,11 @@ pub fn exact_candidates(
 /// event needs ([`penumbra_events::selection_candidates`]), and for EEE and
 /// EEEn each event's shaft with the faces its surface meets (`met`: the
 /// class's statistics from a run over this scene with
-/// [`Config::record_faces`], through any structure — they all agree), the
-/// occluder volumes with none (an occluder of a critical line meets the
-/// surface). With [`exact_candidates`] (EVn's wedges) this is the whole
+/// [`Config::record_faces`], through any structure — they all agree), and
+/// each occluder volume with the faces the driver's occluder filter keeps
+/// that a refined structure's clip keeps too (which of them block a line
+/// only the visibility search finds). With [`exact_candidates`] (EVn's
+/// wedges) this is the whole
 /// answer of a structure whose culling is perfect; `cargo xtask compare`
 /// runs the driver through it. Empty for VE and EV.
 pub fn exact_volume_candidates(
