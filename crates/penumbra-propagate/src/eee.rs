@@ -99,6 +99,7 @@ pub(crate) fn run_eee(
         events: en.events.len() as u64,
         pyramid_faces: Some(en.pyramid_faces),
         degenerate: en.degenerate,
+        skipped: std::mem::take(&mut en.skipped),
         ..ClassStats::default()
     };
     let faces = FaceTable::new(scene, faces_away);
@@ -114,9 +115,15 @@ pub(crate) fn run_eee(
     let occ = occluder_cache(scene, keys, accel, |k| eee_occluder_volume(scene, k, pred), known);
     drop(sel);
     let ctx = QuadricRun { scene, accel, pred, faces: &faces, cfg, culling };
-    run_events(EventClass::Eee, st, &en.skipped, &en.events, cfg, progress, |ev, i, buf| {
-        propagate_eee_one(&ctx, &occ, i, ev, buf)
-    })
+    run_events(
+        EventClass::Eee,
+        st,
+        &mut en.events,
+        cfg,
+        progress,
+        |ev, i, buf| propagate_eee_one(&ctx, &occ, i, ev, buf),
+        |ev| ev.surface.intervals = Vec::new(),
+    )
 }
 
 /// The (light edge, far edge) keys of a run's EEE occluder volumes, sorted,
@@ -193,7 +200,7 @@ impl<K: Ord + Copy + Send + Sync, V: Send> Keyed<K, V> {
 /// interior, EEE's occluder queries visited 9.0 M nodes per run against 5.3 M
 /// for the shafts). The same volume, built the same way, as each event would
 /// build; the same faces.
-type OccluderCache = Keyed<(u32, u32), (ConvexVolume, Vec<u32>)>;
+type OccluderCache = Keyed<(u32, u32), (ConvexVolume, FaceList)>;
 
 /// The [`OccluderCache`] of `keys`: each volume from `make`, its faces from
 /// `known` where it has them (the same structure's answer to the same
@@ -211,15 +218,64 @@ fn occluder_cache<'k>(
 ) -> OccluderCache {
     Keyed::build(keys, |k, scratch| {
         let v = make(k);
-        let faces = known(k).map(<[u32]>::to_vec).unwrap_or_else(|| {
-            let mut faces = Vec::new();
-            accel.query_volume(&v, scratch, &mut faces, &mut QueryStats::default());
-            faces.retain(|&f| !triangle_outside_planes(&scene.triangle(f), &v.planes));
-            faces.shrink_to_fit();
-            faces
-        });
+        let faces = match known(k) {
+            Some(faces) => FaceList::new(faces.to_vec()),
+            None => {
+                let mut faces = Vec::new();
+                accel.query_volume(&v, scratch, &mut faces, &mut QueryStats::default());
+                faces.retain(|&f| !triangle_outside_planes(&scene.triangle(f), &v.planes));
+                FaceList::new(faces)
+            }
+        };
         (v, faces)
     })
+}
+
+/// A set of face indices held compactly for the whole run: ascending, each
+/// as its difference from the one before in LEB128 bytes (the occluder
+/// volumes of a dense scene hold tens of millions of faces, mostly numbered
+/// close together, so about one byte each instead of four). The order is
+/// free: the candidates they join are sorted by position before use.
+struct FaceList {
+    bytes: Box<[u8]>,
+}
+
+impl FaceList {
+    /// The list of `faces` (any order, each once).
+    fn new(mut faces: Vec<u32>) -> Self {
+        faces.sort_unstable();
+        let mut bytes = Vec::with_capacity(faces.len() + faces.len() / 4);
+        let mut prev = 0u32;
+        for f in faces {
+            let mut d = f - prev;
+            prev = f;
+            while d >= 0x80 {
+                bytes.push((d as u8 & 0x7f) | 0x80);
+                d >>= 7;
+            }
+            bytes.push(d as u8);
+        }
+        FaceList { bytes: bytes.into_boxed_slice() }
+    }
+
+    /// The faces, ascending.
+    fn iter(&self) -> impl Iterator<Item = u32> + '_ {
+        let mut it = self.bytes.iter();
+        let mut prev = 0u32;
+        std::iter::from_fn(move || {
+            let (mut d, mut shift) = (0u32, 0);
+            loop {
+                let b = *it.next()?;
+                d |= u32::from(b & 0x7f) << shift;
+                if b < 0x80 {
+                    break;
+                }
+                shift += 7;
+            }
+            prev += d;
+            Some(prev)
+        })
+    }
 }
 
 /// Runs the EEEn class (polygon lights): statistics (without the time) and curves.
@@ -232,11 +288,12 @@ pub(crate) fn run_eeen(
     progress: Option<&(dyn Fn(Progress) + Sync)>,
     culling: Culling,
 ) -> (ClassStats, Vec<Curve>) {
-    let en = enumerate_eeen(scene, accel, pred);
+    let mut en = enumerate_eeen(scene, accel, pred);
     let st = ClassStats {
         events: en.events.len() as u64,
         pyramid_faces: Some(en.pyramid_faces),
         degenerate: en.degenerate,
+        skipped: std::mem::take(&mut en.skipped),
         ..ClassStats::default()
     };
     let faces = FaceTable::new(scene, faces_away);
@@ -246,9 +303,15 @@ pub(crate) fn run_eeen(
     let beyond: BeyondCache =
         Keyed::build(en.events.iter().flat_map(|ev| ev.edges).collect(), |e, _| edge_beyond(scene, e, pred));
     let ctx = QuadricRun { scene, accel, pred, faces: &faces, cfg, culling };
-    run_events(EventClass::Eeen, st, &en.skipped, &en.events, cfg, progress, |ev, i, buf| {
-        propagate_eeen_one(&ctx, &occ, &beyond, i, ev, buf)
-    })
+    run_events(
+        EventClass::Eeen,
+        st,
+        &mut en.events,
+        cfg,
+        progress,
+        |ev, i, buf| propagate_eeen_one(&ctx, &occ, &beyond, i, ev, buf),
+        |ev| ev.surface.intervals = Vec::new(),
+    )
 }
 
 /// Per scene edge of some EEEn event, its [`beyond_planes`] under the light
@@ -256,34 +319,42 @@ pub(crate) fn run_eeen(
 /// built once per run instead of three times per event).
 type BeyondCache = Keyed<u32, Vec<Plane>>;
 
-/// Propagates every event in parallel (results in event order) and sums the statistics.
+/// Propagates every event in parallel (results in event order) and sums the
+/// statistics into `st` (which holds the enumeration's skips); `release`
+/// frees an event's intervals once its chunk is done.
 fn run_events<E: Sync>(
     class: EventClass,
     mut st: ClassStats,
-    skipped: &std::collections::BTreeMap<SkipReason, u64>,
-    events: &[E],
+    events: &mut [E],
     cfg: &Config,
     progress: Option<&(dyn Fn(Progress) + Sync)>,
     one: impl Fn(&E, u32, &mut QuadricBuffers) -> EeeOut + Sync,
+    release: impl Fn(&mut E),
 ) -> (ClassStats, Vec<Curve>) {
     if let Some(p) = progress {
         p(Progress::Start(class, events.len() as u64));
     }
-    st.skipped.extend(skipped.iter().map(|(k, v)| (*k, *v)));
     let (mut away, mut adjacent, mut narrow, mut in_plane) = (0, 0, 0, 0);
     let mut curves = Vec::new();
-    propagate_chunked(events, progress, QuadricBuffers::default, one, |ei, r: EeeOut| {
-        st.faces_met.extend(r.faces.iter().map(|&f| (ei, f)));
-        in_plane += r.in_fan_plane;
-        st.faces_tested += r.tested;
-        st.faces_intersected += r.intersected;
-        st.curves += r.curves.len() as u64;
-        st.refinement_steps += r.steps;
-        away += r.faces_away;
-        adjacent += r.adjacent;
-        narrow += r.narrow;
-        curves.extend(r.curves);
-    });
+    propagate_chunked(
+        events,
+        progress,
+        QuadricBuffers::default,
+        one,
+        |ei, r: EeeOut| {
+            st.faces_met.extend(r.faces.iter().map(|&f| (ei, f)));
+            in_plane += r.in_fan_plane;
+            st.faces_tested += r.tested;
+            st.faces_intersected += r.intersected;
+            st.curves += r.curves.len() as u64;
+            st.refinement_steps += r.steps;
+            away += r.faces_away;
+            adjacent += r.adjacent;
+            narrow += r.narrow;
+            curves.extend(r.curves);
+        },
+        release,
+    );
     st.skipped.insert(SkipReason::AdjacentToFeature, adjacent);
     st.skipped.insert(SkipReason::IntervalBelowTolerance, narrow);
     st.skipped.insert(SkipReason::InFanPlane, in_plane);
@@ -577,8 +648,8 @@ pub(crate) fn volume_candidates(
 fn occluder_volumes<'a>(
     intervals: &[EeeInterval],
     n: usize,
-    make: impl Fn(usize) -> &'a (ConvexVolume, Vec<u32>),
-) -> Vec<Option<&'a (ConvexVolume, Vec<u32>)>> {
+    make: impl Fn(usize) -> &'a (ConvexVolume, FaceList),
+) -> Vec<Option<&'a (ConvexVolume, FaceList)>> {
     let mut v = vec![None; n];
     for far in far_indices(intervals, n) {
         v[far] = Some(make(far));
@@ -598,7 +669,7 @@ struct Surface<'a> {
     shaft: ConvexVolume,
     /// Per farthest edge, the volume between the light and it (occluders)
     /// and the faces the structure returned for it ([`OccluderCache`]).
-    occluders: Vec<Option<&'a (ConvexVolume, Vec<u32>)>>,
+    occluders: Vec<Option<&'a (ConvexVolume, FaceList)>>,
     /// The generating scene edges (indices, for adjacency) and their endpoints.
     edges: Vec<u32>,
     edge_ends: Vec<[DVec3; 2]>,
@@ -1287,7 +1358,7 @@ impl<'r, 'a> SurfaceRun<'r, 'a> {
         // (The scene box would cull no face: every face lies in it.)
         accel.query_volume(&self.sf.shaft, scratch, cands, &mut qs);
         for (_, faces) in self.sf.occluders.iter().flatten() {
-            cands.extend_from_slice(faces);
+            cands.extend(faces.iter());
         }
         scratch.begin(scene.triangles.len());
         let n = self.sf.intervals.len();
@@ -1685,6 +1756,42 @@ mod tests {
     use penumbra_accel::BruteForce;
     use penumbra_events::eee_input;
     use penumbra_geom::Mode;
+
+    /// A face list gives back its faces, ascending, whatever their order and
+    /// gaps (one-byte steps, gaps of every LEB128 length, the largest index),
+    /// and a shorter encoding than four bytes a face for faces close together.
+    #[test]
+    fn face_lists_round_trip() {
+        let mut rng = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            rng
+        };
+        let mut cases: Vec<Vec<u32>> =
+            vec![vec![], vec![0], vec![u32::MAX], vec![0, u32::MAX], vec![127, 128, 16_383, 16_384]];
+        for _ in 0..50 {
+            let n = (next() % 2000) as usize;
+            let spread = [10u64, 1000, 1 << 20, 1 << 32][(next() % 4) as usize];
+            let mut v: Vec<u32> = (0..n).map(|_| (next() % spread) as u32).collect();
+            v.sort_unstable();
+            v.dedup();
+            // (Any order in.)
+            for i in (1..v.len()).rev() {
+                v.swap(i, (next() % (i as u64 + 1)) as usize);
+            }
+            cases.push(v);
+        }
+        for v in cases {
+            let list = FaceList::new(v.clone());
+            let mut want = v.clone();
+            want.sort_unstable();
+            assert_eq!(list.iter().collect::<Vec<u32>>(), want);
+        }
+        let close = FaceList::new((1000..101_000).collect());
+        assert!(close.bytes.len() < 100_010, "{} bytes", close.bytes.len());
+    }
 
     /// The tight volumes (planar surfaces' slabs and wedges, every interval's
     /// own volumes) cull no face a surface meets and change no curve: a run

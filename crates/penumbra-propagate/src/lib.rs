@@ -76,16 +76,19 @@ const PROPAGATE_CHUNK: usize = 1 << 14;
 /// Propagates `events` in parallel, [`PROPAGATE_CHUNK`] at a time (`one`,
 /// with a worker's buffers from `buffers`, gets each event and its index),
 /// and hands each result to `fold` in event order before the next chunk
-/// starts, so that only one chunk's results are held at once. Ticks
-/// `progress` once per event.
+/// starts, so that only one chunk's results are held at once; then hands
+/// each event of the chunk to `release`, which may free what the event
+/// holds (the run needs it no more, and its memory goes to the results that
+/// follow). Ticks `progress` once per event.
 pub(crate) fn propagate_chunked<E: Sync, B, R: Send>(
-    events: &[E],
+    events: &mut [E],
     progress: Option<&(dyn Fn(Progress) + Sync)>,
     buffers: impl Fn() -> B + Sync,
     one: impl Fn(&E, u32, &mut B) -> R + Sync,
     mut fold: impl FnMut(u32, R),
+    release: impl Fn(&mut E),
 ) {
-    for (c, chunk) in events.chunks(PROPAGATE_CHUNK).enumerate() {
+    for (c, chunk) in events.chunks_mut(PROPAGATE_CHUNK).enumerate() {
         let base = c * PROPAGATE_CHUNK;
         let results: Vec<R> = chunk
             .par_iter()
@@ -101,6 +104,7 @@ pub(crate) fn propagate_chunked<E: Sync, B, R: Send>(
         for (k, r) in results.into_iter().enumerate() {
             fold((base + k) as u32, r);
         }
+        chunk.iter_mut().for_each(&release);
     }
 }
 
@@ -497,7 +501,7 @@ fn run_light(
                 out_classes.push((class, st));
                 continue;
             }
-            let en = match class {
+            let mut en = match class {
                 EventClass::Ve => enumerate_ve(scene, pred),
                 EventClass::Ev => enumerate_ev(scene, pred),
                 EventClass::Evn => enumerate_evn(scene, accel, pred),
@@ -513,7 +517,7 @@ fn run_light(
             st.skipped.extend(en.skipped.iter().map(|(k, v)| (*k, *v)));
             let (mut away, mut adjacent) = (0, 0);
             propagate_chunked(
-                &en.events,
+                &mut en.events,
                 progress,
                 PlanarBuffers::default,
                 |ev, ei, buf| propagate_one(&ctx, class, ei, ev, buf),
@@ -525,6 +529,8 @@ fn run_light(
                     adjacent += r.adjacent;
                     curves.extend(r.curves);
                 },
+                // (A planar event holds nothing on the heap.)
+                |_| {},
             );
             st.skipped.insert(SkipReason::AdjacentToFeature, adjacent);
             if cfg.receivers != Receivers::All {
