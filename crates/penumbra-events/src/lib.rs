@@ -862,14 +862,65 @@ pub struct EeenEnumeration {
     pub degenerate: u64,
 }
 
+/// What the EEEn decisions read of a scene edge, many times per edge:
+/// its ends in position order ([`edge_by_position`]) and its wings.
+trait EdgeSource: Sync {
+    fn pos(&self, e: u32) -> [DVec3; 2];
+    fn wings(&self, e: u32) -> &[DVec3];
+}
+
+/// Every scene edge's [`EdgeSource`] data, built once per enumeration (its
+/// triples outnumber the edges by orders of magnitude).
+struct EdgeTable {
+    pos: Vec<[DVec3; 2]>,
+    wings: Vec<Vec<DVec3>>,
+}
+
+impl EdgeTable {
+    fn new(scene: &Scene) -> Self {
+        let n = scene.adjacency.edges.len() as u32;
+        EdgeTable {
+            pos: (0..n).into_par_iter().map(|e| edge_by_position(scene, e)).collect(),
+            wings: (0..n).into_par_iter().map(|e| edge_wings(scene, e)).collect(),
+        }
+    }
+}
+
+impl EdgeSource for EdgeTable {
+    fn pos(&self, e: u32) -> [DVec3; 2] {
+        self.pos[e as usize]
+    }
+    fn wings(&self, e: u32) -> &[DVec3] {
+        &self.wings[e as usize]
+    }
+}
+
+/// The [`EdgeSource`] data of a few edges only (one triple decided alone).
+struct FewEdges(Vec<(u32, [DVec3; 2], Vec<DVec3>)>);
+
+impl FewEdges {
+    fn new(scene: &Scene, edges: &[u32]) -> Self {
+        FewEdges(edges.iter().map(|&e| (e, edge_by_position(scene, e), edge_wings(scene, e))).collect())
+    }
+    fn get(&self, e: u32) -> &(u32, [DVec3; 2], Vec<DVec3>) {
+        self.0.iter().find(|x| x.0 == e).expect("one of the edges it was built for")
+    }
+}
+
+impl EdgeSource for FewEdges {
+    fn pos(&self, e: u32) -> [DVec3; 2] {
+        self.get(e).1
+    }
+    fn wings(&self, e: u32) -> &[DVec3] {
+        &self.get(e).2
+    }
+}
+
 /// The three edges of a triple in position order (see [`EeenEvent::edges`]).
-fn eeen_order(scene: &Scene, e: [u32; 3]) -> [u32; 3] {
-    let mut e = e;
-    e.sort_by(|&x, &y| {
-        let (p, q) = (edge_by_position(scene, x), edge_by_position(scene, y));
-        lex(p[0], q[0]).then(lex(p[1], q[1])).then(x.cmp(&y))
-    });
-    e
+fn eeen_order(src: &impl EdgeSource, e: [u32; 3]) -> [u32; 3] {
+    let mut e = e.map(|x| (src.pos(x), x));
+    e.sort_by(|(p, x), (q, y)| lex(p[0], q[0]).then(lex(p[1], q[1])).then(x.cmp(y)));
+    e.map(|(_, x)| x)
 }
 
 /// The [`EeenInput`] of scene edges `e` (already in [`EeenEvent::edges`]
@@ -883,25 +934,62 @@ pub fn eeen_input<'a>(scene: &'a Scene, e: [u32; 3], wings: &'a [Vec<DVec3>; 3])
     }
 }
 
+/// The light polygon and its plane, which every EEEn decision reads.
+#[derive(Clone, Copy)]
+struct EeenLight<'a> {
+    vertices: &'a [DVec3],
+    plane: penumbra_geom::Lin,
+}
+
+impl<'a> EeenLight<'a> {
+    fn of(scene: &'a Scene) -> Self {
+        EeenLight { vertices: scene.light.vertices(), plane: scene.light.plane().expect("EEEn needs a polygon light") }
+    }
+
+    /// [`eeen_input`] from `src`.
+    fn input<'s>(&self, src: &'s impl EdgeSource, e: [u32; 3]) -> EeenInput<'s>
+    where
+        'a: 's,
+    {
+        EeenInput {
+            edges: e.map(|x| src.pos(x)),
+            wings: e.map(|x| src.wings(x)),
+            light: self.vertices,
+            light_plane: self.plane,
+        }
+    }
+}
+
 /// A gap between an EEEn parameter's candidate cuts below which a rejection
 /// there is retried in the other parameters ([`EeenDecision::min_gap`](penumbra_geom::EeenDecision::min_gap)).
 const ILL_CONDITIONED_GAP: f64 = 1e-9;
 
 /// Decides one EEEn triple (any order) exactly.
 pub fn eeen_event(scene: &Scene, e: [u32; 3], pred: &Predicates) -> Result<EeenEvent, EeenReject> {
+    eeen_event_in(scene, &FewEdges::new(scene, &e), EeenLight::of(scene), e, pred)
+}
+
+/// [`eeen_event`] reading the edges from `src`.
+fn eeen_event_in(
+    scene: &Scene,
+    src: &impl EdgeSource,
+    light: EeenLight,
+    e: [u32; 3],
+    pred: &Predicates,
+) -> Result<EeenEvent, EeenReject> {
     let ed = |k: usize| &scene.adjacency.edges[e[k] as usize];
     for (i, j) in [(0, 1), (0, 2), (1, 2)] {
         if ed(i).v.iter().any(|x| ed(j).v.contains(x)) {
             return Err(EeenReject::SharesVertex);
         }
     }
-    let order = eeen_order(scene, e);
-    let ends = order.map(|x| edge_by_position(scene, x));
+    let order = eeen_order(src, e);
+    let ends = order.map(|x| src.pos(x));
     match penumbra_geom::eeen::coplanar_pairs(&ends, pred) {
         [false, false, false] => {}
-        [true, false, false] => return eeen_pair_event(scene, [order[0], order[1]], order[2], pred),
-        [false, true, false] => return eeen_pair_event(scene, [order[0], order[2]], order[1], pred),
-        [false, false, true] => return eeen_pair_event(scene, [order[1], order[2]], order[0], pred),
+        [true, false, false] => return eeen_pair_event(src, light, [order[0], order[1]], order[2], pred),
+        [false, true, false] => return eeen_pair_event(src, light, [order[0], order[2]], order[1], pred),
+        [false, false, true] => return eeen_pair_event(src, light, [order[1], order[2]], order[0], pred),
         _ => return Err(EeenReject::CoplanarSceneEdges),
     }
     // Parameter edge `order[k]`, the other two in position order.
@@ -914,8 +1002,7 @@ pub fn eeen_event(scene: &Scene, e: [u32; 3], pred: &Predicates) -> Result<EeenE
     // index, or why not and the parameter's smallest cut gap.
     let build = |k: usize| -> Result<(EeenEvent, [f64; 3]), (EeenReject, f64)> {
         let e = with_param(k);
-        let wings = e.map(|x| edge_wings(scene, x));
-        let d = EeenSurface::decide(&eeen_input(scene, e, &wings), pred);
+        let d = EeenSurface::decide(&light.input(src, e), pred);
         let surface = d.surface.map_err(|r| (r, d.min_gap))?;
         let mut by_pos = [0.0; 3];
         for (j, &x) in e.iter().enumerate() {
@@ -968,23 +1055,33 @@ pub fn eeen_event(scene: &Scene, e: [u32; 3], pred: &Predicates) -> Result<EeenE
 /// the pair's crossing when it lies inside both segments (the crossing rule
 /// first), else the fan in the pair's plane through the third edge's
 /// crossing with it.
-fn eeen_pair_event(scene: &Scene, pair: [u32; 2], third: u32, pred: &Predicates) -> Result<EeenEvent, EeenReject> {
-    let [p, q] = pair.map(|e| edge_by_position(scene, e));
-    if let Some(off) = penumbra_geom::eeen::crossing_pair(p, q, edge_by_position(scene, third), pred) {
+fn eeen_pair_event(
+    src: &impl EdgeSource,
+    light: EeenLight,
+    pair: [u32; 2],
+    third: u32,
+    pred: &Predicates,
+) -> Result<EeenEvent, EeenReject> {
+    let [p, q] = pair.map(|e| src.pos(e));
+    if let Some(off) = penumbra_geom::eeen::crossing_pair(p, q, src.pos(third), pred) {
         let e = [third, pair[0], pair[1]];
-        let wings = e.map(|x| edge_wings(scene, x));
-        let d = EeenSurface::crossing_fan(&eeen_input(scene, e, &wings), off, pred);
+        let d = EeenSurface::crossing_fan(&light.input(src, e), off, pred);
         return d.surface.map(|surface| EeenEvent { edges: e, surface });
     }
-    eeen_fan_event(scene, pair, third, pred)
+    eeen_fan_event(src, light, pair, third, pred)
 }
 
-fn eeen_fan_event(scene: &Scene, pair: [u32; 2], apex: u32, pred: &Predicates) -> Result<EeenEvent, EeenReject> {
+fn eeen_fan_event(
+    src: &impl EdgeSource,
+    light: EeenLight,
+    pair: [u32; 2],
+    apex: u32,
+    pred: &Predicates,
+) -> Result<EeenEvent, EeenReject> {
     let build = |p: u32, o: u32| {
         let e = [p, o, apex];
-        let wings = e.map(|x| edge_wings(scene, x));
         // (The caller found exactly this pair coplanar.)
-        (e, EeenSurface::fan_of_pair(&eeen_input(scene, e, &wings), pred))
+        (e, EeenSurface::fan_of_pair(&light.input(src, e), pred))
     };
     let (e, first) = build(pair[0], pair[1]);
     let surface = match first.surface {
@@ -1033,12 +1130,19 @@ fn eeen_query_forms(ends: &[[DVec3; 2]], pyr: &[Option<ConvexVolume>], g: u32, x
     eeen_meets(ends, pyr, x, g) && eeen_meets(ends, pyr, y, g) && eeen_pair_may_nest(ends, pyr, x, y)
 }
 
-fn finish_eeen(scene: &Scene, triples: &mut Vec<[u32; 3]>, pred: &Predicates, out: &mut EeenEnumeration) {
+fn finish_eeen(
+    scene: &Scene,
+    edges: &EdgeTable,
+    triples: &mut Vec<[u32; 3]>,
+    pred: &Predicates,
+    out: &mut EeenEnumeration,
+) {
     triples.par_sort_unstable();
     triples.dedup();
+    let light = EeenLight::of(scene);
     for chunk in triples.chunks(DECIDE_CHUNK) {
         let decided: Vec<Result<EeenEvent, EeenReject>> =
-            chunk.par_iter().map(|&t| eeen_event(scene, t, pred)).collect();
+            chunk.par_iter().map(|&t| eeen_event_in(scene, edges, light, t, pred)).collect();
         for d in decided {
             match d {
                 Ok(ev) => {
@@ -1094,6 +1198,7 @@ pub fn enumerate_eeen(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates)
         return out;
     }
     let (ends, pyr) = eeen_prefilter(scene, pred, &mut out);
+    let edges = EdgeTable::new(scene);
     let jobs: Vec<u32> = (0..ends.len() as u32).filter(|&e| pyr[e as usize].is_some()).collect();
     // (A chunk of queries at a time; each triple is formed only by the
     // first of its edges whose query forms it.)
@@ -1145,7 +1250,7 @@ pub fn enumerate_eeen(scene: &Scene, accel: &dyn Accelerator, pred: &Predicates)
             )
             .collect();
         let mut triples = gathered(per_job, &mut out.pyramid_faces);
-        finish_eeen(scene, &mut triples, pred, &mut out);
+        finish_eeen(scene, &edges, &mut triples, pred, &mut out);
     }
     // In triple order, as if every triple had been decided in one sorted pass.
     // (Unstable: each triple is one event, so the keys differ.)
@@ -1202,7 +1307,7 @@ pub fn enumerate_eeen_brute(scene: &Scene, pred: &Predicates, prefilter: bool) -
             })
         })
         .collect();
-    finish_eeen(scene, &mut triples, pred, &mut out);
+    finish_eeen(scene, &EdgeTable::new(scene), &mut triples, pred, &mut out);
     out
 }
 

@@ -861,22 +861,33 @@ fn in_plane_ray<T: Field>(f: &H<T>, g: &H<T>, toward: Sign, tri: &[DVec3; 3]) ->
 /// Whether some `s` satisfies every constraint `α + β s ≥ 0` (`> 0` when
 /// strict): half-lines of one line, so pairwise compatibility suffices.
 pub(crate) fn feasible<T: Field>(cons: &[(T, T, bool)]) -> Option<bool> {
-    let mut lower: Vec<usize> = Vec::new();
-    let mut upper: Vec<usize> = Vec::new();
+    // (Lower and upper bounds by index; a stack buffer for the few of a fan
+    // region's segment, which is asked about for every face.)
+    const STACK: usize = 8;
+    let mut buf = [0usize; STACK];
+    let mut heap = Vec::new();
+    let kinds: &mut [usize] = if cons.len() <= STACK {
+        &mut buf[..cons.len()]
+    } else {
+        heap.resize(cons.len(), 0);
+        &mut heap
+    };
+    // 0: no bound, 1: lower, 2: upper.
     for (k, (a, b, strict)) in cons.iter().enumerate() {
-        match b.sign()? {
-            Sign::Positive => lower.push(k),
-            Sign::Negative => upper.push(k),
+        kinds[k] = match b.sign()? {
+            Sign::Positive => 1,
+            Sign::Negative => 2,
             Sign::Zero => {
                 let sa = a.sign()?;
                 if sa == Sign::Negative || *strict && sa.is_zero() {
                     return Some(false);
                 }
+                0
             }
-        }
+        };
     }
-    for &i in &lower {
-        for &j in &upper {
+    for i in (0..cons.len()).filter(|&i| kinds[i] == 1) {
+        for j in (0..cons.len()).filter(|&j| kinds[j] == 2) {
             let (ai, bi, si) = &cons[i];
             let (aj, bj, sj) = &cons[j];
             // r_j − r_i has the sign of −(α_i β_j − α_j β_i) (β_i β_j < 0).
@@ -1115,12 +1126,7 @@ impl FanLines<'_> {
                 let (h0, h1) = (p.value::<T>(q0), p.value::<T>(q1));
                 let apex = H::cross(&H::at(q0), &H::at(q1), &h0, &h1);
                 let [af, bf] = inp.edges[f];
-                Some(FanRegion {
-                    apex,
-                    rays: [H::lerp(af, bf, &ra), H::lerp(af, bf, &rb)],
-                    beyond: Beyond::Line([af, bf]),
-                    plane: p,
-                })
+                FanRegion::new(apex, [H::lerp(af, bf, &ra), H::lerp(af, bf, &rb)], Beyond::Line([af, bf]), p)
             }
             FanLines::EeePoint { inp, kind } => {
                 let p = self.plane();
@@ -1160,7 +1166,8 @@ impl FanLines<'_> {
                         }
                     }
                 };
-                Some(FanRegion { rays: [at(&ra), at(&rb)], apex, beyond, plane: p })
+                let rays = [at(&ra), at(&rb)];
+                FanRegion::new(apex, rays, beyond, p)
             }
             FanLines::Eeen { inp, plane: p } => {
                 let apex = match p {
@@ -1197,7 +1204,8 @@ impl FanLines<'_> {
                     1 => Beyond::Apex,
                     _ => Beyond::Line(inp.edges[1]),
                 };
-                Some(FanRegion { rays: [at(&ra), at(&rb)], apex, beyond, plane: p })
+                let rays = [at(&ra), at(&rb)];
+                FanRegion::new(apex, rays, beyond, p)
             }
         }
     }
@@ -1232,8 +1240,9 @@ impl FanLines<'_> {
 
 /// A fan's regions over its valid intervals, built once per surface for the
 /// faces it is asked about ([`FanLines::meets`] builds them per face): in
-/// double-double balls up front (fast mode), in exact numbers for an
-/// interval when first needed.
+/// balls of doubles and of double-doubles up front (fast mode; the first
+/// settles most faces, the second most of the rest), in exact numbers for
+/// an interval when first needed.
 pub struct FanRegions<'a> {
     lines: FanLines<'a>,
     plane: FanPlane,
@@ -1246,6 +1255,7 @@ struct FanCell {
     far: usize,
     /// `None` when the balls leave a sign of its construction open, or in
     /// exact mode.
+    ball: Option<FanRegion<Ball>>,
     filtered: Option<FanRegion<DdBall>>,
     exact: std::cell::OnceCell<Option<FanRegion<Rational>>>,
 }
@@ -1259,6 +1269,7 @@ impl<'a> FanRegions<'a> {
             .map(|(ends, far)| FanCell {
                 ends,
                 far,
+                ball: if fast { lines.region::<Ball>(ends, far) } else { None },
                 filtered: if fast { lines.region::<DdBall>(ends, far) } else { None },
                 exact: std::cell::OnceCell::new(),
             })
@@ -1274,7 +1285,12 @@ impl<'a> FanRegions<'a> {
         }
         let cell = &self.cells[k];
         pred.decide(
-            || cell.filtered.as_ref()?.meets(tri, Some(sides)),
+            || {
+                cell.ball
+                    .as_ref()
+                    .and_then(|r| r.meets(tri, Some(sides)))
+                    .or_else(|| cell.filtered.as_ref()?.meets(tri, Some(sides)))
+            },
             || {
                 cell.exact
                     .get_or_init(|| self.lines.region::<Rational>(cell.ends, cell.far))
@@ -1293,15 +1309,47 @@ impl<'a> FanRegions<'a> {
 /// A fan's surface beyond its far feature over a closed interval: the
 /// convex region of its plane between the rays from the apex through
 /// `rays[0]` and `rays[1]` (closed), beyond the far edge's line (open) or
-/// without the apex.
+/// without the apex; with its constraints prepared (signs that depend on the
+/// region alone, found once).
 pub(crate) struct FanRegion<T> {
     apex: H<T>,
     rays: [H<T>; 2],
-    beyond: Beyond,
     plane: FanPlane,
+    /// The projection of the plane's points.
+    ax: [usize; 2],
+    /// `n[i]`: the sign (±1) that makes `orient2(apex, rays[i], x)` non-negative
+    /// on the region's side of ray `i`.
+    n: [T; 2],
+    /// Beyond the far edge's line: its points and the sign (±1) that makes
+    /// `orient2(a, b, x)` positive beyond it; `None`: beyond the apex.
+    line: Option<([H<T>; 2], T)>,
 }
 
 impl<T: Field> FanRegion<T> {
+    /// The region, or `None` when the arithmetic leaves one of its signs open.
+    fn new(apex: H<T>, rays: [H<T>; 2], beyond: Beyond, plane: FanPlane) -> Option<Self> {
+        let ax = projection(plane.normal());
+        // Side of the ray through r_i, normalised to the other ray's side:
+        // orient(Y, r_i, x) · sign(orient(Y, r_i, r_j) / (w_Y w_ri w_rj)) · sign(w_Y w_ri).
+        let side = |ri: &H<T>, rj: &H<T>| -> Option<T> {
+            let o = orient2_h(ax, &apex, ri, rj).sign()?;
+            Some(T::from_f64((o.times(rj.w.sign()?)).as_i8() as f64))
+        };
+        let n = [side(&rays[0], &rays[1])?, side(&rays[1], &rays[0])?];
+        let line = match beyond {
+            Beyond::Line([la, lb]) => {
+                let (pa, pb) = (H::at(la), H::at(lb));
+                let sy = orient2_h(ax, &pa, &pb, &apex).sign()?.times(apex.w.sign()?);
+                if sy.is_zero() {
+                    return None;
+                }
+                Some(([pa, pb], T::from_f64(-(sy.as_i8() as f64))))
+            }
+            Beyond::Apex => None,
+        };
+        Some(FanRegion { apex, rays, plane, ax, n, line })
+    }
+
     /// Whether the closed triangle meets the region: some closed segment of
     /// its part in the plane does (the region is unbounded along every one
     /// of its rays, so it meets a triangle only through the triangle's
@@ -1310,106 +1358,89 @@ impl<T: Field> FanRegion<T> {
     /// `sides`: the exact sides of the vertices, when known (a vertex in the
     /// plane then has the exact value 0, which keeps later values exact).
     fn meets(&self, tri: &[DVec3; 3], sides: Option<[Sign; 3]>) -> Option<bool> {
-        let side: Vec<T> = (0..3)
-            .map(|k| match sides {
-                Some(s) if s[k].is_zero() => T::from_f64(0.0),
-                _ => self.plane.value::<T>(tri[k]),
-            })
-            .collect();
-        let s: Vec<Sign> = match sides {
-            Some(s) => s.to_vec(),
-            None => side.iter().map(|v| v.sign()).collect::<Option<_>>()?,
+        let side: [T; 3] = std::array::from_fn(|k| match sides {
+            Some(s) if s[k].is_zero() => T::from_f64(0.0),
+            _ => self.plane.value::<T>(tri[k]),
+        });
+        let s: [Sign; 3] = match sides {
+            Some(s) => s,
+            None => [side[0].sign()?, side[1].sign()?, side[2].sign()?],
         };
-        let v: Vec<H<T>> = tri.iter().map(|&x| H::at(x)).collect();
-        let mut segments: Vec<[H<T>; 2]> = Vec::new();
-        let on: Vec<usize> = (0..3).filter(|&k| s[k].is_zero()).collect();
-        match on.len() {
+        let v: [H<T>; 3] = tri.map(H::at);
+        let zero = |k: usize| s[k].is_zero();
+        let n_on = (0..3).filter(|&k| zero(k)).count();
+        let seg = |a: &H<T>, b: &H<T>| self.segment_meets(a, b);
+        match n_on {
             3 => {
                 for k in 0..3 {
-                    segments.push([v[k].clone(), v[(k + 1) % 3].clone()]);
+                    if seg(&v[k], &v[(k + 1) % 3])? {
+                        return Some(true);
+                    }
                 }
+                Some(false)
             }
-            2 => segments.push([v[on[0]].clone(), v[on[1]].clone()]),
+            2 => {
+                let mut on = (0..3).filter(|&k| zero(k));
+                let (i, j) = (on.next().expect("two on the plane"), on.next().expect("two on the plane"));
+                seg(&v[i], &v[j])
+            }
             _ => {
                 // The face's trace: its vertices in the plane and the
                 // crossings of its edges that change side.
-                let mut pts: Vec<H<T>> = on.iter().map(|&k| v[k].clone()).collect();
+                let mut pts: [Option<H<T>>; 3] = [None, None, None];
+                let mut n = 0;
+                for k in (0..3).filter(|&k| zero(k)) {
+                    pts[n] = Some(v[k].clone());
+                    n += 1;
+                }
                 for k in 0..3 {
                     let j = (k + 1) % 3;
-                    if s[k].times(s[j]) == Sign::Negative {
-                        pts.push(H::cross(&v[k], &v[j], &side[k], &side[j]));
+                    if n < 3 && s[k].times(s[j]) == Sign::Negative {
+                        pts[n] = Some(H::cross(&v[k], &v[j], &side[k], &side[j]));
+                        n += 1;
                     }
                 }
-                match pts.len() {
-                    0 => return Some(false),
-                    1 => segments.push([pts[0].clone(), pts[0].clone()]),
-                    _ => segments.push([pts[0].clone(), pts[1].clone()]),
+                match &pts {
+                    [None, ..] => Some(false),
+                    [Some(a), None, _] => seg(a, a),
+                    [Some(a), Some(b), _] => seg(a, b),
                 }
             }
         }
-        let ax = projection(self.plane.normal());
-        let cons = self.constraints(ax)?;
-        for [a, b] in &segments {
-            // Along a + s (b − a), s ∈ [0, 1]: each constraint c(x) = c_h(x)/w_x
-            // is α + β s scaled by w_a² w_b².
-            let mut c1: Vec<(T, T, bool)> =
-                vec![(T::from_f64(0.0), T::from_f64(1.0), false), (T::from_f64(1.0), T::from_f64(-1.0), false)];
-            for (f, strict) in &cons {
-                let (fa, fb) = (f(a), f(b));
-                let alpha = fa.mul(&a.w).mul(&b.w.mul(&b.w));
-                let beta = fb.mul(&a.w).sub(&fa.mul(&b.w)).mul(&a.w).mul(&b.w);
-                c1.push((alpha, beta, *strict));
-            }
-            if feasible(&c1)? {
-                return Some(true);
-            }
-        }
-        Some(false)
     }
 
-    /// The region's constraints as homogeneous linear functions `c_h` with
-    /// `c_h(x) / w_x` of the sign the constraint needs, and whether each is strict.
-    #[allow(clippy::type_complexity)]
-    fn constraints(&self, ax: [usize; 2]) -> Option<Vec<(Box<dyn Fn(&H<T>) -> T + '_>, bool)>> {
-        let y = &self.apex;
-        let [r0, r1] = &self.rays;
-        // Side of the ray through r_i, normalised to the other ray's side:
-        // orient(Y, r_i, x) · sign(orient(Y, r_i, r_j) / (w_Y w_ri w_rj)) · sign(w_Y w_ri).
-        let side = |ri: &H<T>, rj: &H<T>| -> Option<T> {
-            let o = orient2_h(ax, y, ri, rj).sign()?;
-            Some(T::from_f64((o.times(rj.w.sign()?)).as_i8() as f64))
+    /// Whether the closed segment `a b` of the plane meets the region.
+    fn segment_meets(&self, a: &H<T>, b: &H<T>) -> Option<bool> {
+        // Along a + s (b − a), s ∈ [0, 1]: each constraint c(x) = c_h(x)/w_x
+        // is α + β s scaled by w_a² w_b².
+        let (ca, cb) = (self.constraints_at(a), self.constraints_at(b));
+        let ww = a.w.mul(&b.w);
+        let bb = b.w.mul(&b.w);
+        let lin = |fa: &T, fb: &T| {
+            let alpha = fa.mul(&a.w).mul(&bb);
+            let beta = fb.mul(&a.w).sub(&fa.mul(&b.w)).mul(&ww);
+            (alpha, beta)
         };
-        let (n0, n1) = (side(r0, r1)?, side(r1, r0)?);
-        let mut out: Vec<(Box<dyn Fn(&H<T>) -> T + '_>, bool)> = Vec::new();
-        let c0 = {
-            let n0 = n0.clone();
-            move |x: &H<T>| orient2_h(ax, y, r0, x).mul(&n0)
+        let one = |a: f64, b: f64| (T::from_f64(a), T::from_f64(b), false);
+        let (b0, b1) = lin(&ca[0], &cb[0]);
+        let (r0, r1) = lin(&ca[1], &cb[1]);
+        let (q0, q1) = lin(&ca[2], &cb[2]);
+        feasible(&[one(0.0, 1.0), one(1.0, -1.0), (b0, b1, true), (r0, r1, false), (q0, q1, false)])
+    }
+
+    /// At `x`: the value whose positive sign is beyond the far feature (the
+    /// strict constraint), then those of the two rays' sides (non-negative
+    /// inside), each as a homogeneous linear function `c_h` with `c_h(x) / w_x`
+    /// of the sign the constraint needs.
+    fn constraints_at(&self, x: &H<T>) -> [T; 3] {
+        let ax = self.ax;
+        let c0 = orient2_h(ax, &self.apex, &self.rays[0], x).mul(&self.n[0]);
+        let c1 = orient2_h(ax, &self.apex, &self.rays[1], x).mul(&self.n[1]);
+        let beyond = match &self.line {
+            Some(([pa, pb], k)) => orient2_h(ax, pa, pb, x).mul(k),
+            None => c0.add(&c1),
         };
-        let c1 = {
-            let n1 = n1.clone();
-            move |x: &H<T>| orient2_h(ax, y, r1, x).mul(&n1)
-        };
-        match self.beyond {
-            Beyond::Line([la, lb]) => {
-                let (pa, pb) = (H::at(la), H::at(lb));
-                let sy = orient2_h(ax, &pa, &pb, y).sign()?.times(y.w.sign()?);
-                if sy.is_zero() {
-                    return None;
-                }
-                let k = T::from_f64(-(sy.as_i8() as f64));
-                out.push((Box::new(move |x: &H<T>| orient2_h(ax, &pa, &pb, x).mul(&k)), true));
-            }
-            Beyond::Apex => {
-                let (n0, n1) = (n0.clone(), n1.clone());
-                out.push((
-                    Box::new(move |x: &H<T>| orient2_h(ax, y, r0, x).mul(&n0).add(&orient2_h(ax, y, r1, x).mul(&n1))),
-                    true,
-                ));
-            }
-        }
-        out.push((Box::new(c0), false));
-        out.push((Box::new(c1), false));
-        Some(out)
+        [beyond, c0, c1]
     }
 }
 
