@@ -1046,11 +1046,6 @@ fn eeen_event_in(
     }
 }
 
-/// The EEEn planar fan of the coplanar pair `pair` (in position order) and
-/// the apex edge `apex` ([`EeenSurface::fan`]): the parameter edge is the
-/// edge of the pair along which the valid lines' hit points spread wider (at
-/// a tie the first in position order), as for a regulus; the first is also
-/// kept when the second rejects the triple.
 /// The event of a triple with exactly one coplanar pair: the fan through
 /// the pair's crossing when it lies inside both segments (the crossing rule
 /// first), else the fan in the pair's plane through the third edge's
@@ -1071,6 +1066,11 @@ fn eeen_pair_event(
     eeen_fan_event(src, light, pair, third, pred)
 }
 
+/// The EEEn planar fan of the coplanar pair `pair` (in position order) and
+/// the apex edge `apex` ([`EeenSurface::fan`]): the parameter edge is the
+/// edge of the pair along which the valid lines' hit points spread wider (at
+/// a tie the first in position order), as for a regulus; the first is also
+/// kept when the second rejects the triple.
 fn eeen_fan_event(
     src: &impl EdgeSource,
     light: EeenLight,
