@@ -380,7 +380,7 @@ fn propagate_eeen_one(
     let light = scene.light.vertices();
     let scale = ctx.faces.scale;
     let slab = eeen_slab(ev, scale).filter(|_| ctx.culling == Culling::Tight);
-    let wedge = ev.surface.fan.zip(slab).and_then(|(f, slab)| WedgeCull::eeen_fan(&inp, &f.plane, f.apex, slab, scale));
+    let wedge = WedgeCull::eeen_fan(ev, &inp, slab, scale);
     let shaft = eeen_shaft(ev, slab, |e| beyond.get(e).as_slice());
     // Quadric numbering of the far edge: 0, 1 = edges[1], edges[2]; 2 = edges[0].
     let occluders = occluder_volumes(&ev.surface.intervals, 3, |far| occ.get((0, eeen_far_edge(ev, far))));
@@ -824,8 +824,8 @@ fn interval_volumes(sf: &Surface, (ta, tb): (f64, f64), far: usize, pred: &Predi
 /// is taken from a point of a thin piece.
 struct WedgeCull {
     x: DVec3,
+    /// The slab about the plane; the second plane's normal is the plane's.
     slab: [Plane; 2],
-    n: DVec3,
     margin: f64,
 }
 
@@ -834,7 +834,7 @@ impl WedgeCull {
     /// in the slab `slab`.
     fn new(x: DVec3, [p0, p1]: [DVec3; 2], slab: [Plane; 2], scale: f64) -> Option<WedgeCull> {
         slab_through([p0, p1, x], scale)?;
-        Some(WedgeCull { x, slab, n: slab[1].n, margin: 1e-9 * scale })
+        Some(WedgeCull { x, slab, margin: 1e-9 * scale })
     }
 
     /// An EEE regulus through one point: `x` and the light edge.
@@ -861,14 +861,16 @@ impl WedgeCull {
 
     /// An EEEn fan: its apex (where `edges[2]` crosses the plane of the
     /// coplanar pair, or the crossing a [`FanPlane::Through`] holds, found
-    /// again from the input and checked against the geometry's `apex`) and
-    /// its parameter edge `edges[0]`, in its plane's `slab` ([`fan_slab`]).
-    fn eeen_fan(inp: &EeenInput, plane: &FanPlane, apex: DVec3, slab: [Plane; 2], scale: f64) -> Option<WedgeCull> {
-        let x = match *plane {
+    /// again from the input and checked against the geometry's apex) and
+    /// its parameter edge `edges[0]`, in its plane's `slab` ([`fan_slab`]);
+    /// `None` for a regulus or without a slab.
+    fn eeen_fan(ev: &EeenEvent, inp: &EeenInput, slab: Option<[Plane; 2]>, scale: f64) -> Option<WedgeCull> {
+        let (fan, slab) = ev.surface.fan.zip(slab)?;
+        let x = match fan.plane {
             FanPlane::Points(p) => line_meets_plane(inp.edges[2], p)?,
             FanPlane::Through { line, cut, .. } => line_meets_plane(line, cut)?,
         };
-        if x.distance(apex) > 1e-6 * scale {
+        if x.distance(fan.apex) > 1e-6 * scale {
             return None;
         }
         WedgeCull::new(x, inp.edges[0], slab, scale)
@@ -877,7 +879,8 @@ impl WedgeCull {
     /// The wedge at `x` between the rays through `p[0]` and `p[1]` and its
     /// opposite, in either order.
     fn volumes(&self, p: [DVec3; 2]) -> Option<[Vec<Plane>; 2]> {
-        let WedgeCull { x, slab, n, margin } = *self;
+        let WedgeCull { x, slab, margin } = *self;
+        let n = slab[1].n;
         // Normals of the two lines in the plane, `p[1]` on the side of the
         // first that `p[0]` is on of the second's negation: one quadrant
         // pair of the four is the lines' double wedge.
@@ -1929,11 +1932,7 @@ mod tests {
                     Some(fan) => Quadric::eeen_fan(&inp, fan.apex),
                 };
                 let slab = eeen_slab(ev, scale);
-                let wedge = ev
-                    .surface
-                    .fan
-                    .zip(slab)
-                    .and_then(|(f, slab)| WedgeCull::eeen_fan(&inp, &f.plane, f.apex, slab, scale));
+                let wedge = WedgeCull::eeen_fan(ev, &inp, slab, scale);
                 let lines = SurfaceLines { quad: &quad, light: Some(light), fan: None, wedge: wedge.as_ref(), slab };
                 for iv in &ev.surface.intervals {
                     let [ta, tb] = iv.t;

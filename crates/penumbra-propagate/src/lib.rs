@@ -757,8 +757,8 @@ pub fn exact_candidates(
 /// each occluder volume with the faces the driver's occluder filter keeps
 /// that a refined structure's clip keeps too (which of them block a line
 /// only the visibility search finds). With [`exact_candidates`] (EVn's
-/// wedges) this is the whole
-/// answer of a structure whose culling is perfect; `cargo xtask compare`
+/// wedges) this is the whole answer of a structure whose culling is
+/// perfect; `cargo xtask compare`
 /// runs the driver through it. Empty for VE and EV.
 pub fn exact_volume_candidates(
     scene: &Scene,

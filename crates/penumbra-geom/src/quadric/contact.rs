@@ -37,6 +37,7 @@ use crate::eeen::EeenInput;
 use crate::exact::Lin;
 use crate::predicates::{Ball, DdBall, Expansion, Field, Predicates, Rational, Sign, V3, cross, diff, dot};
 use glam::DVec3;
+use std::cell::OnceCell;
 
 /// A homogeneous point `x / w` (`w ≠ 0`).
 #[derive(Clone, Debug)]
@@ -1210,93 +1211,72 @@ impl FanLines<'_> {
         }
     }
 
-    fn meets_in<T: Field>(
-        &self,
-        ends: [End; 2],
-        far: usize,
-        tri: &[DVec3; 3],
-        sides: Option<[Sign; 3]>,
-    ) -> Option<bool> {
-        self.region::<T>(ends, far)?.meets(tri, sides)
-    }
-
     /// Whether the closed triangle `tri` meets the fan over the closed
     /// interval `ends` (far index `far`) beyond its far feature (exactly).
     pub fn meets(&self, ends: [End; 2], far: usize, tri: &[DVec3; 3], pred: &Predicates) -> bool {
-        // A face strictly on one side of the plane misses it (the common
-        // case, decided before any region is built).
-        let plane = self.plane();
-        let sides = tri.map(|x| plane.sign(x, pred));
-        if sides.iter().all(|&s| s == Sign::Positive) || sides.iter().all(|&s| s == Sign::Negative) {
-            return false;
-        }
-        let sides = Some(sides);
-        pred.decide(
-            || self.meets_in::<DdBall>(ends, far, tri, sides),
-            || self.meets_in::<Rational>(ends, far, tri, sides),
-        )
+        FanRegions::new(*self, [(ends, far)], pred).meets(0, tri, pred)
     }
 }
 
-/// A fan's regions over its valid intervals, built once per surface for the
-/// faces it is asked about ([`FanLines::meets`] builds them per face): in
-/// balls of doubles and of double-doubles up front (fast mode; the first
-/// settles most faces, the second most of the rest), in exact numbers for
-/// an interval when first needed.
+/// A fan's regions over its valid intervals, for the faces a surface is
+/// asked about ([`FanLines::meets`] asks for one face): per interval, in
+/// balls of doubles, then of double-doubles (fast mode; the first settles
+/// most faces, the second most of the rest), then in exact numbers, each
+/// built when first needed.
 pub struct FanRegions<'a> {
     lines: FanLines<'a>,
     plane: FanPlane,
+    /// Whether the filters run (fast mode).
+    fast: bool,
     cells: Vec<FanCell>,
 }
 
-/// One interval of [`FanRegions`].
+/// One interval of [`FanRegions`]; a region is `None` when the arithmetic
+/// leaves a sign of its construction open.
 struct FanCell {
     ends: [End; 2],
     far: usize,
-    /// `None` when the balls leave a sign of its construction open, or in
-    /// exact mode.
-    ball: Option<FanRegion<Ball>>,
-    filtered: Option<FanRegion<DdBall>>,
-    exact: std::cell::OnceCell<Option<FanRegion<Rational>>>,
+    ball: OnceCell<Option<FanRegion<Ball>>>,
+    dd: OnceCell<Option<FanRegion<DdBall>>>,
+    exact: OnceCell<Option<FanRegion<Rational>>>,
 }
 
 impl<'a> FanRegions<'a> {
     /// The regions of `lines` over the intervals `(ends, far)`.
     pub fn new(lines: FanLines<'a>, intervals: impl IntoIterator<Item = ([End; 2], usize)>, pred: &Predicates) -> Self {
-        let fast = pred.mode() == crate::predicates::Mode::Fast;
         let cells = intervals
             .into_iter()
             .map(|(ends, far)| FanCell {
                 ends,
                 far,
-                ball: if fast { lines.region::<Ball>(ends, far) } else { None },
-                filtered: if fast { lines.region::<DdBall>(ends, far) } else { None },
-                exact: std::cell::OnceCell::new(),
+                ball: OnceCell::new(),
+                dd: OnceCell::new(),
+                exact: OnceCell::new(),
             })
             .collect();
-        FanRegions { lines, plane: lines.plane(), cells }
+        FanRegions { lines, plane: lines.plane(), fast: pred.mode() == crate::predicates::Mode::Fast, cells }
     }
 
-    /// [`FanLines::meets`] over interval `k`: the same answer.
+    /// Whether interval `k`'s region meets the closed triangle `tri`
+    /// ([`FanLines::meets`]).
     pub fn meets(&self, k: usize, tri: &[DVec3; 3], pred: &Predicates) -> bool {
+        // A face strictly on one side of the plane misses it (the common
+        // case, decided before any region is built).
         let sides = tri.map(|x| self.plane.sign(x, pred));
         if sides.iter().all(|&s| s == Sign::Positive) || sides.iter().all(|&s| s == Sign::Negative) {
             return false;
         }
-        let cell = &self.cells[k];
+        let FanCell { ends, far, ball, dd, exact } = &self.cells[k];
         pred.decide(
             || {
-                cell.ball
-                    .as_ref()
+                if !self.fast {
+                    return None;
+                }
+                region_in(ball, &self.lines, *ends, *far)
                     .and_then(|r| r.meets(tri, Some(sides)))
-                    .or_else(|| cell.filtered.as_ref()?.meets(tri, Some(sides)))
+                    .or_else(|| region_in(dd, &self.lines, *ends, *far)?.meets(tri, Some(sides)))
             },
-            || {
-                cell.exact
-                    .get_or_init(|| self.lines.region::<Rational>(cell.ends, cell.far))
-                    .as_ref()?
-                    .meets(tri, Some(sides))
-            },
+            || region_in(exact, &self.lines, *ends, *far)?.meets(tri, Some(sides)),
         )
     }
 
@@ -1304,6 +1284,17 @@ impl<'a> FanRegions<'a> {
     pub fn meets_any(&self, tri: &[DVec3; 3], pred: &Predicates) -> bool {
         (0..self.cells.len()).any(|k| self.meets(k, tri, pred))
     }
+}
+
+/// The region of `lines` over `(ends, far)` in `T`, built into `tier` when
+/// first asked for.
+fn region_in<'c, T: Field>(
+    tier: &'c OnceCell<Option<FanRegion<T>>>,
+    lines: &FanLines,
+    ends: [End; 2],
+    far: usize,
+) -> Option<&'c FanRegion<T>> {
+    tier.get_or_init(|| lines.region(ends, far)).as_ref()
 }
 
 /// A fan's surface beyond its far feature over a closed interval: the
@@ -1368,44 +1359,26 @@ impl<T: Field> FanRegion<T> {
         };
         let v: [H<T>; 3] = tri.map(H::at);
         let zero = |k: usize| s[k].is_zero();
-        let n_on = (0..3).filter(|&k| zero(k)).count();
         let seg = |a: &H<T>, b: &H<T>| self.segment_meets(a, b);
-        match n_on {
-            3 => {
-                for k in 0..3 {
-                    if seg(&v[k], &v[(k + 1) % 3])? {
-                        return Some(true);
-                    }
-                }
-                Some(false)
-            }
-            2 => {
-                let mut on = (0..3).filter(|&k| zero(k));
-                let (i, j) = (on.next().expect("two on the plane"), on.next().expect("two on the plane"));
-                seg(&v[i], &v[j])
-            }
-            _ => {
-                // The face's trace: its vertices in the plane and the
-                // crossings of its edges that change side.
-                let mut pts: [Option<H<T>>; 3] = [None, None, None];
-                let mut n = 0;
-                for k in (0..3).filter(|&k| zero(k)) {
-                    pts[n] = Some(v[k].clone());
-                    n += 1;
-                }
-                for k in 0..3 {
-                    let j = (k + 1) % 3;
-                    if n < 3 && s[k].times(s[j]) == Sign::Negative {
-                        pts[n] = Some(H::cross(&v[k], &v[j], &side[k], &side[j]));
-                        n += 1;
-                    }
-                }
-                match &pts {
-                    [None, ..] => Some(false),
-                    [Some(a), None, _] => seg(a, a),
-                    [Some(a), Some(b), _] => seg(a, b),
+        if (0..3).all(zero) {
+            for k in 0..3 {
+                if seg(&v[k], &v[(k + 1) % 3])? {
+                    return Some(true);
                 }
             }
+            return Some(false);
+        }
+        // The face's trace: its vertices in the plane and the crossings of
+        // its edges that change side (two points at most).
+        let crossing = |k: usize| {
+            let j = (k + 1) % 3;
+            (s[k].times(s[j]) == Sign::Negative).then(|| H::cross(&v[k], &v[j], &side[k], &side[j]))
+        };
+        let mut pts = (0..3).filter(|&k| zero(k)).map(|k| v[k].clone()).chain((0..3).filter_map(crossing));
+        match (pts.next(), pts.next()) {
+            (None, _) => Some(false),
+            (Some(a), None) => seg(&a, &a),
+            (Some(a), Some(b)) => seg(&a, &b),
         }
     }
 
@@ -1421,11 +1394,10 @@ impl<T: Field> FanRegion<T> {
             let beta = fb.mul(&a.w).sub(&fa.mul(&b.w)).mul(&ww);
             (alpha, beta)
         };
+        let [beyond, c0, c1] = std::array::from_fn(|i| lin(&ca[i], &cb[i]));
         let one = |a: f64, b: f64| (T::from_f64(a), T::from_f64(b), false);
-        let (b0, b1) = lin(&ca[0], &cb[0]);
-        let (r0, r1) = lin(&ca[1], &cb[1]);
-        let (q0, q1) = lin(&ca[2], &cb[2]);
-        feasible(&[one(0.0, 1.0), one(1.0, -1.0), (b0, b1, true), (r0, r1, false), (q0, q1, false)])
+        // s ∈ [0, 1]; beyond the far feature (strict); inside both rays.
+        feasible(&[one(0.0, 1.0), one(1.0, -1.0), (beyond.0, beyond.1, true), (c0.0, c0.1, false), (c1.0, c1.1, false)])
     }
 
     /// At `x`: the value whose positive sign is beyond the far feature (the
