@@ -35,6 +35,7 @@ mod invariance;
 mod lights;
 mod mesh;
 mod obj_corpus;
+mod reach;
 mod snapshots;
 mod tiny_scenes;
 mod tolerance;

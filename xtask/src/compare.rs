@@ -55,6 +55,10 @@ pub struct Options {
     /// structure, written to large.md / large.json ([`crate::large`]).
     #[arg(long, conflicts_with_all = ["full", "quick", "scene", "accel"])]
     pub large: bool,
+    /// With --large: how far VE and EV wedges are explored (`penumbra run
+    /// --reach`; default `visible`, what a user of a large model runs).
+    #[arg(long, value_enum, requires = "large")]
+    pub reach: Option<penumbra_cli::ReachArg>,
     /// How many times each structure's planar run (VE, EV) is repeated; the
     /// fastest counts (default 3, 1 with --quick).
     #[arg(long, value_name = "N", value_parser = repeats_in_range)]
@@ -122,6 +126,7 @@ fn merge(a: Option<&RunResult>, b: Option<RunResult>) -> RunResult {
         lights: Vec::new(),
         fallbacks: 0,
         threads: 0,
+        reach: penumbra::propagate::Reach::Whole,
     });
     if let Some(b) = b {
         out.classes.extend(b.classes);

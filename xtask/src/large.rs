@@ -19,7 +19,7 @@
 //! naming the scene, class and phase ([`penumbra_cli::memory`]).
 
 use crate::compare::Options;
-use penumbra::propagate::{Config, Progress};
+use penumbra::propagate::{Config, Progress, Reach};
 use penumbra::scene::{ClassSpec, EventClass, Scene};
 use penumbra_cli::memory::{MemoryGuard, gib};
 use std::fmt::Write as _;
@@ -63,6 +63,8 @@ pub struct SceneRun {
     pub triangles: usize,
     pub threads: usize,
     pub build_seconds: f64,
+    /// `whole` or `visible` (`--reach`).
+    pub reach: String,
     pub classes: Vec<ClassRun>,
     /// The same at one thread (empty when not measured).
     pub one_thread: Vec<ClassRun>,
@@ -138,6 +140,7 @@ fn run_scene(scene: &Scene, cfg: &Config, one_thread: bool, guard: &MemoryGuard)
         triangles: scene.triangles.len(),
         threads,
         build_seconds,
+        reach: cfg.reach.name().into(),
         classes: at_n,
         one_thread: at_1,
     })
@@ -156,7 +159,11 @@ pub fn run(root: &Path, opts: &Options, out: &Path) -> Result<String, String> {
         Some(c) => c.parse().map_err(|e| format!("--classes: {e}"))?,
         None => ClassSpec::Auto,
     };
-    let cfg = Config { classes, threads: opts.threads, ..Config::default() };
+    let reach = match opts.reach.unwrap_or(penumbra_cli::ReachArg::Visible) {
+        penumbra_cli::ReachArg::Whole => Reach::Whole,
+        penumbra_cli::ReachArg::Visible => Reach::Visible,
+    };
+    let cfg = Config { classes, threads: opts.threads, reach, ..Config::default() };
     let mut scenes = Vec::new();
     for name in ["building", "dense_boxes"] {
         guard.set_phase(format!("loading {name}"));
@@ -204,13 +211,21 @@ pub fn markdown(scenes: &[SceneRun], scaling: &[SceneRun]) -> String {
     for sc in scenes {
         let _ = writeln!(
             s,
-            "## {} — {} triangles, `{}` (build {:.2} s), {} threads\n",
+            "## {} — {} triangles, `{}` (build {:.2} s), {} threads, reach `{}`\n",
             sc.scene,
             sc.triangles,
             penumbra::structures::DEFAULT,
             sc.build_seconds,
-            sc.threads
+            sc.threads,
+            sc.reach
         );
+        if sc.reach == Reach::Visible.name() {
+            let _ = writeln!(
+                s,
+                "(VE and EV wedges explored in shells from their feature until settled: intersected counts the faces \
+                 met within the shells explored, not every face a wedge meets.)\n"
+            );
+        }
         let _ = writeln!(
             s,
             "| class | events | curves | tested / intersected | enumeration [s] | propagation [s] | total [s] | peak memory: enumeration | propagation | 1 thread [s] | efficiency |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
@@ -249,8 +264,9 @@ pub fn markdown(scenes: &[SceneRun], scaling: &[SceneRun]) -> String {
     if !scaling.is_empty() {
         let _ = writeln!(
             s,
-            "## The interior mirrored, `{}`\n\n| copies | triangles | VE + EV [s] | all classes [s] | events + curves | peak memory |\n|---:|---:|---:|---:|---:|---:|",
-            penumbra::structures::DEFAULT
+            "## The interior mirrored, `{}`, reach `{}`\n\n| copies | triangles | VE + EV [s] | all classes [s] | events + curves | peak memory |\n|---:|---:|---:|---:|---:|---:|",
+            penumbra::structures::DEFAULT,
+            scaling[0].reach
         );
         for (i, sc) in scaling.iter().enumerate() {
             let output: u64 = sc.classes.iter().map(|r| r.events + r.curves).sum();
@@ -338,6 +354,7 @@ mod tests {
             triangles: 1000,
             threads: 2,
             build_seconds: 0.1,
+            reach: "visible".into(),
             classes: vec![class("VE", 10, 2.0, 1 << 30), class("EV", 10, 1.0, 1 << 29)],
             one_thread: vec![class("VE", 10, 3.6, 1 << 30)],
         };
@@ -349,6 +366,7 @@ mod tests {
                     triangles: 1000 * k as usize,
                     threads: 2,
                     build_seconds: 0.0,
+                    reach: "whole".into(),
                     classes: vec![class("VE", 10 * k, 0.5 * k as f64, (1u64 << 20) * k * k)],
                     one_thread: Vec::new(),
                 }
@@ -356,6 +374,8 @@ mod tests {
             .collect();
         let md = markdown(&[scene], &scaling);
         assert!(md.contains(TARGETS), "{md}");
+        assert!(md.contains("2 threads, reach `visible`") && md.contains("within the shells explored"), "{md}");
+        assert!(md.contains("mirrored, `kdop:k=6,refine=wedge`, reach `whole`"), "{md}");
         assert!(
             md.contains("| VE | 10 | 5 | 3.00 | 0.50 | 1.50 | 2.00 | 512.0 MiB | 1.00 GiB | 3.60 | 90 % |"),
             "{md}"

@@ -63,6 +63,13 @@ pub struct RunArgs {
     /// the visible face is located.
     #[arg(long, default_value_t = penumbra_propagate::DEFAULT_EEE_TOLERANCE)]
     pub eee_tolerance: f64,
+    /// How far VE and EV wedges are explored: `whole` (every face they meet is
+    /// tested and counted in `faces_intersected`) or `visible` (outwards in
+    /// growing reaches, stopping where the faces found settle every critical
+    /// line: the same curves, faster on large scenes; `faces_intersected`
+    /// then counts only the faces met in the reach that settled each event).
+    #[arg(long, value_enum, default_value_t = ReachArg::Whole)]
+    pub reach: ReachArg,
     /// Write the statistics as JSON to this file.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -519,14 +526,23 @@ pub fn accel_table(outcomes: &[Outcome]) -> String {
 }
 
 /// The structures whose `events`, `curves` or `faces_intersected` differ from
-/// the first run's (which is brute force under `--accel all`).
+/// the first run's (which is brute force under `--accel all`); with
+/// `--reach visible`, `events` and `curves` only (`faces_intersected` then
+/// counts the faces a structure returned within each event's reach).
 pub fn disagreements(outcomes: &[Outcome]) -> Vec<String> {
     let Some(first) = outcomes.first() else { return Vec::new() };
-    let base = penumbra_propagate::invariant_counts(&first.result);
+    let key = |r: &penumbra_propagate::RunResult| {
+        let mut c = penumbra_propagate::invariant_counts(r);
+        if r.reach == penumbra_propagate::Reach::Visible {
+            c.values_mut().for_each(|v| v.2 = 0);
+        }
+        c
+    };
+    let base = key(&first.result);
     outcomes
         .iter()
         .skip(1)
-        .filter(|o| penumbra_propagate::invariant_counts(&o.result) != base)
+        .filter(|o| key(&o.result) != base)
         .map(|o| format!("{}:{}", o.report.accel.name, o.report.accel.params))
         .collect()
 }
@@ -621,6 +637,15 @@ pub enum PredicateArg {
     Fast,
     /// Every decision in exact arithmetic.
     Exact,
+}
+
+/// `--reach` values ([`penumbra_propagate::Reach`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ReachArg {
+    /// Every face a wedge meets.
+    Whole,
+    /// Outwards until the visible part is settled.
+    Visible,
 }
 
 /// `--receivers` values.
@@ -746,6 +771,10 @@ pub fn run(args: &RunArgs, show_progress: bool) -> Result<RunOutput, CliError> {
         eee_tolerance: args.eee_tolerance,
         visible_faces,
         record_faces: false,
+        reach: match args.reach {
+            ReachArg::Whole => penumbra_propagate::Reach::Whole,
+            ReachArg::Visible => penumbra_propagate::Reach::Visible,
+        },
     };
     let bar = progress_bar(show_progress);
     let mut outcomes = Vec::new();

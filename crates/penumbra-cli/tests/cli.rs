@@ -85,7 +85,56 @@ fn run_writes_json_and_curves() {
     }
     assert_eq!(std::fs::read_to_string(&bcurves).unwrap(), obj);
     assert!(v["scene"]["warnings"].as_array().unwrap().is_empty());
+    assert_eq!(v["reach"], "whole");
     for f in [json, curves, bjson, bcurves] {
+        let _ = std::fs::remove_file(f);
+    }
+}
+
+/// `--reach visible` on the interior, every structure: the report says so,
+/// the structures agree on events and curves (their faces met within the
+/// shells may differ), and the curves are the whole wedges' to rounding.
+#[test]
+fn visible_reach_runs_every_structure_and_reports_itself() {
+    let (json, curves, whole) = (tmp("reach.json"), tmp("reach.json.curves.json"), tmp("whole.curves.json"));
+    let (code, out, err) = penumbra(&[
+        "run",
+        "scenes/interior.toml",
+        "--classes",
+        "ve,ev",
+        "--accel",
+        "all",
+        "--reach",
+        "visible",
+        "--json",
+        json.to_str().unwrap(),
+        "--curves",
+        curves.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!out.contains("DISAGREEMENT"), "{out}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let first = v.as_array().map_or(&v, |a| &a[0]);
+    assert_eq!(first["reach"], "visible", "{first}");
+    let (code, _, err) =
+        penumbra(&["run", "scenes/interior.toml", "--classes", "ve,ev", "--curves", whole.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let list = |p: &PathBuf| -> Vec<serde_json::Value> {
+        let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+        v["curves"].as_array().unwrap().clone()
+    };
+    let (a, b) = (list(&curves), list(&whole));
+    assert_eq!(a.len(), b.len());
+    assert!(a.len() > 10_000, "{}", a.len());
+    for (x, y) in a.iter().zip(&b) {
+        for k in ["class", "event", "face", "generators"] {
+            assert_eq!(x[k], y[k], "{k}");
+        }
+    }
+    let (code, _, err) = penumbra(&["run", "scenes/tiny/box.toml", "--reach", "far"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--reach") && err.contains("visible"), "{err}");
+    for f in [json, curves, whole] {
         let _ = std::fs::remove_file(f);
     }
 }

@@ -12,8 +12,10 @@
 //! acceleration structure other than the trait (the caller picks one).
 
 pub mod eee;
+mod reach;
 pub mod report;
 
+pub use reach::Reach;
 pub use report::{AccelInfo, ClassStats, Report, SceneInfo};
 
 use glam::DVec3;
@@ -130,6 +132,8 @@ pub struct Config {
     /// Record, per EEE / EEEn event, the faces its surface meets
     /// ([`ClassStats::faces_met`]); off, a run keeps only their count.
     pub record_faces: bool,
+    /// How far planar wedges are explored (`--reach`).
+    pub reach: Reach,
 }
 
 impl Config {
@@ -164,6 +168,7 @@ impl Default for Config {
             eee_tolerance: DEFAULT_EEE_TOLERANCE,
             visible_faces: None,
             record_faces: false,
+            reach: Reach::Whole,
         }
     }
 }
@@ -294,6 +299,8 @@ pub struct RunResult {
     pub fallbacks: u64,
     /// Worker threads used.
     pub threads: usize,
+    /// How far planar wedges were explored.
+    pub reach: Reach,
 }
 
 impl RunResult {
@@ -425,6 +432,7 @@ pub fn run(
                     lights: Vec::new(),
                     fallbacks: 0,
                     threads,
+                    reach: cfg.reach,
                 }
             }
         };
@@ -480,7 +488,9 @@ fn run_light(
             Lin::plane(a, b, c)
         })
         .collect();
-    let ctx = PlanarRun { scene, accel, pred, planes: &planes, faces_away: &faces_away, cfg };
+    let bounds =
+        scene.vertices.iter().fold([DVec3::INFINITY, DVec3::NEG_INFINITY], |[lo, hi], &v| [lo.min(v), hi.max(v)]);
+    let ctx = PlanarRun { scene, accel, pred, planes: &planes, faces_away: &faces_away, cfg, bounds };
     let mut out_classes = Vec::new();
     let mut curves = Vec::new();
     pool.install(|| {
@@ -540,7 +550,14 @@ fn run_light(
             out_classes.push((class, st));
         }
     });
-    Ok(RunResult { classes: out_classes, curves, lights: Vec::new(), fallbacks: pred.fallbacks(), threads })
+    Ok(RunResult {
+        classes: out_classes,
+        curves,
+        lights: Vec::new(),
+        fallbacks: pred.fallbacks(),
+        threads,
+        reach: cfg.reach,
+    })
 }
 
 /// Per face: whether it receives no curves under `cfg.receivers` (other than
@@ -579,6 +596,8 @@ struct PlanarRun<'a> {
     planes: &'a [Lin],
     faces_away: &'a [bool],
     cfg: &'a Config,
+    /// The scene's bounding box (for [`WedgeReach`]).
+    bounds: [DVec3; 2],
 }
 
 /// One worker's buffers for planar events, reused from event to event.
@@ -586,12 +605,22 @@ struct PlanarRun<'a> {
 struct PlanarBuffers {
     scratch: Scratch,
     cands: Vec<u32>,
+    /// With [`Reach::Visible`]: the faces the event's queries returned so
+    /// far, ascending.
+    seen: Vec<u32>,
+    /// Near and back traces.
     pieces: Vec<Piece>,
     pending: Vec<(u32, PendingFar)>,
+    /// Far traces.
+    far: Vec<Piece>,
+    /// Near and far traces in the order the sweep takes them.
+    all: Vec<Piece>,
 }
 
 /// One planar event: its wedge's candidates, their exact cuts, the
-/// visibility sweep, and the curves on the faces that receive.
+/// visibility sweep, and the curves on the faces that receive. With
+/// [`Reach::Visible`], the wedge is explored in shells outwards from its
+/// feature ([`reach::cast_in_reaches`]); otherwise at once.
 fn propagate_one(
     run: &PlanarRun,
     class: EventClass,
@@ -599,65 +628,20 @@ fn propagate_one(
     ev: &PlanarEvent,
     buf: &mut PlanarBuffers,
 ) -> EventOut {
-    let PlanarRun { scene, accel, pred, planes, faces_away, cfg } = *run;
-    let PlanarBuffers { scratch, cands, pieces, pending } = buf;
     let mut out = EventOut { tested: 0, intersected: 0, faces_away: 0, adjacent: 0, curves: Vec::new() };
-    let (wedge, q) = event_wedge(scene, ev, pred);
-    cands.clear();
-    let mut qs = QueryStats::default();
-    accel.query_wedge(&q, scratch, cands, &mut qs);
-    cands.sort_unstable();
-    cands.dedup();
-    // Faces adjacent to the generating feature that adjacency and tangency
-    // prove inert: they meet the wedge plane only in the feature itself.
-    let inert = inert_faces(scene, ev, &wedge, pred);
-    pieces.clear();
-    // The intersection test, the occluders and the far clips first; the far
-    // traces' points only when some are non-empty and the occluders leave a
-    // critical line free (on the interior, 41 % of VE events are wholly
-    // occluded).
-    pending.clear();
-    // (Both ascending: the inert faces are passed in step with the candidates.)
-    let mut inert = inert.iter().copied().peekable();
-    for &f in cands.iter() {
-        while inert.next_if(|&i| i < f).is_some() {}
-        if inert.next_if_eq(&f).is_some() {
-            out.adjacent += 1;
-            continue;
-        }
-        out.tested += 1;
-        let cut = wedge.cut_triangle_near(scene.triangle(f), pred);
-        if cut.intersects {
-            out.intersected += 1;
-        }
-        if let Some(ends) = cut.near {
-            pieces.push(Piece { face: f, plane: planes[f as usize], near: true, back: false, ends });
-        }
-        if let Some(ends) = cut.back {
-            pieces.push(Piece { face: f, plane: planes[f as usize], near: true, back: true, ends });
-        }
-        if let Some(far) = cut.far_pending {
-            pending.push((f, far));
-        }
-    }
-    // Curves come from far traces only.
-    // (A floating-point screen first: where the occluders visibly leave a gap,
-    // their exact solve alone would not end the event.)
-    if pending.is_empty()
-        || (!pieces.is_empty() && occluders_may_cover(&wedge, pieces) && all_occluded(&wedge, pieces, pred))
-    {
-        return out;
-    }
-    for (f, far) in pending.iter() {
-        let ends = wedge.cut_triangle_far(scene.triangle(*f), far, pred);
-        pieces.push(Piece { face: *f, plane: planes[*f as usize], near: false, back: false, ends });
-    }
-    // Pieces in the order of one pass over the candidates: by face, then
-    // near, back, far.
-    pieces.sort_by_key(|p| (p.face, if !p.near { 2 } else { u8::from(p.back) }));
-    let vis = solve(&wedge, pieces, pred);
+    let (wedge, mut q) = event_wedge(run.scene, ev, run.pred);
+    let reach = match run.cfg.reach {
+        Reach::Visible => reach::WedgeReach::new(&wedge, run.bounds),
+        Reach::Whole => None,
+    };
+    let mut cast = Cast { run, ev, wedge: &wedge, buf, out: &mut out };
+    let vis = match reach {
+        None => cast.whole(&q),
+        Some(reach) => reach::cast_in_reaches(&mut cast, &mut q, &reach),
+    };
+    let Outcome::Solved(vis) = vis else { return out };
     for s in vis.spans {
-        if cfg.receivers != Receivers::All && faces_away[s.face as usize] {
+        if run.cfg.receivers != Receivers::All && run.faces_away[s.face as usize] {
             out.faces_away += 1;
             continue;
         }
@@ -673,6 +657,145 @@ fn propagate_one(
         });
     }
     out
+}
+
+/// What casting a planar wedge through the faces found so far gave.
+enum Outcome {
+    /// The near traces cover every critical line: no curves.
+    Occluded,
+    /// No far trace (casting the whole wedge at once: no curves).
+    NoFar,
+    /// The visibility sweep over the traces found so far.
+    Solved(penumbra_geom::visibility::Visibility),
+}
+
+/// One planar event's cast, query by query: the traces of the faces found
+/// so far accumulate in the buffers, each face cut once.
+struct Cast<'r, 'a> {
+    run: &'r PlanarRun<'a>,
+    ev: &'r PlanarEvent,
+    wedge: &'r PlanarWedge,
+    buf: &'r mut PlanarBuffers,
+    out: &'r mut EventOut,
+}
+
+impl Cast<'_, '_> {
+    /// The whole wedge's cast through `q`: its faces, the occlusion of
+    /// their near traces, and the visibility sweep when some far trace may
+    /// receive.
+    fn whole(&mut self, q: &WedgeQuery) -> Outcome {
+        let PlanarRun { pred, .. } = *self.run;
+        self.add(q, true);
+        let PlanarBuffers { pieces, pending, .. } = &*self.buf;
+        // Curves come from far traces only.
+        if pending.is_empty() {
+            return Outcome::NoFar;
+        }
+        // (A floating-point screen first: where the occluders visibly leave a
+        // gap, their exact solve alone would not end the event.)
+        if !pieces.is_empty() && occluders_may_cover(self.wedge, pieces) && all_occluded(self.wedge, pieces, pred) {
+            return Outcome::Occluded;
+        }
+        self.cut_far();
+        Outcome::Solved(self.sweep())
+    }
+
+    /// Adds the faces `q` returns that no earlier query of the event did
+    /// (`first`: the event's first query, which holds its feature and so
+    /// the faces adjacent to it), cut exactly (counted in `out`): their near
+    /// and back traces to `pieces`, and the faces with a far trace to
+    /// `pending` (for [`Cast::cut_far`]). Returns whether some trace was
+    /// found.
+    fn add(&mut self, q: &WedgeQuery, first: bool) -> bool {
+        let PlanarRun { scene, accel, pred, planes, cfg, .. } = *self.run;
+        let (wedge, out) = (self.wedge, &mut *self.out);
+        let PlanarBuffers { scratch, cands, seen, pieces, pending, far, .. } = &mut *self.buf;
+        if first {
+            pieces.clear();
+            far.clear();
+            seen.clear();
+        }
+        let before = pieces.len();
+        pending.clear();
+        cands.clear();
+        let mut qs = QueryStats::default();
+        accel.query_wedge(q, scratch, cands, &mut qs);
+        cands.sort_unstable();
+        cands.dedup();
+        if cfg.reach == Reach::Visible {
+            // Only the faces no earlier query of the event returned; `seen`
+            // stays ascending.
+            if !first {
+                cands.retain(|f| seen.binary_search(f).is_err());
+            }
+            seen.extend_from_slice(cands);
+            seen.sort_unstable();
+        }
+        // Faces adjacent to the generating feature that adjacency and
+        // tangency prove inert: they meet the wedge plane only in the feature
+        // itself.
+        let inert = if first { inert_faces(scene, self.ev, wedge, pred) } else { Vec::new() };
+        // The intersection test, the occluders and the far clips first; the
+        // far traces' points only when some are non-empty (and, for the whole
+        // wedge, the occluders leave a critical line free: on the interior,
+        // 41 % of VE events are wholly occluded).
+        // (Both ascending: the inert faces are passed in step with the candidates.)
+        let mut inert = inert.iter().copied().peekable();
+        for &f in cands.iter() {
+            while inert.next_if(|&i| i < f).is_some() {}
+            if inert.next_if_eq(&f).is_some() {
+                out.adjacent += 1;
+                continue;
+            }
+            out.tested += 1;
+            let cut = wedge.cut_triangle_near(scene.triangle(f), pred);
+            if cut.intersects {
+                out.intersected += 1;
+            }
+            if let Some(ends) = cut.near {
+                pieces.push(Piece { face: f, plane: planes[f as usize], near: true, back: false, ends });
+            }
+            if let Some(ends) = cut.back {
+                pieces.push(Piece { face: f, plane: planes[f as usize], near: true, back: true, ends });
+            }
+            if let Some(far) = cut.far_pending {
+                pending.push((f, far));
+            }
+        }
+        pieces.len() > before || !pending.is_empty()
+    }
+
+    /// Cuts the far traces of the faces the last [`Cast::add`] found.
+    fn cut_far(&mut self) {
+        let PlanarRun { scene, pred, planes, .. } = *self.run;
+        let PlanarBuffers { pending, far, .. } = &mut *self.buf;
+        for (f, pf) in pending.drain(..) {
+            let ends = self.wedge.cut_triangle_far(scene.triangle(f), &pf, pred);
+            far.push(Piece { face: f, plane: planes[f as usize], near: false, back: false, ends });
+        }
+    }
+
+    /// Whether the near traces found so far cover every line, and if not,
+    /// the ranges they cover.
+    fn near_occlusion(&self) -> (bool, Vec<[f64; 2]>) {
+        let PlanarBuffers { pieces, .. } = &*self.buf;
+        if pieces.is_empty() {
+            return (false, Vec::new());
+        }
+        penumbra_geom::visibility::occlusion(self.wedge, pieces, self.run.pred)
+    }
+
+    /// The visibility sweep over every trace found so far.
+    fn sweep(&mut self) -> penumbra_geom::visibility::Visibility {
+        let PlanarBuffers { pieces, far, all, .. } = &mut *self.buf;
+        // Pieces in the order of one pass over the candidates: by face, then
+        // near, back, far.
+        all.clear();
+        all.extend_from_slice(pieces);
+        all.extend_from_slice(far);
+        all.sort_by_key(|p| (p.face, if !p.near { 2 } else { u8::from(p.back) }));
+        solve(self.wedge, all, self.run.pred)
+    }
 }
 
 /// An enumerated planar event's exact wedge and the query the driver sends

@@ -4,7 +4,8 @@
 //! { "scene": {"name", "triangles", "dropped_triangles", "light_vertices", "silhouette_edges", "warnings": [text]},
 //!   "accel": {"name", "params", "build_seconds", "memory_bytes"},
 //!   "predicates": "fast" | "exact", "threads": N, "receivers": "facing" | "all",
-//!   "fallbacks": N,
+//!   "fallbacks": N, "reach": "whole" | "visible" (`faces_intersected` counts
+//!   every face a wedge meets only with `whole`),
 //!   "classes": { "VE": {"events", "curves", "faces_intersected", "faces_tested",
 //!                       "pyramid_faces" (null without selection), "degenerate",
 //!                       "refinement_steps",
@@ -138,6 +139,8 @@ pub struct Report {
     pub receivers: String,
     /// Fast-mode filter fallbacks.
     pub fallbacks: u64,
+    /// `whole` or `visible` ([`crate::Reach`]).
+    pub reach: String,
     /// Per class statistics, summed over the lights.
     pub classes: Classes,
     /// Per light.
@@ -173,6 +176,7 @@ impl Report {
             threads: run.threads,
             receivers: receivers.name().to_string(),
             fallbacks: run.fallbacks,
+            reach: run.reach.name().to_string(),
             classes: Classes(run.classes.iter().map(|(c, s)| (c.name().to_string(), s.clone())).collect()),
             lights: run
                 .lights

@@ -68,6 +68,11 @@ pub struct Visibility {
     /// interval between the first and the last critical line is covered), so
     /// that no far trace can receive a span, whatever the far traces are.
     pub all_occluded: bool,
+    /// Whether some critical line that no near trace covers meets no far
+    /// trace either (exact: an elementary interval neither covered nor
+    /// crossed by a far trace), so that light passing the feature there
+    /// reaches none of the pieces' faces.
+    pub unreceived: bool,
 }
 
 struct Entry {
@@ -249,6 +254,7 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
         spans: sweep.spans(&subs, &lines, theta[order.end]),
         occluded: sweep.occluded_ranges(&order, &occluded, &theta),
         all_occluded,
+        unreceived: subs.unreceived,
     }
 }
 
@@ -258,6 +264,20 @@ pub fn solve(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> Visibi
 pub fn all_occluded(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> bool {
     let sweep = Sweep::new(wedge, pieces, pred);
     sweep.occlusion(&sweep.order()).iter().all(|&o| o)
+}
+
+/// [`Visibility::all_occluded`] and [`Visibility::occluded`] of [`solve`]
+/// for the same traces (the ranges empty when every line is occluded),
+/// without the far traces' winners and spans.
+pub fn occlusion(wedge: &PlanarWedge, pieces: &[Piece], pred: &Predicates) -> (bool, Vec<[f64; 2]>) {
+    let sweep = Sweep::new(wedge, pieces, pred);
+    let order = sweep.order();
+    let occluded = sweep.occlusion(&order);
+    if occluded.iter().all(|&o| o) {
+        return (true, Vec::new());
+    }
+    let theta = sweep.angles(&order);
+    (false, sweep.occluded_ranges(&order, &occluded, &theta))
 }
 
 /// One wedge's sweep over the critical-line parameter: the traces' endpoints
@@ -318,6 +338,8 @@ impl Order {
 struct Winners {
     subs: Vec<(f64, f64, usize, usize)>,
     faces: Vec<u32>,
+    /// Some elementary interval is neither occluded nor crossed by a far trace.
+    unreceived: bool,
 }
 
 /// The far pieces' traces as 2D segments in the wedge frame (origin at the
@@ -640,12 +662,13 @@ impl<'a> Sweep<'a> {
         let n_int = ord.intervals();
         let (far_start, far_ids) = self.far_lists(ord);
         let mut rel = Relations::new(self.pieces.len());
-        let mut out = Winners { subs: Vec::with_capacity(n_int), faces: Vec::with_capacity(n_int) };
+        let mut out = Winners { subs: Vec::with_capacity(n_int), faces: Vec::with_capacity(n_int), unreceived: false };
         let (mut cuts, mut ds, mut win): (Vec<f64>, Vec<f64>, Vec<u32>) = (Vec::new(), Vec::new(), Vec::new());
         for k in 0..n_int {
             let (t0, t1) = (theta[ord.start + k], theta[ord.start + k + 1]);
             let act = &far_ids[far_start[k]..far_start[k + 1]];
             if occluded[k] || act.is_empty() {
+                out.unreceived |= !occluded[k];
                 out.subs.push((t0, t1, out.faces.len(), out.faces.len()));
                 continue;
             }
