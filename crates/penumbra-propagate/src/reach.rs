@@ -149,24 +149,25 @@ impl WedgeReach {
         })
     }
 
-    /// The points at most `r` beyond the feature.
-    fn far_below(&self, r: f64) -> Plane {
-        Plane { n: self.dir, d: self.base + r }
-    }
-
-    /// The points at least `r` beyond the feature.
-    fn far_above(&self, r: f64) -> Plane {
-        Plane { n: -self.dir, d: -(self.base + r) }
-    }
-
-    /// The points at most `r` before the feature (towards the light).
-    fn near_below(&self, r: f64) -> Plane {
-        Plane { n: -self.dir, d: r - self.base }
-    }
-
-    /// The points at least `r` before the feature.
-    fn near_above(&self, r: f64) -> Plane {
-        Plane { n: self.dir, d: self.base - r }
+    /// The query regions of the shell of the far (or near) part from reach
+    /// `r` to `to`, over the `free` ranges of lines: where `±dir · x` lies
+    /// between `r` and `to` past the feature (no bound at 0, none past the
+    /// part's extent).
+    fn shell(&self, far: bool, free: &[[f64; 2]], [r, to]: [f64; 2], regions: &mut Vec<Vec<Plane>>) {
+        let (part, extent, s) =
+            if far { (&self.far, self.far_extent, 1.0) } else { (&self.near, self.near_extent, -1.0) };
+        regions.clear();
+        for &range in free {
+            let mut reg = part.clone();
+            reg.extend(self.lines_between(range, far));
+            if r > 0.0 {
+                reg.push(Plane { n: -s * self.dir, d: -(s * self.base + r) });
+            }
+            if to < extent {
+                reg.push(Plane { n: s * self.dir, d: s * self.base + to });
+            }
+            regions.push(reg);
+        }
     }
 
     /// The half-spaces bounding the critical lines of parameters in `[u0,
@@ -247,18 +248,7 @@ pub(crate) fn cast_in_reaches(cast: &mut Cast, q: &mut WedgeQuery, reach: &Wedge
     let mut r = 0.0f64;
     while r < reach.near_extent {
         let to = next(r, NEAR_GROWTH);
-        q.regions.clear();
-        for &range in &free {
-            let mut reg = reach.near.clone();
-            reg.extend(reach.lines_between(range, false));
-            if r > 0.0 {
-                reg.push(reach.near_above(r));
-            }
-            if to < reach.near_extent {
-                reg.push(reach.near_below(to));
-            }
-            q.regions.push(reg);
-        }
+        reach.shell(false, &free, [r, to], &mut q.regions);
         let added = cast.add(q, r == 0.0);
         cast.cut_far();
         r = to;
@@ -274,18 +264,7 @@ pub(crate) fn cast_in_reaches(cast: &mut Cast, q: &mut WedgeQuery, reach: &Wedge
     let mut r = 0.0f64;
     while !reach.far_settles(&vis, r) {
         let to = next(r, GROWTH);
-        q.regions.clear();
-        for &range in &free {
-            let mut reg = reach.far.clone();
-            reg.extend(reach.lines_between(range, true));
-            if r > 0.0 {
-                reg.push(reach.far_above(r));
-            }
-            if to < reach.far_extent {
-                reg.push(reach.far_below(to));
-            }
-            q.regions.push(reg);
-        }
+        reach.shell(true, &free, [r, to], &mut q.regions);
         if cast.add(q, false) {
             cast.cut_far();
             vis = cast.sweep();
