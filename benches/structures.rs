@@ -1,11 +1,12 @@
 //! VE + EV on the generated interior through every structure of `--accel all`
 //! (table 2 of the paper), all five classes through the default structure
-//! (one thread), and each class alone through it (one thread). Deterministic counters (tested faces)
-//! are printed next to the times. Run: `cargo bench --bench structures`.
+//! (one thread), each class alone through it (one thread), and VE and EV through it with either
+//! `Reach` (one thread). Deterministic counters (tested faces) are printed next to the times.
+//! Run: `cargo bench --bench structures`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use penumbra::geom::Mode;
-use penumbra::propagate::{Config, run};
+use penumbra::propagate::{Config, Reach, run};
 use penumbra::scene::{ClassSpec, EventClass, Receivers};
 use std::hint::black_box;
 use std::path::Path;
@@ -59,6 +60,23 @@ fn bench(c: &mut Criterion) {
         let s = r.class(class).expect("the class ran");
         eprintln!("{}: tested {}, intersected {}", class.name(), s.faces_tested, s.faces_intersected);
         g.bench_function(class.name(), |b| b.iter(|| black_box(run(&scene, a.as_ref(), &one, None).unwrap())));
+    }
+    g.finish();
+
+    // VE and EV with the whole and the visible reach, one thread, the
+    // default structure.
+    let mut g = c.benchmark_group("reach_interior_1thread");
+    g.sample_size(10);
+    for class in [EventClass::Ve, EventClass::Ev] {
+        for reach in [Reach::Whole, Reach::Visible] {
+            let one = Config { reach, ..cfg(ClassSpec::List(vec![class])) };
+            let r = run(&scene, a.as_ref(), &one, None).unwrap();
+            let s = r.class(class).expect("the class ran");
+            eprintln!("{} {}: tested {}, curves {}", class.name(), reach.name(), s.faces_tested, s.curves);
+            g.bench_function(format!("{}_{}", class.name(), reach.name()), |b| {
+                b.iter(|| black_box(run(&scene, a.as_ref(), &one, None).unwrap()))
+            });
+        }
     }
     g.finish();
 }
