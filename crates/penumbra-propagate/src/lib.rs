@@ -488,9 +488,8 @@ fn run_light(
             Lin::plane(a, b, c)
         })
         .collect();
-    let bounds =
-        scene.vertices.iter().fold([DVec3::INFINITY, DVec3::NEG_INFINITY], |[lo, hi], &v| [lo.min(v), hi.max(v)]);
-    let ctx = PlanarRun { scene, accel, pred, planes: &planes, faces_away: &faces_away, cfg, bounds };
+    let ctx =
+        PlanarRun { scene, accel, pred, planes: &planes, faces_away: &faces_away, cfg, scale: reach::Scale::of(scene) };
     let mut out_classes = Vec::new();
     let mut curves = Vec::new();
     pool.install(|| {
@@ -596,8 +595,8 @@ struct PlanarRun<'a> {
     planes: &'a [Lin],
     faces_away: &'a [bool],
     cfg: &'a Config,
-    /// The scene's bounding box (for [`WedgeReach`]).
-    bounds: [DVec3; 2],
+    /// The scale of the scene's shells ([`Reach::Visible`]).
+    scale: reach::Scale,
 }
 
 /// One worker's buffers for planar events, reused from event to event.
@@ -631,7 +630,7 @@ fn propagate_one(
     let mut out = EventOut { tested: 0, intersected: 0, faces_away: 0, adjacent: 0, curves: Vec::new() };
     let (wedge, mut q) = event_wedge(run.scene, ev, run.pred);
     let reach = match run.cfg.reach {
-        Reach::Visible => reach::WedgeReach::new(&wedge, run.bounds),
+        Reach::Visible => reach::WedgeReach::new(&wedge, &run.scale),
         Reach::Whole => None,
     };
     let mut cast = Cast { run, ev, wedge: &wedge, buf, out: &mut out };

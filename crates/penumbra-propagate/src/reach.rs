@@ -28,6 +28,7 @@ use glam::DVec3;
 use penumbra_accel::WedgeQuery;
 use penumbra_geom::visibility::Visibility;
 use penumbra_geom::{PlanarWedge, Plane, WedgeKind};
+use penumbra_scene::Scene;
 
 /// How far beyond its feature a planar event's wedge is explored.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -60,8 +61,11 @@ const GROWTH: f64 = 2.0;
 /// The factor from one near reach to the next (a near shell is queried only
 /// over the lines still free, so fewer, thicker shells cost less).
 const NEAR_GROWTH: f64 = 4.0;
-/// The first reach, as a fraction of the scene's diagonal.
-const FIRST: f64 = 1.0 / 256.0;
+/// The first reach, in mean edge lengths of the scene: the scale at which
+/// its faces occlude one another.
+const FIRST_EDGES: f64 = 4.0;
+/// The first reach at most, as a fraction of the scene's diagonal.
+const FIRST_MAX: f64 = 1.0 / 8.0;
 /// The fraction of a far reach within which a span must lie to settle its
 /// lines: the margin covers the rounding of the spans' points.
 const INSIDE: f64 = 0.999;
@@ -71,6 +75,30 @@ const INSIDE: f64 = 0.999;
 const GAP_MARGIN: f64 = 1e-6;
 /// Free ranges beyond this many are queried as the one range that spans them.
 const MAX_GAPS: usize = 8;
+
+/// What a scene's wedges are explored against: its bounding box and the
+/// first reach.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Scale {
+    bounds: [DVec3; 2],
+    first: f64,
+}
+
+impl Scale {
+    /// `scene`'s box, and [`FIRST_EDGES`] mean edge lengths (at most
+    /// [`FIRST_MAX`] of the diagonal) as the first reach.
+    pub(crate) fn of(scene: &Scene) -> Scale {
+        let bounds =
+            scene.vertices.iter().fold([DVec3::INFINITY, DVec3::NEG_INFINITY], |[lo, hi], &v| [lo.min(v), hi.max(v)]);
+        let diag = (bounds[1] - bounds[0]).length();
+        let edges = &scene.adjacency.edges;
+        let length: f64 =
+            edges.iter().map(|e| scene.vertices[e.v[0] as usize].distance(scene.vertices[e.v[1] as usize])).sum();
+        let mean = length / edges.len().max(1) as f64;
+        let first = (FIRST_EDGES * mean).min(FIRST_MAX * diag);
+        Scale { bounds, first: if first > 0.0 { first } else { FIRST_MAX * diag } }
+    }
+}
 
 /// A VE or EV wedge's shells: the slabs of `dir · x` on either side of the
 /// feature.
@@ -100,10 +128,11 @@ pub(crate) struct WedgeReach {
 }
 
 impl WedgeReach {
-    /// The shells of `wedge` in a scene within `bounds`; `None` for EVn
-    /// wedges, or when the scene lies within the first reach (the whole
-    /// wedge is cast at once).
-    pub(crate) fn new(wedge: &PlanarWedge, bounds: [DVec3; 2]) -> Option<WedgeReach> {
+    /// The shells of `wedge` in a scene of `scale`; `None` for EVn wedges,
+    /// or when the scene lies within the first reach (the whole wedge is
+    /// cast at once).
+    pub(crate) fn new(wedge: &PlanarWedge, scale: &Scale) -> Option<WedgeReach> {
+        let bounds = scale.bounds;
         let [g0, g1] = wedge.generator;
         let a = wedge.apex;
         let (plane, regions) = wedge.bounding_regions()?;
@@ -132,7 +161,7 @@ impl WedgeReach {
         let corners = (0..8).map(|k| DVec3::new(bounds[k & 1].x, bounds[(k >> 1) & 1].y, bounds[k >> 2].z));
         let far_extent = corners.map(|c| dir.dot(c) - base).fold(f64::NEG_INFINITY, f64::max);
         let near_extent = base - dir.dot(light);
-        let first = diag * FIRST;
+        let first = scale.first;
         let finite = [first, far_extent, near_extent].iter().all(|x| x.is_finite());
         (finite && (far_extent > first || near_extent > first)).then(|| WedgeReach {
             dir,
