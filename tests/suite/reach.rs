@@ -35,7 +35,7 @@ fn stats(r: &RunResult) -> Vec<(u64, u64, u64)> {
 /// points within 1e-9 of the scene's size.
 fn assert_same_curves(name: &str, spec: &str, s: &Scene, got: &[Curve], want: &[Curve]) {
     assert_eq!(got.len(), want.len(), "{name}: {spec}: curves");
-    let (lo, hi) = s.vertices.iter().fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    let (lo, hi) = penumbra::scene::bounds(&s.vertices);
     let tol = 1e-9 * (hi - lo).length();
     for (k, (g, w)) in got.iter().zip(want).enumerate() {
         let key = |c: &Curve| (c.class, c.event, c.generators, c.face, c.light, c.arc.is_some());

@@ -159,10 +159,7 @@ pub fn run(root: &Path, opts: &Options, out: &Path) -> Result<String, String> {
         Some(c) => c.parse().map_err(|e| format!("--classes: {e}"))?,
         None => ClassSpec::Auto,
     };
-    let reach = match opts.reach.unwrap_or(penumbra_cli::ReachArg::Visible) {
-        penumbra_cli::ReachArg::Whole => Reach::Whole,
-        penumbra_cli::ReachArg::Visible => Reach::Visible,
-    };
+    let reach: Reach = opts.reach.unwrap_or(penumbra_cli::ReachArg::Visible).into();
     let cfg = Config { classes, threads: opts.threads, reach, ..Config::default() };
     let mut scenes = Vec::new();
     for name in ["building", "dense_boxes"] {

@@ -648,6 +648,15 @@ pub enum ReachArg {
     Visible,
 }
 
+impl From<ReachArg> for penumbra_propagate::Reach {
+    fn from(r: ReachArg) -> Self {
+        match r {
+            ReachArg::Whole => penumbra_propagate::Reach::Whole,
+            ReachArg::Visible => penumbra_propagate::Reach::Visible,
+        }
+    }
+}
+
 /// `--receivers` values.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum ReceiversArg {
@@ -771,10 +780,7 @@ pub fn run(args: &RunArgs, show_progress: bool) -> Result<RunOutput, CliError> {
         eee_tolerance: args.eee_tolerance,
         visible_faces,
         record_faces: false,
-        reach: match args.reach {
-            ReachArg::Whole => penumbra_propagate::Reach::Whole,
-            ReachArg::Visible => penumbra_propagate::Reach::Visible,
-        },
+        reach: args.reach.into(),
     };
     let bar = progress_bar(show_progress);
     let mut outcomes = Vec::new();

@@ -607,13 +607,11 @@ struct PlanarBuffers {
     /// With [`Reach::Visible`]: the faces the event's queries returned so
     /// far, ascending.
     seen: Vec<u32>,
-    /// Near and back traces.
+    /// The traces cut so far: near and back, then far ones from
+    /// [`Cast::cut_far`] (sorted for the sweep by [`Cast::sweep`]).
     pieces: Vec<Piece>,
+    /// Faces with a far trace whose points are not cut yet.
     pending: Vec<(u32, PendingFar)>,
-    /// Far traces.
-    far: Vec<Piece>,
-    /// Near and far traces in the order the sweep takes them.
-    all: Vec<Piece>,
 }
 
 /// One planar event: its wedge's candidates, their exact cuts, the
@@ -630,7 +628,7 @@ fn propagate_one(
     let mut out = EventOut { tested: 0, intersected: 0, faces_away: 0, adjacent: 0, curves: Vec::new() };
     let (wedge, mut q) = event_wedge(run.scene, ev, run.pred);
     let reach = match run.cfg.reach {
-        Reach::Visible => reach::WedgeReach::new(&wedge, &run.scale),
+        Reach::Visible => reach::WedgeReach::new(&wedge, &q, &run.scale),
         Reach::Whole => None,
     };
     let mut cast = Cast { run, ev, wedge: &wedge, buf, out: &mut out };
@@ -703,19 +701,18 @@ impl Cast<'_, '_> {
     /// (`first`: the event's first query, which holds its feature and so
     /// the faces adjacent to it), cut exactly (counted in `out`): their near
     /// and back traces to `pieces`, and the faces with a far trace to
-    /// `pending` (for [`Cast::cut_far`]). Returns whether some trace was
-    /// found.
-    fn add(&mut self, q: &WedgeQuery, first: bool) -> bool {
+    /// `pending` (for [`Cast::cut_far`]). Returns whether it found a near
+    /// trace, and whether a far one.
+    fn add(&mut self, q: &WedgeQuery, first: bool) -> (bool, bool) {
         let PlanarRun { scene, accel, pred, planes, cfg, .. } = *self.run;
         let (wedge, out) = (self.wedge, &mut *self.out);
-        let PlanarBuffers { scratch, cands, seen, pieces, pending, far, .. } = &mut *self.buf;
+        let PlanarBuffers { scratch, cands, seen, pieces, pending } = &mut *self.buf;
         if first {
             pieces.clear();
-            far.clear();
+            pending.clear();
             seen.clear();
         }
-        let before = pieces.len();
-        pending.clear();
+        let before = (pieces.len(), pending.len());
         cands.clear();
         let mut qs = QueryStats::default();
         accel.query_wedge(q, scratch, cands, &mut qs);
@@ -761,21 +758,22 @@ impl Cast<'_, '_> {
                 pending.push((f, far));
             }
         }
-        pieces.len() > before || !pending.is_empty()
+        (pieces.len() > before.0, pending.len() > before.1)
     }
 
-    /// Cuts the far traces of the faces the last [`Cast::add`] found.
+    /// Cuts the far traces of the faces found since the last call.
     fn cut_far(&mut self) {
         let PlanarRun { scene, pred, planes, .. } = *self.run;
-        let PlanarBuffers { pending, far, .. } = &mut *self.buf;
+        let PlanarBuffers { pending, pieces, .. } = &mut *self.buf;
         for (f, pf) in pending.drain(..) {
             let ends = self.wedge.cut_triangle_far(scene.triangle(f), &pf, pred);
-            far.push(Piece { face: f, plane: planes[f as usize], near: false, back: false, ends });
+            pieces.push(Piece { face: f, plane: planes[f as usize], near: false, back: false, ends });
         }
     }
 
     /// Whether the near traces found so far cover every line, and if not,
-    /// the ranges they cover.
+    /// the ranges they cover (before any [`Cast::cut_far`]: the pieces are
+    /// then near traces only).
     fn near_occlusion(&self) -> (bool, Vec<[f64; 2]>) {
         let PlanarBuffers { pieces, .. } = &*self.buf;
         if pieces.is_empty() {
@@ -786,14 +784,11 @@ impl Cast<'_, '_> {
 
     /// The visibility sweep over every trace found so far.
     fn sweep(&mut self) -> penumbra_geom::visibility::Visibility {
-        let PlanarBuffers { pieces, far, all, .. } = &mut *self.buf;
+        let pieces = &mut self.buf.pieces;
         // Pieces in the order of one pass over the candidates: by face, then
         // near, back, far.
-        all.clear();
-        all.extend_from_slice(pieces);
-        all.extend_from_slice(far);
-        all.sort_by_key(|p| (p.face, if !p.near { 2 } else { u8::from(p.back) }));
-        solve(self.wedge, all, self.run.pred)
+        pieces.sort_by_key(|p| (p.face, if !p.near { 2 } else { u8::from(p.back) }));
+        solve(self.wedge, pieces, self.run.pred)
     }
 }
 

@@ -88,8 +88,8 @@ impl Scale {
     /// `scene`'s box, and [`FIRST_EDGES`] mean edge lengths (at most
     /// [`FIRST_MAX`] of the diagonal) as the first reach.
     pub(crate) fn of(scene: &Scene) -> Scale {
-        let bounds =
-            scene.vertices.iter().fold([DVec3::INFINITY, DVec3::NEG_INFINITY], |[lo, hi], &v| [lo.min(v), hi.max(v)]);
+        let (lo, hi) = penumbra_scene::bounds(&scene.vertices);
+        let bounds = [lo, hi];
         let diag = (bounds[1] - bounds[0]).length();
         let edges = &scene.adjacency.edges;
         let length: f64 =
@@ -128,14 +128,14 @@ pub(crate) struct WedgeReach {
 }
 
 impl WedgeReach {
-    /// The shells of `wedge` in a scene of `scale`; `None` for EVn wedges,
-    /// or when the scene lies within the first reach (the whole wedge is
-    /// cast at once).
-    pub(crate) fn new(wedge: &PlanarWedge, scale: &Scale) -> Option<WedgeReach> {
+    /// The shells of `wedge`, whose whole query is `q`, in a scene of
+    /// `scale`; `None` for EVn wedges, or when the scene lies within the
+    /// first reach (the whole wedge is cast at once).
+    pub(crate) fn new(wedge: &PlanarWedge, q: &WedgeQuery, scale: &Scale) -> Option<WedgeReach> {
         let bounds = scale.bounds;
         let [g0, g1] = wedge.generator;
         let a = wedge.apex;
-        let (plane, regions) = wedge.bounding_regions()?;
+        let regions = q.regions.clone();
         let (dir, feature, far, near, light) = match wedge.kind {
             WedgeKind::Ev => {
                 let dir = ((a - g0).try_normalize()? + (a - g1).try_normalize()?).try_normalize()?;
@@ -173,7 +173,7 @@ impl WedgeReach {
             near,
             apex: a,
             generator: wedge.generator,
-            normal: plane.n,
+            normal: q.plane.n,
             beyond_apex: wedge.kind == WedgeKind::Ev,
         })
     }
@@ -278,10 +278,11 @@ pub(crate) fn cast_in_reaches(cast: &mut Cast, q: &mut WedgeQuery, reach: &Wedge
     while r < reach.near_extent {
         let to = next(r, NEAR_GROWTH);
         reach.shell(false, &free, [r, to], &mut q.regions);
-        let added = cast.add(q, r == 0.0);
-        cast.cut_far();
+        // (Far traces are cut once the near region is settled: a wholly
+        // occluded event needs none.)
+        let (near_found, _) = cast.add(q, r == 0.0);
         r = to;
-        if added || r >= reach.near_extent {
+        if near_found {
             let (all, occluded) = cast.near_occlusion();
             if all {
                 return Outcome::Occluded;
@@ -289,12 +290,13 @@ pub(crate) fn cast_in_reaches(cast: &mut Cast, q: &mut WedgeQuery, reach: &Wedge
             free = free_ranges(&occluded);
         }
     }
+    cast.cut_far();
     let mut vis = cast.sweep();
     let mut r = 0.0f64;
     while !reach.far_settles(&vis, r) {
         let to = next(r, GROWTH);
         reach.shell(true, &free, [r, to], &mut q.regions);
-        if cast.add(q, false) {
+        if cast.add(q, false) != (false, false) {
             cast.cut_far();
             vis = cast.sweep();
         }

@@ -321,7 +321,8 @@ fn silhouettes(vertices: &[DVec3], adjacency: &Adjacency, light: &Light, pred: &
         .collect()
 }
 
-fn bounds(pts: &[DVec3]) -> (DVec3, DVec3) {
+/// Axis-aligned bounds of `pts` (empty: infinite, inverted).
+pub fn bounds(pts: &[DVec3]) -> (DVec3, DVec3) {
     pts.iter()
         .fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)))
 }
